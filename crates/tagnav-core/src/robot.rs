@@ -1,0 +1,122 @@
+//! The robot description the software needs: camera mount and wheel geometry.
+
+use crate::geometry::Se3;
+use crate::{CoreError, Result};
+
+/// Default encoder resolution: the Kobuki base's 2578.33 ticks per wheel revolution
+/// (Kobuki protocol documentation: 11.7 ticks/mm at 35 mm radius).
+pub const DEFAULT_TICKS_PER_REVOLUTION: f64 = 2578.33;
+
+/// Camera mount and wheels of a differential-drive robot.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RobotConfig {
+    /// Pose of the camera optical frame in the base frame.
+    pub base_from_camera: Se3,
+    /// Wheel radius (m).
+    pub wheel_radius: f64,
+    /// Distance between the wheel contact points (m).
+    pub wheel_separation: f64,
+    /// Encoder ticks per wheel revolution.
+    pub ticks_per_revolution: f64,
+}
+
+impl RobotConfig {
+    /// A validated robot description.
+    pub fn new(
+        base_from_camera: Se3,
+        wheel_radius: f64,
+        wheel_separation: f64,
+        ticks_per_revolution: f64,
+    ) -> Result<Self> {
+        let r = Self {
+            base_from_camera,
+            wheel_radius,
+            wheel_separation,
+            ticks_per_revolution,
+        };
+        r.validate()?;
+        Ok(r)
+    }
+
+    /// Positive finite wheel figures and a finite mount.
+    pub fn validate(&self) -> Result<()> {
+        for (name, v) in [
+            ("wheel_radius", self.wheel_radius),
+            ("wheel_separation", self.wheel_separation),
+            ("ticks_per_revolution", self.ticks_per_revolution),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(CoreError::InvalidParameter {
+                    name,
+                    value: v,
+                    reason: "must be positive and finite",
+                });
+            }
+        }
+        let t = self.base_from_camera.translation;
+        if !(t.x.is_finite() && t.y.is_finite() && t.z.is_finite()) {
+            return Err(CoreError::InvalidParameter {
+                name: "base_from_camera",
+                value: f64::NAN,
+                reason: "translation must be finite",
+            });
+        }
+        Ok(())
+    }
+
+    /// The optical frame of a forward-looking camera at `(x, y, z)` on the base: camera z
+    /// along base x, camera x along base -y, camera y along base -z.
+    pub fn forward_camera(x: f64, y: f64, z: f64) -> Se3 {
+        // columns: camera x, y, z axes expressed in base
+        let r = nalgebra::Matrix3::new(0.0, 0.0, 1.0, -1.0, 0.0, 0.0, 0.0, -1.0, 0.0);
+        Se3::from_rt(&r, &nalgebra::Vector3::new(x, y, z))
+    }
+
+    /// TurtleBot 2 (Kobuki base: wheel radius 0.035 m, separation 0.230 m) with the camera
+    /// 0.1 m ahead of the base centre at 0.25 m height, looking forward.
+    pub fn turtlebot2() -> Self {
+        Self {
+            base_from_camera: Self::forward_camera(0.1, 0.0, 0.25),
+            wheel_radius: 0.035,
+            wheel_separation: 0.230,
+            ticks_per_revolution: DEFAULT_TICKS_PER_REVOLUTION,
+        }
+    }
+
+    /// TurtleBot 3 Burger (wheel radius 0.033 m, separation 0.160 m; 4096-tick Dynamixel
+    /// encoders) with a forward camera at 0.15 m height.
+    pub fn burger() -> Self {
+        Self {
+            base_from_camera: Self::forward_camera(0.05, 0.0, 0.15),
+            wheel_radius: 0.033,
+            wheel_separation: 0.160,
+            ticks_per_revolution: 4096.0,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::{Point3, Vector3};
+
+    #[test]
+    fn forward_camera_looks_along_base_x() {
+        let m = RobotConfig::forward_camera(0.0, 0.0, 0.3);
+        // A point 1 m straight ahead of the camera (camera z) is 1 m ahead of the base.
+        let p = m.transform_point(&Point3::new(0.0, 0.0, 1.0));
+        assert!((p.coords - Vector3::new(1.0, 0.0, 0.3)).norm() < 1e-12);
+        // Image right (camera x) is base -y; image down (camera y) is base -z.
+        assert!((m.transform_vector(&Vector3::x()) - Vector3::new(0.0, -1.0, 0.0)).norm() < 1e-12);
+        assert!((m.transform_vector(&Vector3::y()) - Vector3::new(0.0, 0.0, -1.0)).norm() < 1e-12);
+    }
+
+    #[test]
+    fn refuses_bad_wheels() {
+        let mut r = RobotConfig::turtlebot2();
+        r.wheel_radius = 0.0;
+        assert!(r.validate().is_err());
+        r.wheel_radius = f64::NAN;
+        assert!(r.validate().is_err());
+    }
+}

@@ -1,0 +1,3 @@
+//! # tagnav-estimation
+//!
+//! Robot pose from tag observations (multi-tag localizer) and the odometry/tag EKF.

@@ -1,0 +1,3 @@
+//! # tagnav-sim
+//!
+//! Deterministic simulator: worlds, robot, camera renderer, laser, odometry noise, faults.

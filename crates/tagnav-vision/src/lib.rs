@@ -1,0 +1,3 @@
+//! # tagnav-vision
+//!
+//! AprilTag detection (threshold, components, quads, decode, refine) and per-tag pose.

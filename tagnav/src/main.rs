@@ -1,0 +1,62 @@
+//! The `tagnav` command line. Each subcommand lives in `cli/<name>.rs` with its own `Args`
+//! and `run`; this file only dispatches.
+
+use clap::{Parser, Subcommand};
+use std::process::ExitCode;
+
+mod cli;
+
+/// AprilTag localization and navigation for mobile robots, in pure Rust.
+#[derive(Parser)]
+#[command(name = "tagnav", version, about, long_about = None)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Run the thesis experiments end to end (small arena circle, large arena tour) and compare with the thesis.
+    Demo(cli::demo::Args),
+    /// Detect AprilTags in images; prints JSON lines like the AprilTag 3 reference tool.
+    Detect(cli::detect::Args),
+    /// Write a printable sheet of tags (SVG, exact physical size).
+    Tags(cli::tags::Args),
+    /// Per-tag 6-DOF pose (camera_from_tag) of every tag in images, both ambiguity solutions.
+    Pose(cli::pose::Args),
+    /// Robot pose in the map from each image's tags, with covariance.
+    Locate(cli::locate::Args),
+    /// Show or check simulator worlds.
+    World(cli::world::Args),
+    /// Simulate a run through renderer, detector, localizer and filter; write trajectories, metrics and plots.
+    Sim(cli::sim::Args),
+    /// Absolute pose error of an estimated TUM trajectory against ground truth (as evo_ape).
+    Eval(cli::eval::Args),
+    /// Localize a recording (images + odometry) of your own robot.
+    Localize(cli::localize::Args),
+    /// Obstacle-avoidance experiments: Bug-0/1/2 and DWA in the obstacle course.
+    Nav(cli::nav::Args),
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Demo(a) => cli::demo::run(a),
+        Command::Detect(a) => cli::detect::run(a),
+        Command::Tags(a) => cli::tags::run(a),
+        Command::Pose(a) => cli::pose::run(a),
+        Command::Locate(a) => cli::locate::run(a),
+        Command::World(a) => cli::world::run(a),
+        Command::Sim(a) => cli::sim::run(a),
+        Command::Eval(a) => cli::eval::run(a),
+        Command::Localize(a) => cli::localize::run(a),
+        Command::Nav(a) => cli::nav::run(a),
+    };
+    match result {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
