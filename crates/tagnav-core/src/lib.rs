@@ -33,6 +33,7 @@
 pub mod camera;
 pub mod error;
 pub mod family;
+pub mod files;
 pub mod geometry;
 pub mod image;
 pub mod messages;
@@ -50,7 +51,7 @@ pub use messages::{
     VelocityCommand,
 };
 pub use rng::Rng;
-pub use robot::RobotConfig;
+pub use robot::{Footprint, MotionLimits, RobotConfig};
 pub use tag_map::{MappedTag, TagMap};
 
 /// Result type of this crate.

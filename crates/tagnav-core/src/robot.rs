@@ -120,3 +120,72 @@ mod tests {
         assert!(r.validate().is_err());
     }
 }
+
+/// Speed and acceleration limits of a differential-drive base.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MotionLimits {
+    /// Top forward speed (m/s).
+    pub max_v: f64,
+    /// Top yaw rate (rad/s).
+    pub max_w: f64,
+    /// Forward acceleration limit (m/s^2).
+    pub max_acc_v: f64,
+    /// Yaw acceleration limit (rad/s^2).
+    pub max_acc_w: f64,
+}
+
+impl MotionLimits {
+    /// TurtleBot 2: 0.65 m/s, 3.14 rad/s (the thesis's figure, not pi) (REFERENCE.md); accelerations of the Kobuki
+    /// velocity smoother defaults (0.8 m/s^2, 5.0 rad/s^2).
+    #[allow(clippy::approx_constant)]
+    pub fn turtlebot2() -> Self {
+        Self {
+            max_v: 0.65,
+            max_w: 3.14,
+            max_acc_v: 0.8,
+            max_acc_w: 5.0,
+        }
+    }
+    /// TurtleBot 3 Burger: 0.22 m/s, 2.84 rad/s (REFERENCE.md); accelerations of the
+    /// turtlebot3_navigation DWA defaults (2.5 m/s^2, 3.2 rad/s^2).
+    pub fn burger() -> Self {
+        Self {
+            max_v: 0.22,
+            max_w: 2.84,
+            max_acc_v: 2.5,
+            max_acc_w: 3.2,
+        }
+    }
+}
+
+/// The robot's outline on the floor, centred on the base origin (x forward).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Footprint {
+    /// A disc of this radius (m).
+    Circle { radius: f64 },
+    /// A rectangle `length` (along x) by `width` (along y), metres.
+    Rectangle { length: f64, width: f64 },
+}
+
+impl Footprint {
+    /// TurtleBot 2: round, 354 mm across.
+    pub fn turtlebot2() -> Self {
+        Footprint::Circle { radius: 0.177 }
+    }
+    /// TurtleBot 3 Burger: 138 mm long, 178 mm wide.
+    pub fn burger() -> Self {
+        Footprint::Rectangle {
+            length: 0.138,
+            width: 0.178,
+        }
+    }
+    /// Radius of the smallest disc around the base origin that holds the footprint (m).
+    pub fn circumscribed_radius(&self) -> f64 {
+        match *self {
+            Footprint::Circle { radius } => radius,
+            Footprint::Rectangle { length, width } => {
+                0.5 * (length * length + width * width).sqrt()
+            }
+        }
+    }
+}
