@@ -1,0 +1,2 @@
+//! Detector benchmark (being written).
+fn main() {}
