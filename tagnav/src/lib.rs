@@ -9,3 +9,5 @@ pub use tagnav_estimation as estimation;
 pub use tagnav_planning as planning;
 pub use tagnav_sim as sim;
 pub use tagnav_vision as vision;
+pub mod nav;
+pub mod eval;

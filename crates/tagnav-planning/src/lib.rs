@@ -1,3 +1,38 @@
 //! # tagnav-planning
 //!
-//! Planner trait; Bug-0/1/2 and the Dynamic Window Approach.
+//! Local planners that turn a pose belief, a laser scan and a goal into a velocity command:
+//! Bug-0 (as the thesis describes it), Bug-1 and Bug-2 (Lumelsky and Stepanov) and the
+//! Dynamic Window Approach (Fox, Burgard and Thrun 1997; thesis eq. 2.7-2.12).
+
+pub mod error;
+
+pub use error::PlanningError;
+
+use nalgebra::Point2;
+use tagnav_core::{Belief, Footprint, LaserScan, MotionLimits, VelocityCommand};
+
+/// A planner: belief, laser scan and goal in, velocity command out. Called once per
+/// control period.
+pub trait Planner {
+    /// The planner's name (`bug0`, `bug1`, `bug2`, `dwa`).
+    fn name(&self) -> &str;
+    /// The command for this control period. `goal` is in the map frame.
+    fn command(&mut self, belief: &Belief, scan: &LaserScan, goal: Point2<f64>) -> VelocityCommand;
+    /// Forgets all state (a new run).
+    fn reset(&mut self) {}
+}
+
+/// Names [`planner_by_name`] knows.
+pub const PLANNER_NAMES: [&str; 4] = ["bug0", "bug1", "bug2", "dwa"];
+
+/// A planner by name with default settings for the given robot.
+pub fn planner_by_name(
+    name: &str,
+    limits: MotionLimits,
+    footprint: Footprint,
+) -> Result<Box<dyn Planner>, PlanningError> {
+    let _ = (limits, footprint);
+    Err(PlanningError::UnknownPlanner {
+        name: name.to_string(),
+    })
+}

@@ -1,0 +1,22 @@
+//! The planning crate's error type.
+
+/// What can go wrong building a planner.
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum PlanningError {
+    /// `planner_by_name` was given a name it does not know.
+    #[error("unknown planner '{name}' (known: bug0, bug1, bug2, dwa)")]
+    UnknownPlanner {
+        /// The name given.
+        name: String,
+    },
+    /// A configuration value is out of range.
+    #[error("planner parameter {name} = {value} is invalid: {reason}")]
+    InvalidParameter {
+        /// Field name.
+        name: &'static str,
+        /// Value given.
+        value: f64,
+        /// Why it is refused.
+        reason: &'static str,
+    },
+}
