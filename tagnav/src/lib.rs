@@ -11,3 +11,4 @@ pub use tagnav_sim as sim;
 pub use tagnav_vision as vision;
 pub mod nav;
 pub mod eval;
+pub mod tum;
