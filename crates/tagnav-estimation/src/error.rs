@@ -22,4 +22,7 @@ pub enum EstimationError {
     /// A non-finite input value.
     #[error("non-finite {what}")]
     NonFinite { what: &'static str },
+    /// Odometry older than the previous reading (odometry must arrive in time order).
+    #[error("odometry stamped {stamp} s arrived after one stamped {previous} s")]
+    OdometryOutOfOrder { stamp: f64, previous: f64 },
 }
