@@ -1,1 +1,508 @@
-//! (being written)
+//! The robot's planar pose `map_from_base` from all tags one camera frame sees.
+//!
+//! Two methods behind one API ([`Localizer::localize`]):
+//!
+//! ## `Thesis` (the baseline)
+//! The thesis's method (eq. 3.11-3.16 and the text of sec. 3.2.3) exactly: for every mapped
+//! tag, the per-tag pose AprilTag 3 would give (the ambiguity solution of lower reprojection
+//! error, [`crate::tag_pose`]) is turned into
+//! `map_from_base = map_from_tag * (base_from_camera * camera_from_tag)^-1`;
+//! the x and y of these poses are averaged and the yaw is the first tag's. The thesis gives
+//! no uncertainty; the measurement carries a fixed covariance
+//! `diag(THESIS_SIGMA_XY^2, THESIS_SIGMA_XY^2, THESIS_SIGMA_YAW^2)`.
+//!
+//! ## `Tagnav` (default)
+//! One robust least-squares solve for the planar pose `(x, y, yaw)` over all corners of all
+//! mapped tags, with the camera's height and tilt fixed by `base_from_camera`:
+//!
+//! ```text
+//! p_c(x, y, yaw) = camera_from_base * Rz(-yaw) (P_map - (x, y, 0))
+//! r_ij = pi(p_c) - z_ij                      (pixels, plumb_bob distortion)
+//! minimise  sum_ij rho_huber(|r_ij| / sigma_px)
+//! ```
+//!
+//! 1. Candidates: every tag's both ambiguity solutions give a planar pose
+//!    (`map_from_tag * (base_from_camera * camera_from_tag)^-1`, dropped to SE(2)); the one
+//!    with the lowest truncated cost over all tags (`sum_k min(chi2_k, threshold)`) starts
+//!    the solve. This settles the ambiguity: the wrong branch tilts the camera, which the
+//!    known mount forbids, and its corners reproject badly.
+//! 2. Levenberg-Marquardt with Huber weights (`k = huber_k * sigma_px` on each corner's
+//!    residual norm) and the analytic Jacobian
+//!    `d r / d(x, y, yaw) = d pi/d p_c * R_cb * [-(c, -s, 0), -(s, c, 0), (p_b.y, -p_b.x, 0)]`.
+//! 3. Per-tag consistency: `chi2_k = sum_j |r_kj|^2 / sigma_px^2` (8 residuals); while the
+//!    worst tag exceeds `tag_chi2_threshold` (default: the 99.9 % point of chi-square with 8
+//!    dof) and more than one tag remains, it is rejected and the solve repeats.
+//! 4. Covariance `(J^T W J)^-1` with `W = w_ij / sigma_px^2` at the optimum, plus, for tags
+//!    with a surveyed `position_sigma`, the propagated map error
+//!    `sum_k S_k sigma_k^2 S_k^T`, `S_k = (J^T W J)^-1 J_k^T W_k (d r_k / d t_k)`.
+//!
+//! Detections whose (family, id) is not in the map are counted in `unknown_tags` and
+//! skipped; detections with non-finite corners or no per-tag pose are rejected.
+
+use crate::tag_pose::{estimate_tag_pose, project_with_jacobian};
+use crate::{EstimationError, Result};
+use nalgebra::{Matrix2x3, Matrix3, Point2, Point3, Vector3};
+use tagnav_core::{CameraModel, Detection, PoseMeasurement, RobotConfig, Se2, Se3, TagMap};
+
+/// Default corner noise (px, per axis): AprilTag 3's edge-refined corners are good to about
+/// half a pixel in sharp images; one pixel leaves room for mild blur and rolling shutter.
+pub const DEFAULT_PIXEL_SIGMA: f64 = 1.0;
+/// Default Huber threshold in units of `pixel_sigma`: 3 sigma on the 2D residual norm
+/// down-weights about 1 % of Gaussian corners (near-full efficiency), bounds the rest.
+pub const DEFAULT_HUBER_K: f64 = 3.0;
+/// Default per-tag rejection threshold: the 99.9 % point of chi-square with 8 dof
+/// (four corners x two axes), so one good tag in a thousand is wrongly rejected.
+pub const DEFAULT_TAG_CHI2_THRESHOLD: f64 = 26.12;
+/// Default iteration cap of the planar solve (it converges in 3-6).
+pub const DEFAULT_MAX_ITERATIONS: usize = 20;
+/// Thesis baseline's fixed position standard deviation (m): the thesis's overall mean
+/// absolute error in the small real arena, 5.34 cm (REFERENCE.md).
+pub const THESIS_SIGMA_XY: f64 = 0.0534;
+/// Thesis baseline's fixed yaw standard deviation (rad), about 5.7 degrees (the thesis
+/// reports no yaw accuracy for the real robot; this is a round, generous figure).
+pub const THESIS_SIGMA_YAW: f64 = 0.1;
+
+/// Which estimator [`Localizer::localize`] runs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum LocalizerMethod {
+    /// The thesis's per-tag average (baseline).
+    Thesis,
+    /// tagnav's joint robust solve over all corners (default).
+    #[default]
+    Tagnav,
+}
+
+impl std::str::FromStr for LocalizerMethod {
+    type Err = EstimationError;
+    fn from_str(s: &str) -> Result<Self> {
+        match s {
+            "thesis" => Ok(Self::Thesis),
+            "tagnav" => Ok(Self::Tagnav),
+            _ => Err(EstimationError::InvalidConfig {
+                name: "method (thesis|tagnav)",
+                value: f64::NAN,
+                reason: "unknown localizer method",
+            }),
+        }
+    }
+}
+
+/// Settings of the [`Localizer`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LocalizerConfig {
+    /// Estimator.
+    pub method: LocalizerMethod,
+    /// Standard deviation of detected corners along each image axis (px).
+    pub pixel_sigma: f64,
+    /// Huber threshold in units of `pixel_sigma` (Tagnav).
+    pub huber_k: f64,
+    /// Per-tag chi-square (8 residuals, in `pixel_sigma` units) above which a tag is
+    /// rejected as inconsistent (Tagnav).
+    pub tag_chi2_threshold: f64,
+    /// Iteration cap of the planar Levenberg-Marquardt solve (Tagnav).
+    pub max_iterations: usize,
+    /// Fixed position standard deviation reported by the Thesis method (m).
+    pub thesis_sigma_xy: f64,
+    /// Fixed yaw standard deviation reported by the Thesis method (rad).
+    pub thesis_sigma_yaw: f64,
+}
+
+impl Default for LocalizerConfig {
+    fn default() -> Self {
+        Self {
+            method: LocalizerMethod::Tagnav,
+            pixel_sigma: DEFAULT_PIXEL_SIGMA,
+            huber_k: DEFAULT_HUBER_K,
+            tag_chi2_threshold: DEFAULT_TAG_CHI2_THRESHOLD,
+            max_iterations: DEFAULT_MAX_ITERATIONS,
+            thesis_sigma_xy: THESIS_SIGMA_XY,
+            thesis_sigma_yaw: THESIS_SIGMA_YAW,
+        }
+    }
+}
+
+impl LocalizerConfig {
+    /// The thesis baseline with default noise figures.
+    pub fn thesis() -> Self {
+        Self {
+            method: LocalizerMethod::Thesis,
+            ..Self::default()
+        }
+    }
+
+    /// Checks every field.
+    pub fn validate(&self) -> Result<()> {
+        let positive = |name: &'static str, v: f64| {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err(EstimationError::InvalidConfig {
+                    name,
+                    value: v,
+                    reason: "must be positive and finite",
+                })
+            }
+        };
+        positive("pixel_sigma", self.pixel_sigma)?;
+        positive("huber_k", self.huber_k)?;
+        positive("tag_chi2_threshold", self.tag_chi2_threshold)?;
+        positive("thesis_sigma_xy", self.thesis_sigma_xy)?;
+        positive("thesis_sigma_yaw", self.thesis_sigma_yaw)?;
+        if self.max_iterations == 0 {
+            return Err(EstimationError::InvalidConfig {
+                name: "max_iterations",
+                value: 0.0,
+                reason: "must be at least 1",
+            });
+        }
+        Ok(())
+    }
+}
+
+/// Robot pose from one frame's tag detections.
+#[derive(Debug, Clone)]
+pub struct Localizer {
+    map: TagMap,
+    camera: CameraModel,
+    robot: RobotConfig,
+    config: LocalizerConfig,
+    camera_from_base_r: Matrix3<f64>,
+    camera_from_base_t: Vector3<f64>,
+}
+
+/// One mapped, usable detection.
+struct TagObs {
+    id: u32,
+    corners_map: [Point3<f64>; 4],
+    pixels: [Point2<f64>; 4],
+    position_sigma: Option<f64>,
+    candidates: [Option<Se2>; 2],
+    best_rms: f64,
+}
+
+/// Result of the planar solve on a set of tags.
+struct PlanarFit {
+    pose: Se2,
+    info: Matrix3<f64>,
+    chi2: Vec<f64>,
+    sum_sq_px: f64,
+    n_corners: usize,
+}
+
+impl Localizer {
+    /// A localizer for this map, camera and robot. Validates camera, robot and config.
+    pub fn new(
+        map: TagMap,
+        camera: CameraModel,
+        robot: RobotConfig,
+        config: LocalizerConfig,
+    ) -> Result<Localizer> {
+        camera.validate()?;
+        robot.validate()?;
+        config.validate()?;
+        let cfb = robot.base_from_camera.inverse();
+        Ok(Localizer {
+            map,
+            camera,
+            robot,
+            config,
+            camera_from_base_r: cfb.rotation.matrix(),
+            camera_from_base_t: cfb.translation,
+        })
+    }
+
+    /// The settings.
+    pub fn config(&self) -> &LocalizerConfig {
+        &self.config
+    }
+    /// The map.
+    pub fn map(&self) -> &TagMap {
+        &self.map
+    }
+    /// The camera.
+    pub fn camera(&self) -> &CameraModel {
+        &self.camera
+    }
+    /// The robot.
+    pub fn robot(&self) -> &RobotConfig {
+        &self.robot
+    }
+
+    /// The robot pose from one frame's detections; `None` when no mapped tag gives a pose.
+    pub fn localize(&self, stamp: f64, detections: &[Detection]) -> Option<PoseMeasurement> {
+        let mut unknown = 0usize;
+        let mut rejected = Vec::new();
+        let mut obs = Vec::with_capacity(detections.len());
+        for d in detections {
+            let Some(tag) = self.map.get(d.family, d.id) else {
+                unknown += 1;
+                continue;
+            };
+            let Ok(tp) = estimate_tag_pose(d, tag.size, &self.camera, self.config.pixel_sigma)
+            else {
+                rejected.push(d.id);
+                continue;
+            };
+            let to_base = |camera_from_tag: &Se3| {
+                (tag.map_from_tag * (self.robot.base_from_camera * *camera_from_tag).inverse())
+                    .to_se2()
+            };
+            obs.push(TagObs {
+                id: d.id,
+                corners_map: tag.corners_in_map(),
+                pixels: d.corners,
+                position_sigma: tag.position_sigma,
+                candidates: [
+                    Some(to_base(&tp.best.camera_from_tag)),
+                    tp.alternative.map(|a| to_base(&a.camera_from_tag)),
+                ],
+                best_rms: tp.best.reprojection_rms_px,
+            });
+        }
+        if obs.is_empty() {
+            return None;
+        }
+        match self.config.method {
+            LocalizerMethod::Thesis => Some(self.thesis(stamp, &obs, rejected, unknown)),
+            LocalizerMethod::Tagnav => self.tagnav(stamp, &obs, rejected, unknown),
+        }
+    }
+
+    fn thesis(
+        &self,
+        stamp: f64,
+        obs: &[TagObs],
+        rejected: Vec<u32>,
+        unknown: usize,
+    ) -> PoseMeasurement {
+        let n = obs.len() as f64;
+        let poses: Vec<Se2> = obs.iter().filter_map(|o| o.candidates[0]).collect();
+        let x = poses.iter().map(|p| p.x).sum::<f64>() / n;
+        let y = poses.iter().map(|p| p.y).sum::<f64>() / n;
+        let yaw = poses.first().map(|p| p.theta).unwrap_or(0.0);
+        let sxy = self.config.thesis_sigma_xy.powi(2);
+        let syaw = self.config.thesis_sigma_yaw.powi(2);
+        let rms = (obs.iter().map(|o| o.best_rms.powi(2)).sum::<f64>() / n).sqrt();
+        PoseMeasurement {
+            stamp,
+            map_from_base: Se2::new(x, y, yaw),
+            covariance: Matrix3::from_diagonal(&Vector3::new(sxy, sxy, syaw)),
+            tags_used: obs.iter().map(|o| o.id).collect(),
+            tags_rejected: rejected,
+            unknown_tags: unknown,
+            residual_rms_px: rms,
+        }
+    }
+
+    fn tagnav(
+        &self,
+        stamp: f64,
+        obs: &[TagObs],
+        mut rejected: Vec<u32>,
+        unknown: usize,
+    ) -> Option<PoseMeasurement> {
+        let sigma = self.config.pixel_sigma;
+        let thr = self.config.tag_chi2_threshold;
+        // 1. Start: the candidate with the lowest truncated cost over all tags.
+        let mut start = None;
+        let mut best_cost = f64::INFINITY;
+        for cand in obs.iter().flat_map(|o| o.candidates.iter().flatten()) {
+            let cost: f64 = obs
+                .iter()
+                .map(|o| self.tag_chi2(cand, o, sigma).min(thr))
+                .sum();
+            if cost < best_cost {
+                best_cost = cost;
+                start = Some(*cand);
+            }
+        }
+        let mut pose = start?;
+        // 2-3. Robust solve, reject the worst inconsistent tag, repeat.
+        let mut active: Vec<bool> = vec![true; obs.len()];
+        let fit = loop {
+            let fit = self.solve_planar(obs, &active, pose)?;
+            pose = fit.pose;
+            let worst = fit
+                .chi2
+                .iter()
+                .enumerate()
+                .filter(|(k, _)| active[*k])
+                .max_by(|a, b| a.1.total_cmp(b.1));
+            let n_active = active.iter().filter(|a| **a).count();
+            match worst {
+                Some((k, &c)) if c > thr && n_active > 1 => active[k] = false,
+                _ => break fit,
+            }
+        };
+        // 4. Covariance.
+        let cov = self.covariance(obs, &active, &fit)?;
+        let mut used = Vec::new();
+        for (o, a) in obs.iter().zip(&active) {
+            if *a {
+                used.push(o.id);
+            } else {
+                rejected.push(o.id);
+            }
+        }
+        Some(PoseMeasurement {
+            stamp,
+            map_from_base: fit.pose,
+            covariance: cov,
+            tags_used: used,
+            tags_rejected: rejected,
+            unknown_tags: unknown,
+            residual_rms_px: (fit.sum_sq_px / fit.n_corners.max(1) as f64).sqrt(),
+        })
+    }
+
+    /// Camera-frame point of a map point for the planar pose, with `d p_c / d(x, y, yaw)`.
+    fn camera_point(&self, pose: &Se2, p: &Point3<f64>) -> (Vector3<f64>, Matrix3<f64>) {
+        let (s, c) = pose.theta.sin_cos();
+        let dx = p.x - pose.x;
+        let dy = p.y - pose.y;
+        let pb = Vector3::new(c * dx + s * dy, -s * dx + c * dy, p.z);
+        let pc = self.camera_from_base_r * pb + self.camera_from_base_t;
+        let dpb = Matrix3::new(-c, -s, pb.y, s, -c, -pb.x, 0.0, 0.0, 0.0);
+        (pc, self.camera_from_base_r * dpb)
+    }
+
+    /// Unweighted chi-square of one tag's corners at a pose (infinite if not projectable).
+    fn tag_chi2(&self, pose: &Se2, o: &TagObs, sigma: f64) -> f64 {
+        let mut c = 0.0;
+        for (p, z) in o.corners_map.iter().zip(&o.pixels) {
+            let (pc, _) = self.camera_point(pose, p);
+            match project_with_jacobian(&self.camera, &pc) {
+                Some((px, _)) => c += (px - z).norm_squared(),
+                None => return f64::INFINITY,
+            }
+        }
+        c / (sigma * sigma)
+    }
+
+    /// Robust cost, normal equations and per-tag chi-square at a pose.
+    #[allow(clippy::type_complexity)]
+    fn linearize(
+        &self,
+        obs: &[TagObs],
+        active: &[bool],
+        pose: &Se2,
+    ) -> Option<(f64, Matrix3<f64>, Vector3<f64>, Vec<f64>, f64, usize)> {
+        let sigma = self.config.pixel_sigma;
+        let k = self.config.huber_k;
+        let mut cost = 0.0;
+        let mut h = Matrix3::zeros();
+        let mut g = Vector3::zeros();
+        let mut chi2 = vec![0.0; obs.len()];
+        let mut sum_sq = 0.0;
+        let mut n = 0;
+        for (i, o) in obs.iter().enumerate() {
+            for (p, z) in o.corners_map.iter().zip(&o.pixels) {
+                let (pc, dpc) = self.camera_point(pose, p);
+                let (px, dpx) = project_with_jacobian(&self.camera, &pc)?;
+                let r = px - z;
+                let r2 = r.norm_squared();
+                chi2[i] += r2 / (sigma * sigma);
+                if !active[i] {
+                    continue;
+                }
+                sum_sq += r2;
+                n += 1;
+                let s = r2.sqrt() / sigma;
+                let (rho, w) = if s <= k {
+                    (s * s, 1.0)
+                } else {
+                    (2.0 * k * s - k * k, k / s)
+                };
+                cost += rho;
+                let j = dpx * dpc; // 2x3
+                let wj = w / (sigma * sigma);
+                h += j.transpose() * j * wj;
+                g += j.transpose() * r * wj;
+            }
+        }
+        Some((cost, h, g, chi2, sum_sq, n))
+    }
+
+    fn solve_planar(&self, obs: &[TagObs], active: &[bool], start: Se2) -> Option<PlanarFit> {
+        let mut pose = start;
+        let (mut cost, mut h, mut g, mut chi2, mut sum_sq, mut n) =
+            self.linearize(obs, active, &pose)?;
+        let mut lambda = 1e-6;
+        for _ in 0..self.config.max_iterations {
+            let mut accepted = false;
+            let mut converged = false;
+            while lambda < 1e10 {
+                let mut a = h;
+                for d in 0..3 {
+                    a[(d, d)] += lambda * h[(d, d)].max(1e-12);
+                }
+                let Some(delta) = a.cholesky().map(|c| -c.solve(&g)) else {
+                    lambda *= 10.0;
+                    continue;
+                };
+                let cand = Se2::new(pose.x + delta.x, pose.y + delta.y, pose.theta + delta.z);
+                if let Some(lin) = self.linearize(obs, active, &cand) {
+                    if lin.0 <= cost {
+                        converged = delta.norm() < 1e-10 || cost - lin.0 <= 1e-14 * cost;
+                        pose = cand;
+                        (cost, h, g, chi2, sum_sq, n) = lin;
+                        lambda = (lambda * 0.1).max(1e-12);
+                        accepted = true;
+                        break;
+                    }
+                }
+                lambda *= 10.0;
+            }
+            if !accepted || converged {
+                break;
+            }
+        }
+        let _ = cost;
+        Some(PlanarFit {
+            pose,
+            info: h,
+            chi2,
+            sum_sq_px: sum_sq,
+            n_corners: n,
+        })
+    }
+
+    fn covariance(&self, obs: &[TagObs], active: &[bool], fit: &PlanarFit) -> Option<Matrix3<f64>> {
+        let cov = fit.info.cholesky()?.inverse();
+        if !obs
+            .iter()
+            .zip(active)
+            .any(|(o, a)| *a && o.position_sigma.is_some_and(|s| s > 0.0))
+        {
+            return Some(cov);
+        }
+        let sigma = self.config.pixel_sigma;
+        let k = self.config.huber_k;
+        let mut extra = Matrix3::zeros();
+        for (o, _) in obs
+            .iter()
+            .zip(active)
+            .filter(|(o, a)| **a && o.position_sigma.is_some())
+        {
+            let ps = o.position_sigma.unwrap_or(0.0);
+            // J_k^T W_k (d r_k / d t_k): 3x3. d p_c / d P_map = R_cb Rz(-yaw).
+            let (s, c) = fit.pose.theta.sin_cos();
+            let rz = Matrix3::new(c, s, 0.0, -s, c, 0.0, 0.0, 0.0, 1.0);
+            let dpc_dpm = self.camera_from_base_r * rz;
+            let mut m = Matrix3::zeros();
+            for (p, z) in o.corners_map.iter().zip(&o.pixels) {
+                let (pc, dpc) = self.camera_point(&fit.pose, p);
+                let (px, dpx): (Point2<f64>, Matrix2x3<f64>) =
+                    project_with_jacobian(&self.camera, &pc)?;
+                let sres = (px - z).norm() / sigma;
+                let w = if sres <= k { 1.0 } else { k / sres };
+                let j = dpx * dpc;
+                let jm = dpx * dpc_dpm;
+                m += j.transpose() * jm * (w / (sigma * sigma));
+            }
+            let sk = cov * m;
+            extra += sk * sk.transpose() * (ps * ps);
+        }
+        Some(cov + extra)
+    }
+}

@@ -1,1 +1,518 @@
-//! (being written)
+//! One tag's pose `camera_from_tag` from its four detected corners.
+//!
+//! ## Frames
+//! The result is in tagnav's tag frame (crate docs of `tagnav-core`): origin at the centre of
+//! the black border square, **x right, y up, z out of the printed face**. AprilTag 3's own
+//! `estimate_tag_pose` uses x right, y down, z into the tag; the two differ by a half turn
+//! about x, `tagnav_from_apriltag3 = Rx(pi)`, see [`TagPoseSolution::camera_from_tag_apriltag3`].
+//!
+//! ## Method
+//! 1. Undistort the corners to normalized coordinates `n_i = (X/Z, Y/Z)` with the camera's
+//!    plumb_bob model.
+//! 2. Homography `H` from the tag plane (metres, `z = 0`) to normalized coordinates by the
+//!    4-point DLT with `h33 = 1` (exact for 4 points).
+//! 3. Infinitesimal plane-based pose estimation (IPPE, Collins & Bartoli, IJCV 2014, sec. 4):
+//!    with `v = (h13, h23)` the image of the tag centre and `J` the 2x2 Jacobian of the
+//!    homography there, `Rv` rotates the optical axis onto the ray through `v`,
+//!    `B = [I2 | -v] Rv[:, 0..2]`, `A = B^-1 J`, `gamma` = largest singular value of `A`,
+//!    `R22 = A / gamma`, `b = (sqrt(1 - |R22 e1|^2), +-sqrt(1 - |R22 e2|^2))` (sign of
+//!    `-(R22^T R22)_12`), `[c; a] = [R22 e1; b1] x [R22 e2; b2]`, and the two rotations are
+//!    `R1 = Rv [[R22, c], [b^T, a]]`, `R2 = Rv [[R22, -c], [-b^T, a]]` (the planar ambiguity).
+//!    The translation of each follows linearly: `(R P_i + t)_x - u_i (R P_i + t)_z = 0`,
+//!    `(R P_i + t)_y - v_i (R P_i + t)_z = 0`, least squares over the four corners.
+//! 4. Each solution is refined by Levenberg-Marquardt on SE(3) over the distorted pixel
+//!    residuals `r_i = pi(T P_i) - z_i`, with the left perturbation `T <- exp(xi) T` and the
+//!    analytic Jacobian `dr/dxi = K D(n) dn/dP [I | -[P]x]` (`D` the distortion Jacobian,
+//!    `dn/dP = [[1/Z, 0, -X/Z^2], [0, 1/Z, -Y/Z^2]]`).
+//! 5. The solution with the lower reprojection error is `best`; its covariance is
+//!    `(J^T J)^-1 sigma_px^2` over `xi = (rho, phi)` of the left perturbation (camera frame).
+
+use crate::{EstimationError, Result};
+use nalgebra::{
+    Matrix2, Matrix2x3, Matrix3, Matrix6, Point2, Point3, SMatrix, SVector, Vector2, Vector3,
+    Vector6,
+};
+use tagnav_core::geometry::skew;
+use tagnav_core::tag_map::tag_corners;
+use tagnav_core::{CameraModel, Detection, Se3, So3};
+
+/// Iteration cap of the Levenberg-Marquardt refinement (it converges in 3-6 from IPPE).
+const LM_MAX_ITERATIONS: usize = 30;
+/// Initial LM damping (relative to the diagonal of `J^T J`): small, IPPE starts close.
+const LM_INITIAL_LAMBDA: f64 = 1e-4;
+/// Stop when a step changes the pose by less than this (tangent norm).
+const LM_STEP_TOLERANCE: f64 = 1e-12;
+/// Two refined solutions closer than this (rad and relative translation) are the same one.
+const SAME_SOLUTION_TOLERANCE: f64 = 1e-7;
+/// Points closer to the camera plane than this (m) cannot be projected.
+const MIN_DEPTH: f64 = 1e-6;
+
+/// One solution of the planar ambiguity.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TagPoseSolution {
+    /// Pose of the tag (tagnav's tag frame: z out of the face) in the camera optical frame.
+    pub camera_from_tag: Se3,
+    /// RMS distance between the detected corners and the corners this pose projects (px).
+    pub reprojection_rms_px: f64,
+}
+
+impl TagPoseSolution {
+    /// The same pose in AprilTag 3's tag frame (x right, y down, z into the tag), i.e. what
+    /// `estimate_tag_pose` of the C library reports: `camera_from_tag * Rx(pi)`.
+    pub fn camera_from_tag_apriltag3(&self) -> Se3 {
+        self.camera_from_tag * tagnav_from_apriltag3()
+    }
+}
+
+/// The rotation between tagnav's tag frame and AprilTag 3's: a half turn about x
+/// (`y -> -y`, `z -> -z`). Maps AprilTag 3 tag coordinates into tagnav tag coordinates.
+pub fn tagnav_from_apriltag3() -> Se3 {
+    Se3::new(
+        So3::from_matrix(&Matrix3::new(1.0, 0.0, 0.0, 0.0, -1.0, 0.0, 0.0, 0.0, -1.0)),
+        Vector3::zeros(),
+    )
+}
+
+/// A tag's pose: the better solution of the planar ambiguity, the other one, and the
+/// covariance of the better one.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TagPose {
+    /// The solution with the lower reprojection error (what AprilTag 3 returns).
+    pub best: TagPoseSolution,
+    /// The other solution of the ambiguity; `None` when both refine to the same pose.
+    pub alternative: Option<TagPoseSolution>,
+    /// Covariance of `best` over the left-perturbation tangent `(rho, phi)` in the camera
+    /// frame: `camera_from_tag = exp(xi) * best.camera_from_tag`, `xi ~ N(0, covariance)`.
+    pub covariance: Matrix6<f64>,
+}
+
+impl TagPose {
+    /// Both solutions, best first.
+    pub fn solutions(&self) -> impl Iterator<Item = &TagPoseSolution> {
+        std::iter::once(&self.best).chain(self.alternative.iter())
+    }
+}
+
+/// Estimates a tag's `camera_from_tag` from a detection's corners.
+///
+/// `tag_size` is the black border edge (m), `pixel_sigma` the standard deviation of the
+/// corner noise along each image axis (px), used for the covariance.
+///
+/// Errors: non-finite corners, `tag_size` or `pixel_sigma` not positive, corners that
+/// cannot be undistorted, degenerate (collinear) corners, singular normal equations.
+pub fn estimate_tag_pose(
+    detection: &Detection,
+    tag_size: f64,
+    camera: &CameraModel,
+    pixel_sigma: f64,
+) -> Result<TagPose> {
+    estimate_tag_pose_from_corners(&detection.corners, tag_size, camera, pixel_sigma)
+}
+
+/// [`estimate_tag_pose`] from the four corners alone (detection order: the tag's
+/// bottom-left, bottom-right, top-right, top-left).
+pub fn estimate_tag_pose_from_corners(
+    corners: &[Point2<f64>; 4],
+    tag_size: f64,
+    camera: &CameraModel,
+    pixel_sigma: f64,
+) -> Result<TagPose> {
+    if !(tag_size.is_finite() && tag_size > 0.0) {
+        return Err(EstimationError::InvalidConfig {
+            name: "tag_size",
+            value: tag_size,
+            reason: "must be positive and finite",
+        });
+    }
+    if !(pixel_sigma.is_finite() && pixel_sigma > 0.0) {
+        return Err(EstimationError::InvalidConfig {
+            name: "pixel_sigma",
+            value: pixel_sigma,
+            reason: "must be positive and finite",
+        });
+    }
+    if corners
+        .iter()
+        .any(|c| !(c.x.is_finite() && c.y.is_finite()))
+    {
+        return Err(EstimationError::NonFinite { what: "tag corner" });
+    }
+    let model = tag_corners(tag_size);
+    let mut normalized = [Vector2::zeros(); 4];
+    for (n, c) in normalized.iter_mut().zip(corners) {
+        *n = camera
+            .pixel_to_normalized(c)
+            .ok_or(EstimationError::Numerical {
+                context: "undistorting a tag corner",
+            })?;
+    }
+    let h = homography_from_square(&normalized, tag_size)?;
+    let (r1, r2) = ippe_rotations(&h)?;
+    let mut sols = Vec::with_capacity(2);
+    for r in [r1, r2] {
+        let t = translation_given_rotation(&r, &model, &normalized)?;
+        let start = Se3::from_rt(&r, &t);
+        if let Ok(refined) = refine_pose(&start, &model, corners, camera) {
+            sols.push(refined);
+        }
+    }
+    sols.sort_by(|a, b| a.rms.total_cmp(&b.rms));
+    let mut it = sols.into_iter();
+    let best = it.next().ok_or(EstimationError::Numerical {
+        context: "refining the tag pose",
+    })?;
+    let alternative = it
+        .next()
+        .filter(|alt| !same_pose(&alt.pose, &best.pose))
+        .map(|alt| TagPoseSolution {
+            camera_from_tag: alt.pose,
+            reprojection_rms_px: alt.rms,
+        });
+    let info = best.jtj;
+    let covariance = info
+        .cholesky()
+        .map(|c| c.inverse() * (pixel_sigma * pixel_sigma))
+        .ok_or(EstimationError::Numerical {
+            context: "inverting the tag pose information matrix",
+        })?;
+    Ok(TagPose {
+        best: TagPoseSolution {
+            camera_from_tag: best.pose,
+            reprojection_rms_px: best.rms,
+        },
+        alternative,
+        covariance,
+    })
+}
+
+fn same_pose(a: &Se3, b: &Se3) -> bool {
+    let scale = a.translation.norm().max(1e-9);
+    (a.rotation.inverse() * b.rotation).angle() < SAME_SOLUTION_TOLERANCE
+        && (a.translation - b.translation).norm() < SAME_SOLUTION_TOLERANCE * scale
+}
+
+/// Homography mapping tag-plane points (metres, corners of [`tag_corners`]) to the given
+/// normalized image points, scaled so that `h33 = 1`.
+fn homography_from_square(n: &[Vector2<f64>; 4], tag_size: f64) -> Result<Matrix3<f64>> {
+    // Solve on the unit square (+-1) for conditioning, then rescale to metres.
+    let unit = [(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)];
+    let mut a = SMatrix::<f64, 8, 8>::zeros();
+    let mut b = SVector::<f64, 8>::zeros();
+    for (i, (&(x, y), p)) in unit.iter().zip(n).enumerate() {
+        let (u, v) = (p.x, p.y);
+        let r = 2 * i;
+        a.set_row(
+            r,
+            &SMatrix::<f64, 1, 8>::from_row_slice(&[x, y, 1.0, 0.0, 0.0, 0.0, -u * x, -u * y]),
+        );
+        b[r] = u;
+        a.set_row(
+            r + 1,
+            &SMatrix::<f64, 1, 8>::from_row_slice(&[0.0, 0.0, 0.0, x, y, 1.0, -v * x, -v * y]),
+        );
+        b[r + 1] = v;
+    }
+    let sol = a.lu().solve(&b).ok_or(EstimationError::Numerical {
+        context: "tag homography (degenerate corners)",
+    })?;
+    let k = 2.0 / tag_size;
+    let h = Matrix3::new(
+        sol[0] * k,
+        sol[1] * k,
+        sol[2],
+        sol[3] * k,
+        sol[4] * k,
+        sol[5],
+        sol[6] * k,
+        sol[7] * k,
+        1.0,
+    );
+    if h.iter().any(|v| !v.is_finite()) {
+        return Err(EstimationError::Numerical {
+            context: "tag homography (degenerate corners)",
+        });
+    }
+    Ok(h)
+}
+
+/// The two IPPE rotations `camera_from_tag` for a plane-to-normalized-image homography with
+/// `h33 = 1` (tag centre at the plane origin).
+fn ippe_rotations(h: &Matrix3<f64>) -> Result<(Matrix3<f64>, Matrix3<f64>)> {
+    let v = Vector2::new(h[(0, 2)], h[(1, 2)]);
+    // Jacobian of the homography at the origin.
+    let j = Matrix2::new(
+        h[(0, 0)] - h[(2, 0)] * v.x,
+        h[(0, 1)] - h[(2, 1)] * v.x,
+        h[(1, 0)] - h[(2, 0)] * v.y,
+        h[(1, 1)] - h[(2, 1)] * v.y,
+    );
+    // Rv: rotation taking the optical axis onto the ray through v.
+    let t = v.norm();
+    let rv = if t < 1e-12 {
+        Matrix3::identity()
+    } else {
+        let s = (1.0 + t * t).sqrt();
+        let cos_th = 1.0 / s;
+        let sin_th = (1.0 - 1.0 / (s * s)).max(0.0).sqrt();
+        let k = Matrix3::new(0.0, 0.0, v.x, 0.0, 0.0, v.y, -v.x, -v.y, 0.0) / t;
+        Matrix3::identity() + k * sin_th + k * k * (1.0 - cos_th)
+    };
+    let b = Matrix2::new(
+        rv[(0, 0)] - v.x * rv[(2, 0)],
+        rv[(0, 1)] - v.x * rv[(2, 1)],
+        rv[(1, 0)] - v.y * rv[(2, 0)],
+        rv[(1, 1)] - v.y * rv[(2, 1)],
+    );
+    let binv = b.try_inverse().ok_or(EstimationError::Numerical {
+        context: "IPPE (tag plane through the camera centre)",
+    })?;
+    let a = binv * j;
+    let aat = a * a.transpose();
+    let gamma = (0.5
+        * (aat[(0, 0)]
+            + aat[(1, 1)]
+            + ((aat[(0, 0)] - aat[(1, 1)]).powi(2) + 4.0 * aat[(0, 1)].powi(2)).sqrt()))
+    .sqrt();
+    if !(gamma.is_finite() && gamma > 1e-15) {
+        return Err(EstimationError::Numerical {
+            context: "IPPE (degenerate homography Jacobian)",
+        });
+    }
+    let r22 = a / gamma;
+    let hh = Matrix2::identity() - r22.transpose() * r22;
+    let mut bvec = Vector2::new(hh[(0, 0)].max(0.0).sqrt(), hh[(1, 1)].max(0.0).sqrt());
+    if hh[(0, 1)] < 0.0 {
+        bvec.y = -bvec.y;
+    }
+    let d = Vector3::new(r22[(0, 0)], r22[(1, 0)], bvec.x).cross(&Vector3::new(
+        r22[(0, 1)],
+        r22[(1, 1)],
+        bvec.y,
+    ));
+    let (c, a3) = (Vector2::new(d.x, d.y), d.z);
+    let m1 = Matrix3::new(
+        r22[(0, 0)],
+        r22[(0, 1)],
+        c.x,
+        r22[(1, 0)],
+        r22[(1, 1)],
+        c.y,
+        bvec.x,
+        bvec.y,
+        a3,
+    );
+    let m2 = Matrix3::new(
+        r22[(0, 0)],
+        r22[(0, 1)],
+        -c.x,
+        r22[(1, 0)],
+        r22[(1, 1)],
+        -c.y,
+        -bvec.x,
+        -bvec.y,
+        a3,
+    );
+    Ok((rv * m1, rv * m2))
+}
+
+/// Least-squares translation for a known rotation (linear in `t`).
+fn translation_given_rotation(
+    r: &Matrix3<f64>,
+    model: &[Point3<f64>; 4],
+    n: &[Vector2<f64>; 4],
+) -> Result<Vector3<f64>> {
+    let mut ata = Matrix3::zeros();
+    let mut atb = Vector3::zeros();
+    for (p, q) in model.iter().zip(n) {
+        let rp = r * p.coords;
+        for (row, rhs) in [
+            (Vector3::new(1.0, 0.0, -q.x), q.x * rp.z - rp.x),
+            (Vector3::new(0.0, 1.0, -q.y), q.y * rp.z - rp.y),
+        ] {
+            ata += row * row.transpose();
+            atb += row * rhs;
+        }
+    }
+    ata.try_inverse()
+        .map(|inv| inv * atb)
+        .ok_or(EstimationError::Numerical {
+            context: "tag translation",
+        })
+}
+
+/// Projects a camera-frame point to a distorted pixel with the 2x3 Jacobian
+/// `d pixel / d point`. `None` behind (or at) the camera plane.
+pub(crate) fn project_with_jacobian(
+    camera: &CameraModel,
+    p: &Vector3<f64>,
+) -> Option<(Point2<f64>, Matrix2x3<f64>)> {
+    if p.z <= MIN_DEPTH {
+        return None;
+    }
+    let iz = 1.0 / p.z;
+    let n = Vector2::new(p.x * iz, p.y * iz);
+    let dn_dp = Matrix2x3::new(iz, 0.0, -n.x * iz, 0.0, iz, -n.y * iz);
+    let (pix, dd) = if camera.distortion.is_zero() {
+        (n, Matrix2::identity())
+    } else {
+        (
+            camera.distortion.distort(&n),
+            camera.distortion.jacobian(&n),
+        )
+    };
+    let k = Matrix2::new(camera.fx, 0.0, 0.0, camera.fy);
+    let px = Point2::new(camera.fx * pix.x + camera.cx, camera.fy * pix.y + camera.cy);
+    Some((px, k * dd * dn_dp))
+}
+
+struct Refined {
+    pose: Se3,
+    rms: f64,
+    jtj: Matrix6<f64>,
+}
+
+/// Residuals (8), Jacobian (8x6, left perturbation) and cost of a pose.
+fn linearize(
+    pose: &Se3,
+    model: &[Point3<f64>; 4],
+    obs: &[Point2<f64>; 4],
+    camera: &CameraModel,
+) -> Option<(SMatrix<f64, 8, 6>, SVector<f64, 8>)> {
+    let mut jac = SMatrix::<f64, 8, 6>::zeros();
+    let mut res = SVector::<f64, 8>::zeros();
+    for (i, (p, z)) in model.iter().zip(obs).enumerate() {
+        let pc = pose.transform_point(p).coords;
+        let (px, dpx) = project_with_jacobian(camera, &pc)?;
+        res[2 * i] = px.x - z.x;
+        res[2 * i + 1] = px.y - z.y;
+        let mut dp = SMatrix::<f64, 3, 6>::zeros();
+        dp.fixed_view_mut::<3, 3>(0, 0)
+            .copy_from(&Matrix3::identity());
+        dp.fixed_view_mut::<3, 3>(0, 3).copy_from(&(-skew(&pc)));
+        jac.fixed_view_mut::<2, 6>(2 * i, 0).copy_from(&(dpx * dp));
+    }
+    Some((jac, res))
+}
+
+fn cost_of(pose: &Se3, model: &[Point3<f64>; 4], obs: &[Point2<f64>; 4], cam: &CameraModel) -> f64 {
+    let mut c = 0.0;
+    for (p, z) in model.iter().zip(obs) {
+        match cam.project(&pose.transform_point(p)) {
+            Some(px) if pose.transform_point(p).z > MIN_DEPTH => c += (px - z).norm_squared(),
+            _ => return f64::INFINITY,
+        }
+    }
+    c
+}
+
+/// Levenberg-Marquardt on SE(3) over the four corners' pixel residuals.
+fn refine_pose(
+    start: &Se3,
+    model: &[Point3<f64>; 4],
+    obs: &[Point2<f64>; 4],
+    camera: &CameraModel,
+) -> Result<Refined> {
+    let fail = EstimationError::Numerical {
+        context: "tag pose refinement",
+    };
+    let mut pose = *start;
+    let mut cost = cost_of(&pose, model, obs, camera);
+    if !cost.is_finite() {
+        return Err(fail);
+    }
+    let mut lambda = LM_INITIAL_LAMBDA;
+    for _ in 0..LM_MAX_ITERATIONS {
+        let (jac, res) = linearize(&pose, model, obs, camera).ok_or(fail.clone())?;
+        let jtj = jac.transpose() * jac;
+        let g = jac.transpose() * res;
+        let mut improved = false;
+        let mut small_step = false;
+        while lambda < 1e12 {
+            let mut a = jtj;
+            for k in 0..6 {
+                a[(k, k)] += lambda * jtj[(k, k)].max(1e-12);
+            }
+            let Some(delta) = a.cholesky().map(|c| -c.solve(&g)) else {
+                lambda *= 10.0;
+                continue;
+            };
+            let cand = Se3::exp(&Vector6::from(delta)) * pose;
+            let c = cost_of(&cand, model, obs, camera);
+            if c <= cost {
+                small_step = delta.norm() < LM_STEP_TOLERANCE || cost - c <= 1e-15 * cost;
+                pose = cand;
+                cost = c;
+                lambda = (lambda * 0.1).max(1e-12);
+                improved = true;
+                break;
+            }
+            lambda *= 10.0;
+        }
+        if !improved || small_step {
+            break;
+        }
+    }
+    let (jac, _) = linearize(&pose, model, obs, camera).ok_or(fail)?;
+    Ok(Refined {
+        pose,
+        rms: (cost / 4.0).sqrt(),
+        jtj: jac.transpose() * jac,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn project_corners(cam: &CameraModel, camera_from_tag: &Se3, size: f64) -> [Point2<f64>; 4] {
+        tag_corners(size).map(|p| cam.project(&camera_from_tag.transform_point(&p)).unwrap())
+    }
+
+    #[test]
+    fn exact_corners_give_the_true_pose() {
+        let cam = CameraModel::d435_640x480();
+        let truth = Se3::new(
+            So3::from_rpy(std::f64::consts::PI + 0.3, 0.4, 0.1),
+            Vector3::new(0.1, -0.05, 1.2),
+        );
+        let corners = project_corners(&cam, &truth, 0.14);
+        let tp = estimate_tag_pose_from_corners(&corners, 0.14, &cam, 0.5).unwrap();
+        let b = tp.best.camera_from_tag;
+        assert!((b.translation - truth.translation).norm() < 1e-9);
+        assert!((b.rotation.inverse() * truth.rotation).angle() < 1e-9);
+        assert!(tp.best.reprojection_rms_px < 1e-8);
+        let alt = tp.alternative.unwrap();
+        assert!(alt.reprojection_rms_px > tp.best.reprojection_rms_px);
+    }
+
+    #[test]
+    fn jacobian_matches_finite_differences() {
+        let cam = CameraModel {
+            distortion: tagnav_core::Distortion {
+                k1: -0.2,
+                k2: 0.05,
+                p1: 0.001,
+                p2: -0.002,
+                k3: 0.0,
+            },
+            ..CameraModel::d435_640x480()
+        };
+        let pose = Se3::from_xyz_rpy(0.2, -0.1, 1.5, 2.9, 0.3, -0.2);
+        let model = tag_corners(0.2);
+        let obs = [Point2::origin(); 4];
+        let (jac, res) = linearize(&pose, &model, &obs, &cam).unwrap();
+        let h = 1e-6;
+        for k in 0..6 {
+            let mut d = Vector6::zeros();
+            d[k] = h;
+            let (_, rp) = linearize(&(Se3::exp(&d) * pose), &model, &obs, &cam).unwrap();
+            let (_, rm) = linearize(&(Se3::exp(&-d) * pose), &model, &obs, &cam).unwrap();
+            let fd = (rp - rm) / (2.0 * h);
+            assert!(
+                (fd - jac.column(k)).norm() < 1e-4 * (1.0 + fd.norm()),
+                "{k}"
+            );
+        }
+        assert!(res.iter().all(|v| v.is_finite()));
+    }
+}
