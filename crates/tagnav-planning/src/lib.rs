@@ -4,9 +4,19 @@
 //! Bug-0 (as the thesis describes it), Bug-1 and Bug-2 (Lumelsky and Stepanov) and the
 //! Dynamic Window Approach (Fox, Burgard and Thrun 1997; thesis eq. 2.7-2.12).
 
+pub mod boundary;
+pub mod bug;
+pub mod dwa;
 pub mod error;
+pub mod grid;
+pub mod shape;
 
+pub use boundary::{Side, WallFollower};
+pub use bug::{Bug0, Bug1, Bug2, BugConfig, TurnRule};
+pub use dwa::{is_admissible, Candidate, Dwa, DwaChoice, DwaConfig};
 pub use error::PlanningError;
+pub use grid::OccupancyGrid;
+pub use shape::Shape;
 
 use nalgebra::Point2;
 use tagnav_core::{Belief, Footprint, LaserScan, MotionLimits, VelocityCommand};
@@ -31,8 +41,15 @@ pub fn planner_by_name(
     limits: MotionLimits,
     footprint: Footprint,
 ) -> Result<Box<dyn Planner>, PlanningError> {
-    let _ = (limits, footprint);
-    Err(PlanningError::UnknownPlanner {
-        name: name.to_string(),
+    Ok(match name {
+        "bug0" => Box::new(Bug0::new(BugConfig::new(limits, footprint))?),
+        "bug1" => Box::new(Bug1::new(BugConfig::new(limits, footprint))?),
+        "bug2" => Box::new(Bug2::new(BugConfig::new(limits, footprint))?),
+        "dwa" => Box::new(Dwa::new(DwaConfig::new(limits, footprint))?),
+        _ => {
+            return Err(PlanningError::UnknownPlanner {
+                name: name.to_string(),
+            })
+        }
     })
 }
