@@ -1,2 +1,3 @@
-//! Benchmark (being written).
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+//! Rendering benchmark (being written).
 fn main() {}

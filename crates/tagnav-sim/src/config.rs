@@ -1,0 +1,416 @@
+//! Simulator configuration: seed, camera, sensor rates and noise, faults.
+
+use crate::SimError;
+use std::fmt;
+use std::str::FromStr;
+use tagnav_core::{CameraModel, Se2};
+
+/// Physics rate (Hz): 150 Hz divides both the 30 Hz camera and the 5 Hz laser.
+pub const DEFAULT_PHYSICS_HZ: f64 = 150.0;
+/// Camera rate (Hz) of the thesis's D435 stream.
+pub const DEFAULT_CAMERA_HZ: f64 = 30.0;
+/// LDS-01 scan rate (Hz).
+pub const DEFAULT_LASER_HZ: f64 = 5.0;
+
+/// How camera frames are made.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum CameraKind {
+    /// Ray-traced 8-bit gray images for the real detector (the default pipeline).
+    #[default]
+    Rendered,
+    /// No image: the projected corners of the visible tags plus Gaussian pixel noise, as
+    /// `CameraFrame::detections` (fast; for planner work).
+    Geometric,
+}
+
+impl CameraKind {
+    /// "rendered" or "geometric".
+    pub fn name(&self) -> &'static str {
+        match self {
+            CameraKind::Rendered => "rendered",
+            CameraKind::Geometric => "geometric",
+        }
+    }
+}
+
+impl FromStr for CameraKind {
+    type Err = SimError;
+    fn from_str(s: &str) -> Result<Self, SimError> {
+        match s {
+            "rendered" => Ok(CameraKind::Rendered),
+            "geometric" => Ok(CameraKind::Geometric),
+            _ => Err(SimError::InvalidConfig {
+                name: "camera",
+                value: f64::NAN,
+                reason: "camera kind must be 'rendered' or 'geometric'",
+            }),
+        }
+    }
+}
+
+/// Faults for the reliability tests, switched on by kebab-case name. Their timing and
+/// strength are in [`FaultParams`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Fault {
+    /// `moved-tag`: one tag's true pose differs from `World::tag_map()` (it was knocked
+    /// along its wall and twisted after the survey): the renderer draws it at the moved
+    /// pose, the map still says the old one.
+    MovedTag,
+    /// `false-tags`: now and then a frame carries spurious detections of mapped ids at
+    /// plausible but wrong places (quadrilaterals of a plausible size somewhere in the
+    /// image), in `CameraFrame::detections`.
+    FalseTags,
+    /// `camera-dropout`: no frames at all during a span.
+    CameraDropout,
+    /// `wheel-slip`: during a span one wheel slips hard: its encoder counts more than the
+    /// ground it covers.
+    WheelSlip,
+    /// `kidnap`: mid-run the robot is lifted and set down elsewhere; the encoders see
+    /// nothing.
+    Kidnap,
+    /// `blur`: strong motion blur: a long exposure and camera shake on every frame.
+    Blur,
+}
+
+impl Fault {
+    /// Every fault.
+    pub const ALL: [Fault; 6] = [
+        Fault::MovedTag,
+        Fault::FalseTags,
+        Fault::CameraDropout,
+        Fault::WheelSlip,
+        Fault::Kidnap,
+        Fault::Blur,
+    ];
+    /// The kebab-case name.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Fault::MovedTag => "moved-tag",
+            Fault::FalseTags => "false-tags",
+            Fault::CameraDropout => "camera-dropout",
+            Fault::WheelSlip => "wheel-slip",
+            Fault::Kidnap => "kidnap",
+            Fault::Blur => "blur",
+        }
+    }
+}
+
+impl fmt::Display for Fault {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl FromStr for Fault {
+    type Err = SimError;
+    fn from_str(s: &str) -> Result<Self, SimError> {
+        Fault::ALL
+            .iter()
+            .copied()
+            .find(|f| f.name() == s)
+            .ok_or_else(|| SimError::UnknownFault(s.to_string()))
+    }
+}
+
+/// When and how hard the faults strike (times in seconds of simulated time).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FaultParams {
+    /// `moved-tag`: index (file order) of the moved tag.
+    pub moved_tag_index: usize,
+    /// `moved-tag`: shift along its face (m).
+    pub moved_tag_shift: f64,
+    /// `moved-tag`: twist about its normal (rad).
+    pub moved_tag_twist: f64,
+    /// `false-tags`: probability that a frame carries a spurious detection.
+    pub false_tag_rate: f64,
+    /// `camera-dropout`: the span without frames `[start, end)`.
+    pub dropout: (f64, f64),
+    /// `wheel-slip`: the span of slip `[start, end)`.
+    pub slip: (f64, f64),
+    /// `wheel-slip`: extra fraction the slipping (left) wheel's encoder counts.
+    pub slip_fraction: f64,
+    /// `kidnap`: when the robot is carried away.
+    pub kidnap_time: f64,
+    /// `kidnap`: where to; `None` = the world's place "kidnap" if it has one, else the
+    /// start pose mirrored through the room's centre.
+    pub kidnap_to: Option<Se2>,
+    /// `blur`: exposure time (s) under the blur fault.
+    pub blur_exposure: f64,
+    /// `blur`: camera shake (rad/s, standard deviation of the extra yaw and pitch rate).
+    pub blur_shake: f64,
+}
+
+impl Default for FaultParams {
+    fn default() -> Self {
+        Self {
+            moved_tag_index: 0,
+            moved_tag_shift: 0.15,
+            moved_tag_twist: 0.15,
+            false_tag_rate: 0.1,
+            dropout: (10.0, 15.0),
+            slip: (8.0, 12.0),
+            slip_fraction: 0.5,
+            kidnap_time: 20.0,
+            kidnap_to: None,
+            blur_exposure: 0.033,
+            blur_shake: 0.6,
+        }
+    }
+}
+
+/// Wheel-encoder noise: per wheel, a scale error drawn once per run and a random walk in
+/// travelled distance, then quantized to ticks.
+///
+/// The encoder's distance increment over a true wheel travel `dd` is
+/// `dd (1 + scale) + N(0, walk^2 |dd|)`, so after a travel `L` a wheel's distance error has
+/// variance `scale_sigma^2 L^2 + walk^2 L`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct OdometryNoise {
+    /// Standard deviation of each wheel's scale error (fraction), drawn once per run.
+    pub scale_sigma: f64,
+    /// Random walk of each wheel's distance (m per sqrt(m) travelled).
+    pub walk: f64,
+}
+
+impl Default for OdometryNoise {
+    /// 0.5 % scale and 3 mm/sqrt(m): heading drifts a few degrees per 10 m, as a Kobuki on
+    /// a hard floor.
+    fn default() -> Self {
+        Self {
+            scale_sigma: 0.005,
+            walk: 0.003,
+        }
+    }
+}
+
+/// The rendered camera's sensor and exposure.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CameraSensor {
+    /// Exposure time (s) at nominal light; auto-exposure lengthens it in the dark up to
+    /// `max_exposure`, then raises the gain.
+    pub exposure: f64,
+    /// Longest exposure auto-exposure may pick (s).
+    pub max_exposure: f64,
+    /// Target mean level of auto-exposure (0..255).
+    pub target_level: f64,
+    /// Read noise (standard deviation, gray levels at unit gain).
+    pub read_noise: f64,
+    /// Shot noise: variance per gray level of signal (gray levels).
+    pub shot_noise: f64,
+    /// Sub-frames averaged for motion blur are chosen so consecutive ones move at most this
+    /// many pixels; streak blur is used instead (see the renderer).
+    pub blur: bool,
+    /// Supersampling grid (n x n) at geometric edges (silhouettes, the floor line).
+    pub edge_supersampling: u32,
+    /// Worker threads for rendering (0 = rayon's global pool, 1 = this thread only).
+    pub threads: usize,
+}
+
+impl Default for CameraSensor {
+    fn default() -> Self {
+        Self {
+            exposure: 0.008,
+            max_exposure: 0.030,
+            target_level: 115.0,
+            read_noise: 1.5,
+            shot_noise: 0.04,
+            blur: true,
+            edge_supersampling: 4,
+            threads: 0,
+        }
+    }
+}
+
+/// Laser noise (LDS-01: +-15 mm below 0.5 m, +-5 % beyond; treated as 2-sigma bounds of a
+/// Gaussian truncated at the bound).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LaserConfig {
+    /// Beams over 360 degrees.
+    pub beams: usize,
+    /// Shortest reported range (m).
+    pub range_min: f64,
+    /// Longest reported range (m).
+    pub range_max: f64,
+    /// Error bound below `near_limit` (m).
+    pub near_bound: f64,
+    /// Range below which `near_bound` applies (m).
+    pub near_limit: f64,
+    /// Relative error bound beyond `near_limit`.
+    pub far_bound: f64,
+    /// Probability that a beam returns nothing.
+    pub dropout: f64,
+    /// Scan rate (Hz).
+    pub hz: f64,
+}
+
+impl Default for LaserConfig {
+    fn default() -> Self {
+        Self {
+            beams: 360,
+            range_min: 0.12,
+            range_max: 3.5,
+            near_bound: 0.015,
+            near_limit: 0.5,
+            far_bound: 0.05,
+            dropout: 0.005,
+            hz: DEFAULT_LASER_HZ,
+        }
+    }
+}
+
+/// Everything the simulator is told besides the world.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SimConfig {
+    /// Seeds every random source (noise, faults, textures' per-run parts).
+    pub seed: u64,
+    /// Rendered images or geometric detections.
+    pub camera: CameraKind,
+    /// The camera's intrinsics; mounted at the robot's `base_from_camera`.
+    pub camera_model: CameraModel,
+    /// Frame rate (Hz); rounded to a whole number of physics steps.
+    pub camera_hz: f64,
+    /// Whether to produce laser scans.
+    pub laser: bool,
+    /// Faults switched on.
+    pub faults: Vec<Fault>,
+    /// Start pose; `None` = the world's place "start".
+    pub start: Option<Se2>,
+    /// Physics rate (Hz).
+    pub physics_hz: f64,
+    /// Laser model.
+    pub laser_config: LaserConfig,
+    /// Encoder noise.
+    pub odometry_noise: OdometryNoise,
+    /// Camera sensor.
+    pub sensor: CameraSensor,
+    /// Pixel noise of the geometric camera (px, standard deviation per corner coordinate).
+    pub geometric_pixel_sigma: f64,
+    /// Fault timing and strength.
+    pub fault_params: FaultParams,
+    /// Robot override; `None` = the world's robot.
+    pub robot: Option<String>,
+}
+
+impl Default for SimConfig {
+    fn default() -> Self {
+        Self {
+            seed: 1,
+            camera: CameraKind::Rendered,
+            camera_model: CameraModel::d435_640x480(),
+            camera_hz: DEFAULT_CAMERA_HZ,
+            laser: true,
+            faults: Vec::new(),
+            start: None,
+            physics_hz: DEFAULT_PHYSICS_HZ,
+            laser_config: LaserConfig::default(),
+            odometry_noise: OdometryNoise::default(),
+            sensor: CameraSensor::default(),
+            geometric_pixel_sigma: 0.3,
+            fault_params: FaultParams::default(),
+            robot: None,
+        }
+    }
+}
+
+impl SimConfig {
+    /// Whether a fault is on.
+    pub fn has(&self, fault: Fault) -> bool {
+        self.faults.contains(&fault)
+    }
+
+    /// Checks ranges once (called by `Simulator::new`).
+    pub fn validate(&self) -> Result<(), SimError> {
+        let bad = |name, value, reason| {
+            Err(SimError::InvalidConfig {
+                name,
+                value,
+                reason,
+            })
+        };
+        self.camera_model.validate()?;
+        if !(self.physics_hz.is_finite() && (10.0..=10_000.0).contains(&self.physics_hz)) {
+            return bad("physics_hz", self.physics_hz, "must be within 10..10000 Hz");
+        }
+        if !(self.camera_hz.is_finite()
+            && self.camera_hz > 0.0
+            && self.camera_hz <= self.physics_hz)
+        {
+            return bad(
+                "camera_hz",
+                self.camera_hz,
+                "must be positive and at most physics_hz",
+            );
+        }
+        let l = &self.laser_config;
+        if !(l.hz.is_finite() && l.hz > 0.0 && l.hz <= self.physics_hz) {
+            return bad(
+                "laser_config.hz",
+                l.hz,
+                "must be positive and at most physics_hz",
+            );
+        }
+        if l.beams == 0 || l.beams > 100_000 {
+            return bad(
+                "laser_config.beams",
+                l.beams as f64,
+                "must be within 1..100000",
+            );
+        }
+        if !(l.range_min >= 0.0 && l.range_max > l.range_min && l.range_max.is_finite()) {
+            return bad(
+                "laser_config.range_max",
+                l.range_max,
+                "must exceed range_min",
+            );
+        }
+        for (name, v) in [
+            ("laser_config.near_bound", l.near_bound),
+            ("laser_config.far_bound", l.far_bound),
+            ("laser_config.dropout", l.dropout),
+            (
+                "odometry_noise.scale_sigma",
+                self.odometry_noise.scale_sigma,
+            ),
+            ("odometry_noise.walk", self.odometry_noise.walk),
+            ("geometric_pixel_sigma", self.geometric_pixel_sigma),
+            ("sensor.read_noise", self.sensor.read_noise),
+            ("sensor.shot_noise", self.sensor.shot_noise),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return bad(name, v, "must be finite and non-negative");
+            }
+        }
+        let s = &self.sensor;
+        if !(s.exposure > 0.0 && s.max_exposure >= s.exposure && s.max_exposure < 1.0) {
+            return bad(
+                "sensor.exposure",
+                s.exposure,
+                "must be positive and at most max_exposure (< 1 s)",
+            );
+        }
+        if !(1..=16).contains(&s.edge_supersampling) {
+            return bad(
+                "sensor.edge_supersampling",
+                s.edge_supersampling as f64,
+                "must be within 1..16",
+            );
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn faults_parse_by_kebab_name() {
+        for f in Fault::ALL {
+            assert_eq!(f.name().parse::<Fault>(), Ok(f));
+        }
+        assert!(matches!(
+            "slip".parse::<Fault>(),
+            Err(SimError::UnknownFault(_))
+        ));
+    }
+}

@@ -1,0 +1,190 @@
+//! The geometric camera (no image): each visible tag's projected corners plus Gaussian
+//! pixel noise, as `Detection`s; and the spurious detections of the `false-tags` fault.
+//!
+//! A tag counts as visible when all four corners are in front of the camera and inside the
+//! image, its face turns toward the camera (cosine above [`MIN_FACING_COS`]), its border
+//! square spans at least [`MIN_SIDE_PX`] pixels, and no face lies between the camera and
+//! the tag's centre.
+
+use crate::geom::ray_segment;
+use crate::World;
+use nalgebra::{Matrix3, Point2, SMatrix, SVector, Vector2, Vector3};
+use tagnav_core::{CameraModel, Detection, MappedTag, Rng, Se3};
+
+/// Smallest border-square side (px) the geometric camera reports (about what the detector
+/// decodes on a sharp image).
+pub const MIN_SIDE_PX: f64 = 20.0;
+/// Tags seen more obliquely than about 75 degrees are not reported.
+pub const MIN_FACING_COS: f64 = 0.26;
+
+/// The true (noise-free) corners of `tag` seen from `map_from_camera`, if visible.
+pub fn visible_corners(
+    world: &World,
+    tag: &MappedTag,
+    camera: &CameraModel,
+    map_from_camera: &Se3,
+) -> Option<[Point2<f64>; 4]> {
+    let camera_from_map = map_from_camera.inverse();
+    let mut px = [Point2::origin(); 4];
+    for (k, c) in tag.corners_in_map().iter().enumerate() {
+        let pc = camera_from_map.transform_point(c);
+        if pc.z < 0.05 {
+            return None;
+        }
+        let p = camera.project(&pc)?;
+        if !(p.x >= 1.0
+            && p.y >= 1.0
+            && p.x <= camera.width as f64 - 1.0
+            && p.y <= camera.height as f64 - 1.0)
+        {
+            return None;
+        }
+        px[k] = p;
+    }
+    let centre = tag.map_from_tag.translation;
+    let cam = map_from_camera.translation;
+    let to_cam = cam - centre;
+    let normal = tag.map_from_tag.rotation.rotate(&Vector3::z());
+    if normal.dot(&to_cam) < MIN_FACING_COS * to_cam.norm() {
+        return None;
+    }
+    let side = (0..4)
+        .map(|k| (px[(k + 1) % 4] - px[k]).norm())
+        .fold(f64::INFINITY, f64::min);
+    if side < MIN_SIDE_PX {
+        return None;
+    }
+    // Occlusion: anything on the floor-plane line of sight short of the tag's face.
+    let o = Point2::new(cam.x, cam.y);
+    let d = Vector2::new(centre.x - cam.x, centre.y - cam.y);
+    let occluded = world.faces().iter().any(|f| {
+        ray_segment(&o, &d, &f.a, &f.b).is_some_and(|t| t < 1.0 - 0.03 / d.norm().max(0.03))
+    });
+    (!occluded).then_some(px)
+}
+
+/// Homography from tag coordinates (`(-1,-1)` bottom-left ... `(1,1)` top-right) to the
+/// four corners in detection order; `None` for degenerate corners.
+pub fn homography(corners: &[Point2<f64>; 4]) -> Option<Matrix3<f64>> {
+    let src = [(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)];
+    let mut a = SMatrix::<f64, 8, 8>::zeros();
+    let mut b = SVector::<f64, 8>::zeros();
+    for k in 0..4 {
+        let (x, y) = src[k];
+        let (u, v) = (corners[k].x, corners[k].y);
+        let r = 2 * k;
+        a.set_row(
+            r,
+            &nalgebra::RowSVector::<f64, 8>::from_row_slice(&[
+                x,
+                y,
+                1.0,
+                0.0,
+                0.0,
+                0.0,
+                -u * x,
+                -u * y,
+            ]),
+        );
+        a.set_row(
+            r + 1,
+            &nalgebra::RowSVector::<f64, 8>::from_row_slice(&[
+                0.0,
+                0.0,
+                0.0,
+                x,
+                y,
+                1.0,
+                -v * x,
+                -v * y,
+            ]),
+        );
+        b[r] = u;
+        b[r + 1] = v;
+    }
+    let h = a.lu().solve(&b)?;
+    Some(Matrix3::new(
+        h[0], h[1], h[2], h[3], h[4], h[5], h[6], h[7], 1.0,
+    ))
+}
+
+fn detection(
+    tag: &MappedTag,
+    corners: [Point2<f64>; 4],
+    margin: f32,
+    hamming: u32,
+) -> Option<Detection> {
+    let h = homography(&corners)?;
+    let c = h * Vector3::new(0.0, 0.0, 1.0);
+    if c.z.abs() < 1e-12 {
+        return None;
+    }
+    Some(Detection {
+        family: tag.family,
+        id: tag.id,
+        hamming,
+        decision_margin: margin,
+        corners,
+        center: Point2::new(c.x / c.z, c.y / c.z),
+        homography: h,
+    })
+}
+
+/// The geometric camera's detections from `map_from_camera`.
+pub fn detections(
+    world: &World,
+    tags: &[MappedTag],
+    camera: &CameraModel,
+    map_from_camera: &Se3,
+    pixel_sigma: f64,
+    rng: &mut Rng,
+) -> Vec<Detection> {
+    tags.iter()
+        .filter_map(|t| {
+            let c = visible_corners(world, t, camera, map_from_camera)?;
+            let noisy = c.map(|p| {
+                Point2::new(
+                    p.x + rng.gaussian(0.0, pixel_sigma),
+                    p.y + rng.gaussian(0.0, pixel_sigma),
+                )
+            });
+            detection(t, noisy, 80.0, 0)
+        })
+        .collect()
+}
+
+/// A spurious detection: a mapped id on a plausible quadrilateral somewhere in the image.
+pub fn false_detection(
+    tags: &[MappedTag],
+    camera: &CameraModel,
+    rng: &mut Rng,
+) -> Option<Detection> {
+    if tags.is_empty() {
+        return None;
+    }
+    let tag = &tags[rng.below(tags.len() as u64) as usize];
+    let side = rng.range(20.0, 90.0);
+    let (w, h) = (camera.width as f64, camera.height as f64);
+    let c = Point2::new(rng.range(side, w - side), rng.range(side, h - side));
+    let rot = rng.range(-0.5, 0.5);
+    let (s, co) = rot.sin_cos();
+    let src = [(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)];
+    let corners = src.map(|(x, y)| {
+        // Tag y is up, image y is down; a mild random keystone.
+        let (x, y) = (
+            x * (1.0 + 0.1 * rng.range(-1.0, 1.0)),
+            y * (1.0 + 0.1 * rng.range(-1.0, 1.0)),
+        );
+        let (u, v) = (
+            0.5 * side * (co * x - s * y),
+            -0.5 * side * (s * x + co * y),
+        );
+        Point2::new(c.x + u, c.y + v)
+    });
+    detection(
+        tag,
+        corners,
+        rng.range(15.0, 50.0) as f32,
+        rng.below(3) as u32,
+    )
+}
