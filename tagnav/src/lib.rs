@@ -12,3 +12,4 @@ pub use tagnav_vision as vision;
 pub mod nav;
 pub mod eval;
 pub mod tum;
+pub mod image_io;

@@ -1,0 +1,387 @@
+//! Reading and writing grayscale images (PNG, JPEG, PGM/PPM) for the CLI and tools.
+//!
+//! [`load_gray`] reads the header first and refuses zero-size images and images past a
+//! pixel limit **before** the pixel buffer is allocated, so that a forged header cannot
+//! exhaust memory. Colour is converted to gray the way the AprilTag reference tool's stb
+//! path does (`stbi_load(..., 1)`):
+//!
+//! ```text
+//! y = (77 r + 150 g + 29 b) >> 8          (alpha ignored; gray+alpha keeps the gray)
+//! ```
+//!
+//! 16-bit samples are converted with the same weights on the 16-bit values and then `>> 8`
+//! (stb's order). The format is recognised from the file's content, not its name. Note the
+//! reference tool reads `.pgm/.ppm` through libapriltag's PNM reader (`(r + 2g + b) / 4`)
+//! and `.jpg` through its own baseline decoder (luma channel), so only gray files (every
+//! shared data set is an 8-bit gray PNG) give bit-identical input to both tools.
+//!
+//! [`save_gray_png`] writes a temporary file next to the target and renames it, so a
+//! crash never leaves a half-written PNG.
+
+use image::{DynamicImage, ImageDecoder, ImageFormat, ImageReader, Limits};
+use std::fs::File;
+use std::io::{self, BufReader, BufWriter, Write};
+use std::path::{Path, PathBuf};
+use tagnav_core::GrayImage;
+use thiserror::Error;
+
+/// stb_image's luma weights (`stbi__compute_y`): `(77 r + 150 g + 29 b) >> 8`.
+const STB_WEIGHTS: [u32; 3] = [77, 150, 29];
+
+/// Bytes the decoder may allocate per allowed pixel (RGBA at 16 bits), plus fixed slack:
+/// the decoder's own allocation limit, a second guard behind the explicit dimension check.
+const ALLOC_BYTES_PER_PIXEL: u64 = 8;
+/// Fixed slack of the decoder's allocation limit (headers, tables, row buffers).
+const ALLOC_SLACK_BYTES: u64 = 16 << 20;
+
+/// What can go wrong reading or writing an image. Every variant names the file.
+#[derive(Debug, Error)]
+pub enum ImageIoError {
+    /// The file could not be opened or read.
+    #[error("{file}: cannot read: {source}")]
+    Unreadable {
+        /// The file.
+        file: PathBuf,
+        /// The I/O error.
+        #[source]
+        source: io::Error,
+    },
+    /// The content is not a PNG, JPEG or PNM image.
+    #[error("{file}: not an image (expected PNG, JPEG or PGM/PPM)")]
+    NotAnImage {
+        /// The file.
+        file: PathBuf,
+    },
+    /// The header or the pixel data could not be decoded (truncated or corrupt file).
+    #[error("{file}: truncated or corrupt {format} image: {message}")]
+    Corrupt {
+        /// The file.
+        file: PathBuf,
+        /// The format the content was recognised as.
+        format: String,
+        /// The decoder's message.
+        message: String,
+    },
+    /// Zero width or height.
+    #[error("{file}: image has zero size ({width}x{height})")]
+    ZeroSize {
+        /// The file.
+        file: PathBuf,
+        /// Width from the header.
+        width: u64,
+        /// Height from the header.
+        height: u64,
+    },
+    /// More pixels than allowed; refused before decoding.
+    #[error("{file}: image {width}x{height} exceeds the limit of {max_pixels} pixels")]
+    TooLarge {
+        /// The file.
+        file: PathBuf,
+        /// Width from the header.
+        width: u64,
+        /// Height from the header.
+        height: u64,
+        /// The limit in force.
+        max_pixels: usize,
+    },
+    /// The decoder needed more memory than allowed for `max_pixels`.
+    #[error("{file}: decoder memory limit exceeded: {message}")]
+    DecoderLimit {
+        /// The file.
+        file: PathBuf,
+        /// The decoder's message.
+        message: String,
+    },
+    /// The output file could not be written.
+    #[error("{file}: cannot write: {source}")]
+    Write {
+        /// The file.
+        file: PathBuf,
+        /// The I/O error.
+        #[source]
+        source: io::Error,
+    },
+    /// The PNG encoder failed.
+    #[error("{file}: cannot encode PNG: {message}")]
+    Encode {
+        /// The file.
+        file: PathBuf,
+        /// The encoder's message.
+        message: String,
+    },
+}
+
+/// Reads `path` as an 8-bit grayscale image.
+///
+/// Errors (each naming the file): unreadable, not an image, truncated/corrupt, zero size,
+/// or more than `max_pixels` pixels (checked from the header, before the pixels are
+/// decoded or allocated).
+pub fn load_gray(path: &Path, max_pixels: usize) -> Result<GrayImage, ImageIoError> {
+    let unreadable = |source| ImageIoError::Unreadable {
+        file: path.to_path_buf(),
+        source,
+    };
+    let file = File::open(path).map_err(unreadable)?;
+    let mut reader = ImageReader::new(BufReader::new(file))
+        .with_guessed_format()
+        .map_err(unreadable)?;
+    let format = match reader.format() {
+        Some(f @ (ImageFormat::Png | ImageFormat::Jpeg | ImageFormat::Pnm)) => f,
+        _ => {
+            return Err(ImageIoError::NotAnImage {
+                file: path.to_path_buf(),
+            })
+        }
+    };
+    let corrupt = |e: image::ImageError| corrupt_error(path, format, e);
+    let mut limits = Limits::default();
+    limits.max_alloc = Some(
+        (max_pixels as u64)
+            .saturating_mul(ALLOC_BYTES_PER_PIXEL)
+            .saturating_add(ALLOC_SLACK_BYTES),
+    );
+    // Header first, with no limit, so that the dimension check below gives the precise
+    // error; the decoder's allocation limit is set before any pixel is decoded.
+    reader.no_limits();
+    let mut decoder = reader.into_decoder().map_err(corrupt)?;
+    let (w, h) = decoder.dimensions();
+    let (width, height) = (u64::from(w), u64::from(h));
+    if width == 0 || height == 0 {
+        return Err(ImageIoError::ZeroSize {
+            file: path.to_path_buf(),
+            width,
+            height,
+        });
+    }
+    let too_large = || ImageIoError::TooLarge {
+        file: path.to_path_buf(),
+        width,
+        height,
+        max_pixels,
+    };
+    let npix = width.checked_mul(height).ok_or_else(too_large)?;
+    if npix > max_pixels as u64 {
+        return Err(too_large());
+    }
+    decoder.set_limits(limits).map_err(corrupt)?;
+    let (w, h) = (w as usize, h as usize);
+    let data = if decoder.color_type() == image::ColorType::L8 {
+        let mut buf = vec![0u8; w * h];
+        decoder.read_image(&mut buf).map_err(corrupt)?;
+        buf
+    } else {
+        to_gray_stb(DynamicImage::from_decoder(decoder).map_err(corrupt)?)
+    };
+    GrayImage::from_vec(w, h, data).map_err(|_| too_large())
+}
+
+fn corrupt_error(path: &Path, format: ImageFormat, e: image::ImageError) -> ImageIoError {
+    match e {
+        image::ImageError::Limits(e) => ImageIoError::DecoderLimit {
+            file: path.to_path_buf(),
+            message: e.to_string(),
+        },
+        image::ImageError::IoError(source) if source.kind() != io::ErrorKind::UnexpectedEof => {
+            ImageIoError::Unreadable {
+                file: path.to_path_buf(),
+                source,
+            }
+        }
+        other => ImageIoError::Corrupt {
+            file: path.to_path_buf(),
+            format: format!("{format:?}").to_uppercase(),
+            message: other.to_string(),
+        },
+    }
+}
+
+/// Gray conversion of any decoded image, stb's way (see the module docs).
+fn to_gray_stb(img: DynamicImage) -> Vec<u8> {
+    let y8 = |r: u8, g: u8, b: u8| {
+        ((STB_WEIGHTS[0] * u32::from(r)
+            + STB_WEIGHTS[1] * u32::from(g)
+            + STB_WEIGHTS[2] * u32::from(b))
+            >> 8) as u8
+    };
+    let y16 = |r: u16, g: u16, b: u16| {
+        (((STB_WEIGHTS[0] * u32::from(r)
+            + STB_WEIGHTS[1] * u32::from(g)
+            + STB_WEIGHTS[2] * u32::from(b))
+            >> 8)
+            >> 8) as u8
+    };
+    match img {
+        DynamicImage::ImageLuma8(i) => i.into_raw(),
+        DynamicImage::ImageLumaA8(i) => i.pixels().map(|p| p.0[0]).collect(),
+        DynamicImage::ImageRgb8(i) => i.pixels().map(|p| y8(p.0[0], p.0[1], p.0[2])).collect(),
+        DynamicImage::ImageRgba8(i) => i.pixels().map(|p| y8(p.0[0], p.0[1], p.0[2])).collect(),
+        DynamicImage::ImageLuma16(i) => i.pixels().map(|p| (p.0[0] >> 8) as u8).collect(),
+        DynamicImage::ImageLumaA16(i) => i.pixels().map(|p| (p.0[0] >> 8) as u8).collect(),
+        DynamicImage::ImageRgb16(i) => i.pixels().map(|p| y16(p.0[0], p.0[1], p.0[2])).collect(),
+        DynamicImage::ImageRgba16(i) => i.pixels().map(|p| y16(p.0[0], p.0[1], p.0[2])).collect(),
+        other => {
+            // Float images (not produced by the PNG/JPEG/PNM decoders): via 8-bit RGB.
+            let rgb = other.to_rgb8();
+            rgb.pixels().map(|p| y8(p.0[0], p.0[1], p.0[2])).collect()
+        }
+    }
+}
+
+/// Writes `img` as an 8-bit gray PNG at `path`, atomically (temporary file in the same
+/// folder, then rename).
+pub fn save_gray_png(img: &GrayImage, path: &Path) -> Result<(), ImageIoError> {
+    let tmp = temp_path(path);
+    let result = write_png(img, path, &tmp).and_then(|()| {
+        std::fs::rename(&tmp, path).map_err(|source| ImageIoError::Write {
+            file: path.to_path_buf(),
+            source,
+        })
+    });
+    if result.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    result
+}
+
+fn write_png(img: &GrayImage, path: &Path, tmp: &Path) -> Result<(), ImageIoError> {
+    use image::ImageEncoder;
+    let write_err = |source| ImageIoError::Write {
+        file: path.to_path_buf(),
+        source,
+    };
+    let file = File::create(tmp).map_err(write_err)?;
+    let mut out = BufWriter::new(file);
+    let (w, h) = (img.width() as u32, img.height() as u32);
+    image::codecs::png::PngEncoder::new(&mut out)
+        .write_image(img.data(), w, h, image::ExtendedColorType::L8)
+        .map_err(|e| ImageIoError::Encode {
+            file: path.to_path_buf(),
+            message: e.to_string(),
+        })?;
+    let file = out.into_inner().map_err(|e| write_err(e.into_error()))?;
+    file.sync_all().map_err(write_err)
+}
+
+/// `dir/.name.tmp-<pid>`: a sibling of `path`, so that the rename stays on one file system.
+pub(crate) fn temp_path(path: &Path) -> PathBuf {
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "out".to_string());
+    path.with_file_name(format!(".{name}.tmp-{}", std::process::id()))
+}
+
+/// Writes `bytes` to `path` atomically (temporary sibling file, then rename).
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> io::Result<()> {
+    let tmp = temp_path(path);
+    let result = (|| {
+        let mut f = File::create(&tmp)?;
+        f.write_all(bytes)?;
+        f.sync_all()?;
+        std::fs::rename(&tmp, path)
+    })();
+    if result.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    result
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn tmpdir(name: &str) -> PathBuf {
+        let d = std::env::temp_dir().join(format!("tagnav-image-io-{name}-{}", std::process::id()));
+        std::fs::create_dir_all(&d).unwrap();
+        d
+    }
+
+    #[test]
+    fn png_round_trip_is_lossless() {
+        let d = tmpdir("rt");
+        let data: Vec<u8> = (0..37 * 23).map(|i| (i * 7 % 256) as u8).collect();
+        let img = GrayImage::from_vec(37, 23, data).unwrap();
+        let p = d.join("a.png");
+        save_gray_png(&img, &p).unwrap();
+        assert_eq!(load_gray(&p, 10_000).unwrap(), img);
+        // no temporary file left behind
+        let names: Vec<_> = std::fs::read_dir(&d)
+            .unwrap()
+            .map(|e| e.unwrap().file_name())
+            .collect();
+        assert_eq!(names, vec![std::ffi::OsString::from("a.png")]);
+        std::fs::remove_dir_all(&d).unwrap();
+    }
+
+    #[test]
+    fn colour_uses_stb_weights() {
+        let d = tmpdir("rgb");
+        // A 2x1 RGB PPM: (200, 100, 50) and (0, 255, 255).
+        let mut bytes = b"P6\n2 1\n255\n".to_vec();
+        bytes.extend_from_slice(&[200, 100, 50, 0, 255, 255]);
+        let p = d.join("c.ppm");
+        std::fs::write(&p, &bytes).unwrap();
+        let g = load_gray(&p, 100).unwrap();
+        // stb: (77*200 + 150*100 + 29*50) >> 8 = 31850 >> 8 = 124; (150*255 + 29*255) >> 8 = 178
+        assert_eq!(g.data(), &[124, 178]);
+        // the same pixels as an RGB PNG
+        let png = d.join("c.png");
+        image::RgbImage::from_raw(2, 1, vec![200, 100, 50, 0, 255, 255])
+            .unwrap()
+            .save(&png)
+            .unwrap();
+        assert_eq!(load_gray(&png, 100).unwrap().data(), &[124, 178]);
+        std::fs::remove_dir_all(&d).unwrap();
+    }
+
+    #[test]
+    fn bad_files_name_the_file() {
+        let d = tmpdir("bad");
+        let missing = d.join("missing.png");
+        let e = load_gray(&missing, 100).unwrap_err();
+        assert!(matches!(e, ImageIoError::Unreadable { .. }), "{e}");
+        assert!(e.to_string().contains("missing.png"));
+
+        let text = d.join("notes.png");
+        std::fs::write(&text, b"hello, not an image").unwrap();
+        let e = load_gray(&text, 100).unwrap_err();
+        assert!(matches!(e, ImageIoError::NotAnImage { .. }), "{e}");
+        assert!(e.to_string().contains("notes.png"));
+
+        // truncated PNG: a valid file cut in half
+        let img =
+            GrayImage::from_vec(64, 64, (0..4096).map(|i| (i * 31 % 251) as u8).collect()).unwrap();
+        let full = d.join("full.png");
+        save_gray_png(&img, &full).unwrap();
+        let bytes = std::fs::read(&full).unwrap();
+        let cut = d.join("cut.png");
+        std::fs::write(&cut, &bytes[..bytes.len() / 2]).unwrap();
+        let e = load_gray(&cut, 1 << 20).unwrap_err();
+        assert!(matches!(e, ImageIoError::Corrupt { .. }), "{e}");
+        assert!(e.to_string().contains("cut.png"));
+
+        // too large, judged from the header only
+        let e = load_gray(&full, 4095).unwrap_err();
+        assert!(
+            matches!(
+                e,
+                ImageIoError::TooLarge {
+                    width: 64,
+                    height: 64,
+                    ..
+                }
+            ),
+            "{e}"
+        );
+
+        // a PGM header claiming 100000 x 100000 with no pixels: refused before allocating
+        let huge = d.join("huge.pgm");
+        std::fs::write(&huge, b"P5\n100000 100000\n255\n").unwrap();
+        let e = load_gray(&huge, 1 << 24).unwrap_err();
+        assert!(
+            matches!(e, ImageIoError::TooLarge { width: 100000, .. }),
+            "{e}"
+        );
+        std::fs::remove_dir_all(&d).unwrap();
+    }
+}
