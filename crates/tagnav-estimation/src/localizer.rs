@@ -55,6 +55,13 @@ pub const DEFAULT_HUBER_K: f64 = 3.0;
 pub const DEFAULT_TAG_CHI2_THRESHOLD: f64 = 26.12;
 /// Default iteration cap of the planar solve (it converges in 3-6).
 pub const DEFAULT_MAX_ITERATIONS: usize = 20;
+/// Yaw samples of the fallback single-tag seed search (15 degree steps: the basin of the
+/// planar solve is far wider).
+const SEED_YAW_GRID: usize = 24;
+/// Gate for two tags' single-tag poses to agree: the 99.9 % point of chi-square with 3 dof.
+const SEED_AGREEMENT_CHI2: f64 = 16.27;
+/// Hypotheses (distinct agreement sets) tried when the first one rejects tags.
+const MAX_HYPOTHESES: usize = 4;
 /// Thesis baseline's fixed position standard deviation (m): the thesis's overall mean
 /// absolute error in the small real arena, 5.34 cm (REFERENCE.md).
 pub const THESIS_SIGMA_XY: f64 = 0.0534;
@@ -175,16 +182,72 @@ struct TagObs {
     id: u32,
     corners_map: [Point3<f64>; 4],
     pixels: [Point2<f64>; 4],
+    normalized: [nalgebra::Vector2<f64>; 4],
     position_sigma: Option<f64>,
     candidates: [Option<Se2>; 2],
     best_rms: f64,
 }
 
+/// One local minimum of a single tag's planar fit.
+struct SingleFit {
+    pose: Se2,
+    chi2: f64,
+    cov: Matrix3<f64>,
+}
+
+fn pose_difference(a: &Se2, b: &Se2) -> Vector3<f64> {
+    Vector3::new(
+        a.x - b.x,
+        a.y - b.y,
+        tagnav_core::geometry::wrap_angle(a.theta - b.theta),
+    )
+}
+
+/// Squared Mahalanobis distance between two independent planar estimates.
+fn mahalanobis2(a: &SingleFit, b: &SingleFit) -> f64 {
+    let d = pose_difference(&a.pose, &b.pose);
+    match (a.cov + b.cov).cholesky() {
+        Some(c) => d.dot(&c.solve(&d)),
+        None => f64::INFINITY,
+    }
+}
+
+/// Two fits that converged to the same minimum (well inside one standard deviation).
+fn same_minimum(a: &SingleFit, b: &SingleFit) -> bool {
+    let d = pose_difference(&a.pose, &b.pose);
+    a.cov.cholesky().is_some_and(|c| d.dot(&c.solve(&d)) < 1e-2)
+}
+
+/// Moment-matched covariance about `mean` of the mode at `mean` (covariance `cov`, residual
+/// `chi2`) and the other single-tag minima, weighted by their likelihood `exp(-chi2/2)`.
+fn mixture_covariance(
+    mean: &Se2,
+    cov: &Matrix3<f64>,
+    modes: &[SingleFit],
+    chi2: f64,
+) -> Matrix3<f64> {
+    let mut total = *cov;
+    let mut wsum = 1.0;
+    for m in modes {
+        let d = pose_difference(&m.pose, mean);
+        let dchi = m.chi2 - chi2;
+        if dchi > MODE_CHI2_GAP || m.cov.cholesky().is_some_and(|c| d.dot(&c.solve(&d)) < 1.0) {
+            continue; // negligible, or the same mode
+        }
+        let w = (-0.5 * dchi).exp();
+        total += (m.cov + d * d.transpose()) * w;
+        wsum += w;
+    }
+    total / wsum
+}
+
+/// Other minima more than this much chi-square above the best carry no weight.
+const MODE_CHI2_GAP: f64 = 16.0;
+
 /// Result of the planar solve on a set of tags.
 struct PlanarFit {
     pose: Se2,
     info: Matrix3<f64>,
-    chi2: Vec<f64>,
     sum_sq_px: f64,
     n_corners: usize,
 }
@@ -247,8 +310,21 @@ impl Localizer {
                 (tag.map_from_tag * (self.robot.base_from_camera * *camera_from_tag).inverse())
                     .to_se2()
             };
+            let mut normalized = [nalgebra::Vector2::zeros(); 4];
+            let mut ok = true;
+            for (n, c) in normalized.iter_mut().zip(&d.corners) {
+                match self.camera.pixel_to_normalized(c) {
+                    Some(v) => *n = v,
+                    None => ok = false,
+                }
+            }
+            if !ok {
+                rejected.push(d.id);
+                continue;
+            }
             obs.push(TagObs {
                 id: d.id,
+                normalized,
                 corners_map: tag.corners_in_map(),
                 pixels: d.corners,
                 position_sigma: tag.position_sigma,
@@ -303,39 +379,81 @@ impl Localizer {
     ) -> Option<PoseMeasurement> {
         let sigma = self.config.pixel_sigma;
         let thr = self.config.tag_chi2_threshold;
-        // 1. Start: the candidate with the lowest truncated cost over all tags.
-        let mut start = None;
-        let mut best_cost = f64::INFINITY;
-        for cand in obs.iter().flat_map(|o| o.candidates.iter().flatten()) {
-            let cost: f64 = obs
-                .iter()
-                .map(|o| self.tag_chi2(cand, o, sigma).min(thr))
-                .sum();
-            if cost < best_cost {
-                best_cost = cost;
-                start = Some(*cand);
+        // 1. Planar fits of every tag alone, 2. the one most other tags agree with
+        //    (Mahalanobis distance of their single-tag poses below the chi-square(3) gate).
+        let fits: Vec<Vec<SingleFit>> = (0..obs.len())
+            .map(|k| self.single_tag_fits(obs, k))
+            .collect();
+        let agreement = |a: &SingleFit, fj: &[SingleFit]| -> f64 {
+            fj.iter()
+                .map(|b| mahalanobis2(a, b))
+                .fold(f64::INFINITY, f64::min)
+        };
+        let mut ranked: Vec<(&SingleFit, Vec<bool>, usize, f64)> = Vec::new();
+        for fi in &fits {
+            for a in fi {
+                let mut cost = 0.0;
+                let set: Vec<bool> = fits
+                    .iter()
+                    .map(|fj| {
+                        let d2 = agreement(a, fj);
+                        cost += d2.min(SEED_AGREEMENT_CHI2);
+                        d2 < SEED_AGREEMENT_CHI2
+                    })
+                    .collect();
+                // The fit's own residual breaks ties between the modes of one tag.
+                cost += a.chi2.min(thr);
+                let agree = set.iter().filter(|x| **x).count();
+                ranked.push((a, set, agree, cost));
             }
         }
-        let mut pose = start?;
-        // 2-3. Robust solve, reject the worst inconsistent tag, repeat.
-        let mut active: Vec<bool> = vec![true; obs.len()];
-        let fit = loop {
-            let fit = self.solve_planar(obs, &active, pose)?;
-            pose = fit.pose;
-            let worst = fit
-                .chi2
-                .iter()
-                .enumerate()
-                .filter(|(k, _)| active[*k])
-                .max_by(|a, b| a.1.total_cmp(b.1));
-            let n_active = active.iter().filter(|a| **a).count();
-            match worst {
-                Some((k, &c)) if c > thr && n_active > 1 => active[k] = false,
-                _ => break fit,
+        ranked.sort_by(|a, b| b.2.cmp(&a.2).then(a.3.total_cmp(&b.3)));
+        // 3. Solve from the best hypothesis; if it rejects tags, also try the next few
+        //    hypotheses with other agreement sets and keep the one using most tags.
+        let mut tried: Vec<Vec<bool>> = Vec::new();
+        let mut best: Option<(PlanarFit, Vec<bool>, usize, f64)> = None;
+        for (seed, set, _, _) in &ranked {
+            if tried.len() >= MAX_HYPOTHESES {
+                break;
             }
-        };
-        // 4. Covariance.
-        let cov = self.covariance(obs, &active, &fit)?;
+            if tried.contains(set) {
+                continue;
+            }
+            tried.push(set.clone());
+            let Some((fit, active)) = self.solve_hypothesis(obs, seed.pose, set.clone()) else {
+                continue;
+            };
+            let n_used = active.iter().filter(|a| **a).count();
+            let chi2: f64 = (0..obs.len())
+                .filter(|k| active[*k])
+                .map(|k| self.tag_chi2(&fit.pose, &obs[k], sigma))
+                .sum();
+            let all_used = n_used == obs.len();
+            let better = match &best {
+                None => true,
+                Some((_, _, n, c)) => n_used > *n || (n_used == *n && chi2 < *c),
+            };
+            if better {
+                best = Some((fit, active, n_used, chi2));
+            }
+            if all_used {
+                break;
+            }
+        }
+        let (fit, active, _, _) = best?;
+        // 4. Covariance; a lone tag whose planar fit has a second minimum of similar
+        //    residual (the planar ambiguity survives at camera height) gets the
+        //    moment-matched covariance of both modes.
+        let mut cov = self.covariance(obs, &active, &fit)?;
+        let lone: Vec<usize> = (0..obs.len()).filter(|k| active[*k]).collect();
+        if let [k] = lone[..] {
+            cov = mixture_covariance(
+                &fit.pose,
+                &cov,
+                &fits[k],
+                self.tag_chi2(&fit.pose, &obs[k], sigma),
+            );
+        }
         let mut used = Vec::new();
         for (o, a) in obs.iter().zip(&active) {
             if *a {
@@ -355,6 +473,141 @@ impl Localizer {
         })
     }
 
+    /// Solves from `pose` on the tags in `active`, re-admits tags that fit until the set is
+    /// stable, then rejects the worst tag while any exceeds the chi-square threshold.
+    fn solve_hypothesis(
+        &self,
+        obs: &[TagObs],
+        mut pose: Se2,
+        mut active: Vec<bool>,
+    ) -> Option<(PlanarFit, Vec<bool>)> {
+        let sigma = self.config.pixel_sigma;
+        let thr = self.config.tag_chi2_threshold;
+        let mut last: Option<PlanarFit> = None;
+        for _ in 0..4 {
+            // Re-admit every tag that fits the current pose...
+            let fit = self.solve_planar(obs, &active, pose)?;
+            pose = fit.pose;
+            let p = fit.info.cholesky()?.inverse();
+            let next: Vec<bool> = (0..obs.len())
+                .map(|k| {
+                    if active[k] {
+                        self.tag_chi2(&pose, &obs[k], sigma) < thr
+                    } else {
+                        self.innovation_chi2(&pose, &p, &obs[k]) < thr
+                    }
+                })
+                .collect();
+            if next.iter().any(|a| *a) {
+                active = next;
+            }
+            // ... then reject the worst while any exceeds the threshold.
+            let fit = loop {
+                let fit = self.solve_planar(obs, &active, pose)?;
+                pose = fit.pose;
+                let worst = (0..obs.len())
+                    .filter(|k| active[*k])
+                    .map(|k| (k, self.tag_chi2(&pose, &obs[k], sigma)))
+                    .max_by(|a, b| a.1.total_cmp(&b.1));
+                let n_active = active.iter().filter(|a| **a).count();
+                match worst {
+                    Some((k, c)) if c > thr && n_active > 1 => active[k] = false,
+                    _ => break fit,
+                }
+            };
+            let p = fit.info.cholesky()?.inverse();
+            let stable = (0..obs.len())
+                .all(|k| active[k] || self.innovation_chi2(&pose, &p, &obs[k]) >= thr);
+            last = Some(fit);
+            if stable {
+                break;
+            }
+        }
+        last.map(|f| (f, active))
+    }
+
+    /// The planar poses tag `k` alone gives (its local minima, best first): from the yaws
+    /// of its two ambiguity solutions (translation solved linearly for each yaw, then a
+    /// planar LM on its corners); if neither fits, from the best yaw of a coarse grid.
+    fn single_tag_fits(&self, obs: &[TagObs], k: usize) -> Vec<SingleFit> {
+        let thr = self.config.tag_chi2_threshold;
+        let sigma = self.config.pixel_sigma;
+        let mut active = vec![false; obs.len()];
+        active[k] = true;
+        let o = &obs[k];
+        let mut out: Vec<SingleFit> = Vec::with_capacity(2);
+        let try_seed = |start: Se2, out: &mut Vec<SingleFit>| {
+            let Some(fit) = self.solve_planar(obs, &active, start) else {
+                return;
+            };
+            let chi2 = self.tag_chi2(&fit.pose, o, sigma);
+            let Some(cov) = fit.info.cholesky().map(|c| c.inverse()) else {
+                return;
+            };
+            let f = SingleFit {
+                pose: fit.pose,
+                chi2,
+                cov,
+            };
+            if !out.iter().any(|g| same_minimum(g, &f)) {
+                out.push(f);
+            }
+        };
+        for cand in o.candidates.iter().flatten() {
+            if let Some(p) = self.pose_given_yaw(o, cand.theta) {
+                try_seed(p, &mut out);
+            }
+        }
+        if out.iter().all(|f| f.chi2 > thr) {
+            let mut grid_best: Option<(Se2, f64)> = None;
+            for i in 0..SEED_YAW_GRID {
+                let yaw = i as f64 * std::f64::consts::TAU / SEED_YAW_GRID as f64;
+                if let Some(p) = self.pose_given_yaw(o, yaw) {
+                    let c = self.tag_chi2(&p, o, sigma);
+                    if grid_best.is_none_or(|b| c < b.1) {
+                        grid_best = Some((p, c));
+                    }
+                }
+            }
+            if let Some((p, _)) = grid_best {
+                try_seed(p, &mut out);
+            }
+        }
+        out.sort_by(|a, b| a.chi2.total_cmp(&b.chi2));
+        out
+    }
+
+    /// For a fixed yaw the camera centre `c` (height known) enters the projection
+    /// constraints linearly: with `R = R_cb Rz(-yaw)`, `a = R (P - (0, 0, c_z))`,
+    /// `a_x - u a_z = c_x (r1_x - u r1_z) + c_y (r2_x - u r2_z)` (same for y, v).
+    fn pose_given_yaw(&self, o: &TagObs, yaw: f64) -> Option<Se2> {
+        let (s, c) = yaw.sin_cos();
+        let rz_t = Matrix3::new(c, s, 0.0, -s, c, 0.0, 0.0, 0.0, 1.0);
+        let r = self.camera_from_base_r * rz_t;
+        let b = self.robot.base_from_camera.translation;
+        let cz = b.z;
+        let (r1, r2) = (r.column(0), r.column(1));
+        let mut ata = nalgebra::Matrix2::zeros();
+        let mut atb = nalgebra::Vector2::zeros();
+        for (p, n) in o.corners_map.iter().zip(&o.normalized) {
+            let a = r * Vector3::new(p.x, p.y, p.z - cz);
+            for (uu, row_a, c1, c2) in [
+                (n.x, a.x - n.x * a.z, r1.x - n.x * r1.z, r2.x - n.x * r2.z),
+                (n.y, a.y - n.y * a.z, r1.y - n.y * r1.z, r2.y - n.y * r2.z),
+            ] {
+                let _ = uu;
+                let row = nalgebra::Vector2::new(c1, c2);
+                ata += row * row.transpose();
+                atb += row * row_a;
+            }
+        }
+        let cxy = ata.try_inverse()? * atb;
+        // map_from_camera = map_from_base * base_from_camera: c = t + Rz(yaw) b.
+        let x = cxy.x - (c * b.x - s * b.y);
+        let y = cxy.y - (s * b.x + c * b.y);
+        (x.is_finite() && y.is_finite()).then(|| Se2::new(x, y, yaw))
+    }
+
     /// Camera-frame point of a map point for the planar pose, with `d p_c / d(x, y, yaw)`.
     fn camera_point(&self, pose: &Se2, p: &Point3<f64>) -> (Vector3<f64>, Matrix3<f64>) {
         let (s, c) = pose.theta.sin_cos();
@@ -364,6 +617,28 @@ impl Localizer {
         let pc = self.camera_from_base_r * pb + self.camera_from_base_t;
         let dpb = Matrix3::new(-c, -s, pb.y, s, -c, -pb.x, 0.0, 0.0, 0.0);
         (pc, self.camera_from_base_r * dpb)
+    }
+
+    /// Chi-square of a tag not in the solve against the prediction of a pose with
+    /// covariance `p`: `r^T (sigma^2 I + J P J^T)^-1 r` over its 8 residuals.
+    fn innovation_chi2(&self, pose: &Se2, p: &Matrix3<f64>, o: &TagObs) -> f64 {
+        let sigma2 = self.config.pixel_sigma.powi(2);
+        let mut j = nalgebra::SMatrix::<f64, 8, 3>::zeros();
+        let mut r = nalgebra::SVector::<f64, 8>::zeros();
+        for (i, (pm, z)) in o.corners_map.iter().zip(&o.pixels).enumerate() {
+            let (pc, dpc) = self.camera_point(pose, pm);
+            let Some((px, dpx)) = project_with_jacobian(&self.camera, &pc) else {
+                return f64::INFINITY;
+            };
+            j.fixed_view_mut::<2, 3>(2 * i, 0).copy_from(&(dpx * dpc));
+            r[2 * i] = px.x - z.x;
+            r[2 * i + 1] = px.y - z.y;
+        }
+        let s = nalgebra::SMatrix::<f64, 8, 8>::identity() * sigma2 + j * p * j.transpose();
+        match s.cholesky() {
+            Some(c) => r.dot(&c.solve(&r)),
+            None => f64::INFINITY,
+        }
     }
 
     /// Unweighted chi-square of one tag's corners at a pose (infinite if not projectable).
@@ -386,25 +661,23 @@ impl Localizer {
         obs: &[TagObs],
         active: &[bool],
         pose: &Se2,
-    ) -> Option<(f64, Matrix3<f64>, Vector3<f64>, Vec<f64>, f64, usize)> {
+    ) -> Option<(f64, Matrix3<f64>, Vector3<f64>, f64, usize)> {
         let sigma = self.config.pixel_sigma;
         let k = self.config.huber_k;
         let mut cost = 0.0;
         let mut h = Matrix3::zeros();
         let mut g = Vector3::zeros();
-        let mut chi2 = vec![0.0; obs.len()];
         let mut sum_sq = 0.0;
         let mut n = 0;
         for (i, o) in obs.iter().enumerate() {
+            if !active[i] {
+                continue;
+            }
             for (p, z) in o.corners_map.iter().zip(&o.pixels) {
                 let (pc, dpc) = self.camera_point(pose, p);
                 let (px, dpx) = project_with_jacobian(&self.camera, &pc)?;
                 let r = px - z;
                 let r2 = r.norm_squared();
-                chi2[i] += r2 / (sigma * sigma);
-                if !active[i] {
-                    continue;
-                }
                 sum_sq += r2;
                 n += 1;
                 let s = r2.sqrt() / sigma;
@@ -420,13 +693,12 @@ impl Localizer {
                 g += j.transpose() * r * wj;
             }
         }
-        Some((cost, h, g, chi2, sum_sq, n))
+        Some((cost, h, g, sum_sq, n))
     }
 
     fn solve_planar(&self, obs: &[TagObs], active: &[bool], start: Se2) -> Option<PlanarFit> {
         let mut pose = start;
-        let (mut cost, mut h, mut g, mut chi2, mut sum_sq, mut n) =
-            self.linearize(obs, active, &pose)?;
+        let (mut cost, mut h, mut g, mut sum_sq, mut n) = self.linearize(obs, active, &pose)?;
         let mut lambda = 1e-6;
         for _ in 0..self.config.max_iterations {
             let mut accepted = false;
@@ -445,7 +717,7 @@ impl Localizer {
                     if lin.0 <= cost {
                         converged = delta.norm() < 1e-10 || cost - lin.0 <= 1e-14 * cost;
                         pose = cand;
-                        (cost, h, g, chi2, sum_sq, n) = lin;
+                        (cost, h, g, sum_sq, n) = lin;
                         lambda = (lambda * 0.1).max(1e-12);
                         accepted = true;
                         break;
@@ -461,7 +733,6 @@ impl Localizer {
         Some(PlanarFit {
             pose,
             info: h,
-            chi2,
             sum_sq_px: sum_sq,
             n_corners: n,
         })
