@@ -220,6 +220,9 @@ pub struct DwaChoice {
     pub evaluated: usize,
 }
 
+/// Edge of the point buckets (m).
+const BUCKET_CELL: f64 = 0.1;
+
 /// Whether `(v, w)` can be stopped within `dist` metres and `angle` radians after one
 /// control period `dt`, braking at `acc_v`, `acc_w` (Fox et al. 1997, eq. 4, on what is
 /// left after the period).
@@ -255,7 +258,74 @@ pub struct Dwa {
     recovery: Option<(f64, Side)>,
     goal: Option<Point2<f64>>,
     scratch: Vec<Point2<f64>>,
+    buckets: Buckets,
     candidates: Vec<Candidate>,
+}
+
+/// Points sorted into square buckets so a rollout pose visits only the points near it.
+#[derive(Debug, Clone, Default)]
+struct Buckets {
+    origin: f64,
+    cell: f64,
+    n: usize,
+    start: Vec<u32>,
+    points: Vec<[f64; 2]>,
+    keys: Vec<(u32, [f64; 2])>,
+}
+
+impl Buckets {
+    /// Fills the buckets with `points` inside the square `[-reach, reach]^2`.
+    fn fill(&mut self, points: &[Point2<f64>], reach: f64, cell: f64) {
+        self.origin = -reach;
+        self.cell = cell;
+        self.n = ((2.0 * reach / cell).ceil() as usize).max(1);
+        let n = self.n;
+        self.keys.clear();
+        for p in points {
+            let ix = ((p.x - self.origin) / cell).floor();
+            let iy = ((p.y - self.origin) / cell).floor();
+            if ix >= 0.0 && iy >= 0.0 && (ix as usize) < n && (iy as usize) < n {
+                self.keys
+                    .push(((iy as usize * n + ix as usize) as u32, [p.x, p.y]));
+            }
+        }
+        self.keys.sort_unstable_by_key(|k| k.0);
+        self.start.clear();
+        self.start.resize(n * n + 1, 0);
+        for k in &self.keys {
+            self.start[k.0 as usize + 1] += 1;
+        }
+        for i in 0..n * n {
+            self.start[i + 1] += self.start[i];
+        }
+        self.points.clear();
+        self.points.extend(self.keys.iter().map(|k| k.1));
+    }
+
+    /// Calls `f` on every point in the buckets overlapping the square of half-side `r`
+    /// around `(x, y)`.
+    #[inline]
+    fn near(&self, x: f64, y: f64, r: f64, mut f: impl FnMut(f64, f64)) {
+        let n = self.n as i64;
+        let lo = |v: f64| (((v - r - self.origin) / self.cell).floor() as i64).clamp(0, n - 1);
+        let hi = |v: f64| (((v + r - self.origin) / self.cell).floor() as i64).clamp(0, n - 1);
+        if x + r < self.origin
+            || y + r < self.origin
+            || x - r > -self.origin
+            || y - r > -self.origin
+        {
+            return;
+        }
+        let (x0, x1, y0, y1) = (lo(x), hi(x), lo(y), hi(y));
+        for iy in y0..=y1 {
+            let row = iy as usize * self.n;
+            let a = self.start[row + x0 as usize] as usize;
+            let b = self.start[row + x1 as usize + 1] as usize;
+            for p in &self.points[a..b] {
+                f(p[0], p[1]);
+            }
+        }
+    }
 }
 
 impl Dwa {
@@ -275,6 +345,7 @@ impl Dwa {
             recovery: None,
             goal: None,
             scratch: Vec::new(),
+            buckets: Buckets::default(),
             candidates: Vec::new(),
         })
     }
@@ -314,6 +385,7 @@ impl Dwa {
                 .filter(|p| p.x.abs() < reach && p.y.abs() < reach && p.coords.norm() < reach),
         );
         let pts = &self.scratch;
+        self.buckets.fill(pts, reach, BUCKET_CELL);
         // Margin: if already closer than the margin, refuse any arc that gets closer still.
         let d0 = self.shape.clearance(pts);
         let margin = c.safety_margin.min(d0 - 1e-4).max(0.0);
@@ -325,6 +397,7 @@ impl Dwa {
         let base_steps = (c.horizon / c.rollout_step).ceil().max(1.0);
         let target_distance = target.coords.norm();
         let skip = self.shape.circumscribed_radius() + c.clearance_cap + 0.05;
+        let collide_r = self.shape.circumscribed_radius() + c.safety_margin + 0.01;
 
         let mut best: Option<Candidate> = None;
         self.candidates.clear();
@@ -357,18 +430,19 @@ impl Dwa {
                     let t = k as f64 * step;
                     let (x, y, th) = arc(v, w, t);
                     let (s, co) = th.sin_cos();
+                    // early steps only need the collision test; the last third the clearance
+                    let scoring = 3 * k >= 2 * steps;
+                    let r = if scoring { skip } else { collide_r };
                     let mut m = f64::INFINITY;
-                    for p in pts {
-                        let dx = p.x - x;
-                        let dy = p.y - y;
-                        if dx.abs() > skip || dy.abs() > skip {
-                            continue;
-                        }
+                    let shape = self.shape;
+                    self.buckets.near(x, y, r, |px, py| {
+                        let dx = px - x;
+                        let dy = py - y;
                         let qx = co * dx + s * dy;
                         let qy = -s * dx + co * dy;
-                        m = m.min(self.shape.distance(qx, qy));
-                    }
-                    if 3 * k >= 2 * steps {
+                        m = m.min(shape.distance(qx, qy));
+                    });
+                    if scoring {
                         clearance = clearance.min(m);
                     }
                     if m < margin {
