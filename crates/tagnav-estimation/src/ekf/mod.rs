@@ -1,0 +1,764 @@
+//! # The odometry / tag-pose extended Kalman filter
+//!
+//! State: the planar pose `map_from_base = (x, y, theta)` with its 3x3 covariance.
+//! Velocities are not in the state: every odometry form tagnav takes (ticks, wheel speeds,
+//! twists, poses) is used as the *input* of the motion model, which already says how the base
+//! moved over each interval; a velocity state would only be needed to extrapolate between
+//! odometry readings or to fuse velocity observations, neither of which happens here, and it
+//! would add two states whose dynamics (a random-walk acceleration) we would have to invent.
+//!
+//! ## Equations (thesis eq. 3.20-3.27, Simon 2006 pp. 407-410)
+//! Prediction (eq. 3.22-3.23) with the motion model of [`motion`](self) (exact arc of
+//! eq. 3.17-3.19, alpha noise of *Probabilistic Robotics*):
+//! `x <- x * exp(xi)`, `P <- F P F^T + V M V^T`.
+//! Update with a pose measurement `z` (`h(x) = x`, `H = I`):
+//! `e = z - x` with the yaw wrapped to `(-pi, pi]` (eq. 3.24), `S = P + R`,
+//! `K = P S^-1` (eq. 3.25), `x <- x + K e` (eq. 3.26), and instead of eq. 3.27 the Joseph
+//! form `P <- (I - K) P (I - K)^T + K R K^T`, symmetrised, which stays positive
+//! semi-definite under rounding.
+//!
+//! ## Beyond the thesis
+//! - **Outlier gating**: a measurement with `e^T S^-1 e > gate` (default 11.345, the 99 %
+//!   point of chi-square with 3 dof) is rejected and counted.
+//! - **Global localization**: the filter starts [`LocalizationStatus::Unlocalized`]; the first
+//!   measurement initialises the state with its own covariance.
+//! - **Kidnapping**: rejected measurements are tracked by a second hypothesis (a copy of the
+//!   filter started at the first rejected measurement, predicted by the same odometry). When
+//!   `kidnap_after` rejected measurements in a row agree with that hypothesis (each inside
+//!   the same gate), the state is re-initialised from it (the latest measurement fused with
+//!   the earlier ones of the run) and the status becomes
+//!   [`LocalizationStatus::Relocalized`] until the next accepted measurement.
+//! - **Late measurements**: odometry and measurements are kept in a time-ordered history of
+//!   `history_seconds`, each with the filter state after it. A measurement is fused at its own
+//!   stamp: the odometry interval around it is split (a fraction of the twist before, the
+//!   rest after), and every later event is re-applied. A measurement newer than all odometry
+//!   is fused at once against the latest state and re-fused at its stamp when the odometry
+//!   covering it arrives. The result does not depend on arrival order. Measurements older
+//!   than the history are refused ([`UpdateOutcome::TooOld`]) and counted.
+
+mod motion;
+
+pub use motion::ProcessNoise;
+
+use std::collections::VecDeque;
+
+use nalgebra::{Matrix3, Vector3};
+use tagnav_core::geometry::wrap_angle;
+use tagnav_core::{Belief, LocalizationStatus, Odometry, PoseMeasurement, RobotConfig, Se2};
+
+use crate::EstimationError;
+use motion::{compose, motion_noise, Increment, OdometryTracker};
+
+/// Chi-square 99 % quantile with 3 degrees of freedom (tables, e.g. NIST/SEMATECH
+/// e-Handbook 1.3.6.7.4): gate on the 3-dof pose innovation.
+pub const CHI2_3DOF_99: f64 = 11.345;
+
+/// Default gate: chi-square 3 dof 99 %, so 1 % of good measurements are refused.
+pub const DEFAULT_GATE_CHI2: f64 = CHI2_3DOF_99;
+
+/// Default number of agreeing rejected measurements before re-initialising: 4 frames at
+/// 10-30 Hz is 0.1-0.4 s, long enough that two random outliers (which rarely agree with
+/// each other) do not move the filter, short enough to recover within 5 measurements.
+pub const DEFAULT_KIDNAP_AFTER: usize = 4;
+
+/// Default history: 1.5 s holds camera frames delivered up to a second late at any
+/// odometry rate, a few hundred events at 100 Hz.
+pub const DEFAULT_HISTORY_SECONDS: f64 = 1.5;
+
+/// Default alpha1..4: 10 % standard deviation on rotations, 0.1 rad per metre driven,
+/// 10 % on translations, 3 cm per radian turned; conservative for Kobuki-class encoders at
+/// 20-100 Hz (the alpha model scales with the square of each interval's motion).
+pub const DEFAULT_ALPHA: [f64; 4] = [0.01, 0.01, 0.01, 0.001];
+
+/// Default time-proportional floor: (1 cm)^2/s along and across, (0.01 rad)^2/s in yaw.
+pub const DEFAULT_PER_SECOND: [f64; 3] = [1e-4, 1e-4, 1e-4];
+
+/// The thesis filter's fixed measurement standard deviations (5 cm, 0.05 rad): the thesis
+/// gives no figures; these are the accuracy it reports for the tag localization.
+pub const THESIS_MEASUREMENT_SIGMA: [f64; 3] = [0.05, 0.05, 0.05];
+
+/// The thesis filter's fixed process noise rates (body frame, per second): 5 cm/sqrt(s),
+/// 0.05 rad/sqrt(s), independent of the motion.
+pub const THESIS_PER_SECOND: [f64; 3] = [0.0025, 0.0025, 0.0025];
+
+/// Where the measurement covariance comes from.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum MeasurementNoise {
+    /// The measurement's own covariance, multiplied by `scale` (1 = trust it as it is).
+    FromMeasurement { scale: f64 },
+    /// A fixed covariance of `(x, y, yaw)`, ignoring the measurement's (the thesis).
+    Fixed(Matrix3<f64>),
+}
+
+/// Configuration of the filter.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EkfConfig {
+    /// Motion-model noise.
+    pub process: ProcessNoise,
+    /// Measurement covariance.
+    pub measurement: MeasurementNoise,
+    /// Mahalanobis gate on the squared innovation distance; `None` accepts everything.
+    pub gate_chi2: Option<f64>,
+    /// Re-initialise after this many rejected measurements in a row that agree with each
+    /// other; `None` never does (needs `gate_chi2`).
+    pub kidnap_after: Option<usize>,
+    /// How far back (s, behind the newest event) late measurements can still be fused.
+    pub history_seconds: f64,
+}
+
+impl Default for EkfConfig {
+    /// tagnav's filter: measurement covariances as given, motion-proportional noise, gate
+    /// on, kidnap recovery on, 1.5 s of history.
+    fn default() -> Self {
+        Self {
+            process: ProcessNoise {
+                alpha: DEFAULT_ALPHA,
+                per_second: Vector3::from(DEFAULT_PER_SECOND),
+            },
+            measurement: MeasurementNoise::FromMeasurement { scale: 1.0 },
+            gate_chi2: Some(DEFAULT_GATE_CHI2),
+            kidnap_after: Some(DEFAULT_KIDNAP_AFTER),
+            history_seconds: DEFAULT_HISTORY_SECONDS,
+        }
+    }
+}
+
+impl EkfConfig {
+    /// The thesis's filter as a baseline: fixed measurement noise (the measurement's
+    /// covariance ignored), fixed process noise, no gating, no kidnap recovery. The thesis
+    /// assumed a known start; here it is initialised from the first measurement. Same motion
+    /// model (exact arc) and late-measurement handling as tagnav's, so comparisons isolate
+    /// the noise model and the gate.
+    pub fn thesis() -> Self {
+        let s = THESIS_MEASUREMENT_SIGMA;
+        Self {
+            process: ProcessNoise {
+                alpha: [0.0; 4],
+                per_second: Vector3::from(THESIS_PER_SECOND),
+            },
+            measurement: MeasurementNoise::Fixed(Matrix3::from_diagonal(&Vector3::new(
+                s[0] * s[0],
+                s[1] * s[1],
+                s[2] * s[2],
+            ))),
+            gate_chi2: None,
+            kidnap_after: None,
+            history_seconds: DEFAULT_HISTORY_SECONDS,
+        }
+    }
+
+    fn validate(&self) -> Result<(), EstimationError> {
+        let bad = |name: &'static str, value: f64, reason: &'static str| {
+            Err(EstimationError::InvalidConfig {
+                name,
+                value,
+                reason,
+            })
+        };
+        for (i, a) in self.process.alpha.iter().enumerate() {
+            if !(a.is_finite() && *a >= 0.0) {
+                let name = ["alpha1", "alpha2", "alpha3", "alpha4"][i];
+                return bad(name, *a, "must be finite and >= 0");
+            }
+        }
+        for v in self.process.per_second.iter() {
+            if !(v.is_finite() && *v >= 0.0) {
+                return bad("per_second", *v, "must be finite and >= 0");
+            }
+        }
+        match self.measurement {
+            MeasurementNoise::FromMeasurement { scale } => {
+                if !(scale.is_finite() && scale > 0.0) {
+                    return bad("measurement scale", scale, "must be finite and > 0");
+                }
+            }
+            MeasurementNoise::Fixed(r) => {
+                if !r.iter().all(|v| v.is_finite()) || r.symmetric_part().cholesky().is_none() {
+                    return bad(
+                        "fixed measurement covariance",
+                        r[(0, 0)],
+                        "must be finite, symmetric positive definite",
+                    );
+                }
+            }
+        }
+        if let Some(g) = self.gate_chi2 {
+            if !(g.is_finite() && g > 0.0) {
+                return bad("gate_chi2", g, "must be finite and > 0");
+            }
+        }
+        if let Some(n) = self.kidnap_after {
+            if n == 0 {
+                return bad("kidnap_after", 0.0, "must be >= 1");
+            }
+            if self.gate_chi2.is_none() {
+                return bad(
+                    "kidnap_after",
+                    n as f64,
+                    "needs gate_chi2 (without a gate nothing is rejected)",
+                );
+            }
+        }
+        if !(self.history_seconds.is_finite() && self.history_seconds >= 0.0) {
+            return bad("history_seconds", self.history_seconds, "must be >= 0");
+        }
+        Ok(())
+    }
+}
+
+/// What became of one measurement.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum UpdateOutcome {
+    /// The filter was unlocalized; the state is now this measurement.
+    Initialized,
+    /// Fused.
+    Accepted,
+    /// Outside the gate (`mahalanobis2` = squared Mahalanobis distance of the innovation).
+    Rejected { mahalanobis2: f64 },
+    /// Rejected, but the last `kidnap_after` measurements agreed with each other: the state
+    /// was re-initialised from them.
+    Reinitialized,
+    /// Stamped before the history kept for late measurements; not fused.
+    TooOld { stamp: f64, oldest: f64 },
+}
+
+/// Counters of the filter. `accepted`, `rejected`, `initializations` and
+/// `reinitializations` count the measurements as fused at their own time (they equal those
+/// of in-order delivery); the others count calls.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct EkfStats {
+    /// Measurements fused.
+    pub accepted: u64,
+    /// Measurements gated out.
+    pub rejected: u64,
+    /// First initialisations (from unlocalized).
+    pub initializations: u64,
+    /// Re-initialisations after kidnapping.
+    pub reinitializations: u64,
+    /// Odometry readings taken.
+    pub predictions: u64,
+    /// Measurements that arrived stamped before the latest odometry and were fused by replay.
+    pub late: u64,
+    /// Measurements older than the history, refused.
+    pub too_old: u64,
+}
+
+/// Counters that are part of the replayed state.
+#[derive(Debug, Clone, Copy, Default)]
+struct FusionCounts {
+    accepted: u64,
+    rejected: u64,
+    initializations: u64,
+    reinitializations: u64,
+}
+
+/// The alternative pose track that collects rejected measurements.
+#[derive(Debug, Clone, Copy)]
+struct Hypothesis {
+    mean: Vector3<f64>,
+    cov: Matrix3<f64>,
+    count: usize,
+}
+
+/// The filter state after one event (everything replay needs).
+#[derive(Debug, Clone, Copy)]
+struct Core {
+    /// Time the motion has been applied up to (s).
+    time: f64,
+    /// Stamp for the belief: latest event time.
+    stamp: f64,
+    mean: Vector3<f64>,
+    cov: Matrix3<f64>,
+    status: LocalizationStatus,
+    hypothesis: Option<Hypothesis>,
+    counts: FusionCounts,
+}
+
+impl Core {
+    fn start() -> Self {
+        Self {
+            time: f64::NEG_INFINITY,
+            stamp: 0.0,
+            mean: Vector3::zeros(),
+            cov: Matrix3::identity() * UNLOCALIZED_VARIANCE,
+            status: LocalizationStatus::Unlocalized,
+            hypothesis: None,
+            counts: FusionCounts::default(),
+        }
+    }
+}
+
+/// Variance reported while unlocalized (the mean means nothing).
+const UNLOCALIZED_VARIANCE: f64 = 1e6;
+
+#[derive(Debug, Clone, Copy)]
+struct Measurement {
+    stamp: f64,
+    z: Vector3<f64>,
+    r: Matrix3<f64>,
+}
+
+#[derive(Debug, Clone, Copy)]
+enum EventKind {
+    Motion(Increment),
+    Measurement(Measurement),
+}
+
+#[derive(Debug, Clone, Copy)]
+struct Event {
+    stamp: f64,
+    kind: EventKind,
+    after: Core,
+}
+
+impl Event {
+    fn is_motion(&self) -> bool {
+        matches!(self.kind, EventKind::Motion(_))
+    }
+}
+
+/// The odometry / pose-measurement EKF (see the module docs).
+#[derive(Debug, Clone)]
+pub struct Ekf {
+    config: EkfConfig,
+    robot: RobotConfig,
+    tracker: OdometryTracker,
+    /// State before the oldest event in `events`.
+    base: Core,
+    /// Stamp of the newest event dropped from the history (nothing older can be fused).
+    base_stamp: f64,
+    events: VecDeque<Event>,
+    scratch: Vec<Core>,
+    predictions: u64,
+    late: u64,
+    too_old: u64,
+}
+
+impl Ekf {
+    /// A filter, unlocalized, with no history.
+    pub fn new(config: EkfConfig, robot: RobotConfig) -> Result<Ekf, EstimationError> {
+        config.validate()?;
+        robot.validate()?;
+        Ok(Ekf {
+            config,
+            robot,
+            tracker: OdometryTracker::default(),
+            base: Core::start(),
+            base_stamp: f64::NEG_INFINITY,
+            events: VecDeque::new(),
+            scratch: Vec::new(),
+            predictions: 0,
+            late: 0,
+            too_old: 0,
+        })
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &EkfConfig {
+        &self.config
+    }
+
+    /// Sets a known pose (a prior), dropping the history; the filter is then
+    /// [`LocalizationStatus::Localized`]. Odometry continues from its previous reading.
+    pub fn set_pose(
+        &mut self,
+        stamp: f64,
+        map_from_base: Se2,
+        covariance: Matrix3<f64>,
+    ) -> Result<(), EstimationError> {
+        let z = checked_pose(&map_from_base, "prior pose")?;
+        let cov = checked_cov(&covariance, "prior covariance")?;
+        if !stamp.is_finite() {
+            return Err(EstimationError::NonFinite {
+                what: "prior stamp",
+            });
+        }
+        let mut core = *self.current();
+        core.mean = z;
+        core.cov = cov;
+        core.status = LocalizationStatus::Localized;
+        core.hypothesis = None;
+        core.time = core.time.max(stamp);
+        core.stamp = core.stamp.max(stamp);
+        self.base = core;
+        self.base_stamp = core.time.max(stamp);
+        self.events.clear();
+        Ok(())
+    }
+
+    /// Takes one odometry reading: predicts the state over the interval since the previous
+    /// reading (the first reading only sets the reference). Readings must come in time
+    /// order. NaN/inf values are an error and leave the filter unchanged.
+    pub fn predict(&mut self, odometry: &Odometry) -> Result<(), EstimationError> {
+        let (inc, tracker) = self.tracker.next(odometry, &self.robot)?;
+        let event = Event {
+            stamp: inc.t_end,
+            kind: EventKind::Motion(inc),
+            after: Core::start(),
+        };
+        // Motion goes after every event stamped at or before its end that is a motion, and
+        // after measurements stamped strictly before its end; before later measurements.
+        let pos = self
+            .events
+            .iter()
+            .rposition(|e| e.stamp < inc.t_end || (e.stamp == inc.t_end && e.is_motion()))
+            .map_or(0, |i| i + 1);
+        // Measurements between the previous motion and `pos` were fused without knowing
+        // this interval: replay them too.
+        let replay_from = self
+            .events
+            .range(..pos)
+            .rposition(|e| e.is_motion())
+            .map_or(0, |i| i + 1);
+        self.events.insert(pos, event);
+        match self.replay(replay_from) {
+            Ok(_) => {
+                self.tracker = tracker;
+                self.predictions += 1;
+                self.prune();
+                Ok(())
+            }
+            Err(e) => {
+                self.events.remove(pos);
+                Err(e)
+            }
+        }
+    }
+
+    /// Fuses one pose measurement at its own stamp (replaying later odometry if it is late).
+    pub fn update(
+        &mut self,
+        measurement: &PoseMeasurement,
+    ) -> Result<UpdateOutcome, EstimationError> {
+        let stamp = measurement.stamp;
+        if !stamp.is_finite() {
+            return Err(EstimationError::NonFinite {
+                what: "measurement stamp",
+            });
+        }
+        let z = checked_pose(&measurement.map_from_base, "measurement pose")?;
+        let r = match self.config.measurement {
+            MeasurementNoise::FromMeasurement { scale } => {
+                checked_cov(&measurement.covariance, "measurement covariance")? * scale
+            }
+            MeasurementNoise::Fixed(r) => r.symmetric_part(),
+        };
+        if r.cholesky().is_none() {
+            return Err(EstimationError::Numerical {
+                context: "measurement covariance is not positive definite",
+            });
+        }
+        if stamp < self.base_stamp {
+            self.too_old += 1;
+            return Ok(UpdateOutcome::TooOld {
+                stamp,
+                oldest: self.base_stamp,
+            });
+        }
+        let pos = self
+            .events
+            .iter()
+            .rposition(|e| e.stamp <= stamp)
+            .map_or(0, |i| i + 1);
+        let is_late = self.events.range(pos..).any(|e| e.is_motion());
+        self.events.insert(
+            pos,
+            Event {
+                stamp,
+                kind: EventKind::Measurement(Measurement { stamp, z, r }),
+                after: Core::start(),
+            },
+        );
+        match self.replay(pos) {
+            Ok(outcome) => {
+                if is_late {
+                    self.late += 1;
+                }
+                self.prune();
+                Ok(outcome.unwrap_or(UpdateOutcome::Accepted))
+            }
+            Err(e) => {
+                self.events.remove(pos);
+                Err(e)
+            }
+        }
+    }
+
+    /// The current estimate.
+    pub fn belief(&self) -> Belief {
+        belief_of(self.current())
+    }
+
+    /// The estimate right after the last event stamped at or before `stamp`, if the history
+    /// still holds it (late measurements fused since are included).
+    pub fn belief_at(&self, stamp: f64) -> Option<Belief> {
+        if stamp < self.base_stamp {
+            return None;
+        }
+        match self.events.iter().rposition(|e| e.stamp <= stamp) {
+            Some(i) => Some(belief_of(&self.events[i].after)),
+            None => Some(belief_of(&self.base)),
+        }
+    }
+
+    /// Counters.
+    pub fn stats(&self) -> EkfStats {
+        let c = self.current().counts;
+        EkfStats {
+            accepted: c.accepted,
+            rejected: c.rejected,
+            initializations: c.initializations,
+            reinitializations: c.reinitializations,
+            predictions: self.predictions,
+            late: self.late,
+            too_old: self.too_old,
+        }
+    }
+
+    fn current(&self) -> &Core {
+        self.events.back().map_or(&self.base, |e| &e.after)
+    }
+
+    /// Recomputes the states of events `from..`; commits them only if all succeed. Returns
+    /// the outcome of the event at `from` when it is a measurement.
+    fn replay(&mut self, from: usize) -> Result<Option<UpdateOutcome>, EstimationError> {
+        let mut core = if from == 0 {
+            self.base
+        } else {
+            self.events[from - 1].after
+        };
+        self.scratch.clear();
+        let mut first = None;
+        for i in from..self.events.len() {
+            let event = self.events[i];
+            match event.kind {
+                EventKind::Motion(inc) => {
+                    apply_motion(&self.config, &mut core, &inc, inc.t_end)?;
+                    core.stamp = core.stamp.max(inc.t_end);
+                }
+                EventKind::Measurement(m) => {
+                    // The odometry interval that covers the measurement, if known: apply the
+                    // part of it up to the measurement's stamp.
+                    let next_motion = self.events.range(i + 1..).find_map(|e| match e.kind {
+                        EventKind::Motion(inc) => Some(inc),
+                        EventKind::Measurement(_) => None,
+                    });
+                    if let Some(inc) = next_motion {
+                        if m.stamp > core.time && m.stamp > inc.t_start {
+                            apply_motion(&self.config, &mut core, &inc, m.stamp)?;
+                        }
+                    }
+                    let outcome = apply_measurement(&self.config, &mut core, &m)?;
+                    core.stamp = core.stamp.max(m.stamp);
+                    if i == from {
+                        first = Some(outcome);
+                    }
+                }
+            }
+            self.scratch.push(core);
+        }
+        for (k, c) in self.scratch.iter().enumerate() {
+            self.events[from + k].after = *c;
+        }
+        Ok(first)
+    }
+
+    /// Drops events older than the history window.
+    fn prune(&mut self) {
+        let newest = match self.events.back() {
+            Some(e) => e.stamp,
+            None => return,
+        };
+        let limit = newest - self.config.history_seconds;
+        while self.events.len() > 1 {
+            match self.events.front() {
+                Some(front) if front.stamp < limit => {
+                    self.base = front.after;
+                    self.base_stamp = front.stamp;
+                    self.events.pop_front();
+                }
+                _ => break,
+            }
+        }
+    }
+}
+
+fn belief_of(core: &Core) -> Belief {
+    Belief {
+        stamp: core.stamp,
+        map_from_base: Se2::from_vector(&core.mean),
+        covariance: core.cov,
+        status: core.status,
+    }
+}
+
+fn checked_pose(p: &Se2, what: &'static str) -> Result<Vector3<f64>, EstimationError> {
+    if p.x.is_finite() && p.y.is_finite() && p.theta.is_finite() {
+        Ok(Vector3::new(p.x, p.y, wrap_angle(p.theta)))
+    } else {
+        Err(EstimationError::NonFinite { what })
+    }
+}
+
+fn checked_cov(c: &Matrix3<f64>, what: &'static str) -> Result<Matrix3<f64>, EstimationError> {
+    if c.iter().all(|v| v.is_finite()) {
+        Ok(c.symmetric_part())
+    } else {
+        Err(EstimationError::NonFinite { what })
+    }
+}
+
+/// Applies the motion of `inc` from `core.time` (or its start) up to `until`.
+fn apply_motion(
+    config: &EkfConfig,
+    core: &mut Core,
+    inc: &Increment,
+    until: f64,
+) -> Result<(), EstimationError> {
+    let duration = inc.t_end - inc.t_start;
+    let from = core.time.max(inc.t_start);
+    let until = until.min(inc.t_end);
+    // A zero-length interval (two readings with one stamp) is only ever applied whole: no
+    // measurement can fall inside it.
+    let fraction = if duration > 0.0 {
+        ((until - from) / duration).clamp(0.0, 1.0)
+    } else {
+        1.0
+    };
+    core.time = core.time.max(until);
+    if fraction == 0.0 || core.status == LocalizationStatus::Unlocalized {
+        return Ok(());
+    }
+    let whole = Se2::exp(&inc.xi);
+    let part = if fraction == 1.0 {
+        whole
+    } else {
+        Se2::exp(&(inc.xi * fraction))
+    };
+    let dt_part = duration.max(0.0) * fraction;
+    let (mean, f) = compose(&core.mean, &part);
+    let q = motion_noise(&config.process, &whole, fraction, dt_part, core.mean[2]);
+    let cov = (f * core.cov * f.transpose() + q).symmetric_part();
+    let hypothesis = match core.hypothesis {
+        Some(h) => {
+            let (hm, hf) = compose(&h.mean, &part);
+            let hq = motion_noise(&config.process, &whole, fraction, dt_part, h.mean[2]);
+            Some(Hypothesis {
+                mean: hm,
+                cov: (hf * h.cov * hf.transpose() + hq).symmetric_part(),
+                count: h.count,
+            })
+        }
+        None => None,
+    };
+    if !(mean.iter().all(|v| v.is_finite()) && cov.iter().all(|v| v.is_finite())) {
+        return Err(EstimationError::Numerical {
+            context: "EKF prediction gave a non-finite state",
+        });
+    }
+    core.mean = mean;
+    core.cov = cov;
+    core.hypothesis = hypothesis;
+    Ok(())
+}
+
+/// Kalman update of `(mean, cov)` with `z ~ N(., r)`, `H = I`, Joseph form. Returns the
+/// posterior and the squared Mahalanobis distance of the innovation.
+fn kalman(
+    mean: &Vector3<f64>,
+    cov: &Matrix3<f64>,
+    z: &Vector3<f64>,
+    r: &Matrix3<f64>,
+) -> Result<(Vector3<f64>, Matrix3<f64>, f64), EstimationError> {
+    let mut e = z - mean;
+    e[2] = wrap_angle(e[2]);
+    let s = cov + r;
+    let chol = s.cholesky().ok_or(EstimationError::Numerical {
+        context: "EKF innovation covariance S = P + R is not positive definite",
+    })?;
+    let d2 = e.dot(&chol.solve(&e));
+    // K = P S^-1 = (S^-1 P)^T since P and S are symmetric.
+    let k = chol.solve(cov).transpose();
+    let mut new_mean = mean + k * e;
+    new_mean[2] = wrap_angle(new_mean[2]);
+    let ikh = Matrix3::identity() - k;
+    let new_cov = (ikh * cov * ikh.transpose() + k * r * k.transpose()).symmetric_part();
+    if !(d2.is_finite()
+        && new_mean.iter().all(|v| v.is_finite())
+        && new_cov.iter().all(|v| v.is_finite()))
+    {
+        return Err(EstimationError::Numerical {
+            context: "EKF update gave a non-finite state",
+        });
+    }
+    Ok((new_mean, new_cov, d2))
+}
+
+fn apply_measurement(
+    config: &EkfConfig,
+    core: &mut Core,
+    m: &Measurement,
+) -> Result<UpdateOutcome, EstimationError> {
+    if core.status == LocalizationStatus::Unlocalized {
+        if m.r.cholesky().is_none() {
+            return Err(EstimationError::Numerical {
+                context: "initial measurement covariance is not positive definite",
+            });
+        }
+        core.mean = m.z;
+        core.cov = m.r;
+        core.status = LocalizationStatus::Localized;
+        core.hypothesis = None;
+        core.counts.initializations += 1;
+        core.counts.accepted += 1;
+        return Ok(UpdateOutcome::Initialized);
+    }
+    let (mean, cov, d2) = kalman(&core.mean, &core.cov, &m.z, &m.r)?;
+    match config.gate_chi2 {
+        Some(gate) if d2 > gate => {
+            core.counts.rejected += 1;
+            let Some(n) = config.kidnap_after else {
+                return Ok(UpdateOutcome::Rejected { mahalanobis2: d2 });
+            };
+            let fresh = Hypothesis {
+                mean: m.z,
+                cov: m.r,
+                count: 1,
+            };
+            let h = match core.hypothesis {
+                Some(h) => match kalman(&h.mean, &h.cov, &m.z, &m.r) {
+                    Ok((hm, hc, hd2)) if hd2 <= gate => Hypothesis {
+                        mean: hm,
+                        cov: hc,
+                        count: h.count + 1,
+                    },
+                    _ => fresh,
+                },
+                None => fresh,
+            };
+            if h.count >= n {
+                if h.cov.cholesky().is_none() {
+                    return Err(EstimationError::Numerical {
+                        context: "re-initialisation covariance is not positive definite",
+                    });
+                }
+                core.mean = h.mean;
+                core.cov = h.cov;
+                core.status = LocalizationStatus::Relocalized;
+                core.hypothesis = None;
+                core.counts.reinitializations += 1;
+                return Ok(UpdateOutcome::Reinitialized);
+            }
+            core.hypothesis = Some(h);
+            Ok(UpdateOutcome::Rejected { mahalanobis2: d2 })
+        }
+        _ => {
+            core.mean = mean;
+            core.cov = cov;
+            core.status = LocalizationStatus::Localized;
+            core.hypothesis = None;
+            core.counts.accepted += 1;
+            Ok(UpdateOutcome::Accepted)
+        }
+    }
+}

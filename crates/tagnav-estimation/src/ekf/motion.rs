@@ -1,0 +1,261 @@
+//! Wheel odometry to body motion, and the motion model with its noise.
+//!
+//! ## Differential drive (thesis eq. 3.17-3.19)
+//! With wheel radius `r`, wheel separation `d` and wheel travel `dl = r phi_l`,
+//! `dr = r phi_r` over one interval, the base moves `ds = (dr + dl) / 2` along its path and
+//! turns `dth = (dr - dl) / d` (eq. 3.17-3.18 integrated over the interval). Eq. 3.19 steps
+//! the position along the heading `theta + dth`; tagnav integrates the arc exactly instead:
+//! constant wheel speeds over the interval give a constant-curvature arc, which is the SE(2)
+//! exponential of the body twist `xi = (ds, 0, dth)`:
+//!
+//! `x' = x + ds sinc(dth/2) cos(theta + dth/2)`, `y' = y + ds sinc(dth/2) sin(theta + dth/2)`,
+//! `theta' = theta + dth`, whose straight-line limit (`dth -> 0`) is `x' = x + ds cos theta`.
+//!
+//! An odometry pose reading gives the relative motion `delta = odom_from_prev^-1 odom_from_cur`
+//! directly; its twist is `log(delta)` (a lateral component allowed).
+//!
+//! ## Noise (Thrun, Burgard, Fox, *Probabilistic Robotics*, table 5.6, `sample_motion_model_odometry`)
+//! The relative motion is decomposed into `rot1` (turn toward the chord), `trans` (chord
+//! length, signed: negative when driving backwards) and `rot2` (the rest of the turn), each
+//! with an independent zero-mean error of variance
+//! `var(rot1) = a1 rot1^2 + a2 trans^2`, `var(trans) = a3 trans^2 + a4 (rot1^2 + rot2^2)`,
+//! `var(rot2) = a1 rot2^2 + a2 trans^2`, propagated to the state by the Jacobian `V` of
+//! `g = (x + trans cos(theta + rot1), y + trans sin(theta + rot1), theta + rot1 + rot2)`
+//! with respect to `(rot1, trans, rot2)`. A time-proportional floor (`per_second`, body frame)
+//! covers slip when the wheels do not turn.
+
+use nalgebra::{Matrix3, Vector3};
+use tagnav_core::geometry::wrap_angle;
+use tagnav_core::{Odometry, OdometryReading, RobotConfig, Se2};
+
+use crate::EstimationError;
+
+/// Motion of the base over one odometry interval `[t_start, t_end]`, as a constant body
+/// twist integrated over the interval (`delta = exp(xi)`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct Increment {
+    pub t_start: f64,
+    pub t_end: f64,
+    /// Body twist integrated over the interval `(rho_x, rho_y, theta)`.
+    pub xi: Vector3<f64>,
+}
+
+/// Turns a stream of odometry readings into increments; remembers the previous reading.
+#[derive(Debug, Clone, Copy, Default)]
+pub(crate) struct OdometryTracker {
+    last_stamp: Option<f64>,
+    last_ticks: Option<(i64, i64)>,
+    last_pose: Option<Se2>,
+}
+
+fn finite(v: f64, what: &'static str) -> Result<f64, EstimationError> {
+    if v.is_finite() {
+        Ok(v)
+    } else {
+        Err(EstimationError::NonFinite { what })
+    }
+}
+
+/// Body twist of a differential drive from left and right wheel travel (m), eq. 3.17-3.18.
+fn wheel_twist(dl: f64, dr: f64, separation: f64) -> Vector3<f64> {
+    Vector3::new(0.5 * (dr + dl), 0.0, (dr - dl) / separation)
+}
+
+impl OdometryTracker {
+    /// The increment from the previous reading to `odometry`, and the tracker after it.
+    /// The tracker itself is unchanged (commit the returned one on success).
+    pub fn next(
+        &self,
+        odometry: &Odometry,
+        robot: &RobotConfig,
+    ) -> Result<(Increment, OdometryTracker), EstimationError> {
+        let stamp = finite(odometry.stamp, "odometry stamp")?;
+        let t_start = match self.last_stamp {
+            Some(prev) if stamp < prev => {
+                return Err(EstimationError::OdometryOutOfOrder {
+                    stamp,
+                    previous: prev,
+                })
+            }
+            Some(prev) => prev,
+            None => stamp,
+        };
+        let dt = stamp - t_start;
+        let r = robot.wheel_radius;
+        let d = robot.wheel_separation;
+        let mut next = *self;
+        next.last_stamp = Some(stamp);
+        let xi = match odometry.reading {
+            OdometryReading::Ticks { left, right } => {
+                let xi = match self.last_ticks {
+                    Some((l0, r0)) => {
+                        let per_tick = 2.0 * std::f64::consts::PI * r / robot.ticks_per_revolution;
+                        // i128: cumulative counters near the i64 limits must not overflow.
+                        let dl = (left as i128 - l0 as i128) as f64 * per_tick;
+                        let dr = (right as i128 - r0 as i128) as f64 * per_tick;
+                        wheel_twist(dl, dr, d)
+                    }
+                    None => Vector3::zeros(),
+                };
+                next.last_ticks = Some((left, right));
+                xi
+            }
+            OdometryReading::WheelSpeeds { left, right } => {
+                let left = finite(left, "odometry left wheel speed")?;
+                let right = finite(right, "odometry right wheel speed")?;
+                wheel_twist(left * r * dt, right * r * dt, d)
+            }
+            OdometryReading::Twist { v, w } => {
+                let v = finite(v, "odometry twist v")?;
+                let w = finite(w, "odometry twist w")?;
+                Vector3::new(v * dt, 0.0, w * dt)
+            }
+            OdometryReading::Pose(pose) => {
+                finite(pose.x, "odometry pose x")?;
+                finite(pose.y, "odometry pose y")?;
+                finite(pose.theta, "odometry pose theta")?;
+                let xi = match self.last_pose {
+                    Some(prev) => (prev.inverse() * pose).log(),
+                    None => Vector3::zeros(),
+                };
+                next.last_pose = Some(pose);
+                xi
+            }
+        };
+        if !(xi[0].is_finite() && xi[1].is_finite() && xi[2].is_finite()) {
+            return Err(EstimationError::NonFinite {
+                what: "odometry increment",
+            });
+        }
+        Ok((
+            Increment {
+                t_start,
+                t_end: stamp,
+                xi,
+            },
+            next,
+        ))
+    }
+}
+
+/// The motion model's noise parameters.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ProcessNoise {
+    /// `alpha1..alpha4` of *Probabilistic Robotics* (table 5.6): rotation error from
+    /// rotation (rad^2/rad^2), rotation error from translation (rad^2/m^2), translation error
+    /// from translation (m^2/m^2), translation error from rotation (m^2/rad^2).
+    pub alpha: [f64; 4],
+    /// Time-proportional variance rates in the body frame (m^2/s along, m^2/s across,
+    /// rad^2/s): slip and unmodelled motion even when the wheels stand still.
+    pub per_second: Vector3<f64>,
+}
+
+/// `(rot1, trans, rot2)` of a relative motion, `trans` signed (negative backwards), so that
+/// `g` above reproduces `delta` exactly.
+pub(crate) fn rot_trans_rot(delta: &Se2) -> (f64, f64, f64) {
+    let chord = delta.x.hypot(delta.y);
+    if chord < 1e-12 {
+        return (0.0, 0.0, delta.theta);
+    }
+    let (rot1, trans) = if delta.x < 0.0 {
+        (wrap_angle((-delta.y).atan2(-delta.x)), -chord)
+    } else {
+        (delta.y.atan2(delta.x), chord)
+    };
+    (rot1, trans, wrap_angle(delta.theta - rot1))
+}
+
+/// Mean and Jacobian of `pose * delta` with respect to `(x, y, theta)`.
+pub(crate) fn compose(mean: &Vector3<f64>, delta: &Se2) -> (Vector3<f64>, Matrix3<f64>) {
+    let (s, c) = mean[2].sin_cos();
+    let dx = c * delta.x - s * delta.y;
+    let dy = s * delta.x + c * delta.y;
+    let new = Vector3::new(
+        mean[0] + dx,
+        mean[1] + dy,
+        wrap_angle(mean[2] + delta.theta),
+    );
+    let f = Matrix3::new(1.0, 0.0, -dy, 0.0, 1.0, dx, 0.0, 0.0, 1.0);
+    (new, f)
+}
+
+/// Covariance added when a fraction `fraction` of the increment `whole` (lasting `dt_part`
+/// seconds) is applied at heading `theta`. The alpha model is evaluated on the whole
+/// increment and shared out in proportion, so splitting an increment at a measurement's
+/// time adds the same noise as applying it at once.
+pub(crate) fn motion_noise(
+    noise: &ProcessNoise,
+    whole: &Se2,
+    fraction: f64,
+    dt_part: f64,
+    theta: f64,
+) -> Matrix3<f64> {
+    let [a1, a2, a3, a4] = noise.alpha;
+    let (rot1, trans, rot2) = rot_trans_rot(whole);
+    let m = Vector3::new(
+        a1 * rot1 * rot1 + a2 * trans * trans,
+        a3 * trans * trans + a4 * (rot1 * rot1 + rot2 * rot2),
+        a1 * rot2 * rot2 + a2 * trans * trans,
+    );
+    let (s, c) = (theta + rot1).sin_cos();
+    let v = Matrix3::new(-trans * s, c, 0.0, trans * c, s, 0.0, 1.0, 0.0, 1.0);
+    let mut q = v * Matrix3::from_diagonal(&m) * v.transpose() * fraction;
+    if dt_part > 0.0 {
+        let (s, c) = theta.sin_cos();
+        let g = Matrix3::new(c, -s, 0.0, s, c, 0.0, 0.0, 0.0, 1.0);
+        q += g * Matrix3::from_diagonal(&(noise.per_second * dt_part)) * g.transpose();
+    }
+    q
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rot_trans_rot_reproduces_the_motion() {
+        for delta in [
+            Se2::new(0.3, 0.05, 0.2),
+            Se2::new(-0.3, 0.05, -0.2),
+            Se2::new(0.0, 0.0, 1.0),
+            Se2::new(0.0, 0.2, 0.0),
+        ] {
+            let (r1, t, r2) = rot_trans_rot(&delta);
+            let g = Se2::new(t * r1.cos(), t * r1.sin(), r1 + r2);
+            assert!(g.distance(&delta) < 1e-12 && wrap_angle(g.theta - delta.theta).abs() < 1e-12);
+            // backwards motion stays a small turn, not a half turn
+            if delta.x.abs() > delta.y.abs() {
+                assert!(r1.abs() < 1.0, "{delta:?} -> rot1 {r1}");
+            }
+        }
+    }
+
+    #[test]
+    fn arc_is_exact_and_straight_line_limit() {
+        // A quarter circle of radius 1 m: ds = pi/2, dth = pi/2 ends at (1, 1).
+        let xi = Vector3::new(
+            std::f64::consts::FRAC_PI_2,
+            0.0,
+            std::f64::consts::FRAC_PI_2,
+        );
+        let p = Se2::exp(&xi);
+        assert!((p.x - 1.0).abs() < 1e-12 && (p.y - 1.0).abs() < 1e-12);
+        let p = Se2::exp(&Vector3::new(0.5, 0.0, 1e-9));
+        assert!((p.x - 0.5).abs() < 1e-12 && p.y.abs() < 1e-9);
+    }
+
+    #[test]
+    fn compose_jacobian_matches_finite_differences() {
+        let mean = Vector3::new(0.4, -0.2, 0.7);
+        let delta = Se2::new(0.2, 0.03, 0.1);
+        let (_, f) = compose(&mean, &delta);
+        for j in 0..3 {
+            let mut a = mean;
+            let mut b = mean;
+            a[j] += 1e-6;
+            b[j] -= 1e-6;
+            let col = (compose(&a, &delta).0 - compose(&b, &delta).0) / 2e-6;
+            assert!((col - f.column(j)).norm() < 1e-6);
+        }
+    }
+}
