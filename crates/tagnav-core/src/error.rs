@@ -52,4 +52,10 @@ pub enum CoreError {
         field: String,
         message: String,
     },
+    /// Several errors in one file (every bad entry of a tag map, say), each a `File` error.
+    #[error("{file}: {} errors:\n{}", errors.len(), errors.iter().map(|e| format!("  {e}")).collect::<Vec<_>>().join("\n"))]
+    FileErrors {
+        file: String,
+        errors: Vec<CoreError>,
+    },
 }
