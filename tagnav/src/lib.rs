@@ -13,3 +13,4 @@ pub mod nav;
 pub mod eval;
 pub mod tum;
 pub mod image_io;
+pub mod plots;
