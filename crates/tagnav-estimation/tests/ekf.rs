@@ -712,14 +712,19 @@ fn bad_input_is_an_error_and_leaves_the_filter_unchanged() {
     assert!(b.map_from_base.to_vector().iter().all(|v| v.is_finite()));
 
     // bad configuration
-    let mut c = EkfConfig::default();
-    c.gate_chi2 = Some(-1.0);
+    let c = EkfConfig {
+        gate_chi2: Some(-1.0),
+        ..EkfConfig::default()
+    };
     assert!(Ekf::new(c, robot).is_err());
     let mut c = EkfConfig::default();
     c.process.alpha[2] = f64::NAN;
     assert!(Ekf::new(c, robot).is_err());
-    let mut c = EkfConfig::default();
-    c.gate_chi2 = None; // kidnap recovery without a gate
+    // kidnap recovery without a gate
+    let c = EkfConfig {
+        gate_chi2: None,
+        ..EkfConfig::default()
+    };
     assert!(Ekf::new(c, robot).is_err());
 }
 
