@@ -14,3 +14,5 @@ pub mod eval;
 pub mod tum;
 pub mod image_io;
 pub mod plots;
+pub mod pipeline;
+pub mod scenarios;

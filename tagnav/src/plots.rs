@@ -160,6 +160,16 @@ const ERROR_MAX_DIFF_S: f64 = 0.02;
 const TITLE_PX: u32 = 53;
 const LABEL_PX: u32 = 35;
 
+/// The title's font size: large, unless the title would not fit the width.
+fn title_px(title: &str, width: u32) -> u32 {
+    let chars = title.chars().count() as u32;
+    if chars * 24 + 40 <= width {
+        TITLE_PX
+    } else {
+        LABEL_PX
+    }
+}
+
 /// Writes `xy`, `pose_time` and `error_time` as `.svg` and `.png` into `dir`; returns the
 /// paths written.
 pub fn write_run_plots(run: &RunPlot, dir: &Path) -> Result<Vec<PathBuf>, PlotError> {
@@ -284,10 +294,7 @@ fn draw_xy<DB: DrawingBackend>(run: &RunPlot, area: &DrawingArea<DB, Shift>) -> 
         y1 += extra;
     }
     let mut chart = ChartBuilder::on(area)
-        .caption(
-            format!("XY trajectory: {}", run.title),
-            ("sans-serif", TITLE_PX),
-        )
+        .caption(&run.title, ("sans-serif", title_px(&run.title, w)))
         .margin(15)
         .x_label_area_size(85)
         .y_label_area_size(130)
@@ -429,7 +436,8 @@ fn draw_panels<DB: DrawingBackend>(
     panels: &[Panel],
 ) -> Result<(), String> {
     area.fill(&WHITE).map_err(err)?;
-    let area = area.titled(title, ("sans-serif", TITLE_PX)).map_err(err)?;
+    let px = title_px(title, area.dim_in_pixel().0);
+    let area = area.titled(title, ("sans-serif", px)).map_err(err)?;
     let rows = area.split_evenly((panels.len(), 1));
     let t_range = panels
         .iter()
@@ -557,10 +565,7 @@ fn draw_pose_time<DB: DrawingBackend>(
 }
 
 /// Errors `(t, dx, dy, dyaw_deg, dpos)` of a trace against the truth.
-pub fn errors_against_truth(
-    truth: &[(f64, Se2)],
-    poses: &[(f64, Se2)],
-) -> Vec<ErrorSample> {
+pub fn errors_against_truth(truth: &[(f64, Se2)], poses: &[(f64, Se2)]) -> Vec<ErrorSample> {
     let tt: Vec<f64> = truth.iter().map(|p| p.0).collect();
     let te: Vec<f64> = poses.iter().map(|p| p.0).collect();
     let mut out: Vec<_> = associate(&tt, &te, ERROR_MAX_DIFF_S)

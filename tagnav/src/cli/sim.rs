@@ -1,12 +1,127 @@
-//! `tagnav sim` (placeholder until its issue lands; exits non-zero).
+//! `tagnav sim`: a simulated run through renderer, detector, both localizers and filters;
+//! trajectories, metrics and plots written to `--out`.
 
+use anyhow::Context;
+use std::io::IsTerminal;
+use std::path::PathBuf;
 use std::process::ExitCode;
+use tagnav::scenarios::{metrics_table, run_sim, write_sim_outputs, SimSpec};
+use tagnav_sim::{CameraKind, Fault};
 
 /// Arguments of `tagnav sim`.
 #[derive(clap::Args, Debug)]
-pub struct Args {}
+pub struct Args {
+    /// World: a built-in name (small-arena, large-arena, obstacle-course) or a world file.
+    #[arg(long, default_value = "small-arena")]
+    pub world: String,
+    /// Driver: circle, tour, waypoints (parameters after a colon, e.g. circle:0.5,0.2).
+    #[arg(long, default_value = "circle")]
+    pub driver: String,
+    /// Simulated seconds.
+    #[arg(long, default_value_t = 60.0)]
+    pub duration: f64,
+    /// Seed of every random source.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Output directory.
+    #[arg(long, default_value = "out/sim")]
+    pub out: PathBuf,
+    /// Fault to switch on (repeatable): moved-tag, false-tags, camera-dropout, wheel-slip, kidnap, blur.
+    #[arg(long = "fault")]
+    pub faults: Vec<String>,
+    /// Camera: rendered (images through the detector) or geometric (projected corners).
+    #[arg(long, default_value = "rendered")]
+    pub camera: String,
+    /// Print metrics.json on stdout instead of the table.
+    #[arg(long)]
+    pub json: bool,
+    /// Also write the run as a recording for `tagnav localize` (images, times.csv, odom.csv, gt.tum, map/camera/robot YAML).
+    #[arg(long)]
+    pub export_recording: Option<PathBuf>,
+}
+
+/// Parses the spec of a sim command line.
+pub fn spec_of(args: &Args) -> anyhow::Result<SimSpec> {
+    let faults = args
+        .faults
+        .iter()
+        .map(|f| f.parse::<Fault>().map_err(anyhow::Error::from))
+        .collect::<anyhow::Result<Vec<_>>>()?;
+    let camera: CameraKind = args.camera.parse()?;
+    Ok(SimSpec {
+        world: args.world.clone(),
+        driver: args.driver.clone(),
+        duration_s: args.duration,
+        seed: args.seed,
+        faults,
+        camera,
+    })
+}
+
+/// A progress bar on a terminal, nothing otherwise.
+pub fn progress_bar(total_s: f64, what: &str) -> Option<indicatif::ProgressBar> {
+    if !std::io::stderr().is_terminal() {
+        return None;
+    }
+    let bar = indicatif::ProgressBar::new((total_s * 10.0).round() as u64);
+    if let Ok(style) =
+        indicatif::ProgressStyle::with_template("{prefix} [{bar:40}] {msg} sim s ({elapsed} wall)")
+    {
+        bar.set_style(style.progress_chars("=> "));
+    }
+    bar.set_prefix(what.to_string());
+    Some(bar)
+}
 
 /// Runs `tagnav sim`.
-pub fn run(_args: Args) -> anyhow::Result<ExitCode> {
-    anyhow::bail!("'tagnav sim' is not built yet")
+pub fn run(args: Args) -> anyhow::Result<ExitCode> {
+    let spec = spec_of(&args)?;
+    let bar = progress_bar(spec.duration_s, &format!("{} {}", spec.world, spec.driver));
+    let run = run_sim(&spec, |t| {
+        if let Some(b) = &bar {
+            b.set_position((t * 10.0).round() as u64);
+            b.set_message(format!("{t:.1}/{:.0}", spec.duration_s));
+        }
+    })?;
+    if let Some(b) = bar {
+        b.finish_and_clear();
+    }
+    let files = write_sim_outputs(&run, &args.out)
+        .with_context(|| format!("writing {}", args.out.display()))?;
+    if let Some(dir) = &args.export_recording {
+        anyhow::bail!("--export-recording {}: not built yet", dir.display());
+    }
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&run.metrics)?);
+    } else {
+        let m = &run.metrics;
+        println!(
+            "{} / {} / seed {} / {} camera: {:.1} s simulated in {:.1} s, {} frames, {} with tags",
+            m.world,
+            m.driver,
+            m.seed,
+            m.camera,
+            m.duration_s,
+            m.wall_s,
+            m.frames,
+            m.frames_with_tags
+        );
+        print!("{}", metrics_table(m));
+        for (name, r) in &m.robustness {
+            println!(
+                "{name:>7} ekf: first fix {}, worst {:.1} cm, longest > {:.0} cm off {:.1} s, gate rejected {}, recoveries {}",
+                r.first_fix_s.map_or("never".to_string(), |t| format!("{t:.2} s")),
+                100.0 * r.max_error_m,
+                100.0 * tagnav::scenarios::OFF_THRESHOLD_M,
+                r.longest_off_s,
+                r.rejected,
+                r.reinitialized
+            );
+        }
+        println!("wrote {} files to {}", files.len(), args.out.display());
+        if let Some(dir) = &args.export_recording {
+            println!("recording in {}", dir.display());
+        }
+    }
+    Ok(ExitCode::SUCCESS)
 }

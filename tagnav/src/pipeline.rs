@@ -1,0 +1,325 @@
+//! # The tick: sim -> vision -> estimation -> planning -> sim
+//!
+//! One [`SimPipeline::tick`] reads as the data flows:
+//!
+//! 1. **sim** steps the world under the last command: ground truth, wheel-encoder odometry
+//!    and, at the camera rate, a rendered image ([`tagnav_sim::Simulator::step`]);
+//! 2. **vision** finds the tags in the image ([`tagnav_vision::Detector::detect`]);
+//! 3. **estimation**, for both methods on the same detections and the same odometry: the
+//!    localizer turns the frame's tags into a robot pose ([`Localizer::localize`]) and the
+//!    EKF predicts with the odometry and fuses that pose ([`Ekf::predict`], [`Ekf::update`]);
+//! 4. **planning** picks the next velocity command from the time, the truth (scripted
+//!    drivers) or the belief and the laser scan (planners), via a [`Commander`].
+//!
+//! Steps 2-3 without a simulator are the [`Estimator`], which `tagnav localize` feeds from
+//! a recording. Everything the run produced is kept in a [`RunLog`].
+//!
+//! The two methods ([`METHODS`]): `thesis` = the thesis's localizer (per-tag poses, mean x
+//! and y, first tag's yaw) with the thesis's filter ([`EkfConfig::thesis`]: fixed noise, no
+//! gating); `tagnav` = the joint robust solve with the default filter (measurement
+//! covariances, chi-square gating, kidnap recovery). A third filter without measurements,
+//! started at the known first pose, gives the odometry-only trajectory.
+
+use tagnav_core::{
+    Belief, CameraModel, Detection, GrayImage, LaserScan, LocalizationStatus, Odometry,
+    PoseMeasurement, RobotConfig, Se2, TagFamilyKind, TagMap, VelocityCommand,
+};
+use tagnav_estimation::ekf::{Ekf, EkfConfig, UpdateOutcome};
+use tagnav_estimation::localizer::{Localizer, LocalizerConfig, LocalizerMethod};
+use tagnav_estimation::EstimationError;
+use tagnav_sim::{SimError, SimTick, Simulator};
+use tagnav_vision::{Detector, DetectorConfig, VisionError};
+use thiserror::Error;
+
+/// The methods compared on every run, in this order everywhere.
+pub const METHODS: [&str; 2] = ["thesis", "tagnav"];
+
+/// What can go wrong in the pipeline.
+#[derive(Debug, Error)]
+pub enum PipelineError {
+    /// The simulator failed.
+    #[error("simulator: {0}")]
+    Sim(#[from] SimError),
+    /// The detector failed.
+    #[error("detector: {0}")]
+    Vision(#[from] VisionError),
+    /// Localizer or filter failed.
+    #[error("estimation: {0}")]
+    Estimation(#[from] EstimationError),
+}
+
+/// One method: a localizer and its filter.
+struct Method {
+    localizer: Localizer,
+    ekf: Ekf,
+}
+
+/// What one camera frame gave one method.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MethodFrame {
+    /// The tag-only pose of this frame, if the localizer found one.
+    pub measurement: Option<PoseMeasurement>,
+    /// What the filter made of it.
+    pub outcome: Option<UpdateOutcome>,
+}
+
+/// What one camera frame gave.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FrameResult {
+    /// Stamp of the frame (s).
+    pub stamp: f64,
+    /// Tags detected (plus injected ones).
+    pub detections: Vec<Detection>,
+    /// Per method, in [`METHODS`] order.
+    pub methods: [MethodFrame; 2],
+}
+
+/// Vision + estimation for both methods, fed with odometry and camera frames.
+pub struct Estimator {
+    detector: Option<Detector>,
+    methods: [Method; 2],
+    odometry_only: Ekf,
+}
+
+/// The detector configuration for a map: AprilTag 3's defaults with the map's families.
+pub fn detector_config_for(map: &TagMap) -> DetectorConfig {
+    let mut families: Vec<TagFamilyKind> = Vec::new();
+    for t in map.tags() {
+        if !families.contains(&t.family) {
+            families.push(t.family);
+        }
+    }
+    DetectorConfig {
+        families,
+        ..DetectorConfig::default()
+    }
+}
+
+impl Estimator {
+    /// Builds both methods for a map, camera and robot. `start` is the known initial pose,
+    /// used only by the odometry-only trajectory (the filters localize globally).
+    /// `detector`: `None` for a camera that delivers detections (geometric).
+    pub fn new(
+        map: TagMap,
+        camera: CameraModel,
+        robot: RobotConfig,
+        detector: Option<DetectorConfig>,
+        start: Se2,
+    ) -> Result<Estimator, PipelineError> {
+        let method = |loc: LocalizerConfig, ekf: EkfConfig| -> Result<Method, PipelineError> {
+            Ok(Method {
+                localizer: Localizer::new(map.clone(), camera, robot, loc)?,
+                ekf: Ekf::new(ekf, robot)?,
+            })
+        };
+        let thesis = method(
+            LocalizerConfig {
+                method: LocalizerMethod::Thesis,
+                ..LocalizerConfig::thesis()
+            },
+            EkfConfig::thesis(),
+        )?;
+        let tagnav = method(LocalizerConfig::default(), EkfConfig::default())?;
+        let mut odometry_only = Ekf::new(EkfConfig::thesis(), robot)?;
+        odometry_only.set_pose(0.0, start, nalgebra::Matrix3::identity() * 1e-9)?;
+        let detector = detector.map(Detector::new).transpose()?;
+        Ok(Estimator {
+            detector,
+            methods: [thesis, tagnav],
+            odometry_only,
+        })
+    }
+
+    /// Every filter predicts with one odometry reading.
+    pub fn odometry(&mut self, odometry: &Odometry) -> Result<(), PipelineError> {
+        for m in &mut self.methods {
+            m.ekf.predict(odometry)?;
+        }
+        self.odometry_only.predict(odometry)?;
+        Ok(())
+    }
+
+    /// One camera frame: detect the tags in `image` (and add `injected` detections: a
+    /// geometric camera's, or the false-tags fault's), localize with both methods, fuse.
+    pub fn frame(
+        &mut self,
+        stamp: f64,
+        image: Option<&GrayImage>,
+        injected: Option<&[Detection]>,
+    ) -> Result<FrameResult, PipelineError> {
+        // vision
+        let mut detections = match (image, self.detector.as_mut()) {
+            (Some(img), Some(det)) => det.detect(img)?,
+            _ => Vec::new(),
+        };
+        detections.extend(injected.unwrap_or_default().iter().cloned());
+        // estimation, both methods on the same detections
+        let mut out: [MethodFrame; 2] = std::array::from_fn(|_| MethodFrame {
+            measurement: None,
+            outcome: None,
+        });
+        for (m, o) in self.methods.iter_mut().zip(out.iter_mut()) {
+            o.measurement = m.localizer.localize(stamp, &detections);
+            if let Some(z) = &o.measurement {
+                o.outcome = Some(m.ekf.update(z)?);
+            }
+        }
+        Ok(FrameResult {
+            stamp,
+            detections,
+            methods: out,
+        })
+    }
+
+    /// The filters' beliefs, in [`METHODS`] order.
+    pub fn beliefs(&self) -> [Belief; 2] {
+        [self.methods[0].ekf.belief(), self.methods[1].ekf.belief()]
+    }
+
+    /// The odometry-only pose (dead reckoning from the start).
+    pub fn odometry_pose(&self) -> Se2 {
+        self.odometry_only.belief().map_from_base
+    }
+
+    /// The filters' counters, in [`METHODS`] order.
+    pub fn ekf_stats(&self) -> [tagnav_estimation::ekf::EkfStats; 2] {
+        [self.methods[0].ekf.stats(), self.methods[1].ekf.stats()]
+    }
+}
+
+/// Where the next velocity command comes from.
+pub enum Commander<'a> {
+    /// A scripted driver of the simulator (circle, tour...), which sees the truth.
+    Driver(&'a mut dyn tagnav_sim::Driver),
+    /// Anything else, e.g. a planner: given the tick and the tagnav belief.
+    Func(&'a mut dyn FnMut(&SimTick, &Belief, Option<&LaserScan>) -> VelocityCommand),
+}
+
+/// One method's recorded outputs.
+#[derive(Debug, Clone, Default)]
+pub struct MethodLog {
+    /// Tag-only poses `(stamp, estimate, truth at stamp)`.
+    pub tag_only: Vec<(f64, Se2, Se2)>,
+    /// Filter beliefs after each step, while localized `(time, mean, truth)`.
+    pub ekf: Vec<(f64, Se2, Se2)>,
+    /// Status of the filter after each step.
+    pub status: Vec<(f64, LocalizationStatus)>,
+    /// Measurements rejected by the filter's gate.
+    pub rejected: usize,
+    /// Re-initialisations (kidnap recoveries).
+    pub reinitialized: usize,
+}
+
+/// Everything a run produced.
+#[derive(Debug, Clone, Default)]
+pub struct RunLog {
+    /// Ground truth after each step.
+    pub truth: Vec<(f64, Se2)>,
+    /// Odometry-only pose after each step.
+    pub odometry: Vec<(f64, Se2)>,
+    /// Per method, in [`METHODS`] order.
+    pub methods: [MethodLog; 2],
+    /// Camera frames processed.
+    pub frames: usize,
+    /// Frames in which at least one tag was detected.
+    pub frames_with_tags: usize,
+    /// Steps on which the robot touched something.
+    pub collisions: usize,
+}
+
+impl RunLog {
+    /// Records one frame's results.
+    pub fn record_frame(&mut self, frame: &FrameResult, truth_at_stamp: Se2) {
+        self.frames += 1;
+        if !frame.detections.is_empty() {
+            self.frames_with_tags += 1;
+        }
+        for (log, m) in self.methods.iter_mut().zip(&frame.methods) {
+            if let Some(z) = &m.measurement {
+                log.tag_only
+                    .push((frame.stamp, z.map_from_base, truth_at_stamp));
+            }
+            match m.outcome {
+                Some(UpdateOutcome::Rejected { .. }) => log.rejected += 1,
+                Some(UpdateOutcome::Reinitialized) => log.reinitialized += 1,
+                _ => {}
+            }
+        }
+    }
+
+    /// Records the state after one odometry step.
+    pub fn record_step(&mut self, time: f64, truth: Se2, estimator: &Estimator) {
+        self.truth.push((time, truth));
+        self.odometry.push((time, estimator.odometry_pose()));
+        for (log, b) in self.methods.iter_mut().zip(estimator.beliefs()) {
+            log.status.push((time, b.status));
+            if b.status != LocalizationStatus::Unlocalized {
+                log.ekf.push((time, b.map_from_base, truth));
+            }
+        }
+    }
+}
+
+/// The simulator wired to the estimator.
+pub struct SimPipeline {
+    /// The simulator.
+    pub sim: Simulator,
+    /// Vision + estimation.
+    pub estimator: Estimator,
+    /// What happened so far.
+    pub log: RunLog,
+    command: VelocityCommand,
+}
+
+impl SimPipeline {
+    /// Wires a simulator to both methods, with the map the world's survey gives.
+    pub fn new(sim: Simulator) -> Result<SimPipeline, PipelineError> {
+        let map = sim.world().tag_map();
+        let detector = match sim.config().camera {
+            tagnav_sim::CameraKind::Rendered => Some(detector_config_for(&map)),
+            tagnav_sim::CameraKind::Geometric => None,
+        };
+        let mut estimator = Estimator::new(
+            map,
+            *sim.camera_model(),
+            sim.robot().config,
+            detector,
+            sim.truth(),
+        )?;
+        estimator.odometry(&sim.initial_odometry())?;
+        let mut log = RunLog::default();
+        log.record_step(sim.time(), sim.truth(), &estimator);
+        Ok(SimPipeline {
+            sim,
+            estimator,
+            log,
+            command: VelocityCommand::stop(),
+        })
+    }
+
+    /// One tick: sim -> vision -> estimation -> planning.
+    pub fn tick(&mut self, commander: &mut Commander) -> Result<SimTick, PipelineError> {
+        // sim: the world moves under the last command; encoders and maybe a camera frame
+        let tick = self.sim.step(self.command)?;
+        if tick.collided {
+            self.log.collisions += 1;
+        }
+        self.estimator.odometry(&tick.odometry)?;
+        if let Some(frame) = &tick.frame {
+            // vision + estimation (both methods, same detections)
+            let result = self.estimator.frame(
+                frame.stamp,
+                frame.image.as_ref(),
+                frame.detections.as_deref(),
+            )?;
+            self.log.record_frame(&result, frame.truth);
+        }
+        self.log.record_step(tick.time, tick.truth, &self.estimator);
+        // planning: the command for the next tick
+        self.command = match commander {
+            Commander::Driver(d) => d.command(tick.time, &tick.truth),
+            Commander::Func(f) => f(&tick, &self.estimator.beliefs()[1], tick.scan.as_ref()),
+        };
+        Ok(tick)
+    }
+}

@@ -1,0 +1,479 @@
+//! Scenarios: a simulated run from its description ([`SimSpec`]) to its figures
+//! ([`Metrics`], the `metrics.json` of `tagnav sim`) and files (TUM trajectories, plots).
+//!
+//! The built-in experiments are the thesis's two real-robot runs ([`demo_specs`]): the
+//! small-arena circle (thesis: 5.34 cm total average error) and the large-arena tour
+//! (13.1 cm).
+
+use crate::eval::PlanarMetrics;
+use crate::pipeline::{Commander, PipelineError, RunLog, SimPipeline, METHODS};
+use crate::plots::{self, colors, MapSketch, RunPlot, Trace, TraceStyle};
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+use tagnav_core::{LocalizationStatus, Se2};
+use tagnav_sim::{driver_by_name, CameraKind, Fault, SimConfig, SimError, Simulator, World};
+use thiserror::Error;
+
+/// The thesis's total average error (mean of the x and y mean absolute errors), small real
+/// arena, circle drive (sec. 3.2.5): 7.22 cm x, 3.47 cm y.
+pub const THESIS_SMALL_ARENA_MAE_XY_M: f64 = 0.0534;
+/// The same, large real arena, hand-driven tour: 16.38 cm x, 9.82 cm y.
+pub const THESIS_LARGE_ARENA_MAE_XY_M: f64 = 0.131;
+
+/// What can go wrong in a scenario.
+#[derive(Debug, Error)]
+pub enum ScenarioError {
+    /// Setting up the simulator or driver failed.
+    #[error(transparent)]
+    Sim(#[from] SimError),
+    /// The pipeline failed.
+    #[error(transparent)]
+    Pipeline(#[from] PipelineError),
+    /// A file could not be written.
+    #[error("{file}: {source}")]
+    Io {
+        file: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    /// Plotting failed.
+    #[error(transparent)]
+    Plot(#[from] plots::PlotError),
+    /// A bad value.
+    #[error("{0}")]
+    Invalid(String),
+}
+
+/// A simulated run.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SimSpec {
+    /// Built-in world name or world file.
+    pub world: String,
+    /// Driver name (`circle`, `tour`, `waypoints`, with `:params`).
+    pub driver: String,
+    /// Simulated seconds.
+    pub duration_s: f64,
+    /// Seed of every random source.
+    pub seed: u64,
+    /// Faults switched on.
+    pub faults: Vec<Fault>,
+    /// Camera kind.
+    pub camera: CameraKind,
+}
+
+impl SimSpec {
+    /// A run of `world` with `driver` for `duration_s`, seed 1, rendered camera, no faults.
+    pub fn new(world: &str, driver: &str, duration_s: f64) -> SimSpec {
+        SimSpec {
+            world: world.to_string(),
+            driver: driver.to_string(),
+            duration_s,
+            seed: 1,
+            faults: Vec::new(),
+            camera: CameraKind::Rendered,
+        }
+    }
+
+    /// Loads the world: a built-in name, else a file.
+    pub fn load_world(&self) -> Result<World, SimError> {
+        if World::builtin_names().contains(&self.world.as_str()) {
+            World::builtin(&self.world)
+        } else {
+            World::load(Path::new(&self.world))
+        }
+    }
+}
+
+/// The thesis's two experiments with tagnav's defaults: small-arena circle and
+/// large-arena tour, each with the thesis's figure.
+pub fn demo_specs(quick: bool) -> Vec<(SimSpec, &'static str, f64)> {
+    let (small, large) = if quick { (10.0, 20.0) } else { (60.0, 120.0) };
+    vec![
+        (
+            SimSpec::new("small-arena", "circle", small),
+            "small arena, circle",
+            THESIS_SMALL_ARENA_MAE_XY_M,
+        ),
+        (
+            SimSpec::new("large-arena", "tour", large),
+            "large arena, tour",
+            THESIS_LARGE_ARENA_MAE_XY_M,
+        ),
+    ]
+}
+
+/// Figures of one method.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct MethodMetrics {
+    /// Tag-only poses against the truth at their frames.
+    pub tag_only: Option<PlanarMetrics>,
+    /// Filtered poses against the truth at each step, from the first fix on.
+    pub ekf: Option<PlanarMetrics>,
+}
+
+/// `metrics.json`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Metrics {
+    /// World name.
+    pub world: String,
+    /// Driver.
+    pub driver: String,
+    /// Seed.
+    pub seed: u64,
+    /// Simulated (or recorded) seconds.
+    pub duration_s: f64,
+    /// Wall-clock seconds the run took (simulate + detect + estimate).
+    pub wall_s: f64,
+    /// Camera frames.
+    pub frames: usize,
+    /// Frames with at least one detected tag.
+    pub frames_with_tags: usize,
+    /// `rendered` or `geometric` (or `recording`).
+    pub camera: String,
+    /// Faults switched on.
+    pub faults: Vec<String>,
+    /// Per method (`thesis`, `tagnav`).
+    pub methods: BTreeMap<String, MethodMetrics>,
+    /// Wheel odometry alone from the known start.
+    pub odometry: Option<PlanarMetrics>,
+    /// Per method: how the filter coped (gating, recoveries, worst error spells).
+    pub robustness: BTreeMap<String, Robustness>,
+}
+
+/// How a filter coped over a run: the largest position error and the longest spell it
+/// stayed more than [`OFF_THRESHOLD_M`] off, after its first fix.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Robustness {
+    /// Time of the first fix (s), if any.
+    pub first_fix_s: Option<f64>,
+    /// Largest position error after the first fix (m).
+    pub max_error_m: f64,
+    /// Longest time spent more than `OFF_THRESHOLD_M` off (s).
+    pub longest_off_s: f64,
+    /// Total time more than `OFF_THRESHOLD_M` off (s).
+    pub total_off_s: f64,
+    /// Position error at the end of the run (m).
+    pub final_error_m: f64,
+    /// Measurements the gate rejected.
+    pub rejected: usize,
+    /// Re-initialisations (kidnap recoveries).
+    pub reinitialized: usize,
+}
+
+/// A filter counts as lost when further off than this (m).
+pub const OFF_THRESHOLD_M: f64 = 0.10;
+
+fn robustness(log: &crate::pipeline::MethodLog) -> Robustness {
+    let first_fix_s = log
+        .status
+        .iter()
+        .find(|s| s.1 != LocalizationStatus::Unlocalized)
+        .map(|s| s.0);
+    let (mut max_error_m, mut longest, mut total, mut spell_start) = (0.0f64, 0.0f64, 0.0, None);
+    let mut prev_t: Option<f64> = None;
+    for &(t, est, truth) in &log.ekf {
+        let e = est.distance(&truth);
+        max_error_m = max_error_m.max(e);
+        let dt = prev_t.map_or(0.0, |p| t - p);
+        prev_t = Some(t);
+        if e > OFF_THRESHOLD_M {
+            total += dt;
+            let s = *spell_start.get_or_insert(t);
+            longest = longest.max(t - s);
+        } else {
+            spell_start = None;
+        }
+    }
+    Robustness {
+        first_fix_s,
+        max_error_m,
+        longest_off_s: longest,
+        total_off_s: total,
+        final_error_m: log.ekf.last().map_or(f64::NAN, |&(_, e, t)| e.distance(&t)),
+        rejected: log.rejected,
+        reinitialized: log.reinitialized,
+    }
+}
+
+fn pairs(v: &[(f64, Se2, Se2)]) -> Vec<(Se2, Se2)> {
+    v.iter().map(|&(_, est, truth)| (truth, est)).collect()
+}
+
+/// The figures of a run log.
+pub fn metrics_of(log: &RunLog, head: MetricsHead) -> Metrics {
+    let mut methods = BTreeMap::new();
+    let mut robust = BTreeMap::new();
+    for (name, m) in METHODS.iter().zip(&log.methods) {
+        methods.insert(
+            name.to_string(),
+            MethodMetrics {
+                tag_only: PlanarMetrics::from_pairs(&pairs(&m.tag_only)),
+                ekf: PlanarMetrics::from_pairs(&pairs(&m.ekf)),
+            },
+        );
+        robust.insert(name.to_string(), robustness(m));
+    }
+    let odo: Vec<(Se2, Se2)> = log
+        .truth
+        .iter()
+        .zip(&log.odometry)
+        .map(|(t, o)| (t.1, o.1))
+        .collect();
+    Metrics {
+        world: head.world,
+        driver: head.driver,
+        seed: head.seed,
+        duration_s: head.duration_s,
+        wall_s: head.wall_s,
+        frames: log.frames,
+        frames_with_tags: log.frames_with_tags,
+        camera: head.camera,
+        faults: head.faults,
+        methods,
+        odometry: PlanarMetrics::from_pairs(&odo),
+        robustness: robust,
+    }
+}
+
+/// The descriptive part of [`Metrics`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct MetricsHead {
+    /// World name.
+    pub world: String,
+    /// Driver.
+    pub driver: String,
+    /// Seed.
+    pub seed: u64,
+    /// Duration (s).
+    pub duration_s: f64,
+    /// Wall time (s).
+    pub wall_s: f64,
+    /// Camera kind name.
+    pub camera: String,
+    /// Fault names.
+    pub faults: Vec<String>,
+}
+
+/// A finished simulated run.
+pub struct SimRun {
+    /// The description.
+    pub spec: SimSpec,
+    /// What was recorded.
+    pub log: RunLog,
+    /// The figures.
+    pub metrics: Metrics,
+    /// The world (for plots).
+    pub world: World,
+}
+
+/// Runs a spec through the whole pipeline; `progress(sim_time)` is called every step.
+pub fn run_sim(spec: &SimSpec, mut progress: impl FnMut(f64)) -> Result<SimRun, ScenarioError> {
+    if !(spec.duration_s.is_finite() && spec.duration_s > 0.0) {
+        return Err(ScenarioError::Invalid(format!(
+            "duration must be a positive number of seconds, got {}",
+            spec.duration_s
+        )));
+    }
+    let world = spec.load_world()?;
+    let mut driver = driver_by_name(&spec.driver, &world, spec.seed)?;
+    let config = SimConfig {
+        seed: spec.seed,
+        camera: spec.camera,
+        faults: spec.faults.clone(),
+        ..SimConfig::default()
+    };
+    let started = Instant::now();
+    let sim = Simulator::new(world.clone(), config)?;
+    let mut pipeline = SimPipeline::new(sim)?;
+    let mut commander = Commander::Driver(driver.as_mut());
+    while pipeline.sim.time() + 1e-9 < spec.duration_s {
+        let tick = pipeline.tick(&mut commander)?;
+        progress(tick.time);
+        if let Commander::Driver(d) = &commander {
+            if d.done() {
+                break;
+            }
+        }
+    }
+    let wall_s = started.elapsed().as_secs_f64();
+    let log = pipeline.log;
+    let metrics = metrics_of(
+        &log,
+        MetricsHead {
+            world: world.name().to_string(),
+            driver: spec.driver.clone(),
+            seed: spec.seed,
+            duration_s: log.truth.last().map_or(0.0, |t| t.0),
+            wall_s,
+            camera: spec.camera.name().to_string(),
+            faults: spec.faults.iter().map(|f| f.name().to_string()).collect(),
+        },
+    );
+    Ok(SimRun {
+        spec: spec.clone(),
+        log,
+        metrics,
+        world,
+    })
+}
+
+/// The map of a world, for the XY plot.
+pub fn map_sketch(world: &World) -> MapSketch {
+    let mut sketch = MapSketch::from_tag_map(&world.tag_map());
+    sketch.walls = vec![world.walls().iter().map(|p| (p.x, p.y)).collect()];
+    sketch.obstacles = world
+        .obstacles()
+        .iter()
+        .map(|o| o.iter().map(|p| (p.x, p.y)).collect())
+        .collect();
+    sketch
+}
+
+/// The traces of a run log, in drawing order, with their file names.
+pub fn traces(log: &RunLog) -> Vec<(String, Trace)> {
+    let strip =
+        |v: &[(f64, Se2, Se2)]| -> Vec<(f64, Se2)> { v.iter().map(|&(t, p, _)| (t, p)).collect() };
+    let mut out = vec![(
+        "odometry".to_string(),
+        Trace {
+            label: "odometry".into(),
+            color: colors::ODOMETRY,
+            style: TraceStyle::Line,
+            poses: log.odometry.clone(),
+        },
+    )];
+    let style = [
+        (colors::THESIS_TAG, colors::THESIS_EKF),
+        (colors::TAGNAV_TAG, colors::TAGNAV_EKF),
+    ];
+    for ((name, m), (c_tag, _)) in METHODS.iter().zip(&log.methods).zip(style) {
+        out.push((
+            format!("{name}_tag_only"),
+            Trace {
+                label: format!("{name} tag-only"),
+                color: c_tag,
+                style: TraceStyle::Dots,
+                poses: strip(&m.tag_only),
+            },
+        ));
+    }
+    for ((name, m), (_, c_ekf)) in METHODS.iter().zip(&log.methods).zip(style) {
+        out.push((
+            format!("{name}_ekf"),
+            Trace {
+                label: format!("{name} ekf"),
+                color: c_ekf,
+                style: TraceStyle::Line,
+                poses: strip(&m.ekf),
+            },
+        ));
+    }
+    out
+}
+
+/// Writes a run's files into `dir` (created if needed), each through a temporary file:
+/// `ground_truth.tum`, `odometry.tum`, `<method>_tag_only.tum`, `<method>_ekf.tum`,
+/// `metrics.json`, and the plots (`xy`, `pose_time`, `error_time` as PNG and SVG).
+/// Returns the files written.
+pub fn write_outputs(
+    dir: &Path,
+    title: &str,
+    truth: &[(f64, Se2)],
+    log: &RunLog,
+    metrics: &Metrics,
+    map: Option<MapSketch>,
+) -> Result<Vec<PathBuf>, ScenarioError> {
+    let io = |file: &Path| {
+        let file = file.to_path_buf();
+        move |source| ScenarioError::Io { file, source }
+    };
+    std::fs::create_dir_all(dir).map_err(io(dir))?;
+    let mut written = Vec::new();
+    let gt = dir.join("ground_truth.tum");
+    crate::tum::write_tum(&gt, truth).map_err(io(&gt))?;
+    written.push(gt);
+    let traces = traces(log);
+    for (name, t) in &traces {
+        let p = dir.join(format!("{name}.tum"));
+        crate::tum::write_tum(&p, &t.poses).map_err(io(&p))?;
+        written.push(p);
+    }
+    let mpath = dir.join("metrics.json");
+    let json = serde_json::to_string_pretty(metrics)
+        .map_err(|e| ScenarioError::Invalid(format!("metrics.json: {e}")))?;
+    plots::write_atomic(&mpath, format!("{json}\n").as_bytes())?;
+    written.push(mpath);
+    let run = RunPlot {
+        title: title.to_string(),
+        truth: truth.to_vec(),
+        traces: traces.into_iter().map(|(_, t)| t).collect(),
+        map,
+    };
+    written.extend(plots::write_run_plots(&run, dir)?);
+    Ok(written)
+}
+
+/// Writes a simulated run's files (see [`write_outputs`]).
+pub fn write_sim_outputs(run: &SimRun, dir: &Path) -> Result<Vec<PathBuf>, ScenarioError> {
+    let mut title = format!(
+        "{}, {}, seed {}, {} camera",
+        run.metrics.world, run.spec.driver, run.spec.seed, run.metrics.camera
+    );
+    if !run.metrics.faults.is_empty() {
+        title.push_str(&format!(", fault {}", run.metrics.faults.join("+")));
+    }
+    write_outputs(
+        dir,
+        &title,
+        &run.log.truth,
+        &run.log,
+        &run.metrics,
+        Some(map_sketch(&run.world)),
+    )
+}
+
+/// The run's figures as the table `tagnav sim` prints (cm, deg).
+pub fn metrics_table(m: &Metrics) -> String {
+    let mut s = String::new();
+    s.push_str(&format!(
+        "{:<18} {:>6} {:>9} {:>9} {:>10} {:>9} {:>9} {:>12} {:>9}\n",
+        "estimate",
+        "n",
+        "rmse_x",
+        "rmse_y",
+        "rmse_pos",
+        "rmse_yaw",
+        "mae_x",
+        "mae_xy_mean",
+        "max_pos"
+    ));
+    s.push_str(&format!(
+        "{:<18} {:>6} {:>9} {:>9} {:>10} {:>9} {:>9} {:>12} {:>9}\n",
+        "", "", "(cm)", "(cm)", "(cm)", "(deg)", "(cm)", "(cm)", "(cm)"
+    ));
+    let mut row = |name: &str, e: &Option<PlanarMetrics>| match e {
+        Some(e) => s.push_str(&format!(
+            "{:<18} {:>6} {:>9.2} {:>9.2} {:>10.2} {:>9.2} {:>9.2} {:>12.2} {:>9.2}\n",
+            name,
+            e.n,
+            100.0 * e.rmse_x_m,
+            100.0 * e.rmse_y_m,
+            100.0 * e.rmse_pos_m,
+            e.rmse_yaw_deg,
+            100.0 * e.mae_x_m,
+            100.0 * e.mae_xy_mean_m,
+            100.0 * e.max_pos_m
+        )),
+        None => s.push_str(&format!("{name:<18} {:>6}  (no estimate)\n", 0)),
+    };
+    for name in METHODS {
+        if let Some(mm) = m.methods.get(name) {
+            row(&format!("{name} tag-only"), &mm.tag_only);
+            row(&format!("{name} ekf"), &mm.ekf);
+        }
+    }
+    row("odometry", &m.odometry);
+    s
+}
