@@ -1,0 +1,225 @@
+//! Connected components of the thresholded image (AprilTag 2, section III-B).
+//!
+//! Black pixels are joined to their 4-neighbours of the same colour, white pixels to their
+//! 8-neighbours (so that a black region and the white region around it cannot cross), and
+//! unknown pixels (127) belong to no component. Components are found with a union-find
+//! forest over horizontal runs rather than pixels: each row is cut into maximal runs of one
+//! colour, and run `r` on row `y` is united with run `q` on row `y-1` of the same colour
+//! when their column ranges `[x0, x1)` overlap (black: `q.x0 < r.x1 && r.x0 < q.x1`) or
+//! touch diagonally (white: `q.x0 <= r.x1 && r.x0 <= q.x1`). Union by size, path halving;
+//! the size of a component is its pixel count.
+
+use crate::threshold::UNKNOWN;
+
+/// Sentinel label: unknown pixel or component too small.
+pub const NO_LABEL: u32 = u32::MAX;
+
+/// A maximal horizontal run of one colour.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Run {
+    /// First column.
+    pub x0: u32,
+    /// One past the last column.
+    pub x1: u32,
+    /// Colour (0 or 255).
+    pub value: u8,
+}
+
+/// The components of one image; buffers are reused between frames.
+#[derive(Debug, Default)]
+pub struct Components {
+    /// All runs, row by row.
+    pub runs: Vec<Run>,
+    /// `row_start[y]..row_start[y+1]` are the runs of row `y`.
+    pub row_start: Vec<u32>,
+    parent: Vec<u32>,
+    size: Vec<u32>,
+}
+
+impl Components {
+    /// Finds the components of `t` (`w` x `h`, values 0 / 127 / 255).
+    pub fn build(&mut self, t: &[u8], w: usize, h: usize) {
+        self.runs.clear();
+        self.row_start.clear();
+        for y in 0..h {
+            self.row_start.push(self.runs.len() as u32);
+            let row = &t[y * w..(y + 1) * w];
+            let mut x = 0;
+            while x < w {
+                let v = row[x];
+                let x0 = x;
+                x += 1;
+                while x < w && row[x] == v {
+                    x += 1;
+                }
+                if v != UNKNOWN {
+                    self.runs.push(Run {
+                        x0: x0 as u32,
+                        x1: x as u32,
+                        value: v,
+                    });
+                }
+            }
+        }
+        self.row_start.push(self.runs.len() as u32);
+        let n = self.runs.len();
+        self.parent.clear();
+        self.parent.extend(0..n as u32);
+        self.size.clear();
+        self.size.extend(self.runs.iter().map(|r| r.x1 - r.x0));
+        for y in 1..h {
+            let (a0, a1) = (self.row_start[y - 1] as usize, self.row_start[y] as usize);
+            let (b0, b1) = (a1, self.row_start[y + 1] as usize);
+            let mut i = a0;
+            for j in b0..b1 {
+                let r = self.runs[j];
+                // Runs above ending left of r cannot touch r or any later run of this row.
+                while i < a1 && self.runs[i].x1 < r.x0 {
+                    i += 1;
+                }
+                let mut k = i;
+                while k < a1 && self.runs[k].x0 <= r.x1 {
+                    let q = self.runs[k];
+                    if q.value == r.value {
+                        let touch = if r.value == 0 {
+                            q.x0 < r.x1 && r.x0 < q.x1
+                        } else {
+                            q.x1 >= r.x0
+                        };
+                        if touch {
+                            self.union(k as u32, j as u32);
+                        }
+                    }
+                    k += 1;
+                }
+            }
+        }
+    }
+
+    /// The representative of run `r`'s component.
+    #[inline]
+    pub fn find(&mut self, mut r: u32) -> u32 {
+        while self.parent[r as usize] != r {
+            let g = self.parent[self.parent[r as usize] as usize];
+            self.parent[r as usize] = g;
+            r = g;
+        }
+        r
+    }
+
+    /// Pixel count of the component with representative `root`.
+    #[inline]
+    pub fn size_of_root(&self, root: u32) -> u32 {
+        self.size[root as usize]
+    }
+
+    fn union(&mut self, a: u32, b: u32) {
+        let ra = self.find(a);
+        let rb = self.find(b);
+        if ra == rb {
+            return;
+        }
+        let (big, small) = if self.size[ra as usize] >= self.size[rb as usize] {
+            (ra, rb)
+        } else {
+            (rb, ra)
+        };
+        self.parent[small as usize] = big;
+        self.size[big as usize] += self.size[small as usize];
+    }
+
+    /// Writes the component label of every pixel of row `y` into `labels` (`w` entries):
+    /// the representative run index for components of at least `min_size` pixels,
+    /// [`NO_LABEL`] otherwise.
+    pub fn label_row(&mut self, y: usize, min_size: u32, labels: &mut [u32]) {
+        labels.fill(NO_LABEL);
+        let (r0, r1) = (self.row_start[y] as usize, self.row_start[y + 1] as usize);
+        for r in r0..r1 {
+            let root = self.find(r as u32);
+            if self.size[root as usize] >= min_size {
+                let run = self.runs[r];
+                labels[run.x0 as usize..run.x1 as usize].fill(root);
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn label_image(t: &[u8], w: usize, h: usize) -> Vec<u32> {
+        let mut c = Components::default();
+        c.build(t, w, h);
+        let mut out = vec![0; w * h];
+        for y in 0..h {
+            c.label_row(y, 1, &mut out[y * w..(y + 1) * w]);
+        }
+        out
+    }
+
+    #[test]
+    fn black_is_4_connected_white_is_8_connected() {
+        // A diagonal checkerboard pair: black touches only diagonally, white too.
+        #[rustfmt::skip]
+        let t = [
+            0, 255,
+            255, 0,
+        ];
+        let l = label_image(&t, 2, 2);
+        assert_ne!(l[0], l[3], "black diagonal must not connect");
+        assert_eq!(l[1], l[2], "white diagonal must connect");
+    }
+
+    #[test]
+    fn matches_a_pixel_flood_fill_on_random_images() {
+        let mut rng = tagnav_core::Rng::new(7);
+        for _ in 0..50 {
+            let (w, h) = (
+                1 + (rng.next_u64() % 12) as usize,
+                1 + (rng.next_u64() % 12) as usize,
+            );
+            let t: Vec<u8> = (0..w * h)
+                .map(|_| [0u8, 127, 255][(rng.next_u64() % 3) as usize])
+                .collect();
+            let l = label_image(&t, w, h);
+            // Reference: pixel flood fill.
+            let mut comp = vec![usize::MAX; w * h];
+            let mut n = 0;
+            for s in 0..w * h {
+                if t[s] == 127 || comp[s] != usize::MAX {
+                    continue;
+                }
+                let mut stack = vec![s];
+                comp[s] = n;
+                while let Some(p) = stack.pop() {
+                    let (x, y) = ((p % w) as i64, (p / w) as i64);
+                    for dy in -1i64..=1 {
+                        for dx in -1i64..=1 {
+                            if (dx, dy) == (0, 0) || (t[p] == 0 && dx != 0 && dy != 0) {
+                                continue;
+                            }
+                            let (nx, ny) = (x + dx, y + dy);
+                            if nx < 0 || ny < 0 || nx >= w as i64 || ny >= h as i64 {
+                                continue;
+                            }
+                            let q = ny as usize * w + nx as usize;
+                            if t[q] == t[p] && comp[q] == usize::MAX {
+                                comp[q] = n;
+                                stack.push(q);
+                            }
+                        }
+                    }
+                }
+                n += 1;
+            }
+            for a in 0..w * h {
+                for b in 0..w * h {
+                    if t[a] != 127 && t[b] != 127 {
+                        assert_eq!(comp[a] == comp[b], l[a] == l[b], "{w}x{h} {t:?}");
+                    }
+                }
+            }
+        }
+    }
+}

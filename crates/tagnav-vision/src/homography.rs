@@ -1,0 +1,68 @@
+//! Plane-to-image homographies from four point correspondences (direct linear solve).
+//!
+//! With `H = [[h0 h1 h2] [h3 h4 h5] [h6 h7 1]]`, each correspondence `(x, y) -> (u, v)`
+//! gives the two linear equations
+//! `h0 x + h1 y + h2 - u h6 x - u h7 y = u` and `h3 x + h4 y + h5 - v h6 x - v h7 y = v`;
+//! four correspondences give an 8x8 system, solved by Gaussian elimination with partial
+//! pivoting (degenerate quads give `None`).
+
+use nalgebra::Matrix3;
+
+/// The homography mapping each `src[i]` to `dst[i]`.
+pub fn from_correspondences(src: &[[f64; 2]; 4], dst: &[[f64; 2]; 4]) -> Option<Matrix3<f64>> {
+    let mut a = [[0.0f64; 9]; 8];
+    for i in 0..4 {
+        let [x, y] = src[i];
+        let [u, v] = dst[i];
+        a[2 * i] = [x, y, 1.0, 0.0, 0.0, 0.0, -u * x, -u * y, u];
+        a[2 * i + 1] = [0.0, 0.0, 0.0, x, y, 1.0, -v * x, -v * y, v];
+    }
+    for col in 0..8 {
+        let piv = (col..8).max_by(|&r, &s| a[r][col].abs().total_cmp(&a[s][col].abs()))?;
+        if a[piv][col].abs() < 1e-12 {
+            return None;
+        }
+        a.swap(col, piv);
+        for r in 0..8 {
+            if r != col {
+                let f = a[r][col] / a[col][col];
+                if f != 0.0 {
+                    for c in col..9 {
+                        a[r][c] -= f * a[col][c];
+                    }
+                }
+            }
+        }
+    }
+    let h: Vec<f64> = (0..8).map(|r| a[r][8] / a[r][r]).collect();
+    let m = Matrix3::new(h[0], h[1], h[2], h[3], h[4], h[5], h[6], h[7], 1.0);
+    m.iter().all(|v| v.is_finite()).then_some(m)
+}
+
+/// Applies `h` to `(x, y)`.
+#[inline]
+pub fn project(h: &Matrix3<f64>, x: f64, y: f64) -> [f64; 2] {
+    let w = h[(2, 0)] * x + h[(2, 1)] * y + h[(2, 2)];
+    [
+        (h[(0, 0)] * x + h[(0, 1)] * y + h[(0, 2)]) / w,
+        (h[(1, 0)] * x + h[(1, 1)] * y + h[(1, 2)]) / w,
+    ]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn maps_the_four_points() {
+        let src = [[-1.0, -1.0], [1.0, -1.0], [1.0, 1.0], [-1.0, 1.0]];
+        let dst = [[10.0, 20.0], [50.0, 22.0], [47.0, 70.0], [12.0, 60.0]];
+        let h = from_correspondences(&src, &dst).unwrap();
+        for i in 0..4 {
+            let p = project(&h, src[i][0], src[i][1]);
+            assert!((p[0] - dst[i][0]).abs() < 1e-9 && (p[1] - dst[i][1]).abs() < 1e-9);
+        }
+        let flat = [[0.0, 0.0], [1.0, 0.0], [2.0, 0.0], [3.0, 0.0]];
+        assert!(from_correspondences(&src, &flat).is_none());
+    }
+}

@@ -1,0 +1,484 @@
+//! Quad fitting (AprilTag 2, section III-C): a cluster of boundary points becomes four
+//! lines and their four intersections.
+//!
+//! 1. **Order.** Points are sorted by their angle about the centre `c` of their bounding
+//!    box (a monotone pseudo-angle, no trigonometry), duplicates dropped. The sign of
+//!    `sum_i (p_i - c) . g_i` says whether white lies outside (a normal border) or inside
+//!    (a reversed border).
+//! 2. **Weighted moments.** Each point gets the weight `w_i = |grad I(p_i)| + 1` (central
+//!    differences on the decimated image) and cumulative sums
+//!    `W, Sx, Sy, Sxx, Sxy, Syy` over the sorted order, so that the line fit of any cyclic
+//!    range `[i0, i1]` costs O(1): with `E = S / W` and the weighted covariance
+//!    `C = [[Sxx/W - Ex^2, Sxy/W - Ex Ey], [., Syy/W - Ey^2]]`, the line passes through `E`
+//!    with normal = the eigenvector of the smallest eigenvalue
+//!    `l_min = (Cxx + Cyy - sqrt((Cxx - Cyy)^2 + 4 Cxy^2)) / 2`; its mean squared error is
+//!    `mse = l_min` and its error `err = N l_min` (`N` points).
+//! 3. **Corner candidates.** With `k = min(20, n / 12)`, every point `i` gets the error of
+//!    the line through `[i - k, i + k]`, smoothed by the kernel `exp(-j^2 / 2)`,
+//!    `|j| <= 3`; its strict local maxima are the candidate corners, of which the
+//!    `max_nmaxima` largest are kept.
+//! 4. **Best partition.** Over all 4-subsets of candidates, the four lines between
+//!    consecutive candidates must each have `mse <= max_line_fit_mse`, the first two must
+//!    not be within the critical angle of parallel (`|n01 . n12| <= cos(critical)`), and
+//!    the subset with the least total error wins; the quad is kept if
+//!    `err / n < max_line_fit_mse`.
+//! 5. **Corners** are the intersections of consecutive lines; the quad is refused when two
+//!    lines are near parallel, its area is below `0.95 t^2` (`t` = smallest tag width in
+//!    decimated pixels), a corner is within the critical angle of straight or folded, or
+//!    the corners do not turn consistently (clockwise on screen).
+
+use crate::clusters::Point;
+
+/// A quad candidate in the decimated image (pixel-corner coordinates), corners clockwise
+/// on screen.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Quad {
+    /// Corners.
+    pub p: [[f64; 2]; 4],
+    /// White inside the quad's outline (standard/circle layouts).
+    pub reversed_border: bool,
+}
+
+/// Settings of the quad fit (derived from the config once).
+#[derive(Debug, Clone, Copy)]
+pub struct QuadParams {
+    /// Fewest boundary points of a cluster.
+    pub min_cluster_pixels: usize,
+    /// Corner candidates kept.
+    pub max_nmaxima: usize,
+    /// `cos(critical_angle_rad)`.
+    pub cos_critical: f64,
+    /// Largest mean squared line-fit error.
+    pub max_line_fit_mse: f64,
+    /// Smallest tag width in decimated pixels (at least 3).
+    pub min_tag_width: f64,
+    /// Accept quads with black outside / white inside.
+    pub normal_border: bool,
+    /// Accept quads with white outside / black inside.
+    pub reversed_border: bool,
+}
+
+/// Fewest points a cluster needs after deduplication (AprilTag 3's 24).
+pub const MIN_POINTS: usize = 24;
+
+/// Cumulative weighted moments up to a point.
+#[derive(Debug, Clone, Copy, Default)]
+struct Moments {
+    w: f64,
+    x: f64,
+    y: f64,
+    xx: f64,
+    xy: f64,
+    yy: f64,
+}
+
+/// Reusable per-cluster buffers.
+#[derive(Debug, Default)]
+pub struct QuadScratch {
+    cum: Vec<Moments>,
+    errs: Vec<f64>,
+    smooth: Vec<f64>,
+    maxima: Vec<usize>,
+    maxima_errs: Vec<f64>,
+}
+
+/// A fitted line: a point on it and its unit normal.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Line {
+    pub px: f64,
+    pub py: f64,
+    pub nx: f64,
+    pub ny: f64,
+}
+
+/// Pseudo-angle of `(dx, dy)` in `[0, 4)`, increasing with `atan2(dy, dx)` from `-pi/2`.
+#[inline]
+fn pseudo_angle(dx: f32, dy: f32) -> f32 {
+    let s = dx.abs() + dy.abs();
+    if s == 0.0 {
+        return 0.0;
+    }
+    let r = dy / s;
+    if dx >= 0.0 {
+        1.0 + r
+    } else {
+        3.0 - r
+    }
+}
+
+/// Fits a quad to `pts` (doubled coordinates; sorted and deduplicated in place);
+/// `img` is the decimated image (`w` x `h`) used for the point weights.
+pub fn fit_quad(
+    pts: &mut Vec<Point>,
+    img: &[u8],
+    w: usize,
+    h: usize,
+    params: &QuadParams,
+    s: &mut QuadScratch,
+) -> Option<Quad> {
+    if pts.len() < MIN_POINTS {
+        return None;
+    }
+    let (mut xmin, mut xmax, mut ymin, mut ymax) = (i32::MAX, i32::MIN, i32::MAX, i32::MIN);
+    for p in pts.iter() {
+        xmin = xmin.min(p.x);
+        xmax = xmax.max(p.x);
+        ymin = ymin.min(p.y);
+        ymax = ymax.max(p.y);
+    }
+    if (((xmax - xmin) as i64) * ((ymax - ymin) as i64)) < params.min_tag_width as i64 {
+        return None;
+    }
+    // Centre, nudged off the lattice so that no point sits exactly on it or on a ray
+    // through two lattice points (offsets as in AprilTag 3's quad fit).
+    let cx = (xmin + xmax) as f32 * 0.5 + 0.05118;
+    let cy = (ymin + ymax) as f32 * 0.5 - 0.028581;
+    let mut dot = 0.0f64;
+    for p in pts.iter_mut() {
+        let dx = p.x as f32 - cx;
+        let dy = p.y as f32 - cy;
+        dot += (dx * p.gx as f32 + dy * p.gy as f32) as f64;
+        p.slope = pseudo_angle(dx, dy);
+    }
+    let reversed = dot < 0.0;
+    if (reversed && !params.reversed_border) || (!reversed && !params.normal_border) {
+        return None;
+    }
+    pts.sort_unstable_by(|a, b| a.slope.total_cmp(&b.slope));
+    pts.dedup_by(|b, a| a.x == b.x && a.y == b.y);
+    let n = pts.len();
+    if n < MIN_POINTS {
+        return None;
+    }
+    cumulative_moments(pts, img, w, h, &mut s.cum);
+    let idx = segment(params, s)?;
+    let mut lines = [Line {
+        px: 0.0,
+        py: 0.0,
+        nx: 0.0,
+        ny: 0.0,
+    }; 4];
+    for i in 0..4 {
+        let (line, _, mse) = fit_line(&s.cum, idx[i], idx[(i + 1) % 4]);
+        if mse > params.max_line_fit_mse {
+            return None;
+        }
+        lines[i] = line;
+    }
+    let mut q = [[0.0; 2]; 4];
+    for i in 0..4 {
+        q[i] = intersect(&lines[i], &lines[(i + 1) % 4])?;
+    }
+    let quad = Quad {
+        p: q,
+        reversed_border: reversed,
+    };
+    check_shape(
+        &quad.p,
+        0.95 * params.min_tag_width * params.min_tag_width,
+        params.cos_critical,
+    )
+    .then_some(quad)
+}
+
+/// Area, angle and winding checks of a quad (step 5).
+pub(crate) fn check_shape(p: &[[f64; 2]; 4], min_area: f64, cos_critical: f64) -> bool {
+    let mut area2 = 0.0;
+    for i in 0..4 {
+        let a = p[i];
+        let b = p[(i + 1) % 4];
+        area2 += a[0] * b[1] - b[0] * a[1];
+    }
+    if area2.abs() * 0.5 < min_area {
+        return false;
+    }
+    for i in 0..4 {
+        let (a, b, c) = (p[i], p[(i + 1) % 4], p[(i + 2) % 4]);
+        let (dx1, dy1) = (b[0] - a[0], b[1] - a[1]);
+        let (dx2, dy2) = (c[0] - b[0], c[1] - b[1]);
+        let norm = ((dx1 * dx1 + dy1 * dy1) * (dx2 * dx2 + dy2 * dy2)).sqrt();
+        if norm.is_nan() || norm == 0.0 {
+            return false;
+        }
+        let cos = (dx1 * dx2 + dy1 * dy2) / norm;
+        if cos.abs() > cos_critical || dx1 * dy2 < dy1 * dx2 || cos.is_nan() {
+            return false;
+        }
+    }
+    true
+}
+
+/// Intersection of two lines given by point and normal; `None` when near parallel.
+pub(crate) fn intersect(a: &Line, b: &Line) -> Option<[f64; 2]> {
+    // n_a . x = n_a . p_a, n_b . x = n_b . p_b
+    let det = a.nx * b.ny - a.ny * b.nx;
+    if det.abs() < 0.001 || !det.is_finite() {
+        return None;
+    }
+    let ca = a.nx * a.px + a.ny * a.py;
+    let cb = b.nx * b.px + b.ny * b.py;
+    Some([(ca * b.ny - a.ny * cb) / det, (a.nx * cb - ca * b.nx) / det])
+}
+
+fn cumulative_moments(pts: &[Point], img: &[u8], w: usize, h: usize, cum: &mut Vec<Moments>) {
+    cum.clear();
+    let mut m = Moments::default();
+    for p in pts {
+        // Back from doubled coordinates to pixel-corner coordinates.
+        let x = p.x as f64 * 0.5 + 0.5;
+        let y = p.y as f64 * 0.5 + 0.5;
+        let (ix, iy) = (x as usize, y as usize);
+        let mut wt = 1.0;
+        if ix > 0 && ix + 1 < w && iy > 0 && iy + 1 < h {
+            let gx = img[iy * w + ix + 1] as f64 - img[iy * w + ix - 1] as f64;
+            let gy = img[(iy + 1) * w + ix] as f64 - img[(iy - 1) * w + ix] as f64;
+            wt = (gx * gx + gy * gy).sqrt() + 1.0;
+        }
+        m.w += wt;
+        m.x += wt * x;
+        m.y += wt * y;
+        m.xx += wt * x * x;
+        m.xy += wt * x * y;
+        m.yy += wt * y * y;
+        cum.push(m);
+    }
+}
+
+/// Line fit of the cyclic range `[i0, i1]`: (line, err = N l_min, mse = l_min).
+fn fit_line(cum: &[Moments], i0: usize, i1: usize) -> (Line, f64, f64) {
+    let n = cum.len();
+    let sub = |a: &Moments, b: &Moments| Moments {
+        w: a.w - b.w,
+        x: a.x - b.x,
+        y: a.y - b.y,
+        xx: a.xx - b.xx,
+        xy: a.xy - b.xy,
+        yy: a.yy - b.yy,
+    };
+    let (m, count) = if i0 <= i1 {
+        let m = if i0 > 0 {
+            sub(&cum[i1], &cum[i0 - 1])
+        } else {
+            cum[i1]
+        };
+        (m, i1 - i0 + 1)
+    } else {
+        let tail = sub(&cum[n - 1], &cum[i0 - 1]);
+        let head = cum[i1];
+        (
+            Moments {
+                w: tail.w + head.w,
+                x: tail.x + head.x,
+                y: tail.y + head.y,
+                xx: tail.xx + head.xx,
+                xy: tail.xy + head.xy,
+                yy: tail.yy + head.yy,
+            },
+            n - i0 + i1 + 1,
+        )
+    };
+    let ex = m.x / m.w;
+    let ey = m.y / m.w;
+    let cxx = m.xx / m.w - ex * ex;
+    let cxy = m.xy / m.w - ex * ey;
+    let cyy = m.yy / m.w - ey * ey;
+    let root = ((cxx - cyy) * (cxx - cyy) + 4.0 * cxy * cxy).sqrt();
+    let l_min = 0.5 * (cxx + cyy - root);
+    let l_max = 0.5 * (cxx + cyy + root);
+    // The normal is orthogonal to the major eigenvector; both rows of C - l_max I are
+    // such normals, take the better conditioned.
+    let (ax, ay) = (cxx - l_max, cxy);
+    let (bx, by) = (cxy, cyy - l_max);
+    let (nx, ny) = if ax * ax + ay * ay > bx * bx + by * by {
+        (ax, ay)
+    } else {
+        (bx, by)
+    };
+    let len = (nx * nx + ny * ny).sqrt();
+    let (nx, ny) = if len < 1e-12 {
+        (0.0, 0.0)
+    } else {
+        (nx / len, ny / len)
+    };
+    (
+        Line {
+            px: ex,
+            py: ey,
+            nx,
+            ny,
+        },
+        count as f64 * l_min,
+        l_min,
+    )
+}
+
+/// Steps 3-4: the indices of the four corners, or `None`.
+fn segment(params: &QuadParams, s: &mut QuadScratch) -> Option<[usize; 4]> {
+    let n = s.cum.len();
+    let k = (n / 12).min(20);
+    if k < 2 {
+        return None;
+    }
+    s.errs.clear();
+    for i in 0..n {
+        let (_, err, _) = fit_line(&s.cum, (i + n - k) % n, (i + k) % n);
+        s.errs.push(err);
+    }
+    // Low-pass: exp(-j^2 / 2), |j| <= 3 (sigma 1, taps down to 5 %).
+    const KERNEL: [f64; 7] = [
+        0.011_108_996_538_242_306,
+        0.135_335_283_236_612_7,
+        0.606_530_659_712_633_4,
+        1.0,
+        0.606_530_659_712_633_4,
+        0.135_335_283_236_612_7,
+        0.011_108_996_538_242_306,
+    ];
+    s.smooth.clear();
+    for i in 0..n {
+        let mut acc = 0.0;
+        for (j, kv) in KERNEL.iter().enumerate() {
+            acc += s.errs[(i + n + j - 3) % n] * kv;
+        }
+        s.smooth.push(acc);
+    }
+    let e = &s.smooth;
+    s.maxima.clear();
+    s.maxima_errs.clear();
+    for i in 0..n {
+        if e[i] > e[(i + 1) % n] && e[i] > e[(i + n - 1) % n] {
+            s.maxima.push(i);
+            s.maxima_errs.push(e[i]);
+        }
+    }
+    if s.maxima.len() < 4 {
+        return None;
+    }
+    if s.maxima.len() > params.max_nmaxima {
+        // Keep the maxima strictly above the (max_nmaxima + 1)-th largest.
+        s.errs.clear();
+        s.errs.extend_from_slice(&s.maxima_errs);
+        let m = params.max_nmaxima;
+        s.errs.select_nth_unstable_by(m, |a, b| b.total_cmp(a));
+        let thresh = s.errs[m];
+        let mut out = 0;
+        for i in 0..s.maxima.len() {
+            if s.maxima_errs[i] > thresh {
+                s.maxima[out] = s.maxima[i];
+                out += 1;
+            }
+        }
+        s.maxima.truncate(out);
+        if out < 4 {
+            return None;
+        }
+    }
+    let mx = &s.maxima;
+    let nm = mx.len();
+    let mut best = f64::INFINITY;
+    let mut best_idx = [0usize; 4];
+    let mse_max = params.max_line_fit_mse;
+    for m0 in 0..nm - 3 {
+        let i0 = mx[m0];
+        for m1 in m0 + 1..nm - 2 {
+            let i1 = mx[m1];
+            let (l01, err01, mse01) = fit_line(&s.cum, i0, i1);
+            if mse01 > mse_max {
+                continue;
+            }
+            for m2 in m1 + 1..nm - 1 {
+                let i2 = mx[m2];
+                let (l12, err12, mse12) = fit_line(&s.cum, i1, i2);
+                if mse12 > mse_max {
+                    continue;
+                }
+                let d = l01.nx * l12.nx + l01.ny * l12.ny;
+                if d.abs() > params.cos_critical {
+                    continue;
+                }
+                for &i3 in &mx[m2 + 1..nm] {
+                    let (_, err23, mse23) = fit_line(&s.cum, i2, i3);
+                    if mse23 > mse_max {
+                        continue;
+                    }
+                    let (_, err30, mse30) = fit_line(&s.cum, i3, i0);
+                    if mse30 > mse_max {
+                        continue;
+                    }
+                    let err = err01 + err12 + err23 + err30;
+                    if err < best {
+                        best = err;
+                        best_idx = [i0, i1, i2, i3];
+                    }
+                }
+            }
+        }
+    }
+    (best.is_finite() && best / (n as f64) < mse_max).then_some(best_idx)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::clusters::Clusters;
+    use crate::components::Components;
+
+    fn params() -> QuadParams {
+        QuadParams {
+            min_cluster_pixels: 5,
+            max_nmaxima: 10,
+            cos_critical: (10.0f64).to_radians().cos(),
+            max_line_fit_mse: 10.0,
+            min_tag_width: 3.0,
+            normal_border: true,
+            reversed_border: false,
+        }
+    }
+
+    #[test]
+    fn fits_the_corners_of_a_black_square() {
+        let (w, h) = (40, 40);
+        let t: Vec<u8> = (0..w * h)
+            .map(|i| {
+                let (x, y) = (i % w, i / w);
+                if (10..30).contains(&x) && (12..28).contains(&y) {
+                    0
+                } else {
+                    255
+                }
+            })
+            .collect();
+        let mut comps = Components::default();
+        comps.build(&t, w, h);
+        let mut cl = Clusters::default();
+        cl.build(&t, w, h, &mut comps);
+        assert_eq!(cl.len(), 1);
+        let mut s = QuadScratch::default();
+        let q = fit_quad(&mut cl.as_mut_slice()[0], &t, w, h, &params(), &mut s).unwrap();
+        assert!(!q.reversed_border);
+        let mut want = vec![[10.0, 12.0], [30.0, 12.0], [30.0, 28.0], [10.0, 28.0]];
+        for p in q.p {
+            let (i, d) = want
+                .iter()
+                .enumerate()
+                .map(|(i, w)| (i, ((w[0] - p[0]).powi(2) + (w[1] - p[1]).powi(2)).sqrt()))
+                .min_by(|a, b| a.1.total_cmp(&b.1))
+                .unwrap();
+            // The boundary points of a pixel-exact square sit on the pixel edges.
+            assert!(d < 0.6, "corner {p:?} off by {d}");
+            want.remove(i);
+        }
+        assert!(check_shape(&q.p, 1.0, 0.98));
+    }
+
+    #[test]
+    fn pseudo_angle_is_monotone() {
+        let mut last = -1.0;
+        for k in 0..360 {
+            let a = -std::f32::consts::FRAC_PI_2 + (k as f32 + 0.5).to_radians();
+            let v = pseudo_angle(a.cos(), a.sin());
+            assert!(v > last, "{k}");
+            last = v;
+        }
+    }
+}
