@@ -12,7 +12,6 @@
 //! a tag's border.
 
 use crate::components::{Components, NO_LABEL};
-use crate::threshold::UNKNOWN;
 use std::collections::HashMap;
 use std::hash::{BuildHasherDefault, Hasher};
 
@@ -61,6 +60,10 @@ pub struct Clusters {
     pub clusters: Vec<Vec<Point>>,
     count: usize,
     labels: [Vec<u32>; 2],
+    /// Per component label: the partner of its last cluster and that cluster's index (a
+    /// one-entry cache in front of the hash map).
+    slot_partner: Vec<u32>,
+    slot_index: Vec<u32>,
 }
 
 impl Clusters {
@@ -79,6 +82,36 @@ impl Clusters {
         &mut self.clusters[..self.count]
     }
 
+    /// Appends `p` to the cluster of the component pair `{a, b}`.
+    #[inline]
+    fn push(&mut self, a: u32, b: u32, p: Point) {
+        let idx = if self.slot_partner[a as usize] == b {
+            self.slot_index[a as usize]
+        } else if self.slot_partner[b as usize] == a {
+            self.slot_index[b as usize]
+        } else {
+            let key = if a < b {
+                ((b as u64) << 32) | a as u64
+            } else {
+                ((a as u64) << 32) | b as u64
+            };
+            let n = self.count as u32;
+            let idx = *self.map.entry(key).or_insert(n);
+            if idx == n {
+                if self.clusters.len() == self.count {
+                    self.clusters.push(Vec::new());
+                }
+                self.count += 1;
+            }
+            self.slot_partner[a as usize] = b;
+            self.slot_index[a as usize] = idx;
+            self.slot_partner[b as usize] = a;
+            self.slot_index[b as usize] = idx;
+            idx
+        };
+        self.clusters[idx as usize].push(p);
+    }
+
     /// Collects the boundary clusters of the thresholded image `t` (`w` x `h`).
     pub fn build(&mut self, t: &[u8], w: usize, h: usize, comps: &mut Components) {
         self.map.clear();
@@ -93,64 +126,111 @@ impl Clusters {
         cur.resize(w, NO_LABEL);
         next.resize(w, NO_LABEL);
         comps.label_row(1, MIN_COMPONENT_PIXELS, &mut cur);
-        let mut last_key = u64::MAX;
-        let mut last_idx = 0usize;
+        self.slot_partner.clear();
+        self.slot_partner.resize(comps.runs.len(), NO_LABEL);
+        self.slot_index.resize(comps.runs.len(), 0);
         for y in 1..h - 1 {
             comps.label_row(y + 1, MIN_COMPONENT_PIXELS, &mut next);
             let t0 = &t[y * w..(y + 1) * w];
             let t1 = &t[(y + 1) * w..(y + 2) * w];
-            for x in 1..w - 1 {
-                let v0 = t0[x];
-                if v0 == UNKNOWN {
-                    continue;
-                }
-                if t0[x + 1] == v0 && t1[x - 1] == v0 && t1[x] == v0 && t1[x + 1] == v0 {
-                    continue;
-                }
-                let l0 = cur[x];
-                if l0 == NO_LABEL {
-                    continue;
-                }
-                for (dx, dy) in [(1i32, 0i32), (0, 1), (-1, 1), (1, 1)] {
-                    let xx = (x as i32 + dx) as usize;
-                    let (v1, l1) = if dy == 0 {
-                        (t0[xx], cur[xx])
-                    } else {
-                        (t1[xx], next[xx])
-                    };
-                    if v0 ^ v1 != 255 || l1 == NO_LABEL {
+            let mut x = 1;
+            while x < w - 1 {
+                // Skip 8 pixels at once where they and all their forward neighbours share
+                // one value (most of the image).
+                if x + 9 <= w {
+                    let a = load8(t0, x);
+                    if a == load8(t0, x + 1)
+                        && a == load8(t1, x - 1)
+                        && a == load8(t1, x)
+                        && a == load8(t1, x + 1)
+                    {
+                        x += 8;
                         continue;
                     }
-                    let key = if l0 < l1 {
-                        ((l1 as u64) << 32) | l0 as u64
-                    } else {
-                        ((l0 as u64) << 32) | l1 as u64
-                    };
-                    if key != last_key {
-                        let n = self.count;
-                        last_idx = *self.map.entry(key).or_insert(n as u32) as usize;
-                        if last_idx == n {
-                            if self.clusters.len() == n {
-                                self.clusters.push(Vec::new());
-                            }
-                            self.count += 1;
-                        }
-                        last_key = key;
-                    }
-                    let dv = v1 as i16 - v0 as i16;
-                    self.clusters[last_idx].push(Point {
-                        x: 2 * x as i32 + dx,
-                        y: 2 * y as i32 + dy,
-                        gx: dx as i16 * dv,
-                        gy: dy as i16 * dv,
-                        slope: 0.0,
-                    });
                 }
+                let end = (x + 8).min(w - 1);
+                for x in x..end {
+                    let l0 = cur[x];
+                    if l0 == NO_LABEL {
+                        continue;
+                    }
+                    let v0 = t0[x];
+                    let dv = 255 - 2 * v0 as i16; // v1 - v0 for the opposite colour
+                    let (px, py) = (2 * x as i32, 2 * y as i32);
+                    // 4-neighbours in different large components have opposite colours
+                    // (same-colour 4-neighbours are always joined); diagonal ones may be two
+                    // black components and need the colour test.
+                    let l = cur[x + 1];
+                    if l != l0 && l != NO_LABEL {
+                        self.push(
+                            l0,
+                            l,
+                            Point {
+                                x: px + 1,
+                                y: py,
+                                gx: dv,
+                                gy: 0,
+                                slope: 0.0,
+                            },
+                        );
+                    }
+                    let l = next[x];
+                    if l != l0 && l != NO_LABEL {
+                        self.push(
+                            l0,
+                            l,
+                            Point {
+                                x: px,
+                                y: py + 1,
+                                gx: 0,
+                                gy: dv,
+                                slope: 0.0,
+                            },
+                        );
+                    }
+                    let l = next[x - 1];
+                    if l != l0 && l != NO_LABEL && t1[x - 1] != v0 {
+                        self.push(
+                            l0,
+                            l,
+                            Point {
+                                x: px - 1,
+                                y: py + 1,
+                                gx: -dv,
+                                gy: dv,
+                                slope: 0.0,
+                            },
+                        );
+                    }
+                    let l = next[x + 1];
+                    if l != l0 && l != NO_LABEL && t1[x + 1] != v0 {
+                        self.push(
+                            l0,
+                            l,
+                            Point {
+                                x: px + 1,
+                                y: py + 1,
+                                gx: dv,
+                                gy: dv,
+                                slope: 0.0,
+                            },
+                        );
+                    }
+                }
+                x = end;
             }
             std::mem::swap(&mut cur, &mut next);
         }
         self.labels = [cur, next];
     }
+}
+
+/// Eight bytes of `s` from `i` as one word (for run comparisons).
+#[inline(always)]
+pub(crate) fn load8(s: &[u8], i: usize) -> u64 {
+    let mut b = [0u8; 8];
+    b.copy_from_slice(&s[i..i + 8]);
+    u64::from_ne_bytes(b)
 }
 
 #[cfg(test)]

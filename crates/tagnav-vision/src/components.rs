@@ -49,6 +49,10 @@ impl Components {
                 let v = row[x];
                 let x0 = x;
                 x += 1;
+                let splat = u64::from_ne_bytes([v; 8]);
+                while x + 8 <= w && crate::clusters::load8(row, x) == splat {
+                    x += 8;
+                }
                 while x < w && row[x] == v {
                     x += 1;
                 }

@@ -43,7 +43,6 @@ pub fn decimate(
     dst: &mut Vec<u8>,
 ) -> (usize, usize) {
     let (w, h) = decimated_size(width, height, factor);
-    dst.clear();
     dst.resize(w * h, 0);
     if is_three_halves(factor) {
         for by in 0..h / 2 {

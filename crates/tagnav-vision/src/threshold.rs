@@ -43,11 +43,11 @@ pub fn threshold(
     scratch: &mut ThresholdScratch,
     out: &mut Vec<u8>,
 ) {
-    out.clear();
     out.resize(w * h, UNKNOWN);
     let tw = w / TILE;
     let th = h / TILE;
     if tw == 0 || th == 0 {
+        out.fill(UNKNOWN);
         return;
     }
     let s = scratch;
@@ -55,25 +55,35 @@ pub fn threshold(
     neighbourhood(&s.tile_min, &s.tile_max, tw, th, &mut s.min3, &mut s.max3);
     let (min3, max3) = (&s.min3[..], &s.max3[..]);
     let diff = min_white_black_diff as i32;
+    // Per tile row, the threshold and the unknown mask of every column; then one
+    // branch-free pass per pixel row.
     let classify_rows = |y0: usize, rows: &mut [u8]| {
+        let mut thr = vec![0u8; w];
+        let mut unk = vec![0u8; w];
+        let mut last_ty = usize::MAX;
         for (dy, orow) in rows.chunks_exact_mut(w).enumerate() {
             let y = y0 + dy;
             let ty = (y / TILE).min(th - 1);
-            let irow = &img[y * w..(y + 1) * w];
-            for tx in 0..tw {
-                let lo = min3[ty * tw + tx] as i32;
-                let hi = max3[ty * tw + tx] as i32;
-                let x0 = tx * TILE;
-                let x1 = if tx + 1 == tw { w } else { x0 + TILE };
-                let o = &mut orow[x0..x1];
-                if hi - lo < diff {
-                    o.fill(UNKNOWN);
-                } else {
-                    let t = (lo + (hi - lo) / 2) as u8;
-                    for (ov, &iv) in o.iter_mut().zip(&irow[x0..x1]) {
-                        *ov = if iv > t { WHITE } else { BLACK };
-                    }
+            if ty != last_ty {
+                last_ty = ty;
+                for tx in 0..tw {
+                    let lo = min3[ty * tw + tx] as i32;
+                    let hi = max3[ty * tw + tx] as i32;
+                    let x0 = tx * TILE;
+                    let x1 = if tx + 1 == tw { w } else { x0 + TILE };
+                    let (t, u) = if hi - lo < diff {
+                        (255u8, 0xFFu8)
+                    } else {
+                        ((lo + (hi - lo) / 2) as u8, 0u8)
+                    };
+                    thr[x0..x1].fill(t);
+                    unk[x0..x1].fill(u);
                 }
+            }
+            let irow = &img[y * w..(y + 1) * w];
+            for (((o, &i), &t), &u) in orow.iter_mut().zip(irow).zip(&thr).zip(&unk) {
+                let white = ((i > t) as u8).wrapping_neg();
+                *o = (white & !u) | (UNKNOWN & u);
             }
         }
     };
