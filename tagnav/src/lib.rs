@@ -16,3 +16,5 @@ pub mod image_io;
 pub mod plots;
 pub mod pipeline;
 pub mod scenarios;
+pub mod formats;
+pub mod recording;

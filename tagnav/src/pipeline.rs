@@ -198,11 +198,11 @@ pub enum Commander<'a> {
 /// One method's recorded outputs.
 #[derive(Debug, Clone, Default)]
 pub struct MethodLog {
-    /// Tag-only poses `(stamp, estimate, truth at stamp)`.
-    pub tag_only: Vec<(f64, Se2, Se2)>,
-    /// Filter beliefs after each step, while localized `(time, mean, truth)`.
-    pub ekf: Vec<(f64, Se2, Se2)>,
-    /// Status of the filter after each step.
+    /// Tag-only poses, at their frames' stamps.
+    pub tag_only: Vec<(f64, Se2)>,
+    /// Filter beliefs after each odometry step, once localized.
+    pub ekf: Vec<(f64, Se2)>,
+    /// Status of the filter after each odometry step.
     pub status: Vec<(f64, LocalizationStatus)>,
     /// Measurements rejected by the filter's gate.
     pub rejected: usize,
@@ -210,12 +210,13 @@ pub struct MethodLog {
     pub reinitialized: usize,
 }
 
-/// Everything a run produced.
+/// Everything a run produced. Figures are computed from these trajectories against the
+/// ground truth by timestamp association, as `tagnav eval` (evo) does on the TUM files.
 #[derive(Debug, Clone, Default)]
 pub struct RunLog {
-    /// Ground truth after each step.
+    /// Ground truth: the pose after each step and at each frame's stamp, in time order.
     pub truth: Vec<(f64, Se2)>,
-    /// Odometry-only pose after each step.
+    /// Odometry-only pose after each odometry step.
     pub odometry: Vec<(f64, Se2)>,
     /// Per method, in [`METHODS`] order.
     pub methods: [MethodLog; 2],
@@ -229,15 +230,14 @@ pub struct RunLog {
 
 impl RunLog {
     /// Records one frame's results.
-    pub fn record_frame(&mut self, frame: &FrameResult, truth_at_stamp: Se2) {
+    pub fn record_frame(&mut self, frame: &FrameResult) {
         self.frames += 1;
         if !frame.detections.is_empty() {
             self.frames_with_tags += 1;
         }
         for (log, m) in self.methods.iter_mut().zip(&frame.methods) {
             if let Some(z) = &m.measurement {
-                log.tag_only
-                    .push((frame.stamp, z.map_from_base, truth_at_stamp));
+                log.tag_only.push((frame.stamp, z.map_from_base));
             }
             match m.outcome {
                 Some(UpdateOutcome::Rejected { .. }) => log.rejected += 1,
@@ -247,16 +247,21 @@ impl RunLog {
         }
     }
 
-    /// Records the state after one odometry step.
-    pub fn record_step(&mut self, time: f64, truth: Se2, estimator: &Estimator) {
-        self.truth.push((time, truth));
+    /// Records the estimates after one odometry step.
+    pub fn record_step(&mut self, time: f64, estimator: &Estimator) {
         self.odometry.push((time, estimator.odometry_pose()));
         for (log, b) in self.methods.iter_mut().zip(estimator.beliefs()) {
             log.status.push((time, b.status));
             if b.status != LocalizationStatus::Unlocalized {
-                log.ekf.push((time, b.map_from_base, truth));
+                log.ekf.push((time, b.map_from_base));
             }
         }
+    }
+
+    /// Records a ground-truth pose (kept in time order).
+    pub fn record_truth(&mut self, time: f64, pose: Se2) {
+        let at = self.truth.partition_point(|p| p.0 <= time);
+        self.truth.insert(at, (time, pose));
     }
 }
 
@@ -288,7 +293,8 @@ impl SimPipeline {
         )?;
         estimator.odometry(&sim.initial_odometry())?;
         let mut log = RunLog::default();
-        log.record_step(sim.time(), sim.truth(), &estimator);
+        log.record_truth(sim.time(), sim.truth());
+        log.record_step(sim.time(), &estimator);
         Ok(SimPipeline {
             sim,
             estimator,
@@ -312,9 +318,11 @@ impl SimPipeline {
                 frame.image.as_ref(),
                 frame.detections.as_deref(),
             )?;
-            self.log.record_frame(&result, frame.truth);
+            self.log.record_frame(&result);
+            self.log.record_truth(frame.stamp, frame.truth);
         }
-        self.log.record_step(tick.time, tick.truth, &self.estimator);
+        self.log.record_truth(tick.time, tick.truth);
+        self.log.record_step(tick.time, &self.estimator);
         // planning: the command for the next tick
         self.command = match commander {
             Commander::Driver(d) => d.command(tick.time, &tick.truth),

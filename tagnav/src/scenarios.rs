@@ -5,7 +5,7 @@
 //! small-arena circle (thesis: 5.34 cm total average error) and the large-arena tour
 //! (13.1 cm).
 
-use crate::eval::PlanarMetrics;
+use crate::eval::{associate, PlanarMetrics, EVO_MAX_DIFF_S};
 use crate::pipeline::{Commander, PipelineError, RunLog, SimPipeline, METHODS};
 use crate::plots::{self, colors, MapSketch, RunPlot, Trace, TraceStyle};
 use serde::{Deserialize, Serialize};
@@ -13,7 +13,9 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 use tagnav_core::{LocalizationStatus, Se2};
-use tagnav_sim::{driver_by_name, CameraKind, Fault, SimConfig, SimError, Simulator, World};
+use tagnav_sim::{
+    driver_by_name, CameraKind, Fault, SimConfig, SimError, SimTick, Simulator, World,
+};
 use thiserror::Error;
 
 /// The thesis's total average error (mean of the x and y mean absolute errors), small real
@@ -165,16 +167,28 @@ pub struct Robustness {
 /// A filter counts as lost when further off than this (m).
 pub const OFF_THRESHOLD_M: f64 = 0.10;
 
-fn robustness(log: &crate::pipeline::MethodLog) -> Robustness {
+/// Errors `(t, position error)` of an estimate against the truth, associated as evo does.
+pub fn position_errors(truth: &[(f64, Se2)], estimate: &[(f64, Se2)]) -> Vec<(f64, f64)> {
+    let tt: Vec<f64> = truth.iter().map(|p| p.0).collect();
+    let te: Vec<f64> = estimate.iter().map(|p| p.0).collect();
+    let mut e: Vec<(f64, f64)> = associate(&tt, &te, EVO_MAX_DIFF_S)
+        .into_iter()
+        .map(|(i, j)| (estimate[j].0, estimate[j].1.distance(&truth[i].1)))
+        .collect();
+    e.sort_by(|a, b| a.0.total_cmp(&b.0));
+    e
+}
+
+fn robustness(truth: &[(f64, Se2)], log: &crate::pipeline::MethodLog) -> Robustness {
     let first_fix_s = log
         .status
         .iter()
         .find(|s| s.1 != LocalizationStatus::Unlocalized)
         .map(|s| s.0);
+    let errors = position_errors(truth, &log.ekf);
     let (mut max_error_m, mut longest, mut total, mut spell_start) = (0.0f64, 0.0f64, 0.0, None);
     let mut prev_t: Option<f64> = None;
-    for &(t, est, truth) in &log.ekf {
-        let e = est.distance(&truth);
+    for &(t, e) in &errors {
         max_error_m = max_error_m.max(e);
         let dt = prev_t.map_or(0.0, |p| t - p);
         prev_t = Some(t);
@@ -191,36 +205,28 @@ fn robustness(log: &crate::pipeline::MethodLog) -> Robustness {
         max_error_m,
         longest_off_s: longest,
         total_off_s: total,
-        final_error_m: log.ekf.last().map_or(f64::NAN, |&(_, e, t)| e.distance(&t)),
+        final_error_m: errors.last().map_or(f64::NAN, |e| e.1),
         rejected: log.rejected,
         reinitialized: log.reinitialized,
     }
 }
 
-fn pairs(v: &[(f64, Se2, Se2)]) -> Vec<(Se2, Se2)> {
-    v.iter().map(|&(_, est, truth)| (truth, est)).collect()
-}
-
-/// The figures of a run log.
+/// The figures of a run log against its ground truth (`log.truth`).
 pub fn metrics_of(log: &RunLog, head: MetricsHead) -> Metrics {
+    let truth = &log.truth;
+    let fig = |est: &[(f64, Se2)]| PlanarMetrics::from_trajectories(truth, est, EVO_MAX_DIFF_S);
     let mut methods = BTreeMap::new();
     let mut robust = BTreeMap::new();
     for (name, m) in METHODS.iter().zip(&log.methods) {
         methods.insert(
             name.to_string(),
             MethodMetrics {
-                tag_only: PlanarMetrics::from_pairs(&pairs(&m.tag_only)),
-                ekf: PlanarMetrics::from_pairs(&pairs(&m.ekf)),
+                tag_only: fig(&m.tag_only),
+                ekf: fig(&m.ekf),
             },
         );
-        robust.insert(name.to_string(), robustness(m));
+        robust.insert(name.to_string(), robustness(truth, m));
     }
-    let odo: Vec<(Se2, Se2)> = log
-        .truth
-        .iter()
-        .zip(&log.odometry)
-        .map(|(t, o)| (t.1, o.1))
-        .collect();
     Metrics {
         world: head.world,
         driver: head.driver,
@@ -232,7 +238,7 @@ pub fn metrics_of(log: &RunLog, head: MetricsHead) -> Metrics {
         camera: head.camera,
         faults: head.faults,
         methods,
-        odometry: PlanarMetrics::from_pairs(&odo),
+        odometry: fig(&log.odometry),
         robustness: robust,
     }
 }
@@ -266,10 +272,18 @@ pub struct SimRun {
     pub metrics: Metrics,
     /// The world (for plots).
     pub world: World,
+    /// The camera the simulator used.
+    pub camera: tagnav_core::CameraModel,
+    /// The robot the simulator drove.
+    pub robot: tagnav_core::RobotConfig,
 }
 
-/// Runs a spec through the whole pipeline; `progress(sim_time)` is called every step.
-pub fn run_sim(spec: &SimSpec, mut progress: impl FnMut(f64)) -> Result<SimRun, ScenarioError> {
+/// Runs a spec through the whole pipeline; `on_tick` sees every step's output (progress
+/// bars, recording export).
+pub fn run_sim(
+    spec: &SimSpec,
+    mut on_tick: impl FnMut(&SimTick) -> Result<(), ScenarioError>,
+) -> Result<SimRun, ScenarioError> {
     if !(spec.duration_s.is_finite() && spec.duration_s > 0.0) {
         return Err(ScenarioError::Invalid(format!(
             "duration must be a positive number of seconds, got {}",
@@ -290,7 +304,7 @@ pub fn run_sim(spec: &SimSpec, mut progress: impl FnMut(f64)) -> Result<SimRun, 
     let mut commander = Commander::Driver(driver.as_mut());
     while pipeline.sim.time() + 1e-9 < spec.duration_s {
         let tick = pipeline.tick(&mut commander)?;
-        progress(tick.time);
+        on_tick(&tick)?;
         if let Commander::Driver(d) = &commander {
             if d.done() {
                 break;
@@ -298,6 +312,8 @@ pub fn run_sim(spec: &SimSpec, mut progress: impl FnMut(f64)) -> Result<SimRun, 
         }
     }
     let wall_s = started.elapsed().as_secs_f64();
+    let camera = *pipeline.sim.camera_model();
+    let robot = pipeline.sim.robot().config;
     let log = pipeline.log;
     let metrics = metrics_of(
         &log,
@@ -316,6 +332,8 @@ pub fn run_sim(spec: &SimSpec, mut progress: impl FnMut(f64)) -> Result<SimRun, 
         log,
         metrics,
         world,
+        camera,
+        robot,
     })
 }
 
@@ -333,8 +351,6 @@ pub fn map_sketch(world: &World) -> MapSketch {
 
 /// The traces of a run log, in drawing order, with their file names.
 pub fn traces(log: &RunLog) -> Vec<(String, Trace)> {
-    let strip =
-        |v: &[(f64, Se2, Se2)]| -> Vec<(f64, Se2)> { v.iter().map(|&(t, p, _)| (t, p)).collect() };
     let mut out = vec![(
         "odometry".to_string(),
         Trace {
@@ -355,7 +371,7 @@ pub fn traces(log: &RunLog) -> Vec<(String, Trace)> {
                 label: format!("{name} tag-only"),
                 color: c_tag,
                 style: TraceStyle::Dots,
-                poses: strip(&m.tag_only),
+                poses: m.tag_only.clone(),
             },
         ));
     }
@@ -366,7 +382,7 @@ pub fn traces(log: &RunLog) -> Vec<(String, Trace)> {
                 label: format!("{name} ekf"),
                 color: c_ekf,
                 style: TraceStyle::Line,
-                poses: strip(&m.ekf),
+                poses: m.ekf.clone(),
             },
         ));
     }

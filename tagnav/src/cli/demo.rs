@@ -1,12 +1,91 @@
-//! `tagnav demo` (placeholder until its issue lands; exits non-zero).
+//! `tagnav demo`: the thesis's two experiments end to end (small-arena circle, large-arena
+//! tour), both methods on the same frames, side by side with the thesis's figures.
 
+use anyhow::Context;
+use std::path::PathBuf;
 use std::process::ExitCode;
+use tagnav::scenarios::{demo_specs, metrics_table, run_sim, write_sim_outputs};
 
 /// Arguments of `tagnav demo`.
 #[derive(clap::Args, Debug)]
-pub struct Args {}
+pub struct Args {
+    /// Output directory (one folder per experiment).
+    #[arg(long, default_value = "out/demo")]
+    pub out: PathBuf,
+    /// Short runs (10 s and 20 s instead of 60 s and 120 s), for CI.
+    #[arg(long)]
+    pub quick: bool,
+    /// Seed.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+}
+
+fn cm(v: Option<f64>) -> String {
+    v.map_or("-".to_string(), |v| format!("{:.2}", 100.0 * v))
+}
 
 /// Runs `tagnav demo`.
-pub fn run(_args: Args) -> anyhow::Result<ExitCode> {
-    anyhow::bail!("'tagnav demo' is not built yet")
+pub fn run(args: Args) -> anyhow::Result<ExitCode> {
+    let mut rows = Vec::new();
+    for (mut spec, label, thesis_figure) in demo_specs(args.quick) {
+        spec.seed = args.seed;
+        let dir = args
+            .out
+            .join(format!("{}-{}", spec.world, spec.driver.replace(':', "_")));
+        let bar = super::sim::progress_bar(spec.duration_s, label);
+        let run = run_sim(&spec, |tick| {
+            if let Some(b) = &bar {
+                b.set_position((tick.time * 10.0).round() as u64);
+                b.set_message(format!("{:.1}/{:.0}", tick.time, spec.duration_s));
+            }
+            Ok(())
+        })
+        .with_context(|| label.to_string())?;
+        if let Some(b) = bar {
+            b.finish_and_clear();
+        }
+        write_sim_outputs(&run, &dir).with_context(|| format!("writing {}", dir.display()))?;
+        let m = &run.metrics;
+        println!(
+            "== {label}: {} ({:.0} s simulated in {:.1} s, {} frames, {} with tags, {} camera)",
+            m.world, m.duration_s, m.wall_s, m.frames, m.frames_with_tags, m.camera
+        );
+        print!("{}", metrics_table(m));
+        println!("plots and trajectories: {}\n", dir.display());
+        rows.push((label, thesis_figure, run.metrics, dir));
+    }
+
+    println!("Total average error (mean of the x and y mean absolute errors, cm), as the thesis reports it:");
+    println!(
+        "{:<22} {:>14} {:>14} {:>14} {:>16} {:>16}",
+        "experiment",
+        "thesis (paper)",
+        "thesis ekf",
+        "tagnav ekf",
+        "tagnav rmse_pos",
+        "thesis rmse_pos"
+    );
+    for (label, figure, m, _) in &rows {
+        let get = |name: &str| m.methods.get(name).and_then(|x| x.ekf);
+        println!(
+            "{:<22} {:>14} {:>14} {:>14} {:>16} {:>16}",
+            label,
+            format!("{:.2}", 100.0 * figure),
+            cm(get("thesis").map(|e| e.mae_xy_mean_m)),
+            cm(get("tagnav").map(|e| e.mae_xy_mean_m)),
+            cm(get("tagnav").map(|e| e.rmse_pos_m)),
+            cm(get("thesis").map(|e| e.rmse_pos_m)),
+        );
+    }
+    println!(
+        "\n\"thesis (paper)\" is the real-robot figure of the thesis (sec. 3.2.5); \"thesis ekf\" is the thesis's\n\
+         method (per-tag poses averaged, first tag's yaw, fixed-noise EKF) re-run here on the same simulated frames."
+    );
+    for (label, _, _, dir) in &rows {
+        println!(
+            "{label}: {}/{{xy,pose_time,error_time}}.{{png,svg}}, metrics.json, *.tum",
+            dir.display()
+        );
+    }
+    Ok(ExitCode::SUCCESS)
 }

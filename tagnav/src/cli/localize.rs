@@ -1,12 +1,100 @@
-//! `tagnav localize` (placeholder until its issue lands; exits non-zero).
+//! `tagnav localize`: a recording of your own robot (images + odometry) through the
+//! detector, both localizers and filters; TUM trajectories, metrics (with a ground truth)
+//! and plots.
 
+use anyhow::Context;
+use std::path::PathBuf;
 use std::process::ExitCode;
+use tagnav::plots::MapSketch;
+use tagnav::recording::{localize, Recording};
+use tagnav::scenarios::{metrics_table, write_outputs};
 
 /// Arguments of `tagnav localize`.
 #[derive(clap::Args, Debug)]
-pub struct Args {}
+pub struct Args {
+    /// Tag map (YAML).
+    #[arg(long)]
+    pub map: PathBuf,
+    /// Camera calibration (ROS camera_info or OpenCV YAML).
+    #[arg(long)]
+    pub camera: PathBuf,
+    /// Robot file (base_from_camera, wheels).
+    #[arg(long)]
+    pub robot: PathBuf,
+    /// Folder of images: stamps in times.csv (file,t[,arrival]) or in the file names.
+    #[arg(long)]
+    pub images: PathBuf,
+    /// Odometry CSV: t,left_ticks,right_ticks | t,v,w | t,x,y,yaw.
+    #[arg(long)]
+    pub odom: Option<PathBuf>,
+    /// Ground truth (TUM), for metrics.
+    #[arg(long)]
+    pub gt: Option<PathBuf>,
+    /// Output directory.
+    #[arg(long, default_value = "out/localize")]
+    pub out: PathBuf,
+    /// Print metrics.json on stdout instead of the table.
+    #[arg(long)]
+    pub json: bool,
+}
 
 /// Runs `tagnav localize`.
-pub fn run(_args: Args) -> anyhow::Result<ExitCode> {
-    anyhow::bail!("'tagnav localize' is not built yet")
+pub fn run(args: Args) -> anyhow::Result<ExitCode> {
+    let rec = Recording::load(
+        &args.map,
+        &args.camera,
+        &args.robot,
+        &args.images,
+        args.odom.as_deref(),
+        args.gt.as_deref(),
+    )?;
+    if rec.frames.is_empty() {
+        anyhow::bail!("{}: no images", args.images.display());
+    }
+    let name = args
+        .images
+        .parent()
+        .and_then(|p| p.file_name())
+        .map(|n| n.to_string_lossy().to_string())
+        .unwrap_or_else(|| "recording".to_string());
+    let bar = super::sim::progress_bar(rec.frames.len() as f64 / 10.0, "frames");
+    let out = localize(&rec, &name, |done, _| {
+        if let Some(b) = &bar {
+            b.set_position(done as u64);
+            b.set_message(format!("{done}"));
+        }
+    })?;
+    if let Some(b) = bar {
+        b.finish_and_clear();
+    }
+    let title = format!("recording {name}");
+    let files = write_outputs(
+        &args.out,
+        &title,
+        &out.log.truth,
+        &out.log,
+        &out.metrics,
+        Some(MapSketch::from_tag_map(&rec.map)),
+    )
+    .with_context(|| format!("writing {}", args.out.display()))?;
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&out.metrics)?);
+    } else {
+        let m = &out.metrics;
+        println!(
+            "{name}: {} frames ({} with tags), {} odometry readings, {:.1} s recorded, {:.1} s wall",
+            m.frames,
+            m.frames_with_tags,
+            rec.odometry.len(),
+            m.duration_s,
+            m.wall_s
+        );
+        if rec.truth.is_some() {
+            print!("{}", metrics_table(m));
+        } else {
+            println!("(no --gt: trajectories and plots only)");
+        }
+        println!("wrote {} files to {}", files.len(), args.out.display());
+    }
+    Ok(ExitCode::SUCCESS)
 }

@@ -77,19 +77,27 @@ pub fn progress_bar(total_s: f64, what: &str) -> Option<indicatif::ProgressBar> 
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let spec = spec_of(&args)?;
     let bar = progress_bar(spec.duration_s, &format!("{} {}", spec.world, spec.driver));
-    let run = run_sim(&spec, |t| {
+    let mut recorder = match &args.export_recording {
+        Some(dir) => Some(tagnav::recording::RecordingWriter::new(dir, &spec)?),
+        None => None,
+    };
+    let run = run_sim(&spec, |tick| {
         if let Some(b) = &bar {
-            b.set_position((t * 10.0).round() as u64);
-            b.set_message(format!("{t:.1}/{:.0}", spec.duration_s));
+            b.set_position((tick.time * 10.0).round() as u64);
+            b.set_message(format!("{:.1}/{:.0}", tick.time, spec.duration_s));
         }
+        if let Some(r) = recorder.as_mut() {
+            r.record(tick)?;
+        }
+        Ok(())
     })?;
     if let Some(b) = bar {
         b.finish_and_clear();
     }
     let files = write_sim_outputs(&run, &args.out)
         .with_context(|| format!("writing {}", args.out.display()))?;
-    if let Some(dir) = &args.export_recording {
-        anyhow::bail!("--export-recording {}: not built yet", dir.display());
+    if let Some(r) = recorder {
+        r.finish(&run)?;
     }
     if args.json {
         println!("{}", serde_json::to_string_pretty(&run.metrics)?);
