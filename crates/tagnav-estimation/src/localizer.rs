@@ -39,7 +39,7 @@
 //! Detections whose (family, id) is not in the map are counted in `unknown_tags` and
 //! skipped; detections with non-finite corners or no per-tag pose are rejected.
 
-use crate::tag_pose::{estimate_tag_pose, project_with_jacobian};
+use crate::tag_pose::{estimate_tag_pose, ippe_candidates, project_with_jacobian};
 use crate::{EstimationError, Result};
 use nalgebra::{Matrix2x3, Matrix3, Point2, Point3, Vector3};
 use tagnav_core::{CameraModel, Detection, PoseMeasurement, RobotConfig, Se2, Se3, TagMap};
@@ -60,6 +60,12 @@ pub const DEFAULT_MAX_ITERATIONS: usize = 20;
 const SEED_YAW_GRID: usize = 24;
 /// Gate for two tags' single-tag poses to agree: the 99.9 % point of chi-square with 3 dof.
 const SEED_AGREEMENT_CHI2: f64 = 16.27;
+/// Iteration cap of single-tag seed fits (they only seed the joint solve).
+const SEED_MAX_ITERATIONS: usize = 8;
+/// The planar solve stops at steps below this (m and rad: far below any noise).
+const PLANAR_STEP_TOLERANCE: f64 = 1e-9;
+/// ... or when a step lowers the robust cost by less than this fraction.
+const PLANAR_COST_TOLERANCE: f64 = 1e-9;
 /// Hypotheses (distinct agreement sets) tried when the first one rejects tags.
 const MAX_HYPOTHESES: usize = 4;
 /// Thesis baseline's fixed position standard deviation (m): the thesis's overall mean
@@ -212,6 +218,36 @@ fn mahalanobis2(a: &SingleFit, b: &SingleFit) -> f64 {
     }
 }
 
+/// Information-weighted mean of the single-tag minima (the one nearest `seed` per tag in
+/// `set`), `(sum C_k^-1)^-1 sum C_k^-1 x_k`, with yaw differences taken about the seed's.
+fn fused_start(seed: &SingleFit, fits: &[Vec<SingleFit>], set: &[bool]) -> Se2 {
+    let mut info = Matrix3::zeros();
+    let mut acc = Vector3::zeros();
+    for (f, in_set) in fits.iter().zip(set) {
+        if !*in_set {
+            continue;
+        }
+        let Some(m) = f
+            .iter()
+            .min_by(|a, b| mahalanobis2(seed, a).total_cmp(&mahalanobis2(seed, b)))
+        else {
+            continue;
+        };
+        let Some(w) = m.cov.cholesky().map(|c| c.inverse()) else {
+            continue;
+        };
+        info += w;
+        acc += w * pose_difference(&m.pose, &seed.pose);
+    }
+    match info.cholesky() {
+        Some(c) => {
+            let d = c.solve(&acc);
+            Se2::new(seed.pose.x + d.x, seed.pose.y + d.y, seed.pose.theta + d.z)
+        }
+        None => seed.pose,
+    }
+}
+
 /// Two fits that converged to the same minimum (well inside one standard deviation).
 fn same_minimum(a: &SingleFit, b: &SingleFit) -> bool {
     let d = pose_difference(&a.pose, &b.pose);
@@ -301,14 +337,37 @@ impl Localizer {
                 unknown += 1;
                 continue;
             };
-            let Ok(tp) = estimate_tag_pose(d, tag.size, &self.camera, self.config.pixel_sigma)
-            else {
-                rejected.push(d.id);
-                continue;
-            };
             let to_base = |camera_from_tag: &Se3| {
                 (tag.map_from_tag * (self.robot.base_from_camera * *camera_from_tag).inverse())
                     .to_se2()
+            };
+            // The thesis uses the refined per-tag pose (AprilTag 3's); tagnav only needs the
+            // two IPPE branches as seeds of its own planar refinement.
+            let (candidates, best_rms) = match self.config.method {
+                LocalizerMethod::Thesis => {
+                    match estimate_tag_pose(d, tag.size, &self.camera, self.config.pixel_sigma) {
+                        Ok(tp) => (
+                            [
+                                Some(to_base(&tp.best.camera_from_tag)),
+                                tp.alternative.map(|a| to_base(&a.camera_from_tag)),
+                            ],
+                            tp.best.reprojection_rms_px,
+                        ),
+                        Err(_) => {
+                            rejected.push(d.id);
+                            continue;
+                        }
+                    }
+                }
+                LocalizerMethod::Tagnav => {
+                    match ippe_candidates(&d.corners, tag.size, &self.camera) {
+                        Ok([a, b]) => ([Some(to_base(&a)), Some(to_base(&b))], f64::NAN),
+                        Err(_) => {
+                            rejected.push(d.id);
+                            continue;
+                        }
+                    }
+                }
             };
             let mut normalized = [nalgebra::Vector2::zeros(); 4];
             let mut ok = true;
@@ -328,11 +387,8 @@ impl Localizer {
                 corners_map: tag.corners_in_map(),
                 pixels: d.corners,
                 position_sigma: tag.position_sigma,
-                candidates: [
-                    Some(to_base(&tp.best.camera_from_tag)),
-                    tp.alternative.map(|a| to_base(&a.camera_from_tag)),
-                ],
-                best_rms: tp.best.reprojection_rms_px,
+                candidates,
+                best_rms,
             });
         }
         if obs.is_empty() {
@@ -420,7 +476,10 @@ impl Localizer {
                 continue;
             }
             tried.push(set.clone());
-            let Some((fit, active)) = self.solve_hypothesis(obs, seed.pose, set.clone()) else {
+            // Start from the information-weighted mean of the agreeing single-tag poses
+            // (close to the joint optimum, so the joint solve needs few iterations).
+            let start = fused_start(seed, &fits, set);
+            let Some((fit, active)) = self.solve_hypothesis(obs, start, set.clone()) else {
                 continue;
             };
             let n_used = active.iter().filter(|a| **a).count();
@@ -537,7 +596,8 @@ impl Localizer {
         let o = &obs[k];
         let mut out: Vec<SingleFit> = Vec::with_capacity(2);
         let try_seed = |start: Se2, out: &mut Vec<SingleFit>| {
-            let Some(fit) = self.solve_planar(obs, &active, start) else {
+            let Some(fit) = self.solve_planar_capped(obs, &active, start, SEED_MAX_ITERATIONS)
+            else {
                 return;
             };
             let chi2 = self.tag_chi2(&fit.pose, o, sigma);
@@ -697,12 +757,22 @@ impl Localizer {
     }
 
     fn solve_planar(&self, obs: &[TagObs], active: &[bool], start: Se2) -> Option<PlanarFit> {
+        self.solve_planar_capped(obs, active, start, self.config.max_iterations)
+    }
+
+    /// Levenberg-Marquardt over `(x, y, yaw)` on the active tags' corners.
+    fn solve_planar_capped(
+        &self,
+        obs: &[TagObs],
+        active: &[bool],
+        start: Se2,
+        max_iterations: usize,
+    ) -> Option<PlanarFit> {
         let mut pose = start;
         let (mut cost, mut h, mut g, mut sum_sq, mut n) = self.linearize(obs, active, &pose)?;
         let mut lambda = 1e-6;
-        for _ in 0..self.config.max_iterations {
+        'outer: for _ in 0..max_iterations {
             let mut accepted = false;
-            let mut converged = false;
             while lambda < 1e10 {
                 let mut a = h;
                 for d in 0..3 {
@@ -712,24 +782,29 @@ impl Localizer {
                     lambda *= 10.0;
                     continue;
                 };
+                if delta.norm() < PLANAR_STEP_TOLERANCE {
+                    break 'outer; // at the optimum: no need to evaluate the step
+                }
                 let cand = Se2::new(pose.x + delta.x, pose.y + delta.y, pose.theta + delta.z);
                 if let Some(lin) = self.linearize(obs, active, &cand) {
                     if lin.0 <= cost {
-                        converged = delta.norm() < 1e-10 || cost - lin.0 <= 1e-14 * cost;
+                        let small = cost - lin.0 <= PLANAR_COST_TOLERANCE * cost;
                         pose = cand;
                         (cost, h, g, sum_sq, n) = lin;
                         lambda = (lambda * 0.1).max(1e-12);
                         accepted = true;
+                        if small {
+                            break 'outer;
+                        }
                         break;
                     }
                 }
                 lambda *= 10.0;
             }
-            if !accepted || converged {
+            if !accepted {
                 break;
             }
         }
-        let _ = cost;
         Some(PlanarFit {
             pose,
             info: h,

@@ -41,9 +41,11 @@ const LM_MAX_ITERATIONS: usize = 30;
 /// Initial LM damping (relative to the diagonal of `J^T J`): small, IPPE starts close.
 const LM_INITIAL_LAMBDA: f64 = 1e-4;
 /// Stop when a step changes the pose by less than this (tangent norm).
-const LM_STEP_TOLERANCE: f64 = 1e-12;
+const LM_STEP_TOLERANCE: f64 = 1e-9;
+/// Stop when a step lowers the cost by less than this fraction.
+const LM_COST_TOLERANCE: f64 = 1e-9;
 /// Two refined solutions closer than this (rad and relative translation) are the same one.
-const SAME_SOLUTION_TOLERANCE: f64 = 1e-7;
+const SAME_SOLUTION_TOLERANCE: f64 = 1e-6;
 /// Points closer to the camera plane than this (m) cannot be projected.
 const MIN_DEPTH: f64 = 1e-6;
 
@@ -183,6 +185,35 @@ pub fn estimate_tag_pose_from_corners(
         alternative,
         covariance,
     })
+}
+
+/// The two IPPE solutions `camera_from_tag` (unrefined), for callers that refine
+/// differently (the localizer's planar solve uses them only as seeds).
+pub(crate) fn ippe_candidates(
+    corners: &[Point2<f64>; 4],
+    tag_size: f64,
+    camera: &CameraModel,
+) -> Result<[Se3; 2]> {
+    if corners
+        .iter()
+        .any(|c| !(c.x.is_finite() && c.y.is_finite()))
+    {
+        return Err(EstimationError::NonFinite { what: "tag corner" });
+    }
+    let model = tag_corners(tag_size);
+    let mut normalized = [Vector2::zeros(); 4];
+    for (n, c) in normalized.iter_mut().zip(corners) {
+        *n = camera
+            .pixel_to_normalized(c)
+            .ok_or(EstimationError::Numerical {
+                context: "undistorting a tag corner",
+            })?;
+    }
+    let h = homography_from_square(&normalized, tag_size)?;
+    let (r1, r2) = ippe_rotations(&h)?;
+    let t1 = translation_given_rotation(&r1, &model, &normalized)?;
+    let t2 = translation_given_rotation(&r2, &model, &normalized)?;
+    Ok([Se3::from_rt(&r1, &t1), Se3::from_rt(&r2, &t2)])
 }
 
 fn same_pose(a: &Se3, b: &Se3) -> bool {
@@ -397,9 +428,13 @@ fn linearize(
 fn cost_of(pose: &Se3, model: &[Point3<f64>; 4], obs: &[Point2<f64>; 4], cam: &CameraModel) -> f64 {
     let mut c = 0.0;
     for (p, z) in model.iter().zip(obs) {
-        match cam.project(&pose.transform_point(p)) {
-            Some(px) if pose.transform_point(p).z > MIN_DEPTH => c += (px - z).norm_squared(),
-            _ => return f64::INFINITY,
+        let pc = pose.transform_point(p);
+        if pc.z <= MIN_DEPTH {
+            return f64::INFINITY;
+        }
+        match cam.project(&pc) {
+            Some(px) => c += (px - z).norm_squared(),
+            None => return f64::INFINITY,
         }
     }
     c
@@ -436,10 +471,16 @@ fn refine_pose(
                 lambda *= 10.0;
                 continue;
             };
+            if delta.norm() < LM_STEP_TOLERANCE {
+                small_step = true;
+                improved = true;
+                break; // converged: the step need not be evaluated
+            }
             let cand = Se3::exp(&Vector6::from(delta)) * pose;
             let c = cost_of(&cand, model, obs, camera);
             if c <= cost {
-                small_step = delta.norm() < LM_STEP_TOLERANCE || cost - c <= 1e-15 * cost;
+                small_step =
+                    delta.norm() < LM_STEP_TOLERANCE || cost - c <= LM_COST_TOLERANCE * cost;
                 pose = cand;
                 cost = c;
                 lambda = (lambda * 0.1).max(1e-12);
