@@ -310,3 +310,228 @@ fn check_size(width: usize, height: usize, max_pixels: usize) -> Result<()> {
         }),
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+    use tagnav_core::TagFamilyKind;
+
+    /// Renders tag `id` with `cell` px per cell, centred at `(cx, cy)`, turned by `theta`
+    /// (counter-clockwise on screen), on a `w` x `h` grey background, 4x4 supersampled.
+    /// Returns the image and the true border-square corners in detection order.
+    fn render(
+        kind: TagFamilyKind,
+        id: u32,
+        cell: f64,
+        (cx, cy): (f64, f64),
+        theta: f64,
+        (w, h): (usize, usize),
+    ) -> (GrayImage, [[f64; 2]; 4]) {
+        let fam = kind.family();
+        let bmp = fam.render(id).unwrap();
+        let tw = fam.total_width as f64;
+        let (c, s) = (theta.cos(), theta.sin());
+        // Screen y points down: a counter-clockwise turn on screen is (x, y) -> (x c + y s, -x s + y c).
+        let to_img = |u: f64, v: f64| {
+            let (x, y) = ((u - tw / 2.0) * cell, (v - tw / 2.0) * cell);
+            [cx + x * c + y * s, cy - x * s + y * c]
+        };
+        let mut img = GrayImage::filled(w, h, 170).unwrap();
+        for py in 0..h {
+            for px in 0..w {
+                let mut acc = 0.0;
+                for sy in 0..4 {
+                    for sx in 0..4 {
+                        let x = px as f64 + (sx as f64 + 0.5) / 4.0 - cx;
+                        let y = py as f64 + (sy as f64 + 0.5) / 4.0 - cy;
+                        // Inverse turn, back to cell units.
+                        let u = (x * c - y * s) / cell + tw / 2.0;
+                        let v = (x * s + y * c) / cell + tw / 2.0;
+                        acc += if u >= 0.0 && v >= 0.0 && u < tw && v < tw {
+                            if bmp.is_white(u as usize, v as usize) {
+                                230.0
+                            } else {
+                                25.0
+                            }
+                        } else {
+                            170.0
+                        };
+                    }
+                }
+                img.set(px, py, (acc / 16.0) as u8);
+            }
+        }
+        let o = fam.border_offset() as f64;
+        let e = o + fam.width_at_border as f64;
+        (
+            img,
+            [to_img(o, e), to_img(e, e), to_img(e, o), to_img(o, o)],
+        )
+    }
+
+    fn check(kind: TagFamilyKind, id: u32, theta_deg: f64, decimate: f32) {
+        let (img, truth) = render(
+            kind,
+            id,
+            9.0,
+            (80.3, 70.6),
+            theta_deg.to_radians(),
+            (170, 150),
+        );
+        let mut det = Detector::new(DetectorConfig {
+            families: vec![kind],
+            decimate,
+            ..DetectorConfig::default()
+        })
+        .unwrap();
+        let dets = det.detect(&img).unwrap();
+        assert_eq!(dets.len(), 1, "{kind} {theta_deg}: {dets:?}");
+        let d = &dets[0];
+        assert_eq!((d.id, d.hamming), (id, 0));
+        assert!(d.decision_margin > 50.0);
+        for k in 0..4 {
+            let err = ((d.corners[k].x - truth[k][0]).powi(2)
+                + (d.corners[k].y - truth[k][1]).powi(2))
+            .sqrt();
+            assert!(
+                err < 0.35,
+                "{kind} {theta_deg} corner {k}: {:?} vs {:?}",
+                d.corners[k],
+                truth[k]
+            );
+        }
+        // The homography maps tag (-1,-1) (y up) to the first corner and 0 to the centre.
+        let p = homography::project(&d.homography, -1.0, -1.0);
+        assert!((p[0] - d.corners[0].x).abs() < 1e-6 && (p[1] - d.corners[0].y).abs() < 1e-6);
+        assert!((d.center.x - 80.3).abs() < 0.3 && (d.center.y - 70.6).abs() < 0.3);
+    }
+
+    #[test]
+    fn decodes_rendered_tags_at_any_rotation() {
+        for theta in [0.0, 90.0, 180.0, 270.0, 33.0, -118.0] {
+            check(TagFamilyKind::Tag36h11, 7, theta, 2.0);
+        }
+        check(TagFamilyKind::Tag36h11, 300, 12.0, 1.0);
+        check(TagFamilyKind::TagStandard41h12, 123, 20.0, 2.0);
+        check(TagFamilyKind::Tag16h5, 3, -70.0, 1.0);
+        check(TagFamilyKind::Tag25h9, 30, 200.0, 2.0);
+    }
+
+    #[test]
+    fn corrects_flipped_bits_and_reports_them() {
+        let kind = TagFamilyKind::Tag36h11;
+        let (mut img, _) = render(kind, 5, 9.0, (80.3, 70.6), 0.0, (170, 150));
+        // Paint one payload cell the other colour: a one-bit error.
+        let fam = kind.family();
+        let (bx, by) = fam.bit_cell(0).unwrap();
+        let bmp = fam.render(5).unwrap();
+        let v = if bmp.is_white(bx, by) { 25 } else { 230 };
+        let x0 = 80.3 - 45.0 + bx as f64 * 9.0;
+        let y0 = 70.6 - 45.0 + by as f64 * 9.0;
+        for y in (y0 as usize + 1)..(y0 as usize + 9) {
+            for x in (x0 as usize + 1)..(x0 as usize + 9) {
+                img.set(x, y, v);
+            }
+        }
+        let mut det = Detector::new(DetectorConfig::default()).unwrap();
+        let dets = det.detect(&img).unwrap();
+        assert_eq!(dets.len(), 1);
+        assert_eq!((dets[0].id, dets[0].hamming), (5, 1));
+        let mut strict = Detector::new(DetectorConfig {
+            max_hamming: 0,
+            ..DetectorConfig::default()
+        })
+        .unwrap();
+        assert!(strict.detect(&img).unwrap().is_empty());
+    }
+
+    #[test]
+    fn refuses_images_past_the_limit_and_handles_tiny_ones() {
+        let mut det = Detector::new(DetectorConfig {
+            max_pixels: 100,
+            ..DetectorConfig::default()
+        })
+        .unwrap();
+        let img = GrayImage::filled(20, 10, 0).unwrap();
+        assert_eq!(
+            det.detect(&img),
+            Err(VisionError::ImageTooLarge {
+                width: 20,
+                height: 10,
+                max_pixels: 100
+            })
+        );
+        for (w, h) in [(1, 1), (1, 9), (9, 1), (3, 3), (7, 5)] {
+            let img = GrayImage::filled(w, h, 9).unwrap();
+            assert!(det.detect(&img).unwrap().is_empty());
+        }
+    }
+
+    #[test]
+    fn flat_and_textured_images_give_nothing_and_threads_agree() {
+        let mut rng = tagnav_core::Rng::new(3);
+        let (w, h) = (160, 120);
+        let data: Vec<u8> = (0..w * h)
+            .map(|i| {
+                let (x, y) = (i % w, i / w);
+                let stripes = if (x / 7 + y / 11) % 2 == 0 {
+                    60.0
+                } else {
+                    190.0
+                };
+                (stripes + rng.gaussian(0.0, 20.0)).clamp(0.0, 255.0) as u8
+            })
+            .collect();
+        let img = GrayImage::from_vec(w, h, data).unwrap();
+        let mut one = Detector::new(DetectorConfig::default()).unwrap();
+        assert!(one.detect(&img).unwrap().is_empty());
+        let (tag, _) = render(
+            TagFamilyKind::Tag36h11,
+            11,
+            9.0,
+            (80.3, 70.6),
+            0.4,
+            (170, 150),
+        );
+        let mut two = Detector::new(DetectorConfig {
+            threads: 2,
+            ..DetectorConfig::default()
+        })
+        .unwrap();
+        assert_eq!(one.detect(&tag).unwrap(), two.detect(&tag).unwrap());
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(48))]
+        #[test]
+        fn detect_never_panics(
+            w in 1usize..90,
+            h in 1usize..90,
+            seed in any::<u64>(),
+            blocky in any::<bool>(),
+            decimate in prop::sample::select(vec![1.0f32, 1.5, 2.0, 3.0]),
+            sigma in prop::sample::select(vec![0.0f32, 0.8, -0.8]),
+        ) {
+            let mut rng = tagnav_core::Rng::new(seed);
+            let data: Vec<u8> = if blocky {
+                let cells: Vec<u8> = (0..64).map(|_| if rng.chance(0.5) { 20 } else { 235 }).collect();
+                (0..w * h).map(|i| cells[((i % w) / 6 % 8) + 8 * ((i / w) / 6 % 8)]).collect()
+            } else {
+                (0..w * h).map(|_| rng.next_u64() as u8).collect()
+            };
+            let img = GrayImage::from_vec(w, h, data).unwrap();
+            let mut det = Detector::new(DetectorConfig {
+                families: vec![TagFamilyKind::Tag16h5, TagFamilyKind::TagStandard41h12],
+                decimate,
+                sigma,
+                max_hamming: 3,
+                ..DetectorConfig::default()
+            }).unwrap();
+            let dets = det.detect(&img).unwrap();
+            for d in dets {
+                prop_assert!(d.corners.iter().all(|c| c.x.is_finite() && c.y.is_finite()));
+            }
+        }
+    }
+}
