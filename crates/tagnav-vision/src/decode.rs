@@ -17,6 +17,9 @@
 //! (`s = decode_sharpening`); bit `i` (MSB first) is `d'_i > 0`. The decision margin is
 //! `min(sum_{white} d' / (n_white + 1), sum_{black} -d' / (n_black + 1))`.
 //!
+//! Quads whose shortest edge has fewer than [`MIN_PIXELS_PER_CELL`] pixels per cell are
+//! not decoded (a tagnav addition; AprilTag 3 decodes them and reports noise).
+//!
 //! **Rotation and lookup.** A 90 degree turn of the tag permutes the cells
 //! (`(ux, uy) -> (-uy, ux)` in the centred odd coordinates `u = 2b + 1 - w_b`); for each
 //! of the four turns `k` the observed bits are permuted into the tag's own order and looked
@@ -32,6 +35,13 @@
 //! with `popcount`.
 
 use crate::homography::{self, project};
+
+/// Fewest pixels per cell along the shortest edge of the border square for a quad to be
+/// decoded (tagnav's addition to AprilTag 3): below one pixel per cell the bit samples
+/// cannot resolve the cells, and every such "detection" in the reference's output on the
+/// project's photos is a false positive (decision margin < 3), while true tags there have
+/// at least 1.23 px per cell.
+pub const MIN_PIXELS_PER_CELL: f64 = 1.0;
 use nalgebra::Matrix3;
 use tagnav_core::family::TagFamily;
 
@@ -228,6 +238,15 @@ impl FamilyDecoder {
         s: &mut DecodeScratch,
     ) -> Option<Decoded> {
         let fam = self.family;
+        let shortest = (0..4)
+            .map(|i| {
+                let (a, b) = (p[i], p[(i + 1) % 4]);
+                ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)).sqrt()
+            })
+            .fold(f64::INFINITY, f64::min);
+        if shortest.is_nan() || shortest < MIN_PIXELS_PER_CELL * fam.width_at_border as f64 {
+            return None;
+        }
         let hq = homography::from_correspondences(
             &[[-1.0, -1.0], [1.0, -1.0], [1.0, 1.0], [-1.0, 1.0]],
             p,
