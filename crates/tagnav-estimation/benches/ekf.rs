@@ -3,7 +3,7 @@
 //! (100 Hz ticks, a measurement between every two readings, 1.5 s of history kept), and the
 //! same with the measurement arriving 100 ms late (10 odometry intervals replayed).
 
-use criterion::{criterion_group, criterion_main, Criterion};
+use criterion::{criterion_group, BatchSize, Criterion};
 use nalgebra::Matrix3;
 use std::hint::black_box;
 use tagnav_core::{Odometry, OdometryReading, PoseMeasurement, Rng, RobotConfig, Se2};
@@ -74,15 +74,24 @@ fn warmed_up(feed: &mut Feed) -> Ekf {
 }
 
 fn bench(c: &mut Criterion) {
+    // The simulated inputs are made outside the timed routine (iter_batched), and the
+    // measurement is handed back so that its drop is not timed either.
     let mut feed = Feed::new();
     let mut ekf = warmed_up(&mut feed);
     c.bench_function("ekf predict + update (in order)", |b| {
-        b.iter(|| {
-            let o = feed.odometry();
-            ekf.predict(black_box(&o)).unwrap();
-            let m = feed.measurement(o.stamp + 0.4 * DT);
-            black_box(ekf.update(black_box(&m)).unwrap());
-        })
+        b.iter_batched(
+            || {
+                let o = feed.odometry();
+                let m = feed.measurement(o.stamp + 0.4 * DT);
+                (o, m)
+            },
+            |(o, m)| {
+                ekf.predict(&o).unwrap();
+                let out = ekf.update(&m).unwrap();
+                (m, out)
+            },
+            BatchSize::SmallInput,
+        )
     });
     let s = ekf.stats();
     assert!(s.rejected * 20 < s.accepted, "{s:?}");
@@ -90,23 +99,53 @@ fn bench(c: &mut Criterion) {
     let mut feed = Feed::new();
     let mut ekf = warmed_up(&mut feed);
     c.bench_function("ekf predict only", |b| {
-        b.iter(|| {
-            let o = feed.odometry();
-            ekf.predict(black_box(&o)).unwrap();
-        })
+        b.iter_batched(
+            || feed.odometry(),
+            |o| ekf.predict(&o).unwrap(),
+            BatchSize::SmallInput,
+        )
     });
 
     let mut feed = Feed::new();
     let mut ekf = warmed_up(&mut feed);
     c.bench_function("ekf predict + update 100 ms late (replay)", |b| {
-        b.iter(|| {
-            let o = feed.odometry();
-            ekf.predict(black_box(&o)).unwrap();
-            let m = feed.measurement(o.stamp - 0.1 + 0.4 * DT);
-            black_box(ekf.update(black_box(&m)).unwrap());
-        })
+        b.iter_batched(
+            || {
+                let o = feed.odometry();
+                let m = feed.measurement(o.stamp - 0.1 + 0.4 * DT);
+                (o, m)
+            },
+            |(o, m)| {
+                ekf.predict(&o).unwrap();
+                let out = ekf.update(&m).unwrap();
+                (m, out)
+            },
+            BatchSize::SmallInput,
+        )
     });
 }
 
 criterion_group!(benches, bench);
-criterion_main!(benches);
+
+/// `TAGNAV_EKF_ITERS=n` runs `n` in-order predict + update steps and exits, for counting
+/// instructions under `valgrind --tool=callgrind` (a figure the load of a shared machine
+/// does not move); otherwise the criterion benchmarks.
+fn main() {
+    if let Some(n) = std::env::var("TAGNAV_EKF_ITERS")
+        .ok()
+        .and_then(|s| s.parse::<u64>().ok())
+    {
+        let mut feed = Feed::new();
+        let mut ekf = warmed_up(&mut feed);
+        for _ in 0..n {
+            let o = feed.odometry();
+            ekf.predict(black_box(&o)).unwrap();
+            let m = feed.measurement(o.stamp + 0.4 * DT);
+            black_box(ekf.update(black_box(&m)).unwrap());
+        }
+        println!("{:?}", ekf.stats());
+        return;
+    }
+    benches();
+    Criterion::default().configure_from_args().final_summary();
+}

@@ -672,6 +672,10 @@ fn bad_input_is_an_error_and_leaves_the_filter_unchanged() {
         assert!(matches!(err, EstimationError::NonFinite { .. }), "{err:?}");
         assert_eq!(ekf.belief(), before);
     }
+    // finite input whose motion noise overflows: refused, and the history restored
+    let err = ekf.predict(&twist(0.2, 1e300, 0.0)).unwrap_err();
+    assert!(matches!(err, EstimationError::Numerical { .. }), "{err:?}");
+    assert_eq!(ekf.belief(), before);
     let err = ekf.predict(&twist(0.05, 0.1, 0.0)).unwrap_err();
     assert!(
         matches!(err, EstimationError::OdometryOutOfOrder { .. }),

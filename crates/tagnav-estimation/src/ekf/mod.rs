@@ -47,7 +47,7 @@ use tagnav_core::geometry::wrap_angle;
 use tagnav_core::{Belief, LocalizationStatus, Odometry, PoseMeasurement, RobotConfig, Se2};
 
 use crate::EstimationError;
-use motion::{compose, motion_noise, Increment, OdometryTracker};
+use motion::{compose, motion_noise, wrap, Increment, OdometryTracker};
 
 /// Chi-square 99 % quantile with 3 degrees of freedom (tables, e.g. NIST/SEMATECH
 /// e-Handbook 1.3.6.7.4): gate on the 3-dof pose innovation.
@@ -328,7 +328,6 @@ pub struct Ekf {
     /// Stamp of the newest event dropped from the history (nothing older can be fused).
     base_stamp: f64,
     events: VecDeque<Event>,
-    scratch: Vec<Core>,
     predictions: u64,
     late: u64,
     too_old: u64,
@@ -346,7 +345,6 @@ impl Ekf {
             base: Core::start(),
             base_stamp: f64::NEG_INFINITY,
             events: VecDeque::new(),
-            scratch: Vec::new(),
             predictions: 0,
             late: 0,
             too_old: 0,
@@ -390,7 +388,9 @@ impl Ekf {
     /// reading (the first reading only sets the reference). Readings must come in time
     /// order. NaN/inf values are an error and leave the filter unchanged.
     pub fn predict(&mut self, odometry: &Odometry) -> Result<(), EstimationError> {
-        let (inc, tracker) = self.tracker.next(odometry, &self.robot)?;
+        let (inc, tracker) = self
+            .tracker
+            .next(odometry, &self.robot, &self.config.process)?;
         let event = Event {
             stamp: inc.t_end,
             kind: EventKind::Motion(inc),
@@ -420,6 +420,7 @@ impl Ekf {
             }
             Err(e) => {
                 self.events.remove(pos);
+                self.restore(replay_from);
                 Err(e)
             }
         }
@@ -443,7 +444,7 @@ impl Ekf {
             }
             MeasurementNoise::Fixed(r) => r.symmetric_part(),
         };
-        if r.cholesky().is_none() {
+        if spd_inverse(&r).is_none() {
             return Err(EstimationError::Numerical {
                 context: "measurement covariance is not positive definite",
             });
@@ -479,6 +480,7 @@ impl Ekf {
             }
             Err(e) => {
                 self.events.remove(pos);
+                self.restore(pos);
                 Err(e)
             }
         }
@@ -519,48 +521,51 @@ impl Ekf {
         self.events.back().map_or(&self.base, |e| &e.after)
     }
 
-    /// Recomputes the states of events `from..`; commits them only if all succeed. Returns
-    /// the outcome of the event at `from` when it is a measurement.
+    /// Recomputes the states of events `from..` in place. Returns the outcome of the event
+    /// at `from` when it is a measurement. On error the states are partly rewritten: the
+    /// caller removes the event it inserted and calls [`Ekf::restore`].
     fn replay(&mut self, from: usize) -> Result<Option<UpdateOutcome>, EstimationError> {
         let mut core = if from == 0 {
             self.base
         } else {
             self.events[from - 1].after
         };
-        self.scratch.clear();
         let mut first = None;
         for i in from..self.events.len() {
-            let event = self.events[i];
-            match event.kind {
-                EventKind::Motion(inc) => {
-                    apply_motion(&self.config, &mut core, &inc, inc.t_end)?;
+            match self.events[i].kind {
+                EventKind::Motion(ref inc) => {
+                    apply_motion(&self.config, &mut core, inc, inc.t_end)?;
                     core.stamp = core.stamp.max(inc.t_end);
                 }
-                EventKind::Measurement(m) => {
+                EventKind::Measurement(ref m) => {
                     // The odometry interval that covers the measurement, if known: apply the
                     // part of it up to the measurement's stamp.
                     let next_motion = self.events.range(i + 1..).find_map(|e| match e.kind {
-                        EventKind::Motion(inc) => Some(inc),
+                        EventKind::Motion(ref inc) => Some(inc),
                         EventKind::Measurement(_) => None,
                     });
                     if let Some(inc) = next_motion {
                         if m.stamp > core.time && m.stamp > inc.t_start {
-                            apply_motion(&self.config, &mut core, &inc, m.stamp)?;
+                            apply_motion(&self.config, &mut core, inc, m.stamp)?;
                         }
                     }
-                    let outcome = apply_measurement(&self.config, &mut core, &m)?;
+                    let outcome = apply_measurement(&self.config, &mut core, m)?;
                     core.stamp = core.stamp.max(m.stamp);
                     if i == from {
                         first = Some(outcome);
                     }
                 }
             }
-            self.scratch.push(core);
-        }
-        for (k, c) in self.scratch.iter().enumerate() {
-            self.events[from + k].after = *c;
+            self.events[i].after = core;
         }
         Ok(first)
+    }
+
+    /// After a failed replay from `from` and the removal of the inserted event: recomputes
+    /// the states as they were (the same operations on the same events, so it succeeds as it
+    /// did before).
+    fn restore(&mut self, from: usize) {
+        let _ = self.replay(from);
     }
 
     /// Drops events older than the history window.
@@ -629,23 +634,24 @@ fn apply_motion(
     if fraction == 0.0 || core.status == LocalizationStatus::Unlocalized {
         return Ok(());
     }
-    let whole = Se2::exp(&inc.xi);
     let part = if fraction == 1.0 {
-        whole
+        inc.whole
     } else {
-        Se2::exp(&(inc.xi * fraction))
+        exp_unwrapped(&(inc.xi * fraction))
     };
     let dt_part = duration.max(0.0) * fraction;
-    let (mean, f) = compose(&core.mean, &part);
-    let q = motion_noise(&config.process, &whole, fraction, dt_part, core.mean[2]);
-    let cov = (f * core.cov * f.transpose() + q).symmetric_part();
+    let sc = core.mean[2].sin_cos();
+    let (mean, f) = compose(&core.mean, &part, sc);
+    let q = motion_noise(&config.process, inc, fraction, dt_part, sc);
+    let cov = sandwich(&f, &core.cov) + q;
     let hypothesis = match core.hypothesis {
         Some(h) => {
-            let (hm, hf) = compose(&h.mean, &part);
-            let hq = motion_noise(&config.process, &whole, fraction, dt_part, h.mean[2]);
+            let hsc = h.mean[2].sin_cos();
+            let (hm, hf) = compose(&h.mean, &part, hsc);
+            let hq = motion_noise(&config.process, inc, fraction, dt_part, hsc);
             Some(Hypothesis {
                 mean: hm,
-                cov: (hf * h.cov * hf.transpose() + hq).symmetric_part(),
+                cov: sandwich(&hf, &h.cov) + hq,
                 count: h.count,
             })
         }
@@ -662,6 +668,74 @@ fn apply_motion(
     Ok(())
 }
 
+/// The inverse of a symmetric positive-definite 3x3 matrix through its Cholesky factor
+/// `S = L L^T` (`S^-1 = L^-T L^-1`); `None` when a pivot is not positive (not PD).
+fn spd_inverse(s: &Matrix3<f64>) -> Option<Matrix3<f64>> {
+    let d0 = s[(0, 0)];
+    if d0.is_nan() || d0 <= 0.0 {
+        return None;
+    }
+    let l00 = d0.sqrt();
+    let l10 = s[(1, 0)] / l00;
+    let l20 = s[(2, 0)] / l00;
+    let d1 = s[(1, 1)] - l10 * l10;
+    if d1.is_nan() || d1 <= 0.0 {
+        return None;
+    }
+    let l11 = d1.sqrt();
+    let l21 = (s[(2, 1)] - l20 * l10) / l11;
+    let d2 = s[(2, 2)] - l20 * l20 - l21 * l21;
+    if d2.is_nan() || d2 <= 0.0 {
+        return None;
+    }
+    let l22 = d2.sqrt();
+    // M = L^-1 (lower triangular)
+    let m00 = 1.0 / l00;
+    let m11 = 1.0 / l11;
+    let m22 = 1.0 / l22;
+    let m10 = -l10 * m00 * m11;
+    let m21 = -l21 * m11 * m22;
+    let m20 = -(l20 * m00 + l21 * m10) * m22;
+    // S^-1 = M^T M
+    let a00 = m00 * m00 + m10 * m10 + m20 * m20;
+    let a01 = m10 * m11 + m20 * m21;
+    let a02 = m20 * m22;
+    let a11 = m11 * m11 + m21 * m21;
+    let a12 = m21 * m22;
+    let a22 = m22 * m22;
+    let inv = Matrix3::new(a00, a01, a02, a01, a11, a12, a02, a12, a22);
+    inv.iter().all(|v| v.is_finite()).then_some(inv)
+}
+
+/// `exp(xi)` of SE(2) without wrapping the angle (the partial twists here are small; the
+/// composed heading is wrapped by [`compose`]).
+fn exp_unwrapped(xi: &Vector3<f64>) -> Se2 {
+    let th = xi[2];
+    let (a, b) = if th.abs() < 1e-6 {
+        (1.0 - th * th / 6.0, th / 2.0)
+    } else {
+        let (s, c) = th.sin_cos();
+        (s / th, (1.0 - c) / th)
+    };
+    Se2 {
+        x: a * xi[0] - b * xi[1],
+        y: b * xi[0] + a * xi[1],
+        theta: th,
+    }
+}
+
+/// `F P F^T` for the motion Jacobian `F = [[1, 0, a], [0, 1, b], [0, 0, 1]]`, symmetric by
+/// construction.
+fn sandwich(f: &Matrix3<f64>, p: &Matrix3<f64>) -> Matrix3<f64> {
+    let (a, b) = (f[(0, 2)], f[(1, 2)]);
+    let p02 = p[(0, 2)] + a * p[(2, 2)];
+    let p12 = p[(1, 2)] + b * p[(2, 2)];
+    let p00 = p[(0, 0)] + 2.0 * a * p[(0, 2)] + a * a * p[(2, 2)];
+    let p11 = p[(1, 1)] + 2.0 * b * p[(1, 2)] + b * b * p[(2, 2)];
+    let p01 = p[(0, 1)] + a * p[(1, 2)] + b * p[(0, 2)] + a * b * p[(2, 2)];
+    Matrix3::new(p00, p01, p02, p01, p11, p12, p02, p12, p[(2, 2)])
+}
+
 /// Kalman update of `(mean, cov)` with `z ~ N(., r)`, `H = I`, Joseph form. Returns the
 /// posterior and the squared Mahalanobis distance of the innovation.
 fn kalman(
@@ -671,16 +745,15 @@ fn kalman(
     r: &Matrix3<f64>,
 ) -> Result<(Vector3<f64>, Matrix3<f64>, f64), EstimationError> {
     let mut e = z - mean;
-    e[2] = wrap_angle(e[2]);
+    e[2] = wrap(e[2]);
     let s = cov + r;
-    let chol = s.cholesky().ok_or(EstimationError::Numerical {
+    let s_inv = spd_inverse(&s).ok_or(EstimationError::Numerical {
         context: "EKF innovation covariance S = P + R is not positive definite",
     })?;
-    let d2 = e.dot(&chol.solve(&e));
-    // K = P S^-1 = (S^-1 P)^T since P and S are symmetric.
-    let k = chol.solve(cov).transpose();
+    let d2 = e.dot(&(s_inv * e));
+    let k = cov * s_inv;
     let mut new_mean = mean + k * e;
-    new_mean[2] = wrap_angle(new_mean[2]);
+    new_mean[2] = wrap(new_mean[2]);
     let ikh = Matrix3::identity() - k;
     let new_cov = (ikh * cov * ikh.transpose() + k * r * k.transpose()).symmetric_part();
     if !(d2.is_finite()
@@ -700,7 +773,7 @@ fn apply_measurement(
     m: &Measurement,
 ) -> Result<UpdateOutcome, EstimationError> {
     if core.status == LocalizationStatus::Unlocalized {
-        if m.r.cholesky().is_none() {
+        if spd_inverse(&m.r).is_none() {
             return Err(EstimationError::Numerical {
                 context: "initial measurement covariance is not positive definite",
             });
@@ -737,7 +810,7 @@ fn apply_measurement(
                 None => fresh,
             };
             if h.count >= n {
-                if h.cov.cholesky().is_none() {
+                if spd_inverse(&h.cov).is_none() {
                     return Err(EstimationError::Numerical {
                         context: "re-initialisation covariance is not positive definite",
                     });
@@ -759,6 +832,32 @@ fn apply_measurement(
             core.hypothesis = None;
             core.counts.accepted += 1;
             Ok(UpdateOutcome::Accepted)
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn spd_inverse_inverts_and_refuses_indefinite() {
+        let a = Matrix3::new(4.0, 1.0, 0.5, 1.0, 3.0, -0.2, 0.5, -0.2, 2.0);
+        let inv = spd_inverse(&a).unwrap();
+        assert!((inv * a - Matrix3::identity()).norm() < 1e-12);
+        assert!(spd_inverse(&Matrix3::zeros()).is_none());
+        assert!(spd_inverse(&Matrix3::new(1.0, 2.0, 0.0, 2.0, 1.0, 0.0, 0.0, 0.0, 1.0)).is_none());
+        let mut n = a;
+        n[(2, 2)] = f64::NAN;
+        assert!(spd_inverse(&n).is_none());
+    }
+
+    #[test]
+    fn exp_unwrapped_matches_se2_exp() {
+        for xi in [Vector3::new(0.3, 0.1, 0.5), Vector3::new(-0.2, 0.0, 1e-8)] {
+            let a = exp_unwrapped(&xi);
+            let b = Se2::exp(&xi);
+            assert!(a.distance(&b) < 1e-15 && (a.theta - b.theta).abs() < 1e-15);
         }
     }
 }

@@ -38,6 +38,37 @@ pub(crate) struct Increment {
     pub t_end: f64,
     /// Body twist integrated over the interval `(rho_x, rho_y, theta)`.
     pub xi: Vector3<f64>,
+    /// `exp(xi)`, the whole relative motion.
+    pub whole: Se2,
+    /// `(sin, cos)` of `rot1` of the whole motion.
+    pub rot1_sc: (f64, f64),
+    /// Signed `trans` of the whole motion.
+    pub trans: f64,
+    /// Variances of `(rot1, trans, rot2)` of the whole motion (alpha model).
+    pub m: Vector3<f64>,
+}
+
+impl Increment {
+    /// Precomputes the whole motion and its alpha-model variances.
+    pub fn new(t_start: f64, t_end: f64, xi: Vector3<f64>, noise: &ProcessNoise) -> Self {
+        let whole = Se2::exp(&xi);
+        let [a1, a2, a3, a4] = noise.alpha;
+        let (rot1, trans, rot2) = rot_trans_rot(&whole);
+        let m = Vector3::new(
+            a1 * rot1 * rot1 + a2 * trans * trans,
+            a3 * trans * trans + a4 * (rot1 * rot1 + rot2 * rot2),
+            a1 * rot2 * rot2 + a2 * trans * trans,
+        );
+        Self {
+            t_start,
+            t_end,
+            xi,
+            whole,
+            rot1_sc: rot1.sin_cos(),
+            trans,
+            m,
+        }
+    }
 }
 
 /// Turns a stream of odometry readings into increments; remembers the previous reading.
@@ -68,6 +99,7 @@ impl OdometryTracker {
         &self,
         odometry: &Odometry,
         robot: &RobotConfig,
+        noise: &ProcessNoise,
     ) -> Result<(Increment, OdometryTracker), EstimationError> {
         let stamp = finite(odometry.stamp, "odometry stamp")?;
         let t_start = match self.last_stamp {
@@ -127,14 +159,7 @@ impl OdometryTracker {
                 what: "odometry increment",
             });
         }
-        Ok((
-            Increment {
-                t_start,
-                t_end: stamp,
-                xi,
-            },
-            next,
-        ))
+        Ok((Increment::new(t_start, stamp, xi, noise), next))
     }
 }
 
@@ -165,45 +190,69 @@ pub(crate) fn rot_trans_rot(delta: &Se2) -> (f64, f64, f64) {
     (rot1, trans, wrap_angle(delta.theta - rot1))
 }
 
-/// Mean and Jacobian of `pose * delta` with respect to `(x, y, theta)`.
-pub(crate) fn compose(mean: &Vector3<f64>, delta: &Se2) -> (Vector3<f64>, Matrix3<f64>) {
-    let (s, c) = mean[2].sin_cos();
+/// Mean and Jacobian of `pose * delta` with respect to `(x, y, theta)`; `(s, c)` are the
+/// sine and cosine of the pose's heading.
+pub(crate) fn compose(
+    mean: &Vector3<f64>,
+    delta: &Se2,
+    (s, c): (f64, f64),
+) -> (Vector3<f64>, Matrix3<f64>) {
     let dx = c * delta.x - s * delta.y;
     let dy = s * delta.x + c * delta.y;
-    let new = Vector3::new(
-        mean[0] + dx,
-        mean[1] + dy,
-        wrap_angle(mean[2] + delta.theta),
-    );
+    let new = Vector3::new(mean[0] + dx, mean[1] + dy, wrap(mean[2] + delta.theta));
     let f = Matrix3::new(1.0, 0.0, -dy, 0.0, 1.0, dx, 0.0, 0.0, 1.0);
     (new, f)
 }
 
-/// Covariance added when a fraction `fraction` of the increment `whole` (lasting `dt_part`
-/// seconds) is applied at heading `theta`. The alpha model is evaluated on the whole
-/// increment and shared out in proportion, so splitting an increment at a measurement's
-/// time adds the same noise as applying it at once.
+/// Wraps to `(-pi, pi]`; fast for the angles of one filter step (within one turn).
+pub(crate) fn wrap(a: f64) -> f64 {
+    use std::f64::consts::{PI, TAU};
+    if a > -PI && a <= PI {
+        a
+    } else if a > PI && a <= PI + TAU {
+        a - TAU
+    } else if a <= -PI && a > -PI - TAU {
+        a + TAU
+    } else {
+        wrap_angle(a)
+    }
+}
+
+/// Covariance added when a fraction `fraction` of the increment `inc` (lasting `dt_part`
+/// seconds) is applied at a heading of sine and cosine `(s, c)`. The alpha model is
+/// evaluated on the whole increment and shared out in proportion, so splitting an increment
+/// at a measurement's time adds the same noise as applying it at once.
 pub(crate) fn motion_noise(
     noise: &ProcessNoise,
-    whole: &Se2,
+    inc: &Increment,
     fraction: f64,
     dt_part: f64,
-    theta: f64,
+    (s, c): (f64, f64),
 ) -> Matrix3<f64> {
-    let [a1, a2, a3, a4] = noise.alpha;
-    let (rot1, trans, rot2) = rot_trans_rot(whole);
-    let m = Vector3::new(
-        a1 * rot1 * rot1 + a2 * trans * trans,
-        a3 * trans * trans + a4 * (rot1 * rot1 + rot2 * rot2),
-        a1 * rot2 * rot2 + a2 * trans * trans,
-    );
-    let (s, c) = (theta + rot1).sin_cos();
-    let v = Matrix3::new(-trans * s, c, 0.0, trans * c, s, 0.0, 1.0, 0.0, 1.0);
-    let mut q = v * Matrix3::from_diagonal(&m) * v.transpose() * fraction;
+    let (s1, c1) = inc.rot1_sc;
+    // sin and cos of theta + rot1
+    let (sp, cp) = (s * c1 + c * s1, c * c1 - s * s1);
+    let t = inc.trans;
+    let m = inc.m * fraction;
+    // V diag(m) V^T with V = [[-t sp, cp, 0], [t cp, sp, 0], [1, 0, 1]], written out
+    let (v00, v01, v10, v11) = (-t * sp, cp, t * cp, sp);
+    let q00 = v00 * v00 * m[0] + v01 * v01 * m[1];
+    let q01 = v00 * v10 * m[0] + v01 * v11 * m[1];
+    let q11 = v10 * v10 * m[0] + v11 * v11 * m[1];
+    let q02 = v00 * m[0];
+    let q12 = v10 * m[0];
+    let q22 = m[0] + m[2];
+    let mut q = Matrix3::new(q00, q01, q02, q01, q11, q12, q02, q12, q22);
     if dt_part > 0.0 {
-        let (s, c) = theta.sin_cos();
-        let g = Matrix3::new(c, -s, 0.0, s, c, 0.0, 0.0, 0.0, 1.0);
-        q += g * Matrix3::from_diagonal(&(noise.per_second * dt_part)) * g.transpose();
+        // G diag(per_second dt) G^T, G the heading rotation
+        let p = noise.per_second * dt_part;
+        let (a, b) = (p[0], p[1]);
+        q[(0, 0)] += c * c * a + s * s * b;
+        q[(1, 1)] += s * s * a + c * c * b;
+        let off = s * c * (a - b);
+        q[(0, 1)] += off;
+        q[(1, 0)] += off;
+        q[(2, 2)] += p[2];
     }
     q
 }
@@ -231,6 +280,46 @@ mod tests {
     }
 
     #[test]
+    fn noise_matches_the_jacobian_form() {
+        let noise = ProcessNoise {
+            alpha: [0.02, 0.03, 0.05, 0.007],
+            per_second: Vector3::new(1e-3, 2e-3, 3e-3),
+        };
+        let inc = Increment::new(0.0, 0.1, Vector3::new(0.3, 0.02, 0.4), &noise);
+        let theta: f64 = 2.2;
+        let (r1, t, _) = rot_trans_rot(&inc.whole);
+        let v = Matrix3::new(
+            -t * (theta + r1).sin(),
+            (theta + r1).cos(),
+            0.0,
+            t * (theta + r1).cos(),
+            (theta + r1).sin(),
+            0.0,
+            1.0,
+            0.0,
+            1.0,
+        );
+        let g = Matrix3::new(
+            theta.cos(),
+            -theta.sin(),
+            0.0,
+            theta.sin(),
+            theta.cos(),
+            0.0,
+            0.0,
+            0.0,
+            1.0,
+        );
+        let want = v * Matrix3::from_diagonal(&inc.m) * v.transpose() * 0.4
+            + g * Matrix3::from_diagonal(&(noise.per_second * 0.04)) * g.transpose();
+        let got = motion_noise(&noise, &inc, 0.4, 0.04, theta.sin_cos());
+        assert!((want - got).norm() < 1e-15, "{want} vs {got}");
+        for a in [-10.0, -4.0, -3.2, -1.0, 0.0, 3.0, 3.3, 7.0, 100.0] {
+            assert!((wrap(a) - wrap_angle(a)).abs() < 1e-12);
+        }
+    }
+
+    #[test]
     fn arc_is_exact_and_straight_line_limit() {
         // A quarter circle of radius 1 m: ds = pi/2, dth = pi/2 ends at (1, 1).
         let xi = Vector3::new(
@@ -248,13 +337,14 @@ mod tests {
     fn compose_jacobian_matches_finite_differences() {
         let mean = Vector3::new(0.4, -0.2, 0.7);
         let delta = Se2::new(0.2, 0.03, 0.1);
-        let (_, f) = compose(&mean, &delta);
+        let sc = |m: &Vector3<f64>| m[2].sin_cos();
+        let (_, f) = compose(&mean, &delta, sc(&mean));
         for j in 0..3 {
             let mut a = mean;
             let mut b = mean;
             a[j] += 1e-6;
             b[j] -= 1e-6;
-            let col = (compose(&a, &delta).0 - compose(&b, &delta).0) / 2e-6;
+            let col = (compose(&a, &delta, sc(&a)).0 - compose(&b, &delta, sc(&b)).0) / 2e-6;
             assert!((col - f.column(j)).norm() < 1e-6);
         }
     }
