@@ -380,7 +380,16 @@ fn kidnapped_robot_is_relocalized_within_5_measurements() {
                 outcomes.push(out);
                 if relocalized_at.is_none() && out == UpdateOutcome::Reinitialized {
                     relocalized_at = Some(after_kidnap);
-                    assert_eq!(ekf.belief().status, LocalizationStatus::Relocalized);
+                    let b = ekf.belief();
+                    assert_eq!(b.status, LocalizationStatus::Relocalized);
+                    // right away near the truth (the state sits at the previous odometry
+                    // time, < 10 ms before the measurement)
+                    let e = pose_error(&b, &run.truth[k - 1]);
+                    println!(
+                        "error right after re-initialisation: {:.3} m",
+                        e.xy().norm()
+                    );
+                    assert!(e.xy().norm() < 0.12, "{e}");
                 }
             }
             j += 1;
@@ -773,4 +782,40 @@ fn thesis_config_ignores_the_measurement_covariance() {
         let same = a.belief().covariance == b.belief().covariance;
         assert_eq!(same, config == EkfConfig::thesis());
     }
+}
+
+#[test]
+fn works_on_measurements_alone() {
+    // no odometry at all: every measurement is fused against the last state
+    let robot = RobotConfig::turtlebot2();
+    let mut ekf = Ekf::new(EkfConfig::default(), robot).unwrap();
+    let mut rng = Rng::new(8);
+    let truth = Se2::new(2.0, -1.0, 1.0);
+    let cov = Matrix3::from_diagonal(&Vector3::new(4e-4, 4e-4, 1e-4));
+    for i in 0..2000 {
+        let mut z = Se2::new(
+            truth.x + rng.gaussian(0.0, 0.02),
+            truth.y + rng.gaussian(0.0, 0.02),
+            truth.theta + rng.gaussian(0.0, 0.01),
+        );
+        if i % 10 == 5 {
+            z.x += 1.0; // outlier
+        }
+        ekf.update(&PoseMeasurement {
+            stamp: i as f64 * 0.05,
+            map_from_base: z,
+            covariance: cov,
+            tags_used: vec![2],
+            tags_rejected: vec![],
+            unknown_tags: 0,
+            residual_rms_px: 0.2,
+        })
+        .unwrap();
+    }
+    let b = ekf.belief();
+    assert!(b.map_from_base.distance(&truth) < 0.01, "{b:?}");
+    assert!((b.stamp - 1999.0 * 0.05).abs() < 1e-9);
+    let s = ekf.stats();
+    assert!(s.rejected >= 200 && s.rejected < 230, "{s:?}");
+    assert_eq!(s.reinitializations, 0);
 }
