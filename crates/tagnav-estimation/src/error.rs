@@ -25,4 +25,8 @@ pub enum EstimationError {
     /// Odometry older than the previous reading (odometry must arrive in time order).
     #[error("odometry stamped {stamp} s arrived after one stamped {previous} s")]
     OdometryOutOfOrder { stamp: f64, previous: f64 },
+    /// A measurement stamped further ahead of the latest odometry than the filter's history
+    /// (camera and odometry clocks disagree).
+    #[error("measurement stamped {stamp} s is more than {limit} s ahead of the latest odometry ({latest} s)")]
+    MeasurementAhead { stamp: f64, latest: f64, limit: f64 },
 }
