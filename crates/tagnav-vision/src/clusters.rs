@@ -18,19 +18,21 @@ use std::hash::{BuildHasherDefault, Hasher};
 /// Components smaller than this many pixels make no boundary points (AprilTag 3's 25).
 pub const MIN_COMPONENT_PIXELS: u32 = 25;
 
-/// A boundary point, in doubled decimated-pixel coordinates.
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// Largest side of the (decimated) image whose doubled coordinates fit a [`Point`].
+pub const MAX_SIDE: usize = (u16::MAX as usize - 1) / 2;
+
+/// A boundary point, in doubled decimated-pixel coordinates (6 bytes: the clusters of a
+/// frame are written once and read once, so their size is their cost).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Point {
     /// `2 x + dx`.
-    pub x: i32,
+    pub x: u16,
     /// `2 y + dy`.
-    pub y: i32,
-    /// Gradient, black to white (+-255 per axis or 0).
-    pub gx: i16,
-    /// Gradient, black to white.
-    pub gy: i16,
-    /// Sort key (pseudo-angle about the cluster centre), filled by the quad fit.
-    pub slope: f32,
+    pub y: u16,
+    /// Direction of the gradient, black to white (-1, 0, 1).
+    pub gx: i8,
+    /// Direction of the gradient, black to white.
+    pub gy: i8,
 }
 
 /// Multiplicative hash for the `u64` component-pair keys.
@@ -125,12 +127,13 @@ impl Clusters {
         let [mut cur, mut next] = std::mem::take(&mut self.labels);
         cur.resize(w, NO_LABEL);
         next.resize(w, NO_LABEL);
-        comps.label_row(1, MIN_COMPONENT_PIXELS, &mut cur);
+        let nlabels = comps.assign_labels(MIN_COMPONENT_PIXELS);
+        comps.label_row(1, &mut cur);
         self.slot_partner.clear();
-        self.slot_partner.resize(comps.runs.len(), NO_LABEL);
-        self.slot_index.resize(comps.runs.len(), 0);
+        self.slot_partner.resize(nlabels, NO_LABEL);
+        self.slot_index.resize(nlabels, 0);
         for y in 1..h - 1 {
-            comps.label_row(y + 1, MIN_COMPONENT_PIXELS, &mut next);
+            comps.label_row(y + 1, &mut next);
             let t0 = &t[y * w..(y + 1) * w];
             let t1 = &t[(y + 1) * w..(y + 2) * w];
             let mut x = 1;
@@ -155,8 +158,8 @@ impl Clusters {
                         continue;
                     }
                     let v0 = t0[x];
-                    let dv = 255 - 2 * v0 as i16; // v1 - v0 for the opposite colour
-                    let (px, py) = (2 * x as i32, 2 * y as i32);
+                    let dv: i8 = if v0 == 0 { 1 } else { -1 }; // sign of v1 - v0
+                    let (px, py) = (2 * x as u16, 2 * y as u16);
                     // 4-neighbours in different large components have opposite colours
                     // (same-colour 4-neighbours are always joined); diagonal ones may be two
                     // black components and need the colour test.
@@ -170,7 +173,6 @@ impl Clusters {
                                 y: py,
                                 gx: dv,
                                 gy: 0,
-                                slope: 0.0,
                             },
                         );
                     }
@@ -184,7 +186,6 @@ impl Clusters {
                                 y: py + 1,
                                 gx: 0,
                                 gy: dv,
-                                slope: 0.0,
                             },
                         );
                     }
@@ -198,7 +199,6 @@ impl Clusters {
                                 y: py + 1,
                                 gx: -dv,
                                 gy: dv,
-                                slope: 0.0,
                             },
                         );
                     }
@@ -212,7 +212,6 @@ impl Clusters {
                                 y: py + 1,
                                 gx: dv,
                                 gy: dv,
-                                slope: 0.0,
                             },
                         );
                     }
@@ -262,7 +261,7 @@ mod tests {
             let on_y = (p.y == 9 || p.y == 29) && (9..=29).contains(&p.x);
             assert!(on_x || on_y, "{p:?}");
             // Gradient points away from the black square (to white).
-            let out = (p.x - 19) * p.gx as i32 + (p.y - 19) * p.gy as i32;
+            let out = (p.x as i32 - 19) * p.gx as i32 + (p.y as i32 - 19) * p.gy as i32;
             assert!(out >= 0);
         }
         // Rebuilding reuses the storage and gives the same result.

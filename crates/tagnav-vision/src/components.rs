@@ -34,6 +34,9 @@ pub struct Components {
     pub row_start: Vec<u32>,
     parent: Vec<u32>,
     size: Vec<u32>,
+    /// Dense label of each run's component (after [`Components::assign_labels`]).
+    run_label: Vec<u32>,
+    root_label: Vec<u32>,
 }
 
 impl Components {
@@ -132,19 +135,45 @@ impl Components {
         self.size[big as usize] += self.size[small as usize];
     }
 
-    /// Writes the component label of every pixel of row `y` into `labels` (`w` entries):
-    /// the representative run index for components of at least `min_size` pixels,
-    /// [`NO_LABEL`] otherwise.
-    pub fn label_row(&mut self, y: usize, min_size: u32, labels: &mut [u32]) {
-        labels.fill(NO_LABEL);
-        let (r0, r1) = (self.row_start[y] as usize, self.row_start[y + 1] as usize);
-        for r in r0..r1 {
-            let root = self.find(r as u32);
-            if self.size[root as usize] >= min_size {
-                let run = self.runs[r];
-                labels[run.x0 as usize..run.x1 as usize].fill(root);
-            }
+    /// Numbers the components of at least `min_size` pixels densely (0, 1, ...) in order
+    /// of first appearance; smaller ones get [`NO_LABEL`]. Returns the number of labels.
+    pub fn assign_labels(&mut self, min_size: u32) -> usize {
+        let n = self.runs.len();
+        self.root_label.clear();
+        self.root_label.resize(n, NO_LABEL);
+        self.run_label.clear();
+        let mut next = 0u32;
+        for r in 0..n as u32 {
+            let root = self.find(r);
+            let label = if self.size[root as usize] >= min_size {
+                let l = &mut self.root_label[root as usize];
+                if *l == NO_LABEL {
+                    *l = next;
+                    next += 1;
+                }
+                *l
+            } else {
+                NO_LABEL
+            };
+            self.run_label.push(label);
         }
+        next as usize
+    }
+
+    /// Writes the dense label (see [`Components::assign_labels`]) of every pixel of row
+    /// `y` into `labels` (`w` entries), [`NO_LABEL`] for unknown pixels and small
+    /// components.
+    pub fn label_row(&self, y: usize, labels: &mut [u32]) {
+        let (r0, r1) = (self.row_start[y] as usize, self.row_start[y + 1] as usize);
+        let mut x = 0usize;
+        for r in r0..r1 {
+            let run = self.runs[r];
+            let (a, b) = (run.x0 as usize, run.x1 as usize);
+            labels[x..a].fill(NO_LABEL);
+            labels[a..b].fill(self.run_label[r]);
+            x = b;
+        }
+        labels[x..].fill(NO_LABEL);
     }
 }
 
@@ -155,9 +184,10 @@ mod tests {
     fn label_image(t: &[u8], w: usize, h: usize) -> Vec<u32> {
         let mut c = Components::default();
         c.build(t, w, h);
+        c.assign_labels(1);
         let mut out = vec![0; w * h];
         for y in 0..h {
-            c.label_row(y, 1, &mut out[y * w..(y + 1) * w]);
+            c.label_row(y, &mut out[y * w..(y + 1) * w]);
         }
         out
     }

@@ -62,9 +62,9 @@ pub fn decimate(
     } else {
         let f = step(factor);
         for (y, row) in dst.chunks_exact_mut(w).enumerate() {
-            let srow = &src[y * f * width..];
-            for (x, out) in row.iter_mut().enumerate() {
-                *out = srow[x * f];
+            let srow = &src[y * f * width..(y * f + 1) * width];
+            for (out, &v) in row.iter_mut().zip(srow.iter().step_by(f)) {
+                *out = v;
             }
         }
     }

@@ -29,6 +29,13 @@ pub enum VisionError {
         height: usize,
         max_pixels: usize,
     },
+    /// The decimated image is wider or taller than the quad stage supports.
+    #[error("decimated image {width}x{height} exceeds {max_side} px per side (raise decimate)")]
+    DecimatedTooLarge {
+        width: usize,
+        height: usize,
+        max_side: usize,
+    },
     /// The thread pool for `threads > 1` could not be built.
     #[error("could not start {threads} detector threads: {message}")]
     ThreadPool { threads: usize, message: String },

@@ -160,6 +160,13 @@ impl Detector {
             image.data()
         };
 
+        if dw > clusters::MAX_SIDE || dh > clusters::MAX_SIDE {
+            return Err(VisionError::DecimatedTooLarge {
+                width: dw,
+                height: dh,
+                max_side: clusters::MAX_SIDE,
+            });
+        }
         // 3. Threshold.
         threshold::threshold(
             small,
@@ -188,7 +195,7 @@ impl Detector {
                 let clusters = b.clusters.as_mut_slice();
                 let found: Vec<Quad> = pool.install(|| {
                     clusters
-                        .par_iter_mut()
+                        .par_iter()
                         .with_min_len(8)
                         .filter(|c| usable(c))
                         .map_init(QuadScratch::default, |s, c| {

@@ -72,9 +72,18 @@ struct Moments {
     yy: f64,
 }
 
+/// A point with its sort key.
+#[derive(Debug, Clone, Copy)]
+struct Keyed {
+    key: f32,
+    x: u16,
+    y: u16,
+}
+
 /// Reusable per-cluster buffers.
 #[derive(Debug, Default)]
 pub struct QuadScratch {
+    sorted: Vec<Keyed>,
     cum: Vec<Moments>,
     errs: Vec<f64>,
     smooth: Vec<f64>,
@@ -106,10 +115,10 @@ fn pseudo_angle(dx: f32, dy: f32) -> f32 {
     }
 }
 
-/// Fits a quad to `pts` (doubled coordinates; sorted and deduplicated in place);
-/// `img` is the decimated image (`w` x `h`) used for the point weights.
+/// Fits a quad to `pts` (doubled coordinates); `img` is the decimated image (`w` x `h`)
+/// used for the point weights.
 pub fn fit_quad(
-    pts: &mut Vec<Point>,
+    pts: &[Point],
     img: &[u8],
     w: usize,
     h: usize,
@@ -121,10 +130,10 @@ pub fn fit_quad(
     }
     let (mut xmin, mut xmax, mut ymin, mut ymax) = (i32::MAX, i32::MIN, i32::MAX, i32::MIN);
     for p in pts.iter() {
-        xmin = xmin.min(p.x);
-        xmax = xmax.max(p.x);
-        ymin = ymin.min(p.y);
-        ymax = ymax.max(p.y);
+        xmin = xmin.min(p.x as i32);
+        xmax = xmax.max(p.x as i32);
+        ymin = ymin.min(p.y as i32);
+        ymax = ymax.max(p.y as i32);
     }
     if (((xmax - xmin) as i64) * ((ymax - ymin) as i64)) < params.min_tag_width as i64 {
         return None;
@@ -134,23 +143,28 @@ pub fn fit_quad(
     let cx = (xmin + xmax) as f32 * 0.5 + 0.05118;
     let cy = (ymin + ymax) as f32 * 0.5 - 0.028581;
     let mut dot = 0.0f64;
-    for p in pts.iter_mut() {
+    s.sorted.clear();
+    for p in pts {
         let dx = p.x as f32 - cx;
         let dy = p.y as f32 - cy;
         dot += (dx * p.gx as f32 + dy * p.gy as f32) as f64;
-        p.slope = pseudo_angle(dx, dy);
+        s.sorted.push(Keyed {
+            key: pseudo_angle(dx, dy),
+            x: p.x,
+            y: p.y,
+        });
     }
     let reversed = dot < 0.0;
     if (reversed && !params.reversed_border) || (!reversed && !params.normal_border) {
         return None;
     }
-    pts.sort_unstable_by(|a, b| a.slope.total_cmp(&b.slope));
-    pts.dedup_by(|b, a| a.x == b.x && a.y == b.y);
-    let n = pts.len();
+    s.sorted.sort_unstable_by(|a, b| a.key.total_cmp(&b.key));
+    s.sorted.dedup_by(|b, a| a.x == b.x && a.y == b.y);
+    let n = s.sorted.len();
     if n < MIN_POINTS {
         return None;
     }
-    cumulative_moments(pts, img, w, h, &mut s.cum);
+    cumulative_moments(&s.sorted, img, w, h, &mut s.cum);
     let idx = segment(params, s)?;
     let mut lines = [Line {
         px: 0.0,
@@ -220,7 +234,7 @@ pub(crate) fn intersect(a: &Line, b: &Line) -> Option<[f64; 2]> {
     Some([(ca * b.ny - a.ny * cb) / det, (a.nx * cb - ca * b.nx) / det])
 }
 
-fn cumulative_moments(pts: &[Point], img: &[u8], w: usize, h: usize, cum: &mut Vec<Moments>) {
+fn cumulative_moments(pts: &[Keyed], img: &[u8], w: usize, h: usize, cum: &mut Vec<Moments>) {
     cum.clear();
     let mut m = Moments::default();
     for p in pts {
@@ -319,9 +333,12 @@ fn segment(params: &QuadParams, s: &mut QuadScratch) -> Option<[usize; 4]> {
     if k < 2 {
         return None;
     }
+    // Errors with three entries of cyclic padding on each side for the smoothing.
     s.errs.clear();
-    for i in 0..n {
-        let (_, err, _) = fit_line(&s.cum, (i + n - k) % n, (i + k) % n);
+    for i in (n - 3..n).chain(0..n).chain(0..3) {
+        let i0 = if i >= k { i - k } else { i + n - k };
+        let i1 = if i + k < n { i + k } else { i + k - n };
+        let (_, err, _) = fit_line(&s.cum, i0, i1);
         s.errs.push(err);
     }
     // Low-pass: exp(-j^2 / 2), |j| <= 3 (sigma 1, taps down to 5 %).
@@ -335,18 +352,19 @@ fn segment(params: &QuadParams, s: &mut QuadScratch) -> Option<[usize; 4]> {
         0.011_108_996_538_242_306,
     ];
     s.smooth.clear();
-    for i in 0..n {
-        let mut acc = 0.0;
-        for (j, kv) in KERNEL.iter().enumerate() {
-            acc += s.errs[(i + n + j - 3) % n] * kv;
-        }
-        s.smooth.push(acc);
-    }
+    s.smooth.extend(s.errs.windows(7).map(|win| {
+        win.iter()
+            .zip(KERNEL.iter())
+            .map(|(a, b)| a * b)
+            .sum::<f64>()
+    }));
     let e = &s.smooth;
     s.maxima.clear();
     s.maxima_errs.clear();
     for i in 0..n {
-        if e[i] > e[(i + 1) % n] && e[i] > e[(i + n - 1) % n] {
+        let next = if i + 1 == n { e[0] } else { e[i + 1] };
+        let prev = if i == 0 { e[n - 1] } else { e[i - 1] };
+        if e[i] > next && e[i] > prev {
             s.maxima.push(i);
             s.maxima_errs.push(e[i]);
         }
@@ -454,7 +472,7 @@ mod tests {
         cl.build(&t, w, h, &mut comps);
         assert_eq!(cl.len(), 1);
         let mut s = QuadScratch::default();
-        let q = fit_quad(&mut cl.as_mut_slice()[0], &t, w, h, &params(), &mut s).unwrap();
+        let q = fit_quad(&cl.as_mut_slice()[0], &t, w, h, &params(), &mut s).unwrap();
         assert!(!q.reversed_border);
         let mut want = vec![[10.0, 12.0], [30.0, 12.0], [30.0, 28.0], [10.0, 28.0]];
         for p in q.p {

@@ -116,21 +116,32 @@ fn tile_extrema(
     tmin.resize(tw * th, 255);
     tmax.clear();
     tmax.resize(tw * th, 0);
+    let n = tw * TILE;
+    let mut cmin = vec![0u8; n];
+    let mut cmax = vec![0u8; n];
     for ty in 0..th {
+        // Column extrema over the tile's four rows (element-wise, vectorises), then the
+        // extrema of each group of four columns.
+        let r0 = &img[(ty * TILE) * w..][..n];
+        cmin.copy_from_slice(r0);
+        cmax.copy_from_slice(r0);
+        for dy in 1..TILE {
+            let r = &img[(ty * TILE + dy) * w..][..n];
+            for ((lo, hi), &v) in cmin.iter_mut().zip(cmax.iter_mut()).zip(r) {
+                *lo = (*lo).min(v);
+                *hi = (*hi).max(v);
+            }
+        }
         let mins = &mut tmin[ty * tw..(ty + 1) * tw];
         let maxs = &mut tmax[ty * tw..(ty + 1) * tw];
-        for dy in 0..TILE {
-            let row = &img[(ty * TILE + dy) * w..][..tw * TILE];
-            for ((px, lo), hi) in row
-                .chunks_exact(TILE)
-                .zip(mins.iter_mut())
-                .zip(maxs.iter_mut())
-            {
-                let a = px[0].min(px[1]).min(px[2].min(px[3]));
-                let b = px[0].max(px[1]).max(px[2].max(px[3]));
-                *lo = (*lo).min(a);
-                *hi = (*hi).max(b);
-            }
+        for (((lo, hi), a), b) in mins
+            .iter_mut()
+            .zip(maxs.iter_mut())
+            .zip(cmin.chunks_exact(TILE))
+            .zip(cmax.chunks_exact(TILE))
+        {
+            *lo = a[0].min(a[1]).min(a[2].min(a[3]));
+            *hi = b[0].max(b[1]).max(b[2].max(b[3]));
         }
     }
 }
