@@ -716,6 +716,13 @@ fn bad_input_is_an_error_and_leaves_the_filter_unchanged() {
     let mut m = good.clone();
     m.stamp = f64::INFINITY;
     assert!(ekf.update(&m).is_err());
+    // a camera clock 10 s ahead of the odometry
+    let mut m = good.clone();
+    m.stamp = 10.0;
+    assert!(matches!(
+        ekf.update(&m),
+        Err(EstimationError::MeasurementAhead { .. })
+    ));
     assert_eq!(ekf.belief(), before);
     assert_eq!(ekf.stats().accepted + ekf.stats().rejected, 0);
     // and it still works

@@ -34,7 +34,9 @@
 //!   rest after), and every later event is re-applied. A measurement newer than all odometry
 //!   is fused at once against the latest state and re-fused at its stamp when the odometry
 //!   covering it arrives. The result does not depend on arrival order. Measurements older
-//!   than the history are refused ([`UpdateOutcome::TooOld`]) and counted.
+//!   than the history are refused ([`UpdateOutcome::TooOld`]) and counted; measurements
+//!   stamped more than the history ahead of the latest odometry are an error
+//!   ([`EstimationError::MeasurementAhead`]: the clocks disagree).
 
 mod motion;
 
@@ -448,6 +450,17 @@ impl Ekf {
             return Err(EstimationError::Numerical {
                 context: "measurement covariance is not positive definite",
             });
+        }
+        if let Some(latest) = self.tracker.last_stamp() {
+            // A stamp far beyond the odometry would push all of the history out of the
+            // window and lock the filter: the clocks disagree.
+            if stamp > latest + self.config.history_seconds {
+                return Err(EstimationError::MeasurementAhead {
+                    stamp,
+                    latest,
+                    limit: self.config.history_seconds,
+                });
+            }
         }
         if stamp < self.base_stamp {
             self.too_old += 1;

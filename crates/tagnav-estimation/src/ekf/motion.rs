@@ -93,6 +93,11 @@ fn wheel_twist(dl: f64, dr: f64, separation: f64) -> Vector3<f64> {
 }
 
 impl OdometryTracker {
+    /// Stamp of the latest reading taken.
+    pub fn last_stamp(&self) -> Option<f64> {
+        self.last_stamp
+    }
+
     /// The increment from the previous reading to `odometry`, and the tracker after it.
     /// The tracker itself is unchanged (commit the returned one on success).
     pub fn next(
