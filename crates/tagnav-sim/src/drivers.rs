@@ -17,8 +17,9 @@ use nalgebra::Point2;
 use tagnav_core::geometry::wrap_angle;
 use tagnav_core::{Rng, Se2, VelocityCommand};
 
-/// Default circle radius (m) of the small-arena drive.
-pub const DEFAULT_CIRCLE_RADIUS: f64 = 0.5;
+/// Default circle radius (m) of the small-arena drive: the largest for which the arena's
+/// nine tags keep one wholly in view all the time (worlds/small-arena.yaml).
+pub const DEFAULT_CIRCLE_RADIUS: f64 = 0.3;
 /// Default circle speed (m/s).
 pub const DEFAULT_CIRCLE_SPEED: f64 = 0.2;
 /// Default cruise speed of the waypoint and tour drivers (m/s).

@@ -1,8 +1,64 @@
-//! The camera renderer (being written): for now a flat image.
+//! The camera renderer: per-pixel ray casting of the room's planes.
+//!
+//! ## Geometry
+//! The ray of pixel `(u, v)` is `D = R (x_n, y_n, 1)` from the camera centre `c`, with
+//! `(x_n, y_n)` the undistorted normalized coordinates of `(u, v)` (a table at pixel
+//! corners, interpolated bilinearly, so lens distortion is rendered exactly at the table
+//! points). Surfaces: the floor `z = 0`, the vertical faces of walls and obstacles (a 2D ray
+//! cast of the ray's horizontal part, then `z = c_z + t D_z` must lie within the face's
+//! height), and the tags (planar squares in front of their face). For a level camera
+//! without distortion every pixel of an image column shares the horizontal part of its
+//! ray, so the 2D cast is done once per column.
+//!
+//! ## Anti-aliasing
+//! Tags are box-filtered analytically: the pixel's footprint on the tag plane (from the
+//! rays through the neighbouring pixels) is taken as a box in cell units, and the bitmap is
+//! integrated over it exactly through its summed-area table (the integral of a
+//! piecewise-constant cell image is bilinear inside each cell). The box is symmetric about
+//! the pixel's centre ray, so a straight edge's 50 % level falls exactly on the edge: the
+//! corners sit where the camera model projects them. Where the surface under a pixel
+//! changes (silhouettes, the floor line, a tag's outline), the pixel is supersampled on an
+//! `n x n` grid. Floor grout lines and wall seams are box-filtered the same way in 1D;
+//! texture noise fades with the footprint.
+//!
+//! ## Light and sensor
+//! Radiance is `albedo * irradiance` (ambient plus lamps, see `World::light`), scaled by
+//! `exposure * gain / nominal exposure` to `0..255`. Auto-exposure ([`ExposureState`])
+//! steers the next frame's exposure and gain toward a target mean level: darker views get
+//! longer exposures (more blur), then more gain (more noise). Noise: Gaussian with variance
+//! `read^2 gain^2 + shot * level * gain` (read noise plus shot noise), seeded per row.
+//!
+//! ## Motion blur
+//! The sharp image is rendered at the mid-exposure pose. Each pixel's hit point is
+//! projected with the start and end poses of the exposure; the difference is the pixel's
+//! streak `m`, and the blurred value is the mean of the sharp image along
+//! `p + s m, s in [-1/2, 1/2]` (bilinear taps every ~0.7 px).
 
 use crate::config::CameraSensor;
+use crate::geom::ray_segment;
+use crate::world::{printed_width, Face, Light};
 use crate::{SimError, World};
+use nalgebra::{Matrix3, Point2, Point3, Vector2, Vector3};
+use rayon::prelude::*;
 use tagnav_core::{CameraModel, GrayImage, MappedTag, Se3};
+
+/// Albedo of a tag's white cells (matte paper).
+pub const TAG_WHITE: f64 = 0.85;
+/// Albedo of a tag's black cells (laser toner).
+pub const TAG_BLACK: f64 = 0.06;
+/// Floor tile edge (m).
+const TILE: f64 = 0.30;
+/// Floor grout line width (m).
+const GROUT: f64 = 0.008;
+/// Wall panel width (m) and seam width (m).
+const PANEL: f64 = 1.2;
+const SEAM: f64 = 0.006;
+/// Skirting board height (m).
+const SKIRTING: f64 = 0.05;
+/// Entries of the noise table (a power of two).
+const NOISE_TABLE: usize = 1 << 16;
+/// Most faces one ray keeps hits of.
+const MAX_HITS: usize = 8;
 
 /// Auto-exposure state: the product of exposure time and gain relative to nominal.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -25,11 +81,12 @@ impl ExposureState {
     pub fn exposure(&self) -> f64 {
         (self.nominal * self.level).min(self.max_exposure)
     }
-    /// Analog gain (>= 1 once the exposure is at its longest).
+    /// Analog gain (above 1 once the exposure is at its longest).
     pub fn gain(&self) -> f64 {
         self.nominal * self.level / self.exposure()
     }
-    /// Moves toward the target level given the last frame's mean.
+    /// Moves toward the target level given the last frame's mean (half the log error per
+    /// frame, as a damped auto-exposure loop).
     pub fn update(&mut self, mean: f64, sensor: &CameraSensor) {
         if mean.is_finite() && mean > 1.0 {
             self.level = (self.level * (sensor.target_level / mean).powf(0.5)).clamp(0.05, 20.0);
@@ -37,32 +94,836 @@ impl ExposureState {
     }
 }
 
+/// Floor texel (m) of the baked floor radiance.
+const FLOOR_TEXEL: f64 = 0.01;
+/// Wall texel (m) of the baked wall radiance.
+const WALL_TEXEL: f64 = 0.005;
+
+/// A baked radiance map (albedo times irradiance) with box-filtered mip levels.
+struct Texture {
+    /// Levels: width, height, texels (row-major); level `k` has texels `2^k` times larger.
+    levels: Vec<(usize, usize, Vec<f32>)>,
+    texel: f64,
+}
+
+impl Texture {
+    /// Bakes `f(x, y, texel)` over `[0, w*texel] x [0, h*texel]`.
+    fn bake(w: usize, h: usize, texel: f64, f: impl Fn(f64, f64, f64) -> f64) -> Texture {
+        let (w, h) = (w.max(1), h.max(1));
+        let mut base = vec![0.0f32; w * h];
+        for j in 0..h {
+            for i in 0..w {
+                base[j * w + i] =
+                    f((i as f64 + 0.5) * texel, (j as f64 + 0.5) * texel, texel) as f32;
+            }
+        }
+        let mut levels = vec![(w, h, base)];
+        while let Some((pw, ph, prev)) = levels.last() {
+            if *pw == 1 && *ph == 1 {
+                break;
+            }
+            let (nw, nh) = (pw.div_ceil(2), ph.div_ceil(2));
+            let mut next = vec![0.0f32; nw * nh];
+            for j in 0..nh {
+                for i in 0..nw {
+                    let mut acc = 0.0;
+                    for (dx, dy) in [(0, 0), (1, 0), (0, 1), (1, 1)] {
+                        let (x, y) = ((2 * i + dx).min(pw - 1), (2 * j + dy).min(ph - 1));
+                        acc += prev[y * pw + x];
+                    }
+                    next[j * nw + i] = 0.25 * acc;
+                }
+            }
+            levels.push((nw, nh, next));
+        }
+        Texture { levels, texel }
+    }
+    /// Bilinear sample at `(x, y)` (m) on the mip level matching a footprint `foot` (m).
+    #[inline]
+    fn sample(&self, x: f64, y: f64, foot: f64) -> f64 {
+        let ratio = foot / self.texel;
+        let level = if ratio <= 1.0 {
+            0
+        } else {
+            // floor(log2(ratio)) from the exponent bits.
+            (((ratio.to_bits() >> 52) & 0x7ff) as i64 - 1023).clamp(0, self.levels.len() as i64 - 1)
+                as usize
+        };
+        let (w, h, ref t) = self.levels[level];
+        let scale = 1.0 / (self.texel * (1u64 << level) as f64);
+        let fx = (x * scale - 0.5).clamp(0.0, (w - 1) as f64);
+        let fy = (y * scale - 0.5).clamp(0.0, (h - 1) as f64);
+        let (x0, y0) = (fx as usize, fy as usize);
+        let (x1, y1) = ((x0 + 1).min(w - 1), (y0 + 1).min(h - 1));
+        let (ax, ay) = ((fx - x0 as f64) as f32, (fy - y0 as f64) as f32);
+        let a = t[y0 * w + x0] + (t[y0 * w + x1] - t[y0 * w + x0]) * ax;
+        let b = t[y1 * w + x0] + (t[y1 * w + x1] - t[y1 * w + x0]) * ax;
+        (a + (b - a) * ay) as f64
+    }
+}
+
+/// A tag prepared for rendering.
+struct RTag {
+    tag_from_map: Se3,
+    /// Plane normal (map) and a point on it.
+    normal: Vector3<f64>,
+    origin: Point3<f64>,
+    /// Half the printed width (m).
+    half: f64,
+    /// Cell edge (m).
+    cell: f64,
+    /// Cells across.
+    n: usize,
+    /// Summed-area table of white fraction, `(n+1) x (n+1)`.
+    sat: Vec<f64>,
+    printed_corners: [Point3<f64>; 4],
+    irradiance: f64,
+}
+
+impl RTag {
+    /// Integral of whiteness over `[0,x] x [0,y]` (cell units, clamped).
+    fn s(&self, x: f64, y: f64) -> f64 {
+        let nf = self.n as f64;
+        let x = x.clamp(0.0, nf);
+        let y = y.clamp(0.0, nf);
+        let i = (x as usize).min(self.n - 1);
+        let j = (y as usize).min(self.n - 1);
+        let (fx, fy) = (x - i as f64, y - j as f64);
+        let w = self.n + 1;
+        let s00 = self.sat[j * w + i];
+        let s10 = self.sat[j * w + i + 1];
+        let s01 = self.sat[(j + 1) * w + i];
+        let s11 = self.sat[(j + 1) * w + i + 1];
+        (s00 * (1.0 - fx) + s10 * fx) * (1.0 - fy) + (s01 * (1.0 - fx) + s11 * fx) * fy
+    }
+    /// Mean whiteness and tag coverage over the box centred at cell coords `(x, y)` with
+    /// half-extents `(hx, hy)`.
+    fn box_filter(&self, x: f64, y: f64, hx: f64, hy: f64) -> (f64, f64) {
+        let (x0, x1, y0, y1) = (x - hx, x + hx, y - hy, y + hy);
+        let white = self.s(x1, y1) - self.s(x0, y1) - self.s(x1, y0) + self.s(x0, y0);
+        let nf = self.n as f64;
+        let cx = (x1.min(nf) - x0.max(0.0)).max(0.0);
+        let cy = (y1.min(nf) - y0.max(0.0)).max(0.0);
+        let area = 4.0 * hx * hy;
+        (white / area, cx * cy / area)
+    }
+    /// Map point -> cell coordinates (x right from the printed left edge, y down from the
+    /// printed top edge).
+    fn cell_coords(&self, p: &Point3<f64>) -> (f64, f64) {
+        let l = self.tag_from_map.transform_point(p);
+        ((l.x + self.half) / self.cell, (self.half - l.y) / self.cell)
+    }
+    /// Ray parameter of the hit with the tag plane (front side only).
+    #[inline]
+    fn plane_t(&self, c: &Point3<f64>, d: &Vector3<f64>) -> Option<f64> {
+        let den = self.normal.dot(d);
+        if den >= -1e-12 {
+            return None;
+        }
+        let t = self.normal.dot(&(self.origin - c)) / den;
+        (t > 0.0).then_some(t)
+    }
+}
+
+#[derive(Clone, Copy)]
+struct Hits {
+    n: usize,
+    t: [f64; MAX_HITS],
+    face: [u16; MAX_HITS],
+}
+
+impl Hits {
+    fn new() -> Self {
+        Self {
+            n: 0,
+            t: [0.0; MAX_HITS],
+            face: [0; MAX_HITS],
+        }
+    }
+    fn insert(&mut self, t: f64, face: u16) {
+        let mut k = self.n.min(MAX_HITS - 1);
+        if self.n == MAX_HITS && t >= self.t[MAX_HITS - 1] {
+            return;
+        }
+        while k > 0 && self.t[k - 1] > t {
+            self.t[k] = self.t[k - 1];
+            self.face[k] = self.face[k - 1];
+            k -= 1;
+        }
+        self.t[k] = t;
+        self.face[k] = face;
+        self.n = (self.n + 1).min(MAX_HITS);
+    }
+}
+
+/// One row of the first pass's buffers: index, radiance, surface ids, depth.
+type RowBuffers<'a> = (usize, ((&'a mut [f32], &'a mut [u16]), &'a mut [f32]));
+
+/// What a sample hit.
+#[derive(Clone, Copy)]
+struct Sample {
+    /// 0 background, 1 floor, 2 + face, 1000 + tag.
+    id: u16,
+    radiance: f64,
+    /// Ray parameter (camera z depth for a ray with `D = R (x, y, 1)`), `INFINITY` for the
+    /// background.
+    t: f64,
+}
+
+/// Per-frame camera state.
+struct View {
+    c: Point3<f64>,
+    r: Matrix3<f64>,
+    /// Per-tag: visible this frame and its pixel bbox (x0, y0, x1, y1).
+    tag_boxes: Vec<Option<(f64, f64, f64, f64)>>,
+    level_columns: bool,
+}
+
 /// Renders frames of one world.
 pub struct Renderer {
     camera: CameraModel,
+    sensor: CameraSensor,
+    faces: Vec<Face>,
+    tags: Vec<RTag>,
+    light: Light,
+    texture_seed: u32,
+    floor: Texture,
+    floor_origin: Point2<f64>,
+    walls: Vec<Texture>,
+    noise: Vec<f32>,
+    /// Undistorted normalized coordinates at pixel corners, `(W+1) x (H+1)`.
+    corners_n: Vec<Vector2<f64>>,
+    undistorted: bool,
+    radiance: Vec<f32>,
+    ids: Vec<u16>,
+    depth: Vec<f32>,
+    out: Vec<f32>,
 }
 
 impl Renderer {
-    /// Prepares textures and tag bitmaps.
+    /// Prepares the ray table, the faces and the tags' bitmaps (at their true poses).
     pub fn new(
-        _world: &World,
-        _tags: &[MappedTag],
+        world: &World,
+        tags: &[MappedTag],
         camera: CameraModel,
-        _sensor: CameraSensor,
-        _seed: u64,
+        sensor: CameraSensor,
+        seed: u64,
     ) -> Result<Self, SimError> {
-        Ok(Self { camera })
+        camera.validate()?;
+        let (w, h) = (camera.width as usize, camera.height as usize);
+        tagnav_core::image::check_dimensions(w, h, tagnav_core::image::DEFAULT_MAX_PIXELS)?;
+        let mut corners_n = Vec::with_capacity((w + 1) * (h + 1));
+        for j in 0..=h {
+            for i in 0..=w {
+                let px = Point2::new(i as f64, j as f64);
+                let n = camera.pixel_to_normalized(&px).unwrap_or_else(|| {
+                    Vector2::new(
+                        (px.x - camera.cx) / camera.fx,
+                        (px.y - camera.cy) / camera.fy,
+                    )
+                });
+                corners_n.push(n);
+            }
+        }
+        let light = world.light().clone();
+        let mut rtags = Vec::with_capacity(tags.len());
+        for t in tags {
+            let fam = t.family.family();
+            let bitmap = fam.render(t.id)?;
+            let n = bitmap.size;
+            let mut sat = vec![0.0; (n + 1) * (n + 1)];
+            for y in 0..n {
+                for x in 0..n {
+                    let v = if bitmap.is_white(x, y) { 1.0 } else { 0.0 };
+                    sat[(y + 1) * (n + 1) + x + 1] =
+                        v + sat[y * (n + 1) + x + 1] + sat[(y + 1) * (n + 1) + x]
+                            - sat[y * (n + 1) + x];
+                }
+            }
+            let half = 0.5 * printed_width(t.family, t.size);
+            let normal = t.map_from_tag.rotation.rotate(&Vector3::z());
+            let origin = Point3::from(t.map_from_tag.translation);
+            let printed_corners = [(-half, -half), (half, -half), (half, half), (-half, half)]
+                .map(|(x, y)| t.map_from_tag.transform_point(&Point3::new(x, y, 0.0)));
+            rtags.push(RTag {
+                tag_from_map: t.map_from_tag.inverse(),
+                normal,
+                origin,
+                half,
+                cell: t.size / fam.width_at_border as f64,
+                n,
+                sat,
+                printed_corners,
+                irradiance: light.irradiance(&origin, &normal),
+            });
+        }
+        let (lo, hi) = world.bounds();
+        let mut this = Self {
+            undistorted: camera.distortion.is_zero(),
+            camera,
+            sensor,
+            faces: world.faces().to_vec(),
+            tags: rtags,
+            light,
+            texture_seed: (world.texture_seed() as u32) ^ 0x5bd1_e995,
+            floor: Texture::bake(1, 1, 1.0, |_, _, _| 0.0),
+            floor_origin: lo,
+            walls: Vec::new(),
+            noise: Vec::new(),
+            corners_n,
+            radiance: vec![0.0; w * h],
+            ids: vec![0; w * h],
+            depth: vec![0.0; w * h],
+            out: vec![0.0; w * h],
+        };
+        // Bake the floor and every face: albedo times irradiance.
+        let fw = ((hi.x - lo.x) / FLOOR_TEXEL).ceil() as usize;
+        let fh = ((hi.y - lo.y) / FLOOR_TEXEL).ceil() as usize;
+        this.floor = Texture::bake(fw, fh, FLOOR_TEXEL, |x, y, foot| {
+            let p = Point3::new(lo.x + x, lo.y + y, 0.0);
+            this.floor_albedo(p.x, p.y, foot) * this.light.irradiance(&p, &Vector3::z())
+        });
+        let walls: Vec<Texture> = this
+            .faces
+            .iter()
+            .map(|f| {
+                let tw = (f.length() / WALL_TEXEL).ceil() as usize;
+                let th = (f.height / WALL_TEXEL).ceil() as usize;
+                let n3 = Vector3::new(f.normal.x, f.normal.y, 0.0);
+                Texture::bake(tw, th, WALL_TEXEL, |s, z, foot| {
+                    let q = f.a + f.direction() * s;
+                    let p = Point3::new(q.x, q.y, z);
+                    this.wall_albedo(f, f.perimeter_offset + s, z, foot)
+                        * this.light.irradiance(&p, &n3)
+                })
+            })
+            .collect();
+        this.walls = walls;
+        // A table of standard normals for the sensor noise (a random offset per row).
+        let mut rng = tagnav_core::Rng::new(0x006e_6f69_7365 ^ seed);
+        this.noise = (0..NOISE_TABLE).map(|_| rng.normal() as f32).collect();
+        Ok(this)
     }
-    /// Renders one frame exposed from `map_from_camera[0]` to `[2]` (middle `[1]`); returns
-    /// the image and its mean level.
+
+    /// The camera model.
+    pub fn camera(&self) -> &CameraModel {
+        &self.camera
+    }
+
+    /// Sets the number of render threads (0 = rayon's pool, 1 = this thread only).
+    pub fn set_threads(&mut self, threads: usize) {
+        self.sensor.threads = threads;
+    }
+
+    /// Sets whether motion blur is applied.
+    pub fn set_blur(&mut self, blur: bool) {
+        self.sensor.blur = blur;
+    }
+
+    /// Sets the read and shot noise (gray levels).
+    pub fn set_noise(&mut self, read: f64, shot: f64) {
+        self.sensor.read_noise = read;
+        self.sensor.shot_noise = shot;
+    }
+
+    /// Normalized coordinates of a continuous pixel position (interpolated table).
+    #[inline]
+    fn normalized(&self, u: f64, v: f64) -> Vector2<f64> {
+        let w = self.camera.width as usize;
+        if self.undistorted {
+            return Vector2::new(
+                (u - self.camera.cx) / self.camera.fx,
+                (v - self.camera.cy) / self.camera.fy,
+            );
+        }
+        let uc = u.clamp(0.0, w as f64 - 1e-9);
+        let vc = v.clamp(0.0, self.camera.height as f64 - 1e-9);
+        let (i, j) = (uc.floor() as usize, vc.floor() as usize);
+        let (fx, fy) = (uc - i as f64, vc - j as f64);
+        let k = j * (w + 1) + i;
+        let a = self.corners_n[k] * (1.0 - fx) + self.corners_n[k + 1] * fx;
+        let b = self.corners_n[k + w + 1] * (1.0 - fx) + self.corners_n[k + w + 2] * fx;
+        // Outside the table (extrapolation past the border) fall back to the pinhole.
+        let n = a * (1.0 - fy) + b * fy;
+        n + Vector2::new(u - uc, v - vc)
+            .component_div(&Vector2::new(self.camera.fx, self.camera.fy))
+    }
+
+    #[inline]
+    fn ray(&self, view: &View, u: f64, v: f64) -> Vector3<f64> {
+        let n = self.normalized(u, v);
+        view.r * Vector3::new(n.x, n.y, 1.0)
+    }
+
+    fn cast_faces(&self, c: &Point3<f64>, d: &Vector3<f64>) -> Hits {
+        let o = Point2::new(c.x, c.y);
+        let d2 = Vector2::new(d.x, d.y);
+        let mut hits = Hits::new();
+        if d2.norm_squared() < 1e-18 {
+            return hits;
+        }
+        for (k, f) in self.faces.iter().enumerate() {
+            // Front side only: the ray must run against the free-side normal.
+            if d2.dot(&f.normal) >= 0.0 {
+                continue;
+            }
+            if let Some(t) = ray_segment(&o, &d2, &f.a, &f.b) {
+                hits.insert(t, k as u16);
+            }
+        }
+        hits
+    }
+
+    /// Shades one ray. `scale` is the sample's footprint in pixels (1 for a whole pixel).
+    fn shade(&self, view: &View, u: f64, v: f64, scale: f64, hits: Option<&Hits>) -> Sample {
+        let c = view.c;
+        let d = self.ray(view, u, v);
+        let own;
+        let hits = match hits {
+            Some(h) => h,
+            None => {
+                own = self.cast_faces(&c, &d);
+                &own
+            }
+        };
+        // Nearest surface among faces and floor.
+        let mut best = Sample {
+            id: 0,
+            radiance: 0.0,
+            t: f64::INFINITY,
+        };
+        let mut face_hit = None;
+        for k in 0..hits.n {
+            let t = hits.t[k];
+            let z = c.z + t * d.z;
+            if z >= 0.0 && z <= self.faces[hits.face[k] as usize].height {
+                face_hit = Some((t, hits.face[k] as usize));
+                break;
+            }
+        }
+        let floor_t = if d.z < 0.0 { -c.z / d.z } else { f64::INFINITY };
+        let pix = scale / self.camera.fx;
+        if let Some((t, k)) = face_hit {
+            if t < floor_t {
+                best = Sample {
+                    id: 2 + k as u16,
+                    radiance: 0.0,
+                    t,
+                };
+            }
+        }
+        if best.id == 0 && floor_t.is_finite() {
+            best = Sample {
+                id: 1,
+                radiance: 0.0,
+                t: floor_t,
+            };
+        }
+        // Base radiance of the surface.
+        let surface = |s: &Sample| -> f64 {
+            match s.id {
+                0 => self.background(&d),
+                1 => {
+                    let p = c + d * s.t;
+                    let dn = d.norm();
+                    let cos = (-d.z / dn).max(0.05);
+                    let foot = s.t * dn * pix / cos;
+                    self.floor
+                        .sample(p.x - self.floor_origin.x, p.y - self.floor_origin.y, foot)
+                }
+                _ => {
+                    let f = &self.faces[(s.id - 2) as usize];
+                    let p = c + d * s.t;
+                    let dn = d.norm();
+                    let cos = (-(f.normal.x * d.x + f.normal.y * d.y) / dn).max(0.05);
+                    let foot = s.t * dn * pix / cos;
+                    let along = (p.x - f.a.x) * f.direction().x + (p.y - f.a.y) * f.direction().y;
+                    self.walls[(s.id - 2) as usize].sample(along, p.z, foot)
+                }
+            }
+        };
+        // Tags in front of (or on) the surface.
+        let mut tag_hit: Option<(usize, f64)> = None;
+        for (k, tag) in self.tags.iter().enumerate() {
+            let Some((x0, y0, x1, y1)) = view.tag_boxes[k] else {
+                continue;
+            };
+            if u < x0 || u > x1 || v < y0 || v > y1 {
+                continue;
+            }
+            if let Some(t) = tag.plane_t(&c, &d) {
+                let p = c + d * t;
+                let (cx, cy) = tag.cell_coords(&p);
+                let nf = tag.n as f64;
+                // Include a footprint's margin so the outline gets its coverage blend.
+                let m = 1.5 * scale * t * d.norm() / self.camera.fx / tag.cell + 0.01;
+                if cx > -m && cy > -m && cx < nf + m && cy < nf + m {
+                    let limit = best.t * (1.0 + 1e-6) + 2e-4;
+                    if t <= limit && tag_hit.is_none_or(|(_, bt)| t < bt) {
+                        tag_hit = Some((k, t));
+                    }
+                }
+            }
+        }
+        if let Some((k, t)) = tag_hit {
+            let tag = &self.tags[k];
+            let p = c + d * t;
+            let (cx, cy) = tag.cell_coords(&p);
+            // Footprint: the rays half a sample away, on the tag plane.
+            let h = 0.5 * scale;
+            let foot = |du: f64, dv: f64| -> (f64, f64) {
+                let dd = self.ray(view, u + du, v + dv);
+                let den = tag.normal.dot(&dd);
+                if den.abs() < 1e-12 {
+                    return (cx, cy);
+                }
+                let tt = tag.normal.dot(&(tag.origin - c)) / den;
+                tag.cell_coords(&(c + dd * tt))
+            };
+            let (ax, ay) = foot(h, 0.0);
+            let (bx, by) = foot(0.0, h);
+            let hx = ((ax - cx).abs() + (bx - cx).abs()).max(1e-4);
+            let hy = ((ay - cy).abs() + (by - cy).abs()).max(1e-4);
+            let (white, cover) = tag.box_filter(cx, cy, hx, hy);
+            let albedo_sum = TAG_BLACK * cover + (TAG_WHITE - TAG_BLACK) * white;
+            let tag_radiance = albedo_sum * tag.irradiance;
+            if cover >= 1.0 - 1e-9 {
+                return Sample {
+                    id: 1000 + k as u16,
+                    radiance: tag_radiance,
+                    t,
+                };
+            }
+            let under = surface(&best);
+            return Sample {
+                id: 1000 + k as u16,
+                radiance: tag_radiance + (1.0 - cover) * under,
+                t,
+            };
+        }
+        best.radiance = surface(&best);
+        best
+    }
+
+    fn background(&self, d: &Vector3<f64>) -> f64 {
+        // Far room above the walls: a dim, slowly varying ceiling.
+        let az = d.y.atan2(d.x);
+        let el = d.z / (d.x * d.x + d.y * d.y).sqrt().max(1e-9);
+        0.35 + 0.08 * value_noise(az * 3.0, el * 3.0, self.texture_seed ^ 0xbeef)
+    }
+
+    fn floor_albedo(&self, x: f64, y: f64, foot: f64) -> f64 {
+        let s = self.texture_seed;
+        let (ix, iy) = (ffloor(x / TILE), ffloor(y / TILE));
+        let tile = 0.42 + 0.08 * hash01(ix as i32, iy as i32, s ^ 0x7711);
+        let gx = pulse_coverage(x, foot, TILE, GROUT);
+        let gy = pulse_coverage(y, foot, TILE, GROUT);
+        let g = gx + gy - gx * gy;
+        let fade1 = (1.0 - foot / 0.04).clamp(0.0, 1.0);
+        let fade2 = (1.0 - foot / 0.01).clamp(0.0, 1.0);
+        let noise = 0.06 * fade1 * (value_noise(x / 0.05, y / 0.05, s) - 0.5)
+            + 0.04 * fade2 * (value_noise(x / 0.012, y / 0.012, s ^ 0x33) - 0.5);
+        (tile + noise) * (1.0 - g) + 0.2 * g
+    }
+
+    fn wall_albedo(&self, f: &Face, along: f64, z: f64, foot: f64) -> f64 {
+        let s = self.texture_seed ^ (f.solid as u32).wrapping_mul(0x9e37_79b9);
+        let fade1 = (1.0 - foot / 0.08).clamp(0.0, 1.0);
+        let fade2 = (1.0 - foot / 0.02).clamp(0.0, 1.0);
+        let blotch = 0.10 * (value_noise(along / 0.25, z / 0.25, s) - 0.5);
+        let grain = 0.05 * fade1 * (value_noise(along / 0.03, z / 0.03, s ^ 0x51) - 0.5)
+            + 0.03 * fade2 * (value_noise(along / 0.008, z / 0.008, s ^ 0x52) - 0.5);
+        let seam = pulse_coverage(along, foot, PANEL, SEAM);
+        // Skirting board: the band z in [0, SKIRTING], box-filtered in z.
+        let sk = ((SKIRTING - (z - 0.5 * foot)).clamp(0.0, foot) / foot.max(1e-9)).clamp(0.0, 1.0);
+        let base = f.albedo + blotch + grain;
+        let v = base * (1.0 - seam) + 0.25 * seam;
+        v * (1.0 - sk) + 0.3 * sk
+    }
+
+    fn prepare_view(&self, map_from_camera: &Se3) -> View {
+        let r = map_from_camera.rotation.matrix();
+        let c = Point3::from(map_from_camera.translation);
+        let camera_from_map = map_from_camera.inverse();
+        let (w, h) = (self.camera.width as f64, self.camera.height as f64);
+        let tag_boxes = self
+            .tags
+            .iter()
+            .map(|t| {
+                // Back-facing tags are invisible.
+                if t.normal.dot(&(c - t.origin)) <= 0.0 {
+                    return None;
+                }
+                let pts: Vec<Point3<f64>> = t
+                    .printed_corners
+                    .iter()
+                    .map(|p| camera_from_map.transform_point(p))
+                    .collect();
+                if pts.iter().all(|p| p.z <= 0.0) {
+                    return None;
+                }
+                if pts.iter().any(|p| p.z <= 0.01) || !self.undistorted {
+                    // Partly behind the camera, or distorted: test every pixel.
+                    return Some((-1.0, -1.0, w + 1.0, h + 1.0));
+                }
+                let px: Vec<Point2<f64>> =
+                    pts.iter().filter_map(|p| self.camera.project(p)).collect();
+                let x0 = px.iter().map(|p| p.x).fold(f64::INFINITY, f64::min) - 3.0;
+                let x1 = px.iter().map(|p| p.x).fold(f64::NEG_INFINITY, f64::max) + 3.0;
+                let y0 = px.iter().map(|p| p.y).fold(f64::INFINITY, f64::min) - 3.0;
+                let y1 = px.iter().map(|p| p.y).fold(f64::NEG_INFINITY, f64::max) + 3.0;
+                (x1 >= 0.0 && y1 >= 0.0 && x0 <= w && y0 <= h).then_some((x0, y0, x1, y1))
+            })
+            .collect();
+        // Level: the camera's y axis points straight down.
+        let level = (r.column(1) - Vector3::new(0.0, 0.0, -1.0)).norm() < 1e-9;
+        View {
+            c,
+            r,
+            tag_boxes,
+            level_columns: level && self.undistorted,
+        }
+    }
+
+    /// Renders one frame exposed from `map_from_camera[0]` to `[2]` (middle `[1]`) with
+    /// the given gain and exposure time (s); `seed` seeds the sensor noise. Returns the
+    /// image and its mean level.
     pub fn render(
         &mut self,
-        _map_from_camera: &[Se3; 3],
-        _gain: f64,
-        _exposure: f64,
-        _seed: u64,
+        map_from_camera: &[Se3; 3],
+        gain: f64,
+        exposure: f64,
+        seed: u64,
     ) -> Result<(GrayImage, f64), SimError> {
-        let img = GrayImage::filled(self.camera.width as usize, self.camera.height as usize, 115)?;
-        Ok((img, 115.0))
+        let (w, h) = (self.camera.width as usize, self.camera.height as usize);
+        let view = self.prepare_view(&map_from_camera[1]);
+        let columns: Option<Vec<Hits>> = view.level_columns.then(|| {
+            (0..w)
+                .map(|i| {
+                    let d = self.ray(&view, i as f64 + 0.5, self.camera.cy);
+                    self.cast_faces(&view.c, &d)
+                })
+                .collect()
+        });
+        let scale = (exposure * gain / self.sensor.exposure) as f32 * 255.0;
+        let threads = self.sensor.threads;
+        // Pass 1: centre samples.
+        let mut radiance = std::mem::take(&mut self.radiance);
+        let mut ids = std::mem::take(&mut self.ids);
+        let mut depth = std::mem::take(&mut self.depth);
+        {
+            let this = &*self;
+            let row = |(j, ((rr, ri), rd)): RowBuffers<'_>| {
+                for i in 0..w {
+                    let hits = columns.as_ref().map(|c| &c[i]);
+                    let s = this.shade(&view, i as f64 + 0.5, j as f64 + 0.5, 1.0, hits);
+                    rr[i] = s.radiance as f32 * scale;
+                    ri[i] = s.id;
+                    rd[i] = s.t as f32;
+                }
+            };
+            let it = radiance
+                .chunks_mut(w)
+                .zip(ids.chunks_mut(w))
+                .zip(depth.chunks_mut(w));
+            if threads == 1 {
+                it.enumerate().for_each(row);
+            } else {
+                radiance
+                    .par_chunks_mut(w)
+                    .zip(ids.par_chunks_mut(w))
+                    .zip(depth.par_chunks_mut(w))
+                    .enumerate()
+                    .for_each(row);
+            }
+        }
+        // Pass 2: supersample pixels where the surface changes.
+        let n = self.sensor.edge_supersampling.max(1) as usize;
+        if n > 1 {
+            let this = &*self;
+            let ids_ref = &ids;
+            let fix = |(j, rr): (usize, &mut [f32])| {
+                for i in 0..w {
+                    let id = ids_ref[j * w + i];
+                    let differs = (i > 0 && ids_ref[j * w + i - 1] != id)
+                        || (i + 1 < w && ids_ref[j * w + i + 1] != id)
+                        || (j > 0 && ids_ref[(j - 1) * w + i] != id)
+                        || (j + 1 < h && ids_ref[(j + 1) * w + i] != id);
+                    if !differs {
+                        continue;
+                    }
+                    let mut acc = 0.0;
+                    for b in 0..n {
+                        for a in 0..n {
+                            let u = i as f64 + (a as f64 + 0.5) / n as f64;
+                            let v = j as f64 + (b as f64 + 0.5) / n as f64;
+                            acc += this.shade(&view, u, v, 1.0 / n as f64, None).radiance;
+                        }
+                    }
+                    rr[i] = (acc / (n * n) as f64) as f32 * scale;
+                }
+            };
+            if threads == 1 {
+                radiance.chunks_mut(w).enumerate().for_each(fix);
+            } else {
+                radiance.par_chunks_mut(w).enumerate().for_each(fix);
+            }
+        }
+        // Pass 3: motion blur, noise, quantization.
+        let mut out = std::mem::take(&mut self.out);
+        let blur = self.sensor.blur;
+        // Start and end camera from the mid camera: a mid-camera point t (x_n, y_n, 1)
+        // moves to `r q + t` in the start / end camera.
+        let rel = |m: &Se3| {
+            let x = m.inverse() * map_from_camera[1];
+            let r = x.rotation.matrix().cast::<f32>();
+            (r, x.translation.cast::<f32>())
+        };
+        let (r0, t0) = rel(&map_from_camera[0]);
+        let (r2, t2) = rel(&map_from_camera[2]);
+        let (fx, fy) = (self.camera.fx as f32, self.camera.fy as f32);
+        let moving = blur && (map_from_camera[0].log() - map_from_camera[2].log()).norm() > 1e-12;
+        let read = self.sensor.read_noise * gain;
+        let shot = self.sensor.shot_noise * gain;
+        {
+            let this = &*self;
+            let rad = &radiance;
+            let dep = &depth;
+            let finish = |(j, ro): (usize, &mut [f32])| {
+                let mut rng =
+                    tagnav_core::Rng::new(seed ^ (j as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15));
+                let offset = rng.below(NOISE_TABLE as u64) as usize;
+                let stride = 1 + 2 * rng.below(64) as usize;
+                let table = &this.noise;
+                for i in 0..w {
+                    let k = j * w + i;
+                    let mut val = rad[k] as f64;
+                    if moving {
+                        let (u, v) = (i as f64 + 0.5, j as f64 + 0.5);
+                        let n = this.normalized(u, v);
+                        let t = if dep[k].is_finite() {
+                            dep[k].min(50.0)
+                        } else {
+                            50.0
+                        };
+                        let q = Vector3::new(n.x as f32 * t, n.y as f32 * t, t);
+                        let a = r0 * q + t0;
+                        let b = r2 * q + t2;
+                        if a.z > 1e-3 && b.z > 1e-3 {
+                            // Streak in pixels (pinhole; distortion changes it little).
+                            let mx = fx * (b.x / b.z - a.x / a.z);
+                            let my = fy * (b.y / b.z - a.y / a.z);
+                            let len = (mx * mx + my * my).sqrt();
+                            if len > 0.3 && len < 200.0 {
+                                let taps = (len as usize + 2).max(2);
+                                let mut acc = 0.0;
+                                let inv = 1.0 / taps as f64;
+                                for s in 0..taps {
+                                    let f = (s as f64 + 0.5) * inv - 0.5;
+                                    acc += sample_bilinear(
+                                        rad,
+                                        w,
+                                        h,
+                                        u + f * mx as f64,
+                                        v + f * my as f64,
+                                    );
+                                }
+                                val = acc * inv;
+                            }
+                        }
+                    }
+                    let sigma = (read * read + shot * val.max(0.0)).sqrt();
+                    val += sigma * table[(offset + i * stride) & (NOISE_TABLE - 1)] as f64;
+                    ro[i] = (val.clamp(0.0, 255.0) + 0.5) as u32 as f32;
+                }
+            };
+            if threads == 1 {
+                out.chunks_mut(w).enumerate().for_each(finish);
+            } else {
+                out.par_chunks_mut(w).enumerate().for_each(finish);
+            }
+        }
+        let data: Vec<u8> = out.iter().map(|&v| v as u8).collect();
+        let mean = data.iter().map(|&v| v as u64).sum::<u64>() as f64 / data.len() as f64;
+        self.radiance = radiance;
+        self.ids = ids;
+        self.depth = depth;
+        self.out = out;
+        Ok((GrayImage::from_vec(w, h, data)?, mean))
+    }
+}
+
+/// Bilinear sample of a row-major `f32` buffer at continuous pixel coordinates (centres at
+/// `+0.5`), clamped at the border.
+fn sample_bilinear(buf: &[f32], w: usize, h: usize, x: f64, y: f64) -> f64 {
+    let fx = (x - 0.5).clamp(0.0, (w - 1) as f64);
+    let fy = (y - 0.5).clamp(0.0, (h - 1) as f64);
+    let (x0, y0) = (fx as usize, fy as usize);
+    let (x1, y1) = ((x0 + 1).min(w - 1), (y0 + 1).min(h - 1));
+    let (ax, ay) = (fx - x0 as f64, fy - y0 as f64);
+    let p = |x: usize, y: usize| buf[y * w + x] as f64;
+    (p(x0, y0) * (1.0 - ax) + p(x1, y0) * ax) * (1.0 - ay)
+        + (p(x0, y1) * (1.0 - ax) + p(x1, y1) * ax) * ay
+}
+
+/// Fraction of the window `[x - foot/2, x + foot/2]` covered by the periodic lines
+/// `{x mod period < width}` (exact 1D box filter).
+fn pulse_coverage(x: f64, foot: f64, period: f64, width: f64) -> f64 {
+    let f = foot.max(1e-6);
+    let cum = |x: f64| {
+        let k = ffloor(x / period) as f64;
+        k * width + (x - k * period).min(width)
+    };
+    ((cum(x + 0.5 * f) - cum(x - 0.5 * f)) / f).clamp(0.0, 1.0)
+}
+
+/// `floor` without a libm call (baseline x86-64 has no SSE4.1 `roundsd`).
+#[inline]
+fn ffloor(x: f64) -> i64 {
+    let i = x as i64;
+    if (i as f64) > x {
+        i - 1
+    } else {
+        i
+    }
+}
+
+/// A hash of a lattice point to `[0, 1)`.
+#[inline]
+fn hash01(x: i32, y: i32, seed: u32) -> f64 {
+    let mut h = (x as u32).wrapping_mul(0x8da6_b343)
+        ^ (y as u32).wrapping_mul(0xd816_3841)
+        ^ seed.wrapping_mul(0xcb1a_b31f);
+    h ^= h >> 13;
+    h = h.wrapping_mul(0x5bd1_e995);
+    h ^= h >> 15;
+    (h >> 8) as f64 * (1.0 / (1u32 << 24) as f64)
+}
+
+/// Value noise in `[0, 1)`: smoothly interpolated lattice hashes.
+#[inline]
+fn value_noise(x: f64, y: f64, seed: u32) -> f64 {
+    let (ix, iy) = (ffloor(x) as i32, ffloor(y) as i32);
+    let (xf, yf) = (ix as f64, iy as f64);
+    let (fx, fy) = (x - xf, y - yf);
+    let sx = fx * fx * (3.0 - 2.0 * fx);
+    let sy = fy * fy * (3.0 - 2.0 * fy);
+    let a = hash01(ix, iy, seed);
+    let b = hash01(ix + 1, iy, seed);
+    let c = hash01(ix, iy + 1, seed);
+    let d = hash01(ix + 1, iy + 1, seed);
+    (a + (b - a) * sx) * (1.0 - sy) + (c + (d - c) * sx) * sy
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn pulse_coverage_is_the_box_integral() {
+        // A window wholly inside a line, wholly outside, and half over its edge.
+        assert!((pulse_coverage(0.004, 0.002, 1.0, 0.01) - 1.0).abs() < 1e-12);
+        assert!(pulse_coverage(0.5, 0.1, 1.0, 0.01).abs() < 1e-12);
+        assert!((pulse_coverage(0.01, 0.004, 1.0, 0.01) - 0.5).abs() < 1e-9);
     }
 }
