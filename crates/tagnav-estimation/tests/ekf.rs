@@ -13,7 +13,7 @@ use tagnav_core::geometry::wrap_angle;
 use tagnav_core::{
     Belief, LocalizationStatus, Odometry, OdometryReading, PoseMeasurement, Rng, RobotConfig, Se2,
 };
-use tagnav_estimation::ekf::{Ekf, EkfConfig, ProcessNoise, UpdateOutcome};
+use tagnav_estimation::ekf::{Ekf, EkfConfig, EkfStats, ProcessNoise, UpdateOutcome};
 use tagnav_estimation::EstimationError;
 
 const ODOM_HZ: f64 = 100.0;
@@ -50,6 +50,8 @@ struct Scenario {
     kidnap_by: (f64, f64),
     /// No measurements before this time.
     measurements_from: f64,
+    /// Offset of the measurement stamps from the odometry grid (s).
+    phase: f64,
 }
 
 impl Scenario {
@@ -64,6 +66,7 @@ impl Scenario {
             kidnap_at: None,
             kidnap_by: (0.0, 0.0),
             measurements_from: 0.0,
+            phase: MEAS_PHASE,
         }
     }
 }
@@ -164,7 +167,7 @@ fn simulate(s: &Scenario, robot: &RobotConfig) -> Run {
         truth = next;
         loop {
             let j = run.measurements.len();
-            let tm = s.measurements_from + j as f64 / MEAS_HZ + MEAS_PHASE;
+            let tm = s.measurements_from + j as f64 / MEAS_HZ + s.phase;
             if tm > t {
                 break;
             }
@@ -467,15 +470,22 @@ fn no_prior_needed_localized_at_the_first_measurement() {
     assert_eq!(wrong.stats().reinitializations, 1);
 }
 
-#[test]
-fn late_out_of_order_frames_give_the_in_order_trajectory() {
+/// Runs the scenario once in order and once with each frame delivered `0..max_delay` s
+/// after its stamp; returns the largest difference of the trajectories (beliefs `lag` s
+/// back, after every late frame arrived) and of the final beliefs, and both runs' stats.
+fn late_versus_in_order(
+    seed: u64,
+    phase: f64,
+    max_delay: f64,
+) -> (f64, EkfStats, EkfStats, usize, usize) {
     let robot = RobotConfig::turtlebot2();
-    let mut sc = Scenario::new(31, 20.0, Path::FigureEight);
+    let mut sc = Scenario::new(seed, 20.0, Path::FigureEight);
+    sc.phase = phase;
     sc.outlier_rate = 0.1;
     sc.kidnap_at = Some(10.0);
     sc.kidnap_by = (0.0, 2.0);
     let run = simulate(&sc, &robot);
-    let lag = 0.3; // query beliefs 300 ms back, after every late frame (<= 200 ms) arrived
+    let lag = max_delay + 0.1;
     let lag_steps = (lag * ODOM_HZ) as usize;
 
     // in order
@@ -493,13 +503,18 @@ fn late_out_of_order_frames_give_the_in_order_trajectory() {
         }
     }
 
+    while j < run.measurements.len() {
+        a.update(&run.measurements[j]).unwrap();
+        j += 1;
+    }
+
     // each frame delivered 0-200 ms after its stamp: out of order among frames and odometry
-    let mut rng = Rng::new(4);
+    let mut rng = Rng::new(seed + 4);
     let mut deliveries: Vec<(f64, usize)> = run
         .measurements
         .iter()
         .enumerate()
-        .map(|(i, m)| (m.stamp + rng.range(0.0, 0.2), i))
+        .map(|(i, m)| (m.stamp + rng.range(0.0, max_delay), i))
         .collect();
     deliveries.sort_by(|x, y| x.0.total_cmp(&y.0));
     let out_of_order = deliveries.windows(2).filter(|w| w[1].1 < w[0].1).count();
@@ -539,22 +554,48 @@ fn late_out_of_order_frames_give_the_in_order_trajectory() {
                 .max(),
         )
         .max((fa.covariance - fb.covariance).abs().max());
-    let (sa, sb) = (a.stats(), b.stats());
+    (
+        worst,
+        a.stats(),
+        b.stats(),
+        out_of_order,
+        run.measurements.len(),
+    )
+}
+
+#[test]
+fn late_out_of_order_frames_give_the_in_order_trajectory() {
+    let (worst, sa, sb, out_of_order, n) = late_versus_in_order(31, MEAS_PHASE, 0.2);
     println!(
-        "late frames: {} of {} delivered after later odometry, {out_of_order} out of order \
+        "late frames: {} of {n} delivered after later odometry, {out_of_order} out of order \
          among themselves; largest difference from in-order {worst:.2e}; in-order {sa:?}, \
          late {sb:?}",
         sb.late,
-        run.measurements.len()
     );
     assert!(worst <= 1e-9, "{worst}");
-    assert!(sb.late > run.measurements.len() as u64 / 2);
+    assert!(sb.late > n as u64 / 2);
     assert!(out_of_order > 10);
     assert_eq!(
         (sa.accepted, sa.rejected, sa.reinitializations),
         (sb.accepted, sb.rejected, sb.reinitializations)
     );
     assert_eq!(sa.reinitializations, 1);
+}
+
+#[test]
+fn late_frames_on_the_odometry_grid_and_up_to_a_second_late() {
+    // measurement stamps equal to odometry stamps (ties), and delays up to 1.2 s (history
+    // 1.5 s), other seeds
+    for (seed, phase, delay) in [(41, 0.0, 0.2), (42, 0.0, 1.2), (43, 0.0071, 1.2)] {
+        let (worst, sa, sb, _, _) = late_versus_in_order(seed, phase, delay);
+        assert!(worst <= 1e-9, "seed {seed}: {worst}");
+        assert_eq!(
+            (sa.accepted, sa.rejected, sa.reinitializations),
+            (sb.accepted, sb.rejected, sb.reinitializations),
+            "seed {seed}"
+        );
+        assert_eq!(sb.too_old, 0);
+    }
 }
 
 #[test]
