@@ -20,6 +20,7 @@
 //! covariances, chi-square gating, kidnap recovery). A third filter without measurements,
 //! started at the known first pose, gives the odometry-only trajectory.
 
+use std::time::Instant;
 use tagnav_core::{
     Belief, CameraModel, Detection, GrayImage, LaserScan, LocalizationStatus, Odometry,
     PoseMeasurement, RobotConfig, Se2, TagFamilyKind, TagMap, VelocityCommand,
@@ -79,6 +80,19 @@ pub struct Estimator {
     detector: Option<Detector>,
     methods: [Method; 2],
     odometry_only: Ekf,
+    /// Wall time spent so far in detection and in estimation (s).
+    pub times: StageTimes,
+}
+
+/// Wall time spent per stage (s).
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct StageTimes {
+    /// Simulator steps (physics, rendering, laser).
+    pub sim_s: f64,
+    /// Tag detection.
+    pub detect_s: f64,
+    /// Localizers and filters.
+    pub estimate_s: f64,
 }
 
 /// The detector configuration for a map: AprilTag 3's defaults with the map's families.
@@ -127,15 +141,18 @@ impl Estimator {
             detector,
             methods: [thesis, tagnav],
             odometry_only,
+            times: StageTimes::default(),
         })
     }
 
     /// Every filter predicts with one odometry reading.
     pub fn odometry(&mut self, odometry: &Odometry) -> Result<(), PipelineError> {
+        let started = Instant::now();
         for m in &mut self.methods {
             m.ekf.predict(odometry)?;
         }
         self.odometry_only.predict(odometry)?;
+        self.times.estimate_s += started.elapsed().as_secs_f64();
         Ok(())
     }
 
@@ -148,11 +165,14 @@ impl Estimator {
         injected: Option<&[Detection]>,
     ) -> Result<FrameResult, PipelineError> {
         // vision
+        let started = Instant::now();
         let mut detections = match (image, self.detector.as_mut()) {
             (Some(img), Some(det)) => det.detect(img)?,
             _ => Vec::new(),
         };
         detections.extend(injected.unwrap_or_default().iter().cloned());
+        let detected = Instant::now();
+        self.times.detect_s += (detected - started).as_secs_f64();
         // estimation, both methods on the same detections
         let mut out: [MethodFrame; 2] = std::array::from_fn(|_| MethodFrame {
             measurement: None,
@@ -164,6 +184,7 @@ impl Estimator {
                 o.outcome = Some(m.ekf.update(z)?);
             }
         }
+        self.times.estimate_s += detected.elapsed().as_secs_f64();
         Ok(FrameResult {
             stamp,
             detections,
@@ -306,7 +327,9 @@ impl SimPipeline {
     /// One tick: sim -> vision -> estimation -> planning.
     pub fn tick(&mut self, commander: &mut Commander) -> Result<SimTick, PipelineError> {
         // sim: the world moves under the last command; encoders and maybe a camera frame
+        let started = Instant::now();
         let tick = self.sim.step(self.command)?;
+        self.estimator.times.sim_s += started.elapsed().as_secs_f64();
         if tick.collided {
             self.log.collisions += 1;
         }

@@ -171,6 +171,7 @@ pub fn localize(
             wall_s: started.elapsed().as_secs_f64(),
             camera: "recording".to_string(),
             faults: Vec::new(),
+            timing: est.times,
         },
     );
     Ok(LocalizedRecording { log, metrics })

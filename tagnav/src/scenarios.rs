@@ -6,7 +6,7 @@
 //! (13.1 cm).
 
 use crate::eval::{associate, PlanarMetrics, EVO_MAX_DIFF_S};
-use crate::pipeline::{Commander, PipelineError, RunLog, SimPipeline, METHODS};
+use crate::pipeline::{Commander, PipelineError, RunLog, SimPipeline, StageTimes, METHODS};
 use crate::plots::{self, colors, MapSketch, RunPlot, Trace, TraceStyle};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -142,6 +142,8 @@ pub struct Metrics {
     pub odometry: Option<PlanarMetrics>,
     /// Per method: how the filter coped (gating, recoveries, worst error spells).
     pub robustness: BTreeMap<String, Robustness>,
+    /// Wall time per stage (s).
+    pub timing: StageTimes,
 }
 
 /// How a filter coped over a run: the largest position error and the longest spell it
@@ -240,6 +242,7 @@ pub fn metrics_of(log: &RunLog, head: MetricsHead) -> Metrics {
         methods,
         odometry: fig(&log.odometry),
         robustness: robust,
+        timing: head.timing,
     }
 }
 
@@ -260,6 +263,8 @@ pub struct MetricsHead {
     pub camera: String,
     /// Fault names.
     pub faults: Vec<String>,
+    /// Wall time per stage.
+    pub timing: StageTimes,
 }
 
 /// A finished simulated run.
@@ -314,6 +319,7 @@ pub fn run_sim(
     let wall_s = started.elapsed().as_secs_f64();
     let camera = *pipeline.sim.camera_model();
     let robot = pipeline.sim.robot().config;
+    let timing = pipeline.estimator.times;
     let log = pipeline.log;
     let metrics = metrics_of(
         &log,
@@ -325,6 +331,7 @@ pub fn run_sim(
             wall_s,
             camera: spec.camera.name().to_string(),
             faults: spec.faults.iter().map(|f| f.name().to_string()).collect(),
+            timing,
         },
     );
     Ok(SimRun {

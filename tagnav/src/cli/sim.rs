@@ -115,7 +115,14 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             m.frames_with_tags
         );
         print!("{}", metrics_table(m));
-        for (name, r) in &m.robustness {
+        println!(
+            "wall time: sim (physics + rendering) {:.1} s, detection {:.1} s, localizers + filters {:.2} s",
+            m.timing.sim_s, m.timing.detect_s, m.timing.estimate_s
+        );
+        for name in tagnav::pipeline::METHODS {
+            let Some(r) = m.robustness.get(name) else {
+                continue;
+            };
             println!(
                 "{name:>7} ekf: first fix {}, worst {:.1} cm, longest > {:.0} cm off {:.1} s, gate rejected {}, recoveries {}",
                 r.first_fix_s.map_or("never".to_string(), |t| format!("{t:.2} s")),
