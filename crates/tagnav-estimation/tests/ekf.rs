@@ -867,3 +867,34 @@ fn works_on_measurements_alone() {
     assert!(s.rejected >= 200 && s.rejected < 230, "{s:?}");
     assert_eq!(s.reinitializations, 0);
 }
+
+#[test]
+fn thesis_motion_step_drifts_where_the_exact_arc_does_not() {
+    // dead reckoning on a 0.5 m circle at 50 Hz, twist odometry
+    let robot = RobotConfig::turtlebot2();
+    let (v, w, dt, n) = (0.2, 0.4, 0.02, 400);
+    let start = Se2::new(0.0, 0.0, 0.0);
+    let mut errors = Vec::new();
+    for config in [EkfConfig::default(), EkfConfig::thesis()] {
+        let mut ekf = Ekf::new(config, robot).unwrap();
+        ekf.set_pose(0.0, start, Matrix3::from_diagonal_element(1e-6))
+            .unwrap();
+        for k in 0..=n {
+            ekf.predict(&Odometry {
+                stamp: k as f64 * dt,
+                reading: OdometryReading::Twist { v, w },
+            })
+            .unwrap();
+        }
+        let t = n as f64 * dt;
+        let truth = Se2::new(0.5 * (w * t).sin(), 0.5 * (1.0 - (w * t).cos()), w * t);
+        errors.push(ekf.belief().map_from_base.distance(&truth));
+    }
+    println!(
+        "dead reckoning 8 s on a 0.5 m circle at 50 Hz: exact arc {:.1e} m, thesis eq. 3.19 {:.1e} m",
+        errors[0], errors[1]
+    );
+    assert!(errors[0] < 1e-12);
+    // eq. 3.19 steps along the final heading: each step lands ds*dth/2 off the arc
+    assert!(errors[1] > 1e-3 && errors[1] < 0.05, "{}", errors[1]);
+}

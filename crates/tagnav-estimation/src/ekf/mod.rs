@@ -40,7 +40,7 @@
 
 mod motion;
 
-pub use motion::ProcessNoise;
+pub use motion::{MotionModel, ProcessNoise};
 
 use std::collections::VecDeque;
 
@@ -95,6 +95,8 @@ pub enum MeasurementNoise {
 /// Configuration of the filter.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct EkfConfig {
+    /// How wheel motion moves the base.
+    pub motion: MotionModel,
     /// Motion-model noise.
     pub process: ProcessNoise,
     /// Measurement covariance.
@@ -113,6 +115,7 @@ impl Default for EkfConfig {
     /// on, kidnap recovery on, 1.5 s of history.
     fn default() -> Self {
         Self {
+            motion: MotionModel::ExactArc,
             process: ProcessNoise {
                 alpha: DEFAULT_ALPHA,
                 per_second: Vector3::from(DEFAULT_PER_SECOND),
@@ -126,14 +129,15 @@ impl Default for EkfConfig {
 }
 
 impl EkfConfig {
-    /// The thesis's filter as a baseline: fixed measurement noise (the measurement's
-    /// covariance ignored), fixed process noise, no gating, no kidnap recovery. The thesis
-    /// assumed a known start; here it is initialised from the first measurement. Same motion
-    /// model (exact arc) and late-measurement handling as tagnav's, so comparisons isolate
-    /// the noise model and the gate.
+    /// The thesis's filter as a baseline: its motion step (eq. 3.19 as printed), fixed
+    /// measurement noise (the measurement's covariance ignored), fixed process noise, no
+    /// gating, no kidnap recovery. The thesis assumed a known start; here it is initialised
+    /// from the first measurement. Late measurements are handled as in tagnav's filter (the
+    /// thesis does not say), so comparisons isolate the model, the noise and the gate.
     pub fn thesis() -> Self {
         let s = THESIS_MEASUREMENT_SIGMA;
         Self {
+            motion: MotionModel::ThesisEq319,
             process: ProcessNoise {
                 alpha: [0.0; 4],
                 per_second: Vector3::from(THESIS_PER_SECOND),
@@ -390,9 +394,12 @@ impl Ekf {
     /// reading (the first reading only sets the reference). Readings must come in time
     /// order. NaN/inf values are an error and leave the filter unchanged.
     pub fn predict(&mut self, odometry: &Odometry) -> Result<(), EstimationError> {
-        let (inc, tracker) = self
-            .tracker
-            .next(odometry, &self.robot, &self.config.process)?;
+        let (inc, tracker) = self.tracker.next(
+            odometry,
+            &self.robot,
+            &self.config.process,
+            self.config.motion,
+        )?;
         let event = Event {
             stamp: inc.t_end,
             kind: EventKind::Motion(inc),
@@ -647,11 +654,7 @@ fn apply_motion(
     if fraction == 0.0 || core.status == LocalizationStatus::Unlocalized {
         return Ok(());
     }
-    let part = if fraction == 1.0 {
-        inc.whole
-    } else {
-        exp_unwrapped(&(inc.xi * fraction))
-    };
+    let part = inc.delta(fraction);
     let dt_part = duration.max(0.0) * fraction;
     let sc = core.mean[2].sin_cos();
     let (mean, f) = compose(&core.mean, &part, sc);
@@ -718,23 +721,6 @@ fn spd_inverse(s: &Matrix3<f64>) -> Option<Matrix3<f64>> {
     let a22 = m22 * m22;
     let inv = Matrix3::new(a00, a01, a02, a01, a11, a12, a02, a12, a22);
     inv.iter().all(|v| v.is_finite()).then_some(inv)
-}
-
-/// `exp(xi)` of SE(2) without wrapping the angle (the partial twists here are small; the
-/// composed heading is wrapped by [`compose`]).
-fn exp_unwrapped(xi: &Vector3<f64>) -> Se2 {
-    let th = xi[2];
-    let (a, b) = if th.abs() < 1e-6 {
-        (1.0 - th * th / 6.0, th / 2.0)
-    } else {
-        let (s, c) = th.sin_cos();
-        (s / th, (1.0 - c) / th)
-    };
-    Se2 {
-        x: a * xi[0] - b * xi[1],
-        y: b * xi[0] + a * xi[1],
-        theta: th,
-    }
 }
 
 /// `F P F^T` for the motion Jacobian `F = [[1, 0, a], [0, 1, b], [0, 0, 1]]`, symmetric by
@@ -852,6 +838,7 @@ fn apply_measurement(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use motion::exp_unwrapped;
 
     #[test]
     fn spd_inverse_inverts_and_refuses_indefinite() {

@@ -46,12 +46,35 @@ pub(crate) struct Increment {
     pub trans: f64,
     /// Variances of `(rot1, trans, rot2)` of the whole motion (alpha model).
     pub m: Vector3<f64>,
+    /// Step the position along the final heading (thesis eq. 3.19 as printed) instead of
+    /// the exact arc; only for wheel motion (`xi = (ds, 0, dth)`).
+    pub thesis_step: bool,
+}
+
+/// How wheel motion over one interval moves the base.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum MotionModel {
+    /// Exact constant-curvature arc, `exp(ds, 0, dth)` (tagnav).
+    ExactArc,
+    /// Thesis eq. 3.19 as printed: `x += ds cos(theta + dth)`, `y += ds sin(theta + dth)`,
+    /// `theta += dth` (a first-order step along the final heading).
+    ThesisEq319,
 }
 
 impl Increment {
     /// Precomputes the whole motion and its alpha-model variances.
-    pub fn new(t_start: f64, t_end: f64, xi: Vector3<f64>, noise: &ProcessNoise) -> Self {
-        let whole = Se2::exp(&xi);
+    pub fn new(
+        t_start: f64,
+        t_end: f64,
+        xi: Vector3<f64>,
+        noise: &ProcessNoise,
+        thesis_step: bool,
+    ) -> Self {
+        let whole = if thesis_step {
+            thesis_delta(xi[0], xi[2])
+        } else {
+            exp_unwrapped(&xi)
+        };
         let [a1, a2, a3, a4] = noise.alpha;
         let (rot1, trans, rot2) = rot_trans_rot(&whole);
         let m = Vector3::new(
@@ -67,7 +90,46 @@ impl Increment {
             rot1_sc: rot1.sin_cos(),
             trans,
             m,
+            thesis_step,
         }
+    }
+
+    /// The relative motion of the fraction `fraction` of the interval.
+    pub fn delta(&self, fraction: f64) -> Se2 {
+        if fraction == 1.0 {
+            self.whole
+        } else if self.thesis_step {
+            thesis_delta(self.xi[0] * fraction, self.xi[2] * fraction)
+        } else {
+            exp_unwrapped(&(self.xi * fraction))
+        }
+    }
+}
+
+/// Thesis eq. 3.19 in the body frame: `(ds cos dth, ds sin dth, dth)`.
+fn thesis_delta(ds: f64, dth: f64) -> Se2 {
+    let (s, c) = dth.sin_cos();
+    Se2 {
+        x: ds * c,
+        y: ds * s,
+        theta: dth,
+    }
+}
+
+/// `exp(xi)` of SE(2) without wrapping the angle (the twists of one interval are small;
+/// the composed heading is wrapped by [`compose`]).
+pub(crate) fn exp_unwrapped(xi: &Vector3<f64>) -> Se2 {
+    let th = xi[2];
+    let (a, b) = if th.abs() < 1e-6 {
+        (1.0 - th * th / 6.0, th / 2.0)
+    } else {
+        let (s, c) = th.sin_cos();
+        (s / th, (1.0 - c) / th)
+    };
+    Se2 {
+        x: a * xi[0] - b * xi[1],
+        y: b * xi[0] + a * xi[1],
+        theta: th,
     }
 }
 
@@ -105,6 +167,7 @@ impl OdometryTracker {
         odometry: &Odometry,
         robot: &RobotConfig,
         noise: &ProcessNoise,
+        model: MotionModel,
     ) -> Result<(Increment, OdometryTracker), EstimationError> {
         let stamp = finite(odometry.stamp, "odometry stamp")?;
         let t_start = match self.last_stamp {
@@ -122,6 +185,7 @@ impl OdometryTracker {
         let d = robot.wheel_separation;
         let mut next = *self;
         next.last_stamp = Some(stamp);
+        let wheels = !matches!(odometry.reading, OdometryReading::Pose(_));
         let xi = match odometry.reading {
             OdometryReading::Ticks { left, right } => {
                 let xi = match self.last_ticks {
@@ -164,7 +228,8 @@ impl OdometryTracker {
                 what: "odometry increment",
             });
         }
-        Ok((Increment::new(t_start, stamp, xi, noise), next))
+        let thesis_step = wheels && model == MotionModel::ThesisEq319;
+        Ok((Increment::new(t_start, stamp, xi, noise, thesis_step), next))
     }
 }
 
@@ -290,7 +355,7 @@ mod tests {
             alpha: [0.02, 0.03, 0.05, 0.007],
             per_second: Vector3::new(1e-3, 2e-3, 3e-3),
         };
-        let inc = Increment::new(0.0, 0.1, Vector3::new(0.3, 0.02, 0.4), &noise);
+        let inc = Increment::new(0.0, 0.1, Vector3::new(0.3, 0.02, 0.4), &noise, false);
         let theta: f64 = 2.2;
         let (r1, t, _) = rot_trans_rot(&inc.whole);
         let v = Matrix3::new(
@@ -322,6 +387,23 @@ mod tests {
         for a in [-10.0, -4.0, -3.2, -1.0, 0.0, 3.0, 3.3, 7.0, 100.0] {
             assert!((wrap(a) - wrap_angle(a)).abs() < 1e-12);
         }
+    }
+
+    #[test]
+    fn thesis_step_follows_eq_3_19() {
+        let noise = ProcessNoise {
+            alpha: [0.0; 4],
+            per_second: Vector3::zeros(),
+        };
+        let inc = Increment::new(0.0, 1.0, Vector3::new(0.5, 0.0, 0.2), &noise, true);
+        let theta: f64 = 0.7;
+        let mean = Vector3::new(1.0, 2.0, theta);
+        let (next, _) = compose(&mean, &inc.delta(1.0), theta.sin_cos());
+        assert!((next[0] - (1.0 + 0.5 * (theta + 0.2).cos())).abs() < 1e-15);
+        assert!((next[1] - (2.0 + 0.5 * (theta + 0.2).sin())).abs() < 1e-15);
+        assert!((next[2] - (theta + 0.2)).abs() < 1e-15);
+        let half = inc.delta(0.5);
+        assert!((half.x - 0.25 * 0.1f64.cos()).abs() < 1e-15);
     }
 
     #[test]
