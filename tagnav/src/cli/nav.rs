@@ -1,12 +1,98 @@
-//! `tagnav nav` (placeholder until its issue lands; exits non-zero).
+//! `tagnav nav`: obstacle-avoidance experiments in the obstacle course (thesis tables
+//! 2.1-2.3), every run seeded; table beside the thesis's figures, or `--json`.
 
+use anyhow::Context;
+use std::path::PathBuf;
 use std::process::ExitCode;
+use tagnav::nav::{self, Localization};
+use tagnav::sim::World;
+use tagnav_planning::PLANNER_NAMES;
 
 /// Arguments of `tagnav nav`.
 #[derive(clap::Args, Debug)]
-pub struct Args {}
+pub struct Args {
+    /// A built-in world name or a world YAML file.
+    #[arg(long, default_value = "obstacle-course")]
+    pub world: String,
+    /// Planner: bug0, bug1, bug2 or dwa.
+    #[arg(long, default_value = "dwa")]
+    pub planner: String,
+    /// Destination: a place of the world (A, B, C) or `x,y` in metres.
+    #[arg(long, default_value = "A")]
+    pub goal: String,
+    /// Runs per planner and goal (seeds seed, seed+1, ...).
+    #[arg(long, default_value_t = 20)]
+    pub runs: usize,
+    /// First seed.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Pose the planner navigates on: truth or ekf (tagnav's own estimate).
+    #[arg(long, default_value = "truth")]
+    pub localization: String,
+    /// Folder for each run's path (TUM) and the SVG plot of all paths over the map.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Print the runs and the summary as JSON instead of the table.
+    #[arg(long)]
+    pub json: bool,
+    /// Every planner on A, B and C (ignores --planner and --goal).
+    #[arg(long)]
+    pub all: bool,
+}
 
 /// Runs `tagnav nav`.
-pub fn run(_args: Args) -> anyhow::Result<ExitCode> {
-    anyhow::bail!("'tagnav nav' is not built yet")
+pub fn run(args: Args) -> anyhow::Result<ExitCode> {
+    let world = if World::builtin_names().contains(&args.world.as_str()) {
+        World::builtin(&args.world)?
+    } else {
+        World::load(std::path::Path::new(&args.world))?
+    };
+    let localization: Localization = args.localization.parse()?;
+    if args.runs == 0 {
+        anyhow::bail!("--runs must be at least 1");
+    }
+    let (planners, goals): (Vec<String>, Vec<nav::Goal>) = if args.all {
+        (
+            PLANNER_NAMES.iter().map(|s| s.to_string()).collect(),
+            ["A", "B", "C"]
+                .iter()
+                .map(|g| nav::parse_goal(&world, g))
+                .collect::<Result<_, _>>()?,
+        )
+    } else {
+        if !PLANNER_NAMES.contains(&args.planner.as_str()) {
+            anyhow::bail!("unknown planner '{}' (bug0, bug1, bug2, dwa)", args.planner);
+        }
+        (
+            vec![args.planner.clone()],
+            vec![nav::parse_goal(&world, &args.goal)?],
+        )
+    };
+    let mut optimal_times = Vec::new();
+    let mut optimal_paths = Vec::new();
+    for g in &goals {
+        let (t, path) =
+            nav::optimal_time(&world, g.point).with_context(|| format!("goal {}", g.name))?;
+        optimal_times.push((g.name.clone(), t));
+        optimal_paths.push((g.name.clone(), path));
+    }
+    let specs = nav::specs(&planners, &goals, args.runs, args.seed, localization);
+    let records = nav::run_all(&world, &specs)?;
+    let summary = nav::summarize(&records, &optimal_times);
+    if let Some(dir) = &args.out {
+        nav::write_outputs(dir, &world, &records, localization, &optimal_paths)?;
+    }
+    if args.json {
+        let report = nav::Report {
+            runs: &records,
+            summary: &summary,
+        };
+        println!("{}", serde_json::to_string(&report)?);
+    } else {
+        print!("{}", nav::format_table(&summary, localization));
+        if let Some(dir) = &args.out {
+            println!("paths and plot written to {}", dir.display());
+        }
+    }
+    Ok(ExitCode::SUCCESS)
 }
