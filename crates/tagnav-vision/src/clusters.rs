@@ -66,6 +66,10 @@ pub struct Clusters {
     /// one-entry cache in front of the hash map).
     slot_partner: Vec<u32>,
     slot_index: Vec<u32>,
+    /// Component-pair key of each cluster.
+    keys: Vec<u64>,
+    /// Extra row bands for the parallel build (merged into `self` afterwards).
+    bands: Vec<Clusters>,
 }
 
 impl Clusters {
@@ -100,10 +104,7 @@ impl Clusters {
             let n = self.count as u32;
             let idx = *self.map.entry(key).or_insert(n);
             if idx == n {
-                if self.clusters.len() == self.count {
-                    self.clusters.push(Vec::new());
-                }
-                self.count += 1;
+                self.new_cluster(key);
             }
             self.slot_partner[a as usize] = b;
             self.slot_index[a as usize] = idx;
@@ -114,25 +115,86 @@ impl Clusters {
         self.clusters[idx as usize].push(p);
     }
 
-    /// Collects the boundary clusters of the thresholded image `t` (`w` x `h`).
-    pub fn build(&mut self, t: &[u8], w: usize, h: usize, comps: &mut Components) {
+    fn new_cluster(&mut self, key: u64) {
+        if self.clusters.len() == self.count {
+            self.clusters.push(Vec::new());
+        }
+        self.keys.push(key);
+        self.count += 1;
+    }
+
+    fn reset(&mut self, w: usize, nlabels: usize) {
         self.map.clear();
         for c in &mut self.clusters[..self.count] {
             c.clear();
         }
         self.count = 0;
-        if w < 3 || h < 3 {
-            return;
-        }
-        let [mut cur, mut next] = std::mem::take(&mut self.labels);
-        cur.resize(w, NO_LABEL);
-        next.resize(w, NO_LABEL);
-        let nlabels = comps.assign_labels(MIN_COMPONENT_PIXELS);
-        comps.label_row(1, &mut cur);
+        self.keys.clear();
         self.slot_partner.clear();
         self.slot_partner.resize(nlabels, NO_LABEL);
         self.slot_index.resize(nlabels, 0);
-        for y in 1..h - 1 {
+        for l in &mut self.labels {
+            l.resize(w, NO_LABEL);
+        }
+    }
+
+    /// Collects the boundary clusters of the thresholded image `t` (`w` x `h`); with a
+    /// pool, horizontal bands are scanned in parallel and merged in band order, which
+    /// gives exactly the sequential result (same clusters, same order, same points).
+    pub fn build(
+        &mut self,
+        t: &[u8],
+        w: usize,
+        h: usize,
+        comps: &mut Components,
+        pool: Option<&rayon::ThreadPool>,
+    ) {
+        let nlabels = comps.assign_labels(MIN_COMPONENT_PIXELS);
+        self.reset(w, nlabels);
+        if w < 3 || h < 3 {
+            return;
+        }
+        let comps: &Components = comps;
+        let rows = h - 2;
+        let nb = pool.map_or(1, |p| p.current_num_threads().min(rows / 32).max(1));
+        let Some(pool) = pool.filter(|_| nb > 1) else {
+            self.scan(t, w, 1, h - 1, comps);
+            return;
+        };
+        let mut bands = std::mem::take(&mut self.bands);
+        bands.resize_with(nb - 1, Clusters::default);
+        let split = |k: usize| 1 + rows * k / nb;
+        pool.install(|| {
+            use rayon::prelude::*;
+            rayon::join(
+                || self.scan(t, w, 1, split(1), comps),
+                || {
+                    bands.par_iter_mut().enumerate().for_each(|(k, b)| {
+                        b.reset(w, nlabels);
+                        b.scan(t, w, split(k + 1), split(k + 2), comps);
+                    })
+                },
+            )
+        });
+        for b in &bands {
+            for i in 0..b.count {
+                let key = b.keys[i];
+                let n = self.count as u32;
+                let idx = *self.map.entry(key).or_insert(n);
+                if idx == n {
+                    self.new_cluster(key);
+                }
+                self.clusters[idx as usize].extend_from_slice(&b.clusters[i]);
+            }
+        }
+        self.bands = bands;
+    }
+
+    /// Scans source rows `y0..y1` (each with the row below it).
+    fn scan(&mut self, t: &[u8], w: usize, y0: usize, y1: usize, comps: &Components) {
+        let [mut cur, mut next] = std::mem::take(&mut self.labels);
+        comps.label_row(y0, &mut cur);
+        for y in y0..y1 {
             comps.label_row(y + 1, &mut next);
             let t0 = &t[y * w..(y + 1) * w];
             let t1 = &t[(y + 1) * w..(y + 2) * w];
@@ -147,6 +209,11 @@ impl Clusters {
                         && a == load8(t1, x)
                         && a == load8(t1, x + 1)
                     {
+                        x += 8;
+                        continue;
+                    }
+                    // No large component here: no point can start in these pixels.
+                    if cur[x..x + 8].iter().all(|&l| l == NO_LABEL) {
                         x += 8;
                         continue;
                     }
@@ -229,7 +296,7 @@ impl Clusters {
 pub(crate) fn load8(s: &[u8], i: usize) -> u64 {
     let mut b = [0u8; 8];
     b.copy_from_slice(&s[i..i + 8]);
-    u64::from_ne_bytes(b)
+    u64::from_le_bytes(b)
 }
 
 #[cfg(test)]
@@ -252,7 +319,7 @@ mod tests {
         let mut comps = Components::default();
         comps.build(&t, w, h);
         let mut cl = Clusters::default();
-        cl.build(&t, w, h, &mut comps);
+        cl.build(&t, w, h, &mut comps, None);
         assert_eq!(cl.len(), 1);
         let pts = &cl.as_mut_slice()[0];
         // Every point lies on the square's outline x or y = 10 or 30 (doubled 5 and 15).
@@ -266,7 +333,7 @@ mod tests {
         }
         // Rebuilding reuses the storage and gives the same result.
         let n = pts.len();
-        cl.build(&t, w, h, &mut comps);
+        cl.build(&t, w, h, &mut comps, None);
         assert_eq!(cl.as_mut_slice()[0].len(), n);
     }
 }

@@ -47,26 +47,33 @@ impl Components {
         for y in 0..h {
             self.row_start.push(self.runs.len() as u32);
             let row = &t[y * w..(y + 1) * w];
-            let mut x = 0;
-            while x < w {
-                let v = row[x];
-                let x0 = x;
-                x += 1;
-                let splat = u64::from_ne_bytes([v; 8]);
-                while x + 8 <= w && crate::clusters::load8(row, x) == splat {
-                    x += 8;
+            // Run ends are where a pixel differs from its right neighbour: found eight at a
+            // time as the non-zero bytes of `row[x..x+8] ^ row[x+1..x+9]`.
+            let mut start = 0usize;
+            let mut x = 0usize;
+            while x + 9 <= w {
+                let diff = crate::clusters::load8(row, x) ^ crate::clusters::load8(row, x + 1);
+                if diff != 0 {
+                    const LOW7: u64 = 0x7f7f_7f7f_7f7f_7f7f;
+                    let mut ends = (diff | ((diff & LOW7) + LOW7)) & !LOW7;
+                    while ends != 0 {
+                        let k = ends.trailing_zeros() as usize / 8;
+                        let end = x + k + 1;
+                        self.push_run(row, start, end);
+                        start = end;
+                        ends &= ends - 1;
+                    }
                 }
-                while x < w && row[x] == v {
-                    x += 1;
-                }
-                if v != UNKNOWN {
-                    self.runs.push(Run {
-                        x0: x0 as u32,
-                        x1: x as u32,
-                        value: v,
-                    });
-                }
+                x += 8;
             }
+            while x + 1 < w {
+                if row[x] != row[x + 1] {
+                    self.push_run(row, start, x + 1);
+                    start = x + 1;
+                }
+                x += 1;
+            }
+            self.push_run(row, start, w);
         }
         self.row_start.push(self.runs.len() as u32);
         let n = self.runs.len();
@@ -100,6 +107,18 @@ impl Components {
                     k += 1;
                 }
             }
+        }
+    }
+
+    #[inline]
+    fn push_run(&mut self, row: &[u8], x0: usize, x1: usize) {
+        let v = row[x0];
+        if v != UNKNOWN {
+            self.runs.push(Run {
+                x0: x0 as u32,
+                x1: x1 as u32,
+                value: v,
+            });
         }
     }
 

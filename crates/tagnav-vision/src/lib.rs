@@ -181,7 +181,7 @@ impl Detector {
         // 4. Connected components.
         b.comps.build(&b.thresh, dw, dh);
         // 5. Gradient clusters.
-        b.clusters.build(&b.thresh, dw, dh, &mut b.comps);
+        b.clusters.build(&b.thresh, dw, dh, &mut b.comps, pool);
         // 6. Quads.
         let max_points = 2 * (2 * dw + 2 * dh);
         let qp = self.quad_params;

@@ -469,7 +469,7 @@ mod tests {
         let mut comps = Components::default();
         comps.build(&t, w, h);
         let mut cl = Clusters::default();
-        cl.build(&t, w, h, &mut comps);
+        cl.build(&t, w, h, &mut comps, None);
         assert_eq!(cl.len(), 1);
         let mut s = QuadScratch::default();
         let q = fit_quad(&cl.as_mut_slice()[0], &t, w, h, &params(), &mut s).unwrap();
