@@ -258,8 +258,9 @@ fn cumulative_moments(pts: &[Keyed], img: &[u8], w: usize, h: usize, cum: &mut V
     }
 }
 
-/// Line fit of the cyclic range `[i0, i1]`: (line, err = N l_min, mse = l_min).
-fn fit_line(cum: &[Moments], i0: usize, i1: usize) -> (Line, f64, f64) {
+/// Moments and point count of the cyclic range `[i0, i1]`.
+#[inline]
+fn range_moments(cum: &[Moments], i0: usize, i1: usize) -> (Moments, usize) {
     let n = cum.len();
     let sub = |a: &Moments, b: &Moments| Moments {
         w: a.w - b.w,
@@ -269,7 +270,7 @@ fn fit_line(cum: &[Moments], i0: usize, i1: usize) -> (Line, f64, f64) {
         xy: a.xy - b.xy,
         yy: a.yy - b.yy,
     };
-    let (m, count) = if i0 <= i1 {
+    if i0 <= i1 {
         let m = if i0 > 0 {
             sub(&cum[i1], &cum[i0 - 1])
         } else {
@@ -290,15 +291,34 @@ fn fit_line(cum: &[Moments], i0: usize, i1: usize) -> (Line, f64, f64) {
             },
             n - i0 + i1 + 1,
         )
-    };
+    }
+}
+
+/// Weighted covariance `(cxx, cxy, cyy)`, mean, and the smallest eigenvalue.
+#[inline]
+fn covariance(m: &Moments) -> (f64, f64, f64, f64, f64, f64) {
     let ex = m.x / m.w;
     let ey = m.y / m.w;
     let cxx = m.xx / m.w - ex * ex;
     let cxy = m.xy / m.w - ex * ey;
     let cyy = m.yy / m.w - ey * ey;
     let root = ((cxx - cyy) * (cxx - cyy) + 4.0 * cxy * cxy).sqrt();
-    let l_min = 0.5 * (cxx + cyy - root);
-    let l_max = 0.5 * (cxx + cyy + root);
+    (ex, ey, cxx, cxy, cyy, 0.5 * (cxx + cyy - root))
+}
+
+/// Only the errors of the line fit of `[i0, i1]`: `(err, mse)`.
+#[inline]
+fn line_err(cum: &[Moments], i0: usize, i1: usize) -> (f64, f64) {
+    let (m, count) = range_moments(cum, i0, i1);
+    let l_min = covariance(&m).5;
+    (count as f64 * l_min, l_min)
+}
+
+/// Line fit of the cyclic range `[i0, i1]`: (line, err = N l_min, mse = l_min).
+fn fit_line(cum: &[Moments], i0: usize, i1: usize) -> (Line, f64, f64) {
+    let (m, count) = range_moments(cum, i0, i1);
+    let (ex, ey, cxx, cxy, cyy, l_min) = covariance(&m);
+    let l_max = cxx + cyy - l_min;
     // The normal is orthogonal to the major eigenvector; both rows of C - l_max I are
     // such normals, take the better conditioned.
     let (ax, ay) = (cxx - l_max, cxy);
@@ -338,7 +358,7 @@ fn segment(params: &QuadParams, s: &mut QuadScratch) -> Option<[usize; 4]> {
     for i in (n - 3..n).chain(0..n).chain(0..3) {
         let i0 = if i >= k { i - k } else { i + n - k };
         let i1 = if i + k < n { i + k } else { i + k - n };
-        let (_, err, _) = fit_line(&s.cum, i0, i1);
+        let (err, _) = line_err(&s.cum, i0, i1);
         s.errs.push(err);
     }
     // Low-pass: exp(-j^2 / 2), |j| <= 3 (sigma 1, taps down to 5 %).
@@ -415,11 +435,11 @@ fn segment(params: &QuadParams, s: &mut QuadScratch) -> Option<[usize; 4]> {
                     continue;
                 }
                 for &i3 in &mx[m2 + 1..nm] {
-                    let (_, err23, mse23) = fit_line(&s.cum, i2, i3);
+                    let (err23, mse23) = line_err(&s.cum, i2, i3);
                     if mse23 > mse_max {
                         continue;
                     }
-                    let (_, err30, mse30) = fit_line(&s.cum, i3, i0);
+                    let (err30, mse30) = line_err(&s.cum, i3, i0);
                     if mse30 > mse_max {
                         continue;
                     }

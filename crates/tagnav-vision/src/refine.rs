@@ -45,6 +45,7 @@ pub fn refine_edges(
             ny = -ny;
         }
         let m = ((len / 8.0) as usize).max(16);
+        let mut vals = [None; 4 * (crate::config::MAX_DECIMATE as usize + 1) * 2 + 9];
         let range = decimate + 1.0;
         let (mut sx, mut sy, mut sxx, mut sxy, mut syy, mut cnt) = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
         let pixel = |x: f64, y: f64| -> Option<i32> {
@@ -59,13 +60,18 @@ pub fn refine_edges(
             let x0 = t * a[0] + (1.0 - t) * b[0];
             let y0 = t * a[1] + (1.0 - t) * b[1];
             let (mut mn, mut mw) = (0.0, 0.0);
+            // Intensities at the offsets -r-1 .. r+1 in quarter pixels (each is used by
+            // two differences: as the outer sample of one offset and the inner of another).
             let steps = (range * 4.0) as i32;
+            let taps = (2 * steps + 9) as usize;
+            for (t, v) in vals.iter_mut().take(taps).enumerate() {
+                let off = (t as i32 - steps - 4) as f64 * 0.25;
+                *v = pixel(x0 + off * nx, y0 + off * ny);
+            }
             for k in -steps..=steps {
                 let off = k as f64 * 0.25;
-                let Some(g1) = pixel(x0 + (off + 1.0) * nx, y0 + (off + 1.0) * ny) else {
-                    continue;
-                };
-                let Some(g2) = pixel(x0 + (off - 1.0) * nx, y0 + (off - 1.0) * ny) else {
+                let base = (k + steps + 4) as usize;
+                let (Some(g1), Some(g2)) = (vals[base + 4], vals[base - 4]) else {
                     continue;
                 };
                 if g1 < g2 {
