@@ -673,7 +673,7 @@ fn apply_motion(
         }
         None => None,
     };
-    if !(mean.iter().all(|v| v.is_finite()) && cov.iter().all(|v| v.is_finite())) {
+    if !all_finite(mean.as_slice()) || !all_finite(cov.as_slice()) {
         return Err(EstimationError::Numerical {
             context: "EKF prediction gave a non-finite state",
         });
@@ -682,6 +682,13 @@ fn apply_motion(
     core.cov = cov;
     core.hypothesis = hypothesis;
     Ok(())
+}
+
+/// True when every value is finite: NaN and infinities propagate through the sum, which is
+/// cheaper than testing each value (a sum overflowing near 1e308 also counts as not finite,
+/// far beyond any pose or covariance).
+fn all_finite(values: &[f64]) -> bool {
+    values.iter().sum::<f64>().is_finite()
 }
 
 /// The inverse of a symmetric positive-definite 3x3 matrix through its Cholesky factor
@@ -720,7 +727,7 @@ fn spd_inverse(s: &Matrix3<f64>) -> Option<Matrix3<f64>> {
     let a12 = m21 * m22;
     let a22 = m22 * m22;
     let inv = Matrix3::new(a00, a01, a02, a01, a11, a12, a02, a12, a22);
-    inv.iter().all(|v| v.is_finite()).then_some(inv)
+    all_finite(inv.as_slice()).then_some(inv)
 }
 
 /// `F P F^T` for the motion Jacobian `F = [[1, 0, a], [0, 1, b], [0, 0, 1]]`, symmetric by
@@ -755,10 +762,7 @@ fn kalman(
     new_mean[2] = wrap(new_mean[2]);
     let ikh = Matrix3::identity() - k;
     let new_cov = (ikh * cov * ikh.transpose() + k * r * k.transpose()).symmetric_part();
-    if !(d2.is_finite()
-        && new_mean.iter().all(|v| v.is_finite())
-        && new_cov.iter().all(|v| v.is_finite()))
-    {
+    if !(d2.is_finite() && all_finite(new_mean.as_slice()) && all_finite(new_cov.as_slice())) {
         return Err(EstimationError::Numerical {
             context: "EKF update gave a non-finite state",
         });
