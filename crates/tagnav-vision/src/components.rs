@@ -112,8 +112,8 @@ impl Components {
 
     #[inline]
     fn push_run(&mut self, row: &[u8], x0: usize, x1: usize) {
-        let v = row[x0];
-        if v != UNKNOWN {
+        let Some(&v) = row.get(x0) else { return };
+        if v != UNKNOWN && x0 < x1 {
             self.runs.push(Run {
                 x0: x0 as u32,
                 x1: x1 as u32,

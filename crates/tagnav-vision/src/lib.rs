@@ -160,6 +160,10 @@ impl Detector {
             image.data()
         };
 
+        if dw == 0 || dh == 0 {
+            // Smaller than one decimation block: nothing to find.
+            return Ok(Vec::new());
+        }
         if dw > clusters::MAX_SIDE || dh > clusters::MAX_SIDE {
             return Err(VisionError::DecimatedTooLarge {
                 width: dw,
