@@ -476,17 +476,30 @@ impl Ekf {
                 oldest: self.base_stamp,
             });
         }
+        // After everything stamped earlier, after motion stamped at the same time, and among
+        // measurements of the same stamp in the order of their values, so that the order
+        // (which matters to the gate) never depends on the order of arrival.
+        let m = Measurement { stamp, z, r };
         let pos = self
             .events
             .iter()
-            .rposition(|e| e.stamp <= stamp)
+            .rposition(|e| {
+                e.stamp < stamp
+                    || (e.stamp == stamp
+                        && match e.kind {
+                            EventKind::Motion(_) => true,
+                            EventKind::Measurement(ref other) => {
+                                value_order(other, &m) != std::cmp::Ordering::Greater
+                            }
+                        })
+            })
             .map_or(0, |i| i + 1);
         let is_late = self.events.range(pos..).any(|e| e.is_motion());
         self.events.insert(
             pos,
             Event {
                 stamp,
-                kind: EventKind::Measurement(Measurement { stamp, z, r }),
+                kind: EventKind::Measurement(m),
                 after: Core::start(),
             },
         );
@@ -606,6 +619,16 @@ impl Ekf {
             }
         }
     }
+}
+
+/// A total order on measurements by value (pose, then covariance).
+fn value_order(a: &Measurement, b: &Measurement) -> std::cmp::Ordering {
+    a.z.iter()
+        .chain(a.r.iter())
+        .zip(b.z.iter().chain(b.r.iter()))
+        .map(|(x, y)| x.total_cmp(y))
+        .find(|o| o.is_ne())
+        .unwrap_or(std::cmp::Ordering::Equal)
 }
 
 fn belief_of(core: &Core) -> Belief {
