@@ -37,6 +37,28 @@
 //!   than the history are refused ([`UpdateOutcome::TooOld`]) and counted; measurements
 //!   stamped more than the history ahead of the latest odometry are an error
 //!   ([`EstimationError::MeasurementAhead`]: the clocks disagree).
+//!
+//! ## Use
+//! ```
+//! use nalgebra::Matrix3;
+//! use tagnav_core::{LocalizationStatus, Odometry, OdometryReading, PoseMeasurement, RobotConfig, Se2};
+//! use tagnav_estimation::ekf::{Ekf, EkfConfig, UpdateOutcome};
+//!
+//! let mut ekf = Ekf::new(EkfConfig::default(), RobotConfig::turtlebot2())?;
+//! assert_eq!(ekf.belief().status, LocalizationStatus::Unlocalized);
+//! ekf.predict(&Odometry { stamp: 0.00, reading: OdometryReading::Ticks { left: 0, right: 0 } })?;
+//! ekf.predict(&Odometry { stamp: 0.01, reading: OdometryReading::Ticks { left: 30, right: 32 } })?;
+//! let frame = PoseMeasurement {
+//!     stamp: 0.005, // a camera frame from between the two odometry readings
+//!     map_from_base: Se2::new(1.0, 2.0, 0.5),
+//!     covariance: Matrix3::from_diagonal_element(1e-3),
+//!     tags_used: vec![4], tags_rejected: vec![], unknown_tags: 0, residual_rms_px: 0.3,
+//! };
+//! assert_eq!(ekf.update(&frame)?, UpdateOutcome::Initialized);
+//! assert_eq!(ekf.belief().status, LocalizationStatus::Localized);
+//! assert_eq!(ekf.stats().late, 1);
+//! # Ok::<(), tagnav_estimation::EstimationError>(())
+//! ```
 
 mod motion;
 
