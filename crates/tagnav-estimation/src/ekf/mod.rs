@@ -8,9 +8,23 @@
 //! would add two states whose dynamics (a random-walk acceleration) we would have to invent.
 //!
 //! ## Equations (thesis eq. 3.20-3.27, Simon 2006 pp. 407-410)
-//! Prediction (eq. 3.22-3.23) with the motion model of [`motion`](self) (exact arc of
-//! eq. 3.17-3.19, alpha noise of *Probabilistic Robotics*):
-//! `x <- x * exp(xi)`, `P <- F P F^T + V M V^T`.
+//! Prediction (eq. 3.22-3.23): `x <- x * delta`, `P <- F P F^T + V M V^T + G Q_t G^T`.
+//! - Wheel motion (eq. 3.17-3.18): wheel travel `dl`, `dr` (from ticks:
+//!   `2 pi r dticks / ticks_per_revolution`; from wheel speeds `r w dt`) gives
+//!   `ds = (dr + dl) / 2`, `dth = (dr - dl) / d`; a twist gives `ds = v dt`, `dth = w dt`;
+//!   speeds and twists are held over the interval since the previous reading.
+//! - `delta = exp(ds, 0, dth)`, the exact constant-curvature arc
+//!   (`x += ds sinc(dth/2) cos(theta + dth/2)`, straight line `x += ds cos theta` in the
+//!   limit) where eq. 3.19 as printed steps along the final heading (available as
+//!   [`MotionModel::ThesisEq319`], used by [`EkfConfig::thesis`]). An odometry pose reading
+//!   gives `delta = odom_from_prev^-1 odom_from_cur` directly.
+//! - Noise: `delta` decomposed into `rot1, trans, rot2` (*Probabilistic Robotics* table 5.6,
+//!   signed `trans` when reversing) with variances `M = diag(a1 rot1^2 + a2 trans^2,
+//!   a3 trans^2 + a4 (rot1^2 + rot2^2), a1 rot2^2 + a2 trans^2)`, `V` the Jacobian of
+//!   `g = (x + trans cos(theta + rot1), y + trans sin(theta + rot1), theta + rot1 + rot2)`;
+//!   plus a floor `Q_t = per_second * dt` in the body frame (`G` its rotation). As in the
+//!   book, the alpha part depends on the odometry rate (variance per interval grows with
+//!   the square of the interval's motion): tune the alphas for the rate you run.
 //! Update with a pose measurement `z` (`h(x) = x`, `H = I`):
 //! `e = z - x` with the yaw wrapped to `(-pi, pi]` (eq. 3.24), `S = P + R`,
 //! `K = P S^-1` (eq. 3.25), `x <- x + K e` (eq. 3.26), and instead of eq. 3.27 the Joseph
