@@ -72,18 +72,12 @@ struct Moments {
     yy: f64,
 }
 
-/// A point with its sort key.
-#[derive(Debug, Clone, Copy)]
-struct Keyed {
-    key: f32,
-    x: u16,
-    y: u16,
-}
-
 /// Reusable per-cluster buffers.
 #[derive(Debug, Default)]
 pub struct QuadScratch {
-    sorted: Vec<Keyed>,
+    /// Points as `angle bits << 32 | x << 16 | y` (the pseudo-angle is a non-negative
+    /// float, so its bit pattern sorts like its value).
+    sorted: Vec<u64>,
     cum: Vec<Moments>,
     errs: Vec<f64>,
     smooth: Vec<f64>,
@@ -148,18 +142,17 @@ pub fn fit_quad(
         let dx = p.x as f32 - cx;
         let dy = p.y as f32 - cy;
         dot += (dx * p.gx as f32 + dy * p.gy as f32) as f64;
-        s.sorted.push(Keyed {
-            key: pseudo_angle(dx, dy),
-            x: p.x,
-            y: p.y,
-        });
+        let key = pseudo_angle(dx, dy).to_bits() as u64;
+        s.sorted
+            .push((key << 32) | ((p.x as u64) << 16) | p.y as u64);
     }
     let reversed = dot < 0.0;
     if (reversed && !params.reversed_border) || (!reversed && !params.normal_border) {
         return None;
     }
-    s.sorted.sort_unstable_by(|a, b| a.key.total_cmp(&b.key));
-    s.sorted.dedup_by(|b, a| a.x == b.x && a.y == b.y);
+    // Ties in angle sort by position, so duplicates of a point are adjacent.
+    s.sorted.sort_unstable();
+    s.sorted.dedup();
     let n = s.sorted.len();
     if n < MIN_POINTS {
         return None;
@@ -234,13 +227,13 @@ pub(crate) fn intersect(a: &Line, b: &Line) -> Option<[f64; 2]> {
     Some([(ca * b.ny - a.ny * cb) / det, (a.nx * cb - ca * b.nx) / det])
 }
 
-fn cumulative_moments(pts: &[Keyed], img: &[u8], w: usize, h: usize, cum: &mut Vec<Moments>) {
+fn cumulative_moments(pts: &[u64], img: &[u8], w: usize, h: usize, cum: &mut Vec<Moments>) {
     cum.clear();
     let mut m = Moments::default();
-    for p in pts {
+    for &p in pts {
         // Back from doubled coordinates to pixel-corner coordinates.
-        let x = p.x as f64 * 0.5 + 0.5;
-        let y = p.y as f64 * 0.5 + 0.5;
+        let x = ((p >> 16) & 0xffff) as f64 * 0.5 + 0.5;
+        let y = (p & 0xffff) as f64 * 0.5 + 0.5;
         let (ix, iy) = (x as usize, y as usize);
         let mut wt = 1.0;
         if ix > 0 && ix + 1 < w && iy > 0 && iy + 1 < h {
