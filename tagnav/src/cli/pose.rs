@@ -1,12 +1,176 @@
-//! `tagnav pose` (placeholder until its issue lands; exits non-zero).
+//! `tagnav pose`: every tag's 6-DOF pose `camera_from_tag` in images, both solutions of the
+//! planar ambiguity, as JSON lines.
+//!
+//! One line per tag on stdout:
+//! `{"type":"pose","file","family","id","hamming","decision_margin","frame",
+//!   "translation":[x,y,z],"quaternion":[x,y,z,w],"reprojection_rms_px",
+//!   "alternative":{"translation","quaternion","reprojection_rms_px"}|null,
+//!   "covariance_diagonal":[6 values, (rho, phi) left-perturbation tangent]}`
+//! and one `{"type":"image","file","width","height","n_detections","n_poses"}` per image.
+//! `frame` is `tagnav` (tag x right, y up, z out of the face) or, with `--apriltag3-frame`,
+//! `apriltag3` (x right, y down, z into the tag: what AprilTag 3's `estimate_tag_pose` gives).
+//! A file that cannot be read, or whose size differs from the calibration, gets an error on
+//! stderr naming it and a `{"type":"error","file","error"}` line; the other files are
+//! processed and the exit status is 1 at the end.
 
+use anyhow::Context;
+use serde_json::json;
+use std::io::Write;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
+use tagnav::estimation::localizer::DEFAULT_PIXEL_SIGMA;
+use tagnav::estimation::tag_pose::{estimate_tag_pose, TagPoseSolution};
+use tagnav::image_io::load_gray;
+use tagnav::vision::{Detector, DetectorConfig};
+use tagnav_core::{CameraModel, GrayImage, Se3, TagFamilyKind};
 
 /// Arguments of `tagnav pose`.
 #[derive(clap::Args, Debug)]
-pub struct Args {}
+pub struct Args {
+    /// Camera calibration (ROS camera_info or OpenCV YAML).
+    #[arg(long)]
+    pub camera: PathBuf,
+    /// Tag family (tag36h11, tagStandard41h12, ...).
+    #[arg(long, default_value = "tag36h11")]
+    pub family: String,
+    /// Tag size: edge of the black border square (m).
+    #[arg(long)]
+    pub size: f64,
+    /// Corner noise for the covariance (px per axis).
+    #[arg(long = "pixel-sigma", default_value_t = DEFAULT_PIXEL_SIGMA)]
+    pub pixel_sigma: f64,
+    /// Report poses in AprilTag 3's tag frame (x right, y down, z into the tag).
+    #[arg(long = "apriltag3-frame")]
+    pub apriltag3_frame: bool,
+    /// Images (PNG, JPEG, PGM).
+    #[arg(required = true)]
+    pub images: Vec<PathBuf>,
+}
+
+/// `[x, y, z]` and `[qx, qy, qz, qw]` of a pose.
+pub(crate) fn pose_json(p: &Se3) -> (serde_json::Value, serde_json::Value) {
+    let t = p.translation;
+    let q = p.rotation.quaternion;
+    (json!([t.x, t.y, t.z]), json!([q.i, q.j, q.k, q.w]))
+}
+
+/// Loads an image and checks it against the calibration.
+pub(crate) fn load_checked(
+    path: &Path,
+    camera: &CameraModel,
+    max_pixels: usize,
+) -> anyhow::Result<GrayImage> {
+    let img = load_gray(path, max_pixels)?;
+    if img.width() != camera.width as usize || img.height() != camera.height as usize {
+        anyhow::bail!(
+            "{}: image is {}x{} but the camera calibration is {}x{}",
+            path.display(),
+            img.width(),
+            img.height(),
+            camera.width,
+            camera.height
+        );
+    }
+    Ok(img)
+}
 
 /// Runs `tagnav pose`.
-pub fn run(_args: Args) -> anyhow::Result<ExitCode> {
-    anyhow::bail!("'tagnav pose' is not built yet")
+pub fn run(args: Args) -> anyhow::Result<ExitCode> {
+    let camera = tagnav_core::files::load_camera(&args.camera)?;
+    let family: TagFamilyKind = args
+        .family
+        .parse()
+        .with_context(|| format!("--family {}", args.family))?;
+    if !(args.size.is_finite() && args.size > 0.0) {
+        anyhow::bail!(
+            "--size must be a positive length in metres, got {}",
+            args.size
+        );
+    }
+    if !(args.pixel_sigma.is_finite() && args.pixel_sigma > 0.0) {
+        anyhow::bail!("--pixel-sigma must be positive, got {}", args.pixel_sigma);
+    }
+    let config = DetectorConfig {
+        families: vec![family],
+        ..DetectorConfig::default()
+    };
+    let max_pixels = config.max_pixels;
+    let mut detector = Detector::new(config)?;
+    let frame = if args.apriltag3_frame {
+        "apriltag3"
+    } else {
+        "tagnav"
+    };
+    let pose_of = |s: &TagPoseSolution| {
+        if args.apriltag3_frame {
+            s.camera_from_tag_apriltag3()
+        } else {
+            s.camera_from_tag
+        }
+    };
+    let stdout = std::io::stdout();
+    let mut out = stdout.lock();
+    let mut failed = 0usize;
+    for path in &args.images {
+        let file = path.display().to_string();
+        let result = load_checked(path, &camera, max_pixels).and_then(|img| {
+            detector
+                .detect(&img)
+                .with_context(|| format!("{file}: detection failed"))
+                .map(|d| (img, d))
+        });
+        let (img, detections) = match result {
+            Ok(v) => v,
+            Err(e) => {
+                failed += 1;
+                eprintln!("error: {e:#}");
+                writeln!(
+                    out,
+                    "{}",
+                    json!({"type": "error", "file": file, "error": format!("{e:#}")})
+                )?;
+                continue;
+            }
+        };
+        let mut n_poses = 0;
+        for d in &detections {
+            match estimate_tag_pose(d, args.size, &camera, args.pixel_sigma) {
+                Ok(tp) => {
+                    n_poses += 1;
+                    let (t, q) = pose_json(&pose_of(&tp.best));
+                    let alternative = tp.alternative.map(|a| {
+                        let (t, q) = pose_json(&pose_of(&a));
+                        json!({"translation": t, "quaternion": q, "reprojection_rms_px": a.reprojection_rms_px})
+                    });
+                    let diag: Vec<f64> = tp.covariance.diagonal().iter().copied().collect();
+                    writeln!(
+                        out,
+                        "{}",
+                        json!({
+                            "type": "pose", "file": file, "family": d.family.name(), "id": d.id,
+                            "hamming": d.hamming, "decision_margin": d.decision_margin,
+                            "frame": frame, "translation": t, "quaternion": q,
+                            "reprojection_rms_px": tp.best.reprojection_rms_px,
+                            "alternative": alternative, "covariance_diagonal": diag,
+                        })
+                    )?;
+                }
+                Err(e) => {
+                    eprintln!("warning: {file}: tag {} {}: no pose: {e}", d.family, d.id);
+                }
+            }
+        }
+        writeln!(
+            out,
+            "{}",
+            json!({"type": "image", "file": file, "width": img.width(), "height": img.height(),
+                   "n_detections": detections.len(), "n_poses": n_poses})
+        )?;
+    }
+    out.flush()?;
+    Ok(if failed > 0 {
+        ExitCode::FAILURE
+    } else {
+        ExitCode::SUCCESS
+    })
 }
