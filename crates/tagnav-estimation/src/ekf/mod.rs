@@ -25,6 +25,7 @@
 //!   plus a floor `Q_t = per_second * dt` in the body frame (`G` its rotation). As in the
 //!   book, the alpha part depends on the odometry rate (variance per interval grows with
 //!   the square of the interval's motion): tune the alphas for the rate you run.
+//!
 //! Update with a pose measurement `z` (`h(x) = x`, `H = I`):
 //! `e = z - x` with the yaw wrapped to `(-pi, pi]` (eq. 3.24), `S = P + R`,
 //! `K = P S^-1` (eq. 3.25), `x <- x + K e` (eq. 3.26), and instead of eq. 3.27 the Joseph
