@@ -199,6 +199,10 @@ impl Clusters {
             let t0 = &t[y * w..(y + 1) * w];
             let t1 = &t[(y + 1) * w..(y + 2) * w];
             let mut x = 1;
+            // Component pair of the previous pixel's down-right point (`NO_PAIR` if none):
+            // this pixel's down-left point has the same coordinates, and is the same point
+            // of the same cluster when the pair matches, so it is not stored twice.
+            let mut last_dr = NO_PAIR;
             while x < w - 1 {
                 // Skip 8 pixels at once where they and all their forward neighbours share
                 // one value (most of the image).
@@ -210,16 +214,19 @@ impl Clusters {
                         && a == load8(t1, x + 1)
                     {
                         x += 8;
+                        last_dr = NO_PAIR;
                         continue;
                     }
                     // No large component here: no point can start in these pixels.
                     if cur[x..x + 8].iter().all(|&l| l == NO_LABEL) {
                         x += 8;
+                        last_dr = NO_PAIR;
                         continue;
                     }
                 }
                 let end = (x + 8).min(w - 1);
                 for x in x..end {
+                    let prev_dr = std::mem::replace(&mut last_dr, NO_PAIR);
                     let l0 = cur[x];
                     if l0 == NO_LABEL {
                         continue;
@@ -257,7 +264,7 @@ impl Clusters {
                         );
                     }
                     let l = next[x - 1];
-                    if l != l0 && l != NO_LABEL && t1[x - 1] != v0 {
+                    if l != l0 && l != NO_LABEL && t1[x - 1] != v0 && pair(l0, l) != prev_dr {
                         self.push(
                             l0,
                             l,
@@ -271,6 +278,7 @@ impl Clusters {
                     }
                     let l = next[x + 1];
                     if l != l0 && l != NO_LABEL && t1[x + 1] != v0 {
+                        last_dr = pair(l0, l);
                         self.push(
                             l0,
                             l,
@@ -288,6 +296,19 @@ impl Clusters {
             std::mem::swap(&mut cur, &mut next);
         }
         self.labels = [cur, next];
+    }
+}
+
+/// No component pair.
+const NO_PAIR: u64 = u64::MAX;
+
+/// The unordered pair `{a, b}` as one key.
+#[inline]
+fn pair(a: u32, b: u32) -> u64 {
+    if a < b {
+        ((b as u64) << 32) | a as u64
+    } else {
+        ((a as u64) << 32) | b as u64
     }
 }
 
