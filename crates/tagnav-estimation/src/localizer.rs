@@ -21,20 +21,32 @@
 //! minimise  sum_ij rho_huber(|r_ij| / sigma_px)
 //! ```
 //!
-//! 1. Candidates: every tag's both ambiguity solutions give a planar pose
-//!    (`map_from_tag * (base_from_camera * camera_from_tag)^-1`, dropped to SE(2)); the one
-//!    with the lowest truncated cost over all tags (`sum_k min(chi2_k, threshold)`) starts
-//!    the solve. This settles the ambiguity: the wrong branch tilts the camera, which the
-//!    known mount forbids, and its corners reproject badly.
-//! 2. Levenberg-Marquardt with Huber weights (`k = huber_k * sigma_px` on each corner's
-//!    residual norm) and the analytic Jacobian
+//! 1. Seeds: for every tag alone, the yaws of its two IPPE solutions (dropped to the plane
+//!    through `map_from_tag * (base_from_camera * camera_from_tag)^-1`) each give, with the
+//!    camera centre solved linearly for that yaw, a start for a single-tag planar LM; its
+//!    local minima (best first, with covariances) are that tag's planar hypotheses. If none
+//!    fits, a 24-step yaw grid supplies the start. The wrong IPPE branch tilts the camera,
+//!    which the known mount forbids, so it usually lands in the right minimum.
+//! 2. Consensus: every hypothesis is scored by how many tags have a hypothesis within the
+//!    chi-square(3, 99.9 %) Mahalanobis gate of it, ties broken by the summed (capped)
+//!    distances and its own residual. The best starts the joint solve from the
+//!    information-weighted mean of the agreeing single-tag poses; if that rejects tags, up
+//!    to three more hypotheses with other agreement sets are tried and the one using most
+//!    tags (then lowest chi-square) wins.
+//! 3. Joint solve: Levenberg-Marquardt with Huber weights (`k = huber_k * sigma_px` on each
+//!    corner's residual norm) and the analytic Jacobian
 //!    `d r / d(x, y, yaw) = d pi/d p_c * R_cb * [-(c, -s, 0), -(s, c, 0), (p_b.y, -p_b.x, 0)]`.
-//! 3. Per-tag consistency: `chi2_k = sum_j |r_kj|^2 / sigma_px^2` (8 residuals); while the
-//!    worst tag exceeds `tag_chi2_threshold` (default: the 99.9 % point of chi-square with 8
-//!    dof) and more than one tag remains, it is rejected and the solve repeats.
+//!    Tags outside the solve are re-admitted when their innovation chi-square
+//!    `r^T (sigma^2 I + J P J^T)^-1 r` (8 residuals, `P` the pose covariance) is below
+//!    `tag_chi2_threshold` (default: chi-square 8 dof at 99.9 %); then, while the worst
+//!    active tag's `chi2_k = sum_j |r_kj|^2 / sigma_px^2` exceeds it and more than one tag
+//!    remains, that tag is rejected and the solve repeats.
 //! 4. Covariance `(J^T W J)^-1` with `W = w_ij / sigma_px^2` at the optimum, plus, for tags
 //!    with a surveyed `position_sigma`, the propagated map error
-//!    `sum_k S_k sigma_k^2 S_k^T`, `S_k = (J^T W J)^-1 J_k^T W_k (d r_k / d t_k)`.
+//!    `sum_k S_k sigma_k^2 S_k^T`, `S_k = (J^T W J)^-1 J_k^T W_k (d r_k / d t_k)`. A lone
+//!    tag whose planar fit has a second minimum of similar residual (the ambiguity survives
+//!    for a tag at camera height, where tilt does not break it) gets the moment-matched
+//!    covariance of both minima, weighted by `exp(-chi2 / 2)`.
 //!
 //! Detections whose (family, id) is not in the map are counted in `unknown_tags` and
 //! skipped; detections with non-finite corners or no per-tag pose are rejected.

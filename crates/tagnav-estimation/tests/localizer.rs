@@ -270,9 +270,26 @@ fn ambiguity_resolved_in_head_on_views() {
          ({distinct} of {trials} views with two distinct branches; of those, tagnav's yaw error \
          below the wrong branch's in {strict_tagnav})"
     );
-    // Goal 0.99; a lone head-on tag at camera height keeps a near-symmetric planar
-    // ambiguity (see the localizer docs), measured 0.983 here.
+    // Goal 0.99, measured 0.987. The misses are far (2.7-3.4 m), head-on lone tags whose
+    // yaw is barely observable (foreshortening is second order in the viewing angle): the
+    // pose found fits the noisy corners better than the truth does (chi-square 1-9 against
+    // 5-18 at the truth), so no solver can tell; its reported yaw deviation is too small
+    // there (non-quadratic cost). With a second tag the consensus settles it.
     assert!(rate_n >= 0.97, "tagnav rate {rate_n}");
+
+    // Two head-on tags per frame: the yaw error stays within three reported deviations.
+    let mut ok = 0;
+    for _ in 0..trials {
+        let s = scene(&mut rng, &cam, &robot, 2, (0.3, 4.0), (0.0, 10.0));
+        let m = localizer(s.map.clone(), LocalizerMethod::Tagnav)
+            .localize(0.0, &s.detections)
+            .unwrap();
+        let yaw_err = wrap_angle(m.map_from_base.theta - s.truth.theta).abs();
+        ok += usize::from(yaw_err <= 3.0 * m.covariance[(2, 2)].sqrt());
+    }
+    let rate2 = ok as f64 / trials as f64;
+    println!("two head-on tags: yaw error within 3 sigma in {rate2:.3}");
+    assert!(rate2 >= 0.99, "two-tag rate {rate2}");
 }
 
 fn four_tag_scene(seed: u64) -> Scene {
