@@ -81,19 +81,23 @@ impl Components {
         self.parent.extend(0..n as u32);
         self.size.clear();
         self.size.extend(self.runs.iter().map(|r| r.x1 - r.x0));
+        let runs = &self.runs[..];
+        let rs = &self.row_start[..];
+        let (parent, size) = (&mut self.parent[..], &mut self.size[..]);
         for y in 1..h {
-            let (a0, a1) = (self.row_start[y - 1] as usize, self.row_start[y] as usize);
-            let (b0, b1) = (a1, self.row_start[y + 1] as usize);
-            let mut i = a0;
-            for j in b0..b1 {
-                let r = self.runs[j];
+            let (a0, a1) = (rs[y - 1] as usize, rs[y] as usize);
+            let (b0, b1) = (a1, rs[y + 1] as usize);
+            let above = &runs[a0..a1];
+            let mut i = 0;
+            for (j, r) in runs[b0..b1].iter().enumerate() {
                 // Runs above ending left of r cannot touch r or any later run of this row.
-                while i < a1 && self.runs[i].x1 < r.x0 {
+                while i < above.len() && above[i].x1 < r.x0 {
                     i += 1;
                 }
-                let mut k = i;
-                while k < a1 && self.runs[k].x0 <= r.x1 {
-                    let q = self.runs[k];
+                for (k, q) in above[i..].iter().enumerate() {
+                    if q.x0 > r.x1 {
+                        break;
+                    }
                     if q.value == r.value {
                         let touch = if r.value == 0 {
                             q.x0 < r.x1 && r.x0 < q.x1
@@ -101,10 +105,9 @@ impl Components {
                             q.x1 >= r.x0
                         };
                         if touch {
-                            self.union(k as u32, j as u32);
+                            union(parent, size, (a0 + i + k) as u32, (b0 + j) as u32);
                         }
                     }
-                    k += 1;
                 }
             }
         }
@@ -124,34 +127,14 @@ impl Components {
 
     /// The representative of run `r`'s component.
     #[inline]
-    pub fn find(&mut self, mut r: u32) -> u32 {
-        while self.parent[r as usize] != r {
-            let g = self.parent[self.parent[r as usize] as usize];
-            self.parent[r as usize] = g;
-            r = g;
-        }
-        r
+    pub fn find(&mut self, r: u32) -> u32 {
+        find(&mut self.parent, r)
     }
 
     /// Pixel count of the component with representative `root`.
     #[inline]
     pub fn size_of_root(&self, root: u32) -> u32 {
         self.size[root as usize]
-    }
-
-    fn union(&mut self, a: u32, b: u32) {
-        let ra = self.find(a);
-        let rb = self.find(b);
-        if ra == rb {
-            return;
-        }
-        let (big, small) = if self.size[ra as usize] >= self.size[rb as usize] {
-            (ra, rb)
-        } else {
-            (rb, ra)
-        };
-        self.parent[small as usize] = big;
-        self.size[big as usize] += self.size[small as usize];
     }
 
     /// Numbers the components of at least `min_size` pixels densely (0, 1, ...) in order
@@ -194,6 +177,33 @@ impl Components {
         }
         labels[x..].fill(NO_LABEL);
     }
+}
+
+#[inline]
+fn find(parent: &mut [u32], mut r: u32) -> u32 {
+    while parent[r as usize] != r {
+        let g = parent[parent[r as usize] as usize];
+        parent[r as usize] = g;
+        r = g;
+    }
+    r
+}
+
+/// Joins the components of runs `a` and `b` (union by size).
+#[inline]
+fn union(parent: &mut [u32], size: &mut [u32], a: u32, b: u32) {
+    let ra = find(parent, a);
+    let rb = find(parent, b);
+    if ra == rb {
+        return;
+    }
+    let (big, small) = if size[ra as usize] >= size[rb as usize] {
+        (ra, rb)
+    } else {
+        (rb, ra)
+    };
+    parent[small as usize] = big;
+    size[big as usize] += size[small as usize];
 }
 
 #[cfg(test)]
