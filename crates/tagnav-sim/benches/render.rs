@@ -1,3 +1,86 @@
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
-//! Rendering benchmark (being written).
-fn main() {}
+//! Rendering speed: one 640x480 small-arena frame with motion blur (one thread and the
+//! rayon pool), and a whole 60 s small-arena circle at 30 Hz on one thread, timed once and
+//! printed with its real-time factor (wall clock and this thread's CPU time, since the
+//! machine may be shared).
+
+use criterion::{black_box, Criterion};
+use tagnav_core::{RobotConfig, Se2};
+use tagnav_sim::render::Renderer;
+use tagnav_sim::{driver_by_name, SimConfig, Simulator, World};
+
+/// CPU time of this thread (s), from /proc (Linux); `None` elsewhere.
+fn thread_cpu_seconds() -> Option<f64> {
+    let s = std::fs::read_to_string("/proc/thread-self/stat").ok()?;
+    let rest = &s[s.rfind(')')? + 2..];
+    let f: Vec<&str> = rest.split_whitespace().collect();
+    let utime: f64 = f.get(11)?.parse().ok()?;
+    let stime: f64 = f.get(12)?.parse().ok()?;
+    Some((utime + stime) / 100.0)
+}
+
+fn frame_benches(c: &mut Criterion) {
+    let world = World::builtin("small-arena").unwrap();
+    let camera = tagnav_core::CameraModel::d435_640x480();
+    let base_from_camera = RobotConfig::turtlebot2().base_from_camera;
+    // Mid-circle pose; the exposure sweeps 0.4 rad/s * 16 ms of yaw (about 4 px of streak).
+    let mid = Se2::new(1.0, 0.7, 0.0);
+    let poses = [-0.008, 0.0, 0.008].map(|dt| {
+        (Se2::new(mid.x + 0.2 * dt, mid.y, mid.theta + 0.67 * dt).to_se3()) * base_from_camera
+    });
+    for threads in [1usize, 0] {
+        let sensor = tagnav_sim::CameraSensor {
+            threads,
+            ..Default::default()
+        };
+        let mut r = Renderer::new(&world, world.tags(), camera, sensor, 1).unwrap();
+        let name = if threads == 1 {
+            "render_640x480_blur_1_thread"
+        } else {
+            "render_640x480_blur_rayon"
+        };
+        c.bench_function(name, |b| {
+            b.iter(|| black_box(r.render(&poses, 1.0, 0.016, 7).unwrap()));
+        });
+    }
+}
+
+fn circle_run(seconds: f64) {
+    let world = World::builtin("small-arena").unwrap();
+    let mut driver = driver_by_name("circle", &world, 1).unwrap();
+    let mut cfg = SimConfig::default();
+    cfg.sensor.threads = 1;
+    let mut sim = Simulator::new(world, cfg).unwrap();
+    let cpu0 = thread_cpu_seconds();
+    let t0 = std::time::Instant::now();
+    let mut frames = 0;
+    while sim.time() < seconds {
+        let cmd = driver.command(sim.time(), &sim.truth());
+        if sim.step(cmd).unwrap().frame.is_some() {
+            frames += 1;
+        }
+    }
+    let wall = t0.elapsed().as_secs_f64();
+    let cpu = match (cpu0, thread_cpu_seconds()) {
+        (Some(a), Some(b)) => format!(
+            ", thread CPU {:.2} s ({:.1}x real time)",
+            b - a,
+            seconds / (b - a)
+        ),
+        _ => String::new(),
+    };
+    println!(
+        "small-arena circle {seconds} s, rendered at 30 Hz on one thread: {frames} frames, wall {wall:.2} s ({:.2} ms/frame, {:.1}x real time){cpu}",
+        1e3 * wall / frames as f64,
+        seconds / wall
+    );
+}
+
+fn main() {
+    let mut c = Criterion::default().sample_size(20).configure_from_args();
+    frame_benches(&mut c);
+    c.final_summary();
+    // `cargo bench -- --test` (CI's smoke run) only checks that the run works.
+    let quick = std::env::args().any(|a| a == "--test");
+    circle_run(if quick { 1.0 } else { 60.0 });
+}

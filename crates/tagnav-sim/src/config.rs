@@ -215,7 +215,7 @@ impl Default for CameraSensor {
             read_noise: 1.5,
             shot_noise: 0.04,
             blur: true,
-            edge_supersampling: 4,
+            edge_supersampling: 3,
             threads: 0,
         }
     }

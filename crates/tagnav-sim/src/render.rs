@@ -55,6 +55,9 @@ const PANEL: f64 = 1.2;
 const SEAM: f64 = 0.006;
 /// Skirting board height (m).
 const SKIRTING: f64 = 0.05;
+/// The streak is computed once per this many pixels of a row (it varies slowly: rotation
+/// dominates, translation enters only through the depth).
+const MOTION_BLOCK: usize = 8;
 /// Entries of the noise table (a power of two).
 const NOISE_TABLE: usize = 1 << 16;
 /// Most faces one ray keeps hits of.
@@ -164,7 +167,8 @@ impl Texture {
 
 /// A tag prepared for rendering.
 struct RTag {
-    tag_from_map: Se3,
+    tag_from_map_r: Matrix3<f64>,
+    tag_from_map_t: Vector3<f64>,
     /// Plane normal (map) and a point on it.
     normal: Vector3<f64>,
     origin: Point3<f64>,
@@ -210,7 +214,7 @@ impl RTag {
     /// Map point -> cell coordinates (x right from the printed left edge, y down from the
     /// printed top edge).
     fn cell_coords(&self, p: &Point3<f64>) -> (f64, f64) {
-        let l = self.tag_from_map.transform_point(p);
+        let l = self.tag_from_map_r * p.coords + self.tag_from_map_t;
         ((l.x + self.half) / self.cell, (self.half - l.y) / self.cell)
     }
     /// Ray parameter of the hit with the tag plane (front side only).
@@ -297,7 +301,6 @@ pub struct Renderer {
     radiance: Vec<f32>,
     ids: Vec<u16>,
     depth: Vec<f32>,
-    out: Vec<f32>,
 }
 
 impl Renderer {
@@ -345,8 +348,10 @@ impl Renderer {
             let origin = Point3::from(t.map_from_tag.translation);
             let printed_corners = [(-half, -half), (half, -half), (half, half), (-half, half)]
                 .map(|(x, y)| t.map_from_tag.transform_point(&Point3::new(x, y, 0.0)));
+            let inv = t.map_from_tag.inverse();
             rtags.push(RTag {
-                tag_from_map: t.map_from_tag.inverse(),
+                tag_from_map_r: inv.rotation.matrix(),
+                tag_from_map_t: inv.translation,
                 normal,
                 origin,
                 half,
@@ -374,7 +379,6 @@ impl Renderer {
             radiance: vec![0.0; w * h],
             ids: vec![0; w * h],
             depth: vec![0.0; w * h],
-            out: vec![0.0; w * h],
         };
         // Bake the floor and every face: albedo times irradiance.
         let fw = ((hi.x - lo.x) / FLOOR_TEXEL).ceil() as usize;
@@ -745,10 +749,17 @@ impl Renderer {
             let fix = |(j, rr): (usize, &mut [f32])| {
                 for i in 0..w {
                     let id = ids_ref[j * w + i];
-                    let differs = (i > 0 && ids_ref[j * w + i - 1] != id)
-                        || (i + 1 < w && ids_ref[j * w + i + 1] != id)
-                        || (j > 0 && ids_ref[(j - 1) * w + i] != id)
-                        || (j + 1 < h && ids_ref[(j + 1) * w + i] != id);
+                    // A tag's outline against its own face is already blended by
+                    // its coverage; every other change of surface is supersampled.
+                    let other = |o: u16| {
+                        o != id
+                            && !(id >= 1000 && (2..1000).contains(&o))
+                            && !(o >= 1000 && (2..1000).contains(&id))
+                    };
+                    let differs = (i > 0 && other(ids_ref[j * w + i - 1]))
+                        || (i + 1 < w && other(ids_ref[j * w + i + 1]))
+                        || (j > 0 && other(ids_ref[(j - 1) * w + i]))
+                        || (j + 1 < h && other(ids_ref[(j + 1) * w + i]));
                     if !differs {
                         continue;
                     }
@@ -770,7 +781,7 @@ impl Renderer {
             }
         }
         // Pass 3: motion blur, noise, quantization.
-        let mut out = std::mem::take(&mut self.out);
+        let mut out = vec![0u8; w * h];
         let blur = self.sensor.blur;
         // Start and end camera from the mid camera: a mid-camera point t (x_n, y_n, 1)
         // moves to `r q + t` in the start / end camera.
@@ -789,52 +800,79 @@ impl Renderer {
             let this = &*self;
             let rad = &radiance;
             let dep = &depth;
-            let finish = |(j, ro): (usize, &mut [f32])| {
+            // A pixel's streak: its hit point seen from the start and end cameras.
+            let motion = |(i, j): (usize, usize)| -> Option<(f32, f32)> {
+                let k = j * w + i;
+                let n = this.normalized(i as f64 + 0.5, j as f64 + 0.5);
+                let t = if dep[k].is_finite() {
+                    dep[k].min(50.0)
+                } else {
+                    50.0
+                };
+                let q = Vector3::new(n.x as f32 * t, n.y as f32 * t, t);
+                let a = r0 * q + t0;
+                let b = r2 * q + t2;
+                // Pinhole streak (distortion changes it little).
+                (a.z > 1e-3 && b.z > 1e-3)
+                    .then(|| (fx * (b.x / b.z - a.x / a.z), fy * (b.y / b.z - a.y / a.z)))
+            };
+            let finish = |(j, ro): (usize, &mut [u8])| {
                 let mut rng =
                     tagnav_core::Rng::new(seed ^ (j as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15));
                 let offset = rng.below(NOISE_TABLE as u64) as usize;
-                let stride = 1 + 2 * rng.below(64) as usize;
                 let table = &this.noise;
+                let rad_row = &rad[j * w..(j + 1) * w];
+                let mut prefix = Vec::with_capacity(if moving { w + 1 } else { 0 });
+                if moving {
+                    let mut acc = 0.0f64;
+                    prefix.push(0.0);
+                    for &r in rad_row {
+                        acc += r as f64;
+                        prefix.push(acc);
+                    }
+                }
+                let mut streak: Option<(f32, f32)> = None;
                 for i in 0..w {
                     let k = j * w + i;
                     let mut val = rad[k] as f64;
                     if moving {
                         let (u, v) = (i as f64 + 0.5, j as f64 + 0.5);
-                        let n = this.normalized(u, v);
-                        let t = if dep[k].is_finite() {
-                            dep[k].min(50.0)
-                        } else {
-                            50.0
-                        };
-                        let q = Vector3::new(n.x as f32 * t, n.y as f32 * t, t);
-                        let a = r0 * q + t0;
-                        let b = r2 * q + t2;
-                        if a.z > 1e-3 && b.z > 1e-3 {
-                            // Streak in pixels (pinhole; distortion changes it little).
-                            let mx = fx * (b.x / b.z - a.x / a.z);
-                            let my = fy * (b.y / b.z - a.y / a.z);
+                        if i % MOTION_BLOCK == 0 {
+                            streak = motion(((i + MOTION_BLOCK / 2).min(w - 1), j));
+                        }
+                        if let Some((mx, my)) = streak {
                             let len = (mx * mx + my * my).sqrt();
                             if len > 0.3 && len < 200.0 {
-                                let taps = (len as usize + 2).max(2);
-                                let mut acc = 0.0;
-                                let inv = 1.0 / taps as f64;
-                                for s in 0..taps {
-                                    let f = (s as f64 + 0.5) * inv - 0.5;
-                                    acc += sample_bilinear(
-                                        rad,
-                                        w,
-                                        h,
-                                        u + f * mx as f64,
-                                        v + f * my as f64,
-                                    );
+                                if my.abs() < 0.5 {
+                                    // Nearly horizontal streak: exact box average of the
+                                    // row's piecewise-constant pixels via its prefix sums.
+                                    let half = 0.5 * mx.abs() as f64;
+                                    let (x0, x1) = (u - half, u + half);
+                                    val = (row_integral(&prefix, rad_row, x1)
+                                        - row_integral(&prefix, rad_row, x0))
+                                        / (x1 - x0);
+                                } else {
+                                    let taps = (len as usize + 2).max(2);
+                                    let mut acc = 0.0;
+                                    let inv = 1.0 / taps as f64;
+                                    for s in 0..taps {
+                                        let f = (s as f64 + 0.5) * inv - 0.5;
+                                        acc += sample_bilinear(
+                                            rad,
+                                            w,
+                                            h,
+                                            u + f * mx as f64,
+                                            v + f * my as f64,
+                                        );
+                                    }
+                                    val = acc * inv;
                                 }
-                                val = acc * inv;
                             }
                         }
                     }
                     let sigma = (read * read + shot * val.max(0.0)).sqrt();
-                    val += sigma * table[(offset + i * stride) & (NOISE_TABLE - 1)] as f64;
-                    ro[i] = (val.clamp(0.0, 255.0) + 0.5) as u32 as f32;
+                    val += sigma * table[(offset + i) & (NOISE_TABLE - 1)] as f64;
+                    ro[i] = (val.clamp(0.0, 255.0) + 0.5) as u8;
                 }
             };
             if threads == 1 {
@@ -843,14 +881,27 @@ impl Renderer {
                 out.par_chunks_mut(w).enumerate().for_each(finish);
             }
         }
-        let data: Vec<u8> = out.iter().map(|&v| v as u8).collect();
-        let mean = data.iter().map(|&v| v as u64).sum::<u64>() as f64 / data.len() as f64;
+        let mean = out.iter().map(|&v| v as u64).sum::<u64>() as f64 / out.len() as f64;
         self.radiance = radiance;
         self.ids = ids;
         self.depth = depth;
-        self.out = out;
-        Ok((GrayImage::from_vec(w, h, data)?, mean))
+        Ok((GrayImage::from_vec(w, h, out)?, mean))
     }
+}
+
+/// Integral from 0 to `x` of a row whose pixel `i` is constant `row[i]` over `[i, i+1)`
+/// (`prefix[i]` = sum of the first `i` pixels); the row is extended by its end pixels.
+#[inline]
+fn row_integral(prefix: &[f64], row: &[f32], x: f64) -> f64 {
+    let w = row.len();
+    if x <= 0.0 {
+        return x * row[0] as f64;
+    }
+    let i = x as usize;
+    if i >= w {
+        return prefix[w] + (x - w as f64) * row[w - 1] as f64;
+    }
+    prefix[i] + (x - i as f64) * row[i] as f64
 }
 
 /// Bilinear sample of a row-major `f32` buffer at continuous pixel coordinates (centres at
