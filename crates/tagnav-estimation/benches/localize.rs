@@ -2,6 +2,11 @@
 //! Per-tag pose and 9-tag robot pose timings (goals: < 20 us per tag, < 150 us per 9-tag
 //! frame). Synthetic, seeded: 14 cm tags at 0.5-3 m, viewing angles up to 60 degrees,
 //! 0.5 px corner noise, the D435 camera of the thesis on a TurtleBot 2.
+//!
+//! Measured 2026-12-12 on the shared 2-core CI box under load average ~15 (wall time per
+//! iteration, and in brackets wall time x the CPU share `perf stat` reported, i.e. roughly
+//! the CPU time): one tag 41 us (~12 us), 9-tag frame tagnav 358 us (~107 us), thesis
+//! 411 us (~113 us). Re-measure on an idle machine before quoting absolute figures.
 
 use criterion::{black_box, criterion_group, criterion_main, Criterion};
 use nalgebra::{Matrix3, Point2, Vector3};
