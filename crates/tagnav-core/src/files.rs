@@ -39,7 +39,7 @@
 //! before parsing, keeping line numbers. Both forms put pixel `(0,0)` at the centre of the
 //! top-left pixel; tagnav puts it at the pixel's corner, so **0.5 is added to `cx` and `cy`**.
 //! The camera matrix must have zero skew and last row `0 0 1`; 4, 5 or more distortion
-//! coefficients are accepted (k1 k2 p1 p2 [k3], higher OpenCV terms must be zero).
+//! coefficients are accepted (k1 k2 p1 p2, optionally k3; higher OpenCV terms must be zero).
 //!
 //! ## Tag map
 //! ```yaml
