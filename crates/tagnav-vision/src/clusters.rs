@@ -198,6 +198,8 @@ impl Clusters {
             comps.label_row(y + 1, &mut next);
             let t0 = &t[y * w..(y + 1) * w];
             let t1 = &t[(y + 1) * w..(y + 2) * w];
+            // Slices of exactly `w` entries let the compiler drop the bounds checks below.
+            let (cu, ne) = (&cur[..w], &next[..w]);
             let mut x = 1;
             // Component pair of the previous pixel's down-right point (`NO_PAIR` if none):
             // this pixel's down-left point has the same coordinates, and is the same point
@@ -218,7 +220,7 @@ impl Clusters {
                         continue;
                     }
                     // No large component here: no point can start in these pixels.
-                    if cur[x..x + 8].iter().all(|&l| l == NO_LABEL) {
+                    if cu[x..x + 8].iter().all(|&l| l == NO_LABEL) {
                         x += 8;
                         last_dr = NO_PAIR;
                         continue;
@@ -227,7 +229,7 @@ impl Clusters {
                 let end = (x + 8).min(w - 1);
                 for x in x..end {
                     let prev_dr = std::mem::replace(&mut last_dr, NO_PAIR);
-                    let l0 = cur[x];
+                    let l0 = cu[x];
                     if l0 == NO_LABEL {
                         continue;
                     }
@@ -237,7 +239,7 @@ impl Clusters {
                     // 4-neighbours in different large components have opposite colours
                     // (same-colour 4-neighbours are always joined); diagonal ones may be two
                     // black components and need the colour test.
-                    let l = cur[x + 1];
+                    let l = cu[x + 1];
                     if l != l0 && l != NO_LABEL {
                         self.push(
                             l0,
@@ -250,7 +252,7 @@ impl Clusters {
                             },
                         );
                     }
-                    let l = next[x];
+                    let l = ne[x];
                     if l != l0 && l != NO_LABEL {
                         self.push(
                             l0,
@@ -263,7 +265,7 @@ impl Clusters {
                             },
                         );
                     }
-                    let l = next[x - 1];
+                    let l = ne[x - 1];
                     if l != l0 && l != NO_LABEL && t1[x - 1] != v0 && pair(l0, l) != prev_dr {
                         self.push(
                             l0,
@@ -276,7 +278,7 @@ impl Clusters {
                             },
                         );
                     }
-                    let l = next[x + 1];
+                    let l = ne[x + 1];
                     if l != l0 && l != NO_LABEL && t1[x + 1] != v0 {
                         last_dr = pair(l0, l);
                         self.push(
