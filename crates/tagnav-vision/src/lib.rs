@@ -427,6 +427,9 @@ mod tests {
         check(TagFamilyKind::TagStandard41h12, 123, 20.0, 2.0);
         check(TagFamilyKind::Tag16h5, 3, -70.0, 1.0);
         check(TagFamilyKind::Tag25h9, 30, 200.0, 2.0);
+        check(TagFamilyKind::Tag36h10, 2000, 5.0, 2.0);
+        check(TagFamilyKind::TagCircle21h7, 37, -20.0, 1.0);
+        check(TagFamilyKind::TagStandard52h13, 48000, 95.0, 1.0);
     }
 
     #[test]
