@@ -46,7 +46,10 @@
 //!    `sum_k S_k sigma_k^2 S_k^T`, `S_k = (J^T W J)^-1 J_k^T W_k (d r_k / d t_k)`. A lone
 //!    tag whose planar fit has a second minimum of similar residual (the ambiguity survives
 //!    for a tag at camera height, where tilt does not break it) gets the moment-matched
-//!    covariance of both minima, weighted by `exp(-chi2 / 2)`.
+//!    covariance of both minima, weighted by `exp(-chi2 / 2)`. A lone tag's covariance is
+//!    also scaled up where the cost, probed at `yaw +- 2 sigma`, rises less than the
+//!    quadratic model says, and gets the second-order radial term `3/4 d^2 sigma_yaw^4` of
+//!    the arc of poses about the tag (see `banana_corrected`).
 //!
 //! Detections whose (family, id) is not in the map are counted in `unknown_tags` and
 //! skipped; detections with non-finite corners or no per-tag pose are rejected.
@@ -289,6 +292,38 @@ fn mixture_covariance(
     total / wsum
 }
 
+/// Second-order term of a lone tag's uncertainty: the poses that fit are spread along an
+/// arc about the tag (turning by `beta` about it at distance `d` moves the robot by
+/// `d beta` sideways and `d beta^2 / 2` toward the tag), which the linearized covariance
+/// misses. With `beta ~ N(0, sigma_yaw^2)` the radial second moment `3/4 d^2 sigma_yaw^4`
+/// is added along the tag-to-robot direction.
+fn banana_corrected(pose: &Se2, cov: &Matrix3<f64>, o: &TagObs) -> Matrix3<f64> {
+    let centre = o
+        .corners_map
+        .iter()
+        .fold(Vector3::zeros(), |a, p| a + p.coords / 4.0);
+    let dx = pose.x - centre.x;
+    let dy = pose.y - centre.y;
+    let d2 = dx * dx + dy * dy;
+    if d2 <= 0.0 {
+        return *cov;
+    }
+    let d = d2.sqrt();
+    let u = nalgebra::Vector2::new(dx / d, dy / d);
+    let var_yaw = cov[(2, 2)];
+    let extra = 0.75 * d2 * var_yaw * var_yaw;
+    let mut out = *cov;
+    for i in 0..2 {
+        for j in 0..2 {
+            out[(i, j)] += extra * u[i] * u[j];
+        }
+    }
+    out
+}
+
+/// Largest covariance inflation of the yaw-profile probe of lone tags.
+const PROFILE_MAX_INFLATION: f64 = 100.0;
+
 /// Other minima more than this much chi-square above the best carry no weight.
 const MODE_CHI2_GAP: f64 = 16.0;
 
@@ -518,6 +553,8 @@ impl Localizer {
         let mut cov = self.covariance(obs, &active, &fit)?;
         let lone: Vec<usize> = (0..obs.len()).filter(|k| active[*k]).collect();
         if let [k] = lone[..] {
+            cov = self.profile_inflated(&fit.pose, &cov, &obs[k]);
+            cov = banana_corrected(&fit.pose, &cov, &obs[k]);
             cov = mixture_covariance(
                 &fit.pose,
                 &cov,
@@ -595,6 +632,30 @@ impl Localizer {
             }
         }
         last.map(|f| (f, active))
+    }
+
+    /// A lone tag's yaw can be far less curved than its Gauss-Newton information says (head-on
+    /// and far, foreshortening is second order in the yaw). Probe the cost at `yaw +- 2 sigma`
+    /// (translation re-solved for each yaw): where it rises by less than the quadratic
+    /// model's 4, the covariance is scaled by `4 / rise`.
+    fn profile_inflated(&self, pose: &Se2, cov: &Matrix3<f64>, o: &TagObs) -> Matrix3<f64> {
+        let sigma = self.config.pixel_sigma;
+        let sd = cov[(2, 2)].sqrt();
+        let Some(base) = self.pose_given_yaw(o, pose.theta) else {
+            return *cov;
+        };
+        let c0 = self.tag_chi2(&base, o, sigma);
+        let mut rise = f64::INFINITY;
+        for d in [2.0 * sd, -2.0 * sd] {
+            if let Some(p) = self.pose_given_yaw(o, pose.theta + d) {
+                rise = rise.min(self.tag_chi2(&p, o, sigma) - c0);
+            }
+        }
+        if rise.is_finite() && rise < 4.0 {
+            cov * (4.0 / rise.max(4.0 / PROFILE_MAX_INFLATION))
+        } else {
+            *cov
+        }
     }
 
     /// The planar poses tag `k` alone gives (its local minima, best first): from the yaws

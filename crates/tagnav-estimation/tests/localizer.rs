@@ -199,7 +199,9 @@ fn tagnav_beats_thesis_and_covariance_is_consistent() {
     let (mpt, mpn) = (median(&mut pos_t), median(&mut pos_n));
     let (myt, myn) = (median(&mut yaw_t), median(&mut yaw_n));
     let nees = nees_sum / nees_n as f64;
-    // 95 % band of the mean of n chi-square(3) draws: 3 +- 1.96 sqrt(6 / n).
+    // 95 % band of the mean of n chi-square(3) draws: 3 +- 1.96 sqrt(6 / n). Frames of 2+
+    // tags sit near 3 for any seed; lone far tags have heavy tails (a curved, sometimes
+    // two-mode uncertainty), so other seeds give means of 2.9-3.45.
     let half = 1.96 * (6.0 / nees_n as f64).sqrt();
     println!(
         "frames with >=2 tags: {}; median position error thesis {:.4} m, tagnav {:.4} m (ratio {:.3}); \
@@ -270,12 +272,10 @@ fn ambiguity_resolved_in_head_on_views() {
          ({distinct} of {trials} views with two distinct branches; of those, tagnav's yaw error \
          below the wrong branch's in {strict_tagnav})"
     );
-    // Goal 0.99, measured 0.987. The misses are far (2.7-3.4 m), head-on lone tags whose
-    // yaw is barely observable (foreshortening is second order in the viewing angle): the
-    // pose found fits the noisy corners better than the truth does (chi-square 1-9 against
-    // 5-18 at the truth), so no solver can tell; its reported yaw deviation is too small
-    // there (non-quadratic cost). With a second tag the consensus settles it.
-    assert!(rate_n >= 0.97, "tagnav rate {rate_n}");
+    // Measured 0.996. The remaining misses are far (2.7-3.4 m), head-on lone tags whose yaw is
+    // barely observable (foreshortening is second order in the viewing angle): the pose found
+    // fits the noisy corners better than the truth does, so no solver can tell.
+    assert!(rate_n >= 0.99, "tagnav rate {rate_n}");
 
     // Two head-on tags per frame: the yaw error stays within three reported deviations.
     let mut ok = 0;
