@@ -359,7 +359,10 @@ fn perspective_up_to_70_degrees() {
             let (tx, ty) = match axis {
                 0 => (t, 0.0),
                 1 => (0.0, t),
-                _ => (t * 0.7071, t * 0.7071), // about a diagonal: the tag normal is ~deg off axis
+                _ => (
+                    t * std::f64::consts::FRAC_1_SQRT_2,
+                    t * std::f64::consts::FRAC_1_SQRT_2,
+                ), // about a diagonal: the tag normal is ~deg off axis
             };
             let roll = rng.range(-3.1, 3.1);
             let id = (k * 3 + axis) as u32;
