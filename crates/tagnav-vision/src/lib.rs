@@ -18,6 +18,24 @@
 //! Corners come in the tag's own order (bottom-left, bottom-right, top-right, top-left),
 //! with `(0,0)` the top-left corner of the top-left pixel; the homography maps tag
 //! coordinates `(-1,-1), (1,-1), (1,1), (-1,1)` (y up) to those corners.
+//!
+//! ## Where tagnav departs from libapriltag 3.3.0
+//! * Quads below one pixel per cell are not decoded ([`decode::MIN_PIXELS_PER_CELL`]):
+//!   the reference reports noise there (its tag16h5/tagCircle21h7 false positives).
+//! * Decode lookup uses a pigeonhole chunk index (2.3 MB for tagStandard52h13 at
+//!   `max_hamming` 2, built in milliseconds) instead of a table of every word within the
+//!   distance (6 GB, 20 s).
+//! * A boundary point reached by both diagonals of a 2x2 block is stored once (the quad
+//!   fit deduplicates it anyway).
+//! * Images whose decimated side exceeds [`clusters::MAX_SIDE`] are refused with an error.
+//!
+//! ## Threads and memory
+//! With `threads > 1` a rayon pool owned by the detector runs the threshold rows, the
+//! cluster scan (in row bands, merged in order), the quad fits and the refine/decode of
+//! each quad in parallel; the result is identical to one thread. Union-find stays
+//! sequential. Every buffer lives in the [`Detector`] and is reused: after the first
+//! frames a 1280x720 frame at decimate 2 allocates nothing that outlives the call
+//! (about 2.5 MB of buffers, measured by `tests/memory.rs`).
 
 // Index loops read like the equations in the module docs; stage functions take the
 // image planes and their sizes explicitly.
