@@ -340,7 +340,7 @@ mod tests {
             })
             .collect();
         let mut comps = Components::default();
-        comps.build(&t, w, h);
+        comps.build(&t, w, h, None);
         let mut cl = Clusters::default();
         cl.build(&t, w, h, &mut comps, None);
         assert_eq!(cl.len(), 1);

@@ -37,14 +37,54 @@ pub struct Components {
     /// Dense label of each run's component (after [`Components::assign_labels`]).
     run_label: Vec<u32>,
     root_label: Vec<u32>,
+    /// Extra row bands for the parallel build.
+    bands: Vec<Components>,
 }
 
 impl Components {
-    /// Finds the components of `t` (`w` x `h`, values 0 / 127 / 255).
-    pub fn build(&mut self, t: &[u8], w: usize, h: usize) {
+    /// Finds the components of `t` (`w` x `h`, values 0 / 127 / 255). With a pool, row
+    /// bands find their runs and join them in parallel; the bands are then concatenated
+    /// and the row pairs across band borders joined (same components as one thread).
+    pub fn build(&mut self, t: &[u8], w: usize, h: usize, pool: Option<&rayon::ThreadPool>) {
+        let nb = pool.map_or(1, |p| p.current_num_threads().min(h / 64).max(1));
+        let Some(pool) = pool.filter(|_| nb > 1) else {
+            self.build_rows(t, w, 0, h);
+            return;
+        };
+        let split = |k: usize| h * k / nb;
+        let mut bands = std::mem::take(&mut self.bands);
+        bands.resize_with(nb - 1, Components::default);
+        pool.install(|| {
+            use rayon::prelude::*;
+            rayon::join(
+                || self.build_rows(t, w, 0, split(1)),
+                || {
+                    bands
+                        .par_iter_mut()
+                        .enumerate()
+                        .for_each(|(k, b)| b.build_rows(t, w, split(k + 1), split(k + 2)))
+                },
+            )
+        });
+        for b in &bands {
+            let off = self.runs.len() as u32;
+            self.runs.extend_from_slice(&b.runs);
+            self.row_start.pop();
+            self.row_start.extend(b.row_start.iter().map(|&r| r + off));
+            self.parent.extend(b.parent.iter().map(|&p| p + off));
+            self.size.extend_from_slice(&b.size);
+        }
+        for k in 1..nb {
+            self.union_rows(split(k));
+        }
+        self.bands = bands;
+    }
+
+    /// Runs and components of rows `y0..y1` alone (row indices from 0).
+    fn build_rows(&mut self, t: &[u8], w: usize, y0: usize, y1: usize) {
         self.runs.clear();
         self.row_start.clear();
-        for y in 0..h {
+        for y in y0..y1 {
             self.row_start.push(self.runs.len() as u32);
             let row = &t[y * w..(y + 1) * w];
             // Run ends are where a pixel differs from its right neighbour: found eight at a
@@ -81,32 +121,37 @@ impl Components {
         self.parent.extend(0..n as u32);
         self.size.clear();
         self.size.extend(self.runs.iter().map(|r| r.x1 - r.x0));
+        for y in 1..y1 - y0 {
+            self.union_rows(y);
+        }
+    }
+
+    /// Joins the touching same-colour runs of rows `y - 1` and `y`.
+    fn union_rows(&mut self, y: usize) {
         let runs = &self.runs[..];
         let rs = &self.row_start[..];
         let (parent, size) = (&mut self.parent[..], &mut self.size[..]);
-        for y in 1..h {
-            let (a0, a1) = (rs[y - 1] as usize, rs[y] as usize);
-            let (b0, b1) = (a1, rs[y + 1] as usize);
-            let above = &runs[a0..a1];
-            let mut i = 0;
-            for (j, r) in runs[b0..b1].iter().enumerate() {
-                // Runs above ending left of r cannot touch r or any later run of this row.
-                while i < above.len() && above[i].x1 < r.x0 {
-                    i += 1;
+        let (a0, a1) = (rs[y - 1] as usize, rs[y] as usize);
+        let (b0, b1) = (a1, rs[y + 1] as usize);
+        let above = &runs[a0..a1];
+        let mut i = 0;
+        for (j, r) in runs[b0..b1].iter().enumerate() {
+            // Runs above ending left of r cannot touch r or any later run of this row.
+            while i < above.len() && above[i].x1 < r.x0 {
+                i += 1;
+            }
+            for (k, q) in above[i..].iter().enumerate() {
+                if q.x0 > r.x1 {
+                    break;
                 }
-                for (k, q) in above[i..].iter().enumerate() {
-                    if q.x0 > r.x1 {
-                        break;
-                    }
-                    if q.value == r.value {
-                        let touch = if r.value == 0 {
-                            q.x0 < r.x1 && r.x0 < q.x1
-                        } else {
-                            q.x1 >= r.x0
-                        };
-                        if touch {
-                            union(parent, size, (a0 + i + k) as u32, (b0 + j) as u32);
-                        }
+                if q.value == r.value {
+                    let touch = if r.value == 0 {
+                        q.x0 < r.x1 && r.x0 < q.x1
+                    } else {
+                        q.x1 >= r.x0
+                    };
+                    if touch {
+                        union(parent, size, (a0 + i + k) as u32, (b0 + j) as u32);
                     }
                 }
             }
@@ -212,13 +257,40 @@ mod tests {
 
     fn label_image(t: &[u8], w: usize, h: usize) -> Vec<u32> {
         let mut c = Components::default();
-        c.build(t, w, h);
+        c.build(t, w, h, None);
         c.assign_labels(1);
         let mut out = vec![0; w * h];
         for y in 0..h {
             c.label_row(y, &mut out[y * w..(y + 1) * w]);
         }
         out
+    }
+
+    #[test]
+    fn parallel_bands_give_the_same_components() {
+        let mut rng = tagnav_core::Rng::new(11);
+        let (w, h) = (97, 301);
+        // Blobs: coarse random cells with some unknown pixels.
+        let cells: Vec<u8> = (0..400)
+            .map(|_| [0u8, 255, 255, 0, 127][(rng.next_u64() % 5) as usize])
+            .collect();
+        let t: Vec<u8> = (0..w * h)
+            .map(|i| cells[((i % w) / 5) % 20 + 20 * (((i / w) / 7) % 20)])
+            .collect();
+        let one = label_image(&t, w, h);
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(3)
+            .build()
+            .unwrap();
+        let mut c = Components::default();
+        c.build(&t, w, h, Some(&pool));
+        c.assign_labels(1);
+        let mut par = vec![0; w * h];
+        for y in 0..h {
+            c.label_row(y, &mut par[y * w..(y + 1) * w]);
+        }
+        // Dense labels are numbered by first appearance, so equal partitions mean equal labels.
+        assert_eq!(one, par);
     }
 
     #[test]

@@ -201,7 +201,7 @@ impl Detector {
             &mut b.thresh,
         );
         // 4. Connected components.
-        b.comps.build(&b.thresh, dw, dh);
+        b.comps.build(&b.thresh, dw, dh, pool);
         // 5. Gradient clusters.
         b.clusters.build(&b.thresh, dw, dh, &mut b.comps, pool);
         // 6. Quads.
