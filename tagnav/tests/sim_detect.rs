@@ -1,0 +1,124 @@
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+//! The simulator's rendered frames against the real detector: in small-arena frames of the
+//! circle drive, every tag wholly in view within 2 m is decoded, with corners within 0.5 px
+//! of the camera model's projection of the frame's true pose.
+//!
+//! `cargo test --release -p tagnav --test sim_detect -- --ignored --nocapture` also runs a
+//! 60 s circle through render + detect on one thread and prints the rate (a measurement,
+//! not an assertion).
+
+use tagnav_core::{Detection, TagFamilyKind};
+use tagnav_sim::{driver_by_name, SimConfig, Simulator, World};
+use tagnav_vision::{Detector, DetectorConfig};
+
+/// Largest tag distance (m) at which every tag must be decoded.
+const MAX_RANGE: f64 = 2.0;
+/// Largest corner error (px) against the projected truth.
+const MAX_CORNER_ERROR_PX: f64 = 0.5;
+
+fn detector(threads: usize) -> Detector {
+    Detector::new(DetectorConfig {
+        families: vec![TagFamilyKind::Tag36h11],
+        threads,
+        ..DetectorConfig::default()
+    })
+    .unwrap()
+}
+
+#[test]
+fn detector_decodes_every_tag_in_view_with_corners_at_the_projected_truth() {
+    let world = World::builtin("small-arena").unwrap();
+    let mut driver = driver_by_name("circle", &world, 1).unwrap();
+    // One frame every 0.3 s (every 9th of the 30 Hz stream) to keep the test fast.
+    let cfg = SimConfig {
+        camera_hz: 10.0 / 3.0,
+        ..SimConfig::default()
+    };
+    let mut sim = Simulator::new(world, cfg).unwrap();
+    let mut det = detector(1);
+    let camera = *sim.camera_model();
+    let base_from_camera = sim.robot().config.base_from_camera;
+    let (mut frames, mut expected, mut worst) = (0usize, 0usize, 0.0f64);
+    // One full circle (9.4 s).
+    while sim.time() < 9.5 {
+        let c = driver.command(sim.time(), &sim.truth());
+        let tick = sim.step(c).unwrap();
+        let Some(frame) = tick.frame else { continue };
+        frames += 1;
+        let image = frame.image.as_ref().unwrap();
+        let found: Vec<Detection> = det.detect(image).unwrap();
+        let map_from_camera = frame.truth.to_se3() * base_from_camera;
+        for tag in sim.true_tags() {
+            let dist = (tag.map_from_tag.translation - map_from_camera.translation).norm();
+            let Some(truth) =
+                tagnav_sim::geometric::visible_corners(sim.world(), tag, &camera, &map_from_camera)
+            else {
+                continue;
+            };
+            if dist > MAX_RANGE {
+                continue;
+            }
+            expected += 1;
+            let d = found.iter().find(|d| d.id == tag.id).unwrap_or_else(|| {
+                panic!(
+                    "t = {:.2}: tag {} at {dist:.2} m not decoded",
+                    frame.stamp, tag.id
+                )
+            });
+            for (k, t) in truth.iter().enumerate() {
+                let e = (d.corners[k] - t).norm();
+                worst = worst.max(e);
+                assert!(
+                    e < MAX_CORNER_ERROR_PX,
+                    "t = {:.2}: tag {} corner {k} off by {e:.3} px",
+                    frame.stamp,
+                    tag.id
+                );
+            }
+        }
+        // Nothing decoded that is not there.
+        for d in &found {
+            assert!(
+                sim.true_tags().iter().any(|t| t.id == d.id),
+                "spurious id {}",
+                d.id
+            );
+        }
+    }
+    assert!(
+        expected >= 25,
+        "only {expected} tags in view in {frames} frames"
+    );
+    println!("{frames} frames, {expected} tags in view decoded; worst corner error {worst:.3} px");
+}
+
+#[test]
+#[ignore = "measurement: run with --release --ignored --nocapture"]
+fn rate_of_a_60_s_circle_through_render_and_detect_on_one_thread() {
+    let world = World::builtin("small-arena").unwrap();
+    let mut driver = driver_by_name("circle", &world, 1).unwrap();
+    let mut cfg = SimConfig::default();
+    cfg.sensor.threads = 1;
+    let mut sim = Simulator::new(world, cfg).unwrap();
+    let mut det = detector(1);
+    let (mut render, mut detect, mut n, mut decoded) = (0.0, 0.0, 0usize, 0usize);
+    while sim.time() < 60.0 {
+        let c = driver.command(sim.time(), &sim.truth());
+        let t0 = std::time::Instant::now();
+        let tick = sim.step(c).unwrap();
+        render += t0.elapsed().as_secs_f64();
+        if let Some(f) = tick.frame {
+            let t1 = std::time::Instant::now();
+            decoded += det.detect(f.image.as_ref().unwrap()).unwrap().len();
+            detect += t1.elapsed().as_secs_f64();
+            n += 1;
+        }
+    }
+    println!(
+        "60 s circle: {n} frames, sim+render {render:.2} s ({:.2} ms/frame), detect {detect:.2} s ({:.2} ms/frame), {:.2}x real time, {:.2} tags/frame",
+        1e3 * render / n as f64,
+        1e3 * detect / n as f64,
+        60.0 / (render + detect),
+        decoded as f64 / n as f64
+    );
+}
