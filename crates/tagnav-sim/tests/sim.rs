@@ -435,3 +435,28 @@ fn rendered_tag_edges_sit_where_the_camera_model_projects_them() {
         assert!(img.get(p.x as usize, p.y as usize).unwrap() < 60);
     }
 }
+
+#[test]
+fn large_arena_tour_sees_tags_only_now_and_then() {
+    let world = World::builtin("large-arena").unwrap();
+    let mut driver = driver_by_name("tour", &world, 1).unwrap();
+    let mut sim = Simulator::new(world, quiet_config(6)).unwrap();
+    let (mut frames, mut with_tags) = (0, 0);
+    while !driver.done() && sim.time() < 300.0 {
+        let c = driver.command(sim.time(), &sim.truth());
+        let t = sim.step(c).unwrap();
+        assert!(!t.collided, "collided at {:?}", t.truth);
+        if let Some(f) = t.frame {
+            frames += 1;
+            with_tags += usize::from(!f.detections.unwrap().is_empty());
+        }
+    }
+    assert!(driver.done(), "tour not finished after {} s", sim.time());
+    let share = with_tags as f64 / frames as f64;
+    println!(
+        "tour {:.1} s, tags in {:.0} % of frames",
+        sim.time(),
+        100.0 * share
+    );
+    assert!((0.05..0.8).contains(&share), "{share}");
+}
