@@ -100,8 +100,8 @@ fn run(frames: usize) {
         drop(dets);
         let live = LIVE.load(Ordering::Relaxed) - before;
         if i == WARMUP_FRAMES {
+            // no printing inside the loop: the test harness's output capture allocates
             steady = Some((live, peak));
-            println!("after {} frames: detector holds {live} bytes of buffers, peak during detect {peak} bytes", i + 1);
         } else if let Some((s_live, s_peak)) = steady {
             assert_eq!(
                 live, s_live,
