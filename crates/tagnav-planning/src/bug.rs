@@ -16,7 +16,7 @@
 //! without a leave point flip side too, so no run circles for ever.
 
 use crate::boundary::{stopping_speed, Side, WallFollower};
-use crate::shape::{bearing, goal_in_base, pose_is_finite, scan_points, Shape};
+use crate::shape::{bearing, goal_in_base, pose_is_finite, PoseHistory, Shape};
 use crate::{Planner, PlanningError};
 use nalgebra::Point2;
 use tagnav_core::{Belief, Footprint, LaserScan, MotionLimits, VelocityCommand};
@@ -168,6 +168,7 @@ struct Bug {
     strict: bool,
     history: std::collections::VecDeque<(f64, Point2<f64>)>,
     goal: Option<Point2<f64>>,
+    poses: PoseHistory,
 }
 
 /// Radius around a hit point counted as "back at the hit point" (m).
@@ -190,6 +191,7 @@ impl Bug {
             strict: false,
             history: std::collections::VecDeque::new(),
             goal: None,
+            poses: PoseHistory::default(),
         })
     }
 
@@ -202,6 +204,7 @@ impl Bug {
         self.strict = false;
         self.history.clear();
         self.goal = None;
+        self.poses.clear();
     }
 
     fn follower(&self, side: Side) -> WallFollower {
@@ -264,7 +267,8 @@ impl Bug {
         let start = *self.start.get_or_insert(pos);
         let step = self.last_pos.map_or(0.0, |p| (pos - p).norm());
         self.last_pos = Some(pos);
-        let points = scan_points(scan);
+        self.poses.push(belief.stamp, pose);
+        let (points, _) = self.poses.scan_points_now(scan, &pose);
         let g = goal_in_base(&pose, goal);
         let goal_distance = g.coords.norm();
         if goal_distance < self.config.goal_tolerance {

@@ -27,7 +27,7 @@
 
 use crate::boundary::{Side, WallFollower};
 use crate::grid::OccupancyGrid;
-use crate::shape::{bearing, goal_in_base, pose_is_finite, scan_points, Shape};
+use crate::shape::{bearing, goal_in_base, pose_is_finite, scan_points, PoseHistory, Shape};
 use crate::{Planner, PlanningError};
 use nalgebra::Point2;
 use std::collections::VecDeque;
@@ -113,13 +113,14 @@ impl DwaConfig {
             use_grid: true,
             grid_extent: 16.0,
             grid_resolution: 0.05,
-            path_hard_clearance: half_width + 0.04,
+            // the DWA's own need (half width + safety margin) plus half a grid cell
+            path_hard_clearance: half_width + 0.04 + 0.025,
             path_soft_clearance: footprint.circumscribed_radius() + 0.2,
             path_soft_weight: 3.0,
             replan_period: 0.5,
             lookahead: 0.7,
             goal_tolerance: 0.04,
-            stall_time: 5.0,
+            stall_time: 3.0,
             stall_distance: 0.1,
             recovery_time: 4.0,
         }
@@ -260,6 +261,7 @@ pub struct Dwa {
     scratch: Vec<Point2<f64>>,
     buckets: Buckets,
     candidates: Vec<Candidate>,
+    poses: PoseHistory,
 }
 
 /// Points sorted into square buckets so a rollout pose visits only the points near it.
@@ -347,6 +349,7 @@ impl Dwa {
             scratch: Vec::new(),
             buckets: Buckets::default(),
             candidates: Vec::new(),
+            poses: PoseHistory::default(),
         })
     }
 
@@ -502,8 +505,8 @@ impl Dwa {
     fn target(
         &mut self,
         pose: &Se2,
+        scan_pose: &Se2,
         scan: &LaserScan,
-        points: &[Point2<f64>],
         goal: Point2<f64>,
         stamp: f64,
     ) -> Point2<f64> {
@@ -526,7 +529,8 @@ impl Dwa {
                 .filter(|(_, r)| r.is_none())
                 .map(|(i, _)| scan.angle(i))
                 .collect();
-            grid.integrate(pose, points, &no_hit, scan.range_max.min(3.0));
+            let points = scan_points(scan);
+            grid.integrate(scan_pose, &points, &no_hit, scan.range_max.min(3.0));
         }
         let due = self
             .last_plan
@@ -555,10 +559,14 @@ impl Dwa {
         if self.path.len() < 2 {
             return goal;
         }
-        if (goal - pos).norm() < 3.0 && grid.segment_clear(pos, goal, c.path_hard_clearance) {
+        let skip = self.shape.circumscribed_radius();
+        if (goal - pos).norm() < 3.0
+            && grid.segment_clear_from(pos, goal, c.path_hard_clearance, skip)
+        {
             return goal;
         }
         // nearest path point, then the farthest one within the lookahead in line of sight
+        // (or, if none is, the one a short way along the path)
         let (mut i0, mut best) = (0, f64::INFINITY);
         for (i, p) in self.path.iter().enumerate() {
             let d = (p - pos).norm();
@@ -567,22 +575,24 @@ impl Dwa {
                 i0 = i;
             }
         }
-        let mut target = self.path[i0];
+        let mut target = None;
+        let mut fallback = self.path[self.path.len() - 1];
         let mut along = 0.0;
+        let mut fallback_set = false;
         for i in i0 + 1..self.path.len() {
             along += (self.path[i] - self.path[i - 1]).norm();
             if along > c.lookahead {
                 break;
             }
-            if grid.segment_clear(pos, self.path[i], 0.9 * c.path_hard_clearance) {
-                target = self.path[i];
+            if !fallback_set && along >= 0.25 {
+                fallback = self.path[i];
+                fallback_set = true;
+            }
+            if grid.segment_clear_from(pos, self.path[i], c.path_hard_clearance, skip) {
+                target = Some(self.path[i]);
             }
         }
-        if (target - pos).norm() < 1e-3 {
-            goal
-        } else {
-            target
-        }
+        target.unwrap_or(fallback)
     }
 
     fn stalled(&mut self, stamp: f64, pos: Point2<f64>) -> bool {
@@ -654,8 +664,9 @@ impl Planner for Dwa {
             self.history.clear();
             return self.current;
         }
-        let mut points = scan_points(scan);
-        let target_map = self.target(&pose, scan, &points, goal, stamp);
+        self.poses.push(stamp, pose);
+        let (mut points, scan_pose) = self.poses.scan_points_now(scan, &pose);
+        let target_map = self.target(&pose, &scan_pose, scan, goal, stamp);
         let target = goal_in_base(&pose, target_map);
         // Remembered obstacles inside the laser's blind zone (range_min) join the points.
         if let Some(grid) = &self.grid {
@@ -744,5 +755,6 @@ impl Planner for Dwa {
         self.history.clear();
         self.recovery = None;
         self.goal = None;
+        self.poses.clear();
     }
 }

@@ -15,8 +15,9 @@ use tagnav_core::Se2;
 
 /// Log-odds added to a cell a beam ends in.
 const LOG_ODDS_HIT: f32 = 0.9;
-/// Log-odds added to a cell a beam crosses.
-const LOG_ODDS_MISS: f32 = -0.4;
+/// Log-odds added to a cell a beam crosses. Small against a hit: beams grazing a face
+/// cross the cells holding it many times per scan and must not erase it.
+const LOG_ODDS_MISS: f32 = -0.12;
 /// Log-odds clamp (keeps cells able to change their mind within a few scans).
 const LOG_ODDS_CLAMP: f32 = 4.0;
 /// Log-odds above which a cell is an obstacle.
@@ -301,9 +302,24 @@ impl OccupancyGrid {
     /// Whether the straight segment between two map points keeps at least `hard_m` from
     /// occupied cells (sampled every half cell).
     pub fn segment_clear(&self, a: Point2<f64>, b: Point2<f64>, hard_m: f64) -> bool {
+        self.segment_clear_from(a, b, hard_m, 0.0)
+    }
+
+    /// As [`Self::segment_clear`], ignoring the first `skip_m` metres from `a` (the robot's
+    /// own neighbourhood, which the local planner checks itself).
+    pub fn segment_clear_from(
+        &self,
+        a: Point2<f64>,
+        b: Point2<f64>,
+        hard_m: f64,
+        skip_m: f64,
+    ) -> bool {
         let len = (b - a).norm();
         let steps = (len / (0.5 * self.resolution)).ceil().max(1.0) as usize;
         for k in 0..=steps {
+            if len * (k as f64 / steps as f64) < skip_m {
+                continue;
+            }
             let p = a + (b - a) * (k as f64 / steps as f64);
             match self.cell(p) {
                 Some(c) if self.clearance(c) >= hard_m => {}

@@ -177,3 +177,70 @@ mod tests {
             .is_infinite());
     }
 }
+
+/// Recent poses, to re-express a scan taken a moment ago in the current base frame (the
+/// laser runs slower than the control loop).
+#[derive(Debug, Clone, Default)]
+pub struct PoseHistory {
+    poses: std::collections::VecDeque<(f64, Se2)>,
+}
+
+/// Seconds of poses kept.
+const POSE_HISTORY_SPAN: f64 = 1.0;
+
+impl PoseHistory {
+    /// Records `map_from_base` at `stamp`.
+    pub fn push(&mut self, stamp: f64, pose: Se2) {
+        if self.poses.back().is_some_and(|(t, _)| stamp < *t) {
+            self.poses.clear();
+        }
+        self.poses.push_back((stamp, pose));
+        while self
+            .poses
+            .front()
+            .is_some_and(|(t, _)| stamp - t > POSE_HISTORY_SPAN)
+        {
+            self.poses.pop_front();
+        }
+    }
+
+    /// Forgets everything.
+    pub fn clear(&mut self) {
+        self.poses.clear();
+    }
+
+    /// The pose at `stamp`, interpolated; `None` outside the kept span.
+    pub fn at(&self, stamp: f64) -> Option<Se2> {
+        let mut prev: Option<&(f64, Se2)> = None;
+        for cur in &self.poses {
+            if (cur.0 - stamp).abs() < 1e-9 {
+                return Some(cur.1);
+            }
+            if cur.0 > stamp {
+                let (t0, p0) = prev?;
+                let f = (stamp - t0) / (cur.0 - t0);
+                return Some(p0.interpolate(&cur.1, f));
+            }
+            prev = Some(cur);
+        }
+        None
+    }
+
+    /// The scan's hit points in the base frame of `now` (`map_from_base` at the current
+    /// time), and the pose the scan was taken from (`now` when unknown).
+    pub fn scan_points_now(&self, scan: &LaserScan, now: &Se2) -> (Vec<Point2<f64>>, Se2) {
+        let pts = scan_points(scan);
+        match self.at(scan.stamp) {
+            Some(then) => {
+                let now_from_then = now.inverse() * then;
+                (
+                    pts.iter()
+                        .map(|p| now_from_then.transform_point(p))
+                        .collect(),
+                    then,
+                )
+            }
+            None => (pts, *now),
+        }
+    }
+}
