@@ -329,6 +329,20 @@ fn draw_xy<DB: DrawingBackend>(run: &RunPlot, area: &DrawingArea<DB, Shift>) -> 
                 )))
                 .map_err(err)?;
         }
+        let centre = {
+            let pts: Vec<(f64, f64)> = map
+                .walls
+                .iter()
+                .flatten()
+                .copied()
+                .chain(map.tags.iter().map(|t| t.center))
+                .collect();
+            let n = pts.len().max(1) as f64;
+            (
+                pts.iter().map(|p| p.0).sum::<f64>() / n,
+                pts.iter().map(|p| p.1).sum::<f64>() / n,
+            )
+        };
         let mut first_tag = true;
         for t in &map.tags {
             let (hx, hy) = (t.along.0 * t.size / 2.0, t.along.1 * t.size / 2.0);
@@ -351,8 +365,8 @@ fn draw_xy<DB: DrawingBackend>(run: &RunPlot, area: &DrawingArea<DB, Shift>) -> 
             chart
                 .draw_series(std::iter::once(Text::new(
                     format!("{}", t.id),
-                    // Just in front of the tag's face (z = x cross up for a wall tag).
-                    (t.center.0 + 0.06 * t.along.1, t.center.1 - 0.06 * t.along.0),
+                    // A little way towards the middle of the map, off the wall.
+                    label_spot(t.center, centre, 0.03 * (x1 - x0)),
                     ("sans-serif", LABEL_PX).into_font().color(&colors::TAG),
                 )))
                 .map_err(err)?;
@@ -395,6 +409,13 @@ fn draw_xy<DB: DrawingBackend>(run: &RunPlot, area: &DrawingArea<DB, Shift>) -> 
         .draw()
         .map_err(err)?;
     Ok(())
+}
+
+/// `p` moved by `d` towards `centre`.
+fn label_spot(p: (f64, f64), centre: (f64, f64), d: f64) -> (f64, f64) {
+    let (dx, dy) = (centre.0 - p.0, centre.1 - p.1);
+    let n = dx.hypot(dy).max(1e-9);
+    (p.0 + d * dx / n, p.1 + d * dy / n)
 }
 
 /// Splits a series at jumps larger than `max_jump` (wrapped angles), for lines.
