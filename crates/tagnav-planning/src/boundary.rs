@@ -43,6 +43,9 @@ impl Side {
 const DISTANCE_GAIN: f64 = 4.0;
 /// Gain from heading error (rad) to yaw rate (1/s).
 const HEADING_GAIN: f64 = 2.5;
+/// How far (rad) past straight ahead toward the free side points still count as the
+/// followed boundary.
+const FRONT_SECTOR: f64 = 0.6;
 /// Scan points farther than this from the robot are ignored (m).
 const FOLLOW_RANGE: f64 = 1.2;
 
@@ -80,12 +83,23 @@ impl WallFollower {
             .copied()
     }
 
+    /// The nearest point on the followed side (or in a narrow sector ahead), so that an
+    /// obstacle on the other side of a gap does not take over.
+    pub fn nearest_on_side(&self, points: &[Point2<f64>]) -> Option<Point2<f64>> {
+        let sign = self.side.sign();
+        points
+            .iter()
+            .filter(|p| p.coords.norm() < FOLLOW_RANGE && sign * p.y.atan2(p.x) > -FRONT_SECTOR)
+            .min_by(|a, b| a.coords.norm().total_cmp(&b.coords.norm()))
+            .copied()
+    }
+
     /// The command for this scan (points in the base frame). `speed_cap` (m/s) lowers the
     /// top speed.
     pub fn command(&self, points: &[Point2<f64>], speed_cap: f64) -> VelocityCommand {
         let max_v = self.limits.max_v.min(speed_cap);
         let sign = self.side.sign();
-        let Some(p) = Self::nearest(points) else {
+        let Some(p) = self.nearest_on_side(points) else {
             // Lost the wall: arc toward the side it was on.
             let v = 0.6 * max_v;
             return VelocityCommand::new(v, sign * v / self.distance.max(0.05));

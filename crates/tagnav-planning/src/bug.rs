@@ -61,14 +61,15 @@ pub struct BugConfig {
 }
 
 impl BugConfig {
-    /// Defaults for a robot: wall distance = circumscribed radius + 0.13 m.
+    /// Defaults for a robot: wall distance = circumscribed radius + 0.08 m (narrow enough to
+    /// keep to one side of the course's 0.5 m gaps).
     pub fn new(limits: MotionLimits, footprint: Footprint) -> Self {
         let r = footprint.circumscribed_radius();
         Self {
             limits,
             footprint,
             safety_margin: 0.03,
-            wall_distance: r + 0.13,
+            wall_distance: r + 0.08,
             hit_distance: r + 0.05,
             leave_distance: 1.2,
             goal_tolerance: 0.04,
