@@ -92,6 +92,16 @@ fn detector_decodes_every_tag_in_view_with_corners_at_the_projected_truth() {
     println!("{frames} frames, {expected} tags in view decoded; worst corner error {worst:.3} px");
 }
 
+/// CPU time of this thread (s), from /proc (Linux); `None` elsewhere.
+fn thread_cpu_seconds() -> Option<f64> {
+    let s = std::fs::read_to_string("/proc/thread-self/stat").ok()?;
+    let rest = &s[s.rfind(')')? + 2..];
+    let f: Vec<&str> = rest.split_whitespace().collect();
+    let utime: f64 = f.get(11)?.parse().ok()?;
+    let stime: f64 = f.get(12)?.parse().ok()?;
+    Some((utime + stime) / 100.0)
+}
+
 #[test]
 #[ignore = "measurement: run with --release --ignored --nocapture"]
 fn rate_of_a_60_s_circle_through_render_and_detect_on_one_thread() {
@@ -102,6 +112,7 @@ fn rate_of_a_60_s_circle_through_render_and_detect_on_one_thread() {
     let mut sim = Simulator::new(world, cfg).unwrap();
     let mut det = detector(1);
     let (mut render, mut detect, mut n, mut decoded) = (0.0, 0.0, 0usize, 0usize);
+    let cpu0 = thread_cpu_seconds();
     while sim.time() < 60.0 {
         let c = driver.command(sim.time(), &sim.truth());
         let t0 = std::time::Instant::now();
@@ -114,8 +125,15 @@ fn rate_of_a_60_s_circle_through_render_and_detect_on_one_thread() {
             n += 1;
         }
     }
+    if let (Some(a), Some(b)) = (cpu0, thread_cpu_seconds()) {
+        println!(
+            "60 s circle: thread CPU {:.2} s for sim + render + detect: {:.2}x real time on one core",
+            b - a,
+            60.0 / (b - a)
+        );
+    }
     println!(
-        "60 s circle: {n} frames, sim+render {render:.2} s ({:.2} ms/frame), detect {detect:.2} s ({:.2} ms/frame), {:.2}x real time, {:.2} tags/frame",
+        "60 s circle (wall clock): {n} frames, sim+render {render:.2} s ({:.2} ms/frame), detect {detect:.2} s ({:.2} ms/frame), {:.2}x real time, {:.2} tags/frame",
         1e3 * render / n as f64,
         1e3 * detect / n as f64,
         60.0 / (render + detect),

@@ -197,8 +197,8 @@ pub struct CameraSensor {
     pub read_noise: f64,
     /// Shot noise: variance per gray level of signal (gray levels).
     pub shot_noise: f64,
-    /// Sub-frames averaged for motion blur are chosen so consecutive ones move at most this
-    /// many pixels; streak blur is used instead (see the renderer).
+    /// Motion blur: each pixel averaged along its image motion during the exposure (see
+    /// the renderer's module docs).
     pub blur: bool,
     /// Supersampling grid (n x n) at geometric edges (silhouettes, the floor line).
     pub edge_supersampling: u32,

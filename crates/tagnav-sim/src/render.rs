@@ -106,7 +106,7 @@ const WALL_TEXEL: f64 = 0.005;
 struct Texture {
     /// Levels: width, height, texels (row-major); level `k` has texels `2^k` times larger.
     levels: Vec<(usize, usize, Vec<f32>)>,
-    texel: f64,
+    inv_texel: f64,
 }
 
 impl Texture {
@@ -139,12 +139,15 @@ impl Texture {
             }
             levels.push((nw, nh, next));
         }
-        Texture { levels, texel }
+        Texture {
+            levels,
+            inv_texel: 1.0 / texel,
+        }
     }
     /// Bilinear sample at `(x, y)` (m) on the mip level matching a footprint `foot` (m).
     #[inline]
     fn sample(&self, x: f64, y: f64, foot: f64) -> f64 {
-        let ratio = foot / self.texel;
+        let ratio = foot * self.inv_texel;
         let level = if ratio <= 1.0 {
             0
         } else {
@@ -153,7 +156,7 @@ impl Texture {
                 as usize
         };
         let (w, h, ref t) = self.levels[level];
-        let scale = 1.0 / (self.texel * (1u64 << level) as f64);
+        let scale = self.inv_texel / (1u64 << level) as f64;
         let fx = (x * scale - 0.5).clamp(0.0, (w - 1) as f64);
         let fy = (y * scale - 0.5).clamp(0.0, (h - 1) as f64);
         let (x0, y0) = (fx as usize, fy as usize);
@@ -295,6 +298,8 @@ pub struct Renderer {
     floor_origin: Point2<f64>,
     walls: Vec<Texture>,
     noise: Vec<f32>,
+    /// `(1 / fx, 1 / fy)`.
+    inv_f: Vector2<f64>,
     /// Undistorted normalized coordinates at pixel corners, `(W+1) x (H+1)`.
     corners_n: Vec<Vector2<f64>>,
     undistorted: bool,
@@ -365,6 +370,7 @@ impl Renderer {
         let (lo, hi) = world.bounds();
         let mut this = Self {
             undistorted: camera.distortion.is_zero(),
+            inv_f: Vector2::new(1.0 / camera.fx, 1.0 / camera.fy),
             camera,
             sensor,
             faces: world.faces().to_vec(),
@@ -436,8 +442,8 @@ impl Renderer {
         let w = self.camera.width as usize;
         if self.undistorted {
             return Vector2::new(
-                (u - self.camera.cx) / self.camera.fx,
-                (v - self.camera.cy) / self.camera.fy,
+                (u - self.camera.cx) * self.inv_f.x,
+                (v - self.camera.cy) * self.inv_f.y,
             );
         }
         let uc = u.clamp(0.0, w as f64 - 1e-9);
@@ -506,7 +512,7 @@ impl Renderer {
             }
         }
         let floor_t = if d.z < 0.0 { -c.z / d.z } else { f64::INFINITY };
-        let pix = scale / self.camera.fx;
+        let pix = scale * self.inv_f.x;
         if let Some((t, k)) = face_hit {
             if t < floor_t {
                 best = Sample {
