@@ -1,0 +1,163 @@
+//! Seeded closed-loop runs in the obstacle course: every planner reaches A, B and C without
+//! touching anything, on the true pose and (DWA, Bug-2) on tagnav's own EKF estimate; and the
+//! `--json` document has the fields the issue names.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
+use tagnav::nav::{self, Localization};
+use tagnav::sim::World;
+
+fn course() -> World {
+    World::builtin("obstacle-course").unwrap()
+}
+
+fn goals(world: &World) -> Vec<nav::Goal> {
+    ["A", "B", "C"]
+        .iter()
+        .map(|g| nav::parse_goal(world, g).unwrap())
+        .collect()
+}
+
+fn check(records: &[nav::RunRecord]) {
+    for r in records {
+        assert!(
+            !r.collided,
+            "{} to {} seed {} collided",
+            r.planner, r.goal, r.seed
+        );
+        assert!(
+            r.reached,
+            "{} to {} seed {} did not arrive in {:.0} s",
+            r.planner, r.goal, r.seed, r.time_s
+        );
+        assert!(r.min_clearance_m > 0.0);
+        // an arrival means the last true pose is within the tolerance of the goal
+        let (_, last) = r.truth.last().unwrap();
+        let world = course();
+        let g = nav::parse_goal(&world, &r.goal).unwrap().point;
+        assert!((last.translation() - g.coords).norm() < nav::GOAL_TOLERANCE);
+    }
+}
+
+#[test]
+fn every_planner_reaches_a_b_c_on_the_true_pose() {
+    let world = course();
+    let planners: Vec<String> = tagnav_planning::PLANNER_NAMES
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+    let specs = nav::specs(&planners, &goals(&world), 1, 11, Localization::Truth);
+    let records = nav::run_all(&world, &specs).unwrap();
+    assert_eq!(records.len(), 12);
+    check(&records);
+    // DWA within 1.3x of the optimal time on each goal (issue target)
+    for g in goals(&world) {
+        let (opt, _) = nav::optimal_time(&world, g.point).unwrap();
+        let r = records
+            .iter()
+            .find(|r| r.planner == "dwa" && r.goal == g.name)
+            .unwrap();
+        assert!(
+            r.time_s <= 1.3 * opt,
+            "dwa {}: {:.1} s vs optimal {:.1} s",
+            g.name,
+            r.time_s,
+            opt
+        );
+    }
+}
+
+#[test]
+fn dwa_and_bug2_reach_a_b_c_on_the_ekf_estimate() {
+    let world = course();
+    let planners = vec!["dwa".to_string(), "bug2".to_string()];
+    let specs = nav::specs(&planners, &goals(&world), 1, 21, Localization::Ekf);
+    let records = nav::run_all(&world, &specs).unwrap();
+    check(&records);
+}
+
+#[test]
+fn json_report_has_the_issue_fields() {
+    let world = course();
+    let g = nav::parse_goal(&world, "A").unwrap();
+    let specs = nav::specs(
+        &["dwa".to_string()],
+        std::slice::from_ref(&g),
+        1,
+        3,
+        Localization::Truth,
+    );
+    let records = nav::run_all(&world, &specs).unwrap();
+    let (opt, _) = nav::optimal_time(&world, g.point).unwrap();
+    let summary = nav::summarize(&records, &[(g.name.clone(), opt)]);
+    let v: serde_json::Value = serde_json::to_value(nav::Report {
+        runs: &records,
+        summary: &summary,
+    })
+    .unwrap();
+    let run = &v["runs"][0];
+    let keys: Vec<&str> = run
+        .as_object()
+        .unwrap()
+        .keys()
+        .map(|k| k.as_str())
+        .collect();
+    for k in [
+        "planner",
+        "goal",
+        "seed",
+        "reached",
+        "collided",
+        "time_s",
+        "path_m",
+        "min_clearance_m",
+    ] {
+        assert!(keys.contains(&k), "runs lacks {k}");
+    }
+    assert_eq!(keys.len(), 8, "{keys:?}");
+    let s = v["summary"][0].as_object().unwrap();
+    for k in [
+        "planner",
+        "goal",
+        "runs",
+        "success_rate",
+        "t_min_s",
+        "t_max_s",
+        "t_mean_s",
+        "optimal_time_s",
+    ] {
+        assert!(s.contains_key(k), "summary lacks {k}");
+    }
+    assert_eq!(s.len(), 8);
+    // the straight line from start to A bounds the optimal time from below
+    let start = world.place("start").unwrap();
+    assert!(opt * 0.22 >= (g.point.coords - start.translation()).norm());
+}
+
+#[test]
+fn outputs_are_written() {
+    let world = course();
+    let g = nav::parse_goal(&world, "A").unwrap();
+    let specs = nav::specs(
+        &["bug0".to_string()],
+        std::slice::from_ref(&g),
+        1,
+        5,
+        Localization::Truth,
+    );
+    let records = nav::run_all(&world, &specs).unwrap();
+    let (_, path) = nav::optimal_time(&world, g.point).unwrap();
+    let dir = std::env::temp_dir().join(format!("tagnav-nav-test-{}", std::process::id()));
+    nav::write_outputs(
+        &dir,
+        &world,
+        &records,
+        Localization::Truth,
+        &[(g.name.clone(), path)],
+    )
+    .unwrap();
+    let svg = std::fs::read_to_string(dir.join("paths_truth.svg")).unwrap();
+    assert!(svg.starts_with("<svg") && svg.contains("</svg>"));
+    let tum = std::fs::read_to_string(dir.join("bug0_A_truth_seed5_truth.tum")).unwrap();
+    assert!(tum.lines().count() > 10);
+    std::fs::remove_dir_all(&dir).ok();
+}
