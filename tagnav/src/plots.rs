@@ -449,6 +449,28 @@ struct Panel {
     series: Vec<PanelSeries>,
     /// Split lines at jumps larger than this (wrapped angles).
     wrap_jump: Option<f64>,
+    /// Scale the axis to the estimates' bulk (99.5 % of |value| over the series other than
+    /// odometry): a drifting odometry or one wild tag-only pose must not flatten the rest.
+    robust_range: bool,
+}
+
+/// The 99.5 % quantile of |value| over the non-odometry series of a panel.
+fn robust_extent(panel: &Panel) -> Option<(f64, bool)> {
+    let mut v: Vec<f64> = panel
+        .series
+        .iter()
+        .filter(|s| !s.0.starts_with("odometry"))
+        .flat_map(|s| s.3.iter().map(|q| q.1))
+        .filter(|v| v.is_finite())
+        .collect();
+    if v.is_empty() {
+        return None;
+    }
+    let signed = v.iter().any(|&x| x < 0.0);
+    let mut a: Vec<f64> = v.drain(..).map(f64::abs).collect();
+    a.sort_by(f64::total_cmp);
+    let q = a[((a.len() - 1) as f64 * 0.995).round() as usize];
+    (q > 0.0).then_some((q, signed))
 }
 
 fn draw_panels<DB: DrawingBackend>(
@@ -480,7 +502,14 @@ fn draw_panels<DB: DrawingBackend>(
             .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
                 (a.min(v), b.max(v))
             });
-        let (v0, v1) = if v0.is_finite() && v1 > v0 {
+        let robust = if panel.robust_range {
+            robust_extent(panel)
+        } else {
+            None
+        };
+        let (v0, v1) = if let Some((q, signed)) = robust {
+            (if signed { -1.15 * q } else { 0.0 }, 1.15 * q)
+        } else if v0.is_finite() && v1 > v0 {
             let pad = 0.06 * (v1 - v0);
             (v0 - pad, v1 + pad)
         } else if v0.is_finite() {
@@ -491,6 +520,7 @@ fn draw_panels<DB: DrawingBackend>(
         let last = i + 1 == panels.len();
         let mut chart = ChartBuilder::on(row)
             .margin(10)
+            .margin_right(45)
             .x_label_area_size(if last { 85 } else { 40 })
             .y_label_area_size(150)
             .build_cartesian_2d(t0..t1, v0..v1)
@@ -507,13 +537,27 @@ fn draw_panels<DB: DrawingBackend>(
             let color = *color;
             let anno = match style {
                 TraceStyle::Dots => chart
-                    .draw_series(pts.iter().map(move |&p| Circle::new(p, 2, color.filled())))
+                    .draw_series(
+                        pts.iter()
+                            .filter(|p| p.1 >= v0 && p.1 <= v1)
+                            .map(move |&p| Circle::new(p, 2, color.filled())),
+                    )
                     .map_err(err)?,
                 TraceStyle::Line => {
                     let parts = match panel.wrap_jump {
                         Some(j) => split_at_jumps(pts.clone(), j),
                         None => vec![pts.clone()],
                     };
+                    // Off the axis range: break the line rather than flatten it on the edge.
+                    let parts: Vec<Vec<(f64, f64)>> = parts
+                        .into_iter()
+                        .flat_map(|part| {
+                            part.split(|p| p.1 < v0 || p.1 > v1)
+                                .filter(|s| !s.is_empty())
+                                .map(<[(f64, f64)]>::to_vec)
+                                .collect::<Vec<_>>()
+                        })
+                        .collect();
                     let mut a = None;
                     for part in parts {
                         a = Some(
@@ -565,6 +609,7 @@ fn draw_pose_time<DB: DrawingBackend>(
             y_desc,
             series: Vec::new(),
             wrap_jump,
+            robust_range: false,
         })
         .collect();
     let mut add = |label: &str, color: RGBColor, style: TraceStyle, poses: &[(f64, Se2)]| {
@@ -622,6 +667,7 @@ fn draw_error_time<DB: DrawingBackend>(
         y_desc,
         series: Vec::new(),
         wrap_jump: None,
+        robust_range: true,
     })
     .collect();
     for t in &run.traces {
