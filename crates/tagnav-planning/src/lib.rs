@@ -3,6 +3,20 @@
 //! Local planners that turn a pose belief, a laser scan and a goal into a velocity command:
 //! Bug-0 (as the thesis describes it), Bug-1 and Bug-2 (Lumelsky and Stepanov) and the
 //! Dynamic Window Approach (Fox, Burgard and Thrun 1997; thesis eq. 2.7-2.12).
+//!
+//! - [`bug`]: the three Bug planners, with loop detection;
+//! - [`boundary`]: boundary following on the laser (one side, set distance, footprint-aware
+//!   braking);
+//! - [`dwa`]: dynamic window, admissible velocities, footprint rollouts on the laser's
+//!   points, heading/clearance/velocity score, with a path through [`grid`] (an occupancy
+//!   grid built from the scans as the robot goes, no prior map) as the heading target and a
+//!   stall recovery;
+//! - [`shape`]: the footprint's distance queries, scan helpers, and the pose history that
+//!   re-expresses a scan taken up to a control period ago in the current base frame.
+//!
+//! Benchmark (`benches/dwa.rs`): one DWA evaluation on 360 beams in a cluttered box,
+//! 0.36-0.65 ms on the shared 2-core build machine depending on its load (aim: under 1 ms);
+//! a full tick (grid update, replanning every 0.5 s, DWA) about 1.4 ms.
 
 pub mod boundary;
 pub mod bug;
