@@ -76,7 +76,38 @@ fn circle_run(seconds: f64) {
     );
 }
 
+/// With `TAGNAV_RENDER_DUMP=path`, writes a few frames' bytes to `path` (to compare
+/// renderer versions byte for byte) and returns.
+fn dump(path: &str) {
+    let world = World::builtin("small-arena").unwrap();
+    let camera = tagnav_core::CameraModel::d435_640x480();
+    let base_from_camera = RobotConfig::turtlebot2().base_from_camera;
+    let mut r = Renderer::new(&world, world.tags(), camera, Default::default(), 1).unwrap();
+    let mut bytes = Vec::new();
+    for (k, mid) in [
+        Se2::new(1.0, 0.7, 0.0),
+        Se2::new(0.6, 1.2, 2.0),
+        Se2::new(1.4, 1.4, -2.5),
+        Se2::new(0.3, 0.3, 0.8),
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        let poses = [-0.008, 0.0, 0.008].map(|dt| {
+            (Se2::new(mid.x + 0.2 * dt, mid.y, mid.theta + 0.67 * dt * k as f64).to_se3())
+                * base_from_camera
+        });
+        let (img, _) = r.render(&poses, 1.0, 0.016, 7).unwrap();
+        bytes.extend_from_slice(img.data());
+    }
+    std::fs::write(path, bytes).unwrap();
+}
+
 fn main() {
+    if let Ok(path) = std::env::var("TAGNAV_RENDER_DUMP") {
+        dump(&path);
+        return;
+    }
     let mut c = Criterion::default().sample_size(20).configure_from_args();
     frame_benches(&mut c);
     c.final_summary();

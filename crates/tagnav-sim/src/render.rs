@@ -303,6 +303,8 @@ pub struct Renderer {
     /// Undistorted normalized coordinates at pixel corners, `(W+1) x (H+1)`.
     corners_n: Vec<Vector2<f64>>,
     undistorted: bool,
+    /// `0..tags.len()`.
+    all_tags: Vec<u16>,
     radiance: Vec<f32>,
     ids: Vec<u16>,
     depth: Vec<f32>,
@@ -382,6 +384,7 @@ impl Renderer {
             walls: Vec::new(),
             noise: Vec::new(),
             corners_n,
+            all_tags: (0..tags.len() as u16).collect(),
             radiance: vec![0.0; w * h],
             ids: vec![0; w * h],
             depth: vec![0.0; w * h],
@@ -485,10 +488,23 @@ impl Renderer {
     }
 
     /// Shades one ray. `scale` is the sample's footprint in pixels (1 for a whole pixel).
-    fn shade(&self, view: &View, u: f64, v: f64, scale: f64, hits: Option<&Hits>) -> Sample {
+    /// `column`: the column's shared face hits and the tags whose pixel box spans the
+    /// column (level undistorted cameras), `None` to cast and test every tag.
+    fn shade(
+        &self,
+        view: &View,
+        u: f64,
+        v: f64,
+        scale: f64,
+        column: Option<(&Hits, &[u16])>,
+    ) -> Sample {
         let c = view.c;
         let d = self.ray(view, u, v);
         let own;
+        let (hits, cands) = match column {
+            Some((h, c)) => (Some(h), Some(c)),
+            None => (None, None),
+        };
         let hits = match hits {
             Some(h) => h,
             None => {
@@ -554,7 +570,9 @@ impl Renderer {
         };
         // Tags in front of (or on) the surface.
         let mut tag_hit: Option<(usize, f64)> = None;
-        for (k, tag) in self.tags.iter().enumerate() {
+        for &k in cands.unwrap_or(&self.all_tags) {
+            let k = k as usize;
+            let tag = &self.tags[k];
             let Some((x0, y0, x1, y1)) = view.tag_boxes[k] else {
                 continue;
             };
@@ -707,13 +725,27 @@ impl Renderer {
     ) -> Result<(GrayImage, f64), SimError> {
         let (w, h) = (self.camera.width as usize, self.camera.height as usize);
         let view = self.prepare_view(&map_from_camera[1]);
-        let columns: Option<Vec<Hits>> = view.level_columns.then(|| {
-            (0..w)
-                .map(|i| {
-                    let d = self.ray(&view, i as f64 + 0.5, self.camera.cy);
-                    self.cast_faces(&view.c, &d)
-                })
-                .collect()
+        // Per column (level undistorted camera): the face hits and the tags whose pixel
+        // box spans the column's centre (in index order), flattened.
+        let columns: Option<(Vec<Hits>, Vec<u16>, Vec<usize>)> = view.level_columns.then(|| {
+            let mut hits = Vec::with_capacity(w);
+            let mut cands = Vec::new();
+            let mut starts = Vec::with_capacity(w + 1);
+            starts.push(0);
+            for i in 0..w {
+                let u = i as f64 + 0.5;
+                let d = self.ray(&view, u, self.camera.cy);
+                hits.push(self.cast_faces(&view.c, &d));
+                for (k, b) in view.tag_boxes.iter().enumerate() {
+                    if let Some((x0, _, x1, _)) = b {
+                        if u >= *x0 && u <= *x1 {
+                            cands.push(k as u16);
+                        }
+                    }
+                }
+                starts.push(cands.len());
+            }
+            (hits, cands, starts)
         });
         let scale = (exposure * gain / self.sensor.exposure) as f32 * 255.0;
         let threads = self.sensor.threads;
@@ -725,8 +757,10 @@ impl Renderer {
             let this = &*self;
             let row = |(j, ((rr, ri), rd)): RowBuffers<'_>| {
                 for i in 0..w {
-                    let hits = columns.as_ref().map(|c| &c[i]);
-                    let s = this.shade(&view, i as f64 + 0.5, j as f64 + 0.5, 1.0, hits);
+                    let col = columns
+                        .as_ref()
+                        .map(|(hits, cands, starts)| (&hits[i], &cands[starts[i]..starts[i + 1]]));
+                    let s = this.shade(&view, i as f64 + 0.5, j as f64 + 0.5, 1.0, col);
                     rr[i] = s.radiance as f32 * scale;
                     ri[i] = s.id;
                     rd[i] = s.t as f32;
