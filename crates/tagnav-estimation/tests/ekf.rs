@@ -898,3 +898,44 @@ fn thesis_motion_step_drifts_where_the_exact_arc_does_not() {
     // eq. 3.19 steps along the final heading: each step lands ds*dth/2 off the arc
     assert!(errors[1] > 1e-3 && errors[1] < 0.05, "{}", errors[1]);
 }
+
+#[test]
+fn a_vague_measurement_does_not_start_the_filter_nor_move_it() {
+    // A lone far tag whose planar ambiguity survives: metres of spread. It must neither
+    // initialise the filter nor count toward re-initialisation.
+    let robot = RobotConfig::turtlebot2();
+    let mk = |t: f64, x: f64, sigma: f64| PoseMeasurement {
+        stamp: t,
+        map_from_base: Se2::new(x, 1.0, 0.0),
+        covariance: Matrix3::from_diagonal(&Vector3::new(sigma * sigma, 0.01 * 0.01, 0.01)),
+        tags_used: vec![2],
+        tags_rejected: vec![],
+        unknown_tags: 0,
+        residual_rms_px: 0.3,
+    };
+    let mut ekf = Ekf::new(EkfConfig::default(), robot).unwrap();
+    let out = ekf.update(&mk(0.0, 4.0, 1.5)).unwrap();
+    assert!(
+        matches!(out, UpdateOutcome::TooUncertain { position_sigma } if (position_sigma - 1.5).abs() < 1e-9),
+        "{out:?}"
+    );
+    assert_eq!(ekf.belief().status, LocalizationStatus::Unlocalized);
+    assert_eq!(
+        ekf.update(&mk(0.1, 1.0, 0.02)).unwrap(),
+        UpdateOutcome::Initialized
+    );
+    // Many vague, mutually consistent measurements far away: rejected, never re-initialised.
+    for i in 0..10 {
+        let out = ekf.update(&mk(0.2 + 0.1 * i as f64, 4.0, 0.5)).unwrap();
+        assert!(matches!(out, UpdateOutcome::Rejected { .. }), "{out:?}");
+    }
+    let x = ekf.belief().map_from_base.x;
+    assert!((x - 1.0).abs() < 1e-9, "x = {x}, stats {:?}", ekf.stats());
+    assert_eq!(ekf.stats().reinitializations, 0);
+    // The thesis baseline takes whatever comes first.
+    let mut thesis = Ekf::new(EkfConfig::thesis(), robot).unwrap();
+    assert_eq!(
+        thesis.update(&mk(0.0, 4.0, 1.5)).unwrap(),
+        UpdateOutcome::Initialized
+    );
+}

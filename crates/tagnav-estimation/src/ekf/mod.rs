@@ -100,6 +100,12 @@ pub const DEFAULT_GATE_CHI2: f64 = CHI2_3DOF_99;
 /// each other) do not move the filter, short enough to recover within 5 measurements.
 pub const DEFAULT_KIDNAP_AFTER: usize = 4;
 
+/// Default bound on the position standard deviation (m) of a measurement that may start (or
+/// restart) the filter: a lone far tag whose planar ambiguity survives spans metres between
+/// its two branches, and starting on the wrong one costs seconds of error; 0.2 m admits every
+/// multi-tag frame and every near tag.
+pub const DEFAULT_INIT_MAX_POSITION_SIGMA: f64 = 0.2;
+
 /// Default history: 1.5 s holds camera frames delivered up to a second late at any
 /// odometry rate, a few hundred events at 100 Hz.
 pub const DEFAULT_HISTORY_SECONDS: f64 = 1.5;
@@ -145,6 +151,10 @@ pub struct EkfConfig {
     pub kidnap_after: Option<usize>,
     /// How far back (s, behind the newest event) late measurements can still be fused.
     pub history_seconds: f64,
+    /// Only a measurement whose position standard deviation (m, the square root of the
+    /// larger eigenvalue of its x-y covariance) is at most this may initialise the filter or
+    /// feed a re-initialisation hypothesis; `None` takes the first measurement as it comes.
+    pub init_max_position_sigma: Option<f64>,
 }
 
 impl Default for EkfConfig {
@@ -161,6 +171,7 @@ impl Default for EkfConfig {
             gate_chi2: Some(DEFAULT_GATE_CHI2),
             kidnap_after: Some(DEFAULT_KIDNAP_AFTER),
             history_seconds: DEFAULT_HISTORY_SECONDS,
+            init_max_position_sigma: Some(DEFAULT_INIT_MAX_POSITION_SIGMA),
         }
     }
 }
@@ -187,6 +198,7 @@ impl EkfConfig {
             gate_chi2: None,
             kidnap_after: None,
             history_seconds: DEFAULT_HISTORY_SECONDS,
+            init_max_position_sigma: None,
         }
     }
 
@@ -245,6 +257,11 @@ impl EkfConfig {
         if !(self.history_seconds.is_finite() && self.history_seconds >= 0.0) {
             return bad("history_seconds", self.history_seconds, "must be >= 0");
         }
+        if let Some(s) = self.init_max_position_sigma {
+            if !(s.is_finite() && s > 0.0) {
+                return bad("init_max_position_sigma", s, "must be finite and > 0");
+            }
+        }
         Ok(())
     }
 }
@@ -263,6 +280,9 @@ pub enum UpdateOutcome {
     Reinitialized,
     /// Stamped before the history kept for late measurements; not fused.
     TooOld { stamp: f64, oldest: f64 },
+    /// Too uncertain (position standard deviation in m) to start the filter, or to count
+    /// toward re-initialisation; not fused (`EkfConfig::init_max_position_sigma`).
+    TooUncertain { position_sigma: f64 },
 }
 
 /// Counters of the filter. `accepted`, `rejected`, `initializations` and
@@ -830,12 +850,31 @@ fn kalman(
     Ok((new_mean, new_cov, d2))
 }
 
+/// Square root of the larger eigenvalue of the x-y block of a pose covariance (m).
+fn position_sigma(r: &Matrix3<f64>) -> f64 {
+    let (a, b, c) = (r[(0, 0)], r[(0, 1)], r[(1, 1)]);
+    let half_trace = 0.5 * (a + c);
+    let det = a * c - b * b;
+    (half_trace + (half_trace * half_trace - det).max(0.0).sqrt())
+        .max(0.0)
+        .sqrt()
+}
+
 fn apply_measurement(
     config: &EkfConfig,
     core: &mut Core,
     m: &Measurement,
 ) -> Result<UpdateOutcome, EstimationError> {
+    let too_uncertain = config
+        .init_max_position_sigma
+        .map(|max| (max, position_sigma(&m.r)))
+        .filter(|&(max, sigma)| sigma.is_nan() || sigma > max);
     if core.status == LocalizationStatus::Unlocalized {
+        if let Some((_, sigma)) = too_uncertain {
+            return Ok(UpdateOutcome::TooUncertain {
+                position_sigma: sigma,
+            });
+        }
         if spd_inverse(&m.r).is_none() {
             return Err(EstimationError::Numerical {
                 context: "initial measurement covariance is not positive definite",
@@ -856,6 +895,10 @@ fn apply_measurement(
             let Some(n) = config.kidnap_after else {
                 return Ok(UpdateOutcome::Rejected { mahalanobis2: d2 });
             };
+            if too_uncertain.is_some() {
+                // Too vague to argue that the robot was moved; the hypothesis stays as it is.
+                return Ok(UpdateOutcome::Rejected { mahalanobis2: d2 });
+            }
             let fresh = Hypothesis {
                 mean: m.z,
                 cov: m.r,
