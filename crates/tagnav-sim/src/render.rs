@@ -895,15 +895,35 @@ impl Renderer {
                                     let taps = (len as usize + 2).max(2);
                                     let mut acc = 0.0;
                                     let inv = 1.0 / taps as f64;
-                                    for s in 0..taps {
-                                        let f = (s as f64 + 0.5) * inv - 0.5;
-                                        acc += sample_bilinear(
-                                            rad,
-                                            w,
-                                            h,
-                                            u + f * mx as f64,
-                                            v + f * my as f64,
-                                        );
+                                    let (mxd, myd) = (mx as f64, my as f64);
+                                    // Every tap strictly inside the clamp range: no
+                                    // clamping and no edge tests (the same arithmetic).
+                                    let (hx, hy) = (0.5 * mxd.abs(), 0.5 * myd.abs());
+                                    let inside = u - hx - 0.5 >= 1e-6
+                                        && u + hx - 0.5 < (w - 1) as f64 - 1e-6
+                                        && v - hy - 0.5 >= 1e-6
+                                        && v + hy - 0.5 < (h - 1) as f64 - 1e-6;
+                                    if inside {
+                                        for s in 0..taps {
+                                            let f = (s as f64 + 0.5) * inv - 0.5;
+                                            acc += bilinear_inside(
+                                                rad,
+                                                w,
+                                                u + f * mxd - 0.5,
+                                                v + f * myd - 0.5,
+                                            );
+                                        }
+                                    } else {
+                                        for s in 0..taps {
+                                            let f = (s as f64 + 0.5) * inv - 0.5;
+                                            acc += sample_bilinear(
+                                                rad,
+                                                w,
+                                                h,
+                                                u + f * mxd,
+                                                v + f * myd,
+                                            );
+                                        }
                                     }
                                     val = acc * inv;
                                 }
@@ -955,6 +975,20 @@ fn sample_bilinear(buf: &[f32], w: usize, h: usize, x: f64, y: f64) -> f64 {
     let p = |x: usize, y: usize| buf[y * w + x] as f64;
     (p(x0, y0) * (1.0 - ax) + p(x1, y0) * ax) * (1.0 - ay)
         + (p(x0, y1) * (1.0 - ax) + p(x1, y1) * ax) * ay
+}
+
+/// [`sample_bilinear`] at `(fx + 1/2, fy + 1/2)` for `0 <= fx < w - 1`, `0 <= fy < h - 1`
+/// (no clamping needed; the same arithmetic).
+#[inline(always)]
+fn bilinear_inside(buf: &[f32], w: usize, fx: f64, fy: f64) -> f64 {
+    let (x0, y0) = (fx as usize, fy as usize);
+    let (ax, ay) = (fx - x0 as f64, fy - y0 as f64);
+    let k = y0 * w + x0;
+    let Some(q) = buf.get(k..k + w + 2) else {
+        return 0.0;
+    };
+    let (p00, p10, p01, p11) = (q[0] as f64, q[1] as f64, q[w] as f64, q[w + 1] as f64);
+    (p00 * (1.0 - ax) + p10 * ax) * (1.0 - ay) + (p01 * (1.0 - ax) + p11 * ax) * ay
 }
 
 /// Fraction of the window `[x - foot/2, x + foot/2]` covered by the periodic lines
