@@ -106,6 +106,8 @@ const WALL_TEXEL: f64 = 0.005;
 struct Texture {
     /// Levels: width, height, texels (row-major); level `k` has texels `2^k` times larger.
     levels: Vec<(usize, usize, Vec<f32>)>,
+    /// Per level: texels per metre, `width - 1`, `height - 1`.
+    consts: Vec<(f64, f64, f64)>,
     inv_texel: f64,
 }
 
@@ -139,9 +141,22 @@ impl Texture {
             }
             levels.push((nw, nh, next));
         }
+        let inv_texel = 1.0 / texel;
+        let consts = levels
+            .iter()
+            .enumerate()
+            .map(|(k, (w, h, _))| {
+                (
+                    inv_texel / (1u64 << k) as f64,
+                    (w - 1) as f64,
+                    (h - 1) as f64,
+                )
+            })
+            .collect();
         Texture {
             levels,
-            inv_texel: 1.0 / texel,
+            consts,
+            inv_texel,
         }
     }
     /// Bilinear sample at `(x, y)` (m) on the mip level matching a footprint `foot` (m).
@@ -156,9 +171,9 @@ impl Texture {
                 as usize
         };
         let (w, h, ref t) = self.levels[level];
-        let scale = self.inv_texel / (1u64 << level) as f64;
-        let fx = (x * scale - 0.5).clamp(0.0, (w - 1) as f64);
-        let fy = (y * scale - 0.5).clamp(0.0, (h - 1) as f64);
+        let (scale, wm, hm) = self.consts[level];
+        let fx = (x * scale - 0.5).clamp(0.0, wm);
+        let fy = (y * scale - 0.5).clamp(0.0, hm);
         let (x0, y0) = (fx as usize, fy as usize);
         let (x1, y1) = ((x0 + 1).min(w - 1), (y0 + 1).min(h - 1));
         let (ax, ay) = ((fx - x0 as f64) as f32, (fy - y0 as f64) as f32);
