@@ -320,6 +320,8 @@ pub struct Renderer {
     undistorted: bool,
     /// `0..tags.len()`.
     all_tags: Vec<u16>,
+    /// Each face's [`Face::direction`].
+    directions: Vec<Vector2<f64>>,
     radiance: Vec<f32>,
     ids: Vec<u16>,
     depth: Vec<f32>,
@@ -400,6 +402,7 @@ impl Renderer {
             noise: Vec::new(),
             corners_n,
             all_tags: (0..tags.len() as u16).collect(),
+            directions: world.faces().iter().map(Face::direction).collect(),
             radiance: vec![0.0; w * h],
             ids: vec![0; w * h],
             depth: vec![0.0; w * h],
@@ -543,6 +546,7 @@ impl Renderer {
             }
         }
         let floor_t = if d.z < 0.0 { -c.z / d.z } else { f64::INFINITY };
+        let dn = d.norm();
         let pix = scale * self.inv_f.x;
         if let Some((t, k)) = face_hit {
             if t < floor_t {
@@ -566,7 +570,6 @@ impl Renderer {
                 0 => self.background(&d),
                 1 => {
                     let p = c + d * s.t;
-                    let dn = d.norm();
                     let cos = (-d.z / dn).max(0.05);
                     let foot = s.t * dn * pix / cos;
                     self.floor
@@ -575,10 +578,10 @@ impl Renderer {
                 _ => {
                     let f = &self.faces[(s.id - 2) as usize];
                     let p = c + d * s.t;
-                    let dn = d.norm();
                     let cos = (-(f.normal.x * d.x + f.normal.y * d.y) / dn).max(0.05);
                     let foot = s.t * dn * pix / cos;
-                    let along = (p.x - f.a.x) * f.direction().x + (p.y - f.a.y) * f.direction().y;
+                    let dir = self.directions[(s.id - 2) as usize];
+                    let along = (p.x - f.a.x) * dir.x + (p.y - f.a.y) * dir.y;
                     self.walls[(s.id - 2) as usize].sample(along, p.z, foot)
                 }
             }
@@ -599,7 +602,7 @@ impl Renderer {
                 let (cx, cy) = tag.cell_coords(&p);
                 let nf = tag.n as f64;
                 // Include a footprint's margin so the outline gets its coverage blend.
-                let m = 1.5 * scale * t * d.norm() / self.camera.fx / tag.cell + 0.01;
+                let m = 1.5 * scale * t * dn / self.camera.fx / tag.cell + 0.01;
                 if cx > -m && cy > -m && cx < nf + m && cy < nf + m {
                     let limit = best.t * (1.0 + 1e-6) + 2e-4;
                     if t <= limit && tag_hit.is_none_or(|(_, bt)| t < bt) {
