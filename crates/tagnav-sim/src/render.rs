@@ -174,7 +174,7 @@ impl Texture {
         let (scale, wm, hm) = self.consts[level];
         let fx = (x * scale - 0.5).clamp(0.0, wm);
         let fy = (y * scale - 0.5).clamp(0.0, hm);
-        let (x0, y0) = (fx as usize, fy as usize);
+        let (x0, y0) = (fx as i64 as usize, fy as i64 as usize);
         let (x1, y1) = ((x0 + 1).min(w - 1), (y0 + 1).min(h - 1));
         let (ax, ay) = ((fx - x0 as f64) as f32, (fy - y0 as f64) as f32);
         let a = t[y0 * w + x0] + (t[y0 * w + x1] - t[y0 * w + x0]) * ax;
@@ -208,8 +208,8 @@ impl RTag {
         let nf = self.n as f64;
         let x = x.clamp(0.0, nf);
         let y = y.clamp(0.0, nf);
-        let i = (x as usize).min(self.n - 1);
-        let j = (y as usize).min(self.n - 1);
+        let i = (x as i64 as usize).min(self.n - 1);
+        let j = (y as i64 as usize).min(self.n - 1);
         let (fx, fy) = (x - i as f64, y - j as f64);
         let w = self.n + 1;
         let s00 = self.sat[j * w + i];
@@ -469,7 +469,7 @@ impl Renderer {
         }
         let uc = u.clamp(0.0, w as f64 - 1e-9);
         let vc = v.clamp(0.0, self.camera.height as f64 - 1e-9);
-        let (i, j) = (uc.floor() as usize, vc.floor() as usize);
+        let (i, j) = (uc.floor() as i64 as usize, vc.floor() as i64 as usize);
         let (fx, fy) = (uc - i as f64, vc - j as f64);
         let k = j * (w + 1) + i;
         let a = self.corners_n[k] * (1.0 - fx) + self.corners_n[k + 1] * fx;
@@ -967,6 +967,9 @@ impl Renderer {
     }
 }
 
+// Float-to-index conversions of values known to be non-negative go through `i64` (one
+// instruction on x86-64; `as usize` needs a longer unsigned sequence), the same result.
+
 /// Integral from 0 to `x` of a row whose pixel `i` is constant `row[i]` over `[i, i+1)`
 /// (`prefix[i]` = sum of the first `i` pixels); the row is extended by its end pixels.
 #[inline]
@@ -975,7 +978,7 @@ fn row_integral(prefix: &[f64], row: &[f32], x: f64) -> f64 {
     if x <= 0.0 {
         return x * row[0] as f64;
     }
-    let i = x as usize;
+    let i = x as i64 as usize;
     if i >= w {
         return prefix[w] + (x - w as f64) * row[w - 1] as f64;
     }
@@ -987,7 +990,7 @@ fn row_integral(prefix: &[f64], row: &[f32], x: f64) -> f64 {
 fn sample_bilinear(buf: &[f32], w: usize, h: usize, x: f64, y: f64) -> f64 {
     let fx = (x - 0.5).clamp(0.0, (w - 1) as f64);
     let fy = (y - 0.5).clamp(0.0, (h - 1) as f64);
-    let (x0, y0) = (fx as usize, fy as usize);
+    let (x0, y0) = (fx as i64 as usize, fy as i64 as usize);
     let (x1, y1) = ((x0 + 1).min(w - 1), (y0 + 1).min(h - 1));
     let (ax, ay) = (fx - x0 as f64, fy - y0 as f64);
     let p = |x: usize, y: usize| buf[y * w + x] as f64;
@@ -999,7 +1002,7 @@ fn sample_bilinear(buf: &[f32], w: usize, h: usize, x: f64, y: f64) -> f64 {
 /// (no clamping needed; the same arithmetic).
 #[inline(always)]
 fn bilinear_inside(buf: &[f32], w: usize, fx: f64, fy: f64) -> f64 {
-    let (x0, y0) = (fx as usize, fy as usize);
+    let (x0, y0) = (fx as i64 as usize, fy as i64 as usize);
     let (ax, ay) = (fx - x0 as f64, fy - y0 as f64);
     let k = y0 * w + x0;
     let Some(q) = buf.get(k..k + w + 2) else {
