@@ -133,27 +133,9 @@ pub fn estimate_tag_pose_from_corners(
             reason: "must be positive and finite",
         });
     }
-    if corners
-        .iter()
-        .any(|c| !(c.x.is_finite() && c.y.is_finite()))
-    {
-        return Err(EstimationError::NonFinite { what: "tag corner" });
-    }
     let model = tag_corners(tag_size);
-    let mut normalized = [Vector2::zeros(); 4];
-    for (n, c) in normalized.iter_mut().zip(corners) {
-        *n = camera
-            .pixel_to_normalized(c)
-            .ok_or(EstimationError::Numerical {
-                context: "undistorting a tag corner",
-            })?;
-    }
-    let h = homography_from_square(&normalized, tag_size)?;
-    let (r1, r2) = ippe_rotations(&h)?;
     let mut sols = Vec::with_capacity(2);
-    for r in [r1, r2] {
-        let t = translation_given_rotation(&r, &model, &normalized)?;
-        let start = Se3::from_rt(&r, &t);
+    for start in ippe_candidates(corners, tag_size, camera)? {
         if let Ok(refined) = refine_pose(&start, &model, corners, camera) {
             sols.push(refined);
         }
