@@ -91,15 +91,7 @@ impl BugConfig {
             ("goal_tolerance", self.goal_tolerance),
             ("stall_time", self.stall_time),
         ];
-        for (name, value) in checks {
-            if !(value.is_finite() && value > 0.0) {
-                return Err(PlanningError::InvalidParameter {
-                    name,
-                    value,
-                    reason: "must be positive and finite",
-                });
-            }
-        }
+        crate::error::require_positive(&checks)?;
         if !(self.safety_margin.is_finite() && self.safety_margin >= 0.0) {
             return Err(PlanningError::InvalidParameter {
                 name: "safety_margin",

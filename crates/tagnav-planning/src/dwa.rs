@@ -145,15 +145,7 @@ impl DwaConfig {
             ("goal_tolerance", self.goal_tolerance),
             ("stall_time", self.stall_time),
         ];
-        for (name, value) in checks {
-            if !(value.is_finite() && value > 0.0) {
-                return Err(PlanningError::InvalidParameter {
-                    name,
-                    value,
-                    reason: "must be positive and finite",
-                });
-            }
-        }
+        crate::error::require_positive(&checks)?;
         for (name, value) in [
             ("alpha", self.alpha),
             ("beta", self.beta),

@@ -20,3 +20,18 @@ pub enum PlanningError {
         reason: &'static str,
     },
 }
+
+/// Refuses the first `(name, value)` that is not positive and finite.
+pub(crate) fn require_positive(checks: &[(&'static str, f64)]) -> Result<(), PlanningError> {
+    match checks
+        .iter()
+        .find(|(_, value)| !(value.is_finite() && *value > 0.0))
+    {
+        Some(&(name, value)) => Err(PlanningError::InvalidParameter {
+            name,
+            value,
+            reason: "must be positive and finite",
+        }),
+        None => Ok(()),
+    }
+}
