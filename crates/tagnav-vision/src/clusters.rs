@@ -89,7 +89,7 @@ impl Clusters {
     }
 
     /// Appends `p` to the cluster of the component pair `{a, b}`.
-    #[inline]
+    #[inline(always)]
     fn push(&mut self, a: u32, b: u32, p: Point) {
         let idx = if self.slot_partner[a as usize] == b {
             self.slot_index[a as usize]
@@ -198,106 +198,133 @@ impl Clusters {
             comps.label_row(y + 1, &mut next);
             let t0 = &t[y * w..(y + 1) * w];
             let t1 = &t[(y + 1) * w..(y + 2) * w];
-            // Slices of exactly `w` entries let the compiler drop the bounds checks below.
-            let (cu, ne) = (&cur[..w], &next[..w]);
+            let mut row = RowScan {
+                t0,
+                t1,
+                cu: &cur[..w],
+                ne: &next[..w],
+                y,
+                last_dr: NO_PAIR,
+                last_dr_x: 0,
+            };
+            // Only a pixel whose value differs from one of its forward neighbours can make
+            // a point: those are found eight at a time as the non-zero bytes of
+            // `v(p) ^ v(p + d)`.
             let mut x = 1;
-            // Component pair of the previous pixel's down-right point (`NO_PAIR` if none):
-            // this pixel's down-left point has the same coordinates, and is the same point
-            // of the same cluster when the pair matches, so it is not stored twice.
-            let mut last_dr = NO_PAIR;
-            while x < w - 1 {
-                // Skip 8 pixels at once where they and all their forward neighbours share
-                // one value (most of the image).
-                if x + 9 <= w {
-                    let a = load8(t0, x);
-                    if a == load8(t0, x + 1)
-                        && a == load8(t1, x - 1)
-                        && a == load8(t1, x)
-                        && a == load8(t1, x + 1)
-                    {
-                        x += 8;
-                        last_dr = NO_PAIR;
-                        continue;
-                    }
-                    // No large component here: no point can start in these pixels.
-                    if cu[x..x + 8].iter().all(|&l| l == NO_LABEL) {
-                        x += 8;
-                        last_dr = NO_PAIR;
-                        continue;
+            while x + 9 <= w {
+                let a = load8(t0, x);
+                let diff = (a ^ load8(t0, x + 1))
+                    | (a ^ load8(t1, x - 1))
+                    | (a ^ load8(t1, x))
+                    | (a ^ load8(t1, x + 1));
+                if diff != 0 {
+                    const LOW7: u64 = 0x7f7f_7f7f_7f7f_7f7f;
+                    let mut m = (diff | ((diff & LOW7) + LOW7)) & !LOW7;
+                    while m != 0 {
+                        row.pixel(x + m.trailing_zeros() as usize / 8, self);
+                        m &= m - 1;
                     }
                 }
-                let end = (x + 8).min(w - 1);
-                for x in x..end {
-                    let prev_dr = std::mem::replace(&mut last_dr, NO_PAIR);
-                    let l0 = cu[x];
-                    if l0 == NO_LABEL {
-                        continue;
-                    }
-                    let v0 = t0[x];
-                    let dv: i8 = if v0 == 0 { 1 } else { -1 }; // sign of v1 - v0
-                    let (px, py) = (2 * x as u16, 2 * y as u16);
-                    // 4-neighbours in different large components have opposite colours
-                    // (same-colour 4-neighbours are always joined); diagonal ones may be two
-                    // black components and need the colour test.
-                    let l = cu[x + 1];
-                    if l != l0 && l != NO_LABEL {
-                        self.push(
-                            l0,
-                            l,
-                            Point {
-                                x: px + 1,
-                                y: py,
-                                gx: dv,
-                                gy: 0,
-                            },
-                        );
-                    }
-                    let l = ne[x];
-                    if l != l0 && l != NO_LABEL {
-                        self.push(
-                            l0,
-                            l,
-                            Point {
-                                x: px,
-                                y: py + 1,
-                                gx: 0,
-                                gy: dv,
-                            },
-                        );
-                    }
-                    let l = ne[x - 1];
-                    if l != l0 && l != NO_LABEL && t1[x - 1] != v0 && pair(l0, l) != prev_dr {
-                        self.push(
-                            l0,
-                            l,
-                            Point {
-                                x: px - 1,
-                                y: py + 1,
-                                gx: -dv,
-                                gy: dv,
-                            },
-                        );
-                    }
-                    let l = ne[x + 1];
-                    if l != l0 && l != NO_LABEL && t1[x + 1] != v0 {
-                        last_dr = pair(l0, l);
-                        self.push(
-                            l0,
-                            l,
-                            Point {
-                                x: px + 1,
-                                y: py + 1,
-                                gx: dv,
-                                gy: dv,
-                            },
-                        );
-                    }
-                }
-                x = end;
+                x += 8;
+            }
+            while x + 1 < w {
+                row.pixel(x, self);
+                x += 1;
             }
             std::mem::swap(&mut cur, &mut next);
         }
         self.labels = [cur, next];
+    }
+}
+
+/// One source row of the cluster scan and the row below it.
+struct RowScan<'a> {
+    t0: &'a [u8],
+    t1: &'a [u8],
+    cu: &'a [u32],
+    ne: &'a [u32],
+    y: usize,
+    /// Component pair of the down-right point of pixel `last_dr_x` (the last one stored).
+    last_dr: u64,
+    last_dr_x: usize,
+}
+
+impl RowScan<'_> {
+    /// The points of pixel `x` (`1 <= x < w - 1`) with its four forward neighbours.
+    #[inline(always)]
+    fn pixel(&mut self, x: usize, cl: &mut Clusters) {
+        let (t0, t1, cu, ne) = (self.t0, self.t1, self.cu, self.ne);
+        let l0 = cu[x];
+        if l0 == NO_LABEL {
+            return;
+        }
+        let v0 = t0[x];
+        let dv: i8 = if v0 == 0 { 1 } else { -1 }; // sign of v1 - v0
+        let (px, py) = (2 * x as u16, 2 * self.y as u16);
+        // 4-neighbours in different large components have opposite colours (same-colour
+        // 4-neighbours are always joined); diagonal ones may be two black components and
+        // need the colour test.
+        let l = cu[x + 1];
+        if l != l0 && l != NO_LABEL {
+            cl.push(
+                l0,
+                l,
+                Point {
+                    x: px + 1,
+                    y: py,
+                    gx: dv,
+                    gy: 0,
+                },
+            );
+        }
+        let l = ne[x];
+        if l != l0 && l != NO_LABEL {
+            cl.push(
+                l0,
+                l,
+                Point {
+                    x: px,
+                    y: py + 1,
+                    gx: 0,
+                    gy: dv,
+                },
+            );
+        }
+        // The previous pixel's down-right point has the same coordinates as this pixel's
+        // down-left one, and is the same point of the same cluster when the pair matches,
+        // so it is not stored twice.
+        let l = ne[x - 1];
+        if l != l0
+            && l != NO_LABEL
+            && t1[x - 1] != v0
+            && !(self.last_dr_x + 1 == x && pair(l0, l) == self.last_dr)
+        {
+            cl.push(
+                l0,
+                l,
+                Point {
+                    x: px - 1,
+                    y: py + 1,
+                    gx: -dv,
+                    gy: dv,
+                },
+            );
+        }
+        let l = ne[x + 1];
+        if l != l0 && l != NO_LABEL && t1[x + 1] != v0 {
+            self.last_dr = pair(l0, l);
+            self.last_dr_x = x;
+            cl.push(
+                l0,
+                l,
+                Point {
+                    x: px + 1,
+                    y: py + 1,
+                    gx: dv,
+                    gy: dv,
+                },
+            );
+        }
     }
 }
 
