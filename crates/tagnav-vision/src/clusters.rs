@@ -11,7 +11,7 @@
 //! is then the boundary between one black and one white region, the candidate outline of
 //! a tag's border.
 
-use crate::components::{Components, NO_LABEL};
+use crate::components::{Components, LABEL_ROW_PAD, NO_LABEL};
 use std::collections::HashMap;
 use std::hash::{BuildHasherDefault, Hasher};
 
@@ -134,7 +134,7 @@ impl Clusters {
         self.slot_partner.resize(nlabels, NO_LABEL);
         self.slot_index.resize(nlabels, 0);
         for l in &mut self.labels {
-            l.resize(w, NO_LABEL);
+            l.resize(w + LABEL_ROW_PAD, NO_LABEL);
         }
     }
 

@@ -208,19 +208,45 @@ impl Components {
     }
 
     /// Writes the dense label (see [`Components::assign_labels`]) of every pixel of row
-    /// `y` into `labels` (`w` entries), [`NO_LABEL`] for unknown pixels and small
-    /// components.
+    /// `y` into `labels` (`w` entries or more; any past `w` are set to [`NO_LABEL`]),
+    /// [`NO_LABEL`] for unknown pixels and small components. Runs and gaps are written
+    /// eight labels at a time where the slice allows (short runs are the common case), so
+    /// [`LABEL_ROW_PAD`] spare entries make the row end fast too.
     pub fn label_row(&self, y: usize, labels: &mut [u32]) {
         let (r0, r1) = (self.row_start[y] as usize, self.row_start[y + 1] as usize);
+        let runs = &self.runs[r0..r1];
+        let run_label = &self.run_label[r0..r1];
         let mut x = 0usize;
-        for r in r0..r1 {
-            let run = self.runs[r];
+        for (run, &l) in runs.iter().zip(run_label) {
             let (a, b) = (run.x0 as usize, run.x1 as usize);
-            labels[x..a].fill(NO_LABEL);
-            labels[a..b].fill(self.run_label[r]);
+            fill_wide(labels, x, a, NO_LABEL);
+            fill_wide(labels, a, b, l);
             x = b;
         }
-        labels[x..].fill(NO_LABEL);
+        let n = labels.len();
+        fill_wide(labels, x, n, NO_LABEL);
+    }
+}
+
+/// Spare entries after the `w` labels of a row that let [`Components::label_row`] write
+/// eight at a time.
+pub const LABEL_ROW_PAD: usize = 8;
+
+/// Sets `labels[a..b]` to `l`; may also write `labels[b..a + 8]` (which the next run or
+/// gap of the row then overwrites).
+#[inline(always)]
+fn fill_wide(labels: &mut [u32], a: usize, b: usize, l: u32) {
+    if a >= b {
+        return;
+    }
+    match labels.get_mut(a..a + 8) {
+        Some(head) => {
+            head.copy_from_slice(&[l; 8]);
+            if b > a + 8 {
+                labels[a + 8..b].fill(l);
+            }
+        }
+        None => labels[a..b].fill(l),
     }
 }
 
