@@ -1,7 +1,11 @@
 # In the spirit of the thesis's chapter 2 (fig. 2.18): a 5 m x 5 m course with unknown
 # obstacles, one of them a U (concave, opening toward the start), a TurtleBot 3 Burger, one
 # start and destinations A, B, C; tags on the walls and obstacles (at the Burger's camera
-# height, 0.15 m) so that the robot can also navigate on its own localization.
+# height, 0.15 m) so that the robot can also navigate on its own localization. The forward
+# camera sees only +-27 degrees, so tags 10-15 sit where the routes to A, B and C would
+# otherwise drive seconds without one in view (measured: up to 11 s, estimate 0.1-0.24 m
+# off): inside the U (seen from the start), on the box and the pillar faces that the routes
+# run toward, and near each goal (A: the south wall ahead; C: both walls of the corner ahead).
 name: obstacle-course
 description: 5 m x 5 m course, U-shaped trap and other obstacles, Burger robot, start and goals A, B, C
 robot: burger
@@ -33,6 +37,12 @@ tags:
   - {id: 7, family: tag36h11, size: 0.14, on: {edge: 3, along: 3.6, z: 0.15}}
   - {id: 8, family: tag36h11, size: 0.14, on: {obstacle: u-trap, edge: 1, along: 0.6, z: 0.15}}
   - {id: 9, family: tag36h11, size: 0.14, on: {obstacle: long-wall, edge: 0, along: 1.1, z: 0.15}}
+  - {id: 10, family: tag36h11, size: 0.14, on: {obstacle: u-trap, edge: 5, along: 0.4, z: 0.15}}
+  - {id: 11, family: tag36h11, size: 0.14, on: {obstacle: box, edge: 2, along: 0.25, z: 0.15}}
+  - {id: 12, family: tag36h11, size: 0.14, on: {edge: 0, along: 2.1, z: 0.15}}
+  - {id: 13, family: tag36h11, size: 0.14, on: {obstacle: pillar, edge: 3, along: 0.115, z: 0.15}}
+  - {id: 14, family: tag36h11, size: 0.14, on: {edge: 1, along: 4.75, z: 0.15}}
+  - {id: 15, family: tag36h11, size: 0.14, on: {edge: 2, along: 0.25, z: 0.15}}
 places:
   start: {x: 0.6, y: 2.5, theta: 0.0}
   A: {x: 2.0, y: 0.5}

@@ -9,6 +9,12 @@
 //! collision-free path on the known map (grid search with the walls and obstacles inflated
 //! by half the robot's width, then shortened by line-of-sight pulling) driven at top speed:
 //! a lower bound no real run can beat.
+//!
+//! On the EKF estimate the planner is supervised by a
+//! [`FixSeeker`](tagnav_planning::FixSeeker): once the estimate puts the goal within
+//! 0.35 m while more than 0.5 m has been driven since the last fused tag measurement (or the
+//! position sigma exceeds 3 cm), the robot stops, turns toward a mapped tag it should be able
+//! to see, and resumes after a fix; it never arrives on a drifted estimate.
 
 use nalgebra::Point2;
 use rayon::prelude::*;
@@ -16,9 +22,9 @@ use serde::Serialize;
 use std::collections::BinaryHeap;
 use std::path::Path;
 use tagnav_core::{Belief, Footprint, LocalizationStatus, MotionLimits, Rng, Se2, VelocityCommand};
-use tagnav_estimation::ekf::{Ekf, EkfConfig};
+use tagnav_estimation::ekf::{Ekf, EkfConfig, UpdateOutcome};
 use tagnav_estimation::localizer::{Localizer, LocalizerConfig};
-use tagnav_planning::planner_by_name;
+use tagnav_planning::{planner_by_name, FixSeeker, FixSeekerConfig};
 use tagnav_sim::{footprint_collides, CameraKind, RobotSpec, SimConfig, Simulator, World};
 
 /// Distance to the goal counted as arrived (m), as in the issue.
@@ -246,7 +252,12 @@ pub fn run_once(world: &World, spec: &RunSpec) -> Result<RunRecord, NavError> {
             )?;
             let mut ekf = Ekf::new(EkfConfig::default(), robot.config)?;
             ekf.predict(&sim.initial_odometry())?;
-            Some((localizer, ekf))
+            let cam = sim.camera_model();
+            let seeker = FixSeeker::new(
+                FixSeekerConfig::new(cam.fx, cam.cx, robot.footprint),
+                world.tag_map().tags(),
+            )?;
+            Some((localizer, ekf, seeker))
         }
     };
     let control_every = (1.0 / (CONTROL_HZ * sim.dt())).round().max(1.0) as u64;
@@ -268,7 +279,7 @@ pub fn run_once(world: &World, spec: &RunSpec) -> Result<RunRecord, NavError> {
         if let Some(s) = tick.scan {
             scan = Some(s);
         }
-        if let Some((localizer, ekf)) = estimator.as_mut() {
+        if let Some((localizer, ekf, seeker)) = estimator.as_mut() {
             ekf.predict(&tick.odometry)?;
             if let Some(dets) = tick
                 .frame
@@ -276,7 +287,14 @@ pub fn run_once(world: &World, spec: &RunSpec) -> Result<RunRecord, NavError> {
                 .and_then(|f| f.detections.as_ref().map(|d| (f.stamp, d)))
             {
                 if let Some(m) = localizer.localize(dets.0, dets.1) {
-                    ekf.update(&m)?;
+                    if matches!(
+                        ekf.update(&m)?,
+                        UpdateOutcome::Accepted
+                            | UpdateOutcome::Initialized
+                            | UpdateOutcome::Reinitialized
+                    ) {
+                        seeker.on_fix();
+                    }
                 }
             }
         }
@@ -305,7 +323,7 @@ pub fn run_once(world: &World, spec: &RunSpec) -> Result<RunRecord, NavError> {
                 covariance: nalgebra::Matrix3::identity() * 1e-6,
                 status: LocalizationStatus::Localized,
             },
-            Some((_, ekf)) => ekf.belief(),
+            Some((_, ekf, _)) => ekf.belief(),
         };
         let Some(scan) = scan.as_ref() else {
             command = VelocityCommand::stop();
@@ -319,6 +337,14 @@ pub fn run_once(world: &World, spec: &RunSpec) -> Result<RunRecord, NavError> {
         estimate_path.push((tick.time, belief.map_from_base));
         let mut b = belief;
         b.stamp = tick.time;
+        // near the goal on a stale estimate: get a tag fix before arriving
+        if let Some(c) = estimator
+            .as_mut()
+            .and_then(|(_, _, s)| s.command(&b, scan, goal, robot.limits.max_w))
+        {
+            command = c;
+            continue;
+        }
         command = planner.command(&b, scan, goal);
     }
     Ok(RunRecord {

@@ -1,6 +1,8 @@
 //! Seeded closed-loop runs in the obstacle course: every planner reaches A, B and C without
-//! touching anything, on the true pose and (DWA, Bug-2) on tagnav's own EKF estimate; and the
-//! `--json` document has the fields the issue names.
+//! touching anything, on the true pose and (DWA, Bug-2) on tagnav's own EKF estimate; the
+//! course has a tag in the camera's view at every goal; on a course with only the original
+//! sparse tags, the arrive-on-a-fresh-fix behaviour still brings EKF runs home that drifted
+//! off near the goal; and the `--json` document has the fields the issue names.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
 use tagnav::nav::{self, Localization};
@@ -73,6 +75,77 @@ fn dwa_and_bug2_reach_a_b_c_on_the_ekf_estimate() {
     let specs = nav::specs(&planners, &goals(&world), 1, 21, Localization::Ekf);
     let records = nav::run_all(&world, &specs).unwrap();
     check(&records);
+}
+
+#[test]
+fn every_goal_has_a_tag_in_the_cameras_view_along_the_last_leg() {
+    // From each goal, facing along the last leg of the optimal path (how a robot arrives),
+    // the simulator's geometric camera sees at least one tag: an estimate can be corrected
+    // right where arrival is judged.
+    let world = course();
+    let robot = tagnav::sim::RobotSpec::by_name(world.robot_name()).unwrap();
+    let camera = tagnav::core::CameraModel::d435_640x480();
+    for g in goals(&world) {
+        let (_, path) = nav::optimal_time(&world, g.point).unwrap();
+        let n = path.len();
+        let leg = path[n - 1] - path[n - 2];
+        let pose = tagnav::core::Se2::new(g.point.x, g.point.y, leg.y.atan2(leg.x));
+        let map_from_camera = pose.to_se3() * robot.config.base_from_camera;
+        let seen = world
+            .tags()
+            .iter()
+            .filter(|t| {
+                tagnav::sim::geometric::visible_corners(&world, t, &camera, &map_from_camera)
+                    .is_some()
+            })
+            .count();
+        assert!(seen >= 1, "goal {}: no tag in view", g.name);
+    }
+}
+
+#[test]
+fn bug1_reaches_c_on_the_ekf_estimate() {
+    // Seed 16 once circled the long wall for the whole run: the hit was at the U's corner,
+    // the loop it then followed did not pass the hit position (Bug-1's loop closure).
+    let world = course();
+    let g = nav::parse_goal(&world, "C").unwrap();
+    let specs = nav::specs(
+        &["bug1".to_string()],
+        std::slice::from_ref(&g),
+        1,
+        16,
+        Localization::Ekf,
+    );
+    check(&nav::run_all(&world, &specs).unwrap());
+}
+
+#[test]
+fn with_sparse_tags_ekf_runs_get_a_fix_before_arriving() {
+    // The course with only its original ten tags (none in view near A and C when arriving):
+    // these runs once stopped 0.14-0.24 m from the goal where the drifted estimate put it.
+    let mut doc = course().doc().clone();
+    doc.tags.retain(|t| t.id < 10);
+    let world = World::from_doc(doc, "sparse obstacle course").unwrap();
+    let mut specs = Vec::new();
+    for (planner, goal, seed) in [("dwa", "C", 7), ("bug0", "C", 7), ("bug0", "A", 11)] {
+        let g = nav::parse_goal(&world, goal).unwrap();
+        specs.extend(nav::specs(
+            &[planner.to_string()],
+            std::slice::from_ref(&g),
+            1,
+            seed,
+            Localization::Ekf,
+        ));
+    }
+    let records = nav::run_all(&world, &specs).unwrap();
+    for r in &records {
+        assert!(!r.collided, "{} to {} collided", r.planner, r.goal);
+        assert!(
+            r.reached,
+            "{} to {} seed {} did not arrive",
+            r.planner, r.goal, r.seed
+        );
+    }
 }
 
 #[test]

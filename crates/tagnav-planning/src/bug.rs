@@ -138,6 +138,11 @@ struct Follow {
     phase: Bug1Phase,
     /// Whether the robot has left the hit point's neighbourhood since the hit.
     left_hit: bool,
+    /// Whether `hit` has been moved onto the settled following track (see
+    /// [`ANCHOR_TRAVEL`]).
+    anchored: bool,
+    /// `travelled` when H was anchored (Bug-1 measures its loop from there).
+    loop_from: f64,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -166,6 +171,13 @@ struct Bug {
 
 /// Radius around a hit point counted as "back at the hit point" (m).
 const RETURN_RADIUS: f64 = 0.2;
+/// Travel along the boundary (m) after which Bug-1's point H, that "back at the hit point"
+/// (the loop closed) is measured from, moves to where the robot is: by then the follower has settled at its wall
+/// distance and onto the boundary it will really go round (from a corner hit in a narrow
+/// gap it may follow the other side's obstacle), so a full loop passes within centimetres
+/// of H. The position of the hit itself was up to the hit distance off that track and,
+/// after a side switch in a gap, not on the loop at all (Bug-1 then circled for ever).
+const ANCHOR_TRAVEL: f64 = 0.4;
 /// Distance from the M-line counted as on it (m).
 const M_LINE_TOLERANCE: f64 = 0.06;
 
@@ -293,8 +305,10 @@ impl Bug {
             if let Mode::Follow(f) = &mut self.mode {
                 f.side = f.side.flipped();
                 f.left_hit = false;
+                f.anchored = false;
                 f.hit = pos;
                 f.travelled = 0.0;
+                f.loop_from = 0.0;
             }
         }
 
@@ -302,10 +316,24 @@ impl Bug {
         let leave_need = self.config.leave_distance.min(goal_distance);
         if let Mode::Follow(mut f) = self.mode {
             f.travelled += step;
+            if self.variant == Variant::Bug1 && !f.anchored && f.travelled >= ANCHOR_TRAVEL {
+                // Bug-1: H onto the settled track; the loop bookkeeping restarts there (the
+                // loop from H round to H covers the whole boundary again). Bug-0 and Bug-2
+                // only use H as a loop guard and keep the hit position.
+                f.anchored = true;
+                f.left_hit = false;
+                f.hit = pos;
+                f.loop_from = f.travelled;
+                f.travel_at_best = f.travelled;
+                f.best = pos;
+                f.best_goal_distance = (goal - pos).norm();
+            }
             if (pos - f.hit).norm() > 2.0 * RETURN_RADIUS {
                 f.left_hit = true;
             }
-            let back_at_hit = f.left_hit && (pos - f.hit).norm() < RETURN_RADIUS;
+            let back_at_hit = (f.anchored || self.variant != Variant::Bug1)
+                && f.left_hit
+                && (pos - f.hit).norm() < RETURN_RADIUS;
             let way_free = free_to_goal >= leave_need;
             let d_goal_map = (goal - pos).norm();
             let mut leave = false;
@@ -318,6 +346,7 @@ impl Bug {
                         f.side = f.side.flipped();
                         f.left_hit = false;
                         f.travelled = 0.0;
+                        f.loop_from = 0.0;
                     }
                 }
                 Variant::Bug1 => {
@@ -328,10 +357,11 @@ impl Bug {
                     }
                     match f.phase {
                         Bug1Phase::Circle => {
-                            if back_at_hit && f.travelled > 1.0 {
+                            let around = f.travelled - f.loop_from;
+                            if back_at_hit && around > 1.0 {
                                 f.phase = Bug1Phase::ToLeave;
                                 // the shorter way back to L along the boundary
-                                if f.travel_at_best > 0.5 * f.travelled {
+                                if f.travel_at_best - f.loop_from > 0.5 * around {
                                     f.side = f.side.flipped();
                                 }
                             }
@@ -356,6 +386,7 @@ impl Bug {
                         f.side = f.side.flipped();
                         f.left_hit = false;
                         f.travelled = 0.0;
+                        f.loop_from = 0.0;
                     }
                 }
             }
@@ -400,6 +431,8 @@ impl Bug {
                 travel_at_best: 0.0,
                 phase: Bug1Phase::Circle,
                 left_hit: false,
+                anchored: false,
+                loop_from: 0.0,
             };
             self.mode = Mode::Follow(f);
             return self.follower(side).command(&points, f64::INFINITY);

@@ -11,6 +11,8 @@
 //!   points, heading/clearance/velocity score, with a path through [`grid`] (an occupancy
 //!   grid built from the scans as the robot goes, no prior map) as the heading target and a
 //!   stall recovery;
+//! - [`fix`]: arrive on a fresh fix: near the goal, with a stale estimate, stop and turn
+//!   toward a mapped tag the camera should see, wait for a tag measurement, then finish;
 //! - [`shape`]: the footprint's distance queries, scan helpers, and the pose history that
 //!   re-expresses a scan taken up to a control period ago in the current base frame.
 //!
@@ -22,6 +24,7 @@ pub mod boundary;
 pub mod bug;
 pub mod dwa;
 pub mod error;
+pub mod fix;
 pub mod grid;
 pub mod shape;
 
@@ -29,6 +32,7 @@ pub use boundary::{Side, WallFollower};
 pub use bug::{Bug0, Bug1, Bug2, BugConfig, TurnRule};
 pub use dwa::{is_admissible, Candidate, Dwa, DwaChoice, DwaConfig};
 pub use error::PlanningError;
+pub use fix::{FixSeeker, FixSeekerConfig, Landmark, SeekState};
 pub use grid::OccupancyGrid;
 pub use shape::Shape;
 
