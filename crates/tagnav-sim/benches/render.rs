@@ -82,7 +82,12 @@ fn dump(path: &str) {
     let world = World::builtin("small-arena").unwrap();
     let camera = tagnav_core::CameraModel::d435_640x480();
     let base_from_camera = RobotConfig::turtlebot2().base_from_camera;
-    let mut r = Renderer::new(&world, world.tags(), camera, Default::default(), 1).unwrap();
+    // One thread (the bytes do not depend on it; timings printed by the renderer are cleaner).
+    let sensor = tagnav_sim::CameraSensor {
+        threads: 1,
+        ..Default::default()
+    };
+    let mut r = Renderer::new(&world, world.tags(), camera, sensor, 1).unwrap();
     let mut bytes = Vec::new();
     for (k, mid) in [
         Se2::new(1.0, 0.7, 0.0),

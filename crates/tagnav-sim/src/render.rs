@@ -8,7 +8,10 @@
 //! cast of the ray's horizontal part, then `z = c_z + t D_z` must lie within the face's
 //! height), and the tags (planar squares in front of their face). For a level camera
 //! without distortion every pixel of an image column shares the horizontal part of its
-//! ray, so the 2D cast is done once per column.
+//! ray, so the 2D cast, the distance along each face met and its grazing angle are
+//! computed once per column, and only `D_z` varies with the row. For an undistorted camera
+//! a tag's plane is reached through a homography from the pixel (`TagHomography`), and
+//! a tag can be hit only inside its projected box (clipped at the near plane).
 //!
 //! ## Anti-aliasing
 //! Tags are box-filtered analytically: the pixel's footprint on the tag plane (from the
@@ -32,7 +35,9 @@
 //! The sharp image is rendered at the mid-exposure pose. Each pixel's hit point is
 //! projected with the start and end poses of the exposure; the difference is the pixel's
 //! streak `m`, and the blurred value is the mean of the sharp image along
-//! `p + s m, s in [-1/2, 1/2]` (bilinear taps every ~0.7 px).
+//! `p + s m, s in [-1/2, 1/2]`, taken exactly for the image whose pixels are constant
+//! squares: the segment is cut where it crosses rows, and each piece is integrated along
+//! its row through the row's prefix sums (cost grows with the rows crossed, not the length).
 
 use crate::config::CameraSensor;
 use crate::geom::ray_segment;
@@ -278,6 +283,32 @@ impl Hits {
     }
 }
 
+/// A column of a level undistorted camera: every ray of the column has the same
+/// horizontal part `(dx, dy)`, so the faces it meets, where along each face and at what
+/// grazing angle, are the column's; only `D_z` (a function of the row) varies.
+#[derive(Clone, Copy)]
+struct LevelColumn {
+    hits: Hits,
+    /// Per hit: the distance along the face (m) and `-n . (dx, dy)`.
+    along: [f64; MAX_HITS],
+    ndot: [f64; MAX_HITS],
+    dx: f64,
+    dy: f64,
+    /// `dx^2 + dy^2`.
+    dxy2: f64,
+    /// `1 / sqrt(dx^2 + dy^2)`.
+    inv_dxy: f64,
+    /// Azimuth of the column's rays (rad), for the background.
+    azimuth: f64,
+}
+
+/// A row of a level undistorted camera: `D_z`, its square, and the floor's ray parameter.
+struct LevelRow {
+    dz: f64,
+    dz2: f64,
+    floor_t: f64,
+}
+
 /// One row of the first pass's buffers: index, radiance, surface ids, depth.
 type RowBuffers<'a> = (usize, ((&'a mut [f32], &'a mut [u16]), &'a mut [f32]));
 
@@ -298,7 +329,40 @@ struct View {
     r: Matrix3<f64>,
     /// Per-tag: visible this frame and its pixel bbox (x0, y0, x1, y1).
     tag_boxes: Vec<Option<(f64, f64, f64, f64)>>,
+    /// Per-tag (undistorted cameras, tags with a box): pixel -> cell homography.
+    tag_h: Vec<Option<TagHomography>>,
     level_columns: bool,
+}
+
+/// The map from a pixel `(u, v)` of an undistorted camera to where its ray meets a tag's
+/// plane. With `G = tag_from_map_R R K^-1`, the ray's direction in the tag frame is
+/// `e = G (u, v, 1)` and the camera centre is `q`; the hit is at ray parameter
+/// `t = -q_z / e_z` (front side: `e_z < 0`), where the tag-frame point is
+/// `(q_x e_z - q_z e_x, q_y e_z - q_z e_y) / e_z`; cell coordinates follow by a scale and
+/// an offset, folded into `ax`, `ay`, `b`.
+#[derive(Clone, Copy)]
+struct TagHomography {
+    g: Vector3<f64>,
+    ax: Vector3<f64>,
+    ay: Vector3<f64>,
+    /// `half / cell`: the cell coordinate of the tag's centre.
+    b: f64,
+    /// `-q_z`.
+    neg_qz: f64,
+}
+
+impl TagHomography {
+    /// The denominator `e_z` at `(u, v, 1)`.
+    #[inline]
+    fn den(&self, p: &Vector3<f64>) -> f64 {
+        self.g.dot(p)
+    }
+    /// Cell coordinates at `(u, v, 1)` with its denominator.
+    #[inline]
+    fn cell(&self, p: &Vector3<f64>, den: f64) -> (f64, f64) {
+        let inv = 1.0 / den;
+        (self.ax.dot(p) * inv + self.b, self.ay.dot(p) * inv + self.b)
+    }
 }
 
 /// Renders frames of one world.
@@ -325,6 +389,7 @@ pub struct Renderer {
     radiance: Vec<f32>,
     ids: Vec<u16>,
     depth: Vec<f32>,
+    prefix: Vec<f64>,
 }
 
 impl Renderer {
@@ -406,6 +471,7 @@ impl Renderer {
             radiance: vec![0.0; w * h],
             ids: vec![0; w * h],
             depth: vec![0.0; w * h],
+            prefix: Vec::new(),
         };
         // Bake the floor and every face: albedo times irradiance.
         let fw = ((hi.x - lo.x) / FLOOR_TEXEL).ceil() as usize;
@@ -587,6 +653,10 @@ impl Renderer {
             }
         };
         // Tags in front of (or on) the surface.
+        if self.undistorted {
+            best.radiance = surface(&best);
+            return self.tag_over(view, u, v, scale, dn, cands.unwrap_or(&self.all_tags), best);
+        }
         let mut tag_hit: Option<(usize, f64)> = None;
         for &k in cands.unwrap_or(&self.all_tags) {
             let k = k as usize;
@@ -651,10 +721,152 @@ impl Renderer {
         best
     }
 
+    /// The tags in front of (or on) the surface sample `base` of pixel `(u, v)`, for an
+    /// undistorted camera (through the tags' homographies): the nearest tag whose outline,
+    /// widened by a footprint's margin, contains the ray, box-filtered over the sample's
+    /// footprint and blended with `base` by its coverage. `dn` is `|D|` of the ray.
+    #[allow(clippy::too_many_arguments)]
+    #[inline]
+    fn tag_over(
+        &self,
+        view: &View,
+        u: f64,
+        v: f64,
+        scale: f64,
+        dn: f64,
+        cands: &[u16],
+        base: Sample,
+    ) -> Sample {
+        let p = Vector3::new(u, v, 1.0);
+        let mut tag_hit: Option<(usize, f64, f64, f64)> = None;
+        for &k in cands {
+            let k = k as usize;
+            let (Some((x0, y0, x1, y1)), Some(hm)) = (view.tag_boxes[k], &view.tag_h[k]) else {
+                continue;
+            };
+            if u < x0 || u > x1 || v < y0 || v > y1 {
+                continue;
+            }
+            let den = hm.den(&p);
+            if den >= -1e-12 {
+                continue;
+            }
+            let t = hm.neg_qz / den;
+            if t <= 0.0 {
+                continue;
+            }
+            let tag = &self.tags[k];
+            let (cx, cy) = hm.cell(&p, den);
+            let nf = tag.n as f64;
+            // Include a footprint's margin so the outline gets its coverage blend.
+            let m = 1.5 * scale * t * dn / self.camera.fx / tag.cell + 0.01;
+            if cx > -m && cy > -m && cx < nf + m && cy < nf + m {
+                let limit = base.t * (1.0 + 1e-6) + 2e-4;
+                if t <= limit && tag_hit.is_none_or(|(_, bt, _, _)| t < bt) {
+                    tag_hit = Some((k, t, cx, cy));
+                }
+            }
+        }
+        let Some((k, t, cx, cy)) = tag_hit else {
+            return base;
+        };
+        let tag = &self.tags[k];
+        let Some(hm) = &view.tag_h[k] else {
+            return base;
+        };
+        // Footprint: the rays half a sample away, on the tag plane.
+        let h = 0.5 * scale;
+        let foot = |du: f64, dv: f64| -> (f64, f64) {
+            let q = Vector3::new(u + du, v + dv, 1.0);
+            let den = hm.den(&q);
+            if den.abs() < 1e-12 {
+                return (cx, cy);
+            }
+            hm.cell(&q, den)
+        };
+        let (ax, ay) = foot(h, 0.0);
+        let (bx, by) = foot(0.0, h);
+        let hx = ((ax - cx).abs() + (bx - cx).abs()).max(1e-4);
+        let hy = ((ay - cy).abs() + (by - cy).abs()).max(1e-4);
+        let (white, cover) = tag.box_filter(cx, cy, hx, hy);
+        let albedo_sum = TAG_BLACK * cover + (TAG_WHITE - TAG_BLACK) * white;
+        let tag_radiance = albedo_sum * tag.irradiance;
+        let radiance = if cover >= 1.0 - 1e-9 {
+            tag_radiance
+        } else {
+            tag_radiance + (1.0 - cover) * base.radiance
+        };
+        Sample {
+            id: 1000 + k as u16,
+            radiance,
+            t,
+        }
+    }
+
+    /// [`Renderer::shade`] of a whole-pixel sample of a level undistorted camera where no
+    /// tag can be hit: the same surfaces and texture footprints, from the column's shared
+    /// quantities and the row's `D_z`.
+    ///
+    /// With `dn = |D|`, a footprint `t dn pix / cos` and `cos = max(n_d / dn, 0.05)` (`n_d`
+    /// the cosine numerator) is `t dn^2 pix / n_d` whenever `n_d^2 >= 0.05^2 dn^2`: no
+    /// square root per pixel.
+    #[inline]
+    fn shade_level(&self, c: &Point3<f64>, col: &LevelColumn, row: &LevelRow) -> Sample {
+        let hits = &col.hits;
+        let dz = row.dz;
+        let dn2 = col.dxy2 + row.dz2;
+        let pix = self.inv_f.x;
+        let foot = |t: f64, num: f64| {
+            if num * num >= 0.0025 * dn2 {
+                t * dn2 * pix / num
+            } else {
+                t * dn2.sqrt() * pix / 0.05
+            }
+        };
+        for k in 0..hits.n {
+            let t = hits.t[k];
+            let z = c.z + t * dz;
+            let face = hits.face[k] as usize;
+            if z >= 0.0 && z <= self.faces[face].height {
+                if t >= row.floor_t {
+                    break;
+                }
+                return Sample {
+                    id: 2 + face as u16,
+                    radiance: self.walls[face].sample(col.along[k], z, foot(t, col.ndot[k])),
+                    t,
+                };
+            }
+        }
+        if row.floor_t.is_finite() {
+            let t = row.floor_t;
+            let (x, y) = (c.x + t * col.dx, c.y + t * col.dy);
+            return Sample {
+                id: 1,
+                radiance: self.floor.sample(
+                    x - self.floor_origin.x,
+                    y - self.floor_origin.y,
+                    foot(t, -dz),
+                ),
+                t,
+            };
+        }
+        Sample {
+            id: 0,
+            radiance: self.background_at(col.azimuth, dz * col.inv_dxy),
+            t: f64::INFINITY,
+        }
+    }
+
     fn background(&self, d: &Vector3<f64>) -> f64 {
-        // Far room above the walls: a dim, slowly varying ceiling.
         let az = d.y.atan2(d.x);
         let el = d.z / (d.x * d.x + d.y * d.y).sqrt().max(1e-9);
+        self.background_at(az, el)
+    }
+
+    /// The background at azimuth `az` and elevation slope `el`.
+    fn background_at(&self, az: f64, el: f64) -> f64 {
+        // Far room above the walls: a dim, slowly varying ceiling.
         0.35 + 0.08 * value_noise(az * 3.0, el * 3.0, self.texture_seed ^ 0xbeef)
     }
 
@@ -692,7 +904,7 @@ impl Renderer {
         let c = Point3::from(map_from_camera.translation);
         let camera_from_map = map_from_camera.inverse();
         let (w, h) = (self.camera.width as f64, self.camera.height as f64);
-        let tag_boxes = self
+        let tag_boxes: Vec<Option<(f64, f64, f64, f64)>> = self
             .tags
             .iter()
             .map(|t| {
@@ -708,17 +920,75 @@ impl Renderer {
                 if pts.iter().all(|p| p.z <= 0.0) {
                     return None;
                 }
-                if pts.iter().any(|p| p.z <= 0.01) || !self.undistorted {
-                    // Partly behind the camera, or distorted: test every pixel.
+                if !self.undistorted {
+                    // Distorted: test every pixel.
                     return Some((-1.0, -1.0, w + 1.0, h + 1.0));
                 }
-                let px: Vec<Point2<f64>> =
-                    pts.iter().filter_map(|p| self.camera.project(p)).collect();
+                // The part of the tag in front of the plane z = NEAR (a convex polygon
+                // clipped by one plane), projected.
+                const NEAR: f64 = 0.01;
+                let mut clipped = Vec::with_capacity(8);
+                for k in 0..4 {
+                    let (a, b) = (pts[k], pts[(k + 1) % 4]);
+                    if a.z > NEAR {
+                        clipped.push(a);
+                    }
+                    if (a.z > NEAR) != (b.z > NEAR) {
+                        let s = (NEAR - a.z) / (b.z - a.z);
+                        clipped.push(a + (b - a) * s);
+                    }
+                }
+                let px: Vec<Point2<f64>> = clipped
+                    .iter()
+                    .map(|p| {
+                        Point2::new(
+                            self.camera.fx * p.x / p.z + self.camera.cx,
+                            self.camera.fy * p.y / p.z + self.camera.cy,
+                        )
+                    })
+                    .collect();
+                if px.is_empty() {
+                    return None;
+                }
                 let x0 = px.iter().map(|p| p.x).fold(f64::INFINITY, f64::min) - 3.0;
                 let x1 = px.iter().map(|p| p.x).fold(f64::NEG_INFINITY, f64::max) + 3.0;
                 let y0 = px.iter().map(|p| p.y).fold(f64::INFINITY, f64::min) - 3.0;
                 let y1 = px.iter().map(|p| p.y).fold(f64::NEG_INFINITY, f64::max) + 3.0;
                 (x1 >= 0.0 && y1 >= 0.0 && x0 <= w && y0 <= h).then_some((x0, y0, x1, y1))
+            })
+            .collect();
+        let k_inv = Matrix3::new(
+            1.0 / self.camera.fx,
+            0.0,
+            -self.camera.cx / self.camera.fx,
+            0.0,
+            1.0 / self.camera.fy,
+            -self.camera.cy / self.camera.fy,
+            0.0,
+            0.0,
+            1.0,
+        );
+        let tag_h = self
+            .tags
+            .iter()
+            .zip(&tag_boxes)
+            .map(|(t, b)| {
+                (self.undistorted && b.is_some()).then(|| {
+                    let g = t.tag_from_map_r * r * k_inv;
+                    let q = t.tag_from_map_r * c.coords + t.tag_from_map_t;
+                    let (g0, g1, g2) = (
+                        g.row(0).transpose(),
+                        g.row(1).transpose(),
+                        g.row(2).transpose(),
+                    );
+                    TagHomography {
+                        g: g2,
+                        ax: (g2 * q.x - g0 * q.z) / t.cell,
+                        ay: -(g2 * q.y - g1 * q.z) / t.cell,
+                        b: t.half / t.cell,
+                        neg_qz: -q.z,
+                    }
+                })
             })
             .collect();
         // Level: the camera's y axis points straight down.
@@ -727,6 +997,7 @@ impl Renderer {
             c,
             r,
             tag_boxes,
+            tag_h,
             level_columns: level && self.undistorted,
         }
     }
@@ -745,26 +1016,48 @@ impl Renderer {
         let view = self.prepare_view(&map_from_camera[1]);
         // Per column (level undistorted camera): the face hits and the tags whose pixel
         // box spans the column's centre (in index order), flattened.
-        let columns: Option<(Vec<Hits>, Vec<u16>, Vec<usize>)> = view.level_columns.then(|| {
-            let mut hits = Vec::with_capacity(w);
-            let mut cands = Vec::new();
-            let mut starts = Vec::with_capacity(w + 1);
-            starts.push(0);
-            for i in 0..w {
-                let u = i as f64 + 0.5;
-                let d = self.ray(&view, u, self.camera.cy);
-                hits.push(self.cast_faces(&view.c, &d));
-                for (k, b) in view.tag_boxes.iter().enumerate() {
-                    if let Some((x0, _, x1, _)) = b {
-                        if u >= *x0 && u <= *x1 {
-                            cands.push(k as u16);
+        #[allow(clippy::type_complexity)]
+        let columns: Option<(Vec<LevelColumn>, Vec<u16>, Vec<usize>)> =
+            view.level_columns.then(|| {
+                let mut cols = Vec::with_capacity(w);
+                let mut cands = Vec::new();
+                let mut starts = Vec::with_capacity(w + 1);
+                starts.push(0);
+                for i in 0..w {
+                    let u = i as f64 + 0.5;
+                    let d = self.ray(&view, u, self.camera.cy);
+                    let hits = self.cast_faces(&view.c, &d);
+                    let mut along = [0.0; MAX_HITS];
+                    let mut ndot = [0.0; MAX_HITS];
+                    for k in 0..hits.n {
+                        let face = hits.face[k] as usize;
+                        let f = &self.faces[face];
+                        let dir = self.directions[face];
+                        let (px, py) = (view.c.x + hits.t[k] * d.x, view.c.y + hits.t[k] * d.y);
+                        along[k] = (px - f.a.x) * dir.x + (py - f.a.y) * dir.y;
+                        ndot[k] = -(f.normal.x * d.x + f.normal.y * d.y);
+                    }
+                    cols.push(LevelColumn {
+                        hits,
+                        along,
+                        ndot,
+                        dx: d.x,
+                        dy: d.y,
+                        dxy2: d.x * d.x + d.y * d.y,
+                        inv_dxy: 1.0 / (d.x * d.x + d.y * d.y).sqrt().max(1e-9),
+                        azimuth: d.y.atan2(d.x),
+                    });
+                    for (k, b) in view.tag_boxes.iter().enumerate() {
+                        if let Some((x0, _, x1, _)) = b {
+                            if u >= *x0 && u <= *x1 {
+                                cands.push(k as u16);
+                            }
                         }
                     }
+                    starts.push(cands.len());
                 }
-                starts.push(cands.len());
-            }
-            (hits, cands, starts)
-        });
+                (cols, cands, starts)
+            });
         let scale = (exposure * gain / self.sensor.exposure) as f32 * 255.0;
         let threads = self.sensor.threads;
         // Pass 1: centre samples.
@@ -774,11 +1067,40 @@ impl Renderer {
         {
             let this = &*self;
             let row = |(j, ((rr, ri), rd)): RowBuffers<'_>| {
+                let v = j as f64 + 0.5;
+                let Some((cols, cands, starts)) = columns.as_ref() else {
+                    for i in 0..w {
+                        let s = this.shade(&view, i as f64 + 0.5, v, 1.0, None);
+                        rr[i] = s.radiance as f32 * scale;
+                        ri[i] = s.id;
+                        rd[i] = s.t as f32;
+                    }
+                    return;
+                };
+                let dz = this.ray(&view, this.camera.cx, v).z;
+                let lrow = LevelRow {
+                    dz,
+                    dz2: dz * dz,
+                    floor_t: if dz < 0.0 {
+                        -view.c.z / dz
+                    } else {
+                        f64::INFINITY
+                    },
+                };
                 for i in 0..w {
-                    let col = columns
-                        .as_ref()
-                        .map(|(hits, cands, starts)| (&hits[i], &cands[starts[i]..starts[i + 1]]));
-                    let s = this.shade(&view, i as f64 + 0.5, j as f64 + 0.5, 1.0, col);
+                    let col = &cols[i];
+                    let cand = &cands[starts[i]..starts[i + 1]];
+                    // A tag may be hit only inside one of the column's tag boxes.
+                    let tag_rows = cand.iter().any(|&k| {
+                        view.tag_boxes[k as usize].is_some_and(|(_, y0, _, y1)| v >= y0 && v <= y1)
+                    });
+                    let base = this.shade_level(&view.c, col, &lrow);
+                    let s = if tag_rows {
+                        let dn = (col.dxy2 + lrow.dz2).sqrt();
+                        this.tag_over(&view, i as f64 + 0.5, v, 1.0, dn, cand, base)
+                    } else {
+                        base
+                    };
                     rr[i] = s.radiance as f32 * scale;
                     ri[i] = s.id;
                     rd[i] = s.t as f32;
@@ -807,6 +1129,14 @@ impl Renderer {
             let fix = |(j, rr): (usize, &mut [f32])| {
                 for i in 0..w {
                     let id = ids_ref[j * w + i];
+                    let same = |k: Option<usize>| k.is_none_or(|k| ids_ref[k] == id);
+                    if same(i.checked_sub(1).map(|i| j * w + i))
+                        && same((i + 1 < w).then_some(j * w + i + 1))
+                        && same(j.checked_sub(1).map(|j| j * w + i))
+                        && same((j + 1 < h).then_some((j + 1) * w + i))
+                    {
+                        continue;
+                    }
                     // A tag's outline against its own face is already blended by
                     // its coverage; every other change of surface is supersampled.
                     let other = |o: u16| {
@@ -852,8 +1182,23 @@ impl Renderer {
         let (r2, t2) = rel(&map_from_camera[2]);
         let (fx, fy) = (self.camera.fx as f32, self.camera.fy as f32);
         let moving = blur && (map_from_camera[0].log() - map_from_camera[2].log()).norm() > 1e-12;
-        let read = self.sensor.read_noise * gain;
-        let shot = self.sensor.shot_noise * gain;
+        let read2 = (self.sensor.read_noise * gain).powi(2) as f32;
+        let shot = (self.sensor.shot_noise * gain) as f32;
+        // Row prefix sums of the sharp image, `prefix[j (w+1) + i]` = sum of row j's first
+        // i pixels (for the exact streak integrals).
+        let mut prefix = std::mem::take(&mut self.prefix);
+        if moving {
+            prefix.clear();
+            prefix.reserve(h * (w + 1));
+            for row in radiance.chunks(w) {
+                let mut acc = 0.0f64;
+                prefix.push(0.0);
+                for &r in row {
+                    acc += r as f64;
+                    prefix.push(acc);
+                }
+            }
+        }
         {
             let this = &*self;
             let rad = &radiance;
@@ -874,82 +1219,34 @@ impl Renderer {
                 (a.z > 1e-3 && b.z > 1e-3)
                     .then(|| (fx * (b.x / b.z - a.x / a.z), fy * (b.y / b.z - a.y / a.z)))
             };
+            let pre = &prefix;
             let finish = |(j, ro): (usize, &mut [u8])| {
                 let mut rng =
                     tagnav_core::Rng::new(seed ^ (j as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15));
                 let offset = rng.below(NOISE_TABLE as u64) as usize;
                 let table = &this.noise;
-                let rad_row = &rad[j * w..(j + 1) * w];
-                let mut prefix = Vec::with_capacity(if moving { w + 1 } else { 0 });
-                if moving {
-                    let mut acc = 0.0f64;
-                    prefix.push(0.0);
-                    for &r in rad_row {
-                        acc += r as f64;
-                        prefix.push(acc);
-                    }
-                }
-                let mut streak: Option<(f32, f32)> = None;
+                let mut streak: Option<StreakPieces> = None;
                 for i in 0..w {
                     let k = j * w + i;
                     let mut val = rad[k] as f64;
                     if moving {
-                        let (u, v) = (i as f64 + 0.5, j as f64 + 0.5);
                         if i % MOTION_BLOCK == 0 {
-                            streak = motion(((i + MOTION_BLOCK / 2).min(w - 1), j));
+                            streak = motion(((i + MOTION_BLOCK / 2).min(w - 1), j)).and_then(
+                                |(mx, my)| {
+                                    let len = (mx * mx + my * my).sqrt();
+                                    (len > 0.3 && len < 200.0).then(|| {
+                                        StreakPieces::new(j as f64 + 0.5, mx as f64, my as f64, h)
+                                    })
+                                },
+                            );
                         }
-                        if let Some((mx, my)) = streak {
-                            let len = (mx * mx + my * my).sqrt();
-                            if len > 0.3 && len < 200.0 {
-                                if my.abs() < 0.5 {
-                                    // Nearly horizontal streak: exact box average of the
-                                    // row's piecewise-constant pixels via its prefix sums.
-                                    let half = 0.5 * mx.abs() as f64;
-                                    let (x0, x1) = (u - half, u + half);
-                                    val = (row_integral(&prefix, rad_row, x1)
-                                        - row_integral(&prefix, rad_row, x0))
-                                        / (x1 - x0);
-                                } else {
-                                    let taps = (len as usize + 2).max(2);
-                                    let mut acc = 0.0;
-                                    let inv = 1.0 / taps as f64;
-                                    let (mxd, myd) = (mx as f64, my as f64);
-                                    // Every tap strictly inside the clamp range: no
-                                    // clamping and no edge tests (the same arithmetic).
-                                    let (hx, hy) = (0.5 * mxd.abs(), 0.5 * myd.abs());
-                                    let inside = u - hx - 0.5 >= 1e-6
-                                        && u + hx - 0.5 < (w - 1) as f64 - 1e-6
-                                        && v - hy - 0.5 >= 1e-6
-                                        && v + hy - 0.5 < (h - 1) as f64 - 1e-6;
-                                    if inside {
-                                        for s in 0..taps {
-                                            let f = (s as f64 + 0.5) * inv - 0.5;
-                                            acc += bilinear_inside(
-                                                rad,
-                                                w,
-                                                u + f * mxd - 0.5,
-                                                v + f * myd - 0.5,
-                                            );
-                                        }
-                                    } else {
-                                        for s in 0..taps {
-                                            let f = (s as f64 + 0.5) * inv - 0.5;
-                                            acc += sample_bilinear(
-                                                rad,
-                                                w,
-                                                h,
-                                                u + f * mxd,
-                                                v + f * myd,
-                                            );
-                                        }
-                                    }
-                                    val = acc * inv;
-                                }
-                            }
+                        if let Some(p) = &streak {
+                            val = p.mean(pre, rad, w, h, i as f64 + 0.5);
                         }
                     }
-                    let sigma = (read * read + shot * val.max(0.0)).sqrt();
-                    val += sigma * table[(offset + i) & (NOISE_TABLE - 1)] as f64;
+                    let val = val as f32;
+                    let sigma = (read2 + shot * val.max(0.0)).sqrt();
+                    let val = val + sigma * table[(offset + i) & (NOISE_TABLE - 1)];
                     ro[i] = (val.clamp(0.0, 255.0) + 0.5) as u8;
                 }
             };
@@ -963,6 +1260,7 @@ impl Renderer {
         self.radiance = radiance;
         self.ids = ids;
         self.depth = depth;
+        self.prefix = prefix;
         Ok((GrayImage::from_vec(w, h, out)?, mean))
     }
 }
@@ -985,31 +1283,122 @@ fn row_integral(prefix: &[f64], row: &[f32], x: f64) -> f64 {
     prefix[i] + (x - i as f64) * row[i] as f64
 }
 
-/// Bilinear sample of a row-major `f32` buffer at continuous pixel coordinates (centres at
-/// `+0.5`), clamped at the border.
-fn sample_bilinear(buf: &[f32], w: usize, h: usize, x: f64, y: f64) -> f64 {
-    let fx = (x - 0.5).clamp(0.0, (w - 1) as f64);
-    let fy = (y - 0.5).clamp(0.0, (h - 1) as f64);
-    let (x0, y0) = (fx as i64 as usize, fy as i64 as usize);
-    let (x1, y1) = ((x0 + 1).min(w - 1), (y0 + 1).min(h - 1));
-    let (ax, ay) = (fx - x0 as f64, fy - y0 as f64);
-    let p = |x: usize, y: usize| buf[y * w + x] as f64;
-    (p(x0, y0) * (1.0 - ax) + p(x1, y0) * ax) * (1.0 - ay)
-        + (p(x0, y1) * (1.0 - ax) + p(x1, y1) * ax) * ay
+/// Mean of the sharp image along the streak `(u, v) + s (mx, my)`, `s in [-1/2, 1/2]`,
+/// for the image whose pixel `(i, j)` is constant over `[i, i+1) x [j, j+1)` (extended by
+/// its border pixels): exact, by splitting the segment where it crosses rows and
+/// integrating each piece along its row through the row's prefix sums.
+///
+/// With `y(s) = v + s my`, the piece in row `r` spans `s in [s_a, s_b]` and contributes
+/// `(R_r(u + s_b mx) - R_r(u + s_a mx)) / mx` (`R_r` the row integral), or
+/// `(s_b - s_a) I(r, floor(u))` when the streak is vertical.
+#[allow(clippy::too_many_arguments)]
+fn streak_mean(
+    prefix: &[f64],
+    rad: &[f32],
+    w: usize,
+    h: usize,
+    u: f64,
+    v: f64,
+    mx: f64,
+    my: f64,
+) -> f64 {
+    let row_of = |r: i64| r.clamp(0, h as i64 - 1) as usize;
+    let piece = |r: usize, sa: f64, sb: f64| -> f64 {
+        let row = &rad[r * w..(r + 1) * w];
+        if mx.abs() > 1e-6 {
+            let p = &prefix[r * (w + 1)..(r + 1) * (w + 1)];
+            (row_integral(p, row, u + sb * mx) - row_integral(p, row, u + sa * mx)) / mx
+        } else {
+            let i = (u.max(0.0) as i64 as usize).min(w - 1);
+            (sb - sa) * row[i] as f64
+        }
+    };
+    if my.abs() < 1e-9 {
+        return piece(row_of(ffloor(v)), -0.5, 0.5);
+    }
+    let (y0, y1) = (v - 0.5 * my, v + 0.5 * my);
+    let (lo, hi) = (ffloor(y0.min(y1)), ffloor(y0.max(y1)));
+    let mut acc = 0.0;
+    for r in lo..=hi {
+        // s where y(s) crosses r and r + 1, ordered.
+        let (a, b) = ((r as f64 - v) / my, ((r + 1) as f64 - v) / my);
+        let sa = a.min(b).max(-0.5);
+        let sb = a.max(b).min(0.5);
+        if sb > sa {
+            acc += piece(row_of(r), sa, sb);
+        }
+    }
+    acc
 }
 
-/// [`sample_bilinear`] at `(fx + 1/2, fy + 1/2)` for `0 <= fx < w - 1`, `0 <= fy < h - 1`
-/// (no clamping needed; the same arithmetic).
-#[inline(always)]
-fn bilinear_inside(buf: &[f32], w: usize, fx: f64, fy: f64) -> f64 {
-    let (x0, y0) = (fx as i64 as usize, fy as i64 as usize);
-    let (ax, ay) = (fx - x0 as f64, fy - y0 as f64);
-    let k = y0 * w + x0;
-    let Some(q) = buf.get(k..k + w + 2) else {
-        return 0.0;
-    };
-    let (p00, p10, p01, p11) = (q[0] as f64, q[1] as f64, q[w] as f64, q[w + 1] as f64);
-    (p00 * (1.0 - ax) + p10 * ax) * (1.0 - ay) + (p01 * (1.0 - ax) + p11 * ax) * ay
+/// Most row pieces a [`StreakPieces`] holds (longer vertical streaks use [`streak_mean`]).
+const MAX_PIECES: usize = 12;
+
+/// [`streak_mean`] for the pixels of one row that share a streak: the rows crossed and
+/// the `s` range in each depend only on the row and the streak, so they are found once.
+struct StreakPieces {
+    mx: f64,
+    inv_mx: f64,
+    my: f64,
+    v: f64,
+    n: usize,
+    /// Per piece: the (clamped) row and the offsets `s_a mx`, `s_b mx`, and `s_b - s_a`.
+    pieces: [(usize, f64, f64, f64); MAX_PIECES],
+}
+
+impl StreakPieces {
+    fn new(v: f64, mx: f64, my: f64, h: usize) -> Self {
+        let row_of = |r: i64| r.clamp(0, h as i64 - 1) as usize;
+        let mut this = Self {
+            mx,
+            inv_mx: if mx.abs() > 1e-6 { 1.0 / mx } else { 0.0 },
+            my,
+            v,
+            n: 0,
+            pieces: [(0, 0.0, 0.0, 0.0); MAX_PIECES],
+        };
+        if my.abs() < 1e-9 {
+            this.pieces[0] = (row_of(ffloor(v)), -0.5 * mx, 0.5 * mx, 1.0);
+            this.n = 1;
+            return this;
+        }
+        let (y0, y1) = (v - 0.5 * my, v + 0.5 * my);
+        let (lo, hi) = (ffloor(y0.min(y1)), ffloor(y0.max(y1)));
+        if hi - lo + 1 > MAX_PIECES as i64 {
+            this.n = usize::MAX;
+            return this;
+        }
+        for r in lo..=hi {
+            let (a, b) = ((r as f64 - v) / my, ((r + 1) as f64 - v) / my);
+            let sa = a.min(b).max(-0.5);
+            let sb = a.max(b).min(0.5);
+            if sb > sa {
+                this.pieces[this.n] = (row_of(r), sa * mx, sb * mx, sb - sa);
+                this.n += 1;
+            }
+        }
+        this
+    }
+
+    /// The streak's mean for the pixel centred at `(u, v)`.
+    #[inline]
+    fn mean(&self, prefix: &[f64], rad: &[f32], w: usize, h: usize, u: f64) -> f64 {
+        if self.n > MAX_PIECES {
+            return streak_mean(prefix, rad, w, h, u, self.v, self.mx, self.my);
+        }
+        let mut acc = 0.0;
+        for &(r, xa, xb, ds) in &self.pieces[..self.n] {
+            let row = &rad[r * w..(r + 1) * w];
+            if self.inv_mx != 0.0 {
+                let p = &prefix[r * (w + 1)..(r + 1) * (w + 1)];
+                acc += (row_integral(p, row, u + xb) - row_integral(p, row, u + xa)) * self.inv_mx;
+            } else {
+                let i = (u.max(0.0) as i64 as usize).min(w - 1);
+                acc += ds * row[i] as f64;
+            }
+        }
+        acc
+    }
 }
 
 /// Fraction of the window `[x - foot/2, x + foot/2]` covered by the periodic lines
@@ -1071,5 +1460,51 @@ mod tests {
         assert!((pulse_coverage(0.004, 0.002, 1.0, 0.01) - 1.0).abs() < 1e-12);
         assert!(pulse_coverage(0.5, 0.1, 1.0, 0.01).abs() < 1e-12);
         assert!((pulse_coverage(0.01, 0.004, 1.0, 0.01) - 0.5).abs() < 1e-9);
+    }
+
+    #[test]
+    fn streak_mean_is_the_line_integral_of_the_pixel_box_image() {
+        let (w, h) = (9usize, 7usize);
+        let mut rng = tagnav_core::Rng::new(3);
+        let rad: Vec<f32> = (0..w * h).map(|_| (rng.uniform() * 255.0) as f32).collect();
+        let mut prefix = Vec::new();
+        for row in rad.chunks(w) {
+            let mut acc = 0.0;
+            prefix.push(0.0);
+            for &r in row {
+                acc += r as f64;
+                prefix.push(acc);
+            }
+        }
+        // Brute force: the mean of many point samples of the box image along the streak.
+        let point = |x: f64, y: f64| {
+            let i = (x.floor() as i64).clamp(0, w as i64 - 1) as usize;
+            let j = (y.floor() as i64).clamp(0, h as i64 - 1) as usize;
+            rad[j * w + i] as f64
+        };
+        for (u, v, mx, my) in [
+            (4.5, 3.5, 3.0, 0.0),
+            (4.5, 3.5, 2.7, 1.3),
+            (2.2, 5.1, -4.0, -2.5),
+            (4.5, 3.5, 0.0, 3.2),
+            (0.5, 0.5, -3.0, 1.0),
+            (8.5, 6.5, 6.0, 5.0),
+        ] {
+            let n = 200_000;
+            let brute = (0..n)
+                .map(|k| {
+                    let s = (k as f64 + 0.5) / n as f64 - 0.5;
+                    point(u + s * mx, v + s * my)
+                })
+                .sum::<f64>()
+                / n as f64;
+            let exact = streak_mean(&prefix, &rad, w, h, u, v, mx, my);
+            let pieces = StreakPieces::new(v, mx, my, h).mean(&prefix, &rad, w, h, u);
+            assert!((pieces - exact).abs() < 1e-9, "{pieces} vs {exact}");
+            assert!(
+                (exact - brute).abs() < 0.01,
+                "streak ({u}, {v}) + s ({mx}, {my}): {exact} vs brute force {brute}"
+            );
+        }
     }
 }
