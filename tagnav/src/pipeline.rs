@@ -17,7 +17,9 @@
 //! The two methods ([`METHODS`]): `thesis` = the thesis's localizer (per-tag poses, mean x
 //! and y, first tag's yaw) with the thesis's filter ([`EkfConfig::thesis`]: fixed noise, no
 //! gating); `tagnav` = the joint robust solve with the default filter (measurement
-//! covariances, chi-square gating, kidnap recovery). A third filter without measurements,
+//! covariances, chi-square gating, kidnap recovery), the solve weighting corners with the
+//! corner noise its own residuals show over the recent frames ([`PixelNoise`], started at
+//! the configured `pixel_sigma`). A third filter without measurements,
 //! started at the known first pose, gives the odometry-only trajectory.
 
 use std::time::Instant;
@@ -26,7 +28,7 @@ use tagnav_core::{
     PoseMeasurement, RobotConfig, Se2, TagFamilyKind, TagMap, VelocityCommand,
 };
 use tagnav_estimation::ekf::{Ekf, EkfConfig, UpdateOutcome};
-use tagnav_estimation::localizer::{Localizer, LocalizerConfig, LocalizerMethod};
+use tagnav_estimation::localizer::{Localizer, LocalizerConfig, LocalizerMethod, PixelNoise};
 use tagnav_estimation::EstimationError;
 use tagnav_sim::{SimError, SimTick, Simulator};
 use tagnav_vision::{Detector, DetectorConfig, VisionError};
@@ -49,10 +51,12 @@ pub enum PipelineError {
     Estimation(#[from] EstimationError),
 }
 
-/// One method: a localizer and its filter.
+/// One method: a localizer and its filter, and (tagnav) the running corner-noise estimate
+/// the localizer weights with.
 struct Method {
     localizer: Localizer,
     ekf: Ekf,
+    pixel_noise: Option<PixelNoise>,
 }
 
 /// What one camera frame gave one method.
@@ -120,20 +124,23 @@ impl Estimator {
         detector: Option<DetectorConfig>,
         start: Se2,
     ) -> Result<Estimator, PipelineError> {
-        let method = |loc: LocalizerConfig, ekf: EkfConfig| -> Result<Method, PipelineError> {
-            Ok(Method {
-                localizer: Localizer::new(map.clone(), camera, robot, loc)?,
-                ekf: Ekf::new(ekf, robot)?,
-            })
-        };
+        let method =
+            |loc: LocalizerConfig, ekf: EkfConfig, adapt: bool| -> Result<Method, PipelineError> {
+                Ok(Method {
+                    localizer: Localizer::new(map.clone(), camera, robot, loc)?,
+                    ekf: Ekf::new(ekf, robot)?,
+                    pixel_noise: adapt.then(|| PixelNoise::for_config(&loc)).transpose()?,
+                })
+            };
         let thesis = method(
             LocalizerConfig {
                 method: LocalizerMethod::Thesis,
                 ..LocalizerConfig::thesis()
             },
             EkfConfig::thesis(),
+            false,
         )?;
-        let tagnav = method(LocalizerConfig::default(), EkfConfig::default())?;
+        let tagnav = method(LocalizerConfig::default(), EkfConfig::default(), true)?;
         let mut odometry_only = Ekf::new(EkfConfig::thesis(), robot)?;
         odometry_only.set_pose(0.0, start, nalgebra::Matrix3::identity() * 1e-9)?;
         let detector = detector.map(Detector::new).transpose()?;
@@ -179,8 +186,14 @@ impl Estimator {
             outcome: None,
         });
         for (m, o) in self.methods.iter_mut().zip(out.iter_mut()) {
+            if let Some(noise) = &m.pixel_noise {
+                m.localizer.set_pixel_sigma(noise.sigma())?;
+            }
             o.measurement = m.localizer.localize(stamp, &detections);
             if let Some(z) = &o.measurement {
+                if let Some(noise) = &mut m.pixel_noise {
+                    noise.add(z);
+                }
                 o.outcome = Some(m.ekf.update(z)?);
             }
         }

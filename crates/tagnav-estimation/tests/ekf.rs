@@ -4,8 +4,10 @@
 //!
 //! The simulator here is independent of the filter's code: it integrates commanded wheel
 //! speeds into cumulative encoder ticks, and draws the true motion from the odometry with
-//! the alpha model of *Probabilistic Robotics* (`sample_motion_model_odometry`, table 5.6)
-//! plus a time-proportional floor, i.e. the noise the filter claims to model. Measurements
+//! each wheel's scale error (drawn once per run) and random walk (variance proportional to
+//! its travel), the alpha model of
+//! *Probabilistic Robotics* (`sample_motion_model_odometry`, table 5.6) and a
+//! time-proportional floor, i.e. the noise the filter claims to model. Measurements
 //! are the true pose plus Gaussian noise of a covariance drawn per frame.
 
 use nalgebra::{Matrix3, Vector3};
@@ -44,6 +46,8 @@ struct Scenario {
     path: Path,
     start: Se2,
     process: ProcessNoise,
+    /// Standard deviation of each wheel's scale error, drawn once per run.
+    wheel_scale_sigma: f64,
     outlier_rate: f64,
     /// At this time the truth jumps by `kidnap_by` (map frame), unseen by odometry.
     kidnap_at: Option<f64>,
@@ -62,6 +66,7 @@ impl Scenario {
             path,
             start: Se2::new(0.5, -0.2, 0.3),
             process: EkfConfig::default().process,
+            wheel_scale_sigma: EkfConfig::default().wheel_scale_sigma.unwrap_or(0.0),
             outlier_rate: 0.0,
             kidnap_at: None,
             kidnap_by: (0.0, 0.0),
@@ -119,6 +124,11 @@ fn simulate(s: &Scenario, robot: &RobotConfig) -> Run {
     };
     let [a1, a2, a3, a4] = s.process.alpha;
     let ps = s.process.per_second;
+    // each wheel's scale error of this run (true travel = measured * (1 + eps))
+    let scale = (
+        motion_rng.gaussian(0.0, s.wheel_scale_sigma),
+        motion_rng.gaussian(0.0, s.wheel_scale_sigma),
+    );
     let mut kidnapped = false;
     for k in 1..=n {
         let t = k as f64 * dt;
@@ -130,7 +140,13 @@ fn simulate(s: &Scenario, robot: &RobotConfig) -> Run {
         let dl = (new_ticks.0 - ticks.0) as f64 * per_tick;
         let dr = (new_ticks.1 - ticks.1) as f64 * per_tick;
         ticks = new_ticks;
-        // odometry motion (exact arc), then the true motion sampled around it
+        // the true wheel travel: the run's scale errors, then each wheel's random walk
+        // (variance k |travel|)
+        let k = s.process.wheel_walk;
+        let (dl, dr) = (dl * (1.0 + scale.0), dr * (1.0 + scale.1));
+        let dl = dl + motion_rng.gaussian(0.0, (k * dl.abs()).sqrt());
+        let dr = dr + motion_rng.gaussian(0.0, (k * dr.abs()).sqrt());
+        // that motion (exact arc), then the true motion sampled around it
         let odo = Se2::exp(&Vector3::new(0.5 * (dl + dr), 0.0, (dr - dl) / d));
         let (r1, tr, r2) = rot_trans_rot(&odo);
         let r1n = r1 + motion_rng.gaussian(0.0, (a1 * r1 * r1 + a2 * tr * tr).sqrt());
@@ -781,6 +797,9 @@ fn bad_input_is_an_error_and_leaves_the_filter_unchanged() {
     let mut c = EkfConfig::default();
     c.process.alpha[2] = f64::NAN;
     assert!(Ekf::new(c, robot).is_err());
+    let mut c = EkfConfig::default();
+    c.process.wheel_walk = -1e-6;
+    assert!(Ekf::new(c, robot).is_err());
     // kidnap recovery without a gate
     let c = EkfConfig {
         gate_chi2: None,
@@ -938,4 +957,50 @@ fn a_vague_measurement_does_not_start_the_filter_nor_move_it() {
         thesis.update(&mk(0.0, 4.0, 1.5)).unwrap(),
         UpdateOutcome::Initialized
     );
+}
+
+#[test]
+fn wheel_random_walk_does_not_depend_on_the_odometry_rate() {
+    // Driving 1 m straight ahead at 1, 10 and 100 readings: with only the wheel random walk
+    // (variance k per metre each wheel rolls) the along-track and heading variances are
+    // k / 2 and 2 k / d^2 whatever the rate; the alpha model's shrink with the rate.
+    let robot = RobotConfig::turtlebot2();
+    let k = 1e-4;
+    let d = robot.wheel_separation;
+    let run = |config: EkfConfig, steps: usize| {
+        let mut ekf = Ekf::new(config, robot).unwrap();
+        ekf.set_pose(0.0, Se2::new(0.0, 0.0, 0.0), Matrix3::zeros())
+            .unwrap();
+        for i in 0..=steps {
+            let s = i as f64 / steps as f64;
+            ekf.predict(&Odometry {
+                stamp: s,
+                reading: OdometryReading::Twist { v: 1.0, w: 0.0 },
+            })
+            .unwrap();
+        }
+        ekf.belief().covariance
+    };
+    let wheel = EkfConfig {
+        process: ProcessNoise {
+            alpha: [0.0; 4],
+            per_second: Vector3::zeros(),
+            wheel_walk: k,
+        },
+        wheel_scale_sigma: None,
+        ..EkfConfig::default()
+    };
+    for steps in [1, 10, 100] {
+        let p = run(wheel, steps);
+        assert!((p[(0, 0)] / (k / 2.0) - 1.0).abs() < 1e-9, "{steps}: {p}");
+        assert!(
+            (p[(2, 2)] / (2.0 * k / (d * d)) - 1.0).abs() < 1e-9,
+            "{steps}: {p}"
+        );
+    }
+    let mut alpha = wheel;
+    alpha.process.wheel_walk = 0.0;
+    alpha.process.alpha = [0.0, 0.0, k, 0.0];
+    let (one, many) = (run(alpha, 1), run(alpha, 100));
+    assert!(many[(0, 0)] < 0.02 * one[(0, 0)], "{one} vs {many}");
 }

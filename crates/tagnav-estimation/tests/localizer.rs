@@ -9,7 +9,7 @@ use tagnav_core::geometry::wrap_angle;
 use tagnav_core::{
     CameraModel, Detection, MappedTag, Rng, RobotConfig, Se2, Se3, So3, TagFamilyKind, TagMap,
 };
-use tagnav_estimation::localizer::{Localizer, LocalizerConfig, LocalizerMethod};
+use tagnav_estimation::localizer::{Localizer, LocalizerConfig, LocalizerMethod, PixelNoise};
 use tagnav_estimation::tag_pose::estimate_tag_pose;
 
 const TAG_SIZE: f64 = 0.14;
@@ -103,6 +103,18 @@ fn scene(
     dist: (f64, f64),
     view_deg: (f64, f64),
 ) -> Scene {
+    scene_with_noise(rng, cam, robot, ntags, dist, view_deg, NOISE_PX)
+}
+
+fn scene_with_noise(
+    rng: &mut Rng,
+    cam: &CameraModel,
+    robot: &RobotConfig,
+    ntags: usize,
+    dist: (f64, f64),
+    view_deg: (f64, f64),
+    noise: f64,
+) -> Scene {
     let truth = Se2::new(
         rng.range(-2.0, 2.0),
         rng.range(-2.0, 2.0),
@@ -113,7 +125,7 @@ fn scene(
     let mut detections = Vec::new();
     while tags.len() < ntags {
         if let Some((map_from_tag, corners)) =
-            place_tag(rng, cam, &map_from_camera, &truth, dist, view_deg, NOISE_PX)
+            place_tag(rng, cam, &map_from_camera, &truth, dist, view_deg, noise)
         {
             let id = tags.len() as u32;
             tags.push(MappedTag {
@@ -474,4 +486,62 @@ fn config_is_validated() {
         LocalizerMethod::Thesis
     );
     assert!("best".parse::<LocalizerMethod>().is_err());
+}
+
+#[test]
+fn pixel_noise_is_estimated_from_the_residuals() {
+    // Corner noise of 0.15, 0.5 and 1.5 px, the estimate started at 1 px: after 150 frames
+    // of one to three tags it is within 10 % of the truth, and the pose errors of the
+    // frames after that are consistent with the covariances it gives.
+    let cam = CameraModel::d435_640x480();
+    let robot = RobotConfig::turtlebot2();
+    for (k, true_sigma) in [0.15, 0.5, 1.5].into_iter().enumerate() {
+        let mut rng = Rng::new(4100 + k as u64);
+        let mut noise = PixelNoise::new(1.0, 13.0, 100.0).unwrap();
+        let mut nees = Vec::new();
+        for i in 0..300 {
+            let s = scene_with_noise(
+                &mut rng,
+                &cam,
+                &robot,
+                1 + i % 3,
+                (0.5, 2.5),
+                (0.0, 60.0),
+                true_sigma,
+            );
+            let mut loc = localizer(s.map, LocalizerMethod::Tagnav);
+            loc.set_pixel_sigma(noise.sigma()).unwrap();
+            let Some(z) = loc.localize(0.0, &s.detections) else {
+                continue;
+            };
+            noise.add(&z);
+            if i >= 150 && z.tags_used.len() > 1 {
+                let e = Vector3::new(
+                    z.map_from_base.x - s.truth.x,
+                    z.map_from_base.y - s.truth.y,
+                    wrap_angle(z.map_from_base.theta - s.truth.theta),
+                );
+                nees.push(e.dot(&(z.covariance.try_inverse().unwrap() * e)));
+            }
+            if i == 150 {
+                let got = noise.sigma();
+                assert!(
+                    (got / true_sigma - 1.0).abs() < 0.1,
+                    "sigma {true_sigma}: estimated {got}"
+                );
+            }
+        }
+        let mean = nees.iter().sum::<f64>() / nees.len() as f64;
+        println!(
+            "corner noise {true_sigma} px: estimate {:.3} px, multi-tag NEES {mean:.2} over {}",
+            noise.sigma(),
+            nees.len()
+        );
+        assert!(
+            (2.0..4.2).contains(&mean),
+            "sigma {true_sigma}: NEES {mean}"
+        );
+    }
+    assert!(PixelNoise::new(0.0, 13.0, 100.0).is_err());
+    assert!(PixelNoise::new(1.0, 13.0, 0.5).is_err());
 }

@@ -1,6 +1,7 @@
 //! # The odometry / tag-pose extended Kalman filter
 //!
-//! State: the planar pose `map_from_base = (x, y, theta)` with its 3x3 covariance.
+//! State: the planar pose `map_from_base = (x, y, theta)` with its 3x3 covariance, and by
+//! default the two wheels' scale errors (see "Wheel calibration" below).
 //! Velocities are not in the state: every odometry form tagnav takes (ticks, wheel speeds,
 //! twists, poses) is used as the *input* of the motion model, which already says how the base
 //! moved over each interval; a velocity state would only be needed to extrapolate between
@@ -25,12 +26,29 @@
 //!   plus a floor `Q_t = per_second * dt` in the body frame (`G` its rotation). As in the
 //!   book, the alpha part depends on the odometry rate (variance per interval grows with
 //!   the square of the interval's motion): tune the alphas for the rate you run.
+//! - Wheel random walk (tagnav's default, Siegwart et al. eq. 5.9): each wheel's travel
+//!   error has variance `wheel_walk * |travel|`, which adds the same variance however the
+//!   motion is split into readings; it enters `M` as a full covariance of
+//!   `(rot1, trans, rot2)` (see `motion.rs`). The default alphas are zero.
 //!
 //! Update with a pose measurement `z` (`h(x) = x`, `H = I`):
 //! `e = z - x` with the yaw wrapped to `(-pi, pi]` (eq. 3.24), `S = P + R`,
 //! `K = P S^-1` (eq. 3.25), `x <- x + K e` (eq. 3.26), and instead of eq. 3.27 the Joseph
 //! form `P <- (I - K) P (I - K)^T + K R K^T`, symmetrised, which stays positive
 //! semi-definite under rounding.
+//!
+//! ## Wheel calibration (tagnav's default; Martinelli, Tomatis, Siegwart 2007, "Simultaneous
+//! localization and odometry self calibration for mobile robots")
+//! A wheel whose radius is off by a fraction `eps` turns every reading into a systematic
+//! error: half a percent between the wheels turns the heading by 2.5 degrees per full spin,
+//! which no white process noise describes. With `wheel_scale_sigma` set, the state is
+//! `(x, y, theta, eps_l, eps_r)`, the true travel of each wheel being the measured one times
+//! `1 + eps`. Prediction corrects the wheel travel with the current `eps` and extends `F`
+//! with `B = d(x, y, theta) / d(eps)`, `G D` where `G = [[c, -ds s / 2], [s, ds c / 2],
+//! [0, 1]]` (heading `theta + dth / 2`) and `D = [[dl / 2, dr / 2], [-dl / d, dr / d]]`;
+//! `eps` starts at 0 with variance `wheel_scale_sigma^2` and walks by `wheel_scale_walk`
+//! per metre rolled. The pose measurement `H = [I_3 0]` makes `eps` observable as soon as the
+//! robot turns and drives between fixes; the belief reports the pose block.
 //!
 //! ## Beyond the thesis
 //! - **Outlier gating**: a measurement with `e^T S^-1 e > gate` (default 11.345, the 99 %
@@ -81,7 +99,7 @@ pub use motion::{MotionModel, ProcessNoise};
 
 use std::collections::VecDeque;
 
-use nalgebra::{Matrix3, Vector3};
+use nalgebra::{Matrix3, Matrix3x2, Matrix5, Vector2, Vector3};
 use tagnav_core::geometry::wrap_angle;
 use tagnav_core::{Belief, LocalizationStatus, Odometry, PoseMeasurement, RobotConfig, Se2};
 
@@ -110,13 +128,26 @@ pub const DEFAULT_INIT_MAX_POSITION_SIGMA: f64 = 0.2;
 /// odometry rate, a few hundred events at 100 Hz.
 pub const DEFAULT_HISTORY_SECONDS: f64 = 1.5;
 
-/// Default alpha1..4: 10 % standard deviation on rotations, 0.1 rad per metre driven,
-/// 10 % on translations, 3 cm per radian turned; conservative for Kobuki-class encoders at
-/// 20-100 Hz (the alpha model scales with the square of each interval's motion).
-pub const DEFAULT_ALPHA: [f64; 4] = [0.01, 0.01, 0.01, 0.001];
+/// Default alpha1..4: none; the wheel random walk ([`DEFAULT_WHEEL_WALK`]) models the
+/// encoders without depending on the odometry rate (the alpha model's variance per interval
+/// grows with the square of the interval's motion, so its figures hold for one rate only).
+pub const DEFAULT_ALPHA: [f64; 4] = [0.0; 4];
 
-/// Default time-proportional floor: (1 cm)^2/s along and across, (0.01 rad)^2/s in yaw.
-pub const DEFAULT_PER_SECOND: [f64; 3] = [1e-4, 1e-4, 1e-4];
+/// Default wheel random walk: (3 mm)^2 per metre each wheel rolls, a Kobuki-class encoder
+/// on a hard floor (heading drifts a few degrees per 10 m).
+pub const DEFAULT_WHEEL_WALK: f64 = 9e-6;
+
+/// Default prior standard deviation of each wheel's scale error: 1 %, a tyre's radius
+/// known to a third of a millimetre, or its wear and pressure.
+pub const DEFAULT_WHEEL_SCALE_SIGMA: f64 = 0.01;
+
+/// Default random walk of the wheel scale errors: (0.1 %)^2 per metre rolled, so a change
+/// of load or floor is followed within tens of metres.
+pub const DEFAULT_WHEEL_SCALE_WALK: f64 = 1e-6;
+
+/// Default time-proportional floor, for motion the encoders miss (slip, a push while
+/// standing): (0.3 mm)^2/s along and across, (1 mrad)^2/s in yaw.
+pub const DEFAULT_PER_SECOND: [f64; 3] = [1e-7, 1e-7, 1e-6];
 
 /// The thesis filter's fixed measurement standard deviations (5 cm, 0.05 rad): the thesis
 /// gives no figures; these are the accuracy it reports for the tag localization.
@@ -155,6 +186,11 @@ pub struct EkfConfig {
     /// larger eigenvalue of its x-y covariance) is at most this may initialise the filter or
     /// feed a re-initialisation hypothesis; `None` takes the first measurement as it comes.
     pub init_max_position_sigma: Option<f64>,
+    /// Estimate each wheel's scale error (module docs, "Wheel calibration"): the prior
+    /// standard deviation of the two scale states; `None` keeps the odometry as given.
+    pub wheel_scale_sigma: Option<f64>,
+    /// Random walk of the scale states: variance per metre the wheel rolls (1/m).
+    pub wheel_scale_walk: f64,
 }
 
 impl Default for EkfConfig {
@@ -166,12 +202,15 @@ impl Default for EkfConfig {
             process: ProcessNoise {
                 alpha: DEFAULT_ALPHA,
                 per_second: Vector3::from(DEFAULT_PER_SECOND),
+                wheel_walk: DEFAULT_WHEEL_WALK,
             },
             measurement: MeasurementNoise::FromMeasurement { scale: 1.0 },
             gate_chi2: Some(DEFAULT_GATE_CHI2),
             kidnap_after: Some(DEFAULT_KIDNAP_AFTER),
             history_seconds: DEFAULT_HISTORY_SECONDS,
             init_max_position_sigma: Some(DEFAULT_INIT_MAX_POSITION_SIGMA),
+            wheel_scale_sigma: Some(DEFAULT_WHEEL_SCALE_SIGMA),
+            wheel_scale_walk: DEFAULT_WHEEL_SCALE_WALK,
         }
     }
 }
@@ -189,6 +228,7 @@ impl EkfConfig {
             process: ProcessNoise {
                 alpha: [0.0; 4],
                 per_second: Vector3::from(THESIS_PER_SECOND),
+                wheel_walk: 0.0,
             },
             measurement: MeasurementNoise::Fixed(Matrix3::from_diagonal(&Vector3::new(
                 s[0] * s[0],
@@ -199,7 +239,14 @@ impl EkfConfig {
             kidnap_after: None,
             history_seconds: DEFAULT_HISTORY_SECONDS,
             init_max_position_sigma: None,
+            wheel_scale_sigma: None,
+            wheel_scale_walk: 0.0,
         }
+    }
+
+    /// Prior variance of the scale states (0 when not estimated).
+    fn scale_variance(&self) -> f64 {
+        self.wheel_scale_sigma.map_or(0.0, |s| s * s)
     }
 
     fn validate(&self) -> Result<(), EstimationError> {
@@ -215,6 +262,10 @@ impl EkfConfig {
                 let name = ["alpha1", "alpha2", "alpha3", "alpha4"][i];
                 return bad(name, *a, "must be finite and >= 0");
             }
+        }
+        let w = self.process.wheel_walk;
+        if !(w.is_finite() && w >= 0.0) {
+            return bad("wheel_walk", w, "must be finite and >= 0");
         }
         for v in self.process.per_second.iter() {
             if !(v.is_finite() && *v >= 0.0) {
@@ -256,6 +307,18 @@ impl EkfConfig {
         }
         if !(self.history_seconds.is_finite() && self.history_seconds >= 0.0) {
             return bad("history_seconds", self.history_seconds, "must be >= 0");
+        }
+        if let Some(s) = self.wheel_scale_sigma {
+            if !(s.is_finite() && s > 0.0 && s < 0.5) {
+                return bad("wheel_scale_sigma", s, "must be finite, > 0 and < 0.5");
+            }
+        }
+        if !(self.wheel_scale_walk.is_finite() && self.wheel_scale_walk >= 0.0) {
+            return bad(
+                "wheel_scale_walk",
+                self.wheel_scale_walk,
+                "must be finite and >= 0",
+            );
         }
         if let Some(s) = self.init_max_position_sigma {
             if !(s.is_finite() && s > 0.0) {
@@ -330,24 +393,51 @@ struct Core {
     time: f64,
     /// Stamp for the belief: latest event time.
     stamp: f64,
+    /// The pose `(x, y, theta)`.
     mean: Vector3<f64>,
-    cov: Matrix3<f64>,
+    /// Wheel scale corrections `(eps_l, eps_r)`: true travel = measured * (1 + eps).
+    scale: Vector2<f64>,
+    /// Covariance of `(x, y, theta, eps_l, eps_r)`.
+    cov: Matrix5<f64>,
     status: LocalizationStatus,
     hypothesis: Option<Hypothesis>,
     counts: FusionCounts,
 }
 
 impl Core {
-    fn start() -> Self {
+    /// Unlocalized; the scale states at their prior (variance `scale_var`, 0 = not
+    /// estimated).
+    fn start(scale_var: f64) -> Self {
+        let mut cov = Matrix5::zeros();
+        for i in 0..3 {
+            cov[(i, i)] = UNLOCALIZED_VARIANCE;
+        }
+        cov[(3, 3)] = scale_var;
+        cov[(4, 4)] = scale_var;
         Self {
             time: f64::NEG_INFINITY,
             stamp: 0.0,
             mean: Vector3::zeros(),
-            cov: Matrix3::identity() * UNLOCALIZED_VARIANCE,
+            scale: Vector2::zeros(),
+            cov,
             status: LocalizationStatus::Unlocalized,
             hypothesis: None,
             counts: FusionCounts::default(),
         }
+    }
+
+    /// The pose block of the covariance.
+    fn pose_cov(&self) -> Matrix3<f64> {
+        self.cov.fixed_view::<3, 3>(0, 0).into_owned()
+    }
+
+    /// Sets the pose and its covariance, uncorrelated with the scale states (kept).
+    fn set_pose(&mut self, mean: Vector3<f64>, cov: &Matrix3<f64>) {
+        self.mean = mean;
+        let keep = self.cov.fixed_view::<2, 2>(3, 3).into_owned();
+        self.cov = Matrix5::zeros();
+        self.cov.fixed_view_mut::<3, 3>(0, 0).copy_from(cov);
+        self.cov.fixed_view_mut::<2, 2>(3, 3).copy_from(&keep);
     }
 }
 
@@ -405,7 +495,7 @@ impl Ekf {
             config,
             robot,
             tracker: OdometryTracker::default(),
-            base: Core::start(),
+            base: Core::start(config.scale_variance()),
             base_stamp: f64::NEG_INFINITY,
             events: VecDeque::new(),
             predictions: 0,
@@ -435,8 +525,7 @@ impl Ekf {
             });
         }
         let mut core = *self.current();
-        core.mean = z;
-        core.cov = cov;
+        core.set_pose(z, &cov);
         core.status = LocalizationStatus::Localized;
         core.hypothesis = None;
         core.time = core.time.max(stamp);
@@ -460,7 +549,7 @@ impl Ekf {
         let event = Event {
             stamp: inc.t_end,
             kind: EventKind::Motion(inc),
-            after: Core::start(),
+            after: Core::start(0.0),
         };
         // Motion goes after every event stamped at or before its end that is a motion, and
         // after measurements stamped strictly before its end; before later measurements.
@@ -557,7 +646,7 @@ impl Ekf {
             Event {
                 stamp,
                 kind: EventKind::Measurement(m),
-                after: Core::start(),
+                after: Core::start(0.0),
             },
         );
         match self.replay(pos) {
@@ -624,7 +713,13 @@ impl Ekf {
         for i in from..self.events.len() {
             match self.events[i].kind {
                 EventKind::Motion(ref inc) => {
-                    apply_motion(&self.config, &mut core, inc, inc.t_end)?;
+                    apply_motion(
+                        &self.config,
+                        self.robot.wheel_separation,
+                        &mut core,
+                        inc,
+                        inc.t_end,
+                    )?;
                     core.stamp = core.stamp.max(inc.t_end);
                 }
                 EventKind::Measurement(ref m) => {
@@ -636,7 +731,13 @@ impl Ekf {
                     });
                     if let Some(inc) = next_motion {
                         if m.stamp > core.time && m.stamp > inc.t_start {
-                            apply_motion(&self.config, &mut core, inc, m.stamp)?;
+                            apply_motion(
+                                &self.config,
+                                self.robot.wheel_separation,
+                                &mut core,
+                                inc,
+                                m.stamp,
+                            )?;
                         }
                     }
                     let outcome = apply_measurement(&self.config, &mut core, m)?;
@@ -692,7 +793,7 @@ fn belief_of(core: &Core) -> Belief {
     Belief {
         stamp: core.stamp,
         map_from_base: Se2::from_vector(&core.mean),
-        covariance: core.cov,
+        covariance: core.pose_cov(),
         status: core.status,
     }
 }
@@ -716,6 +817,7 @@ fn checked_cov(c: &Matrix3<f64>, what: &'static str) -> Result<Matrix3<f64>, Est
 /// Applies the motion of `inc` from `core.time` (or its start) up to `until`.
 fn apply_motion(
     config: &EkfConfig,
+    separation: f64,
     core: &mut Core,
     inc: &Increment,
     until: f64,
@@ -734,12 +836,29 @@ fn apply_motion(
     if fraction == 0.0 || core.status == LocalizationStatus::Unlocalized {
         return Ok(());
     }
-    let part = inc.delta(fraction);
     let dt_part = duration.max(0.0) * fraction;
     let sc = core.mean[2].sin_cos();
+    let (part, b) = if config.wheel_scale_sigma.is_some() {
+        scaled_part(inc, fraction, &core.scale, core.mean[2], separation)
+    } else {
+        (inc.delta(fraction), Matrix3x2::zeros())
+    };
     let (mean, f) = compose(&core.mean, &part, sc);
     let q = motion_noise(&config.process, inc, fraction, dt_part, sc);
-    let cov = sandwich(&f, &core.cov) + q;
+    let mut f5 = Matrix5::identity();
+    f5.fixed_view_mut::<3, 3>(0, 0).copy_from(&f);
+    f5.fixed_view_mut::<3, 2>(0, 3).copy_from(&b);
+    let mut cov = f5 * core.cov * f5.transpose();
+    {
+        let mut pose = cov.fixed_view_mut::<3, 3>(0, 0);
+        pose += q;
+    }
+    if config.wheel_scale_sigma.is_some() && config.wheel_scale_walk > 0.0 {
+        let (dl, dr) = wheel_travel(inc, fraction, separation);
+        cov[(3, 3)] += config.wheel_scale_walk * dl.abs();
+        cov[(4, 4)] += config.wheel_scale_walk * dr.abs();
+    }
+    let cov = cov.symmetric_part();
     let hypothesis = match core.hypothesis {
         Some(h) => {
             let hsc = h.mean[2].sin_cos();
@@ -822,6 +941,78 @@ fn sandwich(f: &Matrix3<f64>, p: &Matrix3<f64>) -> Matrix3<f64> {
     Matrix3::new(p00, p01, p02, p01, p11, p12, p02, p12, p[(2, 2)])
 }
 
+/// The wheel travel `(dl, dr)` as measured over the fraction `fraction` of `inc`.
+fn wheel_travel(inc: &Increment, fraction: f64, separation: f64) -> (f64, f64) {
+    let ds = inc.xi[0] * fraction;
+    let dth = inc.xi[2] * fraction;
+    (ds - 0.5 * separation * dth, ds + 0.5 * separation * dth)
+}
+
+/// The motion of the fraction `fraction` of `inc` with the wheel travel corrected by the
+/// scale states, and its Jacobian (world frame) with respect to `(eps_l, eps_r)` at
+/// heading `theta` (first order: the chord along the mid heading).
+fn scaled_part(
+    inc: &Increment,
+    fraction: f64,
+    scale: &Vector2<f64>,
+    theta: f64,
+    separation: f64,
+) -> (Se2, Matrix3x2<f64>) {
+    let (dl, dr) = wheel_travel(inc, fraction, separation);
+    let (cl, cr) = (dl * (1.0 + scale[0]), dr * (1.0 + scale[1]));
+    let ds = 0.5 * (cl + cr);
+    let dth = (cr - cl) / separation;
+    let xi = Vector3::new(ds, inc.xi[1] * fraction, dth);
+    let part = motion::exp_unwrapped(&xi);
+    // d(x, y, theta) / d(ds, dth) along the mid heading, times d(ds, dth) / d(eps)
+    let (sp, cp) = (theta + 0.5 * dth).sin_cos();
+    let g = nalgebra::Matrix3x2::new(cp, -0.5 * ds * sp, sp, 0.5 * ds * cp, 0.0, 1.0);
+    let d = nalgebra::Matrix2::new(0.5 * dl, 0.5 * dr, -dl / separation, dr / separation);
+    (part, g * d)
+}
+
+/// Kalman update of the full state with the pose measurement `z ~ N(., r)`,
+/// `H = [I_3 0]`, Joseph form. Returns the posterior pose, scale, covariance and the
+/// squared Mahalanobis distance of the innovation.
+#[allow(clippy::type_complexity)]
+fn kalman_full(
+    core: &Core,
+    z: &Vector3<f64>,
+    r: &Matrix3<f64>,
+) -> Result<(Vector3<f64>, Vector2<f64>, Matrix5<f64>, f64), EstimationError> {
+    let mut e = z - core.mean;
+    e[2] = wrap(e[2]);
+    let p = &core.cov;
+    let s = core.pose_cov() + r;
+    let s_inv = spd_inverse(&s).ok_or(EstimationError::Numerical {
+        context: "EKF innovation covariance S = P + R is not positive definite",
+    })?;
+    let d2 = e.dot(&(s_inv * e));
+    // K = P H^T S^-1 (5x3)
+    let pht = p.fixed_view::<5, 3>(0, 0).into_owned();
+    let k = pht * s_inv;
+    let dx = k * e;
+    let mut mean = core.mean + dx.fixed_rows::<3>(0);
+    mean[2] = wrap(mean[2]);
+    let scale = core.scale + dx.fixed_rows::<2>(3);
+    let mut ikh = Matrix5::identity();
+    {
+        let mut left = ikh.fixed_view_mut::<5, 3>(0, 0);
+        left -= k;
+    }
+    let cov = (ikh * p * ikh.transpose() + k * r * k.transpose()).symmetric_part();
+    if !(d2.is_finite()
+        && all_finite(mean.as_slice())
+        && all_finite(scale.as_slice())
+        && all_finite(cov.as_slice()))
+    {
+        return Err(EstimationError::Numerical {
+            context: "EKF update gave a non-finite state",
+        });
+    }
+    Ok((mean, scale, cov, d2))
+}
+
 /// Kalman update of `(mean, cov)` with `z ~ N(., r)`, `H = I`, Joseph form. Returns the
 /// posterior and the squared Mahalanobis distance of the innovation.
 fn kalman(
@@ -880,15 +1071,14 @@ fn apply_measurement(
                 context: "initial measurement covariance is not positive definite",
             });
         }
-        core.mean = m.z;
-        core.cov = m.r;
+        core.set_pose(m.z, &m.r);
         core.status = LocalizationStatus::Localized;
         core.hypothesis = None;
         core.counts.initializations += 1;
         core.counts.accepted += 1;
         return Ok(UpdateOutcome::Initialized);
     }
-    let (mean, cov, d2) = kalman(&core.mean, &core.cov, &m.z, &m.r)?;
+    let (mean, scale, cov, d2) = kalman_full(core, &m.z, &m.r)?;
     match config.gate_chi2 {
         Some(gate) if d2 > gate => {
             core.counts.rejected += 1;
@@ -921,8 +1111,7 @@ fn apply_measurement(
                         context: "re-initialisation covariance is not positive definite",
                     });
                 }
-                core.mean = h.mean;
-                core.cov = h.cov;
+                core.set_pose(h.mean, &h.cov);
                 core.status = LocalizationStatus::Relocalized;
                 core.hypothesis = None;
                 core.counts.reinitializations += 1;
@@ -933,6 +1122,7 @@ fn apply_measurement(
         }
         _ => {
             core.mean = mean;
+            core.scale = scale;
             core.cov = cov;
             core.status = LocalizationStatus::Localized;
             core.hypothesis = None;

@@ -23,6 +23,17 @@
 //! `g = (x + trans cos(theta + rot1), y + trans sin(theta + rot1), theta + rot1 + rot2)`
 //! with respect to `(rot1, trans, rot2)`. A time-proportional floor (`per_second`, body frame)
 //! covers slip when the wheels do not turn.
+//!
+//! ## Wheel random walk (Siegwart, Nourbakhsh, Scaramuzza, *Introduction to Autonomous Mobile
+//! Robots*, 2nd ed., eq. 5.9)
+//! Each wheel's travel error is a random walk in the distance that wheel rolls:
+//! `var(dl) = k |dl|`, `var(dr) = k |dr|`, independent (`k = wheel_walk`, m^2 per metre).
+//! Unlike the alpha model this does not depend on the odometry rate: splitting a motion into
+//! more intervals adds the same variance. With `ds = (dr + dl) / 2`, `dth = (dr - dl) / d`:
+//! `var(ds) = (vl + vr) / 4`, `var(dth) = (vl + vr) / d^2`, `cov(ds, dth) = (vr - vl) / (2 d)`,
+//! and to first order `rot1 = rot2 = dth / 2`, `trans = ds`, so it enters the same `V` as a
+//! full covariance of `(rot1, trans, rot2)`. Twists and pose readings are turned into wheel
+//! travel with the robot's wheel separation.
 
 use nalgebra::{Matrix3, Vector3};
 use tagnav_core::geometry::wrap_angle;
@@ -44,8 +55,9 @@ pub(crate) struct Increment {
     pub rot1_sc: (f64, f64),
     /// Signed `trans` of the whole motion.
     pub trans: f64,
-    /// Variances of `(rot1, trans, rot2)` of the whole motion (alpha model).
-    pub m: Vector3<f64>,
+    /// Covariance of `(rot1, trans, rot2)` of the whole motion (alpha model and wheel
+    /// random walk).
+    pub m: Matrix3<f64>,
     /// Step the position along the final heading (thesis eq. 3.19 as printed) instead of
     /// the exact arc; only for wheel motion (`xi = (ds, 0, dth)`).
     pub thesis_step: bool,
@@ -68,6 +80,7 @@ impl Increment {
         t_end: f64,
         xi: Vector3<f64>,
         noise: &ProcessNoise,
+        separation: f64,
         thesis_step: bool,
     ) -> Self {
         let whole = if thesis_step {
@@ -77,11 +90,14 @@ impl Increment {
         };
         let [a1, a2, a3, a4] = noise.alpha;
         let (rot1, trans, rot2) = rot_trans_rot(&whole);
-        let m = Vector3::new(
+        let mut m = Matrix3::from_diagonal(&Vector3::new(
             a1 * rot1 * rot1 + a2 * trans * trans,
             a3 * trans * trans + a4 * (rot1 * rot1 + rot2 * rot2),
             a1 * rot2 * rot2 + a2 * trans * trans,
-        );
+        ));
+        if noise.wheel_walk > 0.0 && separation > 0.0 {
+            m += wheel_walk_covariance(xi[0], xi[2], noise.wheel_walk, separation);
+        }
         Self {
             t_start,
             t_end,
@@ -104,6 +120,20 @@ impl Increment {
             exp_unwrapped(&(self.xi * fraction))
         }
     }
+}
+
+/// Covariance of `(rot1, trans, rot2)` from the wheel random walk `k` over a motion of
+/// `ds` along the path and `dth` in heading, wheel separation `d` (module docs).
+fn wheel_walk_covariance(ds: f64, dth: f64, k: f64, d: f64) -> Matrix3<f64> {
+    let vl = k * (ds - 0.5 * d * dth).abs();
+    let vr = k * (ds + 0.5 * d * dth).abs();
+    let var_ds = 0.25 * (vl + vr);
+    let var_dth = (vl + vr) / (d * d);
+    let cov = (vr - vl) / (2.0 * d);
+    // (rot1, trans, rot2) = (dth / 2, ds, dth / 2)
+    let q = 0.25 * var_dth;
+    let c = 0.5 * cov;
+    Matrix3::new(q, c, q, c, var_ds, c, q, c, q)
 }
 
 /// Thesis eq. 3.19 in the body frame: `(ds cos dth, ds sin dth, dth)`.
@@ -229,7 +259,10 @@ impl OdometryTracker {
             });
         }
         let thesis_step = wheels && model == MotionModel::ThesisEq319;
-        Ok((Increment::new(t_start, stamp, xi, noise, thesis_step), next))
+        Ok((
+            Increment::new(t_start, stamp, xi, noise, d, thesis_step),
+            next,
+        ))
     }
 }
 
@@ -243,6 +276,9 @@ pub struct ProcessNoise {
     /// Time-proportional variance rates in the body frame (m^2/s along, m^2/s across,
     /// rad^2/s): slip and unmodelled motion even when the wheels stand still.
     pub per_second: Vector3<f64>,
+    /// Random walk of each wheel's travel: variance per metre that wheel rolls (m^2/m);
+    /// independent of the odometry rate (module docs).
+    pub wheel_walk: f64,
 }
 
 /// `(rot1, trans, rot2)` of a relative motion, `trans` signed (negative backwards), so that
@@ -303,16 +339,9 @@ pub(crate) fn motion_noise(
     // sin and cos of theta + rot1
     let (sp, cp) = (s * c1 + c * s1, c * c1 - s * s1);
     let t = inc.trans;
-    let m = inc.m * fraction;
-    // V diag(m) V^T with V = [[-t sp, cp, 0], [t cp, sp, 0], [1, 0, 1]], written out
-    let (v00, v01, v10, v11) = (-t * sp, cp, t * cp, sp);
-    let q00 = v00 * v00 * m[0] + v01 * v01 * m[1];
-    let q01 = v00 * v10 * m[0] + v01 * v11 * m[1];
-    let q11 = v10 * v10 * m[0] + v11 * v11 * m[1];
-    let q02 = v00 * m[0];
-    let q12 = v10 * m[0];
-    let q22 = m[0] + m[2];
-    let mut q = Matrix3::new(q00, q01, q02, q01, q11, q12, q02, q12, q22);
+    // V M V^T with V = [[-t sp, cp, 0], [t cp, sp, 0], [1, 0, 1]]
+    let v = Matrix3::new(-t * sp, cp, 0.0, t * cp, sp, 0.0, 1.0, 0.0, 1.0);
+    let mut q = (v * inc.m * v.transpose() * fraction).symmetric_part();
     if dt_part > 0.0 {
         // G diag(per_second dt) G^T, G the heading rotation
         let p = noise.per_second * dt_part;
@@ -354,8 +383,9 @@ mod tests {
         let noise = ProcessNoise {
             alpha: [0.02, 0.03, 0.05, 0.007],
             per_second: Vector3::new(1e-3, 2e-3, 3e-3),
+            wheel_walk: 0.0,
         };
-        let inc = Increment::new(0.0, 0.1, Vector3::new(0.3, 0.02, 0.4), &noise, false);
+        let inc = Increment::new(0.0, 0.1, Vector3::new(0.3, 0.02, 0.4), &noise, 0.23, false);
         let theta: f64 = 2.2;
         let (r1, t, _) = rot_trans_rot(&inc.whole);
         let v = Matrix3::new(
@@ -380,7 +410,7 @@ mod tests {
             0.0,
             1.0,
         );
-        let want = v * Matrix3::from_diagonal(&inc.m) * v.transpose() * 0.4
+        let want = v * inc.m * v.transpose() * 0.4
             + g * Matrix3::from_diagonal(&(noise.per_second * 0.04)) * g.transpose();
         let got = motion_noise(&noise, &inc, 0.4, 0.04, theta.sin_cos());
         assert!((want - got).norm() < 1e-15, "{want} vs {got}");
@@ -394,8 +424,9 @@ mod tests {
         let noise = ProcessNoise {
             alpha: [0.0; 4],
             per_second: Vector3::zeros(),
+            wheel_walk: 0.0,
         };
-        let inc = Increment::new(0.0, 1.0, Vector3::new(0.5, 0.0, 0.2), &noise, true);
+        let inc = Increment::new(0.0, 1.0, Vector3::new(0.5, 0.0, 0.2), &noise, 0.23, true);
         let theta: f64 = 0.7;
         let mean = Vector3::new(1.0, 2.0, theta);
         let (next, _) = compose(&mean, &inc.delta(1.0), theta.sin_cos());
