@@ -62,12 +62,15 @@ pub struct Clusters {
     pub clusters: Vec<Vec<Point>>,
     count: usize,
     labels: [Vec<u32>; 2],
-    /// Per component label: the partner of its last cluster and that cluster's index (a
-    /// one-entry cache in front of the hash map).
+    /// Per component label `a`: the smaller label `b` of its last pair `{a, b}` (`a > b`)
+    /// and that cluster's index (a one-entry cache in front of the hash map).
     slot_partner: Vec<u32>,
     slot_index: Vec<u32>,
     /// Component-pair key of each cluster.
     keys: Vec<u64>,
+    /// The candidate points of one row, written without branches: only the first
+    /// `n` of a row are real, in scan order.
+    staged: Vec<Staged>,
     /// Extra row bands for the parallel build (merged into `self` afterwards).
     bands: Vec<Clusters>,
 }
@@ -88,28 +91,20 @@ impl Clusters {
         &mut self.clusters[..self.count]
     }
 
-    /// Appends `p` to the cluster of the component pair `{a, b}`.
+    /// Appends `p` to the cluster of the component pair `key` (see [`pair`]).
     #[inline(always)]
-    fn push(&mut self, a: u32, b: u32, p: Point) {
-        let idx = if self.slot_partner[a as usize] == b {
-            self.slot_index[a as usize]
-        } else if self.slot_partner[b as usize] == a {
-            self.slot_index[b as usize]
+    fn push(&mut self, key: u64, p: Point) {
+        let (a, b) = ((key >> 32) as usize, key as u32);
+        let idx = if self.slot_partner[a] == b {
+            self.slot_index[a]
         } else {
-            let key = if a < b {
-                ((b as u64) << 32) | a as u64
-            } else {
-                ((a as u64) << 32) | b as u64
-            };
             let n = self.count as u32;
             let idx = *self.map.entry(key).or_insert(n);
             if idx == n {
                 self.new_cluster(key);
             }
-            self.slot_partner[a as usize] = b;
-            self.slot_index[a as usize] = idx;
-            self.slot_partner[b as usize] = a;
-            self.slot_index[b as usize] = idx;
+            self.slot_partner[a] = b;
+            self.slot_index[a] = idx;
             idx
         };
         self.clusters[idx as usize].push(p);
@@ -193,6 +188,9 @@ impl Clusters {
     /// Scans source rows `y0..y1` (each with the row below it).
     fn scan(&mut self, t: &[u8], w: usize, y0: usize, y1: usize, comps: &Components) {
         let [mut cur, mut next] = std::mem::take(&mut self.labels);
+        let mut staged = std::mem::take(&mut self.staged);
+        // A row stages at most four points per pixel.
+        staged.resize(4 * w, Staged::default());
         comps.label_row(y0, &mut cur);
         for y in y0..y1 {
             comps.label_row(y + 1, &mut next);
@@ -203,9 +201,11 @@ impl Clusters {
                 t1,
                 cu: &cur[..w],
                 ne: &next[..w],
-                y,
+                py: 2 * y as u16,
                 last_dr: NO_PAIR,
-                last_dr_x: 0,
+                last_x: 0,
+                out: &mut staged[..],
+                n: 0,
             };
             // Only a pixel whose value differs from one of its forward neighbours can make
             // a point: those are found eight at a time as the non-zero bytes of
@@ -221,19 +221,45 @@ impl Clusters {
                     const LOW7: u64 = 0x7f7f_7f7f_7f7f_7f7f;
                     let mut m = (diff | ((diff & LOW7) + LOW7)) & !LOW7;
                     while m != 0 {
-                        row.pixel(x + m.trailing_zeros() as usize / 8, self);
+                        row.pixel(x + m.trailing_zeros() as usize / 8);
                         m &= m - 1;
                     }
                 }
                 x += 8;
             }
             while x + 1 < w {
-                row.pixel(x, self);
+                row.pixel(x);
                 x += 1;
+            }
+            let n = row.n;
+            for e in &staged[..n] {
+                self.push(e.key, e.p);
             }
             std::mem::swap(&mut cur, &mut next);
         }
         self.labels = [cur, next];
+        self.staged = staged;
+    }
+}
+
+/// A boundary point and its component pair, before it joins its cluster.
+#[derive(Debug, Clone, Copy)]
+struct Staged {
+    key: u64,
+    p: Point,
+}
+
+impl Default for Staged {
+    fn default() -> Self {
+        Staged {
+            key: NO_PAIR,
+            p: Point {
+                x: 0,
+                y: 0,
+                gx: 0,
+                gy: 0,
+            },
+        }
     }
 }
 
@@ -243,16 +269,29 @@ struct RowScan<'a> {
     t1: &'a [u8],
     cu: &'a [u32],
     ne: &'a [u32],
-    y: usize,
-    /// Component pair of the down-right point of pixel `last_dr_x` (the last one stored).
+    /// `2 y`.
+    py: u16,
+    /// Pair of the down-right point of pixel `last_x` ([`NO_PAIR`] if it made none).
     last_dr: u64,
-    last_dr_x: usize,
+    last_x: usize,
+    /// Staged points of this row: `out[..n]`.
+    out: &'a mut [Staged],
+    n: usize,
 }
 
 impl RowScan<'_> {
-    /// The points of pixel `x` (`1 <= x < w - 1`) with its four forward neighbours.
+    /// Stages `p` (pair `key`) when `keep`: it is always written, and kept by advancing.
     #[inline(always)]
-    fn pixel(&mut self, x: usize, cl: &mut Clusters) {
+    fn stage(&mut self, keep: bool, key: u64, p: Point) {
+        self.out[self.n] = Staged { key, p };
+        self.n += keep as usize;
+    }
+
+    /// The points of pixel `x` (`1 <= x < w - 1`) with its four forward neighbours,
+    /// staged in the order right, down, down-left, down-right. Branch-free: which of them
+    /// exist is close to random along a boundary.
+    #[inline(always)]
+    fn pixel(&mut self, x: usize) {
         let (t0, t1, cu, ne) = (self.t0, self.t1, self.cu, self.ne);
         let l0 = cu[x];
         if l0 == NO_LABEL {
@@ -260,85 +299,41 @@ impl RowScan<'_> {
         }
         let v0 = t0[x];
         let dv: i8 = if v0 == 0 { 1 } else { -1 }; // sign of v1 - v0
-        let (px, py) = (2 * x as u16, 2 * self.y as u16);
+        let (px, py) = (2 * x as u16, self.py);
         // 4-neighbours in different large components have opposite colours (same-colour
         // 4-neighbours are always joined); diagonal ones may be two black components and
         // need the colour test.
-        let l = cu[x + 1];
-        if l != l0 && l != NO_LABEL {
-            cl.push(
-                l0,
-                l,
-                Point {
-                    x: px + 1,
-                    y: py,
-                    gx: dv,
-                    gy: 0,
-                },
-            );
-        }
-        let l = ne[x];
-        if l != l0 && l != NO_LABEL {
-            cl.push(
-                l0,
-                l,
-                Point {
-                    x: px,
-                    y: py + 1,
-                    gx: 0,
-                    gy: dv,
-                },
-            );
-        }
+        let (lr, ld, ldl, ldr) = (cu[x + 1], ne[x], ne[x - 1], ne[x + 1]);
+        let (kr, kd, kdl, kdr) = (pair(l0, lr), pair(l0, ld), pair(l0, ldl), pair(l0, ldr));
+        let keep_r = (lr != l0) & (lr != NO_LABEL);
+        let keep_d = (ld != l0) & (ld != NO_LABEL);
         // The previous pixel's down-right point has the same coordinates as this pixel's
         // down-left one, and is the same point of the same cluster when the pair matches,
         // so it is not stored twice.
-        let l = ne[x - 1];
-        if l != l0
-            && l != NO_LABEL
-            && t1[x - 1] != v0
-            && !(self.last_dr_x + 1 == x && pair(l0, l) == self.last_dr)
-        {
-            cl.push(
-                l0,
-                l,
-                Point {
-                    x: px - 1,
-                    y: py + 1,
-                    gx: -dv,
-                    gy: dv,
-                },
-            );
-        }
-        let l = ne[x + 1];
-        if l != l0 && l != NO_LABEL && t1[x + 1] != v0 {
-            self.last_dr = pair(l0, l);
-            self.last_dr_x = x;
-            cl.push(
-                l0,
-                l,
-                Point {
-                    x: px + 1,
-                    y: py + 1,
-                    gx: dv,
-                    gy: dv,
-                },
-            );
-        }
+        let prev_dr = if self.last_x + 1 == x {
+            self.last_dr
+        } else {
+            NO_PAIR
+        };
+        let keep_dl = (ldl != l0) & (ldl != NO_LABEL) & (t1[x - 1] != v0) & (kdl != prev_dr);
+        let keep_dr = (ldr != l0) & (ldr != NO_LABEL) & (t1[x + 1] != v0);
+        self.last_x = x;
+        self.last_dr = if keep_dr { kdr } else { NO_PAIR };
+        let g = |x: u16, y: u16, gx: i8, gy: i8| Point { x, y, gx, gy };
+        self.stage(keep_r, kr, g(px + 1, py, dv, 0));
+        self.stage(keep_d, kd, g(px, py + 1, 0, dv));
+        self.stage(keep_dl, kdl, g(px - 1, py + 1, -dv, dv));
+        self.stage(keep_dr, kdr, g(px + 1, py + 1, dv, dv));
     }
 }
 
 /// No component pair.
 const NO_PAIR: u64 = u64::MAX;
 
-/// The unordered pair `{a, b}` as one key.
-#[inline]
+/// The unordered pair `{a, b}` as one key (`max << 32 | min`).
+#[inline(always)]
 fn pair(a: u32, b: u32) -> u64 {
-    if a < b {
-        ((b as u64) << 32) | a as u64
-    } else {
-        ((a as u64) << 32) | b as u64
-    }
+    ((a.max(b) as u64) << 32) | a.min(b) as u64
 }
 
 /// Eight bytes of `s` from `i` as one word (for run comparisons).
