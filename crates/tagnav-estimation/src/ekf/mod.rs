@@ -145,6 +145,16 @@ pub const DEFAULT_WHEEL_SCALE_SIGMA: f64 = 0.01;
 /// of load or floor is followed within tens of metres.
 pub const DEFAULT_WHEEL_SCALE_WALK: f64 = 1e-6;
 
+/// Default doubt of the re-initialisation hypothesis about the wheels: half of each wheel's
+/// travel (a wheel spinning on a slippery patch counts half as much again as it rolls).
+pub const DEFAULT_KIDNAP_ODOMETRY_DOUBT: f64 = 0.5;
+
+/// A window for [`EkfConfig::measurement_noise_window`]: 15 measurements, half a second at
+/// 30 Hz; its median ignores up to 7 outliers. Off by default: a steady stream of
+/// consistent wrong measurements (a kidnap) then inflates the noise instead of
+/// re-initialising the filter.
+pub const DEFAULT_MEASUREMENT_NOISE_WINDOW: usize = 15;
+
 /// Default time-proportional floor, for motion the encoders miss (slip, a push while
 /// standing): (0.3 mm)^2/s along and across, (1 mrad)^2/s in yaw.
 pub const DEFAULT_PER_SECOND: [f64; 3] = [1e-7, 1e-7, 1e-6];
@@ -191,6 +201,15 @@ pub struct EkfConfig {
     pub wheel_scale_sigma: Option<f64>,
     /// Random walk of the scale states: variance per metre the wheel rolls (1/m).
     pub wheel_scale_walk: f64,
+    /// Inflate the measurement covariance by what the last this-many normalised innovations
+    /// show: `R <- R max(1, median(NIS) / 2.366)` over the window's normalised innovations
+    /// `e^T (P + R)^-1 e` (covariance matching); `None` (default) takes the
+    /// measurement covariance as given. At most [`MAX_MEASUREMENT_NOISE_WINDOW`].
+    pub measurement_noise_window: Option<usize>,
+    /// How far the re-initialisation hypothesis doubts the wheels: each wheel's travel
+    /// between two of its measurements may be off by this fraction (slip, a push), so that
+    /// measurements of a robot whose odometry went wrong still agree with each other.
+    pub kidnap_odometry_doubt: f64,
 }
 
 impl Default for EkfConfig {
@@ -211,6 +230,8 @@ impl Default for EkfConfig {
             init_max_position_sigma: Some(DEFAULT_INIT_MAX_POSITION_SIGMA),
             wheel_scale_sigma: Some(DEFAULT_WHEEL_SCALE_SIGMA),
             wheel_scale_walk: DEFAULT_WHEEL_SCALE_WALK,
+            kidnap_odometry_doubt: DEFAULT_KIDNAP_ODOMETRY_DOUBT,
+            measurement_noise_window: None,
         }
     }
 }
@@ -241,6 +262,8 @@ impl EkfConfig {
             init_max_position_sigma: None,
             wheel_scale_sigma: None,
             wheel_scale_walk: 0.0,
+            kidnap_odometry_doubt: 0.0,
+            measurement_noise_window: None,
         }
     }
 
@@ -313,6 +336,19 @@ impl EkfConfig {
                 return bad("wheel_scale_sigma", s, "must be finite, > 0 and < 0.5");
             }
         }
+        if let Some(n) = self.measurement_noise_window {
+            if n == 0 || n > MAX_MEASUREMENT_NOISE_WINDOW {
+                return bad(
+                    "measurement_noise_window",
+                    n as f64,
+                    "must be 1..=MAX_MEASUREMENT_NOISE_WINDOW",
+                );
+            }
+        }
+        let k = self.kidnap_odometry_doubt;
+        if !(k.is_finite() && k >= 0.0) {
+            return bad("kidnap_odometry_doubt", k, "must be finite and >= 0");
+        }
         if !(self.wheel_scale_walk.is_finite() && self.wheel_scale_walk >= 0.0) {
             return bad(
                 "wheel_scale_walk",
@@ -384,6 +420,8 @@ struct Hypothesis {
     mean: Vector3<f64>,
     cov: Matrix3<f64>,
     count: usize,
+    /// Wheel travel `(|dl|, |dr|)` since the hypothesis' last measurement (m).
+    travel: (f64, f64),
 }
 
 /// The filter state after one event (everything replay needs).
@@ -402,6 +440,64 @@ struct Core {
     status: LocalizationStatus,
     hypothesis: Option<Hypothesis>,
     counts: FusionCounts,
+    /// Recent normalised innovations.
+    nis: NisWindow,
+}
+
+/// Largest window of [`EkfConfig::measurement_noise_window`].
+pub const MAX_MEASUREMENT_NOISE_WINDOW: usize = 64;
+
+/// Median of chi-square with 3 degrees of freedom (tables): what the NIS of a consistent
+/// filter has as its median.
+const CHI2_3DOF_MEDIAN: f64 = 2.366;
+
+/// The last normalised innovation squares `e^T (P + R)^-1 e` (measurement covariance as
+/// given), a ring buffer.
+#[derive(Debug, Clone, Copy)]
+struct NisWindow {
+    values: [f64; MAX_MEASUREMENT_NOISE_WINDOW],
+    len: usize,
+    next: usize,
+}
+
+impl Default for NisWindow {
+    fn default() -> Self {
+        Self {
+            values: [0.0; MAX_MEASUREMENT_NOISE_WINDOW],
+            len: 0,
+            next: 0,
+        }
+    }
+}
+
+impl NisWindow {
+    fn push(&mut self, nis: f64, window: Option<usize>) {
+        let Some(n) = window else { return };
+        if !nis.is_finite() || n == 0 {
+            return;
+        }
+        let n = n.min(MAX_MEASUREMENT_NOISE_WINDOW);
+        self.values[self.next % n] = nis;
+        self.next = (self.next + 1) % n;
+        self.len = (self.len + 1).min(n);
+    }
+
+    /// The factor on the measurement covariance: `max(1, median / median of chi2(3))`, 1
+    /// until the window holds 5 values.
+    fn scale(&self) -> f64 {
+        if self.len < 5 {
+            return 1.0;
+        }
+        let mut v = self.values;
+        let w = &mut v[..self.len];
+        w.sort_by(|a, b| a.total_cmp(b));
+        let median = if self.len % 2 == 1 {
+            w[self.len / 2]
+        } else {
+            0.5 * (w[self.len / 2 - 1] + w[self.len / 2])
+        };
+        (median / CHI2_3DOF_MEDIAN).max(1.0)
+    }
 }
 
 impl Core {
@@ -423,6 +519,7 @@ impl Core {
             status: LocalizationStatus::Unlocalized,
             hypothesis: None,
             counts: FusionCounts::default(),
+            nis: NisWindow::default(),
         }
     }
 
@@ -740,7 +837,8 @@ impl Ekf {
                             )?;
                         }
                     }
-                    let outcome = apply_measurement(&self.config, &mut core, m)?;
+                    let outcome =
+                        apply_measurement(&self.config, self.robot.wheel_separation, &mut core, m)?;
                     core.stamp = core.stamp.max(m.stamp);
                     if i == from {
                         first = Some(outcome);
@@ -864,10 +962,12 @@ fn apply_motion(
             let hsc = h.mean[2].sin_cos();
             let (hm, hf) = compose(&h.mean, &part, hsc);
             let hq = motion_noise(&config.process, inc, fraction, dt_part, hsc);
+            let (dl, dr) = wheel_travel(inc, fraction, separation);
             Some(Hypothesis {
                 mean: hm,
                 cov: sandwich(&hf, &h.cov) + hq,
                 count: h.count,
+                travel: (h.travel.0 + dl.abs(), h.travel.1 + dr.abs()),
             })
         }
         None => None,
@@ -1051,8 +1151,24 @@ fn position_sigma(r: &Matrix3<f64>) -> f64 {
         .sqrt()
 }
 
+/// The hypothesis' covariance with the doubt about the wheels since its last measurement:
+/// each wheel's travel off by up to `kidnap_odometry_doubt` of it (a systematic error, so
+/// the standard deviation grows with the distance, not its square root), as an isotropic
+/// position variance `(k ds)^2` and a heading variance `(k (|dl| + |dr|) / d)^2`.
+fn doubted(config: &EkfConfig, separation: f64, h: &Hypothesis) -> Matrix3<f64> {
+    let k = config.kidnap_odometry_doubt;
+    let ds = 0.5 * (h.travel.0 + h.travel.1);
+    let dth = (h.travel.0 + h.travel.1) / separation;
+    let mut c = h.cov;
+    c[(0, 0)] += (k * ds).powi(2);
+    c[(1, 1)] += (k * ds).powi(2);
+    c[(2, 2)] += (k * dth).powi(2);
+    c
+}
+
 fn apply_measurement(
     config: &EkfConfig,
+    separation: f64,
     core: &mut Core,
     m: &Measurement,
 ) -> Result<UpdateOutcome, EstimationError> {
@@ -1078,6 +1194,19 @@ fn apply_measurement(
         core.counts.accepted += 1;
         return Ok(UpdateOutcome::Initialized);
     }
+    // Measurement noise as the recent innovations show it (never below what the
+    // measurement says): the median NIS of the window over chi-square(3)'s median.
+    let lambda = core.nis.scale();
+    let r = m.r * lambda;
+    if config.measurement_noise_window.is_some() && too_uncertain.is_none() {
+        if let Some(s_inv) = spd_inverse(&(core.pose_cov() + m.r)) {
+            let mut e = m.z - core.mean;
+            e[2] = wrap(e[2]);
+            core.nis
+                .push(e.dot(&(s_inv * e)), config.measurement_noise_window);
+        }
+    }
+    let m = &Measurement { r, ..*m };
     let (mean, scale, cov, d2) = kalman_full(core, &m.z, &m.r)?;
     match config.gate_chi2 {
         Some(gate) if d2 > gate => {
@@ -1093,13 +1222,15 @@ fn apply_measurement(
                 mean: m.z,
                 cov: m.r,
                 count: 1,
+                travel: (0.0, 0.0),
             };
             let h = match core.hypothesis {
-                Some(h) => match kalman(&h.mean, &h.cov, &m.z, &m.r) {
+                Some(h) => match kalman(&h.mean, &doubted(config, separation, &h), &m.z, &m.r) {
                     Ok((hm, hc, hd2)) if hd2 <= gate => Hypothesis {
                         mean: hm,
                         cov: hc,
                         count: h.count + 1,
+                        travel: (0.0, 0.0),
                     },
                     _ => fresh,
                 },
