@@ -54,6 +54,8 @@ struct Scenario {
     kidnap_by: (f64, f64),
     /// No measurements before this time.
     measurements_from: f64,
+    /// No measurements after this time.
+    measurements_until: f64,
     /// Offset of the measurement stamps from the odometry grid (s).
     phase: f64,
 }
@@ -71,6 +73,7 @@ impl Scenario {
             kidnap_at: None,
             kidnap_by: (0.0, 0.0),
             measurements_from: 0.0,
+            measurements_until: f64::INFINITY,
             phase: MEAS_PHASE,
         }
     }
@@ -81,6 +84,8 @@ struct Run {
     truth: Vec<Se2>,
     measurements: Vec<PoseMeasurement>,
     outlier: Vec<bool>,
+    /// The run's wheel scale errors (true travel = measured * (1 + eps)).
+    scale: (f64, f64),
 }
 
 /// Probabilistic Robotics' decomposition, signed translation for backwards motion.
@@ -121,6 +126,7 @@ fn simulate(s: &Scenario, robot: &RobotConfig) -> Run {
         truth: vec![truth],
         measurements: Vec::new(),
         outlier: Vec::new(),
+        scale: (0.0, 0.0),
     };
     let [a1, a2, a3, a4] = s.process.alpha;
     let ps = s.process.per_second;
@@ -129,6 +135,7 @@ fn simulate(s: &Scenario, robot: &RobotConfig) -> Run {
         motion_rng.gaussian(0.0, s.wheel_scale_sigma),
         motion_rng.gaussian(0.0, s.wheel_scale_sigma),
     );
+    run.scale = scale;
     let mut kidnapped = false;
     for k in 1..=n {
         let t = k as f64 * dt;
@@ -184,7 +191,7 @@ fn simulate(s: &Scenario, robot: &RobotConfig) -> Run {
         loop {
             let j = run.measurements.len();
             let tm = s.measurements_from + j as f64 / MEAS_HZ + s.phase;
-            if tm > t {
+            if tm > t || tm > s.measurements_until {
                 break;
             }
             let f = ((tm - (t - dt)) / dt).clamp(0.0, 1.0);
@@ -1003,4 +1010,56 @@ fn wheel_random_walk_does_not_depend_on_the_odometry_rate() {
     alpha.process.alpha = [0.0, 0.0, k, 0.0];
     let (one, many) = (run(alpha, 1), run(alpha, 100));
     assert!(many[(0, 0)] < 0.02 * one[(0, 0)], "{one} vs {many}");
+}
+
+#[test]
+fn wheel_scale_errors_are_learned_and_dead_reckoning_improves() {
+    // 20 s of a figure eight with fixes, then 10 s without: the filter that estimates the
+    // wheel scale errors (drawn at 1 %) knows them to a fraction of their prior spread and
+    // drifts far less in the blind 10 s than the same filter taking the odometry as given;
+    // its error at the end stays inside its covariance.
+    let robot = RobotConfig::turtlebot2();
+    let mut with_sum = 0.0;
+    let mut without_sum = 0.0;
+    let mut nees_sum = 0.0;
+    let runs = 20;
+    for seed in 0..runs {
+        let mut sc = Scenario::new(7000 + seed, 30.0, Path::FigureEight);
+        sc.measurements_until = 20.0;
+        let run = simulate(&sc, &robot);
+        let mut with = Ekf::new(EkfConfig::default(), robot).unwrap();
+        run_in_order(&mut with, &run);
+        let mut without = Ekf::new(
+            EkfConfig {
+                wheel_scale_sigma: None,
+                ..EkfConfig::default()
+            },
+            robot,
+        )
+        .unwrap();
+        run_in_order(&mut without, &run);
+        let truth = run.truth.last().unwrap();
+        let (b, c) = (with.belief(), without.belief());
+        with_sum += (b.map_from_base.x - truth.x).hypot(b.map_from_base.y - truth.y);
+        without_sum += (c.map_from_base.x - truth.x).hypot(c.map_from_base.y - truth.y);
+        let e = pose_error(&b, truth);
+        nees_sum += e.dot(&(b.covariance.try_inverse().unwrap() * e));
+        assert!(without.wheel_scale().is_none());
+        let (eps, p) = with.wheel_scale().unwrap();
+        for (k, t) in [run.scale.0, run.scale.1].into_iter().enumerate() {
+            let z = (eps[k] - t) / p[(k, k)].sqrt();
+            assert!(z.abs() < 4.0, "seed {seed}: eps {} vs {t}, z {z}", eps[k]);
+            assert!(p[(k, k)].sqrt() < 0.5 * sc.wheel_scale_sigma);
+        }
+    }
+    let n = runs as f64;
+    println!(
+        "after 10 s blind: mean position error {:.4} m with scale states, {:.4} m without; \
+         mean NEES {:.2}",
+        with_sum / n,
+        without_sum / n,
+        nees_sum / n
+    );
+    assert!(with_sum < 0.5 * without_sum);
+    assert!(nees_sum / n < 6.0);
 }

@@ -779,6 +779,15 @@ impl Ekf {
         }
     }
 
+    /// The estimated wheel scale corrections `(eps_l, eps_r)` (true travel = measured *
+    /// (1 + eps)) with their covariance; `None` when they are not estimated
+    /// ([`EkfConfig::wheel_scale_sigma`]).
+    pub fn wheel_scale(&self) -> Option<(Vector2<f64>, nalgebra::Matrix2<f64>)> {
+        self.config.wheel_scale_sigma?;
+        let c = self.current();
+        Some((c.scale, c.cov.fixed_view::<2, 2>(3, 3).into_owned()))
+    }
+
     /// Counters.
     pub fn stats(&self) -> EkfStats {
         let c = self.current().counts;
