@@ -83,6 +83,18 @@ pub struct QuadScratch {
     smooth: Vec<f64>,
     maxima: Vec<usize>,
     maxima_errs: Vec<f64>,
+    /// Memo of the edge fits between corner candidates (`nm x nm`).
+    fits: Vec<Option<EdgeFit>>,
+}
+
+/// The line fit of one edge between two corner candidates.
+#[derive(Debug, Clone, Copy)]
+struct EdgeFit {
+    line: Line,
+    /// `N l_min`.
+    err: f64,
+    /// `l_min`.
+    mse: f64,
 }
 
 /// A fitted line: a point on it and its unit normal.
@@ -409,37 +421,46 @@ fn segment(params: &QuadParams, s: &mut QuadScratch) -> Option<[usize; 4]> {
     let mut best = f64::INFINITY;
     let mut best_idx = [0usize; 4];
     let mse_max = params.max_line_fit_mse;
+    // Line fits between two candidates `a -> b` (forward for a < b, around the end for
+    // a > b), each computed once, on first use.
+    let fits = &mut s.fits;
+    fits.clear();
+    fits.resize(nm * nm, None);
+    let cum = &s.cum[..];
+    let mut fit = |a: usize, b: usize| -> EdgeFit {
+        *fits[a * nm + b].get_or_insert_with(|| {
+            let (line, err, mse) = fit_line(cum, mx[a], mx[b]);
+            EdgeFit { line, err, mse }
+        })
+    };
     for m0 in 0..nm - 3 {
-        let i0 = mx[m0];
         for m1 in m0 + 1..nm - 2 {
-            let i1 = mx[m1];
-            let (l01, err01, mse01) = fit_line(&s.cum, i0, i1);
-            if mse01 > mse_max {
+            let f01 = fit(m0, m1);
+            if f01.mse > mse_max {
                 continue;
             }
             for m2 in m1 + 1..nm - 1 {
-                let i2 = mx[m2];
-                let (l12, err12, mse12) = fit_line(&s.cum, i1, i2);
-                if mse12 > mse_max {
+                let f12 = fit(m1, m2);
+                if f12.mse > mse_max {
                     continue;
                 }
-                let d = l01.nx * l12.nx + l01.ny * l12.ny;
+                let d = f01.line.nx * f12.line.nx + f01.line.ny * f12.line.ny;
                 if d.abs() > params.cos_critical {
                     continue;
                 }
-                for &i3 in &mx[m2 + 1..nm] {
-                    let (err23, mse23) = line_err(&s.cum, i2, i3);
-                    if mse23 > mse_max {
+                for m3 in m2 + 1..nm {
+                    let f23 = fit(m2, m3);
+                    if f23.mse > mse_max {
                         continue;
                     }
-                    let (err30, mse30) = line_err(&s.cum, i3, i0);
-                    if mse30 > mse_max {
+                    let f30 = fit(m3, m0);
+                    if f30.mse > mse_max {
                         continue;
                     }
-                    let err = err01 + err12 + err23 + err30;
+                    let err = f01.err + f12.err + f23.err + f30.err;
                     if err < best {
                         best = err;
-                        best_idx = [i0, i1, i2, i3];
+                        best_idx = [mx[m0], mx[m1], mx[m2], mx[m3]];
                     }
                 }
             }
