@@ -53,6 +53,14 @@
 //!
 //! Detections whose (family, id) is not in the map are counted in `unknown_tags` and
 //! skipped; detections with non-finite corners or no per-tag pose are rejected.
+//!
+//! ## Corner noise
+//! `pixel_sigma` scales every covariance and chi-square test of the Tagnav solve. A fixed
+//! guess is wrong by a large factor either way (edge-refined corners of sharp rendered
+//! frames are good to about 0.15 px, blurred ones far worse), so [`PixelNoise`] estimates it
+//! from the solves' own residuals over the recent frames (the a-posteriori unit-weight
+//! variance, pooled) and [`Localizer::set_pixel_sigma`] feeds it back; the pipeline does this
+//! for the tagnav method.
 
 use crate::tag_pose::{estimate_tag_pose, ippe_candidates, project_with_jacobian};
 use crate::{EstimationError, Result};
