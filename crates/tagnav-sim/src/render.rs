@@ -811,11 +811,17 @@ impl Renderer {
     /// the cosine numerator) is `t dn^2 pix / n_d` whenever `n_d^2 >= 0.05^2 dn^2`: no
     /// square root per pixel.
     #[inline]
-    fn shade_level(&self, c: &Point3<f64>, col: &LevelColumn, row: &LevelRow) -> Sample {
+    fn shade_level(
+        &self,
+        c: &Point3<f64>,
+        col: &LevelColumn,
+        row: &LevelRow,
+        scale: f64,
+    ) -> Sample {
         let hits = &col.hits;
         let dz = row.dz;
         let dn2 = col.dxy2 + row.dz2;
-        let pix = self.inv_f.x;
+        let pix = scale * self.inv_f.x;
         let foot = |t: f64, num: f64| {
             if num * num >= 0.0025 * dn2 {
                 t * dn2 * pix / num
@@ -855,6 +861,46 @@ impl Renderer {
             id: 0,
             radiance: self.background_at(col.azimuth, dz * col.inv_dxy),
             t: f64::INFINITY,
+        }
+    }
+
+    /// The [`LevelColumn`] of the rays at image column `u` of a level undistorted camera.
+    fn level_column(&self, view: &View, u: f64) -> LevelColumn {
+        let d = self.ray(view, u, self.camera.cy);
+        let hits = self.cast_faces(&view.c, &d);
+        let mut along = [0.0; MAX_HITS];
+        let mut ndot = [0.0; MAX_HITS];
+        for k in 0..hits.n {
+            let face = hits.face[k] as usize;
+            let f = &self.faces[face];
+            let dir = self.directions[face];
+            let (px, py) = (view.c.x + hits.t[k] * d.x, view.c.y + hits.t[k] * d.y);
+            along[k] = (px - f.a.x) * dir.x + (py - f.a.y) * dir.y;
+            ndot[k] = -(f.normal.x * d.x + f.normal.y * d.y);
+        }
+        LevelColumn {
+            hits,
+            along,
+            ndot,
+            dx: d.x,
+            dy: d.y,
+            dxy2: d.x * d.x + d.y * d.y,
+            inv_dxy: 1.0 / (d.x * d.x + d.y * d.y).sqrt().max(1e-9),
+            azimuth: d.y.atan2(d.x),
+        }
+    }
+
+    /// The [`LevelRow`] of image row `v` of a level undistorted camera.
+    fn level_row(&self, view: &View, v: f64) -> LevelRow {
+        let dz = self.ray(view, self.camera.cx, v).z;
+        LevelRow {
+            dz,
+            dz2: dz * dz,
+            floor_t: if dz < 0.0 {
+                -view.c.z / dz
+            } else {
+                f64::INFINITY
+            },
         }
     }
 
@@ -1025,28 +1071,7 @@ impl Renderer {
                 starts.push(0);
                 for i in 0..w {
                     let u = i as f64 + 0.5;
-                    let d = self.ray(&view, u, self.camera.cy);
-                    let hits = self.cast_faces(&view.c, &d);
-                    let mut along = [0.0; MAX_HITS];
-                    let mut ndot = [0.0; MAX_HITS];
-                    for k in 0..hits.n {
-                        let face = hits.face[k] as usize;
-                        let f = &self.faces[face];
-                        let dir = self.directions[face];
-                        let (px, py) = (view.c.x + hits.t[k] * d.x, view.c.y + hits.t[k] * d.y);
-                        along[k] = (px - f.a.x) * dir.x + (py - f.a.y) * dir.y;
-                        ndot[k] = -(f.normal.x * d.x + f.normal.y * d.y);
-                    }
-                    cols.push(LevelColumn {
-                        hits,
-                        along,
-                        ndot,
-                        dx: d.x,
-                        dy: d.y,
-                        dxy2: d.x * d.x + d.y * d.y,
-                        inv_dxy: 1.0 / (d.x * d.x + d.y * d.y).sqrt().max(1e-9),
-                        azimuth: d.y.atan2(d.x),
-                    });
+                    cols.push(self.level_column(&view, u));
                     for (k, b) in view.tag_boxes.iter().enumerate() {
                         if let Some((x0, _, x1, _)) = b {
                             if u >= *x0 && u <= *x1 {
@@ -1077,16 +1102,7 @@ impl Renderer {
                     }
                     return;
                 };
-                let dz = this.ray(&view, this.camera.cx, v).z;
-                let lrow = LevelRow {
-                    dz,
-                    dz2: dz * dz,
-                    floor_t: if dz < 0.0 {
-                        -view.c.z / dz
-                    } else {
-                        f64::INFINITY
-                    },
-                };
+                let lrow = this.level_row(&view, v);
                 for i in 0..w {
                     let col = &cols[i];
                     let cand = &cands[starts[i]..starts[i + 1]];
@@ -1094,7 +1110,7 @@ impl Renderer {
                     let tag_rows = cand.iter().any(|&k| {
                         view.tag_boxes[k as usize].is_some_and(|(_, y0, _, y1)| v >= y0 && v <= y1)
                     });
-                    let base = this.shade_level(&view.c, col, &lrow);
+                    let base = this.shade_level(&view.c, col, &lrow, 1.0);
                     let s = if tag_rows {
                         let dn = (col.dxy2 + lrow.dz2).sqrt();
                         this.tag_over(&view, i as f64 + 0.5, v, 1.0, dn, cand, base)
@@ -1127,14 +1143,23 @@ impl Renderer {
             let this = &*self;
             let ids_ref = &ids;
             let fix = |(j, rr): (usize, &mut [f32])| {
+                let row = &ids_ref[j * w..(j + 1) * w];
+                let up = if j > 0 {
+                    &ids_ref[(j - 1) * w..j * w]
+                } else {
+                    row
+                };
+                let down = if j + 1 < h {
+                    &ids_ref[(j + 1) * w..(j + 2) * w]
+                } else {
+                    row
+                };
                 for i in 0..w {
-                    let id = ids_ref[j * w + i];
-                    let same = |k: Option<usize>| k.is_none_or(|k| ids_ref[k] == id);
-                    if same(i.checked_sub(1).map(|i| j * w + i))
-                        && same((i + 1 < w).then_some(j * w + i + 1))
-                        && same(j.checked_sub(1).map(|j| j * w + i))
-                        && same((j + 1 < h).then_some((j + 1) * w + i))
-                    {
+                    let id = row[i];
+                    // Most pixels share their id with all four neighbours (a missing
+                    // neighbour at the border counts as the same).
+                    let (l, r) = (row[i.saturating_sub(1)], row[(i + 1).min(w - 1)]);
+                    if (l ^ id) | (r ^ id) | (up[i] ^ id) | (down[i] ^ id) == 0 {
                         continue;
                     }
                     // A tag's outline against its own face is already blended by
@@ -1152,11 +1177,29 @@ impl Renderer {
                         continue;
                     }
                     let mut acc = 0.0;
-                    for b in 0..n {
+                    let sub = 1.0 / n as f64;
+                    if view.level_columns {
+                        // Sub-columns and sub-rows of the level camera.
                         for a in 0..n {
-                            let u = i as f64 + (a as f64 + 0.5) / n as f64;
-                            let v = j as f64 + (b as f64 + 0.5) / n as f64;
-                            acc += this.shade(&view, u, v, 1.0 / n as f64, None).radiance;
+                            let u = i as f64 + (a as f64 + 0.5) * sub;
+                            let col = this.level_column(&view, u);
+                            for b in 0..n {
+                                let v = j as f64 + (b as f64 + 0.5) * sub;
+                                let row = this.level_row(&view, v);
+                                let base = this.shade_level(&view.c, &col, &row, sub);
+                                let dn = (col.dxy2 + row.dz2).sqrt();
+                                acc += this
+                                    .tag_over(&view, u, v, sub, dn, &this.all_tags, base)
+                                    .radiance;
+                            }
+                        }
+                    } else {
+                        for b in 0..n {
+                            for a in 0..n {
+                                let u = i as f64 + (a as f64 + 0.5) * sub;
+                                let v = j as f64 + (b as f64 + 0.5) * sub;
+                                acc += this.shade(&view, u, v, sub, None).radiance;
+                            }
                         }
                     }
                     rr[i] = (acc / (n * n) as f64) as f32 * scale;
@@ -1188,14 +1231,13 @@ impl Renderer {
         // i pixels (for the exact streak integrals).
         let mut prefix = std::mem::take(&mut self.prefix);
         if moving {
-            prefix.clear();
-            prefix.reserve(h * (w + 1));
-            for row in radiance.chunks(w) {
+            prefix.resize(h * (w + 1), 0.0);
+            for (row, p) in radiance.chunks(w).zip(prefix.chunks_mut(w + 1)) {
                 let mut acc = 0.0f64;
-                prefix.push(0.0);
-                for &r in row {
+                p[0] = 0.0;
+                for (&r, q) in row.iter().zip(&mut p[1..]) {
                     acc += r as f64;
-                    prefix.push(acc);
+                    *q = acc;
                 }
             }
         }
@@ -1225,29 +1267,38 @@ impl Renderer {
                     tagnav_core::Rng::new(seed ^ (j as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15));
                 let offset = rng.below(NOISE_TABLE as u64) as usize;
                 let table = &this.noise;
-                let mut streak: Option<StreakPieces> = None;
-                for i in 0..w {
-                    let k = j * w + i;
-                    let mut val = rad[k] as f64;
-                    if moving {
-                        if i % MOTION_BLOCK == 0 {
-                            streak = motion(((i + MOTION_BLOCK / 2).min(w - 1), j)).and_then(
-                                |(mx, my)| {
-                                    let len = (mx * mx + my * my).sqrt();
-                                    (len > 0.3 && len < 200.0).then(|| {
-                                        StreakPieces::new(j as f64 + 0.5, mx as f64, my as f64, h)
-                                    })
-                                },
-                            );
-                        }
-                        if let Some(p) = &streak {
-                            val = p.mean(pre, rad, w, h, i as f64 + 0.5);
+                let mut streak = StreakPieces::default();
+                let mut vals = [0.0f64; MOTION_BLOCK];
+                let rad_row = &rad[j * w..(j + 1) * w];
+                for i0 in (0..w).step_by(MOTION_BLOCK) {
+                    let i1 = (i0 + MOTION_BLOCK).min(w);
+                    let block = &mut vals[..i1 - i0];
+                    // One streak per block of pixels (it varies slowly along a row).
+                    let on = moving
+                        && motion(((i0 + MOTION_BLOCK / 2).min(w - 1), j)).is_some_and(
+                            |(mx, my)| {
+                                let len = (mx * mx + my * my).sqrt();
+                                let on = len > 0.3 && len < 200.0;
+                                if on {
+                                    streak.set(j as f64 + 0.5, mx as f64, my as f64, h);
+                                }
+                                on
+                            },
+                        );
+                    if on {
+                        streak.block_means(pre, rad, w, h, i0, block);
+                    } else {
+                        for (b, &r) in block.iter_mut().zip(&rad_row[i0..i1]) {
+                            *b = r as f64;
                         }
                     }
-                    let val = val as f32;
-                    let sigma = (read2 + shot * val.max(0.0)).sqrt();
-                    let val = val + sigma * table[(offset + i) & (NOISE_TABLE - 1)];
-                    ro[i] = (val.clamp(0.0, 255.0) + 0.5) as u8;
+                    for (q, &val) in block.iter().enumerate() {
+                        let i = i0 + q;
+                        let val = val as f32;
+                        let sigma = (read2 + shot * val.max(0.0)).sqrt();
+                        let val = val + sigma * table[(offset + i) & (NOISE_TABLE - 1)];
+                        ro[i] = (val.clamp(0.0, 255.0) + 0.5) as u8;
+                    }
                 }
             };
             if threads == 1 {
@@ -1346,27 +1397,46 @@ struct StreakPieces {
     pieces: [(usize, f64, f64, f64); MAX_PIECES],
 }
 
-impl StreakPieces {
-    fn new(v: f64, mx: f64, my: f64, h: usize) -> Self {
-        let row_of = |r: i64| r.clamp(0, h as i64 - 1) as usize;
-        let mut this = Self {
-            mx,
-            inv_mx: if mx.abs() > 1e-6 { 1.0 / mx } else { 0.0 },
-            my,
-            v,
+impl Default for StreakPieces {
+    fn default() -> Self {
+        Self {
+            mx: 0.0,
+            inv_mx: 0.0,
+            my: 0.0,
+            v: 0.0,
             n: 0,
             pieces: [(0, 0.0, 0.0, 0.0); MAX_PIECES],
-        };
+        }
+    }
+}
+
+impl StreakPieces {
+    #[cfg(test)]
+    fn new(v: f64, mx: f64, my: f64, h: usize) -> Self {
+        let mut this = Self::default();
+        this.set(v, mx, my, h);
+        this
+    }
+
+    /// Finds the pieces of the streak `(mx, my)` for the pixels of the row centred at `v`.
+    fn set(&mut self, v: f64, mx: f64, my: f64, h: usize) {
+        let row_of = |r: i64| r.clamp(0, h as i64 - 1) as usize;
+        let this = self;
+        this.mx = mx;
+        this.inv_mx = if mx.abs() > 1e-6 { 1.0 / mx } else { 0.0 };
+        this.my = my;
+        this.v = v;
+        this.n = 0;
         if my.abs() < 1e-9 {
             this.pieces[0] = (row_of(ffloor(v)), -0.5 * mx, 0.5 * mx, 1.0);
             this.n = 1;
-            return this;
+            return;
         }
         let (y0, y1) = (v - 0.5 * my, v + 0.5 * my);
         let (lo, hi) = (ffloor(y0.min(y1)), ffloor(y0.max(y1)));
         if hi - lo + 1 > MAX_PIECES as i64 {
             this.n = usize::MAX;
-            return this;
+            return;
         }
         for r in lo..=hi {
             let (a, b) = ((r as f64 - v) / my, ((r + 1) as f64 - v) / my);
@@ -1377,7 +1447,6 @@ impl StreakPieces {
                 this.n += 1;
             }
         }
-        this
     }
 
     /// The streak's mean for the pixel centred at `(u, v)`.
@@ -1398,6 +1467,59 @@ impl StreakPieces {
             }
         }
         acc
+    }
+}
+
+impl StreakPieces {
+    /// [`StreakPieces::mean`] for the pixels `i0..i0 + out.len()` of the row: along a
+    /// piece, pixel `i0 + q`'s ends sit `q` pixels right of pixel `i0`'s, with the same
+    /// fractions, so the row integrals are two loads and a multiply-add each.
+    fn block_means(
+        &self,
+        prefix: &[f64],
+        rad: &[f32],
+        w: usize,
+        h: usize,
+        i0: usize,
+        out: &mut [f64],
+    ) {
+        let n = out.len();
+        if self.n > MAX_PIECES {
+            for (q, o) in out.iter_mut().enumerate() {
+                *o = self.mean(prefix, rad, w, h, (i0 + q) as f64 + 0.5);
+            }
+            return;
+        }
+        out.fill(0.0);
+        for &(r, xa, xb, ds) in &self.pieces[..self.n] {
+            let row = &rad[r * w..(r + 1) * w];
+            if self.inv_mx == 0.0 {
+                for (q, o) in out.iter_mut().enumerate() {
+                    *o += ds * row[(i0 + q).min(w - 1)] as f64;
+                }
+                continue;
+            }
+            let p = &prefix[r * (w + 1)..(r + 1) * (w + 1)];
+            let (xa0, xb0) = (i0 as f64 + 0.5 + xa, i0 as f64 + 0.5 + xb);
+            let (fa, fb) = (ffloor(xa0), ffloor(xb0));
+            if fa.min(fb) >= 0 && fa.max(fb) + (n as i64) <= w as i64 {
+                let (ta, tb) = (xa0 - fa as f64, xb0 - fb as f64);
+                let (fa, fb) = (fa as usize, fb as usize);
+                let (pa, ra) = (&p[fa..fa + n], &row[fa..fa + n]);
+                let (pb, rb) = (&p[fb..fb + n], &row[fb..fb + n]);
+                for q in 0..n {
+                    let a = pa[q] + ta * ra[q] as f64;
+                    let b = pb[q] + tb * rb[q] as f64;
+                    out[q] += (b - a) * self.inv_mx;
+                }
+            } else {
+                for (q, o) in out.iter_mut().enumerate() {
+                    let u = (i0 + q) as f64 + 0.5;
+                    *o +=
+                        (row_integral(p, row, u + xb) - row_integral(p, row, u + xa)) * self.inv_mx;
+                }
+            }
+        }
     }
 }
 
@@ -1501,6 +1623,16 @@ mod tests {
             let exact = streak_mean(&prefix, &rad, w, h, u, v, mx, my);
             let pieces = StreakPieces::new(v, mx, my, h).mean(&prefix, &rad, w, h, u);
             assert!((pieces - exact).abs() < 1e-9, "{pieces} vs {exact}");
+            // The same streak over a block of pixels starting at this one.
+            let sp = StreakPieces::new(v, mx, my, h);
+            let i0 = u.floor() as usize;
+            let mut block = [0.0; 3];
+            let n = block.len().min(w - i0);
+            sp.block_means(&prefix, &rad, w, h, i0, &mut block[..n]);
+            for (q, b) in block[..n].iter().enumerate() {
+                let one = sp.mean(&prefix, &rad, w, h, (i0 + q) as f64 + 0.5);
+                assert!((b - one).abs() < 1e-9, "block pixel {q}: {b} vs {one}");
+            }
             assert!(
                 (exact - brute).abs() < 0.01,
                 "streak ({u}, {v}) + s ({mx}, {my}): {exact} vs brute force {brute}"
