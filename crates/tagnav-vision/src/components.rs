@@ -140,19 +140,22 @@ impl Components {
             while i < above.len() && above[i].x1 < r.x0 {
                 i += 1;
             }
+            // Black runs must overlap, white ones may also touch diagonally: q touches r
+            // when `q.x0 < r.x1 + white && r.x0 < q.x1 + white`.
+            let white = (r.value != 0) as u32;
+            let (lo, hi) = (r.x0, r.x1 + white);
+            // Root of r's component, found when first needed and kept up to date.
+            let mut root = NO_LABEL;
             for (k, q) in above[i..].iter().enumerate() {
-                if q.x0 > r.x1 {
+                if q.x0 >= hi {
                     break;
                 }
-                if q.value == r.value {
-                    let touch = if r.value == 0 {
-                        q.x0 < r.x1 && r.x0 < q.x1
-                    } else {
-                        q.x1 >= r.x0
-                    };
-                    if touch {
-                        union(parent, size, (a0 + i + k) as u32, (b0 + j) as u32);
+                if q.value == r.value && lo < q.x1 + white {
+                    if root == NO_LABEL {
+                        root = find(parent, (b0 + j) as u32);
                     }
+                    let rq = find(parent, (a0 + i + k) as u32);
+                    root = link(parent, size, rq, root);
                 }
             }
         }
@@ -260,13 +263,11 @@ fn find(parent: &mut [u32], mut r: u32) -> u32 {
     r
 }
 
-/// Joins the components of runs `a` and `b` (union by size).
+/// Joins the components with roots `ra` and `rb` (union by size); returns the new root.
 #[inline]
-fn union(parent: &mut [u32], size: &mut [u32], a: u32, b: u32) {
-    let ra = find(parent, a);
-    let rb = find(parent, b);
+fn link(parent: &mut [u32], size: &mut [u32], ra: u32, rb: u32) -> u32 {
     if ra == rb {
-        return;
+        return ra;
     }
     let (big, small) = if size[ra as usize] >= size[rb as usize] {
         (ra, rb)
@@ -275,6 +276,7 @@ fn union(parent: &mut [u32], size: &mut [u32], a: u32, b: u32) {
     };
     parent[small as usize] = big;
     size[big as usize] += size[small as usize];
+    big
 }
 
 #[cfg(test)]
