@@ -165,7 +165,7 @@ impl Texture {
         }
     }
     /// Bilinear sample at `(x, y)` (m) on the mip level matching a footprint `foot` (m).
-    #[inline]
+    #[inline(always)]
     fn sample(&self, x: f64, y: f64, foot: f64) -> f64 {
         let ratio = foot * self.inv_texel;
         let level = if ratio <= 1.0 {
@@ -810,7 +810,7 @@ impl Renderer {
     /// With `dn = |D|`, a footprint `t dn pix / cos` and `cos = max(n_d / dn, 0.05)` (`n_d`
     /// the cosine numerator) is `t dn^2 pix / n_d` whenever `n_d^2 >= 0.05^2 dn^2`: no
     /// square root per pixel.
-    #[inline]
+    #[inline(always)]
     fn shade_level(
         &self,
         c: &Point3<f64>,
@@ -1180,13 +1180,17 @@ impl Renderer {
                     let sub = 1.0 / n as f64;
                     if view.level_columns {
                         // Sub-columns and sub-rows of the level camera.
+                        let mut rows = [const { None }; 16];
+                        for (b, r) in rows.iter_mut().enumerate().take(n) {
+                            let v = j as f64 + (b as f64 + 0.5) * sub;
+                            *r = Some((v, this.level_row(&view, v)));
+                        }
                         for a in 0..n {
                             let u = i as f64 + (a as f64 + 0.5) * sub;
                             let col = this.level_column(&view, u);
-                            for b in 0..n {
-                                let v = j as f64 + (b as f64 + 0.5) * sub;
-                                let row = this.level_row(&view, v);
-                                let base = this.shade_level(&view.c, &col, &row, sub);
+                            for (v, row) in rows.iter().take(n).flatten() {
+                                let (v, row) = (*v, row);
+                                let base = this.shade_level(&view.c, &col, row, sub);
                                 let dn = (col.dxy2 + row.dz2).sqrt();
                                 acc += this
                                     .tag_over(&view, u, v, sub, dn, &this.all_tags, base)
