@@ -149,10 +149,9 @@ pub const DEFAULT_WHEEL_SCALE_WALK: f64 = 1e-6;
 /// travel (a wheel spinning on a slippery patch counts half as much again as it rolls).
 pub const DEFAULT_KIDNAP_ODOMETRY_DOUBT: f64 = 0.5;
 
-/// A window for [`EkfConfig::measurement_noise_window`]: 15 measurements, half a second at
-/// 30 Hz; its median ignores up to 7 outliers. Off by default: a steady stream of
-/// consistent wrong measurements (a kidnap) then inflates the noise instead of
-/// re-initialising the filter.
+/// Default window of [`EkfConfig::measurement_noise_window`]: 15 measurements, half a
+/// second at 30 Hz; its median ignores up to 7 outliers, so a kidnap is re-initialised
+/// (after [`DEFAULT_KIDNAP_AFTER`] measurements) before it could inflate the noise.
 pub const DEFAULT_MEASUREMENT_NOISE_WINDOW: usize = 15;
 
 /// Default time-proportional floor, for motion the encoders miss (slip, a push while
@@ -203,7 +202,8 @@ pub struct EkfConfig {
     pub wheel_scale_walk: f64,
     /// Inflate the measurement covariance by what the last this-many normalised innovations
     /// show: `R <- R max(1, median(NIS) / 2.366)` over the window's normalised innovations
-    /// `e^T (P + R)^-1 e` (covariance matching); `None` (default) takes the
+    /// `e^T (P + R)^-1 e` (covariance matching; measurements too vague to start the filter
+    /// are left out); `None` takes the
     /// measurement covariance as given. At most [`MAX_MEASUREMENT_NOISE_WINDOW`].
     pub measurement_noise_window: Option<usize>,
     /// How far the re-initialisation hypothesis doubts the wheels: each wheel's travel
@@ -231,7 +231,7 @@ impl Default for EkfConfig {
             wheel_scale_sigma: Some(DEFAULT_WHEEL_SCALE_SIGMA),
             wheel_scale_walk: DEFAULT_WHEEL_SCALE_WALK,
             kidnap_odometry_doubt: DEFAULT_KIDNAP_ODOMETRY_DOUBT,
-            measurement_noise_window: None,
+            measurement_noise_window: Some(DEFAULT_MEASUREMENT_NOISE_WINDOW),
         }
     }
 }
@@ -422,6 +422,9 @@ struct Hypothesis {
     count: usize,
     /// Wheel travel `(|dl|, |dr|)` since the hypothesis' last measurement (m).
     travel: (f64, f64),
+    /// Whether the last rejected measurement disagreed with it (one is let pass: an
+    /// outlier among the measurements of a moved robot must not restart the count).
+    missed: bool,
 }
 
 /// The filter state after one event (everything replay needs).
@@ -977,6 +980,7 @@ fn apply_motion(
                 cov: sandwich(&hf, &h.cov) + hq,
                 count: h.count,
                 travel: (h.travel.0 + dl.abs(), h.travel.1 + dr.abs()),
+                missed: h.missed,
             })
         }
         None => None,
@@ -1232,6 +1236,7 @@ fn apply_measurement(
                 cov: m.r,
                 count: 1,
                 travel: (0.0, 0.0),
+                missed: false,
             };
             let h = match core.hypothesis {
                 Some(h) => match kalman(&h.mean, &doubted(config, separation, &h), &m.z, &m.r) {
@@ -1240,7 +1245,9 @@ fn apply_measurement(
                         cov: hc,
                         count: h.count + 1,
                         travel: (0.0, 0.0),
+                        missed: false,
                     },
+                    _ if h.count >= 2 && !h.missed => Hypothesis { missed: true, ..h },
                     _ => fresh,
                 },
                 None => fresh,
