@@ -13,6 +13,9 @@
 
 use crate::quads::{intersect, Line};
 
+/// Marks a sample outside the image.
+const NO_PIXEL: i32 = i32::MIN;
+
 /// Refines the corners `p` (full-resolution pixel-corner coordinates, clockwise on screen)
 /// in place on `img` (`w` x `h`).
 pub fn refine_edges(
@@ -29,6 +32,9 @@ pub fn refine_edges(
         nx: 0.0,
         ny: 0.0,
     }; 4];
+    // Intensities along one sample's normal (`NO_PIXEL` outside the image), written
+    // before they are read at every sample, so set up once per quad.
+    let mut vals = [NO_PIXEL; 4 * (crate::config::MAX_DECIMATE as usize + 1) * 2 + 9];
     for edge in 0..4 {
         let a = p[edge];
         let b = p[(edge + 1) % 4];
@@ -45,15 +51,18 @@ pub fn refine_edges(
             ny = -ny;
         }
         let m = ((len / 8.0) as usize).max(16);
-        let mut vals = [None; 4 * (crate::config::MAX_DECIMATE as usize + 1) * 2 + 9];
         let range = decimate + 1.0;
         let (mut sx, mut sy, mut sxx, mut sxy, mut syy, mut cnt) = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
-        let pixel = |x: f64, y: f64| -> Option<i32> {
+        let pixel = |x: f64, y: f64| -> i32 {
             if x < 0.0 || y < 0.0 {
-                return None;
+                return NO_PIXEL;
             }
             let (ix, iy) = (x as usize, y as usize);
-            (ix < w && iy < h).then(|| img[iy * w + ix] as i32)
+            if ix < w && iy < h {
+                img[iy * w + ix] as i32
+            } else {
+                NO_PIXEL
+            }
         };
         for s in 0..m {
             let t = (s + 1) as f64 / (m + 1) as f64;
@@ -71,10 +80,8 @@ pub fn refine_edges(
             for k in -steps..=steps {
                 let off = k as f64 * 0.25;
                 let base = (k + steps + 4) as usize;
-                let (Some(g1), Some(g2)) = (vals[base + 4], vals[base - 4]) else {
-                    continue;
-                };
-                if g1 < g2 {
+                let (g1, g2) = (vals[base + 4], vals[base - 4]);
+                if g1 == NO_PIXEL || g2 == NO_PIXEL || g1 < g2 {
                     continue;
                 }
                 let wgt = ((g1 - g2) * (g1 - g2)) as f64;
