@@ -104,18 +104,24 @@ fn every_goal_has_a_tag_in_the_cameras_view_along_the_last_leg() {
 }
 
 #[test]
-fn bug1_reaches_c_on_the_ekf_estimate() {
-    // Seed 16 once circled the long wall for the whole run: the hit was at the U's corner,
-    // the loop it then followed did not pass the hit position (Bug-1's loop closure).
+fn bug1_and_bug2_reach_c_on_the_ekf_estimate_where_they_once_circled() {
+    // Bug-1, seed 16, once circled the long wall for the whole run: the hit was at the U's
+    // corner, the loop it then followed did not pass the hit position (loop closure).
+    // Bug-2, seed 60 (start jittered 0.13 m low), once circled the U: the M-line crosses
+    // the U's top where the long wall, 0.3 m above, leaves less than the full leave
+    // distance free toward the goal.
     let world = course();
     let g = nav::parse_goal(&world, "C").unwrap();
-    let specs = nav::specs(
-        &["bug1".to_string()],
-        std::slice::from_ref(&g),
-        1,
-        16,
-        Localization::Ekf,
-    );
+    let mut specs = Vec::new();
+    for (planner, seed) in [("bug1", 16), ("bug2", 60)] {
+        specs.extend(nav::specs(
+            &[planner.to_string()],
+            std::slice::from_ref(&g),
+            1,
+            seed,
+            Localization::Ekf,
+        ));
+    }
     check(&nav::run_all(&world, &specs).unwrap());
 }
 

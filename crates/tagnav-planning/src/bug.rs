@@ -13,7 +13,8 @@
 //!
 //! Loops are detected: Bug-0 meeting an obstacle again at a hit point it already used (or
 //! making no progress for a while) flips its following side; Bug-1/Bug-2 coming back to H
-//! without a leave point flip side too, so no run circles for ever.
+//! without a leave point flip side too (Bug-2 then leaves on the M-line with a shorter free
+//! way toward the goal, as the classic rule), so no run circles for ever.
 
 use crate::boundary::{stopping_speed, Side, WallFollower};
 use crate::shape::{bearing, goal_in_base, pose_is_finite, PoseHistory, Shape};
@@ -143,6 +144,9 @@ struct Follow {
     anchored: bool,
     /// `travelled` when H was anchored (Bug-1 measures its loop from there).
     loop_from: f64,
+    /// Bug-2: went all round once without a leave point; now leaves on the M-line with
+    /// only [`RELAXED_LEAVE`] free toward the goal.
+    relaxed: bool,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -180,6 +184,11 @@ const RETURN_RADIUS: f64 = 0.2;
 const ANCHOR_TRAVEL: f64 = 0.4;
 /// Distance from the M-line counted as on it (m).
 const M_LINE_TOLERANCE: f64 = 0.06;
+/// Free way toward the goal (m) that lets Bug-2 leave at an M-line point after a whole
+/// loop found none with the full `leave_distance` (another obstacle close behind this one
+/// across the M-line, as the long wall above the U): the classic rule, leave if the robot
+/// can move toward the goal; it then meets the other obstacle and follows that one.
+const RELAXED_LEAVE: f64 = 0.3;
 
 impl Bug {
     fn new(variant: Variant, config: BugConfig) -> Result<Self, PlanningError> {
@@ -375,15 +384,19 @@ impl Bug {
                 }
                 Variant::Bug2 => {
                     let on_m_line = distance_to_segment(pos, start, goal) < M_LINE_TOLERANCE;
+                    let free_enough =
+                        way_free || (f.relaxed && free_to_goal >= RELAXED_LEAVE.min(goal_distance));
                     if on_m_line
                         && d_goal_map < f.hit_goal_distance - 0.1
-                        && way_free
+                        && free_enough
                         && f.travelled > 0.2
                     {
                         leave = true;
                     } else if back_at_hit {
-                        // went all round without a leave point: try the other way
+                        // went all round without a leave point: try the other way, and
+                        // accept a shorter free way toward the goal
                         f.side = f.side.flipped();
+                        f.relaxed = true;
                         f.left_hit = false;
                         f.travelled = 0.0;
                         f.loop_from = 0.0;
@@ -433,6 +446,7 @@ impl Bug {
                 left_hit: false,
                 anchored: false,
                 loop_from: 0.0,
+                relaxed: false,
             };
             self.mode = Mode::Follow(f);
             return self.follower(side).command(&points, f64::INFINITY);
