@@ -63,8 +63,19 @@ pub fn decimate(
         let f = step(factor);
         for (y, row) in dst.chunks_exact_mut(w).enumerate() {
             let srow = &src[y * f * width..(y * f + 1) * width];
-            for (out, &v) in row.iter_mut().zip(srow.iter().step_by(f)) {
-                *out = v;
+            if f == 2 {
+                // The default factor: pairs of source pixels, which vectorises.
+                let (pairs, last) = srow.split_at(width / 2 * 2);
+                for (out, pair) in row.iter_mut().zip(pairs.chunks_exact(2)) {
+                    *out = pair[0];
+                }
+                if let (Some(out), Some(&v)) = (row.get_mut(width / 2), last.first()) {
+                    *out = v;
+                }
+            } else {
+                for (out, &v) in row.iter_mut().zip(srow.iter().step_by(f)) {
+                    *out = v;
+                }
             }
         }
     }
@@ -91,6 +102,10 @@ mod tests {
         let mut dst = Vec::new();
         assert_eq!(decimate(&src, 5, 5, 2.0, &mut dst), (3, 3));
         assert_eq!(dst, vec![0, 2, 4, 10, 12, 14, 20, 22, 24]);
+        // Even width: the last column is the second to last source column.
+        let src: Vec<u8> = (0..24).collect();
+        assert_eq!(decimate(&src, 6, 4, 2.0, &mut dst), (3, 2));
+        assert_eq!(dst, vec![0, 2, 4, 12, 14, 16]);
         // Centre of decimated pixel 1 is the centre of full pixel 2.
         assert_eq!(to_full_resolution(1.5, 2.0), 2.5);
     }
