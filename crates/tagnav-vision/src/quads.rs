@@ -134,13 +134,15 @@ pub fn fit_quad(
     if pts.len() < MIN_POINTS {
         return None;
     }
-    let (mut xmin, mut xmax, mut ymin, mut ymax) = (i32::MAX, i32::MIN, i32::MAX, i32::MIN);
+    // In the points' own u16 (which vectorises better); `pts` is not empty.
+    let (mut xmin, mut xmax, mut ymin, mut ymax) = (u16::MAX, 0u16, u16::MAX, 0u16);
     for p in pts.iter() {
-        xmin = xmin.min(p.x as i32);
-        xmax = xmax.max(p.x as i32);
-        ymin = ymin.min(p.y as i32);
-        ymax = ymax.max(p.y as i32);
+        xmin = xmin.min(p.x);
+        xmax = xmax.max(p.x);
+        ymin = ymin.min(p.y);
+        ymax = ymax.max(p.y);
     }
+    let (xmin, xmax, ymin, ymax) = (xmin as i32, xmax as i32, ymin as i32, ymax as i32);
     if (((xmax - xmin) as i64) * ((ymax - ymin) as i64)) < params.min_tag_width as i64 {
         return None;
     }
