@@ -864,6 +864,42 @@ impl Renderer {
         }
     }
 
+    /// The mean radiance of pixel `(i, j)` sampled on an `n x n` grid. Kept out of line so
+    /// the edge scan that calls it for a few pixels stays a tight loop.
+    #[inline(never)]
+    fn supersample(&self, view: &View, i: usize, j: usize, n: usize) -> f64 {
+        let mut acc = 0.0;
+        let sub = 1.0 / n as f64;
+        if view.level_columns {
+            // Sub-columns and sub-rows of the level camera.
+            let mut rows = [const { None }; 16];
+            for (b, r) in rows.iter_mut().enumerate().take(n) {
+                let v = j as f64 + (b as f64 + 0.5) * sub;
+                *r = Some((v, self.level_row(view, v)));
+            }
+            for a in 0..n {
+                let u = i as f64 + (a as f64 + 0.5) * sub;
+                let col = self.level_column(view, u);
+                for (v, row) in rows.iter().take(n).flatten() {
+                    let base = self.shade_level(&view.c, &col, row, sub);
+                    let dn = (col.dxy2 + row.dz2).sqrt();
+                    acc += self
+                        .tag_over(view, u, *v, sub, dn, &self.all_tags, base)
+                        .radiance;
+                }
+            }
+        } else {
+            for b in 0..n {
+                for a in 0..n {
+                    let u = i as f64 + (a as f64 + 0.5) * sub;
+                    let v = j as f64 + (b as f64 + 0.5) * sub;
+                    acc += self.shade(view, u, v, sub, None).radiance;
+                }
+            }
+        }
+        acc / (n * n) as f64
+    }
+
     /// The [`LevelColumn`] of the rays at image column `u` of a level undistorted camera.
     fn level_column(&self, view: &View, u: f64) -> LevelColumn {
         let d = self.ray(view, u, self.camera.cy);
@@ -1111,15 +1147,20 @@ impl Renderer {
                         view.tag_boxes[k as usize].is_some_and(|(_, y0, _, y1)| v >= y0 && v <= y1)
                     });
                     let base = this.shade_level(&view.c, col, &lrow, 1.0);
-                    let s = if tag_rows {
+                    // Each branch stores its own sample's fields (moving a `Sample` through
+                    // one variable made the compiler copy it via the stack: a store-forwarding
+                    // stall per pixel).
+                    if tag_rows {
                         let dn = (col.dxy2 + lrow.dz2).sqrt();
-                        this.tag_over(&view, i as f64 + 0.5, v, 1.0, dn, cand, base)
+                        let s = this.tag_over(&view, i as f64 + 0.5, v, 1.0, dn, cand, base);
+                        rr[i] = s.radiance as f32 * scale;
+                        ri[i] = s.id;
+                        rd[i] = s.t as f32;
                     } else {
-                        base
-                    };
-                    rr[i] = s.radiance as f32 * scale;
-                    ri[i] = s.id;
-                    rd[i] = s.t as f32;
+                        rr[i] = base.radiance as f32 * scale;
+                        ri[i] = base.id;
+                        rd[i] = base.t as f32;
+                    }
                 }
             };
             let it = radiance
@@ -1176,37 +1217,8 @@ impl Renderer {
                     if !differs {
                         continue;
                     }
-                    let mut acc = 0.0;
-                    let sub = 1.0 / n as f64;
-                    if view.level_columns {
-                        // Sub-columns and sub-rows of the level camera.
-                        let mut rows = [const { None }; 16];
-                        for (b, r) in rows.iter_mut().enumerate().take(n) {
-                            let v = j as f64 + (b as f64 + 0.5) * sub;
-                            *r = Some((v, this.level_row(&view, v)));
-                        }
-                        for a in 0..n {
-                            let u = i as f64 + (a as f64 + 0.5) * sub;
-                            let col = this.level_column(&view, u);
-                            for (v, row) in rows.iter().take(n).flatten() {
-                                let (v, row) = (*v, row);
-                                let base = this.shade_level(&view.c, &col, row, sub);
-                                let dn = (col.dxy2 + row.dz2).sqrt();
-                                acc += this
-                                    .tag_over(&view, u, v, sub, dn, &this.all_tags, base)
-                                    .radiance;
-                            }
-                        }
-                    } else {
-                        for b in 0..n {
-                            for a in 0..n {
-                                let u = i as f64 + (a as f64 + 0.5) * sub;
-                                let v = j as f64 + (b as f64 + 0.5) * sub;
-                                acc += this.shade(&view, u, v, sub, None).radiance;
-                            }
-                        }
-                    }
-                    rr[i] = (acc / (n * n) as f64) as f32 * scale;
+                    let acc = this.supersample(&view, i, j, n);
+                    rr[i] = acc as f32 * scale;
                 }
             };
             if threads == 1 {
