@@ -64,10 +64,21 @@ pub fn decimate(
         for (y, row) in dst.chunks_exact_mut(w).enumerate() {
             let srow = &src[y * f * width..(y * f + 1) * width];
             if f == 2 {
-                // The default factor: pairs of source pixels, which vectorises.
+                // The default factor: the first pixel of each source pair.
                 let (pairs, last) = srow.split_at(width / 2 * 2);
-                for (out, pair) in row.iter_mut().zip(pairs.chunks_exact(2)) {
-                    *out = pair[0];
+                // Sixteen source bytes at a time: the even bytes of two words.
+                let npairs = pairs.len() / 2;
+                let groups = npairs / 8;
+                for (out, src) in row[..8 * groups]
+                    .chunks_exact_mut(8)
+                    .zip(pairs.chunks_exact(16))
+                {
+                    let lo = even_bytes(crate::clusters::load8(src, 0));
+                    let hi = even_bytes(crate::clusters::load8(src, 8));
+                    out.copy_from_slice(&(lo | hi << 32).to_le_bytes());
+                }
+                for i in 8 * groups..npairs {
+                    row[i] = pairs[2 * i];
                 }
                 if let (Some(out), Some(&v)) = (row.get_mut(width / 2), last.first()) {
                     *out = v;
@@ -80,6 +91,14 @@ pub fn decimate(
         }
     }
     (w, h)
+}
+
+/// Bytes 0, 2, 4, 6 of `x` (little-endian) packed into the low four bytes.
+#[inline(always)]
+fn even_bytes(x: u64) -> u64 {
+    let x = x & 0x00ff_00ff_00ff_00ff;
+    let x = (x | x >> 8) & 0x0000_ffff_0000_ffff;
+    (x | x >> 16) & 0x0000_0000_ffff_ffff
 }
 
 /// Maps a decimated-image coordinate (pixel-corner convention) back to the full image.
@@ -102,10 +121,21 @@ mod tests {
         let mut dst = Vec::new();
         assert_eq!(decimate(&src, 5, 5, 2.0, &mut dst), (3, 3));
         assert_eq!(dst, vec![0, 2, 4, 10, 12, 14, 20, 22, 24]);
-        // Even width: the last column is the second to last source column.
-        let src: Vec<u8> = (0..24).collect();
-        assert_eq!(decimate(&src, 6, 4, 2.0, &mut dst), (3, 2));
-        assert_eq!(dst, vec![0, 2, 4, 12, 14, 16]);
+        // Every width, against the definition D(i, j) = I(2 i, 2 j).
+        for width in 1..60 {
+            let src: Vec<u8> = (0..width * 3).map(|i| (i * 7 % 251) as u8).collect();
+            let (w, h) = decimate(&src, width, 3, 2.0, &mut dst);
+            assert_eq!((w, h), (1 + (width - 1) / 2, 2));
+            for j in 0..h {
+                for i in 0..w {
+                    assert_eq!(
+                        dst[j * w + i],
+                        src[2 * j * width + 2 * i],
+                        "{width}: {i},{j}"
+                    );
+                }
+            }
+        }
         // Centre of decimated pixel 1 is the centre of full pixel 2.
         assert_eq!(to_full_resolution(1.5, 2.0), 2.5);
     }
