@@ -864,6 +864,49 @@ impl Renderer {
         }
     }
 
+    /// Pass 2 for row `j`: every pixel whose surface differs from a neighbour's (other
+    /// than a tag's outline against its own face, already blended by its coverage) gets
+    /// the mean of an `n x n` grid of samples (times `scale`).
+    fn supersample_row(
+        &self,
+        view: &View,
+        ids: &[u16],
+        j: usize,
+        n: usize,
+        scale: f32,
+        rr: &mut [f32],
+    ) {
+        let (w, h) = (self.camera.width as usize, self.camera.height as usize);
+        let row = &ids[j * w..(j + 1) * w];
+        let up = if j > 0 { &ids[(j - 1) * w..j * w] } else { row };
+        let down = if j + 1 < h {
+            &ids[(j + 1) * w..(j + 2) * w]
+        } else {
+            row
+        };
+        for i in 0..w {
+            let id = row[i];
+            // Most pixels share their id with all four neighbours (a missing neighbour
+            // at the border counts as the same).
+            let (l, r) = (row[i.saturating_sub(1)], row[(i + 1).min(w - 1)]);
+            if (l ^ id) | (r ^ id) | (up[i] ^ id) | (down[i] ^ id) == 0 {
+                continue;
+            }
+            let other = |o: u16| {
+                o != id
+                    && !(id >= 1000 && (2..1000).contains(&o))
+                    && !(o >= 1000 && (2..1000).contains(&id))
+            };
+            let differs = (i > 0 && other(row[i - 1]))
+                || (i + 1 < w && other(row[i + 1]))
+                || (j > 0 && other(up[i]))
+                || (j + 1 < h && other(down[i]));
+            if differs {
+                rr[i] = self.supersample(view, i, j, n) as f32 * scale;
+            }
+        }
+    }
+
     /// The mean radiance of pixel `(i, j)` sampled on an `n x n` grid. Kept out of line so
     /// the edge scan that calls it for a few pixels stays a tight loop.
     #[inline(never)]
@@ -1178,58 +1221,41 @@ impl Renderer {
                     .for_each(row);
             }
         }
+        let blur = self.sensor.blur;
+        let moving = blur && (map_from_camera[0].log() - map_from_camera[2].log()).norm() > 1e-12;
+        // Row prefix sums of the sharp image, `prefix[j (w+1) + i]` = sum of row j's first
+        // i pixels (for the exact streak integrals), built row by row once a row is final.
+        let mut prefix = std::mem::take(&mut self.prefix);
+        prefix.resize(h * (w + 1), 0.0);
         // Pass 2: supersample pixels where the surface changes.
         let n = self.sensor.edge_supersampling.max(1) as usize;
-        if n > 1 {
+        {
             let this = &*self;
             let ids_ref = &ids;
-            let fix = |(j, rr): (usize, &mut [f32])| {
-                let row = &ids_ref[j * w..(j + 1) * w];
-                let up = if j > 0 {
-                    &ids_ref[(j - 1) * w..j * w]
-                } else {
-                    row
-                };
-                let down = if j + 1 < h {
-                    &ids_ref[(j + 1) * w..(j + 2) * w]
-                } else {
-                    row
-                };
-                for i in 0..w {
-                    let id = row[i];
-                    // Most pixels share their id with all four neighbours (a missing
-                    // neighbour at the border counts as the same).
-                    let (l, r) = (row[i.saturating_sub(1)], row[(i + 1).min(w - 1)]);
-                    if (l ^ id) | (r ^ id) | (up[i] ^ id) | (down[i] ^ id) == 0 {
-                        continue;
-                    }
-                    // A tag's outline against its own face is already blended by
-                    // its coverage; every other change of surface is supersampled.
-                    let other = |o: u16| {
-                        o != id
-                            && !(id >= 1000 && (2..1000).contains(&o))
-                            && !(o >= 1000 && (2..1000).contains(&id))
-                    };
-                    let differs = (i > 0 && other(ids_ref[j * w + i - 1]))
-                        || (i + 1 < w && other(ids_ref[j * w + i + 1]))
-                        || (j > 0 && other(ids_ref[(j - 1) * w + i]))
-                        || (j + 1 < h && other(ids_ref[(j + 1) * w + i]));
-                    if !differs {
-                        continue;
-                    }
-                    let acc = this.supersample(&view, i, j, n);
-                    rr[i] = acc as f32 * scale;
+            let fix = |(j, (rr, pp)): (usize, (&mut [f32], &mut [f64]))| {
+                if n > 1 {
+                    this.supersample_row(&view, ids_ref, j, n, scale, rr);
+                }
+                if moving {
+                    row_prefix(rr, pp);
                 }
             };
             if threads == 1 {
-                radiance.chunks_mut(w).enumerate().for_each(fix);
+                radiance
+                    .chunks_mut(w)
+                    .zip(prefix.chunks_mut(w + 1))
+                    .enumerate()
+                    .for_each(fix);
             } else {
-                radiance.par_chunks_mut(w).enumerate().for_each(fix);
+                radiance
+                    .par_chunks_mut(w)
+                    .zip(prefix.par_chunks_mut(w + 1))
+                    .enumerate()
+                    .for_each(fix);
             }
         }
         // Pass 3: motion blur, noise, quantization.
         let mut out = vec![0u8; w * h];
-        let blur = self.sensor.blur;
         // Start and end camera from the mid camera: a mid-camera point t (x_n, y_n, 1)
         // moves to `r q + t` in the start / end camera.
         let rel = |m: &Se3| {
@@ -1240,23 +1266,8 @@ impl Renderer {
         let (r0, t0) = rel(&map_from_camera[0]);
         let (r2, t2) = rel(&map_from_camera[2]);
         let (fx, fy) = (self.camera.fx as f32, self.camera.fy as f32);
-        let moving = blur && (map_from_camera[0].log() - map_from_camera[2].log()).norm() > 1e-12;
         let read2 = (self.sensor.read_noise * gain).powi(2) as f32;
         let shot = (self.sensor.shot_noise * gain) as f32;
-        // Row prefix sums of the sharp image, `prefix[j (w+1) + i]` = sum of row j's first
-        // i pixels (for the exact streak integrals).
-        let mut prefix = std::mem::take(&mut self.prefix);
-        if moving {
-            prefix.resize(h * (w + 1), 0.0);
-            for (row, p) in radiance.chunks(w).zip(prefix.chunks_mut(w + 1)) {
-                let mut acc = 0.0f64;
-                p[0] = 0.0;
-                for (&r, q) in row.iter().zip(&mut p[1..]) {
-                    acc += r as f64;
-                    *q = acc;
-                }
-            }
-        }
         {
             let this = &*self;
             let rad = &radiance;
@@ -1334,6 +1345,16 @@ impl Renderer {
 
 // Float-to-index conversions of values known to be non-negative go through `i64` (one
 // instruction on x86-64; `as usize` needs a longer unsigned sequence), the same result.
+
+/// Prefix sums of one row: `p[0] = 0`, `p[i + 1] = p[i] + row[i]`.
+fn row_prefix(row: &[f32], p: &mut [f64]) {
+    let mut acc = 0.0f64;
+    p[0] = 0.0;
+    for (&r, q) in row.iter().zip(&mut p[1..]) {
+        acc += r as f64;
+        *q = acc;
+    }
+}
 
 /// Integral from 0 to `x` of a row whose pixel `i` is constant `row[i]` over `[i, i+1)`
 /// (`prefix[i]` = sum of the first `i` pixels); the row is extended by its end pixels.
