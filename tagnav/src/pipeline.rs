@@ -99,7 +99,13 @@ pub struct StageTimes {
     pub estimate_s: f64,
 }
 
-/// The detector configuration for a map: AprilTag 3's defaults with the map's families.
+/// Most detector threads the pipeline asks for (the detector's parallel stages gain little
+/// past a few threads at 640x480).
+const PIPELINE_DETECTOR_THREADS: usize = 4;
+
+/// The detector configuration for a map: AprilTag 3's defaults with the map's families, on
+/// as many threads as the machine has (up to [`PIPELINE_DETECTOR_THREADS`]; the detections
+/// do not depend on the thread count).
 pub fn detector_config_for(map: &TagMap) -> DetectorConfig {
     let mut families: Vec<TagFamilyKind> = Vec::new();
     for t in map.tags() {
@@ -107,8 +113,12 @@ pub fn detector_config_for(map: &TagMap) -> DetectorConfig {
             families.push(t.family);
         }
     }
+    let threads = std::thread::available_parallelism()
+        .map_or(1, |n| n.get())
+        .clamp(1, PIPELINE_DETECTOR_THREADS);
     DetectorConfig {
         families,
+        threads,
         ..DetectorConfig::default()
     }
 }
