@@ -653,76 +653,53 @@ impl Renderer {
             }
         };
         // Tags in front of (or on) the surface.
-        if self.undistorted {
-            best.radiance = surface(&best);
-            return self.tag_over(view, u, v, scale, dn, cands.unwrap_or(&self.all_tags), best);
-        }
-        let mut tag_hit: Option<(usize, f64)> = None;
-        for &k in cands.unwrap_or(&self.all_tags) {
-            let k = k as usize;
-            let tag = &self.tags[k];
-            let Some((x0, y0, x1, y1)) = view.tag_boxes[k] else {
-                continue;
-            };
-            if u < x0 || u > x1 || v < y0 || v > y1 {
-                continue;
-            }
-            if let Some(t) = tag.plane_t(&c, &d) {
-                let p = c + d * t;
-                let (cx, cy) = tag.cell_coords(&p);
-                let nf = tag.n as f64;
-                // Include a footprint's margin so the outline gets its coverage blend.
-                let m = 1.5 * scale * t * dn / self.camera.fx / tag.cell + 0.01;
-                if cx > -m && cy > -m && cx < nf + m && cy < nf + m {
-                    let limit = best.t * (1.0 + 1e-6) + 2e-4;
-                    if t <= limit && tag_hit.is_none_or(|(_, bt)| t < bt) {
-                        tag_hit = Some((k, t));
-                    }
-                }
-            }
-        }
-        if let Some((k, t)) = tag_hit {
-            let tag = &self.tags[k];
-            let p = c + d * t;
-            let (cx, cy) = tag.cell_coords(&p);
-            // Footprint: the rays half a sample away, on the tag plane.
-            let h = 0.5 * scale;
-            let foot = |du: f64, dv: f64| -> (f64, f64) {
-                let dd = self.ray(view, u + du, v + dv);
-                let den = tag.normal.dot(&dd);
-                if den.abs() < 1e-12 {
-                    return (cx, cy);
-                }
-                let tt = tag.normal.dot(&(tag.origin - c)) / den;
-                tag.cell_coords(&(c + dd * tt))
-            };
-            let (ax, ay) = foot(h, 0.0);
-            let (bx, by) = foot(0.0, h);
-            let hx = ((ax - cx).abs() + (bx - cx).abs()).max(1e-4);
-            let hy = ((ay - cy).abs() + (by - cy).abs()).max(1e-4);
-            let (white, cover) = tag.box_filter(cx, cy, hx, hy);
-            let albedo_sum = TAG_BLACK * cover + (TAG_WHITE - TAG_BLACK) * white;
-            let tag_radiance = albedo_sum * tag.irradiance;
-            if cover >= 1.0 - 1e-9 {
-                return Sample {
-                    id: 1000 + k as u16,
-                    radiance: tag_radiance,
-                    t,
-                };
-            }
-            let under = surface(&best);
-            return Sample {
-                id: 1000 + k as u16,
-                radiance: tag_radiance + (1.0 - cover) * under,
-                t,
-            };
-        }
         best.radiance = surface(&best);
-        best
+        self.tag_over(view, u, v, scale, dn, cands.unwrap_or(&self.all_tags), best)
     }
 
-    /// The tags in front of (or on) the surface sample `base` of pixel `(u, v)`, for an
-    /// undistorted camera (through the tags' homographies): the nearest tag whose outline,
+    /// Where the ray of pixel `(u, v)` meets tag `k`'s plane from its front side: the ray
+    /// parameter and the cell coordinates (through the tag's homography for an
+    /// undistorted camera, else by intersecting the ray with the plane).
+    #[inline]
+    fn tag_hit_at(&self, view: &View, k: usize, u: f64, v: f64) -> Option<(f64, f64, f64)> {
+        if let Some(hm) = &view.tag_h[k] {
+            let p = Vector3::new(u, v, 1.0);
+            let den = hm.den(&p);
+            if den >= -1e-12 {
+                return None;
+            }
+            let t = hm.neg_qz / den;
+            let (cx, cy) = hm.cell(&p, den);
+            return (t > 0.0).then_some((t, cx, cy));
+        }
+        let tag = &self.tags[k];
+        let d = self.ray(view, u, v);
+        let t = tag.plane_t(&view.c, &d)?;
+        let (cx, cy) = tag.cell_coords(&(view.c + d * t));
+        Some((t, cx, cy))
+    }
+
+    /// The cell coordinates where the ray of `(u, v)` meets tag `k`'s plane on either side,
+    /// `None` when the ray runs parallel to it.
+    #[inline]
+    fn tag_cell_at(&self, view: &View, k: usize, u: f64, v: f64) -> Option<(f64, f64)> {
+        if let Some(hm) = &view.tag_h[k] {
+            let p = Vector3::new(u, v, 1.0);
+            let den = hm.den(&p);
+            return (den.abs() >= 1e-12).then(|| hm.cell(&p, den));
+        }
+        let tag = &self.tags[k];
+        let d = self.ray(view, u, v);
+        let den = tag.normal.dot(&d);
+        if den.abs() < 1e-12 {
+            return None;
+        }
+        let t = tag.normal.dot(&(tag.origin - view.c)) / den;
+        Some(tag.cell_coords(&(view.c + d * t)))
+    }
+
+    /// The tags in front of (or on) the surface sample `base` of pixel `(u, v)`: the
+    /// nearest tag whose outline,
     /// widened by a footprint's margin, contains the ray, box-filtered over the sample's
     /// footprint and blended with `base` by its coverage. `dn` is `|D|` of the ray.
     #[allow(clippy::too_many_arguments)]
@@ -737,26 +714,19 @@ impl Renderer {
         cands: &[u16],
         base: Sample,
     ) -> Sample {
-        let p = Vector3::new(u, v, 1.0);
         let mut tag_hit: Option<(usize, f64, f64, f64)> = None;
         for &k in cands {
             let k = k as usize;
-            let (Some((x0, y0, x1, y1)), Some(hm)) = (view.tag_boxes[k], &view.tag_h[k]) else {
+            let Some((x0, y0, x1, y1)) = view.tag_boxes[k] else {
                 continue;
             };
             if u < x0 || u > x1 || v < y0 || v > y1 {
                 continue;
             }
-            let den = hm.den(&p);
-            if den >= -1e-12 {
+            let Some((t, cx, cy)) = self.tag_hit_at(view, k, u, v) else {
                 continue;
-            }
-            let t = hm.neg_qz / den;
-            if t <= 0.0 {
-                continue;
-            }
+            };
             let tag = &self.tags[k];
-            let (cx, cy) = hm.cell(&p, den);
             let nf = tag.n as f64;
             // Include a footprint's margin so the outline gets its coverage blend.
             let m = 1.5 * scale * t * dn / self.camera.fx / tag.cell + 0.01;
@@ -771,18 +741,11 @@ impl Renderer {
             return base;
         };
         let tag = &self.tags[k];
-        let Some(hm) = &view.tag_h[k] else {
-            return base;
-        };
         // Footprint: the rays half a sample away, on the tag plane.
         let h = 0.5 * scale;
         let foot = |du: f64, dv: f64| -> (f64, f64) {
-            let q = Vector3::new(u + du, v + dv, 1.0);
-            let den = hm.den(&q);
-            if den.abs() < 1e-12 {
-                return (cx, cy);
-            }
-            hm.cell(&q, den)
+            self.tag_cell_at(view, k, u + du, v + dv)
+                .unwrap_or((cx, cy))
         };
         let (ax, ay) = foot(h, 0.0);
         let (bx, by) = foot(0.0, h);
