@@ -390,6 +390,10 @@ pub struct Renderer {
     ids: Vec<u16>,
     depth: Vec<f32>,
     prefix: Vec<f64>,
+    /// Per-frame column buffers of a level camera (see `render`).
+    level_cols: Vec<LevelColumn>,
+    level_cands: Vec<u16>,
+    level_starts: Vec<usize>,
 }
 
 impl Renderer {
@@ -472,6 +476,9 @@ impl Renderer {
             ids: vec![0; w * h],
             depth: vec![0.0; w * h],
             prefix: Vec::new(),
+            level_cols: Vec::new(),
+            level_cands: Vec::new(),
+            level_starts: Vec::new(),
         };
         // Bake the floor and every face: albedo times irradiance.
         let fw = ((hi.x - lo.x) / FLOOR_TEXEL).ceil() as usize;
@@ -1104,27 +1111,29 @@ impl Renderer {
         let view = self.prepare_view(&map_from_camera[1]);
         // Per column (level undistorted camera): the face hits and the tags whose pixel
         // box spans the column's centre (in index order), flattened.
-        #[allow(clippy::type_complexity)]
-        let columns: Option<(Vec<LevelColumn>, Vec<u16>, Vec<usize>)> =
-            view.level_columns.then(|| {
-                let mut cols = Vec::with_capacity(w);
-                let mut cands = Vec::new();
-                let mut starts = Vec::with_capacity(w + 1);
-                starts.push(0);
-                for i in 0..w {
-                    let u = i as f64 + 0.5;
-                    cols.push(self.level_column(&view, u));
-                    for (k, b) in view.tag_boxes.iter().enumerate() {
-                        if let Some((x0, _, x1, _)) = b {
-                            if u >= *x0 && u <= *x1 {
-                                cands.push(k as u16);
-                            }
+        // (Buffers kept in the renderer, refilled each frame.)
+        let mut cols = std::mem::take(&mut self.level_cols);
+        let mut cands = std::mem::take(&mut self.level_cands);
+        let mut starts = std::mem::take(&mut self.level_starts);
+        cols.clear();
+        cands.clear();
+        starts.clear();
+        if view.level_columns {
+            starts.push(0);
+            for i in 0..w {
+                let u = i as f64 + 0.5;
+                cols.push(self.level_column(&view, u));
+                for (k, b) in view.tag_boxes.iter().enumerate() {
+                    if let Some((x0, _, x1, _)) = b {
+                        if u >= *x0 && u <= *x1 {
+                            cands.push(k as u16);
                         }
                     }
-                    starts.push(cands.len());
                 }
-                (cols, cands, starts)
-            });
+                starts.push(cands.len());
+            }
+        }
+        let columns = view.level_columns.then_some((&cols, &cands, &starts));
         let scale = (exposure * gain / self.sensor.exposure) as f32 * 255.0;
         let threads = self.sensor.threads;
         // Pass 1: centre samples.
@@ -1135,7 +1144,7 @@ impl Renderer {
             let this = &*self;
             let row = |(j, ((rr, ri), rd)): RowBuffers<'_>| {
                 let v = j as f64 + 0.5;
-                let Some((cols, cands, starts)) = columns.as_ref() else {
+                let Some((cols, cands, starts)) = columns else {
                     for i in 0..w {
                         let s = this.shade(&view, i as f64 + 0.5, v, 1.0, None);
                         rr[i] = s.radiance as f32 * scale;
@@ -1302,6 +1311,9 @@ impl Renderer {
         self.ids = ids;
         self.depth = depth;
         self.prefix = prefix;
+        self.level_cols = cols;
+        self.level_cands = cands;
+        self.level_starts = starts;
         Ok((GrayImage::from_vec(w, h, out)?, mean))
     }
 }
