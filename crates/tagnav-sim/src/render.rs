@@ -638,29 +638,27 @@ impl Renderer {
             };
         }
         // Base radiance of the surface.
-        let surface = |s: &Sample| -> f64 {
-            match s.id {
-                0 => self.background(&d),
-                1 => {
-                    let p = c + d * s.t;
-                    let cos = (-d.z / dn).max(0.05);
-                    let foot = s.t * dn * pix / cos;
-                    self.floor
-                        .sample(p.x - self.floor_origin.x, p.y - self.floor_origin.y, foot)
-                }
-                _ => {
-                    let f = &self.faces[(s.id - 2) as usize];
-                    let p = c + d * s.t;
-                    let cos = (-(f.normal.x * d.x + f.normal.y * d.y) / dn).max(0.05);
-                    let foot = s.t * dn * pix / cos;
-                    let dir = self.directions[(s.id - 2) as usize];
-                    let along = (p.x - f.a.x) * dir.x + (p.y - f.a.y) * dir.y;
-                    self.walls[(s.id - 2) as usize].sample(along, p.z, foot)
-                }
+        let s = &best;
+        best.radiance = match s.id {
+            0 => self.background(&d),
+            1 => {
+                let p = c + d * s.t;
+                let cos = (-d.z / dn).max(0.05);
+                let foot = s.t * dn * pix / cos;
+                self.floor
+                    .sample(p.x - self.floor_origin.x, p.y - self.floor_origin.y, foot)
+            }
+            _ => {
+                let f = &self.faces[(s.id - 2) as usize];
+                let p = c + d * s.t;
+                let cos = (-(f.normal.x * d.x + f.normal.y * d.y) / dn).max(0.05);
+                let foot = s.t * dn * pix / cos;
+                let dir = self.directions[(s.id - 2) as usize];
+                let along = (p.x - f.a.x) * dir.x + (p.y - f.a.y) * dir.y;
+                self.walls[(s.id - 2) as usize].sample(along, p.z, foot)
             }
         };
         // Tags in front of (or on) the surface.
-        best.radiance = surface(&best);
         self.tag_over(view, u, v, scale, dn, cands.unwrap_or(&self.all_tags), best)
     }
 
