@@ -10,8 +10,7 @@
 //! error on stderr naming it and a `{"type":"error","file","error"}` line; the other images
 //! are processed and the exit status is 1 at the end.
 
-use crate::cli::pose::load_checked;
-use anyhow::Context;
+use crate::cli::pose::{load_and_detect, report_failed};
 use serde_json::json;
 use std::io::Write;
 use std::path::PathBuf;
@@ -85,21 +84,11 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let mut failed = 0usize;
     for (i, path) in args.images.iter().enumerate() {
         let file = path.display().to_string();
-        let detections = load_checked(path, &camera, max_pixels).and_then(|img| {
-            detector
-                .detect(&img)
-                .with_context(|| format!("{file}: detection failed"))
-        });
-        let detections = match detections {
-            Ok(d) => d,
+        let detections = match load_and_detect(path, &camera, max_pixels, &mut detector) {
+            Ok((_, d)) => d,
             Err(e) => {
                 failed += 1;
-                eprintln!("error: {e:#}");
-                writeln!(
-                    out,
-                    "{}",
-                    json!({"type": "error", "file": file, "error": format!("{e:#}")})
-                )?;
+                report_failed(&mut out, &file, &e)?;
                 continue;
             }
         };

@@ -74,6 +74,35 @@ pub(crate) fn load_checked(
     Ok(img)
 }
 
+/// Loads an image (checked against the calibration) and detects its tags.
+pub(crate) fn load_and_detect(
+    path: &Path,
+    camera: &CameraModel,
+    max_pixels: usize,
+    detector: &mut Detector,
+) -> anyhow::Result<(GrayImage, Vec<tagnav_core::Detection>)> {
+    let img = load_checked(path, camera, max_pixels)?;
+    let detections = detector
+        .detect(&img)
+        .with_context(|| format!("{}: detection failed", path.display()))?;
+    Ok((img, detections))
+}
+
+/// Reports a file that could not be read or detected: on stderr, and as a `type: error`
+/// JSON line on `out`.
+pub(crate) fn report_failed(
+    out: &mut impl Write,
+    file: &str,
+    e: &anyhow::Error,
+) -> std::io::Result<()> {
+    eprintln!("error: {e:#}");
+    writeln!(
+        out,
+        "{}",
+        json!({"type": "error", "file": file, "error": format!("{e:#}")})
+    )
+}
+
 /// Runs `tagnav pose`.
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let camera = tagnav_core::files::load_camera(&args.camera)?;
@@ -113,22 +142,11 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let mut failed = 0usize;
     for path in &args.images {
         let file = path.display().to_string();
-        let result = load_checked(path, &camera, max_pixels).and_then(|img| {
-            detector
-                .detect(&img)
-                .with_context(|| format!("{file}: detection failed"))
-                .map(|d| (img, d))
-        });
-        let (img, detections) = match result {
+        let (img, detections) = match load_and_detect(path, &camera, max_pixels, &mut detector) {
             Ok(v) => v,
             Err(e) => {
                 failed += 1;
-                eprintln!("error: {e:#}");
-                writeln!(
-                    out,
-                    "{}",
-                    json!({"type": "error", "file": file, "error": format!("{e:#}")})
-                )?;
+                report_failed(&mut out, &file, &e)?;
                 continue;
             }
         };
