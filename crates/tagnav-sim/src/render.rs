@@ -1599,14 +1599,9 @@ mod tests {
         let (w, h) = (9usize, 7usize);
         let mut rng = tagnav_core::Rng::new(3);
         let rad: Vec<f32> = (0..w * h).map(|_| (rng.uniform() * 255.0) as f32).collect();
-        let mut prefix = Vec::new();
-        for row in rad.chunks(w) {
-            let mut acc = 0.0;
-            prefix.push(0.0);
-            for &r in row {
-                acc += r as f64;
-                prefix.push(acc);
-            }
+        let mut prefix = vec![0.0; h * (w + 1)];
+        for (row, p) in rad.chunks(w).zip(prefix.chunks_mut(w + 1)) {
+            row_prefix(row, p);
         }
         // Brute force: the mean of many point samples of the box image along the streak.
         let point = |x: f64, y: f64| {
