@@ -2,20 +2,9 @@
 //! `tagnav detect`: the reference tool's JSON lines and option spellings, and bad input
 //! (each bad file reported by name, the others processed, non-zero exit at the end).
 
-use serde_json::Value;
-use std::path::{Path, PathBuf};
-use std::process::Command;
-
-fn tagnav() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_tagnav"))
-}
-
-fn scratch(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("tagnav-cli-detect-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
+mod common;
+use common::{json_lines, run_ok, scratch, tagnav};
+use std::path::Path;
 
 /// Pixels per tag cell of the test image.
 const CELL_PX: u32 = 12;
@@ -43,33 +32,20 @@ fn write_tag_png(path: &Path, id: u32) {
     img.save(path).unwrap();
 }
 
-fn json_lines(stdout: &[u8]) -> Vec<Value> {
-    String::from_utf8_lossy(stdout)
-        .lines()
-        .map(|l| serde_json::from_str(l).unwrap_or_else(|e| panic!("not JSON: {l}: {e}")))
-        .collect()
-}
-
 #[test]
 fn image_line_has_the_reference_fields_and_echoes_the_options() {
-    let d = scratch("fields");
+    let d = scratch("cli-detect", "fields");
     let png = d.join("tag.png");
     write_tag_png(&png, 3);
-    let out = tagnav()
-        .args(["detect", "-f", "tag36h11,tag16h5", "--family", "tag41h12"])
-        .args([
-            "-x", "1.5", "-b", "-0.5", "-t", "2", "-e", "0", "-s", "0.5", "-m", "1",
-        ])
-        .args(["-r", "3", "--warmup", "1", "--sort"])
-        .arg(&png)
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
+    let lines = run_ok(
+        tagnav()
+            .args(["detect", "-f", "tag36h11,tag16h5", "--family", "tag41h12"])
+            .args([
+                "-x", "1.5", "-b", "-0.5", "-t", "2", "-e", "0", "-s", "0.5", "-m", "1",
+            ])
+            .args(["-r", "3", "--warmup", "1", "--sort"])
+            .arg(&png),
     );
-    let lines = json_lines(&out.stdout);
     let image = lines.last().unwrap();
     assert_eq!(image["type"], "image");
     assert_eq!(image["file"], png.to_str().unwrap());
@@ -112,7 +88,7 @@ fn image_line_has_the_reference_fields_and_echoes_the_options() {
 
 #[test]
 fn bad_files_are_named_and_skipped_and_the_exit_is_nonzero() {
-    let d = scratch("bad");
+    let d = scratch("cli-detect", "bad");
     let good = d.join("good.png");
     write_tag_png(&good, 0);
     let missing = d.join("missing.png");
@@ -156,7 +132,7 @@ fn bad_files_are_named_and_skipped_and_the_exit_is_nonzero() {
 
 #[test]
 fn bad_options_fail_cleanly() {
-    let d = scratch("opts");
+    let d = scratch("cli-detect", "opts");
     let good = d.join("good.png");
     write_tag_png(&good, 0);
     for args in [
@@ -187,7 +163,7 @@ const CORNER_MEDIAN_PX: f64 = 0.3;
 
 #[test]
 fn detects_the_drawn_tag_at_its_exact_corners() {
-    let d = scratch("exact");
+    let d = scratch("cli-detect", "exact");
     let png = d.join("tag7.png");
     write_tag_png(&png, 7);
     let out = tagnav().arg("detect").arg(&png).output().unwrap();

@@ -3,32 +3,15 @@
 //! (from the family tables) seen from a known robot pose: the printed poses are checked
 //! against that truth. Also bad images and bad files.
 
+mod common;
+use common::{json_lines, run_ok, scratch, tagnav};
 use nalgebra::{Matrix3, Point2, Vector3};
 use serde_json::Value;
 use std::f64::consts::FRAC_PI_2;
 use std::path::{Path, PathBuf};
-use std::process::Command;
 use tagnav_core::{CameraModel, RobotConfig, Se2, Se3, So3, TagFamilyKind};
 
 const SIZE: f64 = 0.14;
-
-fn tagnav() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_tagnav"))
-}
-
-fn scratch(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("tagnav-cli-pose-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
-fn json_lines(stdout: &[u8]) -> Vec<Value> {
-    String::from_utf8_lossy(stdout)
-        .lines()
-        .map(|l| serde_json::from_str(l).unwrap_or_else(|e| panic!("not JSON: {l}: {e}")))
-        .collect()
-}
 
 /// The tags of the test scene: (id, map_from_tag), vertical tags facing roughly -x.
 fn scene_tags() -> Vec<(u32, Se3)> {
@@ -121,24 +104,18 @@ fn write_configs(d: &Path) -> (PathBuf, PathBuf, PathBuf) {
 
 #[test]
 fn pose_and_locate_recover_the_rendered_truth() {
-    let d = scratch("truth");
+    let d = scratch("cli-pose", "truth");
     let png = d.join("frame.png");
     render(&png);
     let (map, camera, robot) = write_configs(&d);
 
     // tagnav pose: each tag's camera_from_tag against the truth.
-    let out = tagnav()
-        .args(["pose", "--family", "tag36h11", "--size", "0.14", "--camera"])
-        .arg(&camera)
-        .arg(&png)
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
+    let lines = run_ok(
+        tagnav()
+            .args(["pose", "--family", "tag36h11", "--size", "0.14", "--camera"])
+            .arg(&camera)
+            .arg(&png),
     );
-    let lines = json_lines(&out.stdout);
     let map_from_camera = truth().to_se3() * RobotConfig::turtlebot2().base_from_camera;
     let poses: Vec<&Value> = lines.iter().filter(|l| l["type"] == "pose").collect();
     assert_eq!(poses.len(), 2, "{lines:?}");
@@ -165,22 +142,16 @@ fn pose_and_locate_recover_the_rendered_truth() {
 
     // tagnav locate, both methods: the robot pose.
     for method in ["tagnav", "thesis"] {
-        let out = tagnav()
-            .args(["locate", "--method", method, "--map"])
-            .arg(&map)
-            .arg("--camera")
-            .arg(&camera)
-            .arg("--robot")
-            .arg(&robot)
-            .arg(&png)
-            .output()
-            .unwrap();
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
+        let lines = run_ok(
+            tagnav()
+                .args(["locate", "--method", method, "--map"])
+                .arg(&map)
+                .arg("--camera")
+                .arg(&camera)
+                .arg("--robot")
+                .arg(&robot)
+                .arg(&png),
         );
-        let lines = json_lines(&out.stdout);
         assert_eq!(lines.len(), 1);
         let l = &lines[0];
         assert_eq!(l["type"], "pose", "{l}");
@@ -214,7 +185,7 @@ fn pose_and_locate_recover_the_rendered_truth() {
 
 #[test]
 fn bad_images_are_named_and_the_rest_processed() {
-    let d = scratch("bad");
+    let d = scratch("cli-pose", "bad");
     let png = d.join("frame.png");
     render(&png);
     let missing = d.join("missing.png");
@@ -251,7 +222,7 @@ fn bad_images_are_named_and_the_rest_processed() {
 
 #[test]
 fn bad_config_files_give_file_line_field() {
-    let d = scratch("badcfg");
+    let d = scratch("cli-pose", "badcfg");
     let png = d.join("frame.png");
     image::GrayImage::from_pixel(640, 480, image::Luma([200]))
         .save(&png)
