@@ -1005,11 +1005,9 @@ impl Renderer {
                 if t.normal.dot(&(c - t.origin)) <= 0.0 {
                     return None;
                 }
-                let pts: Vec<Point3<f64>> = t
+                let pts = t
                     .printed_corners
-                    .iter()
-                    .map(|p| camera_from_map.transform_point(p))
-                    .collect();
+                    .map(|p| camera_from_map.transform_point(&p));
                 if pts.iter().all(|p| p.z <= 0.0) {
                     return None;
                 }
@@ -1017,36 +1015,30 @@ impl Renderer {
                     // Distorted: test every pixel.
                     return Some((-1.0, -1.0, w + 1.0, h + 1.0));
                 }
-                // The part of the tag in front of the plane z = NEAR (a convex polygon
-                // clipped by one plane), projected.
+                // The bounding box of the part of the tag in front of the plane z = NEAR (a
+                // convex polygon clipped by one plane), projected.
                 const NEAR: f64 = 0.01;
-                let mut clipped = Vec::with_capacity(8);
+                let (mut x0, mut y0) = (f64::INFINITY, f64::INFINITY);
+                let (mut x1, mut y1) = (f64::NEG_INFINITY, f64::NEG_INFINITY);
+                let mut add = |p: Point3<f64>| {
+                    let x = self.camera.fx * p.x / p.z + self.camera.cx;
+                    let y = self.camera.fy * p.y / p.z + self.camera.cy;
+                    (x0, x1, y0, y1) = (x0.min(x), x1.max(x), y0.min(y), y1.max(y));
+                };
                 for k in 0..4 {
                     let (a, b) = (pts[k], pts[(k + 1) % 4]);
                     if a.z > NEAR {
-                        clipped.push(a);
+                        add(a);
                     }
                     if (a.z > NEAR) != (b.z > NEAR) {
                         let s = (NEAR - a.z) / (b.z - a.z);
-                        clipped.push(a + (b - a) * s);
+                        add(a + (b - a) * s);
                     }
                 }
-                let px: Vec<Point2<f64>> = clipped
-                    .iter()
-                    .map(|p| {
-                        Point2::new(
-                            self.camera.fx * p.x / p.z + self.camera.cx,
-                            self.camera.fy * p.y / p.z + self.camera.cy,
-                        )
-                    })
-                    .collect();
-                if px.is_empty() {
+                if !x0.is_finite() {
                     return None;
                 }
-                let x0 = px.iter().map(|p| p.x).fold(f64::INFINITY, f64::min) - 3.0;
-                let x1 = px.iter().map(|p| p.x).fold(f64::NEG_INFINITY, f64::max) + 3.0;
-                let y0 = px.iter().map(|p| p.y).fold(f64::INFINITY, f64::min) - 3.0;
-                let y1 = px.iter().map(|p| p.y).fold(f64::NEG_INFINITY, f64::max) + 3.0;
+                let (x0, x1, y0, y1) = (x0 - 3.0, x1 + 3.0, y0 - 3.0, y1 + 3.0);
                 (x1 >= 0.0 && y1 >= 0.0 && x0 <= w && y0 <= h).then_some((x0, y0, x1, y1))
             })
             .collect();
