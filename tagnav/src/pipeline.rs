@@ -183,14 +183,20 @@ impl Estimator {
     ) -> Result<FrameResult, PipelineError> {
         // vision
         let started = Instant::now();
-        let mut detections = match (image, self.detector.as_mut()) {
-            (Some(img), Some(det)) => det.detect(img)?,
-            _ => Vec::new(),
-        };
-        detections.extend(injected.unwrap_or_default().iter().cloned());
+        let detections = detect_frame(self.detector.as_mut(), image, injected)?;
+        self.times.detect_s += started.elapsed().as_secs_f64();
+        // estimation
+        self.fuse(stamp, detections)
+    }
+
+    /// Estimation for one frame's detections: both methods localize on the same
+    /// detections and fuse.
+    fn fuse(
+        &mut self,
+        stamp: f64,
+        detections: Vec<Detection>,
+    ) -> Result<FrameResult, PipelineError> {
         let detected = Instant::now();
-        self.times.detect_s += (detected - started).as_secs_f64();
-        // estimation, both methods on the same detections
         let mut out: [MethodFrame; 2] = std::array::from_fn(|_| MethodFrame {
             measurement: None,
             outcome: None,
@@ -229,6 +235,21 @@ impl Estimator {
     pub fn ekf_stats(&self) -> [tagnav_estimation::ekf::EkfStats; 2] {
         [self.methods[0].ekf.stats(), self.methods[1].ekf.stats()]
     }
+}
+
+/// Vision: the tags the detector finds in `image` (none without a detector or an image),
+/// then the `injected` ones (a geometric camera's, or the false-tags fault's).
+fn detect_frame(
+    detector: Option<&mut Detector>,
+    image: Option<&GrayImage>,
+    injected: Option<&[Detection]>,
+) -> Result<Vec<Detection>, VisionError> {
+    let mut detections = match (image, detector) {
+        (Some(img), Some(det)) => det.detect(img)?,
+        _ => Vec::new(),
+    };
+    detections.extend(injected.unwrap_or_default().iter().cloned());
+    Ok(detections)
 }
 
 /// Where the next velocity command comes from.
@@ -353,10 +374,7 @@ impl SimPipeline {
         let started = Instant::now();
         let tick = self.sim.step(self.command)?;
         self.estimator.times.sim_s += started.elapsed().as_secs_f64();
-        if tick.collided {
-            self.log.collisions += 1;
-        }
-        self.estimator.odometry(&tick.odometry)?;
+        self.predict(&tick)?;
         if let Some(frame) = &tick.frame {
             // vision + estimation (both methods, same detections)
             let result = self.estimator.frame(
@@ -364,11 +382,9 @@ impl SimPipeline {
                 frame.image.as_ref(),
                 frame.detections.as_deref(),
             )?;
-            self.log.record_frame(&result);
-            self.log.record_truth(frame.stamp, frame.truth);
+            self.record_frame(&tick, &result);
         }
-        self.log.record_truth(tick.time, tick.truth);
-        self.log.record_step(tick.time, &self.estimator);
+        self.record_step(&tick);
         // planning: the command for the next tick
         self.command = match commander {
             Commander::Driver(d) => d.command(tick.time, &tick.truth),
@@ -376,4 +392,115 @@ impl SimPipeline {
         };
         Ok(tick)
     }
+
+    /// Runs a scripted driver until the simulated time reaches `end_s` or the driver is
+    /// done, giving each tick to `on_tick` in order: the same ticks, estimates and log as
+    /// calling [`SimPipeline::tick`] in a loop, in less wall time on a multi-core machine.
+    ///
+    /// A scripted driver looks only at the truth, so the simulator need not wait for the
+    /// estimator: while the detector reads frame `k`, the simulator steps (and renders)
+    /// up to frame `k + 1` on the other cores (`rayon::join`); the estimator then takes
+    /// frame `k`'s detections and the buffered steps in their order. The stage times
+    /// overlap, so they may add up to more than the wall time.
+    pub fn run_driver<E: From<PipelineError>>(
+        &mut self,
+        driver: &mut dyn tagnav_sim::Driver,
+        end_s: f64,
+        mut on_tick: impl FnMut(&SimTick) -> Result<(), E>,
+    ) -> Result<(), E> {
+        // The detector runs beside the renderer here, so on one thread: a pool of its own
+        // would compete with the renderer's for the same cores (measured: a 60 s
+        // small-arena run 13.5-14.1 s with one detector thread, 14.5-15.1 s with two).
+        if let Some(det) = &mut self.estimator.detector {
+            if det.config().threads > 1 {
+                let config = DetectorConfig {
+                    threads: 1,
+                    ..det.config().clone()
+                };
+                *det = Detector::new(config).map_err(PipelineError::from)?;
+            }
+        }
+        let mut ahead = step_to_frame(&mut self.sim, &mut self.command, driver, end_s)?;
+        self.estimator.times.sim_s += ahead.1;
+        while !ahead.0.is_empty() {
+            let ticks = std::mem::take(&mut ahead.0);
+            for tick in ticks {
+                self.predict(&tick)?;
+                if let Some(frame) = &tick.frame {
+                    // vision on frame k, while the simulator makes the steps to frame k + 1
+                    let (sim, command, detector) = (
+                        &mut self.sim,
+                        &mut self.command,
+                        self.estimator.detector.as_mut(),
+                    );
+                    let (detected, stepped) = rayon::join(
+                        || {
+                            let started = Instant::now();
+                            detect_frame(
+                                detector,
+                                frame.image.as_ref(),
+                                frame.detections.as_deref(),
+                            )
+                            .map(|d| (d, started.elapsed().as_secs_f64()))
+                        },
+                        || step_to_frame(sim, command, driver, end_s),
+                    );
+                    let (detections, detect_s) = detected.map_err(PipelineError::from)?;
+                    ahead = stepped?;
+                    self.estimator.times.detect_s += detect_s;
+                    self.estimator.times.sim_s += ahead.1;
+                    let result = self.estimator.fuse(frame.stamp, detections)?;
+                    self.record_frame(&tick, &result);
+                }
+                self.record_step(&tick);
+                on_tick(&tick)?;
+            }
+        }
+        Ok(())
+    }
+
+    /// The filters predict with a tick's odometry; collisions are counted.
+    fn predict(&mut self, tick: &SimTick) -> Result<(), PipelineError> {
+        if tick.collided {
+            self.log.collisions += 1;
+        }
+        self.estimator.odometry(&tick.odometry)
+    }
+
+    /// Logs a frame's results and the truth at its stamp.
+    fn record_frame(&mut self, tick: &SimTick, result: &FrameResult) {
+        self.log.record_frame(result);
+        if let Some(frame) = &tick.frame {
+            self.log.record_truth(frame.stamp, frame.truth);
+        }
+    }
+
+    /// Logs the truth and the estimates after a tick.
+    fn record_step(&mut self, tick: &SimTick) {
+        self.log.record_truth(tick.time, tick.truth);
+        self.log.record_step(tick.time, &self.estimator);
+    }
+}
+
+/// Steps the simulator under a scripted driver, each step's command from the driver, up
+/// to and including the next step with a camera frame, while the time is before `end_s`
+/// and the driver is not done. Returns the steps and the wall time they took (s).
+fn step_to_frame(
+    sim: &mut Simulator,
+    command: &mut VelocityCommand,
+    driver: &mut dyn tagnav_sim::Driver,
+    end_s: f64,
+) -> Result<(Vec<SimTick>, f64), PipelineError> {
+    let started = Instant::now();
+    let mut ticks = Vec::new();
+    while sim.time() + 1e-9 < end_s && !driver.done() {
+        let tick = sim.step(*command)?;
+        *command = driver.command(tick.time, &tick.truth);
+        let frame = tick.frame.is_some();
+        ticks.push(tick);
+        if frame {
+            break;
+        }
+    }
+    Ok((ticks, started.elapsed().as_secs_f64()))
 }

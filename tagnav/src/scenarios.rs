@@ -6,7 +6,7 @@
 //! (13.1 cm).
 
 use crate::eval::{associate, PlanarMetrics, EVO_MAX_DIFF_S};
-use crate::pipeline::{Commander, PipelineError, RunLog, SimPipeline, StageTimes, METHODS};
+use crate::pipeline::{PipelineError, RunLog, SimPipeline, StageTimes, METHODS};
 use crate::plots::{self, colors, MapSketch, RunPlot, Trace, TraceStyle};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -306,16 +306,7 @@ pub fn run_sim(
     let started = Instant::now();
     let sim = Simulator::new(world.clone(), config)?;
     let mut pipeline = SimPipeline::new(sim)?;
-    let mut commander = Commander::Driver(driver.as_mut());
-    while pipeline.sim.time() + 1e-9 < spec.duration_s {
-        let tick = pipeline.tick(&mut commander)?;
-        on_tick(&tick)?;
-        if let Commander::Driver(d) = &commander {
-            if d.done() {
-                break;
-            }
-        }
-    }
+    pipeline.run_driver(driver.as_mut(), spec.duration_s, &mut on_tick)?;
     let wall_s = started.elapsed().as_secs_f64();
     let camera = *pipeline.sim.camera_model();
     let robot = pipeline.sim.robot().config;

@@ -135,3 +135,59 @@ fn same_seed_same_figures_and_files_are_written() {
     );
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// `SimPipeline::run_driver` (detection of frame k beside the simulation of the steps to
+/// frame k + 1) gives exactly what the plain tick loop gives, false-tags fault included
+/// (its injected detections take the same path).
+#[test]
+fn overlapped_driver_run_equals_the_tick_loop() {
+    use tagnav::pipeline::{Commander, SimPipeline};
+    use tagnav_sim::{driver_by_name, Fault, SimConfig, Simulator, World};
+    let world = World::builtin("small-arena").unwrap();
+    let config = SimConfig {
+        seed: 5,
+        faults: vec![Fault::FalseTags],
+        ..SimConfig::default()
+    };
+    let end_s = 2.0;
+    let new_pipeline =
+        || SimPipeline::new(Simulator::new(world.clone(), config.clone()).unwrap()).unwrap();
+    // The plain loop.
+    let mut plain = new_pipeline();
+    let mut driver = driver_by_name("circle", &world, 5).unwrap();
+    let mut commander = Commander::Driver(driver.as_mut());
+    let mut plain_ticks = Vec::new();
+    while plain.sim.time() + 1e-9 < end_s {
+        plain_ticks.push(plain.tick(&mut commander).unwrap());
+    }
+    // The overlapped run.
+    let mut overlapped = new_pipeline();
+    let mut driver = driver_by_name("circle", &world, 5).unwrap();
+    let mut ticks = Vec::new();
+    overlapped
+        .run_driver::<tagnav::pipeline::PipelineError>(driver.as_mut(), end_s, |t| {
+            ticks.push(t.clone());
+            Ok(())
+        })
+        .unwrap();
+    assert_eq!(ticks.len(), plain_ticks.len());
+    assert!(ticks == plain_ticks, "the simulator's ticks differ");
+    let (a, b) = (&plain.log, &overlapped.log);
+    assert!(a.frames > 50, "{} frames", a.frames);
+    assert_eq!(
+        (a.frames, a.frames_with_tags),
+        (b.frames, b.frames_with_tags)
+    );
+    assert_eq!(a.truth, b.truth);
+    assert_eq!(a.odometry, b.odometry);
+    for (ma, mb) in a.methods.iter().zip(&b.methods) {
+        assert!(!ma.tag_only.is_empty());
+        assert_eq!(ma.tag_only, mb.tag_only);
+        assert_eq!(ma.ekf, mb.ekf);
+        assert_eq!(ma.status, mb.status);
+        assert_eq!(
+            (ma.rejected, ma.reinitialized),
+            (mb.rejected, mb.reinitialized)
+        );
+    }
+}

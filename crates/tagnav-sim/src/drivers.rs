@@ -30,7 +30,7 @@ pub const DEFAULT_LOOKAHEAD: f64 = 0.3;
 pub const ARRIVAL_TOLERANCE: f64 = 0.05;
 
 /// Something that picks a velocity command from the time and the true pose.
-pub trait Driver {
+pub trait Driver: Send {
     /// The command for this step.
     fn command(&mut self, time: f64, truth: &Se2) -> VelocityCommand;
     /// True once the driver has nothing more to do.
