@@ -61,8 +61,9 @@ const SEAM: f64 = 0.006;
 /// Skirting board height (m).
 const SKIRTING: f64 = 0.05;
 /// The streak is computed once per this many pixels of a row (it varies slowly: rotation
-/// dominates, translation enters only through the depth).
-const MOTION_BLOCK: usize = 8;
+/// dominates, translation enters only through the depth). Across 16 px a streak's ends move
+/// by well under 0.1 px at the robots' speeds, while each block's setup costs about 60 ns.
+const MOTION_BLOCK: usize = 16;
 /// Entries of the noise table (a power of two).
 const NOISE_TABLE: usize = 1 << 16;
 /// Most faces one ray keeps hits of.
@@ -106,13 +107,23 @@ impl ExposureState {
 const FLOOR_TEXEL: f64 = 0.01;
 /// Wall texel (m) of the baked wall radiance.
 const WALL_TEXEL: f64 = 0.005;
+/// Texel (rad of azimuth, and of elevation slope) of the baked background: 1/32 of its
+/// value noise's lattice (1/3), where bilinear interpolation of the smoothstep
+/// interpolant is off by at most `(1/32)^2 / 8 * 6 * 0.08` = 6e-5 of radiance.
+const SKY_TEXEL: f64 = 1.0 / 96.0;
+/// Largest elevation slope (`D_z / |D_xy|`) of the baked background (about 56 deg).
+const SKY_SLOPE_MAX: f64 = 1.5;
 
 /// A baked radiance map (albedo times irradiance) with box-filtered mip levels.
 struct Texture {
-    /// Levels: width, height, texels (row-major); level `k` has texels `2^k` times larger.
-    levels: Vec<(usize, usize, Vec<f32>)>,
-    /// Per level: texels per metre, `width - 1`, `height - 1`.
-    consts: Vec<(f64, f64, f64)>,
+    /// The coarsest level (1 x 1); level `k` has texels `2^k` times larger than level 0.
+    top: i64,
+    /// Every level in one buffer, each padded with a copy of its last column and row so
+    /// that a bilinear sample's four texels need no clamping.
+    padded: Vec<f32>,
+    /// Per level: start in `padded`, padded row length, texels per metre, `width - 1`,
+    /// `height - 1`.
+    consts: Vec<(usize, usize, f64, f64, f64)>,
     inv_texel: f64,
 }
 
@@ -147,19 +158,25 @@ impl Texture {
             levels.push((nw, nh, next));
         }
         let inv_texel = 1.0 / texel;
-        let consts = levels
-            .iter()
-            .enumerate()
-            .map(|(k, (w, h, _))| {
-                (
-                    inv_texel / (1u64 << k) as f64,
-                    (w - 1) as f64,
-                    (h - 1) as f64,
-                )
-            })
-            .collect();
+        let mut padded = Vec::new();
+        let mut consts = Vec::new();
+        for (k, (w, h, t)) in levels.iter().enumerate() {
+            consts.push((
+                padded.len(),
+                w + 1,
+                inv_texel / (1u64 << k) as f64,
+                (w - 1) as f64,
+                (h - 1) as f64,
+            ));
+            for j in 0..=*h {
+                let row = &t[j.min(h - 1) * w..(j.min(h - 1) + 1) * w];
+                padded.extend_from_slice(row);
+                padded.push(row[w - 1]);
+            }
+        }
         Texture {
-            levels,
+            top: levels.len() as i64 - 1,
+            padded,
             consts,
             inv_texel,
         }
@@ -172,18 +189,19 @@ impl Texture {
             0
         } else {
             // floor(log2(ratio)) from the exponent bits.
-            (((ratio.to_bits() >> 52) & 0x7ff) as i64 - 1023).clamp(0, self.levels.len() as i64 - 1)
-                as usize
+            (((ratio.to_bits() >> 52) & 0x7ff) as i64 - 1023).clamp(0, self.top) as usize
         };
-        let (w, h, ref t) = self.levels[level];
-        let (scale, wm, hm) = self.consts[level];
+        let (start, pw, scale, wm, hm) = self.consts[level];
         let fx = (x * scale - 0.5).clamp(0.0, wm);
         let fy = (y * scale - 0.5).clamp(0.0, hm);
         let (x0, y0) = (fx as i64 as usize, fy as i64 as usize);
-        let (x1, y1) = ((x0 + 1).min(w - 1), (y0 + 1).min(h - 1));
         let (ax, ay) = ((fx - x0 as f64) as f32, (fy - y0 as f64) as f32);
-        let a = t[y0 * w + x0] + (t[y0 * w + x1] - t[y0 * w + x0]) * ax;
-        let b = t[y1 * w + x0] + (t[y1 * w + x1] - t[y1 * w + x0]) * ax;
+        // The padding makes `x0 + 1` and `y0 + 1` the clamped neighbours.
+        let k = start + y0 * pw + x0;
+        let (t00, t10) = (self.padded[k], self.padded[k + 1]);
+        let (t01, t11) = (self.padded[k + pw], self.padded[k + pw + 1]);
+        let a = t00 + (t10 - t00) * ax;
+        let b = t01 + (t11 - t01) * ax;
         (a + (b - a) * ay) as f64
     }
 }
@@ -376,6 +394,9 @@ pub struct Renderer {
     floor: Texture,
     floor_origin: Point2<f64>,
     walls: Vec<Texture>,
+    /// The background's value noise baked over azimuth (+ pi) and elevation slope
+    /// (+ [`SKY_SLOPE_MAX`]).
+    sky: Texture,
     noise: Vec<f32>,
     /// `(1 / fx, 1 / fy)`.
     inv_f: Vector2<f64>,
@@ -468,6 +489,7 @@ impl Renderer {
             floor: Texture::bake(1, 1, 1.0, |_, _, _| 0.0),
             floor_origin: lo,
             walls: Vec::new(),
+            sky: Texture::bake(1, 1, 1.0, |_, _, _| 0.0),
             noise: Vec::new(),
             corners_n,
             all_tags: (0..tags.len() as u16).collect(),
@@ -503,9 +525,20 @@ impl Renderer {
             })
             .collect();
         this.walls = walls;
+        let sw = (2.0 * std::f64::consts::PI / SKY_TEXEL).ceil() as usize;
+        let sh = (2.0 * SKY_SLOPE_MAX / SKY_TEXEL).ceil() as usize;
+        this.sky = Texture::bake(sw, sh, SKY_TEXEL, |x, y, _| {
+            this.background_exact(x - std::f64::consts::PI, y - SKY_SLOPE_MAX)
+        });
         // A table of standard normals for the sensor noise (a random offset per row).
         let mut rng = tagnav_core::Rng::new(0x006e_6f69_7365 ^ seed);
         this.noise = (0..NOISE_TABLE).map(|_| rng.normal() as f32).collect();
+        // The table's first row's worth again at its end, so that a row's entries
+        // `offset..offset + w` (indices mod the table size) are one slice.
+        let wrap: Vec<f32> = (0..this.camera.width as usize)
+            .map(|k| this.noise[k % NOISE_TABLE])
+            .collect();
+        this.noise.extend_from_slice(&wrap);
         Ok(this)
     }
 
@@ -957,9 +990,22 @@ impl Renderer {
         self.background_at(az, el)
     }
 
-    /// The background at azimuth `az` and elevation slope `el`.
+    /// The background at azimuth `az` and elevation slope `el`: from the baked table
+    /// (bilinear; it differs from [`Renderer::background_exact`] by less than 1e-4) up to
+    /// slopes of [`SKY_SLOPE_MAX`], exact beyond.
+    #[inline]
     fn background_at(&self, az: f64, el: f64) -> f64 {
-        // Far room above the walls: a dim, slowly varying ceiling.
+        if el.abs() < SKY_SLOPE_MAX {
+            self.sky
+                .sample(az + std::f64::consts::PI, el + SKY_SLOPE_MAX, 0.0)
+        } else {
+            self.background_exact(az, el)
+        }
+    }
+
+    /// The background at azimuth `az` and elevation slope `el`: the far room above the
+    /// walls, a dim, slowly varying ceiling.
+    fn background_exact(&self, az: f64, el: f64) -> f64 {
         0.35 + 0.08 * value_noise(az * 3.0, el * 3.0, self.texture_seed ^ 0xbeef)
     }
 
@@ -1258,6 +1304,7 @@ impl Renderer {
                 let table = &this.noise;
                 let mut streak = StreakPieces::default();
                 let mut vals = [0.0f64; MOTION_BLOCK];
+                let mut blurred = vec![0.0f32; w];
                 let rad_row = &rad[j * w..(j + 1) * w];
                 for i0 in (0..w).step_by(MOTION_BLOCK) {
                     let i1 = (i0 + MOTION_BLOCK).min(w);
@@ -1281,13 +1328,16 @@ impl Renderer {
                             *b = r as f64;
                         }
                     }
-                    for (q, &val) in block.iter().enumerate() {
-                        let i = i0 + q;
-                        let val = val as f32;
-                        let sigma = (read2 + shot * val.max(0.0)).sqrt();
-                        let val = val + sigma * table[(offset + i) & (NOISE_TABLE - 1)];
-                        ro[i] = (val.clamp(0.0, 255.0) + 0.5) as u8;
+                    for (b, &val) in blurred[i0..i1].iter_mut().zip(block.iter()) {
+                        *b = val as f32;
                     }
+                }
+                // Sensor noise and quantization, a loop the compiler vectorizes.
+                let noise = &table[offset..offset + w];
+                for ((o, &val), &z) in ro.iter_mut().zip(&blurred).zip(noise) {
+                    let sigma = (read2 + shot * val.max(0.0)).sqrt();
+                    let val = val + sigma * z;
+                    *o = (val.clamp(0.0, 255.0) + 0.5) as u8;
                 }
             };
             if threads == 1 {
