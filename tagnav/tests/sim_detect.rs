@@ -3,9 +3,7 @@
 //! circle drive, every tag wholly in view within 2 m is decoded, with corners within 0.5 px
 //! of the camera model's projection of the frame's true pose.
 //!
-//! `cargo test --release -p tagnav --test sim_detect -- --ignored --nocapture` also runs a
-//! 60 s circle through render + detect on one thread and prints the rate (a measurement,
-//! not an assertion).
+//! The rate of render + detect is measured by `cargo bench -p tagnav --bench pipeline`.
 
 use tagnav_core::{Detection, TagFamilyKind};
 use tagnav_sim::{driver_by_name, SimConfig, Simulator, World};
@@ -90,53 +88,4 @@ fn detector_decodes_every_tag_in_view_with_corners_at_the_projected_truth() {
         "only {expected} tags in view in {frames} frames"
     );
     println!("{frames} frames, {expected} tags in view decoded; worst corner error {worst:.3} px");
-}
-
-/// CPU time of this thread (s), from /proc (Linux); `None` elsewhere.
-fn thread_cpu_seconds() -> Option<f64> {
-    let s = std::fs::read_to_string("/proc/thread-self/stat").ok()?;
-    let rest = &s[s.rfind(')')? + 2..];
-    let f: Vec<&str> = rest.split_whitespace().collect();
-    let utime: f64 = f.get(11)?.parse().ok()?;
-    let stime: f64 = f.get(12)?.parse().ok()?;
-    Some((utime + stime) / 100.0)
-}
-
-#[test]
-#[ignore = "measurement: run with --release --ignored --nocapture"]
-fn rate_of_a_60_s_circle_through_render_and_detect_on_one_thread() {
-    let world = World::builtin("small-arena").unwrap();
-    let mut driver = driver_by_name("circle", &world, 1).unwrap();
-    let mut cfg = SimConfig::default();
-    cfg.sensor.threads = 1;
-    let mut sim = Simulator::new(world, cfg).unwrap();
-    let mut det = detector(1);
-    let (mut render, mut detect, mut n, mut decoded) = (0.0, 0.0, 0usize, 0usize);
-    let cpu0 = thread_cpu_seconds();
-    while sim.time() < 60.0 {
-        let c = driver.command(sim.time(), &sim.truth());
-        let t0 = std::time::Instant::now();
-        let tick = sim.step(c).unwrap();
-        render += t0.elapsed().as_secs_f64();
-        if let Some(f) = tick.frame {
-            let t1 = std::time::Instant::now();
-            decoded += det.detect(f.image.as_ref().unwrap()).unwrap().len();
-            detect += t1.elapsed().as_secs_f64();
-            n += 1;
-        }
-    }
-    if let (Some(a), Some(b)) = (cpu0, thread_cpu_seconds()) {
-        println!(
-            "60 s circle: thread CPU {:.2} s for sim + render + detect: {:.2}x real time on one core",
-            b - a,
-            60.0 / (b - a)
-        );
-    }
-    println!(
-        "60 s circle (wall clock): {n} frames, sim+render {render:.2} s ({:.2} ms/frame), detect {detect:.2} s ({:.2} ms/frame), {:.2}x real time, {:.2} tags/frame",
-        1e3 * render / n as f64,
-        1e3 * detect / n as f64,
-        60.0 / (render + detect),
-        decoded as f64 / n as f64
-    );
 }

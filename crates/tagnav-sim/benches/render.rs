@@ -77,14 +77,36 @@ fn circle_run(seconds: f64) {
 }
 
 /// With `TAGNAV_RENDER_DUMP=path`, writes a few frames' bytes to `path` (to compare
-/// renderer versions byte for byte) and returns.
+/// renderer versions byte for byte), the same frames with every pixel shaded (no
+/// half-rate shading) to `path.exact`, prints how far apart the two are, and returns.
 fn dump(path: &str) {
+    let a = dump_frames(true);
+    let b = dump_frames(false);
+    let diff: Vec<i32> = a
+        .iter()
+        .zip(&b)
+        .map(|(&x, &y)| x as i32 - y as i32)
+        .collect();
+    let max = diff.iter().map(|d| d.abs()).max().unwrap_or(0);
+    let mean = diff.iter().map(|d| d.abs() as f64).sum::<f64>() / diff.len() as f64;
+    let changed = diff.iter().filter(|&&d| d != 0).count();
+    println!(
+        "half-rate vs full-rate shading, {} px: mean |diff| {mean:.3} gray levels, max {max}, {:.1} % of pixels differ",
+        diff.len(),
+        100.0 * changed as f64 / diff.len() as f64
+    );
+    std::fs::write(path, a).unwrap();
+    std::fs::write(format!("{path}.exact"), b).unwrap();
+}
+
+fn dump_frames(half_rate_shading: bool) -> Vec<u8> {
     let world = World::builtin("small-arena").unwrap();
     let camera = tagnav_core::CameraModel::d435_640x480();
     let base_from_camera = RobotConfig::turtlebot2().base_from_camera;
     // One thread (the bytes do not depend on it; timings printed by the renderer are cleaner).
     let sensor = tagnav_sim::CameraSensor {
         threads: 1,
+        half_rate_shading,
         ..Default::default()
     };
     let mut r = Renderer::new(&world, world.tags(), camera, sensor, 1).unwrap();
@@ -105,7 +127,7 @@ fn dump(path: &str) {
         let (img, _) = r.render(&poses, 1.0, 0.016, 7).unwrap();
         bytes.extend_from_slice(img.data());
     }
-    std::fs::write(path, bytes).unwrap();
+    bytes
 }
 
 fn main() {

@@ -202,6 +202,14 @@ pub struct CameraSensor {
     pub blur: bool,
     /// Supersampling grid (n x n) at geometric edges (silhouettes, the floor line).
     pub edge_supersampling: u32,
+    /// Half-rate shading of smooth surfaces (level cameras): a pixel between two pixels of
+    /// one wall, floor or background (along its row; along its column too for every other
+    /// row, walls and background only) takes their mean instead of its own texture sample,
+    /// where the texture is smooth there (no step over 6 gray levels, no thin line between
+    /// them). Tags and geometric edges are always shaded (and supersampled). It cuts a
+    /// frame's work by about a quarter and moves no pixel by more than a few gray levels
+    /// (a test bounds it: mean 0.02, max 2 on four views).
+    pub half_rate_shading: bool,
     /// Worker threads for rendering (0 = rayon's global pool, 1 = this thread only).
     pub threads: usize,
 }
@@ -216,6 +224,7 @@ impl Default for CameraSensor {
             shot_noise: 0.04,
             blur: true,
             edge_supersampling: 3,
+            half_rate_shading: true,
             threads: 0,
         }
     }

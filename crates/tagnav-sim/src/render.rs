@@ -64,6 +64,14 @@ const SKIRTING: f64 = 0.05;
 /// dominates, translation enters only through the depth). Across 16 px a streak's ends move
 /// by well under 0.1 px at the robots' speeds, while each block's setup costs about 60 ns.
 const MOTION_BLOCK: usize = 16;
+/// Half-rate shading interpolates a pixel only where its two exact neighbours (two pixels
+/// apart) differ by less than this (gray levels before noise; the read noise alone is
+/// 1.5): a step in the texture between them (a tile's edge, the skirting board) is shaded
+/// exactly, and an interpolated pixel is off by at most half of it.
+const HALF_RATE_MAX_STEP: f32 = 6.0;
+/// ... and where the second difference of the exact samples across the gap is below this:
+/// a thin seam or grout line between them is shaded exactly.
+const HALF_RATE_MAX_CURVATURE: f32 = 2.0;
 /// Entries of the noise table (a power of two).
 const NOISE_TABLE: usize = 1 << 16;
 /// Most faces one ray keeps hits of.
@@ -194,10 +202,11 @@ impl Texture {
         let (start, pw, scale, wm, hm) = self.consts[level];
         let fx = (x * scale - 0.5).clamp(0.0, wm);
         let fy = (y * scale - 0.5).clamp(0.0, hm);
-        let (x0, y0) = (fx as i64 as usize, fy as i64 as usize);
+        // Through i64 (one conversion instruction each way; `usize as f64` takes five).
+        let (x0, y0) = (fx as i64, fy as i64);
         let (ax, ay) = ((fx - x0 as f64) as f32, (fy - y0 as f64) as f32);
         // The padding makes `x0 + 1` and `y0 + 1` the clamped neighbours.
-        let k = start + y0 * pw + x0;
+        let k = start + y0 as usize * pw + x0 as usize;
         let (t00, t10) = (self.padded[k], self.padded[k + 1]);
         let (t01, t11) = (self.padded[k + pw], self.padded[k + pw + 1]);
         let a = t00 + (t10 - t00) * ax;
@@ -410,6 +419,8 @@ pub struct Renderer {
     radiance: Vec<f32>,
     ids: Vec<u16>,
     depth: Vec<f32>,
+    /// Half-rate shading's second rows (radiance, id, depth), before they are copied in.
+    odd_rows: (Vec<f32>, Vec<u16>, Vec<f32>),
     prefix: Vec<f64>,
     /// Per-frame column buffers of a level camera (see `render`).
     level_cols: Vec<LevelColumn>,
@@ -497,6 +508,7 @@ impl Renderer {
             radiance: vec![0.0; w * h],
             ids: vec![0; w * h],
             depth: vec![0.0; w * h],
+            odd_rows: (Vec::new(), Vec::new(), Vec::new()),
             prefix: Vec::new(),
             level_cols: Vec::new(),
             level_cands: Vec::new(),
@@ -1176,11 +1188,49 @@ impl Renderer {
         let mut radiance = std::mem::take(&mut self.radiance);
         let mut ids = std::mem::take(&mut self.ids);
         let mut depth = std::mem::take(&mut self.depth);
+        let mut odd_rows = std::mem::take(&mut self.odd_rows);
         {
             let this = &*self;
+            // Half-rate shading (level cameras): rows 3, 5, .., h - 5 come second, from the
+            // rows above and below them where those agree (see below), after the other
+            // rows, whose odd columns come from their row neighbours where those agree.
+            let half = this.sensor.half_rate_shading && columns.is_some();
+            let second = |j: usize| half && j % 2 == 1 && j >= 3 && j + 3 < h;
+            // A tag may be hit only inside one of column i's tag boxes.
+            let tag_rows = |i: usize, v: f64| {
+                columns.is_some_and(|(_, cands, starts)| {
+                    cands[starts[i]..starts[i + 1]].iter().any(|&k| {
+                        view.tag_boxes[k as usize].is_some_and(|(_, y0, _, y1)| v >= y0 && v <= y1)
+                    })
+                })
+            };
+            // Pixel i of a level camera's row at v: radiance (gray levels), id, depth. Each
+            // branch stores its own sample's fields (moving a `Sample` or a tuple through one
+            // variable made the compiler copy it via the stack: a store-forwarding stall per
+            // pixel).
+            let exact = |i: usize,
+                         v: f64,
+                         lrow: &LevelRow,
+                         cols: &[LevelColumn],
+                         (r, id, d): (&mut f32, &mut u16, &mut f32)| {
+                let col = &cols[i];
+                let base = this.shade_level(&view.c, col, lrow, 1.0);
+                if let (true, Some((_, cands, starts))) = (tag_rows(i, v), columns) {
+                    let dn = (col.dxy2 + lrow.dz2).sqrt();
+                    let cand = &cands[starts[i]..starts[i + 1]];
+                    let s = this.tag_over(&view, i as f64 + 0.5, v, 1.0, dn, cand, base);
+                    *r = s.radiance as f32 * scale;
+                    *id = s.id;
+                    *d = s.t as f32;
+                } else {
+                    *r = base.radiance as f32 * scale;
+                    *id = base.id;
+                    *d = base.t as f32;
+                }
+            };
             let row = |(j, ((rr, ri), rd)): RowBuffers<'_>| {
                 let v = j as f64 + 0.5;
-                let Some((cols, cands, starts)) = columns else {
+                let Some((cols, _, _)) = columns else {
                     for i in 0..w {
                         let s = this.shade(&view, i as f64 + 0.5, v, 1.0, None);
                         rr[i] = s.radiance as f32 * scale;
@@ -1189,28 +1239,37 @@ impl Renderer {
                     }
                     return;
                 };
+                if second(j) {
+                    return;
+                }
                 let lrow = this.level_row(&view, v);
-                for i in 0..w {
-                    let col = &cols[i];
-                    let cand = &cands[starts[i]..starts[i + 1]];
-                    // A tag may be hit only inside one of the column's tag boxes.
-                    let tag_rows = cand.iter().any(|&k| {
-                        view.tag_boxes[k as usize].is_some_and(|(_, y0, _, y1)| v >= y0 && v <= y1)
-                    });
-                    let base = this.shade_level(&view.c, col, &lrow, 1.0);
-                    // Each branch stores its own sample's fields (moving a `Sample` through
-                    // one variable made the compiler copy it via the stack: a store-forwarding
-                    // stall per pixel).
-                    if tag_rows {
-                        let dn = (col.dxy2 + lrow.dz2).sqrt();
-                        let s = this.tag_over(&view, i as f64 + 0.5, v, 1.0, dn, cand, base);
-                        rr[i] = s.radiance as f32 * scale;
-                        ri[i] = s.id;
-                        rd[i] = s.t as f32;
+                let mut put =
+                    |i: usize| exact(i, v, &lrow, cols, (&mut rr[i], &mut ri[i], &mut rd[i]));
+                if !half {
+                    (0..w).for_each(put);
+                    return;
+                }
+                // Even columns (and the last) exactly; an odd column between two samples
+                // of one wall, floor or background, with no tag box over it, takes their
+                // mean where the even samples' second difference across the gap is small
+                // (a seam or grout line between them shows in it).
+                (0..w).step_by(2).for_each(&mut put);
+                if w % 2 == 0 {
+                    put(w - 1);
+                }
+                for i in (1..w.saturating_sub(1)).step_by(2) {
+                    let id = ri[i - 1];
+                    let smooth = i >= 3
+                        && i + 3 < w
+                        && (rr[i - 1] - rr[i + 1]).abs() < HALF_RATE_MAX_STEP
+                        && (rr[i - 3] - rr[i - 1] - rr[i + 1] + rr[i + 3]).abs()
+                            < HALF_RATE_MAX_CURVATURE;
+                    if smooth && id == ri[i + 1] && id < 1000 && !tag_rows(i, v) {
+                        rr[i] = 0.5 * (rr[i - 1] + rr[i + 1]);
+                        ri[i] = id;
+                        rd[i] = 0.5 * (rd[i - 1] + rd[i + 1]);
                     } else {
-                        rr[i] = base.radiance as f32 * scale;
-                        ri[i] = base.id;
-                        rd[i] = base.t as f32;
+                        exact(i, v, &lrow, cols, (&mut rr[i], &mut ri[i], &mut rd[i]));
                     }
                 }
             };
@@ -1227,6 +1286,60 @@ impl Renderer {
                     .zip(depth.par_chunks_mut(w))
                     .enumerate()
                     .for_each(row);
+            }
+            // The second rows, the same way down the columns: the mean of the rows above
+            // and below where they agree, else shaded. Walls and background only: the
+            // floor's grout lines, seen at a grazing angle, are thinner than two rows.
+            if let (true, Some((cols, _, _))) = (half, columns) {
+                let (rad, idr, dep) = (&radiance, &ids, &depth);
+                let odd = |(q, ((or, oi), od)): RowBuffers<'_>| {
+                    let j = 2 * q + 3;
+                    let v = j as f64 + 0.5;
+                    let lrow = this.level_row(&view, v);
+                    let row = |k: usize| k * w..(k + 1) * w;
+                    let (up3, up, down, down3) = (
+                        &rad[row(j - 3)],
+                        &rad[row(j - 1)],
+                        &rad[row(j + 1)],
+                        &rad[row(j + 3)],
+                    );
+                    let (id_up, id_down) = (&idr[row(j - 1)], &idr[row(j + 1)]);
+                    let (d_up, d_down) = (&dep[row(j - 1)], &dep[row(j + 1)]);
+                    for i in 0..w {
+                        let id = id_up[i];
+                        let smooth = (up[i] - down[i]).abs() < HALF_RATE_MAX_STEP
+                            && (up3[i] - up[i] - down[i] + down3[i]).abs()
+                                < HALF_RATE_MAX_CURVATURE;
+                        if smooth && id == id_down[i] && id != 1 && id < 1000 && !tag_rows(i, v) {
+                            or[i] = 0.5 * (up[i] + down[i]);
+                            oi[i] = id;
+                            od[i] = 0.5 * (d_up[i] + d_down[i]);
+                        } else {
+                            exact(i, v, &lrow, cols, (&mut or[i], &mut oi[i], &mut od[i]));
+                        }
+                    }
+                };
+                let rows = (3..h).filter(|&j| second(j)).count();
+                let (or, oi, od) = &mut odd_rows;
+                or.resize(rows * w, 0.0);
+                oi.resize(rows * w, 0);
+                od.resize(rows * w, 0.0);
+                let it = or.chunks_mut(w).zip(oi.chunks_mut(w)).zip(od.chunks_mut(w));
+                if threads == 1 {
+                    it.enumerate().for_each(odd);
+                } else {
+                    or.par_chunks_mut(w)
+                        .zip(oi.par_chunks_mut(w))
+                        .zip(od.par_chunks_mut(w))
+                        .enumerate()
+                        .for_each(odd);
+                }
+                for q in 0..rows {
+                    let (src, dst) = (q * w..(q + 1) * w, (2 * q + 3) * w..(2 * q + 4) * w);
+                    radiance[dst.clone()].copy_from_slice(&or[src.clone()]);
+                    ids[dst.clone()].copy_from_slice(&oi[src.clone()]);
+                    depth[dst].copy_from_slice(&od[src]);
+                }
             }
         }
         let blur = self.sensor.blur;
@@ -1350,6 +1463,7 @@ impl Renderer {
         self.radiance = radiance;
         self.ids = ids;
         self.depth = depth;
+        self.odd_rows = odd_rows;
         self.prefix = prefix;
         self.level_cols = cols;
         self.level_cands = cands;

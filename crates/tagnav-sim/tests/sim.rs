@@ -6,7 +6,7 @@
 use nalgebra::{Point2, Point3};
 use tagnav_core::{CameraModel, OdometryReading, RobotConfig, Se2, VelocityCommand};
 use tagnav_sim::render::Renderer;
-use tagnav_sim::{driver_by_name, CameraKind, Fault, SimConfig, Simulator, World};
+use tagnav_sim::{driver_by_name, CameraKind, CameraSensor, Fault, SimConfig, Simulator, World};
 
 fn quiet_config(seed: u64) -> SimConfig {
     SimConfig {
@@ -434,6 +434,51 @@ fn rendered_tag_edges_sit_where_the_camera_model_projects_them() {
             .unwrap();
         assert!(img.get(p.x as usize, p.y as usize).unwrap() < 60);
     }
+}
+
+/// Half-rate shading (the default) against every pixel shaded, on the same views, noise and
+/// blur: tags and edges are always shaded, so only smooth texture is interpolated, and no
+/// pixel may move by more than half of `HALF_RATE_MAX_STEP` (6 gray levels) plus rounding.
+#[test]
+fn half_rate_shading_stays_within_a_few_gray_levels_of_full_shading() {
+    let world = World::builtin("small-arena").unwrap();
+    let camera = CameraModel::d435_640x480();
+    let base_from_camera = RobotConfig::turtlebot2().base_from_camera;
+    let mut renderers = [true, false].map(|half_rate_shading| {
+        let sensor = CameraSensor {
+            half_rate_shading,
+            ..Default::default()
+        };
+        Renderer::new(&world, world.tags(), camera, sensor, 1).unwrap()
+    });
+    let (mut sum, mut max, mut n, mut changed) = (0.0, 0, 0usize, 0usize);
+    for (x, y, yaw) in [
+        (1.0, 0.7, 0.0),
+        (0.6, 1.2, 2.0),
+        (1.4, 1.4, -2.5),
+        (0.3, 0.3, 0.8),
+    ] {
+        let poses = [-0.008, 0.0, 0.008]
+            .map(|dt| Se2::new(x + 0.2 * dt, y, yaw + 0.67 * dt).to_se3() * base_from_camera);
+        let [half, full] = renderers
+            .each_mut()
+            .map(|r| r.render(&poses, 1.0, 0.016, 7).unwrap().0);
+        for (&a, &b) in half.data().iter().zip(full.data()) {
+            let d = (a as i32 - b as i32).abs();
+            sum += d as f64;
+            max = max.max(d);
+            changed += (d != 0) as usize;
+            n += 1;
+        }
+    }
+    let mean = sum / n as f64;
+    println!(
+        "half-rate vs full shading: mean |diff| {mean:.3}, max {max} gray levels, {:.1} % of pixels differ",
+        100.0 * changed as f64 / n as f64
+    );
+    assert!(changed > 0, "half-rate shading interpolated nothing");
+    assert!(mean < 0.1, "mean |diff| {mean}");
+    assert!(max <= 4, "max |diff| {max}");
 }
 
 #[test]
