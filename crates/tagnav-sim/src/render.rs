@@ -24,6 +24,18 @@
 //! `n x n` grid. Floor grout lines and wall seams are box-filtered the same way in 1D;
 //! texture noise fades with the footprint.
 //!
+//! ## Half-rate shading
+//! Walls and floor are baked radiance maps sampled bilinearly, mostly magnified (a texel
+//! covers a few pixels), so the texture between two pixels two apart is close to their
+//! mean. With `CameraSensor::half_rate_shading` a level camera shades the even columns of a
+//! row and gives an odd pixel `(r_{i-1} + r_{i+1}) / 2` when both neighbours show the same
+//! wall, floor or background, no tag box covers it, `|r_{i-1} - r_{i+1}| < 6` gray levels
+//! (a step between them is shaded: an interpolated pixel is off by at most half a step) and
+//! `|r_{i-3} - r_{i-1} - r_{i+1} + r_{i+3}| < 2` (a thin line between them shows in the
+//! second difference); every other row of walls and background is then filled the same
+//! way from the rows above and below (not the floor, whose grout lines at a grazing angle
+//! are thinner than two rows). Everything else is shaded exactly.
+//!
 //! ## Light and sensor
 //! Radiance is `albedo * irradiance` (ambient plus lamps, see `World::light`), scaled by
 //! `exposure * gain / nominal exposure` to `0..255`. Auto-exposure ([`ExposureState`])
@@ -1196,13 +1208,20 @@ impl Renderer {
             // rows, whose odd columns come from their row neighbours where those agree.
             let half = this.sensor.half_rate_shading && columns.is_some();
             let second = |j: usize| half && j % 2 == 1 && j >= 3 && j + 3 < h;
-            // A tag may be hit only inside one of column i's tag boxes.
-            let tag_rows = |i: usize, v: f64| {
-                columns.is_some_and(|(_, cands, starts)| {
-                    cands[starts[i]..starts[i + 1]].iter().any(|&k| {
-                        view.tag_boxes[k as usize].is_some_and(|(_, y0, _, y1)| v >= y0 && v <= y1)
-                    })
-                })
+            // A tag may be hit only inside one of column i's tag boxes: with the spans
+            // `[x0, x1]` of the boxes that contain row v (found once per row), where column
+            // i's centre lies in one of them (the columns' candidate test, row by row).
+            let tag_spans = |v: f64| -> Vec<(f64, f64)> {
+                view.tag_boxes
+                    .iter()
+                    .flatten()
+                    .filter(|&&(_, y0, _, y1)| v >= y0 && v <= y1)
+                    .map(|&(x0, _, x1, _)| (x0, x1))
+                    .collect()
+            };
+            let tag_rows = |spans: &[(f64, f64)], i: usize| {
+                let u = i as f64 + 0.5;
+                spans.iter().any(|&(x0, x1)| u >= x0 && u <= x1)
             };
             // Pixel i of a level camera's row at v: radiance (gray levels), id, depth. Each
             // branch stores its own sample's fields (moving a `Sample` or a tuple through one
@@ -1211,11 +1230,12 @@ impl Renderer {
             let exact = |i: usize,
                          v: f64,
                          lrow: &LevelRow,
+                         spans: &[(f64, f64)],
                          cols: &[LevelColumn],
                          (r, id, d): (&mut f32, &mut u16, &mut f32)| {
                 let col = &cols[i];
                 let base = this.shade_level(&view.c, col, lrow, 1.0);
-                if let (true, Some((_, cands, starts))) = (tag_rows(i, v), columns) {
+                if let (true, Some((_, cands, starts))) = (tag_rows(spans, i), columns) {
                     let dn = (col.dxy2 + lrow.dz2).sqrt();
                     let cand = &cands[starts[i]..starts[i + 1]];
                     let s = this.tag_over(&view, i as f64 + 0.5, v, 1.0, dn, cand, base);
@@ -1243,8 +1263,17 @@ impl Renderer {
                     return;
                 }
                 let lrow = this.level_row(&view, v);
-                let mut put =
-                    |i: usize| exact(i, v, &lrow, cols, (&mut rr[i], &mut ri[i], &mut rd[i]));
+                let spans = tag_spans(v);
+                let mut put = |i: usize| {
+                    exact(
+                        i,
+                        v,
+                        &lrow,
+                        &spans,
+                        cols,
+                        (&mut rr[i], &mut ri[i], &mut rd[i]),
+                    )
+                };
                 if !half {
                     (0..w).for_each(put);
                     return;
@@ -1264,12 +1293,19 @@ impl Renderer {
                         && (rr[i - 1] - rr[i + 1]).abs() < HALF_RATE_MAX_STEP
                         && (rr[i - 3] - rr[i - 1] - rr[i + 1] + rr[i + 3]).abs()
                             < HALF_RATE_MAX_CURVATURE;
-                    if smooth && id == ri[i + 1] && id < 1000 && !tag_rows(i, v) {
+                    if smooth && id == ri[i + 1] && id < 1000 && !tag_rows(&spans, i) {
                         rr[i] = 0.5 * (rr[i - 1] + rr[i + 1]);
                         ri[i] = id;
                         rd[i] = 0.5 * (rd[i - 1] + rd[i + 1]);
                     } else {
-                        exact(i, v, &lrow, cols, (&mut rr[i], &mut ri[i], &mut rd[i]));
+                        exact(
+                            i,
+                            v,
+                            &lrow,
+                            &spans,
+                            cols,
+                            (&mut rr[i], &mut ri[i], &mut rd[i]),
+                        );
                     }
                 }
             };
@@ -1296,6 +1332,7 @@ impl Renderer {
                     let j = 2 * q + 3;
                     let v = j as f64 + 0.5;
                     let lrow = this.level_row(&view, v);
+                    let spans = tag_spans(v);
                     let row = |k: usize| k * w..(k + 1) * w;
                     let (up3, up, down, down3) = (
                         &rad[row(j - 3)],
@@ -1310,12 +1347,24 @@ impl Renderer {
                         let smooth = (up[i] - down[i]).abs() < HALF_RATE_MAX_STEP
                             && (up3[i] - up[i] - down[i] + down3[i]).abs()
                                 < HALF_RATE_MAX_CURVATURE;
-                        if smooth && id == id_down[i] && id != 1 && id < 1000 && !tag_rows(i, v) {
+                        if smooth
+                            && id == id_down[i]
+                            && id != 1
+                            && id < 1000
+                            && !tag_rows(&spans, i)
+                        {
                             or[i] = 0.5 * (up[i] + down[i]);
                             oi[i] = id;
                             od[i] = 0.5 * (d_up[i] + d_down[i]);
                         } else {
-                            exact(i, v, &lrow, cols, (&mut or[i], &mut oi[i], &mut od[i]));
+                            exact(
+                                i,
+                                v,
+                                &lrow,
+                                &spans,
+                                cols,
+                                (&mut or[i], &mut oi[i], &mut od[i]),
+                            );
                         }
                     }
                 };
