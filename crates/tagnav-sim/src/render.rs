@@ -242,6 +242,8 @@ struct RTag {
     n: usize,
     /// Summed-area table of white fraction, `(n+1) x (n+1)`.
     sat: Vec<f64>,
+    /// Each cell's whiteness (0 or 1), `n x n`.
+    cells: Vec<f64>,
     printed_corners: [Point3<f64>; 4],
     irradiance: f64,
 }
@@ -266,6 +268,15 @@ impl RTag {
     /// half-extents `(hx, hy)`.
     fn box_filter(&self, x: f64, y: f64, hx: f64, hy: f64) -> (f64, f64) {
         let (x0, x1, y0, y1) = (x - hx, x + hx, y - hy, y + hy);
+        // Most of a near tag's pixels lie inside one cell: the mean is that cell's value
+        // (what the integral below gives, without its rounding) and the coverage is whole.
+        let (i, j) = (ffloor(x0), ffloor(y0));
+        if i == ffloor(x1) && j == ffloor(y1) && i >= 0 && j >= 0 {
+            let (i, j) = (i as usize, j as usize);
+            if i < self.n && j < self.n {
+                return (self.cells[j * self.n + i], 1.0);
+            }
+        }
         let white = self.s(x1, y1) - self.s(x0, y1) - self.s(x1, y0) + self.s(x0, y0);
         let nf = self.n as f64;
         let cx = (x1.min(nf) - x0.max(0.0)).max(0.0);
@@ -472,9 +483,11 @@ impl Renderer {
             let bitmap = fam.render(t.id)?;
             let n = bitmap.size;
             let mut sat = vec![0.0; (n + 1) * (n + 1)];
+            let mut cells = vec![0.0; n * n];
             for y in 0..n {
                 for x in 0..n {
                     let v = if bitmap.is_white(x, y) { 1.0 } else { 0.0 };
+                    cells[y * n + x] = v;
                     sat[(y + 1) * (n + 1) + x + 1] =
                         v + sat[y * (n + 1) + x + 1] + sat[(y + 1) * (n + 1) + x]
                             - sat[y * (n + 1) + x];
@@ -495,6 +508,7 @@ impl Renderer {
                 cell: t.size / fam.width_at_border as f64,
                 n,
                 sat,
+                cells,
                 printed_corners,
                 irradiance: light.irradiance(&origin, &normal),
             });
@@ -909,14 +923,33 @@ impl Renderer {
         } else {
             row
         };
+        // Most pixels share their id with all four neighbours (a missing neighbour at the
+        // border counts as the same): flag the others first, in a loop the compiler
+        // vectorizes, then visit the flagged ones.
+        let mut flags = vec![0u16; w];
+        let same = |i: usize| {
+            let (id, l, r) = (row[i], row[i.saturating_sub(1)], row[(i + 1).min(w - 1)]);
+            (l ^ id) | (r ^ id) | (up[i] ^ id) | (down[i] ^ id)
+        };
+        flags[0] = same(0);
+        flags[w - 1] = same(w - 1);
+        if w > 2 {
+            let it = flags[1..w - 1]
+                .iter_mut()
+                .zip(&row[..w - 2])
+                .zip(&row[1..w - 1])
+                .zip(&row[2..])
+                .zip(&up[1..w - 1])
+                .zip(&down[1..w - 1]);
+            for (((((f, &l), &id), &r), &u), &d) in it {
+                *f = (l ^ id) | (r ^ id) | (u ^ id) | (d ^ id);
+            }
+        }
         for i in 0..w {
-            let id = row[i];
-            // Most pixels share their id with all four neighbours (a missing neighbour
-            // at the border counts as the same).
-            let (l, r) = (row[i.saturating_sub(1)], row[(i + 1).min(w - 1)]);
-            if (l ^ id) | (r ^ id) | (up[i] ^ id) | (down[i] ^ id) == 0 {
+            if flags[i] == 0 {
                 continue;
             }
+            let id = row[i];
             let other = |o: u16| {
                 o != id
                     && !(id >= 1000 && (2..1000).contains(&o))
@@ -1220,8 +1253,10 @@ impl Renderer {
                     .collect()
             };
             let tag_rows = |spans: &[(f64, f64)], i: usize| {
-                let u = i as f64 + 0.5;
-                spans.iter().any(|&(x0, x1)| u >= x0 && u <= x1)
+                !spans.is_empty() && {
+                    let u = i as f64 + 0.5;
+                    spans.iter().any(|&(x0, x1)| u >= x0 && u <= x1)
+                }
             };
             // Pixel i of a level camera's row at v: radiance (gray levels), id, depth. Each
             // branch stores its own sample's fields (moving a `Sample` or a tuple through one
