@@ -447,6 +447,8 @@ pub struct Renderer {
     prefix: Vec<f64>,
     /// Per-frame column buffers of a level camera (see `render`).
     level_cols: Vec<LevelColumn>,
+    /// The same at the edge supersampling's sub-columns, `w x n`.
+    level_sub_cols: Vec<LevelColumn>,
     level_cands: Vec<u16>,
     level_starts: Vec<usize>,
 }
@@ -537,6 +539,7 @@ impl Renderer {
             odd_rows: (Vec::new(), Vec::new(), Vec::new()),
             prefix: Vec::new(),
             level_cols: Vec::new(),
+            level_sub_cols: Vec::new(),
             level_cands: Vec::new(),
             level_starts: Vec::new(),
         };
@@ -906,9 +909,11 @@ impl Renderer {
     /// Pass 2 for row `j`: every pixel whose surface differs from a neighbour's (other
     /// than a tag's outline against its own face, already blended by its coverage) gets
     /// the mean of an `n x n` grid of samples (times `scale`).
+    #[allow(clippy::too_many_arguments)]
     fn supersample_row(
         &self,
         view: &View,
+        sub_cols: &[LevelColumn],
         ids: &[u16],
         j: usize,
         n: usize,
@@ -960,7 +965,7 @@ impl Renderer {
                 || (j > 0 && other(up[i]))
                 || (j + 1 < h && other(down[i]));
             if differs {
-                rr[i] = self.supersample(view, i, j, n) as f32 * scale;
+                rr[i] = self.supersample(view, sub_cols, i, j, n) as f32 * scale;
             }
         }
     }
@@ -968,25 +973,55 @@ impl Renderer {
     /// The mean radiance of pixel `(i, j)` sampled on an `n x n` grid. Kept out of line so
     /// the edge scan that calls it for a few pixels stays a tight loop.
     #[inline(never)]
-    fn supersample(&self, view: &View, i: usize, j: usize, n: usize) -> f64 {
+    fn supersample(
+        &self,
+        view: &View,
+        sub_cols: &[LevelColumn],
+        i: usize,
+        j: usize,
+        n: usize,
+    ) -> f64 {
         let mut acc = 0.0;
         let sub = 1.0 / n as f64;
         if view.level_columns {
-            // Sub-columns and sub-rows of the level camera.
+            // Sub-columns (from the frame's table when it has them) and sub-rows of the
+            // level camera.
             let mut rows = [const { None }; 16];
             for (b, r) in rows.iter_mut().enumerate().take(n) {
                 let v = j as f64 + (b as f64 + 0.5) * sub;
                 *r = Some((v, self.level_row(view, v)));
             }
+            // Only the tags whose box meets the pixel's square can be hit by a sample
+            // (the same test `tag_over` makes per sample, in the same order).
+            let (x0p, x1p, y0p, y1p) = (i as f64, (i + 1) as f64, j as f64, (j + 1) as f64);
+            let mut near = [0u16; 16];
+            let mut m = 0;
+            let mut cands: &[u16] = &self.all_tags;
+            if self.all_tags.len() <= near.len() {
+                for &k in &self.all_tags {
+                    if let Some((x0, y0, x1, y1)) = view.tag_boxes[k as usize] {
+                        if x0 <= x1p && x1 >= x0p && y0 <= y1p && y1 >= y0p {
+                            near[m] = k;
+                            m += 1;
+                        }
+                    }
+                }
+                cands = &near[..m];
+            }
             for a in 0..n {
                 let u = i as f64 + (a as f64 + 0.5) * sub;
-                let col = self.level_column(view, u);
+                let own;
+                let col = match sub_cols.get(i * n + a) {
+                    Some(c) => c,
+                    None => {
+                        own = self.level_column(view, u);
+                        &own
+                    }
+                };
                 for (v, row) in rows.iter().take(n).flatten() {
-                    let base = self.shade_level(&view.c, &col, row, sub);
+                    let base = self.shade_level(&view.c, col, row, sub);
                     let dn = (col.dxy2 + row.dz2).sqrt();
-                    acc += self
-                        .tag_over(view, u, *v, sub, dn, &self.all_tags, base)
-                        .radiance;
+                    acc += self.tag_over(view, u, *v, sub, dn, cands, base).radiance;
                 }
             }
         } else {
@@ -1206,16 +1241,26 @@ impl Renderer {
         // box spans the column's centre (in index order), flattened.
         // (Buffers kept in the renderer, refilled each frame.)
         let mut cols = std::mem::take(&mut self.level_cols);
+        let mut sub_cols = std::mem::take(&mut self.level_sub_cols);
         let mut cands = std::mem::take(&mut self.level_cands);
         let mut starts = std::mem::take(&mut self.level_starts);
         cols.clear();
+        sub_cols.clear();
         cands.clear();
         starts.clear();
+        let n = self.sensor.edge_supersampling.max(1) as usize;
         if view.level_columns {
             starts.push(0);
+            let sub = 1.0 / n as f64;
             for i in 0..w {
                 let u = i as f64 + 0.5;
                 cols.push(self.level_column(&view, u));
+                if n > 1 {
+                    for a in 0..n {
+                        let u = i as f64 + (a as f64 + 0.5) * sub;
+                        sub_cols.push(self.level_column(&view, u));
+                    }
+                }
                 for (k, b) in view.tag_boxes.iter().enumerate() {
                     if let Some((x0, _, x1, _)) = b {
                         if u >= *x0 && u <= *x1 {
@@ -1433,13 +1478,13 @@ impl Renderer {
         let mut prefix = std::mem::take(&mut self.prefix);
         prefix.resize(h * (w + 1), 0.0);
         // Pass 2: supersample pixels where the surface changes.
-        let n = self.sensor.edge_supersampling.max(1) as usize;
         {
             let this = &*self;
             let ids_ref = &ids;
+            let sub_cols = &sub_cols;
             let fix = |(j, (rr, pp)): (usize, (&mut [f32], &mut [f64]))| {
                 if n > 1 {
-                    this.supersample_row(&view, ids_ref, j, n, scale, rr);
+                    this.supersample_row(&view, sub_cols, ids_ref, j, n, scale, rr);
                 }
                 if moving {
                     row_prefix(rr, pp);
@@ -1550,6 +1595,7 @@ impl Renderer {
         self.odd_rows = odd_rows;
         self.prefix = prefix;
         self.level_cols = cols;
+        self.level_sub_cols = sub_cols;
         self.level_cands = cands;
         self.level_starts = starts;
         Ok((GrayImage::from_vec(w, h, out)?, mean))
