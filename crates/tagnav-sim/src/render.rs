@@ -34,7 +34,8 @@
 //! `|r_{i-3} - r_{i-1} - r_{i+1} + r_{i+3}| < 2` (a thin line between them shows in the
 //! second difference); every other row of walls and background is then filled the same
 //! way from the rows above and below (not the floor, whose grout lines at a grazing angle
-//! are thinner than two rows). Everything else is shaded exactly.
+//! are thinner than two rows), and what is left of such a row's odd columns along the row
+//! as before. Everything else is shaded exactly.
 //!
 //! ## Light and sensor
 //! Radiance is `albedo * irradiance` (ambient plus lamps, see `World::light`), scaled by
@@ -84,6 +85,9 @@ const HALF_RATE_MAX_STEP: f32 = 6.0;
 /// ... and where the second difference of the exact samples across the gap is below this:
 /// a thin seam or grout line between them is shaded exactly.
 const HALF_RATE_MAX_CURVATURE: f32 = 2.0;
+/// Placeholder id of a pixel that half-rate shading fills in a second sweep (no surface
+/// has it: faces are `2..1000`, tags `1000..`, and no world has 64,000 tags).
+const PENDING: u16 = u16::MAX;
 /// Entries of the noise table (a power of two).
 const NOISE_TABLE: usize = 1 << 16;
 /// Most faces one ray keeps hits of.
@@ -1436,6 +1440,34 @@ impl Renderer {
                             or[i] = 0.5 * (up[i] + down[i]);
                             oi[i] = id;
                             od[i] = 0.5 * (d_up[i] + d_down[i]);
+                        } else if i % 2 == 1 && i >= 3 && i + 3 < w {
+                            // Left for the row pass below (its neighbours i +- 1, i +- 3
+                            // are even columns, final after this loop).
+                            oi[i] = PENDING;
+                        } else {
+                            exact(
+                                i,
+                                v,
+                                &lrow,
+                                &spans,
+                                cols,
+                                (&mut or[i], &mut oi[i], &mut od[i]),
+                            );
+                        }
+                    }
+                    // The rest of the odd columns (the floor, mostly) as in the other rows.
+                    for i in (3..w.saturating_sub(3)).step_by(2) {
+                        if oi[i] != PENDING {
+                            continue;
+                        }
+                        let id = oi[i - 1];
+                        let smooth = (or[i - 1] - or[i + 1]).abs() < HALF_RATE_MAX_STEP
+                            && (or[i - 3] - or[i - 1] - or[i + 1] + or[i + 3]).abs()
+                                < HALF_RATE_MAX_CURVATURE;
+                        if smooth && id == oi[i + 1] && id < 1000 && !tag_rows(&spans, i) {
+                            or[i] = 0.5 * (or[i - 1] + or[i + 1]);
+                            oi[i] = id;
+                            od[i] = 0.5 * (od[i - 1] + od[i + 1]);
                         } else {
                             exact(
                                 i,
