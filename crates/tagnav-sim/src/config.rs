@@ -208,7 +208,7 @@ pub struct CameraSensor {
     /// where the texture is smooth there (no step over 6 gray levels, no thin line between
     /// them). Tags and geometric edges are always shaded (and supersampled). It cuts a
     /// frame's work by about a quarter and moves no pixel by more than a few gray levels
-    /// (a test bounds it: mean 0.02, max 2 on four views).
+    /// (a test holds four views under a mean of 0.1 and a max of 4; measured 0.02 and 2).
     pub half_rate_shading: bool,
     /// Worker threads for rendering (0 = rayon's global pool, 1 = this thread only).
     pub threads: usize,

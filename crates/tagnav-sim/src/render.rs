@@ -140,13 +140,11 @@ const SKY_SLOPE_MAX: f64 = 1.5;
 
 /// A baked radiance map (albedo times irradiance) with box-filtered mip levels.
 struct Texture {
-    /// The coarsest level (1 x 1); level `k` has texels `2^k` times larger than level 0.
-    top: i64,
     /// Every level in one buffer, each padded with a copy of its last column and row so
     /// that a bilinear sample's four texels need no clamping.
     padded: Vec<f32>,
-    /// Per level: start in `padded`, padded row length, texels per metre, `width - 1`,
-    /// `height - 1`.
+    /// Per level (level `k` has texels `2^k` times larger than level 0, the last is 1 x 1):
+    /// start in `padded`, padded row length, texels per metre, `width - 1`, `height - 1`.
     consts: Vec<(usize, usize, f64, f64, f64)>,
     inv_texel: f64,
 }
@@ -199,7 +197,6 @@ impl Texture {
             }
         }
         Texture {
-            top: levels.len() as i64 - 1,
             padded,
             consts,
             inv_texel,
@@ -213,7 +210,8 @@ impl Texture {
             0
         } else {
             // floor(log2(ratio)) from the exponent bits.
-            (((ratio.to_bits() >> 52) & 0x7ff) as i64 - 1023).clamp(0, self.top) as usize
+            (((ratio.to_bits() >> 52) & 0x7ff) as i64 - 1023).clamp(0, self.consts.len() as i64 - 1)
+                as usize
         };
         let (start, pw, scale, wm, hm) = self.consts[level];
         let fx = (x * scale - 0.5).clamp(0.0, wm);
@@ -912,7 +910,7 @@ impl Renderer {
 
     /// Pass 2 for row `j`: every pixel whose surface differs from a neighbour's (other
     /// than a tag's outline against its own face, already blended by its coverage) gets
-    /// the mean of an `n x n` grid of samples (times `scale`).
+    /// the mean of an `n x n` grid of samples (times `scale`). `flags`: scratch.
     #[allow(clippy::too_many_arguments)]
     fn supersample_row(
         &self,
@@ -923,6 +921,7 @@ impl Renderer {
         n: usize,
         scale: f32,
         rr: &mut [f32],
+        flags: &mut Vec<u16>,
     ) {
         let (w, h) = (self.camera.width as usize, self.camera.height as usize);
         let row = &ids[j * w..(j + 1) * w];
@@ -935,7 +934,8 @@ impl Renderer {
         // Most pixels share their id with all four neighbours (a missing neighbour at the
         // border counts as the same): flag the others first, in a loop the compiler
         // vectorizes, then visit the flagged ones.
-        let mut flags = vec![0u16; w];
+        flags.clear();
+        flags.resize(w, 0);
         let same = |i: usize| {
             let (id, l, r) = (row[i], row[i.saturating_sub(1)], row[(i + 1).min(w - 1)]);
             (l ^ id) | (r ^ id) | (up[i] ^ id) | (down[i] ^ id)
@@ -988,8 +988,8 @@ impl Renderer {
         let mut acc = 0.0;
         let sub = 1.0 / n as f64;
         if view.level_columns {
-            // Sub-columns (from the frame's table when it has them) and sub-rows of the
-            // level camera.
+            // Sub-columns (from the frame's table, filled whenever `n > 1`) and sub-rows of
+            // the level camera.
             let mut rows = [const { None }; 16];
             for (b, r) in rows.iter_mut().enumerate().take(n) {
                 let v = j as f64 + (b as f64 + 0.5) * sub;
@@ -1014,14 +1014,7 @@ impl Renderer {
             }
             for a in 0..n {
                 let u = i as f64 + (a as f64 + 0.5) * sub;
-                let own;
-                let col = match sub_cols.get(i * n + a) {
-                    Some(c) => c,
-                    None => {
-                        own = self.level_column(view, u);
-                        &own
-                    }
-                };
+                let col = &sub_cols[i * n + a];
                 for (v, row) in rows.iter().take(n).flatten() {
                     let base = self.shade_level(&view.c, col, row, sub);
                     let dn = (col.dxy2 + row.dz2).sqrt();
@@ -1332,6 +1325,40 @@ impl Renderer {
                     *d = base.t as f32;
                 }
             };
+            // The odd columns of row v once its even columns are final (all of them, or those
+            // marked PENDING): a pixel between two samples of one wall, floor or background,
+            // with no tag box over it, takes their mean where the texture is smooth there
+            // (`half_rate_smooth`); the others are shaded.
+            let fill_odd = |(rr, ri, rd): (&mut [f32], &mut [u16], &mut [f32]),
+                            v: f64,
+                            lrow: &LevelRow,
+                            spans: &[(f64, f64)],
+                            cols: &[LevelColumn],
+                            pending_only: bool| {
+                for i in (1..w.saturating_sub(1)).step_by(2) {
+                    if pending_only && ri[i] != PENDING {
+                        continue;
+                    }
+                    let id = ri[i - 1];
+                    let smooth = i >= 3
+                        && i + 3 < w
+                        && half_rate_smooth(rr[i - 3], rr[i - 1], rr[i + 1], rr[i + 3]);
+                    if smooth && id == ri[i + 1] && id < 1000 && !tag_rows(spans, i) {
+                        rr[i] = 0.5 * (rr[i - 1] + rr[i + 1]);
+                        ri[i] = id;
+                        rd[i] = 0.5 * (rd[i - 1] + rd[i + 1]);
+                    } else {
+                        exact(
+                            i,
+                            v,
+                            lrow,
+                            spans,
+                            cols,
+                            (&mut rr[i], &mut ri[i], &mut rd[i]),
+                        );
+                    }
+                }
+            };
             let row = |(j, ((rr, ri), rd)): RowBuffers<'_>| {
                 let v = j as f64 + 0.5;
                 let Some((cols, _, _)) = columns else {
@@ -1362,36 +1389,12 @@ impl Renderer {
                     (0..w).for_each(put);
                     return;
                 }
-                // Even columns (and the last) exactly; an odd column between two samples
-                // of one wall, floor or background, with no tag box over it, takes their
-                // mean where the even samples' second difference across the gap is small
-                // (a seam or grout line between them shows in it).
+                // Even columns (and the last) exactly, then the odd ones.
                 (0..w).step_by(2).for_each(&mut put);
                 if w % 2 == 0 {
                     put(w - 1);
                 }
-                for i in (1..w.saturating_sub(1)).step_by(2) {
-                    let id = ri[i - 1];
-                    let smooth = i >= 3
-                        && i + 3 < w
-                        && (rr[i - 1] - rr[i + 1]).abs() < HALF_RATE_MAX_STEP
-                        && (rr[i - 3] - rr[i - 1] - rr[i + 1] + rr[i + 3]).abs()
-                            < HALF_RATE_MAX_CURVATURE;
-                    if smooth && id == ri[i + 1] && id < 1000 && !tag_rows(&spans, i) {
-                        rr[i] = 0.5 * (rr[i - 1] + rr[i + 1]);
-                        ri[i] = id;
-                        rd[i] = 0.5 * (rd[i - 1] + rd[i + 1]);
-                    } else {
-                        exact(
-                            i,
-                            v,
-                            &lrow,
-                            &spans,
-                            cols,
-                            (&mut rr[i], &mut ri[i], &mut rd[i]),
-                        );
-                    }
-                }
+                fill_odd((rr, ri, rd), v, &lrow, &spans, cols, false);
             };
             let it = radiance
                 .chunks_mut(w)
@@ -1428,9 +1431,7 @@ impl Renderer {
                     let (d_up, d_down) = (&dep[row(j - 1)], &dep[row(j + 1)]);
                     for i in 0..w {
                         let id = id_up[i];
-                        let smooth = (up[i] - down[i]).abs() < HALF_RATE_MAX_STEP
-                            && (up3[i] - up[i] - down[i] + down3[i]).abs()
-                                < HALF_RATE_MAX_CURVATURE;
+                        let smooth = half_rate_smooth(up3[i], up[i], down[i], down3[i]);
                         if smooth
                             && id == id_down[i]
                             && id != 1
@@ -1440,9 +1441,9 @@ impl Renderer {
                             or[i] = 0.5 * (up[i] + down[i]);
                             oi[i] = id;
                             od[i] = 0.5 * (d_up[i] + d_down[i]);
-                        } else if i % 2 == 1 && i >= 3 && i + 3 < w {
-                            // Left for the row pass below (its neighbours i +- 1, i +- 3
-                            // are even columns, final after this loop).
+                        } else if i % 2 == 1 && i + 1 < w {
+                            // Left for `fill_odd` (its neighbours i +- 1, i +- 3 are even
+                            // columns, final after this loop).
                             oi[i] = PENDING;
                         } else {
                             exact(
@@ -1456,29 +1457,7 @@ impl Renderer {
                         }
                     }
                     // The rest of the odd columns (the floor, mostly) as in the other rows.
-                    for i in (3..w.saturating_sub(3)).step_by(2) {
-                        if oi[i] != PENDING {
-                            continue;
-                        }
-                        let id = oi[i - 1];
-                        let smooth = (or[i - 1] - or[i + 1]).abs() < HALF_RATE_MAX_STEP
-                            && (or[i - 3] - or[i - 1] - or[i + 1] + or[i + 3]).abs()
-                                < HALF_RATE_MAX_CURVATURE;
-                        if smooth && id == oi[i + 1] && id < 1000 && !tag_rows(&spans, i) {
-                            or[i] = 0.5 * (or[i - 1] + or[i + 1]);
-                            oi[i] = id;
-                            od[i] = 0.5 * (od[i - 1] + od[i + 1]);
-                        } else {
-                            exact(
-                                i,
-                                v,
-                                &lrow,
-                                &spans,
-                                cols,
-                                (&mut or[i], &mut oi[i], &mut od[i]),
-                            );
-                        }
-                    }
+                    fill_odd((or, oi, od), v, &lrow, &spans, cols, true);
                 };
                 let rows = (3..h).filter(|&j| second(j)).count();
                 let (or, oi, od) = &mut odd_rows;
@@ -1514,26 +1493,28 @@ impl Renderer {
             let this = &*self;
             let ids_ref = &ids;
             let sub_cols = &sub_cols;
-            let fix = |(j, (rr, pp)): (usize, (&mut [f32], &mut [f64]))| {
+            // (Scratch rows per worker: `for_each_init`.)
+            let fix = |flags: &mut Vec<u16>, (j, (rr, pp)): (usize, (&mut [f32], &mut [f64]))| {
                 if n > 1 {
-                    this.supersample_row(&view, sub_cols, ids_ref, j, n, scale, rr);
+                    this.supersample_row(&view, sub_cols, ids_ref, j, n, scale, rr, flags);
                 }
                 if moving {
                     row_prefix(rr, pp);
                 }
             };
             if threads == 1 {
+                let mut flags = Vec::new();
                 radiance
                     .chunks_mut(w)
                     .zip(prefix.chunks_mut(w + 1))
                     .enumerate()
-                    .for_each(fix);
+                    .for_each(|r| fix(&mut flags, r));
             } else {
                 radiance
                     .par_chunks_mut(w)
                     .zip(prefix.par_chunks_mut(w + 1))
                     .enumerate()
-                    .for_each(fix);
+                    .for_each_init(Vec::new, fix);
             }
         }
         // Pass 3: motion blur, noise, quantization.
@@ -1571,14 +1552,14 @@ impl Renderer {
                     .then(|| (fx * (b.x / b.z - a.x / a.z), fy * (b.y / b.z - a.y / a.z)))
             };
             let pre = &prefix;
-            let finish = |(j, ro): (usize, &mut [u8])| {
+            let finish = |blurred: &mut Vec<f32>, (j, ro): (usize, &mut [u8])| {
                 let mut rng =
                     tagnav_core::Rng::new(seed ^ (j as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15));
                 let offset = rng.below(NOISE_TABLE as u64) as usize;
                 let table = &this.noise;
                 let mut streak = StreakPieces::default();
                 let mut vals = [0.0f64; MOTION_BLOCK];
-                let mut blurred = vec![0.0f32; w];
+                blurred.resize(w, 0.0);
                 let rad_row = &rad[j * w..(j + 1) * w];
                 for i0 in (0..w).step_by(MOTION_BLOCK) {
                     let i1 = (i0 + MOTION_BLOCK).min(w);
@@ -1608,16 +1589,21 @@ impl Renderer {
                 }
                 // Sensor noise and quantization, a loop the compiler vectorizes.
                 let noise = &table[offset..offset + w];
-                for ((o, &val), &z) in ro.iter_mut().zip(&blurred).zip(noise) {
+                for ((o, &val), &z) in ro.iter_mut().zip(blurred.iter()).zip(noise) {
                     let sigma = (read2 + shot * val.max(0.0)).sqrt();
                     let val = val + sigma * z;
                     *o = (val.clamp(0.0, 255.0) + 0.5) as u8;
                 }
             };
             if threads == 1 {
-                out.chunks_mut(w).enumerate().for_each(finish);
+                let mut blurred = Vec::new();
+                out.chunks_mut(w)
+                    .enumerate()
+                    .for_each(|r| finish(&mut blurred, r));
             } else {
-                out.par_chunks_mut(w).enumerate().for_each(finish);
+                out.par_chunks_mut(w)
+                    .enumerate()
+                    .for_each_init(Vec::new, finish);
             }
         }
         let mean = out.iter().map(|&v| v as u64).sum::<u64>() as f64 / out.len() as f64;
@@ -1860,6 +1846,13 @@ fn pulse_coverage(x: f64, foot: f64, period: f64, width: f64) -> f64 {
         k * width + (x - k * period).min(width)
     };
     ((cum(x + 0.5 * f) - cum(x - 0.5 * f)) / f).clamp(0.0, 1.0)
+}
+
+/// Half-rate shading's test between exact samples `a` and `b` two pixels apart, `a3` and
+/// `b3` the exact samples beyond them: no step between `a` and `b`, no thin line.
+#[inline]
+fn half_rate_smooth(a3: f32, a: f32, b: f32, b3: f32) -> bool {
+    (a - b).abs() < HALF_RATE_MAX_STEP && (a3 - a - b + b3).abs() < HALF_RATE_MAX_CURVATURE
 }
 
 /// `floor` without a libm call (baseline x86-64 has no SSE4.1 `roundsd`).

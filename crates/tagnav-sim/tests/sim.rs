@@ -436,6 +436,33 @@ fn rendered_tag_edges_sit_where_the_camera_model_projects_them() {
     }
 }
 
+/// The renderer's rows are split across rayon's workers (with per-worker scratch rows);
+/// the image must not depend on how: one thread and the pool give the same bytes.
+#[test]
+fn rendering_on_one_thread_and_on_the_pool_gives_the_same_bytes() {
+    let world = World::builtin("small-arena").unwrap();
+    let camera = CameraModel::d435_640x480();
+    let base_from_camera = RobotConfig::turtlebot2().base_from_camera;
+    let mut renderers = [1usize, 0].map(|threads| {
+        let sensor = CameraSensor {
+            threads,
+            ..Default::default()
+        };
+        Renderer::new(&world, world.tags(), camera, sensor, 1).unwrap()
+    });
+    for (x, y, yaw) in [(1.0, 0.7, 0.0), (0.3, 0.3, 0.8)] {
+        let poses = [-0.008, 0.0, 0.008]
+            .map(|dt| Se2::new(x + 0.2 * dt, y, yaw + 0.67 * dt).to_se3() * base_from_camera);
+        let [one, pool] = renderers
+            .each_mut()
+            .map(|r| r.render(&poses, 1.0, 0.016, 7).unwrap().0);
+        assert!(
+            one.data() == pool.data(),
+            "view ({x}, {y}, {yaw}): the pool's image differs"
+        );
+    }
+}
+
 /// Half-rate shading (the default) against every pixel shaded, on the same views, noise and
 /// blur: tags and edges are always shaded, so only smooth texture is interpolated, and no
 /// pixel may move by more than half of `HALF_RATE_MAX_STEP` (6 gray levels) plus rounding.
