@@ -1,23 +1,12 @@
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 //! Rendering speed: one 640x480 small-arena frame with motion blur (one thread and the
-//! rayon pool), and a whole 60 s small-arena circle at 30 Hz on one thread, timed once and
-//! printed with its real-time factor (wall clock and this thread's CPU time, since the
-//! machine may be shared).
+//! rayon pool). A whole 60 s circle through the simulator (render time per frame) and the
+//! detector is timed by `cargo bench -p tagnav --bench pipeline`.
 
 use criterion::{black_box, Criterion};
 use tagnav_core::{RobotConfig, Se2};
 use tagnav_sim::render::Renderer;
-use tagnav_sim::{driver_by_name, SimConfig, Simulator, World};
-
-/// CPU time of this thread (s), from /proc (Linux); `None` elsewhere.
-fn thread_cpu_seconds() -> Option<f64> {
-    let s = std::fs::read_to_string("/proc/thread-self/stat").ok()?;
-    let rest = &s[s.rfind(')')? + 2..];
-    let f: Vec<&str> = rest.split_whitespace().collect();
-    let utime: f64 = f.get(11)?.parse().ok()?;
-    let stime: f64 = f.get(12)?.parse().ok()?;
-    Some((utime + stime) / 100.0)
-}
+use tagnav_sim::World;
 
 fn frame_benches(c: &mut Criterion) {
     let world = World::builtin("small-arena").unwrap();
@@ -43,37 +32,6 @@ fn frame_benches(c: &mut Criterion) {
             b.iter(|| black_box(r.render(&poses, 1.0, 0.016, 7).unwrap()));
         });
     }
-}
-
-fn circle_run(seconds: f64) {
-    let world = World::builtin("small-arena").unwrap();
-    let mut driver = driver_by_name("circle", &world, 1).unwrap();
-    let mut cfg = SimConfig::default();
-    cfg.sensor.threads = 1;
-    let mut sim = Simulator::new(world, cfg).unwrap();
-    let cpu0 = thread_cpu_seconds();
-    let t0 = std::time::Instant::now();
-    let mut frames = 0;
-    while sim.time() < seconds {
-        let cmd = driver.command(sim.time(), &sim.truth());
-        if sim.step(cmd).unwrap().frame.is_some() {
-            frames += 1;
-        }
-    }
-    let wall = t0.elapsed().as_secs_f64();
-    let cpu = match (cpu0, thread_cpu_seconds()) {
-        (Some(a), Some(b)) => format!(
-            ", thread CPU {:.2} s ({:.1}x real time)",
-            b - a,
-            seconds / (b - a)
-        ),
-        _ => String::new(),
-    };
-    println!(
-        "small-arena circle {seconds} s, rendered at 30 Hz on one thread: {frames} frames, wall {wall:.2} s ({:.2} ms/frame, {:.1}x real time){cpu}",
-        1e3 * wall / frames as f64,
-        seconds / wall
-    );
 }
 
 /// With `TAGNAV_RENDER_DUMP=path`, writes a few frames' bytes to `path` (to compare
@@ -138,7 +96,4 @@ fn main() {
     let mut c = Criterion::default().sample_size(20).configure_from_args();
     frame_benches(&mut c);
     c.final_summary();
-    // `cargo bench -- --test` (CI's smoke run) only checks that the run works.
-    let quick = std::env::args().any(|a| a == "--test");
-    circle_run(if quick { 1.0 } else { 60.0 });
 }
