@@ -4,7 +4,8 @@
 //! a plain physics tick (odometry only), rendered and geometric camera. Then, once, a whole
 //! 60 s small-arena circle through render + detect at 30 Hz on one thread (issue 5's
 //! figure), printed with its real-time factor (wall clock and this thread's CPU time, since
-//! the machine may be shared); `--test` (CI's smoke run) makes it 1 s.
+//! the machine may be shared); `--test` (CI's smoke run) makes it 1 s, and
+//! `TAGNAV_BENCH_SECONDS` sets it.
 
 use criterion::Criterion;
 use tagnav::pipeline::{Commander, SimPipeline};
@@ -105,5 +106,10 @@ fn main() {
     bench(&mut c);
     c.final_summary();
     let quick = std::env::args().any(|a| a == "--test");
-    render_and_detect_on_one_thread(if quick { 1.0 } else { 60.0 });
+    // `TAGNAV_BENCH_SECONDS` sets the run's length (e.g. a few seconds under a profiler).
+    let seconds = std::env::var("TAGNAV_BENCH_SECONDS")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(if quick { 1.0 } else { 60.0 });
+    render_and_detect_on_one_thread(seconds);
 }

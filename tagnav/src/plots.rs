@@ -173,41 +173,54 @@ fn title_px(title: &str, width: u32) -> u32 {
 /// Writes `xy`, `pose_time` and `error_time` as `.svg` and `.png` into `dir`; returns the
 /// paths written.
 pub fn write_run_plots(run: &RunPlot, dir: &Path) -> Result<Vec<PathBuf>, PlotError> {
-    let mut written = Vec::new();
-    for (which, name, size) in [
+    use rayon::prelude::*;
+    // The three figures are independent: drawn on the pool, listed in this order.
+    let figures = [
         (Figure::Xy, "xy", XY_SIZE),
         (Figure::PoseTime, "pose_time", TIME_SIZE),
         (Figure::ErrorTime, "error_time", TIME_SIZE),
-    ] {
-        let svg_path = dir.join(format!("{name}.svg"));
-        let mut svg = String::new();
-        {
-            let area = SVGBackend::with_string(&mut svg, size).into_drawing_area();
-            draw_figure(which, run, &area).map_err(|message| PlotError::Draw {
-                file: svg_path.clone(),
-                message,
-            })?;
-            area.present().map_err(|e| PlotError::Draw {
-                file: svg_path.clone(),
-                message: e.to_string(),
-            })?;
-        }
-        write_atomic(&svg_path, svg.as_bytes())?;
-        written.push(svg_path);
+    ];
+    let written: Vec<[PathBuf; 2]> = figures
+        .par_iter()
+        .map(|&(which, name, size)| write_figure(run, dir, which, name, size))
+        .collect::<Result<_, _>>()?;
+    Ok(written.into_iter().flatten().collect())
+}
 
-        let png_path = dir.join(format!("{name}.png"));
-        let mut backend = PngBackend::new(size.0, size.1);
-        {
-            let area = (&mut backend).into_drawing_area();
-            draw_figure(which, run, &area).map_err(|message| PlotError::Draw {
-                file: png_path.clone(),
-                message,
-            })?;
-        }
-        backend.save(&png_path)?;
-        written.push(png_path);
+/// One figure as `.svg` and `.png` in `dir`.
+fn write_figure(
+    run: &RunPlot,
+    dir: &Path,
+    which: Figure,
+    name: &str,
+    size: (u32, u32),
+) -> Result<[PathBuf; 2], PlotError> {
+    let svg_path = dir.join(format!("{name}.svg"));
+    let mut svg = String::new();
+    {
+        let area = SVGBackend::with_string(&mut svg, size).into_drawing_area();
+        draw_figure(which, run, &area).map_err(|message| PlotError::Draw {
+            file: svg_path.clone(),
+            message,
+        })?;
+        area.present().map_err(|e| PlotError::Draw {
+            file: svg_path.clone(),
+            message: e.to_string(),
+        })?;
     }
-    Ok(written)
+    write_atomic(&svg_path, svg.as_bytes())?;
+
+    let png_path = dir.join(format!("{name}.png"));
+    let mut backend = PngBackend::new(size.0, size.1);
+    {
+        let area = (&mut backend).into_drawing_area();
+        draw_figure(which, run, &area).map_err(|message| PlotError::Draw {
+            file: png_path.clone(),
+            message,
+        })?;
+    }
+    backend.save(&png_path)?;
+    Ok([svg_path, png_path])
 }
 
 #[derive(Clone, Copy)]
@@ -745,6 +758,22 @@ impl PngBackend {
         }
     }
 
+    /// Blends `color` over the pixel at byte offset `i` (opaque colours are copied).
+    #[inline]
+    fn blend(&mut self, i: usize, color: BackendColor) {
+        let (r, g, b) = color.rgb;
+        let px = &mut self.rgb[i..i + 3];
+        if color.alpha >= 1.0 {
+            px.copy_from_slice(&[r, g, b]);
+            return;
+        }
+        let a = color.alpha.clamp(0.0, 1.0);
+        for (old, c) in px.iter_mut().zip([r, g, b]) {
+            // Rounds the non-negative blend to nearest (no libm call).
+            *old = (*old as f64 * (1.0 - a) + c as f64 * a + 0.5) as u8;
+        }
+    }
+
     /// Integer glyph scale for a font size in pixels.
     fn scale(size: f64) -> i32 {
         ((size * 0.455 / 8.0).round() as i32).max(1)
@@ -777,11 +806,44 @@ impl DrawingBackend for &mut PngBackend {
             return Ok(());
         }
         let i = (y as usize * self.width as usize + x as usize) * 3;
-        let a = color.alpha.clamp(0.0, 1.0);
-        let (r, g, b) = color.rgb;
-        for (k, c) in [r, g, b].into_iter().enumerate() {
-            let old = self.rgb[i + k] as f64;
-            self.rgb[i + k] = (old * (1.0 - a) + c as f64 * a).round() as u8;
+        self.blend(i, color);
+        Ok(())
+    }
+
+    /// Filled rectangles (backgrounds, panels) a row slice at a time; outlines as lines.
+    fn draw_rect<S: plotters_backend::BackendStyle>(
+        &mut self,
+        upper_left: BackendCoord,
+        bottom_right: BackendCoord,
+        style: &S,
+        fill: bool,
+    ) -> Result<(), DrawingErrorKind<PngBackendError>> {
+        if !fill || style.stroke_width() > 1 {
+            return plotters_backend::rasterizer::draw_rect(
+                self,
+                upper_left,
+                bottom_right,
+                style,
+                fill,
+            );
+        }
+        let color = style.color();
+        if color.alpha <= 0.0 {
+            return Ok(());
+        }
+        let (w, h) = (self.width as i32, self.height as i32);
+        let (x0, x1) = (
+            upper_left.0.min(bottom_right.0).max(0),
+            upper_left.0.max(bottom_right.0).min(w - 1),
+        );
+        let (y0, y1) = (
+            upper_left.1.min(bottom_right.1).max(0),
+            upper_left.1.max(bottom_right.1).min(h - 1),
+        );
+        for y in y0..=y1 {
+            for x in x0..=x1 {
+                self.blend((y as usize * w as usize + x as usize) * 3, color);
+            }
         }
         Ok(())
     }
@@ -882,6 +944,39 @@ mod tests {
                 assert!((5..37).contains(&x) && (5..21).contains(&y), "({x},{y})");
             }
         }
+    }
+
+    #[test]
+    fn png_backend_fills_rectangles_as_its_pixels_blend() {
+        // A translucent and an opaque filled rectangle, partly off the canvas, against
+        // the same blends pixel by pixel.
+        let (w, h) = (40u32, 30u32);
+        let mut fast = PngBackend::new(w, h);
+        let mut slow = PngBackend::new(w, h);
+        let rects = [
+            ((-5, 3), (20, 25), RGBColor(200, 30, 60).mix(0.4).filled()),
+            ((10, -2), (45, 12), RGBColor(10, 90, 250).filled()),
+        ];
+        for (a, b, style) in rects {
+            (&mut fast).draw_rect(a, b, &style, true).unwrap();
+            for y in a.1..=b.1 {
+                for x in a.0..=b.0 {
+                    (&mut slow)
+                        .draw_pixel((x, y), plotters_backend::BackendStyle::color(&style))
+                        .unwrap();
+                }
+            }
+        }
+        assert!(fast.rgb == slow.rgb);
+        assert!(fast.rgb.iter().any(|&v| v != 255));
+        // An outline leaves the inside white.
+        let mut outline = PngBackend::new(w, h);
+        (&mut outline)
+            .draw_rect((5, 5), (30, 20), &BLACK, false)
+            .unwrap();
+        let px = |b: &PngBackend, x: usize, y: usize| b.rgb[(y * w as usize + x) * 3];
+        assert_eq!(px(&outline, 5, 10), 0);
+        assert_eq!(px(&outline, 15, 10), 255);
     }
 
     #[test]

@@ -266,6 +266,11 @@ impl RTag {
         let s11 = self.sat[(j + 1) * w + i + 1];
         (s00 * (1.0 - fx) + s10 * fx) * (1.0 - fy) + (s01 * (1.0 - fx) + s11 * fx) * fy
     }
+    /// The integral of whiteness over `[x0, x1] x [y0, y1]` (cell units) from the
+    /// summed-area table.
+    fn white_sat(&self, x0: f64, x1: f64, y0: f64, y1: f64) -> f64 {
+        self.s(x1, y1) - self.s(x0, y1) - self.s(x1, y0) + self.s(x0, y0)
+    }
     /// Mean whiteness and tag coverage over the box centred at cell coords `(x, y)` with
     /// half-extents `(hx, hy)`.
     fn box_filter(&self, x: f64, y: f64, hx: f64, hy: f64) -> (f64, f64) {
@@ -273,14 +278,41 @@ impl RTag {
         // Most of a near tag's pixels lie inside one cell: the mean is that cell's value
         // (what the integral below gives, without its rounding) and the coverage is whole.
         let (i, j) = (ffloor(x0), ffloor(y0));
-        if i == ffloor(x1) && j == ffloor(y1) && i >= 0 && j >= 0 {
+        let (i1, j1) = (ffloor(x1), ffloor(y1));
+        if i == i1 && j == j1 && i >= 0 && j >= 0 {
             let (i, j) = (i as usize, j as usize);
             if i < self.n && j < self.n {
                 return (self.cells[j * self.n + i], 1.0);
             }
         }
-        let white = self.s(x1, y1) - self.s(x0, y1) - self.s(x1, y0) + self.s(x0, y0);
         let nf = self.n as f64;
+        let white = if i1 - i <= 1 && j1 - j <= 1 {
+            // A box over at most 2 x 2 cells (a pixel's footprint on any tag whose cells
+            // are over a pixel wide): the sum of the cells' whiteness times their overlaps, cells outside
+            // the tag counting 0 (what the summed-area table's clamping gives).
+            let n = self.n as i64;
+            let cell = |a: i64, b: i64| {
+                if a >= 0 && a < n && b >= 0 && b < n {
+                    self.cells[(b * n + a) as usize]
+                } else {
+                    0.0
+                }
+            };
+            let split = |lo: f64, hi: f64, k: i64, k1: i64| {
+                if k1 == k {
+                    (hi - lo, 0.0)
+                } else {
+                    let m = (k + 1) as f64;
+                    (m - lo, hi - m)
+                }
+            };
+            let (wx0, wx1) = split(x0, x1, i, i1);
+            let (wy0, wy1) = split(y0, y1, j, j1);
+            wy0 * (wx0 * cell(i, j) + wx1 * cell(i + 1, j))
+                + wy1 * (wx0 * cell(i, j + 1) + wx1 * cell(i + 1, j + 1))
+        } else {
+            self.white_sat(x0, x1, y0, y1)
+        };
         let cx = (x1.min(nf) - x0.max(0.0)).max(0.0);
         let cy = (y1.min(nf) - y0.max(0.0)).max(0.0);
         let area = 4.0 * hx * hy;
@@ -822,16 +854,31 @@ impl Renderer {
             return base;
         };
         let tag = &self.tags[k];
-        // Footprint: the rays half a sample away, on the tag plane.
+        // Footprint: where the rays half a sample away meet the tag plane. Through the
+        // homography that is its Jacobian, `d(c)/du = (a_u - (c - b) g_u) / den` (and so for
+        // v and cy); else the two rays are cast.
         let h = 0.5 * scale;
-        let foot = |du: f64, dv: f64| -> (f64, f64) {
-            self.tag_cell_at(view, k, u + du, v + dv)
-                .unwrap_or((cx, cy))
+        let (hx, hy) = if let Some(hm) = &view.tag_h[k] {
+            let inv = h / hm.den(&Vector3::new(u, v, 1.0));
+            let (rx, ry) = (cx - hm.b, cy - hm.b);
+            (
+                (((hm.ax.x - rx * hm.g.x) * inv).abs() + ((hm.ax.y - rx * hm.g.y) * inv).abs())
+                    .max(1e-4),
+                (((hm.ay.x - ry * hm.g.x) * inv).abs() + ((hm.ay.y - ry * hm.g.y) * inv).abs())
+                    .max(1e-4),
+            )
+        } else {
+            let foot = |du: f64, dv: f64| -> (f64, f64) {
+                self.tag_cell_at(view, k, u + du, v + dv)
+                    .unwrap_or((cx, cy))
+            };
+            let (ax, ay) = foot(h, 0.0);
+            let (bx, by) = foot(0.0, h);
+            (
+                ((ax - cx).abs() + (bx - cx).abs()).max(1e-4),
+                ((ay - cy).abs() + (by - cy).abs()).max(1e-4),
+            )
         };
-        let (ax, ay) = foot(h, 0.0);
-        let (bx, by) = foot(0.0, h);
-        let hx = ((ax - cx).abs() + (bx - cx).abs()).max(1e-4);
-        let hy = ((ay - cy).abs() + (by - cy).abs()).max(1e-4);
         let (white, cover) = tag.box_filter(cx, cy, hx, hy);
         let albedo_sum = TAG_BLACK * cover + (TAG_WHITE - TAG_BLACK) * white;
         let tag_radiance = albedo_sum * tag.irradiance;
@@ -1592,7 +1639,10 @@ impl Renderer {
                 for ((o, &val), &z) in ro.iter_mut().zip(blurred.iter()).zip(noise) {
                     let sigma = (read2 + shot * val.max(0.0)).sqrt();
                     let val = val + sigma * z;
-                    *o = (val.clamp(0.0, 255.0) + 0.5) as u8;
+                    // Round to nearest: in `[2^23, 2^23 + 255]` an f32's unit is 1, so the
+                    // sum's low mantissa byte is the rounded level (ties to even), in
+                    // three vector instructions where `as u8` needs a saturating sequence.
+                    *o = (val.clamp(0.0, 255.0) + 8_388_608.0).to_bits() as u8;
                 }
             };
             if threads == 1 {
@@ -1624,12 +1674,50 @@ impl Renderer {
 // instruction on x86-64; `as usize` needs a longer unsigned sequence), the same result.
 
 /// Prefix sums of one row: `p[0] = 0`, `p[i + 1] = p[i] + row[i]`.
+///
+/// The sums are exact in f64 whatever their order for f32 levels of at least 2^-12 (every
+/// lit surface's are; every partial sum below 2^18 is then a multiple of the f64 unit
+/// there), so the
+/// row is summed as four independent quarters, which pipeline, and the quarters' totals
+/// are then added on: the same bits as one running sum, a quarter of its latency chain.
 fn row_prefix(row: &[f32], p: &mut [f64]) {
-    let mut acc = 0.0f64;
     p[0] = 0.0;
-    for (&r, q) in row.iter().zip(&mut p[1..]) {
-        acc += r as f64;
-        *q = acc;
+    let n = row.len();
+    let q = n / 4;
+    if q == 0 {
+        let mut acc = 0.0f64;
+        for (&r, o) in row.iter().zip(&mut p[1..]) {
+            acc += r as f64;
+            *o = acc;
+        }
+        return;
+    }
+    let (mut a0, mut a1, mut a2, mut a3) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
+    for i in 0..q {
+        a0 += row[i] as f64;
+        a1 += row[q + i] as f64;
+        a2 += row[2 * q + i] as f64;
+        a3 += row[3 * q + i] as f64;
+        p[1 + i] = a0;
+        p[1 + q + i] = a1;
+        p[1 + 2 * q + i] = a2;
+        p[1 + 3 * q + i] = a3;
+    }
+    let mut acc = a3;
+    for i in 4 * q..n {
+        acc += row[i] as f64;
+        p[1 + i] = acc;
+    }
+    let (o1, o2) = (a0, a0 + a1);
+    let o3 = o2 + a2;
+    for v in &mut p[1 + q..1 + 2 * q] {
+        *v += o1;
+    }
+    for v in &mut p[1 + 2 * q..1 + 3 * q] {
+        *v += o2;
+    }
+    for v in &mut p[1 + 3 * q..1 + n] {
+        *v += o3;
     }
 }
 
@@ -1903,6 +1991,57 @@ mod tests {
         assert!((pulse_coverage(0.004, 0.002, 1.0, 0.01) - 1.0).abs() < 1e-12);
         assert!(pulse_coverage(0.5, 0.1, 1.0, 0.01).abs() < 1e-12);
         assert!((pulse_coverage(0.01, 0.004, 1.0, 0.01) - 0.5).abs() < 1e-9);
+    }
+
+    #[test]
+    fn box_filter_over_a_few_cells_is_the_summed_area_integral() {
+        let world = World::builtin("small-arena").unwrap();
+        let r = Renderer::new(
+            &world,
+            world.tags(),
+            tagnav_core::CameraModel::d435_640x480(),
+            CameraSensor::default(),
+            1,
+        )
+        .unwrap();
+        let tag = &r.tags[0];
+        let nf = tag.n as f64;
+        let mut rng = tagnav_core::Rng::new(9);
+        let mut small = 0;
+        for _ in 0..20_000 {
+            let (x, y) = (
+                rng.uniform() * (nf + 2.0) - 1.0,
+                rng.uniform() * (nf + 2.0) - 1.0,
+            );
+            let (hx, hy) = (0.01 + rng.uniform() * 0.9, 0.01 + rng.uniform() * 0.9);
+            let (white, cover) = tag.box_filter(x, y, hx, hy);
+            let sat = tag.white_sat(x - hx, x + hx, y - hy, y + hy) / (4.0 * hx * hy);
+            assert!(
+                (white - sat).abs() < 1e-9,
+                "({x}, {y}) +- ({hx}, {hy}): {white} vs {sat}"
+            );
+            assert!((0.0..=1.0 + 1e-12).contains(&cover));
+            small += usize::from(hx < 0.5 && hy < 0.5);
+        }
+        assert!(small > 1000);
+    }
+
+    #[test]
+    fn row_prefix_in_quarters_is_the_running_sum_bit_for_bit() {
+        let mut rng = tagnav_core::Rng::new(5);
+        for n in [1usize, 3, 4, 7, 640, 641, 643] {
+            let row: Vec<f32> = (0..n)
+                .map(|_| (0.01 + rng.uniform() * 255.0) as f32)
+                .collect();
+            let mut p = vec![f64::NAN; n + 1];
+            row_prefix(&row, &mut p);
+            let mut acc = 0.0f64;
+            assert_eq!(p[0], 0.0);
+            for i in 0..n {
+                acc += row[i] as f64;
+                assert_eq!(p[i + 1].to_bits(), acc.to_bits(), "n {n}, i {i}");
+            }
+        }
     }
 
     #[test]
