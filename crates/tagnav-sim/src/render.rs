@@ -1295,16 +1295,42 @@ impl Renderer {
         let n = self.sensor.edge_supersampling.max(1) as usize;
         if view.level_columns {
             starts.push(0);
+            // Column i's centre and sub-columns (the middle sub-column of an odd `n` is the
+            // centre column itself), on the pool: each is a 2D ray cast of its own.
             let sub = 1.0 / n as f64;
+            let first = self.level_column(&view, 0.5);
+            cols.resize(w, first);
+            if n > 1 {
+                sub_cols.resize(w * n, first);
+            }
+            let column = |(i, (centre, subs)): (usize, (&mut LevelColumn, &mut [LevelColumn]))| {
+                *centre = self.level_column(&view, i as f64 + 0.5);
+                for (a, c) in subs.iter_mut().enumerate() {
+                    *c = if n % 2 == 1 && 2 * a + 1 == n {
+                        *centre
+                    } else {
+                        self.level_column(&view, i as f64 + (a as f64 + 0.5) * sub)
+                    };
+                }
+            };
+            if n == 1 {
+                for (i, c) in cols.iter_mut().enumerate() {
+                    column((i, (c, &mut [])));
+                }
+            } else if self.sensor.threads == 1 {
+                cols.iter_mut()
+                    .zip(sub_cols.chunks_mut(n))
+                    .enumerate()
+                    .for_each(column);
+            } else {
+                cols.par_iter_mut()
+                    .zip(sub_cols.par_chunks_mut(n))
+                    .enumerate()
+                    .with_min_len(32)
+                    .for_each(column);
+            }
             for i in 0..w {
                 let u = i as f64 + 0.5;
-                cols.push(self.level_column(&view, u));
-                if n > 1 {
-                    for a in 0..n {
-                        let u = i as f64 + (a as f64 + 0.5) * sub;
-                        sub_cols.push(self.level_column(&view, u));
-                    }
-                }
                 for (k, b) in view.tag_boxes.iter().enumerate() {
                     if let Some((x0, _, x1, _)) = b {
                         if u >= *x0 && u <= *x1 {
@@ -1521,11 +1547,30 @@ impl Renderer {
                         .enumerate()
                         .for_each(odd);
                 }
-                for q in 0..rows {
-                    let (src, dst) = (q * w..(q + 1) * w, (2 * q + 3) * w..(2 * q + 4) * w);
-                    radiance[dst.clone()].copy_from_slice(&or[src.clone()]);
-                    ids[dst.clone()].copy_from_slice(&oi[src.clone()]);
-                    depth[dst].copy_from_slice(&od[src]);
+                // Back into their rows (2 q + 3), on the pool as well.
+                let back = |(j, ((rr, ri), rd)): RowBuffers<'_>| {
+                    if second(j) {
+                        let src = (j - 3) / 2 * w..(j - 1) / 2 * w;
+                        rr.copy_from_slice(&or[src.clone()]);
+                        ri.copy_from_slice(&oi[src.clone()]);
+                        rd.copy_from_slice(&od[src]);
+                    }
+                };
+                if threads == 1 {
+                    radiance
+                        .chunks_mut(w)
+                        .zip(ids.chunks_mut(w))
+                        .zip(depth.chunks_mut(w))
+                        .enumerate()
+                        .for_each(back);
+                } else {
+                    radiance
+                        .par_chunks_mut(w)
+                        .zip(ids.par_chunks_mut(w))
+                        .zip(depth.par_chunks_mut(w))
+                        .enumerate()
+                        .with_min_len(16)
+                        .for_each(back);
                 }
             }
         }
