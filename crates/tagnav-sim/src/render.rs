@@ -21,7 +21,8 @@
 //! the pixel's centre ray, so a straight edge's 50 % level falls exactly on the edge: the
 //! corners sit where the camera model projects them. Where the surface under a pixel
 //! changes (silhouettes, the floor line, a tag's outline), the pixel is supersampled on an
-//! `n x n` grid. Floor grout lines and wall seams are box-filtered the same way in 1D;
+//! `n x n` grid, unless the grid's samples all meet the centre's surface (the change is in
+//! the neighbour: its centre sample stands, as inside any surface). Floor grout lines and wall seams are box-filtered the same way in 1D;
 //! texture noise fades with the footprint.
 //!
 //! ## Half-rate shading
@@ -85,6 +86,11 @@ const HALF_RATE_MAX_STEP: f32 = 6.0;
 /// ... and where the second difference of the exact samples across the gap is below this:
 /// a thin seam or grout line between them is shaded exactly.
 const HALF_RATE_MAX_CURVATURE: f32 = 2.0;
+/// Half-rate shading copies a tag pixel from its two exact neighbours (two pixels apart)
+/// when both show the same whole cell colour and the tag's projected edges have at least
+/// this many pixels per cell: a cell of the other colour between them would have to be
+/// under a pixel wide, and foreshortening across a tag stays far below this factor of 3.
+const TAG_FILL_MIN_CELL_PX: f64 = 3.0;
 /// Placeholder id of a pixel that half-rate shading fills in a second sweep (no surface
 /// has it: faces are `2..1000`, tags `1000..`, and no world has 64,000 tags).
 const PENDING: u16 = u16::MAX;
@@ -415,6 +421,9 @@ struct View {
     tag_boxes: Vec<Option<(f64, f64, f64, f64)>>,
     /// Per-tag (undistorted cameras, tags with a box): pixel -> cell homography.
     tag_h: Vec<Option<TagHomography>>,
+    /// Per tag: wholly in front of the camera with every projected edge at least
+    /// [`TAG_FILL_MIN_CELL_PX`] pixels per cell (half-rate shading may copy its cells).
+    tag_fill: Vec<bool>,
     level_columns: bool,
 }
 
@@ -957,7 +966,9 @@ impl Renderer {
 
     /// Pass 2 for row `j`: every pixel whose surface differs from a neighbour's (other
     /// than a tag's outline against its own face, already blended by its coverage) gets
-    /// the mean of an `n x n` grid of samples (times `scale`). `flags`: scratch.
+    /// the mean of an `n x n` grid of samples (times `scale`), unless every sample of that
+    /// grid meets the centre sample's surface (the edge is in the neighbour). `flags`:
+    /// scratch.
     #[allow(clippy::too_many_arguments)]
     fn supersample_row(
         &self,
@@ -1015,9 +1026,65 @@ impl Renderer {
                 || (i + 1 < w && other(row[i + 1]))
                 || (j > 0 && other(up[i]))
                 || (j + 1 < h && other(down[i]));
-            if differs {
+            if differs && !self.sub_samples_see_only(view, sub_cols, i, j, n, id) {
                 rr[i] = self.supersample(view, sub_cols, i, j, n) as f32 * scale;
             }
+        }
+    }
+
+    /// Whether every sample of pixel `(i, j)`'s `n x n` grid of a level camera meets the
+    /// surface `id` of its centre sample, no tag box reaching the pixel: then the edge
+    /// that flagged it lies outside it (in its neighbour) and its centre sample stands, as
+    /// for any pixel inside one surface. Only the surfaces are found, no shading.
+    fn sub_samples_see_only(
+        &self,
+        view: &View,
+        sub_cols: &[LevelColumn],
+        i: usize,
+        j: usize,
+        n: usize,
+        id: u16,
+    ) -> bool {
+        if !view.level_columns || id >= 1000 {
+            return false;
+        }
+        let (x0p, x1p, y0p, y1p) = (i as f64, (i + 1) as f64, j as f64, (j + 1) as f64);
+        let near_tag = view
+            .tag_boxes
+            .iter()
+            .flatten()
+            .any(|&(x0, y0, x1, y1)| x0 <= x1p && x1 >= x0p && y0 <= y1p && y1 >= y0p);
+        if near_tag {
+            return false;
+        }
+        let sub = 1.0 / n as f64;
+        (0..n).all(|b| {
+            let row = self.level_row(view, j as f64 + (b as f64 + 0.5) * sub);
+            sub_cols[i * n..(i + 1) * n]
+                .iter()
+                .all(|col| self.surface_level(&view.c, col, &row) == id)
+        })
+    }
+
+    /// The surface id [`Renderer::shade_level`] finds for a column and row, unshaded.
+    #[inline]
+    fn surface_level(&self, c: &Point3<f64>, col: &LevelColumn, row: &LevelRow) -> u16 {
+        let hits = &col.hits;
+        for k in 0..hits.n {
+            let t = hits.t[k];
+            let z = c.z + t * row.dz;
+            let face = hits.face[k] as usize;
+            if z >= 0.0 && z <= self.faces[face].height {
+                if t >= row.floor_t {
+                    break;
+                }
+                return 2 + face as u16;
+            }
+        }
+        if row.floor_t.is_finite() {
+            1
+        } else {
+            0
         }
     }
 
@@ -1258,6 +1325,25 @@ impl Renderer {
                 })
             })
             .collect();
+        let tag_fill = self
+            .tags
+            .iter()
+            .zip(&tag_boxes)
+            .map(|(t, b)| {
+                let pts = t
+                    .printed_corners
+                    .map(|p| camera_from_map.transform_point(&p));
+                self.undistorted
+                    && b.is_some()
+                    && pts.iter().all(|p| p.z > 0.01)
+                    && (0..4).all(|k| {
+                        let (a, b) = (pts[k], pts[(k + 1) % 4]);
+                        let dx = self.camera.fx * (a.x / a.z - b.x / b.z);
+                        let dy = self.camera.fy * (a.y / a.z - b.y / b.z);
+                        (dx * dx + dy * dy).sqrt() >= TAG_FILL_MIN_CELL_PX * t.n as f64
+                    })
+            })
+            .collect();
         // Level: the camera's y axis points straight down.
         let level = (r.column(1) - Vector3::new(0.0, 0.0, -1.0)).norm() < 1e-9;
         View {
@@ -1265,6 +1351,7 @@ impl Renderer {
             r,
             tag_boxes,
             tag_h,
+            tag_fill,
             level_columns: level && self.undistorted,
         }
     }
@@ -1344,6 +1431,18 @@ impl Renderer {
         let columns = view.level_columns.then_some((&cols, &cands, &starts));
         let scale = (exposure * gain / self.sensor.exposure) as f32 * 255.0;
         let threads = self.sensor.threads;
+        // Per tag, the bits of a pixel wholly inside one black or one white cell, as
+        // `tag_over` and `exact` compute it (coverage 1).
+        let pure: Vec<[u32; 2]> = self
+            .tags
+            .iter()
+            .map(|t| {
+                [0.0, 1.0].map(|white: f64| {
+                    let albedo_sum = TAG_BLACK * 1.0 + (TAG_WHITE - TAG_BLACK) * white;
+                    ((albedo_sum * t.irradiance) as f32 * scale).to_bits()
+                })
+            })
+            .collect();
         // Pass 1: centre samples.
         let mut radiance = std::mem::take(&mut self.radiance);
         let mut ids = std::mem::take(&mut self.ids);
@@ -1398,6 +1497,16 @@ impl Renderer {
                     *d = base.t as f32;
                 }
             };
+            // A tag pixel between two exact samples `a`, `b` of tag `id` may take their value
+            // when both are one whole cell's colour, the tag's cells are wide enough here
+            // (`View::tag_fill`) and no other tag's box spans column i.
+            let tag_copy = |i: usize, id: u16, a: f32, b: f32| {
+                let k = (id - 1000) as usize;
+                a.to_bits() == b.to_bits()
+                    && view.tag_fill[k]
+                    && pure[k].contains(&a.to_bits())
+                    && columns.is_some_and(|(_, _, starts)| starts[i + 1] - starts[i] == 1)
+            };
             // The odd columns of row v once its even columns are final (all of them, or those
             // marked PENDING): a pixel between two samples of one wall, floor or background,
             // with no tag box over it, takes their mean where the texture is smooth there
@@ -1418,6 +1527,14 @@ impl Renderer {
                         && half_rate_smooth(rr[i - 3], rr[i - 1], rr[i + 1], rr[i + 3]);
                     if smooth && id == ri[i + 1] && id < 1000 && !tag_rows(spans, i) {
                         rr[i] = 0.5 * (rr[i - 1] + rr[i + 1]);
+                        ri[i] = id;
+                        rd[i] = 0.5 * (rd[i - 1] + rd[i + 1]);
+                    } else if id >= 1000
+                        && id != PENDING
+                        && id == ri[i + 1]
+                        && tag_copy(i, id, rr[i - 1], rr[i + 1])
+                    {
+                        rr[i] = rr[i - 1];
                         ri[i] = id;
                         rd[i] = 0.5 * (rd[i - 1] + rd[i + 1]);
                     } else {
@@ -1512,6 +1629,11 @@ impl Renderer {
                             && !tag_rows(&spans, i)
                         {
                             or[i] = 0.5 * (up[i] + down[i]);
+                            oi[i] = id;
+                            od[i] = 0.5 * (d_up[i] + d_down[i]);
+                        } else if id >= 1000 && id == id_down[i] && tag_copy(i, id, up[i], down[i])
+                        {
+                            or[i] = up[i];
                             oi[i] = id;
                             od[i] = 0.5 * (d_up[i] + d_down[i]);
                         } else if i % 2 == 1 && i + 1 < w {
