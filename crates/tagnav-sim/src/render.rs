@@ -91,6 +91,8 @@ const HALF_RATE_MAX_CURVATURE: f32 = 2.0;
 /// this many pixels per cell: a cell of the other colour between them would have to be
 /// under a pixel wide, and foreshortening across a tag stays far below this factor of 3.
 const TAG_FILL_MIN_CELL_PX: f64 = 3.0;
+/// Most tag boxes one row keeps apart in [`RowSpans`].
+const MAX_ROW_SPANS: usize = 16;
 /// Placeholder id of a pixel that half-rate shading fills in a second sweep (no surface
 /// has it: faces are `2..1000`, tags `1000..`, and no world has 64,000 tags).
 const PENDING: u16 = u16::MAX;
@@ -397,6 +399,21 @@ struct LevelRow {
     dz: f64,
     dz2: f64,
     floor_t: f64,
+}
+
+/// The pixel spans `[x0, x1]` of the tag boxes that contain one image row, without an
+/// allocation; past [`MAX_ROW_SPANS`] they become one span over the whole row (every
+/// pixel of it then takes the per-column tag test: slower, the same image).
+#[derive(Clone, Copy)]
+struct RowSpans {
+    n: usize,
+    s: [(f64, f64); MAX_ROW_SPANS],
+}
+
+impl RowSpans {
+    fn as_slice(&self) -> &[(f64, f64)] {
+        &self.s[..self.n]
+    }
 }
 
 /// One row of the first pass's buffers: index, radiance, surface ids, depth.
@@ -1458,13 +1475,23 @@ impl Renderer {
             // A tag may be hit only inside one of column i's tag boxes: with the spans
             // `[x0, x1]` of the boxes that contain row v (found once per row), where column
             // i's centre lies in one of them (the columns' candidate test, row by row).
-            let tag_spans = |v: f64| -> Vec<(f64, f64)> {
-                view.tag_boxes
-                    .iter()
-                    .flatten()
-                    .filter(|&&(_, y0, _, y1)| v >= y0 && v <= y1)
-                    .map(|&(x0, _, x1, _)| (x0, x1))
-                    .collect()
+            let tag_spans = |v: f64| {
+                let mut spans = RowSpans {
+                    n: 0,
+                    s: [(0.0, 0.0); MAX_ROW_SPANS],
+                };
+                for &(x0, y0, x1, y1) in view.tag_boxes.iter().flatten() {
+                    if v >= y0 && v <= y1 {
+                        if spans.n == MAX_ROW_SPANS {
+                            spans.s[0] = (f64::NEG_INFINITY, f64::INFINITY);
+                            spans.n = 1;
+                            break;
+                        }
+                        spans.s[spans.n] = (x0, x1);
+                        spans.n += 1;
+                    }
+                }
+                spans
             };
             let tag_rows = |spans: &[(f64, f64)], i: usize| {
                 !spans.is_empty() && {
@@ -1537,7 +1564,7 @@ impl Renderer {
                         rr[i] = rr[i - 1];
                         ri[i] = id;
                         rd[i] = 0.5 * (rd[i - 1] + rd[i + 1]);
-                    } else {
+                    } else if tag_rows(spans, i) {
                         exact(
                             i,
                             v,
@@ -1546,6 +1573,11 @@ impl Renderer {
                             cols,
                             (&mut rr[i], &mut ri[i], &mut rd[i]),
                         );
+                    } else {
+                        let base = this.shade_level(&view.c, &cols[i], lrow, 1.0);
+                        rr[i] = base.radiance as f32 * scale;
+                        ri[i] = base.id;
+                        rd[i] = base.t as f32;
                     }
                 }
             };
@@ -1565,26 +1597,50 @@ impl Renderer {
                 }
                 let lrow = this.level_row(&view, v);
                 let spans = tag_spans(v);
-                let mut put = |i: usize| {
-                    exact(
-                        i,
-                        v,
-                        &lrow,
-                        &spans,
-                        cols,
-                        (&mut rr[i], &mut ri[i], &mut rd[i]),
-                    )
-                };
+                let spans = spans.as_slice();
                 if !half {
-                    (0..w).for_each(put);
+                    for i in 0..w {
+                        exact(
+                            i,
+                            v,
+                            &lrow,
+                            spans,
+                            cols,
+                            (&mut rr[i], &mut ri[i], &mut rd[i]),
+                        );
+                    }
                     return;
                 }
-                // Even columns (and the last) exactly, then the odd ones.
-                (0..w).step_by(2).for_each(&mut put);
-                if w % 2 == 0 {
-                    put(w - 1);
+                // Even columns (and the last) exactly, then the odd ones. Outside the tag
+                // boxes the shading is inlined here (no call per pixel).
+                for i in (0..w).step_by(2) {
+                    if tag_rows(spans, i) {
+                        exact(
+                            i,
+                            v,
+                            &lrow,
+                            spans,
+                            cols,
+                            (&mut rr[i], &mut ri[i], &mut rd[i]),
+                        );
+                    } else {
+                        let base = this.shade_level(&view.c, &cols[i], &lrow, 1.0);
+                        rr[i] = base.radiance as f32 * scale;
+                        ri[i] = base.id;
+                        rd[i] = base.t as f32;
+                    }
                 }
-                fill_odd((rr, ri, rd), v, &lrow, &spans, cols, false);
+                if w % 2 == 0 {
+                    exact(
+                        w - 1,
+                        v,
+                        &lrow,
+                        spans,
+                        cols,
+                        (&mut rr[w - 1], &mut ri[w - 1], &mut rd[w - 1]),
+                    );
+                }
+                fill_odd((rr, ri, rd), v, &lrow, spans, cols, false);
             };
             let it = radiance
                 .chunks_mut(w)
@@ -1610,6 +1666,7 @@ impl Renderer {
                     let v = j as f64 + 0.5;
                     let lrow = this.level_row(&view, v);
                     let spans = tag_spans(v);
+                    let spans = spans.as_slice();
                     let row = |k: usize| k * w..(k + 1) * w;
                     let (up3, up, down, down3) = (
                         &rad[row(j - 3)],
@@ -1622,11 +1679,7 @@ impl Renderer {
                     for i in 0..w {
                         let id = id_up[i];
                         let smooth = half_rate_smooth(up3[i], up[i], down[i], down3[i]);
-                        if smooth
-                            && id == id_down[i]
-                            && id != 1
-                            && id < 1000
-                            && !tag_rows(&spans, i)
+                        if smooth && id == id_down[i] && id != 1 && id < 1000 && !tag_rows(spans, i)
                         {
                             or[i] = 0.5 * (up[i] + down[i]);
                             oi[i] = id;
@@ -1640,19 +1693,24 @@ impl Renderer {
                             // Left for `fill_odd` (its neighbours i +- 1, i +- 3 are even
                             // columns, final after this loop).
                             oi[i] = PENDING;
-                        } else {
+                        } else if tag_rows(spans, i) {
                             exact(
                                 i,
                                 v,
                                 &lrow,
-                                &spans,
+                                spans,
                                 cols,
                                 (&mut or[i], &mut oi[i], &mut od[i]),
                             );
+                        } else {
+                            let base = this.shade_level(&view.c, &cols[i], &lrow, 1.0);
+                            or[i] = base.radiance as f32 * scale;
+                            oi[i] = base.id;
+                            od[i] = base.t as f32;
                         }
                     }
                     // The rest of the odd columns (the floor, mostly) as in the other rows.
-                    fill_odd((or, oi, od), v, &lrow, &spans, cols, true);
+                    fill_odd((or, oi, od), v, &lrow, spans, cols, true);
                 };
                 let rows = (3..h).filter(|&j| second(j)).count();
                 let (or, oi, od) = &mut odd_rows;
