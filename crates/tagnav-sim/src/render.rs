@@ -22,8 +22,8 @@
 //! corners sit where the camera model projects them. Where the surface under a pixel
 //! changes (silhouettes, the floor line, a tag's outline), the pixel is supersampled on an
 //! `n x n` grid, unless the grid's samples all meet the centre's surface (the change is in
-//! the neighbour: its centre sample stands, as inside any surface). Floor grout lines and wall seams are box-filtered the same way in 1D;
-//! texture noise fades with the footprint.
+//! the neighbour: its centre sample stands, as inside any surface). Floor grout lines and
+//! wall seams are box-filtered the same way in 1D; texture noise fades with the footprint.
 //!
 //! ## Half-rate shading
 //! Walls and floor are baked radiance maps sampled bilinearly, mostly magnified (a texel
@@ -36,7 +36,11 @@
 //! second difference); every other row of walls and background is then filled the same
 //! way from the rows above and below (not the floor, whose grout lines at a grazing angle
 //! are thinner than two rows), and what is left of such a row's odd columns along the row
-//! as before. Everything else is shaded exactly.
+//! as before. A tag pixel between two exact samples (along the row, or down the column in
+//! the second rows) takes their value when both are bit for bit one whole cell's colour,
+//! the tag's projected cells are at least `TAG_FILL_MIN_CELL_PX` wide (a cell of the other
+//! colour would have to fit under one pixel between them) and no other tag's box spans the
+//! column. Everything else is shaded exactly.
 //!
 //! ## Light and sensor
 //! Radiance is `albedo * irradiance` (ambient plus lamps, see `World::light`), scaled by
