@@ -508,6 +508,7 @@ pub struct Renderer {
     depth: Vec<f32>,
     /// Half-rate shading's second rows (radiance, id, depth), before they are copied in.
     odd_rows: (Vec<f32>, Vec<u16>, Vec<f32>),
+    prefix: Vec<f64>,
     /// Per-frame column buffers of a level camera (see `render`).
     level_cols: Vec<LevelColumn>,
     /// The same at the edge supersampling's sub-columns, `w x n`.
@@ -600,6 +601,7 @@ impl Renderer {
             ids: vec![0; w * h],
             depth: vec![0.0; w * h],
             odd_rows: (Vec::new(), Vec::new(), Vec::new()),
+            prefix: Vec::new(),
             level_cols: Vec::new(),
             level_sub_cols: Vec::new(),
             level_cands: Vec::new(),
@@ -1031,49 +1033,10 @@ impl Renderer {
                 *f = (l ^ id) | (r ^ id) | (u ^ id) | (d ^ id);
             }
         }
-        // Flagged pixels are few: skip eight clear flags at a time.
-        const RUN: usize = 8;
-        for (c, chunk) in flags.chunks(RUN).enumerate() {
-            if chunk.iter().fold(0, |a, &f| a | f) == 0 {
+        for i in 0..w {
+            if flags[i] == 0 {
                 continue;
             }
-            for (q, &f) in chunk.iter().enumerate() {
-                if f != 0 {
-                    self.supersample_if_edge(
-                        view,
-                        sub_cols,
-                        row,
-                        up,
-                        down,
-                        c * RUN + q,
-                        j,
-                        n,
-                        scale,
-                        rr,
-                    );
-                }
-            }
-        }
-    }
-
-    /// Pass 2 for a flagged pixel `i` of row `j` (see [`Renderer::supersample_row`]).
-    #[allow(clippy::too_many_arguments)]
-    #[inline]
-    fn supersample_if_edge(
-        &self,
-        view: &View,
-        sub_cols: &[LevelColumn],
-        row: &[u16],
-        up: &[u16],
-        down: &[u16],
-        i: usize,
-        j: usize,
-        n: usize,
-        scale: f32,
-        rr: &mut [f32],
-    ) {
-        let (w, h) = (self.camera.width as usize, self.camera.height as usize);
-        {
             let id = row[i];
             let other = |o: u16| {
                 o != id
@@ -1797,24 +1760,35 @@ impl Renderer {
         }
         let blur = self.sensor.blur;
         let moving = blur && (map_from_camera[0].log() - map_from_camera[2].log()).norm() > 1e-12;
+        // Row prefix sums of the sharp image, `prefix[j (w+1) + i]` = sum of row j's first
+        // i pixels (for the exact streak integrals), built row by row once a row is final.
+        let mut prefix = std::mem::take(&mut self.prefix);
+        prefix.resize(h * (w + 1), 0.0);
         // Pass 2: supersample pixels where the surface changes.
-        if n > 1 {
+        {
             let this = &*self;
             let ids_ref = &ids;
             let sub_cols = &sub_cols;
             // (Scratch rows per worker: `for_each_init`.)
-            let fix = |flags: &mut Vec<u16>, (j, rr): (usize, &mut [f32])| {
-                this.supersample_row(&view, sub_cols, ids_ref, j, n, scale, rr, flags);
+            let fix = |flags: &mut Vec<u16>, (j, (rr, pp)): (usize, (&mut [f32], &mut [f64]))| {
+                if n > 1 {
+                    this.supersample_row(&view, sub_cols, ids_ref, j, n, scale, rr, flags);
+                }
+                if moving {
+                    row_prefix(rr, pp);
+                }
             };
             if threads == 1 {
                 let mut flags = Vec::new();
                 radiance
                     .chunks_mut(w)
+                    .zip(prefix.chunks_mut(w + 1))
                     .enumerate()
                     .for_each(|r| fix(&mut flags, r));
             } else {
                 radiance
                     .par_chunks_mut(w)
+                    .zip(prefix.par_chunks_mut(w + 1))
                     .enumerate()
                     .for_each_init(Vec::new, fix);
             }
@@ -1853,9 +1827,8 @@ impl Renderer {
                 (a.z > 1e-3 && b.z > 1e-3)
                     .then(|| (fx * (b.x / b.z - a.x / a.z), fy * (b.y / b.z - a.y / a.z)))
             };
-            // Per worker: the blurred row and the sharp rows' prefix sums (on demand).
-            let finish = |(blurred, pre): &mut (Vec<f32>, PrefixRows),
-                          (j, ro): (usize, &mut [u8])| {
+            let pre = &prefix;
+            let finish = |blurred: &mut Vec<f32>, (j, ro): (usize, &mut [u8])| {
                 let mut rng =
                     tagnav_core::Rng::new(seed ^ (j as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15));
                 let offset = rng.below(NOISE_TABLE as u64) as usize;
@@ -1901,16 +1874,15 @@ impl Renderer {
                     *o = (val.clamp(0.0, 255.0) + 8_388_608.0).to_bits() as u8;
                 }
             };
-            let init = || (Vec::new(), PrefixRows::new(w));
             if threads == 1 {
-                let mut scratch = init();
+                let mut blurred = Vec::new();
                 out.chunks_mut(w)
                     .enumerate()
-                    .for_each(|r| finish(&mut scratch, r));
+                    .for_each(|r| finish(&mut blurred, r));
             } else {
                 out.par_chunks_mut(w)
                     .enumerate()
-                    .for_each_init(init, finish);
+                    .for_each_init(Vec::new, finish);
             }
         }
         let mean = out.iter().map(|&v| v as u64).sum::<u64>() as f64 / out.len() as f64;
@@ -1918,6 +1890,7 @@ impl Renderer {
         self.ids = ids;
         self.depth = depth;
         self.odd_rows = odd_rows;
+        self.prefix = prefix;
         self.level_cols = cols;
         self.level_sub_cols = sub_cols;
         self.level_cands = cands;
@@ -1977,44 +1950,6 @@ fn row_prefix(row: &[f32], p: &mut [f64]) {
     }
 }
 
-/// Rows of [`PrefixRows`] kept: rows are blurred in order and a streak at the robots'
-/// speeds crosses one to three of them (a row evicted too early is only summed again).
-const PREFIX_RING: usize = 8;
-
-/// The prefix sums of the sharp image's rows (see [`row_prefix`]), computed when first
-/// asked for and kept in a ring of the last [`PREFIX_RING`] rows: the rows a streak needs
-/// are the few around the one being blurred, so this stays in cache where a whole
-/// frame's sums (2.5 MB at 640x480) did not.
-struct PrefixRows {
-    w: usize,
-    /// Image row held by each slot (`usize::MAX`: none).
-    held: [usize; PREFIX_RING],
-    sums: Vec<f64>,
-}
-
-impl PrefixRows {
-    fn new(w: usize) -> Self {
-        Self {
-            w,
-            held: [usize::MAX; PREFIX_RING],
-            sums: vec![0.0; PREFIX_RING * (w + 1)],
-        }
-    }
-
-    /// Row `r`'s prefix sums (`w + 1` values) of the image `rad` (`w` wide).
-    #[inline]
-    fn row(&mut self, rad: &[f32], r: usize) -> &[f64] {
-        let w = self.w;
-        let slot = r % PREFIX_RING;
-        let sums = &mut self.sums[slot * (w + 1)..(slot + 1) * (w + 1)];
-        if self.held[slot] != r {
-            row_prefix(&rad[r * w..(r + 1) * w], sums);
-            self.held[slot] = r;
-        }
-        sums
-    }
-}
-
 /// Integral from 0 to `x` of a row whose pixel `i` is constant `row[i]` over `[i, i+1)`
 /// (`prefix[i]` = sum of the first `i` pixels); the row is extended by its end pixels.
 #[inline]
@@ -2040,7 +1975,7 @@ fn row_integral(prefix: &[f64], row: &[f32], x: f64) -> f64 {
 /// `(s_b - s_a) I(r, floor(u))` when the streak is vertical.
 #[allow(clippy::too_many_arguments)]
 fn streak_mean(
-    prefix: &mut PrefixRows,
+    prefix: &[f64],
     rad: &[f32],
     w: usize,
     h: usize,
@@ -2050,10 +1985,10 @@ fn streak_mean(
     my: f64,
 ) -> f64 {
     let row_of = |r: i64| r.clamp(0, h as i64 - 1) as usize;
-    let mut piece = |r: usize, sa: f64, sb: f64| -> f64 {
+    let piece = |r: usize, sa: f64, sb: f64| -> f64 {
         let row = &rad[r * w..(r + 1) * w];
         if mx.abs() > 1e-6 {
-            let p = prefix.row(rad, r);
+            let p = &prefix[r * (w + 1)..(r + 1) * (w + 1)];
             (row_integral(p, row, u + sb * mx) - row_integral(p, row, u + sa * mx)) / mx
         } else {
             let i = (u.max(0.0) as i64 as usize).min(w - 1);
@@ -2147,7 +2082,7 @@ impl StreakPieces {
 
     /// The streak's mean for the pixel centred at `(u, v)`.
     #[inline]
-    fn mean(&self, prefix: &mut PrefixRows, rad: &[f32], w: usize, h: usize, u: f64) -> f64 {
+    fn mean(&self, prefix: &[f64], rad: &[f32], w: usize, h: usize, u: f64) -> f64 {
         if self.n > MAX_PIECES {
             return streak_mean(prefix, rad, w, h, u, self.v, self.mx, self.my);
         }
@@ -2155,7 +2090,7 @@ impl StreakPieces {
         for &(r, xa, xb, ds) in &self.pieces[..self.n] {
             let row = &rad[r * w..(r + 1) * w];
             if self.inv_mx != 0.0 {
-                let p = prefix.row(rad, r);
+                let p = &prefix[r * (w + 1)..(r + 1) * (w + 1)];
                 acc += (row_integral(p, row, u + xb) - row_integral(p, row, u + xa)) * self.inv_mx;
             } else {
                 let i = (u.max(0.0) as i64 as usize).min(w - 1);
@@ -2172,7 +2107,7 @@ impl StreakPieces {
     /// fractions, so the row integrals are two loads and a multiply-add each.
     fn block_means(
         &self,
-        prefix: &mut PrefixRows,
+        prefix: &[f64],
         rad: &[f32],
         w: usize,
         h: usize,
@@ -2195,7 +2130,7 @@ impl StreakPieces {
                 }
                 continue;
             }
-            let p = prefix.row(rad, r);
+            let p = &prefix[r * (w + 1)..(r + 1) * (w + 1)];
             let (xa0, xb0) = (i0 as f64 + 0.5 + xa, i0 as f64 + 0.5 + xb);
             let (fa, fb) = (ffloor(xa0), ffloor(xb0));
             if fa.min(fb) >= 0 && fa.max(fb) + (n as i64) <= w as i64 {
@@ -2321,27 +2256,6 @@ mod tests {
     }
 
     #[test]
-    fn prefix_rows_give_each_rows_sums_whatever_the_order_asked() {
-        let (w, h) = (5usize, 3 * PREFIX_RING);
-        let rad: Vec<f32> = (0..w * h).map(|k| (k % 17) as f32 + 0.5).collect();
-        let mut rows = PrefixRows::new(w);
-        let mut want = vec![0.0; w + 1];
-        for r in [
-            0,
-            1,
-            PREFIX_RING,
-            1,
-            2 * PREFIX_RING + 3,
-            3,
-            PREFIX_RING + 3,
-            0,
-        ] {
-            row_prefix(&rad[r * w..(r + 1) * w], &mut want);
-            assert_eq!(rows.row(&rad, r), &want[..], "row {r}");
-        }
-    }
-
-    #[test]
     fn row_prefix_in_quarters_is_the_running_sum_bit_for_bit() {
         let mut rng = tagnav_core::Rng::new(5);
         for n in [1usize, 3, 4, 7, 640, 641, 643] {
@@ -2364,8 +2278,10 @@ mod tests {
         let (w, h) = (9usize, 7usize);
         let mut rng = tagnav_core::Rng::new(3);
         let rad: Vec<f32> = (0..w * h).map(|_| (rng.uniform() * 255.0) as f32).collect();
-        // The rows' prefix sums, on demand.
-        let mut prefix = PrefixRows::new(w);
+        let mut prefix = vec![0.0; h * (w + 1)];
+        for (row, p) in rad.chunks(w).zip(prefix.chunks_mut(w + 1)) {
+            row_prefix(row, p);
+        }
         // Brute force: the mean of many point samples of the box image along the streak.
         let point = |x: f64, y: f64| {
             let i = (x.floor() as i64).clamp(0, w as i64 - 1) as usize;
@@ -2388,17 +2304,17 @@ mod tests {
                 })
                 .sum::<f64>()
                 / n as f64;
-            let exact = streak_mean(&mut prefix, &rad, w, h, u, v, mx, my);
-            let pieces = StreakPieces::new(v, mx, my, h).mean(&mut prefix, &rad, w, h, u);
+            let exact = streak_mean(&prefix, &rad, w, h, u, v, mx, my);
+            let pieces = StreakPieces::new(v, mx, my, h).mean(&prefix, &rad, w, h, u);
             assert!((pieces - exact).abs() < 1e-9, "{pieces} vs {exact}");
             // The same streak over a block of pixels starting at this one.
             let sp = StreakPieces::new(v, mx, my, h);
             let i0 = u.floor() as usize;
             let mut block = [0.0; 3];
             let n = block.len().min(w - i0);
-            sp.block_means(&mut prefix, &rad, w, h, i0, &mut block[..n]);
+            sp.block_means(&prefix, &rad, w, h, i0, &mut block[..n]);
             for (q, b) in block[..n].iter().enumerate() {
-                let one = sp.mean(&mut prefix, &rad, w, h, (i0 + q) as f64 + 0.5);
+                let one = sp.mean(&prefix, &rad, w, h, (i0 + q) as f64 + 0.5);
                 assert!((b - one).abs() < 1e-9, "block pixel {q}: {b} vs {one}");
             }
             assert!(
