@@ -40,7 +40,9 @@
 //! the second rows) takes their value when both are bit for bit one whole cell's colour,
 //! the tag's projected cells are at least `TAG_FILL_MIN_CELL_PX` wide (a cell of the other
 //! colour would have to fit under one pixel between them) and no other tag's box spans the
-//! column. Everything else is shaded exactly.
+//! column. Everything else is shaded exactly. (What half-rate shading cannot see is a
+//! surface narrower than about two pixels standing between two samples of another: the
+//! worlds' obstacles are centimetres wide, many pixels at the laser's range.)
 //!
 //! ## Light and sensor
 //! Radiance is `albedo * irradiance` (ambient plus lamps, see `World::light`), scaled by
