@@ -302,8 +302,9 @@ impl RTag {
         let nf = self.n as f64;
         let white = if i1 - i <= 1 && j1 - j <= 1 {
             // A box over at most 2 x 2 cells (a pixel's footprint on any tag whose cells
-            // are over a pixel wide): the sum of the cells' whiteness times their overlaps, cells outside
-            // the tag counting 0 (what the summed-area table's clamping gives).
+            // are over a pixel wide): the sum of the cells' whiteness times their
+            // overlaps, cells outside the tag counting 0 (what the summed-area table's
+            // clamping gives).
             let n = self.n as i64;
             let cell = |a: i64, b: i64| {
                 if a >= 0 && a < n && b >= 0 && b < n {
@@ -1534,10 +1535,10 @@ impl Renderer {
             // when both are one whole cell's colour, the tag's cells are wide enough here
             // (`View::tag_fill`) and no other tag's box spans column i.
             let tag_copy = |i: usize, id: u16, a: f32, b: f32| {
-                let k = (id - 1000) as usize;
+                let k = usize::from(id.wrapping_sub(1000));
                 a.to_bits() == b.to_bits()
-                    && view.tag_fill[k]
-                    && pure[k].contains(&a.to_bits())
+                    && view.tag_fill.get(k).copied().unwrap_or(false)
+                    && pure.get(k).is_some_and(|p| p.contains(&a.to_bits()))
                     && columns.is_some_and(|(_, _, starts)| starts[i + 1] - starts[i] == 1)
             };
             // The odd columns of row v once its even columns are final (all of them, or those
