@@ -1522,13 +1522,9 @@ impl Renderer {
                     let dn = (col.dxy2 + lrow.dz2).sqrt();
                     let cand = &cands[starts[i]..starts[i + 1]];
                     let s = this.tag_over(&view, i as f64 + 0.5, v, 1.0, dn, cand, base);
-                    *r = s.radiance as f32 * scale;
-                    *id = s.id;
-                    *d = s.t as f32;
+                    store(s, scale, (r, id, d));
                 } else {
-                    *r = base.radiance as f32 * scale;
-                    *id = base.id;
-                    *d = base.t as f32;
+                    store(base, scale, (r, id, d));
                 }
             };
             // A tag pixel between two exact samples `a`, `b` of tag `id` may take their value
@@ -1581,10 +1577,11 @@ impl Renderer {
                             (&mut rr[i], &mut ri[i], &mut rd[i]),
                         );
                     } else {
-                        let base = this.shade_level(&view.c, &cols[i], lrow, 1.0);
-                        rr[i] = base.radiance as f32 * scale;
-                        ri[i] = base.id;
-                        rd[i] = base.t as f32;
+                        store(
+                            this.shade_level(&view.c, &cols[i], lrow, 1.0),
+                            scale,
+                            (&mut rr[i], &mut ri[i], &mut rd[i]),
+                        );
                     }
                 }
             };
@@ -1631,10 +1628,11 @@ impl Renderer {
                             (&mut rr[i], &mut ri[i], &mut rd[i]),
                         );
                     } else {
-                        let base = this.shade_level(&view.c, &cols[i], &lrow, 1.0);
-                        rr[i] = base.radiance as f32 * scale;
-                        ri[i] = base.id;
-                        rd[i] = base.t as f32;
+                        store(
+                            this.shade_level(&view.c, &cols[i], &lrow, 1.0),
+                            scale,
+                            (&mut rr[i], &mut ri[i], &mut rd[i]),
+                        );
                     }
                 }
                 if w % 2 == 0 {
@@ -1710,10 +1708,11 @@ impl Renderer {
                                 (&mut or[i], &mut oi[i], &mut od[i]),
                             );
                         } else {
-                            let base = this.shade_level(&view.c, &cols[i], &lrow, 1.0);
-                            or[i] = base.radiance as f32 * scale;
-                            oi[i] = base.id;
-                            od[i] = base.t as f32;
+                            store(
+                                this.shade_level(&view.c, &cols[i], &lrow, 1.0),
+                                scale,
+                                (&mut or[i], &mut oi[i], &mut od[i]),
+                            );
                         }
                     }
                     // The rest of the odd columns (the floor, mostly) as in the other rows.
@@ -2166,6 +2165,14 @@ fn pulse_coverage(x: f64, foot: f64, period: f64, width: f64) -> f64 {
         k * width + (x - k * period).min(width)
     };
     ((cum(x + 0.5 * f) - cum(x - 0.5 * f)) / f).clamp(0.0, 1.0)
+}
+
+/// Writes sample `s` into a pixel's radiance (times `scale`), id and depth.
+#[inline(always)]
+fn store(s: Sample, scale: f32, (r, id, d): (&mut f32, &mut u16, &mut f32)) {
+    *r = s.radiance as f32 * scale;
+    *id = s.id;
+    *d = s.t as f32;
 }
 
 /// Half-rate shading's test between exact samples `a` and `b` two pixels apart, `a3` and
