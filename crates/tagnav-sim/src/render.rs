@@ -102,6 +102,9 @@ const MAX_ROW_SPANS: usize = 16;
 /// Placeholder id of a pixel that half-rate shading fills in a second sweep (no surface
 /// has it: faces are `2..1000`, tags `1000..`, and no world has 64,000 tags).
 const PENDING: u16 = u16::MAX;
+/// Placeholder id of a second-row pixel that the vectorized first sweep leaves to the full
+/// test (no surface has it, as for [`PENDING`]).
+const UNDECIDED: u16 = u16::MAX - 1;
 /// Entries of the noise table (a power of two).
 const NOISE_TABLE: usize = 1 << 16;
 /// Most faces one ray keeps hits of.
@@ -1681,7 +1684,36 @@ impl Renderer {
                     );
                     let (id_up, id_down) = (&idr[row(j - 1)], &idr[row(j + 1)]);
                     let (d_up, d_down) = (&dep[row(j - 1)], &dep[row(j + 1)]);
+                    // First, in a loop the compiler vectorizes: the mean wherever the rows
+                    // above and below show one wall or the background smoothly; every other
+                    // pixel, and every pixel under a tag box's span (a superset of the
+                    // columns `tag_rows` admits), is marked UNDECIDED for the full test below.
+                    let it = or
+                        .iter_mut()
+                        .zip(oi.iter_mut())
+                        .zip(od.iter_mut())
+                        .zip(up3.iter().zip(up).zip(down.iter().zip(down3)))
+                        .zip(id_up.iter().zip(id_down).zip(d_up.iter().zip(d_down)));
+                    for ((((r, id_out), d), ((&a3, &a), (&b, &b3))), ((&iu, &idn), (&du, &dd))) in
+                        it
+                    {
+                        let ok = half_rate_smooth_mask(a3, a, b, b3)
+                            & (iu == idn)
+                            & (iu != 1)
+                            & (iu < 1000);
+                        *r = 0.5 * (a + b);
+                        *d = 0.5 * (du + dd);
+                        *id_out = if ok { iu } else { UNDECIDED };
+                    }
+                    for &(x0, x1) in spans {
+                        let lo = (x0 - 1.0).max(0.0).min(w as f64) as usize;
+                        let hi = (x1 + 1.0).max(0.0).min(w as f64) as usize;
+                        oi[lo..hi].fill(UNDECIDED);
+                    }
                     for i in 0..w {
+                        if oi[i] != UNDECIDED {
+                            continue;
+                        }
                         let id = id_up[i];
                         let smooth = half_rate_smooth(up3[i], up[i], down[i], down3[i]);
                         if smooth && id == id_down[i] && id != 1 && id < 1000 && !tag_rows(spans, i)
@@ -2180,6 +2212,13 @@ fn store(s: Sample, scale: f32, (r, id, d): (&mut f32, &mut u16, &mut f32)) {
 #[inline]
 fn half_rate_smooth(a3: f32, a: f32, b: f32, b3: f32) -> bool {
     (a - b).abs() < HALF_RATE_MAX_STEP && (a3 - a - b + b3).abs() < HALF_RATE_MAX_CURVATURE
+}
+
+/// [`half_rate_smooth`] without short-circuit (both tests always made, so a loop of it
+/// vectorizes); the same result.
+#[inline(always)]
+fn half_rate_smooth_mask(a3: f32, a: f32, b: f32, b3: f32) -> bool {
+    ((a - b).abs() < HALF_RATE_MAX_STEP) & ((a3 - a - b + b3).abs() < HALF_RATE_MAX_CURVATURE)
 }
 
 /// `floor` without a libm call (baseline x86-64 has no SSE4.1 `roundsd`).
