@@ -2155,12 +2155,20 @@ impl StreakPieces {
             }
             return;
         }
-        out.fill(0.0);
-        for &(r, xa, xb, ds) in &self.pieces[..self.n] {
+        if self.n == 0 {
+            out.fill(0.0);
+            return;
+        }
+        // The first piece's integrals are stored, the others added (`0 + x` is `x`, up
+        // to the sign of a zero, which quantization does not see): no clearing of `out`
+        // first, which was a library call per block.
+        for (k, &(r, xa, xb, ds)) in self.pieces[..self.n].iter().enumerate() {
             let row = &rad[r * w..(r + 1) * w];
+            let first = k == 0;
             if self.inv_mx == 0.0 {
                 for (q, o) in out.iter_mut().enumerate() {
-                    *o += ds * row[(i0 + q).min(w - 1)] as f64;
+                    let v = ds * row[(i0 + q).min(w - 1)] as f64;
+                    *o = if first { v } else { *o + v };
                 }
                 continue;
             }
@@ -2172,16 +2180,25 @@ impl StreakPieces {
                 let (fa, fb) = (fa as usize, fb as usize);
                 let (pa, ra) = (&p[fa..fa + n], &row[fa..fa + n]);
                 let (pb, rb) = (&p[fb..fb + n], &row[fb..fb + n]);
-                for q in 0..n {
-                    let a = pa[q] + ta * ra[q] as f64;
-                    let b = pb[q] + tb * rb[q] as f64;
-                    out[q] += (b - a) * self.inv_mx;
+                if first {
+                    for q in 0..n {
+                        let a = pa[q] + ta * ra[q] as f64;
+                        let b = pb[q] + tb * rb[q] as f64;
+                        out[q] = (b - a) * self.inv_mx;
+                    }
+                } else {
+                    for q in 0..n {
+                        let a = pa[q] + ta * ra[q] as f64;
+                        let b = pb[q] + tb * rb[q] as f64;
+                        out[q] += (b - a) * self.inv_mx;
+                    }
                 }
             } else {
                 for (q, o) in out.iter_mut().enumerate() {
                     let u = (i0 + q) as f64 + 0.5;
-                    *o +=
+                    let v =
                         (row_integral(p, row, u + xb) - row_integral(p, row, u + xa)) * self.inv_mx;
+                    *o = if first { v } else { *o + v };
                 }
             }
         }
