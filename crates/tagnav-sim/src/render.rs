@@ -1039,10 +1039,18 @@ impl Renderer {
                 *f = (l ^ id) | (r ^ id) | (u ^ id) | (d ^ id);
             }
         }
-        for i in 0..w {
-            if flags[i] == 0 {
-                continue;
-            }
+        // Eight flags at a time: most runs of eight are all clear.
+        let flagged = flags
+            .chunks(8)
+            .enumerate()
+            .filter(|(_, c)| c.iter().fold(0, |a, &f| a | f) != 0)
+            .flat_map(|(k, c)| {
+                c.iter()
+                    .enumerate()
+                    .filter(|(_, &f)| f != 0)
+                    .map(move |(q, _)| 8 * k + q)
+            });
+        for i in flagged {
             let id = row[i];
             let other = |o: u16| {
                 o != id
