@@ -246,9 +246,11 @@ fn cumulative_moments(pts: &[u64], img: &[u8], w: usize, h: usize, cum: &mut Vec
     let mut m = Moments::default();
     for &p in pts {
         // Back from doubled coordinates to pixel-corner coordinates.
-        let x = ((p >> 16) & 0xffff) as f64 * 0.5 + 0.5;
-        let y = (p & 0xffff) as f64 * 0.5 + 0.5;
-        let (ix, iy) = (x as usize, y as usize);
+        let (dx, dy) = (((p >> 16) & 0xffff) as usize, (p & 0xffff) as usize);
+        let x = dx as f64 * 0.5 + 0.5;
+        let y = dy as f64 * 0.5 + 0.5;
+        // floor(d / 2 + 1 / 2) in integers (no float-to-int conversion).
+        let (ix, iy) = ((dx + 1) >> 1, (dy + 1) >> 1);
         let mut wt = 1.0;
         if ix > 0 && ix + 1 < w && iy > 0 && iy + 1 < h {
             let gx = img[iy * w + ix + 1] as f64 - img[iy * w + ix - 1] as f64;
