@@ -319,7 +319,14 @@ fn covariance(m: &Moments) -> (f64, f64, f64, f64, f64, f64) {
 #[inline]
 fn line_err(cum: &[Moments], i0: usize, i1: usize) -> (f64, f64) {
     let (m, count) = range_moments(cum, i0, i1);
-    let l_min = covariance(&m).5;
+    // `covariance` with one division (this runs once per point of every cluster).
+    let inv = 1.0 / m.w;
+    let (ex, ey) = (m.x * inv, m.y * inv);
+    let cxx = m.xx * inv - ex * ex;
+    let cxy = m.xy * inv - ex * ey;
+    let cyy = m.yy * inv - ey * ey;
+    let root = ((cxx - cyy) * (cxx - cyy) + 4.0 * cxy * cxy).sqrt();
+    let l_min = 0.5 * (cxx + cyy - root);
     (count as f64 * l_min, l_min)
 }
 
