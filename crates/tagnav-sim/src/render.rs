@@ -81,9 +81,12 @@ const SEAM: f64 = 0.006;
 /// Skirting board height (m).
 const SKIRTING: f64 = 0.05;
 /// The streak is computed once per this many pixels of a row (it varies slowly: rotation
-/// dominates, translation enters only through the depth). Across 16 px a streak's ends move
-/// by well under 0.1 px at the robots' speeds, while each block's setup costs about 60 ns.
-const MOTION_BLOCK: usize = 16;
+/// dominates, translation enters only through the depth). Across 32 px a streak's ends move
+/// by well under 0.2 px at the robots' speeds; the streak stays centred on its pixel, so
+/// that changes the blur's width a little and not where an edge's 50 % level falls. Each
+/// block's setup costs about 300 instructions (16 px blocks: 8 M per frame, half of that
+/// here).
+const MOTION_BLOCK: usize = 32;
 /// Half-rate shading interpolates a pixel only where its two exact neighbours (two pixels
 /// apart) differ by less than this (gray levels before noise; the read noise alone is
 /// 1.5): a step in the texture between them (a tile's edge, the skirting board) is shaded
