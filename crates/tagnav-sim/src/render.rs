@@ -2205,10 +2205,22 @@ impl StreakPieces {
                     }
                 }
             } else {
+                // A block at the row's ends: the pixels whose streak stays inside the row as
+                // above, the others through `row_integral` (which extends the row).
+                let (ta, tb) = (xa0 - fa as f64, xb0 - fb as f64);
+                let q_lo = (-fa.min(fb)).max(0);
+                let q_hi = w as i64 - 1 - fa.max(fb);
                 for (q, o) in out.iter_mut().enumerate() {
-                    let u = (i0 + q) as f64 + 0.5;
-                    let v =
-                        (row_integral(p, row, u + xb) - row_integral(p, row, u + xa)) * self.inv_mx;
+                    let qi = q as i64;
+                    let v = if qi >= q_lo && qi <= q_hi {
+                        let (ia, ib) = ((fa + qi) as usize, (fb + qi) as usize);
+                        let a = p[ia] + ta * row[ia] as f64;
+                        let b = p[ib] + tb * row[ib] as f64;
+                        (b - a) * self.inv_mx
+                    } else {
+                        let u = (i0 + q) as f64 + 0.5;
+                        (row_integral(p, row, u + xb) - row_integral(p, row, u + xa)) * self.inv_mx
+                    };
                     *o = if first { v } else { *o + v };
                 }
             }
