@@ -420,11 +420,12 @@ struct LevelRow {
 #[derive(Clone, Copy)]
 struct RowSpans {
     n: usize,
-    s: [(f64, f64); MAX_ROW_SPANS],
+    /// Per box: the first and last column whose centre lies in its `[x0, x1]`.
+    s: [(i64, i64); MAX_ROW_SPANS],
 }
 
 impl RowSpans {
-    fn as_slice(&self) -> &[(f64, f64)] {
+    fn as_slice(&self) -> &[(i64, i64)] {
         &self.s[..self.n]
     }
 }
@@ -1499,25 +1500,31 @@ impl Renderer {
             let tag_spans = |v: f64| {
                 let mut spans = RowSpans {
                     n: 0,
-                    s: [(0.0, 0.0); MAX_ROW_SPANS],
+                    s: [(0, 0); MAX_ROW_SPANS],
                 };
                 for &(x0, y0, x1, y1) in view.tag_boxes.iter().flatten() {
                     if v >= y0 && v <= y1 {
                         if spans.n == MAX_ROW_SPANS {
-                            spans.s[0] = (f64::NEG_INFINITY, f64::INFINITY);
+                            spans.s[0] = (i64::MIN, i64::MAX);
                             spans.n = 1;
                             break;
                         }
-                        spans.s[spans.n] = (x0, x1);
+                        // Column i's centre i + 1/2 is in [x0, x1] exactly when
+                        // ceil(x0 - 1/2) <= i <= floor(x1 - 1/2) (the subtractions are exact
+                        // at pixel scales; a NaN bound admits no column, as the float test).
+                        if x0.is_nan() || x1.is_nan() {
+                            continue;
+                        }
+                        spans.s[spans.n] = (ceil_sat(x0 - 0.5), floor_sat(x1 - 0.5));
                         spans.n += 1;
                     }
                 }
                 spans
             };
-            let tag_rows = |spans: &[(f64, f64)], i: usize| {
+            let tag_rows = |spans: &[(i64, i64)], i: usize| {
                 !spans.is_empty() && {
-                    let u = i as f64 + 0.5;
-                    spans.iter().any(|&(x0, x1)| u >= x0 && u <= x1)
+                    let i = i as i64;
+                    spans.iter().any(|&(lo, hi)| i >= lo && i <= hi)
                 }
             };
             // Pixel i of a level camera's row at v: radiance (gray levels), id, depth. Each
@@ -1527,7 +1534,7 @@ impl Renderer {
             let exact = |i: usize,
                          v: f64,
                          lrow: &LevelRow,
-                         spans: &[(f64, f64)],
+                         spans: &[(i64, i64)],
                          cols: &[LevelColumn],
                          (r, id, d): (&mut f32, &mut u16, &mut f32)| {
                 let col = &cols[i];
@@ -1558,7 +1565,7 @@ impl Renderer {
             let fill_odd = |(rr, ri, rd): (&mut [f32], &mut [u16], &mut [f32]),
                             v: f64,
                             lrow: &LevelRow,
-                            spans: &[(f64, f64)],
+                            spans: &[(i64, i64)],
                             cols: &[LevelColumn],
                             pending_only: bool| {
                 for i in (1..w.saturating_sub(1)).step_by(2) {
@@ -1716,10 +1723,12 @@ impl Renderer {
                         *d = 0.5 * (du + dd);
                         *id_out = if ok { iu } else { UNDECIDED };
                     }
-                    for &(x0, x1) in spans {
-                        let lo = (x0 - 1.0).max(0.0).min(w as f64) as usize;
-                        let hi = (x1 + 1.0).max(0.0).min(w as f64) as usize;
-                        oi[lo..hi].fill(UNDECIDED);
+                    for &(lo, hi) in spans {
+                        let lo = lo.clamp(0, w as i64) as usize;
+                        let hi = hi.saturating_add(1).clamp(0, w as i64) as usize;
+                        if lo < hi {
+                            oi[lo..hi].fill(UNDECIDED);
+                        }
                     }
                     for i in 0..w {
                         if oi[i] != UNDECIDED {
@@ -2261,6 +2270,26 @@ fn half_rate_smooth_mask(a3: f32, a: f32, b: f32, b3: f32) -> bool {
     ((a - b).abs() < HALF_RATE_MAX_STEP) & ((a3 - a - b + b3).abs() < HALF_RATE_MAX_CURVATURE)
 }
 
+/// `floor(x)` as an integer, saturating at the ends of `i64` (infinities included).
+fn floor_sat(x: f64) -> i64 {
+    let i = x as i64;
+    if (i as f64) > x {
+        i.saturating_sub(1)
+    } else {
+        i
+    }
+}
+
+/// `ceil(x)` as an integer, saturating at the ends of `i64` (infinities included).
+fn ceil_sat(x: f64) -> i64 {
+    let i = x as i64;
+    if (i as f64) < x {
+        i.saturating_add(1)
+    } else {
+        i
+    }
+}
+
 /// `floor` without a libm call (baseline x86-64 has no SSE4.1 `roundsd`).
 #[inline]
 fn ffloor(x: f64) -> i64 {
@@ -2302,6 +2331,25 @@ fn value_noise(x: f64, y: f64, seed: u32) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn integer_spans_admit_the_columns_the_float_test_does() {
+        // Bounds at, near and between pixel centres, and the infinite ones.
+        let mut bounds = vec![f64::NEG_INFINITY, f64::INFINITY, -1e30, 1e30];
+        for k in -40..=40 {
+            let x = k as f64 * 0.25;
+            bounds.extend([x, x + 1e-9, x - 1e-9, x + 0.1234]);
+        }
+        for &x0 in &bounds {
+            for &x1 in &bounds {
+                let (lo, hi) = (ceil_sat(x0 - 0.5), floor_sat(x1 - 0.5));
+                for i in -12i64..12 {
+                    let u = i as f64 + 0.5;
+                    assert_eq!(u >= x0 && u <= x1, i >= lo && i <= hi, "{x0} {x1} {i}");
+                }
+            }
+        }
+    }
 
     #[test]
     fn pulse_coverage_is_the_box_integral() {
