@@ -234,13 +234,13 @@ impl Texture {
                 as usize
         };
         let (start, pw, scale, wm, hm) = self.consts[level];
-        let fx = (x * scale - 0.5).clamp(0.0, wm);
-        let fy = (y * scale - 0.5).clamp(0.0, hm);
-        // Through i64 (one conversion instruction each way; `usize as f64` takes five).
-        let (x0, y0) = (fx as i64, fy as i64);
-        let (ax, ay) = ((fx - x0 as f64) as f32, (fy - y0 as f64) as f32);
+        // (`max` then `min`: a NaN coordinate becomes 0, never an index out of range.)
+        let fx = (x * scale - 0.5).max(0.0).min(wm);
+        let fy = (y * scale - 0.5).max(0.0).min(hm);
+        let ((x0, x0f), (y0, y0f)) = (floor_small(fx), floor_small(fy));
+        let (ax, ay) = ((fx - x0f) as f32, (fy - y0f) as f32);
         // The padding makes `x0 + 1` and `y0 + 1` the clamped neighbours.
-        let k = start + y0 as usize * pw + x0 as usize;
+        let k = start + y0 * pw + x0;
         let (t00, t10) = (self.padded[k], self.padded[k + 1]);
         let (t01, t11) = (self.padded[k + pw], self.padded[k + pw + 1]);
         let a = t00 + (t10 - t00) * ax;
@@ -2270,6 +2270,18 @@ fn half_rate_smooth_mask(a3: f32, a: f32, b: f32, b3: f32) -> bool {
     ((a - b).abs() < HALF_RATE_MAX_STEP) & ((a3 - a - b + b3).abs() < HALF_RATE_MAX_CURVATURE)
 }
 
+/// `floor(x)` for `0 <= x < 2^31`, as an index and as a float, by the round-to-nearest of
+/// adding `1.5 * 2^52` (whose unit is 1): `round(x - 1/2)`, which is `floor(x)` except at an
+/// odd integer `x`, where it is `x - 1` (a bilinear sample then takes weight 1 on its
+/// second texel, the same value up to rounding). Two instructions where `as i64` takes a
+/// saturating sequence of seven.
+#[inline(always)]
+fn floor_small(x: f64) -> (usize, f64) {
+    const MAGIC: f64 = 6_755_399_441_055_744.0;
+    let t = (x - 0.5) + MAGIC;
+    (t.to_bits() as u32 as usize, t - MAGIC)
+}
+
 /// `floor(x)` as an integer, saturating at the ends of `i64` (infinities included).
 fn floor_sat(x: f64) -> i64 {
     let i = x as i64;
@@ -2331,6 +2343,18 @@ fn value_noise(x: f64, y: f64, seed: u32) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn floor_small_is_floor_but_at_odd_integers() {
+        for k in 0..40_000 {
+            let x = k as f64 * 0.0625 + [0.0, 1e-9, 0.3][k % 3];
+            let (i, f) = floor_small(x);
+            assert_eq!(i as f64, f, "{x}");
+            let at_odd = x.fract() == 0.0 && (x as u64) % 2 == 1;
+            let want = if at_odd { x - 1.0 } else { x.floor() };
+            assert_eq!(f, want, "{x}");
+        }
+    }
 
     #[test]
     fn integer_spans_admit_the_columns_the_float_test_does() {
