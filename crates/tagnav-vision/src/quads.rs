@@ -319,6 +319,12 @@ fn covariance(m: &Moments) -> (f64, f64, f64, f64, f64, f64) {
 #[inline]
 fn line_err(cum: &[Moments], i0: usize, i1: usize) -> (f64, f64) {
     let (m, count) = range_moments(cum, i0, i1);
+    line_err_of(&m, count)
+}
+
+/// [`line_err`] of the moments `m` of `count` points.
+#[inline]
+fn line_err_of(m: &Moments, count: usize) -> (f64, f64) {
     // `covariance` with one division (this runs once per point of every cluster).
     let inv = 1.0 / m.w;
     let (ex, ey) = (m.x * inv, m.y * inv);
@@ -371,12 +377,35 @@ fn segment(params: &QuadParams, s: &mut QuadScratch) -> Option<[usize; 4]> {
     }
     // Errors with three entries of cyclic padding on each side for the smoothing.
     s.errs.clear();
-    for i in (n - 3..n).chain(0..n).chain(0..3) {
+    let err_at = |i: usize| {
         let i0 = if i >= k { i - k } else { i + n - k };
         let i1 = if i + k < n { i + k } else { i + k - n };
-        let (err, _) = line_err(&s.cum, i0, i1);
-        s.errs.push(err);
+        line_err(&s.cum, i0, i1).0
+    };
+    s.errs.extend((n - 3..n).map(err_at));
+    // Where the window `[i - k, i + k]` does not wrap (`k < i`, `i + k < n`), the same
+    // fit without the wrap tests.
+    let (inner0, inner1) = ((k + 1).min(n), n.saturating_sub(k).max(k + 1).min(n));
+    s.errs.extend((0..inner0).map(err_at));
+    for i in inner0..inner1 {
+        let (hi, lo) = (&s.cum[i + k], &s.cum[i - k - 1]);
+        s.errs.push(
+            line_err_of(
+                &Moments {
+                    w: hi.w - lo.w,
+                    x: hi.x - lo.x,
+                    y: hi.y - lo.y,
+                    xx: hi.xx - lo.xx,
+                    xy: hi.xy - lo.xy,
+                    yy: hi.yy - lo.yy,
+                },
+                2 * k + 1,
+            )
+            .0,
+        );
     }
+    s.errs.extend((inner1..n).map(err_at));
+    s.errs.extend((0..3).map(err_at));
     // Low-pass: exp(-j^2 / 2), |j| <= 3 (sigma 1, taps down to 5 %).
     const KERNEL: [f64; 7] = [
         0.011_108_996_538_242_306,
