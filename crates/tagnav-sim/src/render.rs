@@ -81,12 +81,16 @@ const SEAM: f64 = 0.006;
 /// Skirting board height (m).
 const SKIRTING: f64 = 0.05;
 /// The streak is computed once per this many pixels of a row (it varies slowly: rotation
-/// dominates, translation enters only through the depth). Across 32 px a streak's ends move
-/// by well under 0.2 px at the robots' speeds; the streak stays centred on its pixel, so
-/// that changes the blur's width a little and not where an edge's 50 % level falls. Each
-/// block's setup costs about 300 instructions (16 px blocks: 8 M per frame, half of that
-/// here).
+/// dominates, translation enters only through the depth), or per half as many when it is
+/// longer than [`LONG_BLOCK_MAX_STREAK`]. Across 16 px a streak's ends move by well under
+/// 0.1 px at the robots' speeds, and a short streak's across 32 px as little; the streak
+/// stays centred on its pixel, so that changes the blur's width a little and not where an
+/// edge's 50 % level falls. Each block's setup costs about 300 instructions (16 px blocks
+/// everywhere: 8 M per frame).
 const MOTION_BLOCK: usize = 32;
+/// Longest streak (px) whose block spans all of [`MOTION_BLOCK`] (the circle drives' are
+/// 4-7 px; camera shake's are longer and keep 16 px blocks).
+const LONG_BLOCK_MAX_STREAK: f64 = 8.0;
 /// Half-rate shading interpolates a pixel only where its two exact neighbours (two pixels
 /// apart) differ by less than this (gray levels before noise; the read noise alone is
 /// 1.5): a step in the texture between them (a tile's edge, the skirting board) is shaded
@@ -1891,21 +1895,30 @@ impl Renderer {
                 let mut vals = [0.0f64; MOTION_BLOCK];
                 blurred.resize(w, 0.0);
                 let rad_row = &rad[j * w..(j + 1) * w];
-                for i0 in (0..w).step_by(MOTION_BLOCK) {
-                    let i1 = (i0 + MOTION_BLOCK).min(w);
+                // Sets `streak` to the streak of the pixel at `centre` of this row; false
+                // where there is no blur.
+                let streak_at = |streak: &mut StreakPieces, centre: usize| {
+                    moving
+                        && motion((centre.min(w - 1), j)).is_some_and(|(mx, my)| {
+                            let len = (mx * mx + my * my).sqrt();
+                            let on = len > 0.3 && len < 200.0;
+                            if on {
+                                streak.set(j as f64 + 0.5, mx as f64, my as f64, h);
+                            }
+                            on
+                        })
+                };
+                let mut i0 = 0;
+                while i0 < w {
+                    // One streak per block of pixels (it varies slowly along a row): a long
+                    // block when its streak is short, else two short ones.
+                    let mut i1 = (i0 + MOTION_BLOCK).min(w);
+                    let mut on = streak_at(&mut streak, i0 + MOTION_BLOCK / 2);
+                    if !(on && streak.len() <= LONG_BLOCK_MAX_STREAK) {
+                        i1 = (i0 + MOTION_BLOCK / 2).min(w);
+                        on = streak_at(&mut streak, i0 + MOTION_BLOCK / 4);
+                    }
                     let block = &mut vals[..i1 - i0];
-                    // One streak per block of pixels (it varies slowly along a row).
-                    let on = moving
-                        && motion(((i0 + MOTION_BLOCK / 2).min(w - 1), j)).is_some_and(
-                            |(mx, my)| {
-                                let len = (mx * mx + my * my).sqrt();
-                                let on = len > 0.3 && len < 200.0;
-                                if on {
-                                    streak.set(j as f64 + 0.5, mx as f64, my as f64, h);
-                                }
-                                on
-                            },
-                        );
                     if on {
                         streak.block_means(pre, rad, w, h, i0, block);
                     } else {
@@ -1916,6 +1929,7 @@ impl Renderer {
                     for (b, &val) in blurred[i0..i1].iter_mut().zip(block.iter()) {
                         *b = val as f32;
                     }
+                    i0 = i1;
                 }
                 // Sensor noise and quantization, a loop the compiler vectorizes.
                 let noise = &table[offset..offset + w];
@@ -2101,6 +2115,11 @@ impl StreakPieces {
         let mut this = Self::default();
         this.set(v, mx, my, h);
         this
+    }
+
+    /// The streak's length (px).
+    fn len(&self) -> f64 {
+        (self.mx * self.mx + self.my * self.my).sqrt()
     }
 
     /// Finds the pieces of the streak `(mx, my)` for the pixels of the row centred at `v`.
