@@ -72,6 +72,21 @@ struct Moments {
     yy: f64,
 }
 
+impl Moments {
+    /// `self - other`, term by term (the moments of the points between two prefixes).
+    #[inline]
+    fn minus(&self, other: &Moments) -> Moments {
+        Moments {
+            w: self.w - other.w,
+            x: self.x - other.x,
+            y: self.y - other.y,
+            xx: self.xx - other.xx,
+            xy: self.xy - other.xy,
+            yy: self.yy - other.yy,
+        }
+    }
+}
+
 /// Reusable per-cluster buffers.
 #[derive(Debug, Default)]
 pub struct QuadScratch {
@@ -271,23 +286,15 @@ fn cumulative_moments(pts: &[u64], img: &[u8], w: usize, h: usize, cum: &mut Vec
 #[inline]
 fn range_moments(cum: &[Moments], i0: usize, i1: usize) -> (Moments, usize) {
     let n = cum.len();
-    let sub = |a: &Moments, b: &Moments| Moments {
-        w: a.w - b.w,
-        x: a.x - b.x,
-        y: a.y - b.y,
-        xx: a.xx - b.xx,
-        xy: a.xy - b.xy,
-        yy: a.yy - b.yy,
-    };
     if i0 <= i1 {
         let m = if i0 > 0 {
-            sub(&cum[i1], &cum[i0 - 1])
+            cum[i1].minus(&cum[i0 - 1])
         } else {
             cum[i1]
         };
         (m, i1 - i0 + 1)
     } else {
-        let tail = sub(&cum[n - 1], &cum[i0 - 1]);
+        let tail = cum[n - 1].minus(&cum[i0 - 1]);
         let head = cum[i1];
         (
             Moments {
@@ -311,8 +318,14 @@ fn covariance(m: &Moments) -> (f64, f64, f64, f64, f64, f64) {
     let cxx = m.xx / m.w - ex * ex;
     let cxy = m.xy / m.w - ex * ey;
     let cyy = m.yy / m.w - ey * ey;
+    (ex, ey, cxx, cxy, cyy, smallest_eigenvalue(cxx, cxy, cyy))
+}
+
+/// The smallest eigenvalue of the symmetric 2 x 2 matrix `[[cxx, cxy], [cxy, cyy]]`.
+#[inline]
+fn smallest_eigenvalue(cxx: f64, cxy: f64, cyy: f64) -> f64 {
     let root = ((cxx - cyy) * (cxx - cyy) + 4.0 * cxy * cxy).sqrt();
-    (ex, ey, cxx, cxy, cyy, 0.5 * (cxx + cyy - root))
+    0.5 * (cxx + cyy - root)
 }
 
 /// Only the errors of the line fit of `[i0, i1]`: `(err, mse)`.
@@ -331,8 +344,7 @@ fn line_err_of(m: &Moments, count: usize) -> (f64, f64) {
     let cxx = m.xx * inv - ex * ex;
     let cxy = m.xy * inv - ex * ey;
     let cyy = m.yy * inv - ey * ey;
-    let root = ((cxx - cyy) * (cxx - cyy) + 4.0 * cxy * cxy).sqrt();
-    let l_min = 0.5 * (cxx + cyy - root);
+    let l_min = smallest_eigenvalue(cxx, cxy, cyy);
     (count as f64 * l_min, l_min)
 }
 
@@ -388,21 +400,8 @@ fn segment(params: &QuadParams, s: &mut QuadScratch) -> Option<[usize; 4]> {
     let (inner0, inner1) = ((k + 1).min(n), n.saturating_sub(k).max(k + 1).min(n));
     s.errs.extend((0..inner0).map(err_at));
     for i in inner0..inner1 {
-        let (hi, lo) = (&s.cum[i + k], &s.cum[i - k - 1]);
-        s.errs.push(
-            line_err_of(
-                &Moments {
-                    w: hi.w - lo.w,
-                    x: hi.x - lo.x,
-                    y: hi.y - lo.y,
-                    xx: hi.xx - lo.xx,
-                    xy: hi.xy - lo.xy,
-                    yy: hi.yy - lo.yy,
-                },
-                2 * k + 1,
-            )
-            .0,
-        );
+        let m = s.cum[i + k].minus(&s.cum[i - k - 1]);
+        s.errs.push(line_err_of(&m, 2 * k + 1).0);
     }
     s.errs.extend((inner1..n).map(err_at));
     s.errs.extend((0..3).map(err_at));
