@@ -2219,18 +2219,11 @@ impl StreakPieces {
                 let (fa, fb) = (fa as usize, fb as usize);
                 let (pa, ra) = (&p[fa..fa + n], &row[fa..fa + n]);
                 let (pb, rb) = (&p[fb..fb + n], &row[fb..fb + n]);
-                if first {
-                    for q in 0..n {
-                        let a = pa[q] + ta * ra[q] as f64;
-                        let b = pb[q] + tb * rb[q] as f64;
-                        out[q] = (b - a) * self.inv_mx;
-                    }
-                } else {
-                    for q in 0..n {
-                        let a = pa[q] + ta * ra[q] as f64;
-                        let b = pb[q] + tb * rb[q] as f64;
-                        out[q] += (b - a) * self.inv_mx;
-                    }
+                for q in 0..n {
+                    let a = pa[q] + ta * ra[q] as f64;
+                    let b = pb[q] + tb * rb[q] as f64;
+                    let v = (b - a) * self.inv_mx;
+                    out[q] = if first { v } else { out[q] + v };
                 }
             } else {
                 // A block at the row's ends: the pixels whose streak stays inside the row as
@@ -2301,24 +2294,19 @@ fn floor_small(x: f64) -> (usize, f64) {
     (t.to_bits() as u32 as usize, t - MAGIC)
 }
 
-/// `floor(x)` as an integer, saturating at the ends of `i64` (infinities included).
+/// [`ffloor`], saturating at the ends of `i64` (infinities included): only `i64::MIN`
+/// itself (where `ffloor` would step below it) needs the guard.
 fn floor_sat(x: f64) -> i64 {
-    let i = x as i64;
-    if (i as f64) > x {
-        i.saturating_sub(1)
+    if x <= i64::MIN as f64 {
+        i64::MIN
     } else {
-        i
+        ffloor(x)
     }
 }
 
-/// `ceil(x)` as an integer, saturating at the ends of `i64` (infinities included).
+/// `ceil(x) = -floor(-x)` as an integer, saturating at the ends of `i64`.
 fn ceil_sat(x: f64) -> i64 {
-    let i = x as i64;
-    if (i as f64) < x {
-        i.saturating_add(1)
-    } else {
-        i
-    }
+    floor_sat(-x).saturating_neg()
 }
 
 /// `floor` without a libm call (baseline x86-64 has no SSE4.1 `roundsd`).
