@@ -22,7 +22,7 @@ fn frame_benches(c: &mut Criterion) {
             threads,
             ..Default::default()
         };
-        let mut r = Renderer::new(&world, world.tags(), camera, sensor, 1).unwrap();
+        let r = Renderer::new(&world, world.tags(), camera, sensor, 1).unwrap();
         let name = if threads == 1 {
             "render_640x480_blur_1_thread"
         } else {
@@ -67,7 +67,7 @@ fn dump_frames(half_rate_shading: bool) -> Vec<u8> {
         half_rate_shading,
         ..Default::default()
     };
-    let mut r = Renderer::new(&world, world.tags(), camera, sensor, 1).unwrap();
+    let r = Renderer::new(&world, world.tags(), camera, sensor, 1).unwrap();
     let mut bytes = Vec::new();
     for (k, mid) in [
         Se2::new(1.0, 0.7, 0.0),

@@ -38,5 +38,7 @@ pub use config::{
 pub use drivers::{driver_by_name, CircleDriver, Driver, TourDriver, WaypointDriver};
 pub use error::SimError;
 pub use robot::RobotSpec;
-pub use sim::{footprint_collides, CameraFrame, SimTick, Simulator};
+pub use sim::{
+    footprint_collides, CameraFrame, FrameJob, SimTick, Simulator, AUTO_EXPOSURE_LATENCY,
+};
 pub use world::World;

@@ -65,6 +65,7 @@ use crate::world::{printed_width, Face, Light};
 use crate::{SimError, World};
 use nalgebra::{Matrix3, Point2, Point3, Vector2, Vector3};
 use rayon::prelude::*;
+use std::sync::Mutex;
 use tagnav_core::{CameraModel, GrayImage, MappedTag, Se3};
 
 /// Albedo of a tag's white cells (matte paper).
@@ -517,11 +518,17 @@ pub struct Renderer {
     all_tags: Vec<u16>,
     /// Each face's [`Face::direction`].
     directions: Vec<Vector2<f64>>,
+    /// Frame buffers for [`Renderer::render`], one set per frame being rendered at once
+    /// (taken out for a frame, put back after: frames may render concurrently).
+    scratch: Mutex<Vec<Scratch>>,
+}
+
+/// The buffers one frame is rendered in (refilled each frame, kept for the next).
+#[derive(Default)]
+struct Scratch {
     radiance: Vec<f32>,
     ids: Vec<u16>,
     depth: Vec<f32>,
-    /// Half-rate shading's second rows (radiance, id, depth), before they are copied in.
-    odd_rows: (Vec<f32>, Vec<u16>, Vec<f32>),
     prefix: Vec<f64>,
     /// Per-frame column buffers of a level camera (see `render`).
     level_cols: Vec<LevelColumn>,
@@ -611,15 +618,7 @@ impl Renderer {
             corners_n,
             all_tags: (0..tags.len() as u16).collect(),
             directions: world.faces().iter().map(Face::direction).collect(),
-            radiance: vec![0.0; w * h],
-            ids: vec![0; w * h],
-            depth: vec![0.0; w * h],
-            odd_rows: (Vec::new(), Vec::new(), Vec::new()),
-            prefix: Vec::new(),
-            level_cols: Vec::new(),
-            level_sub_cols: Vec::new(),
-            level_cands: Vec::new(),
-            level_starts: Vec::new(),
+            scratch: Mutex::new(Vec::new()),
         };
         // Bake the floor and every face: albedo times irradiance.
         let fw = ((hi.x - lo.x) / FLOOR_TEXEL).ceil() as usize;
@@ -664,6 +663,27 @@ impl Renderer {
     /// The camera model.
     pub fn camera(&self) -> &CameraModel {
         &self.camera
+    }
+
+    /// A set of frame buffers (`pixels` long) from the pool, or a new one.
+    fn take_scratch(&self, pixels: usize) -> Scratch {
+        // A poisoned lock only means another frame panicked mid-render; the buffers are
+        // refilled before use either way.
+        let mut pool = self.scratch.lock().unwrap_or_else(|e| e.into_inner());
+        let mut s = pool.pop().unwrap_or_default();
+        drop(pool);
+        s.radiance.resize(pixels, 0.0);
+        s.ids.resize(pixels, 0);
+        s.depth.resize(pixels, 0.0);
+        s
+    }
+
+    /// Returns a frame's buffers to the pool.
+    fn put_scratch(&self, s: Scratch) {
+        self.scratch
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .push(s);
     }
 
     /// Sets the number of render threads (0 = rayon's pool, 1 = this thread only).
@@ -1403,7 +1423,7 @@ impl Renderer {
     /// the given gain and exposure time (s); `seed` seeds the sensor noise. Returns the
     /// image and its mean level.
     pub fn render(
-        &mut self,
+        &self,
         map_from_camera: &[Se3; 3],
         gain: f64,
         exposure: f64,
@@ -1414,10 +1434,11 @@ impl Renderer {
         // Per column (level undistorted camera): the face hits and the tags whose pixel
         // box spans the column's centre (in index order), flattened.
         // (Buffers kept in the renderer, refilled each frame.)
-        let mut cols = std::mem::take(&mut self.level_cols);
-        let mut sub_cols = std::mem::take(&mut self.level_sub_cols);
-        let mut cands = std::mem::take(&mut self.level_cands);
-        let mut starts = std::mem::take(&mut self.level_starts);
+        let mut scratch = self.take_scratch(w * h);
+        let mut cols = std::mem::take(&mut scratch.level_cols);
+        let mut sub_cols = std::mem::take(&mut scratch.level_sub_cols);
+        let mut cands = std::mem::take(&mut scratch.level_cands);
+        let mut starts = std::mem::take(&mut scratch.level_starts);
         cols.clear();
         sub_cols.clear();
         cands.clear();
@@ -1487,12 +1508,11 @@ impl Renderer {
             })
             .collect();
         // Pass 1: centre samples.
-        let mut radiance = std::mem::take(&mut self.radiance);
-        let mut ids = std::mem::take(&mut self.ids);
-        let mut depth = std::mem::take(&mut self.depth);
-        let mut odd_rows = std::mem::take(&mut self.odd_rows);
+        let mut radiance = std::mem::take(&mut scratch.radiance);
+        let mut ids = std::mem::take(&mut scratch.ids);
+        let mut depth = std::mem::take(&mut scratch.depth);
         {
-            let this = &*self;
+            let this = self;
             // Half-rate shading (level cameras): rows 3, 5, .., h - 5 come second, from the
             // rows above and below them where those agree (see below), after the other
             // rows, whose odd columns come from their row neighbours where those agree.
@@ -1690,22 +1710,23 @@ impl Renderer {
             // and below where they agree, else shaded. Walls and background only: the
             // floor's grout lines, seen at a grazing angle, are thinner than two rows.
             if let (true, Some((cols, _, _))) = (half, columns) {
-                let (rad, idr, dep) = (&radiance, &ids, &depth);
+                // The second rows are odd and read only even rows: each buffer is split
+                // into its even rows (shared) and its odd rows (written in place).
+                let (rad, mut odd_r) = split_rows(&mut radiance, w);
+                let (idr, mut odd_i) = split_rows(&mut ids, w);
+                let (dep, mut odd_d) = split_rows(&mut depth, w);
+                let (rad, idr, dep) = (&rad, &idr, &dep);
                 let odd = |(q, ((or, oi), od)): RowBuffers<'_>| {
                     let j = 2 * q + 3;
                     let v = j as f64 + 0.5;
                     let lrow = this.level_row(&view, v);
                     let spans = tag_spans(v);
                     let spans = spans.as_slice();
-                    let row = |k: usize| k * w..(k + 1) * w;
-                    let (up3, up, down, down3) = (
-                        &rad[row(j - 3)],
-                        &rad[row(j - 1)],
-                        &rad[row(j + 1)],
-                        &rad[row(j + 3)],
-                    );
-                    let (id_up, id_down) = (&idr[row(j - 1)], &idr[row(j + 1)]);
-                    let (d_up, d_down) = (&dep[row(j - 1)], &dep[row(j + 1)]);
+                    // Even row 2 m is `rad[m]`: rows j - 3, j - 1, j + 1, j + 3 are
+                    // m = q .. q + 3.
+                    let (up3, up, down, down3) = (rad[q], rad[q + 1], rad[q + 2], rad[q + 3]);
+                    let (id_up, id_down) = (idr[q + 1], idr[q + 2]);
+                    let (d_up, d_down) = (dep[q + 1], dep[q + 2]);
                     // First, in a loop the compiler vectorizes: the mean wherever the rows
                     // above and below show one wall or the background smoothly; every other
                     // pixel, and every pixel under a tag box's span (a superset of the
@@ -1774,45 +1795,27 @@ impl Renderer {
                     // The rest of the odd columns (the floor, mostly) as in the other rows.
                     fill_odd((or, oi, od), v, &lrow, spans, cols, true);
                 };
+                // Odd row 2 m + 1 is `odd_*[m]`: the second rows 2 q + 3 are m = q + 1...
                 let rows = (3..h).filter(|&j| second(j)).count();
-                let (or, oi, od) = &mut odd_rows;
-                or.resize(rows * w, 0.0);
-                oi.resize(rows * w, 0);
-                od.resize(rows * w, 0.0);
-                let it = or.chunks_mut(w).zip(oi.chunks_mut(w)).zip(od.chunks_mut(w));
+                odd_r.truncate(rows + 1);
+                odd_i.truncate(rows + 1);
+                odd_d.truncate(rows + 1);
+                let (odd_r, odd_i, odd_d) = (
+                    odd_r.into_iter().skip(1),
+                    odd_i.into_iter().skip(1),
+                    odd_d.into_iter().skip(1),
+                );
                 if threads == 1 {
-                    it.enumerate().for_each(odd);
+                    odd_r.zip(odd_i).zip(odd_d).enumerate().for_each(odd);
                 } else {
-                    or.par_chunks_mut(w)
-                        .zip(oi.par_chunks_mut(w))
-                        .zip(od.par_chunks_mut(w))
+                    let (odd_r, odd_i, odd_d): (Vec<_>, Vec<_>, Vec<_>) =
+                        (odd_r.collect(), odd_i.collect(), odd_d.collect());
+                    odd_r
+                        .into_par_iter()
+                        .zip(odd_i)
+                        .zip(odd_d)
                         .enumerate()
                         .for_each(odd);
-                }
-                // Back into their rows (2 q + 3), on the pool as well.
-                let back = |(j, ((rr, ri), rd)): RowBuffers<'_>| {
-                    if second(j) {
-                        let src = (j - 3) / 2 * w..(j - 1) / 2 * w;
-                        rr.copy_from_slice(&or[src.clone()]);
-                        ri.copy_from_slice(&oi[src.clone()]);
-                        rd.copy_from_slice(&od[src]);
-                    }
-                };
-                if threads == 1 {
-                    radiance
-                        .chunks_mut(w)
-                        .zip(ids.chunks_mut(w))
-                        .zip(depth.chunks_mut(w))
-                        .enumerate()
-                        .for_each(back);
-                } else {
-                    radiance
-                        .par_chunks_mut(w)
-                        .zip(ids.par_chunks_mut(w))
-                        .zip(depth.par_chunks_mut(w))
-                        .enumerate()
-                        .with_min_len(16)
-                        .for_each(back);
                 }
             }
         }
@@ -1820,11 +1823,11 @@ impl Renderer {
         let moving = blur && (map_from_camera[0].log() - map_from_camera[2].log()).norm() > 1e-12;
         // Row prefix sums of the sharp image, `prefix[j (w+1) + i]` = sum of row j's first
         // i pixels (for the exact streak integrals), built row by row once a row is final.
-        let mut prefix = std::mem::take(&mut self.prefix);
+        let mut prefix = std::mem::take(&mut scratch.prefix);
         prefix.resize(h * (w + 1), 0.0);
         // Pass 2: supersample pixels where the surface changes.
         {
-            let this = &*self;
+            let this = self;
             let ids_ref = &ids;
             let sub_cols = &sub_cols;
             // (Scratch rows per worker: `for_each_init`.)
@@ -1866,7 +1869,7 @@ impl Renderer {
         let read2 = (self.sensor.read_noise * gain).powi(2) as f32;
         let shot = (self.sensor.shot_noise * gain) as f32;
         {
-            let this = &*self;
+            let this = self;
             let rad = &radiance;
             let dep = &depth;
             // A pixel's streak: its hit point seen from the start and end cameras.
@@ -1954,17 +1957,29 @@ impl Renderer {
             }
         }
         let mean = out.iter().map(|&v| v as u64).sum::<u64>() as f64 / out.len() as f64;
-        self.radiance = radiance;
-        self.ids = ids;
-        self.depth = depth;
-        self.odd_rows = odd_rows;
-        self.prefix = prefix;
-        self.level_cols = cols;
-        self.level_sub_cols = sub_cols;
-        self.level_cands = cands;
-        self.level_starts = starts;
+        self.put_scratch(Scratch {
+            radiance,
+            ids,
+            depth,
+            prefix,
+            level_cols: cols,
+            level_sub_cols: sub_cols,
+            level_cands: cands,
+            level_starts: starts,
+        });
         Ok((GrayImage::from_vec(w, h, out)?, mean))
     }
+}
+
+/// A frame buffer of rows of `w` split into its even rows (shared) and its odd rows
+/// (mutable): even row `2 m` is `.0[m]`, odd row `2 m + 1` is `.1[m]`.
+fn split_rows<T>(buf: &mut [T], w: usize) -> (Vec<&[T]>, Vec<&mut [T]>) {
+    buf.chunks_mut(2 * w.max(1))
+        .map(|pair| {
+            let (even, odd) = pair.split_at_mut(w.min(pair.len()));
+            (&*even, odd)
+        })
+        .unzip()
 }
 
 // Float-to-index conversions of values known to be non-negative go through `i64` (one

@@ -532,3 +532,126 @@ fn large_arena_tour_sees_tags_only_now_and_then() {
     );
     assert!((0.05..0.8).contains(&share), "{share}");
 }
+
+/// A small-arena circle's simulator with the rendered camera, at a reduced resolution
+/// so that the tests of frame ordering stay quick.
+fn rendered_sim(seed: u64) -> (Simulator, Box<dyn tagnav_sim::Driver>) {
+    let world = World::builtin("small-arena").unwrap();
+    let driver = driver_by_name("circle", &world, seed).unwrap();
+    let mut camera = SimConfig::default().camera_model;
+    camera.width = 320;
+    camera.height = 240;
+    camera.fx /= 2.0;
+    camera.fy /= 2.0;
+    camera.cx /= 2.0;
+    camera.cy /= 2.0;
+    let config = SimConfig {
+        seed,
+        laser: false,
+        camera_model: camera,
+        ..SimConfig::default()
+    };
+    (Simulator::new(world, config).unwrap(), driver)
+}
+
+/// Deferred frames, two of them rendered at once on the pool, give exactly the ticks and
+/// images of plain steps (auto-exposure included: its settings land two frames on).
+#[test]
+fn deferred_frames_rendered_in_pairs_equal_plain_steps() {
+    let (mut plain, mut driver) = rendered_sim(3);
+    let mut command = VelocityCommand::stop();
+    let mut want = Vec::new();
+    while want.len() < 80 {
+        let tick = plain.step(command).unwrap();
+        command = driver.command(tick.time, &tick.truth);
+        want.push(tick);
+    }
+    let (mut sim, mut driver) = rendered_sim(3);
+    let mut command = VelocityCommand::stop();
+    let mut got = Vec::new();
+    let mut exposures = Vec::new();
+    while got.len() < want.len() {
+        // The steps to two frames, then both frames at once.
+        let mut steps = Vec::new();
+        let mut frames = 0;
+        while frames < 2 && got.len() + steps.len() < want.len() {
+            let (tick, job) = sim.step_deferred(command).unwrap();
+            command = driver.command(tick.time, &tick.truth);
+            assert_eq!(tick.frame.is_some(), job.is_some());
+            assert!(tick.frame.as_ref().is_none_or(|f| f.image.is_none()));
+            frames += job.is_some() as usize;
+            steps.push((tick, job));
+        }
+        let jobs: Vec<_> = steps.iter().filter_map(|(_, j)| j.clone()).collect();
+        let sim_ref = &sim;
+        let (a, b) = rayon::join(
+            || jobs.first().map(|j| sim_ref.render_frame(j).unwrap()),
+            || jobs.get(1).map(|j| sim_ref.render_frame(j).unwrap()),
+        );
+        let mut images = [a, b].into_iter().flatten();
+        for (mut tick, job) in steps {
+            if let Some(job) = job {
+                let (image, mean) = images.next().unwrap();
+                sim.frame_rendered(&job, mean);
+                let frame = tick.frame.as_mut().unwrap();
+                exposures.push(frame.exposure);
+                frame.image = Some(image);
+            }
+            got.push(tick);
+        }
+    }
+    assert!(exposures.len() >= 10, "{} frames", exposures.len());
+    // Auto-exposure did move (the test would not see a wrong order otherwise).
+    assert!(exposures.iter().any(|&e| (e - exposures[0]).abs() > 1e-6));
+    assert!(got == want, "deferred frames differ from plain steps");
+}
+
+/// A frame's mean level steers the exposure of the frame after next, not the next one;
+/// preparing a frame before the one two back was reported is an error, not a panic.
+#[test]
+fn auto_exposure_takes_a_mean_in_two_frames_later() {
+    let exposures = |dark_first: bool| {
+        let (mut sim, _) = rendered_sim(4);
+        let mut out = Vec::new();
+        while out.len() < 3 {
+            let (tick, job) = sim.step_deferred(VelocityCommand::stop()).unwrap();
+            if let Some(job) = job {
+                out.push(tick.frame.unwrap().exposure);
+                let (_, mean) = sim.render_frame(&job).unwrap();
+                // A first frame reported very dark asks for a longer exposure.
+                let mean = if dark_first && job.index == 0 {
+                    10.0
+                } else {
+                    mean
+                };
+                sim.frame_rendered(&job, mean);
+            }
+        }
+        out
+    };
+    let (plain, dark) = (exposures(false), exposures(true));
+    assert_eq!(
+        plain[..2],
+        dark[..2],
+        "frame 1 must not see frame 0's mean yet"
+    );
+    assert!(dark[2] > plain[2] * 1.2, "{} vs {}", dark[2], plain[2]);
+
+    let (mut sim, _) = rendered_sim(4);
+    let mut prepared = 0;
+    let err = loop {
+        match sim.step_deferred(VelocityCommand::stop()) {
+            Ok((_, job)) => prepared += job.is_some() as usize,
+            Err(e) => break e,
+        }
+        assert!(prepared <= 2, "frame 2 prepared without frame 0's mean");
+    };
+    assert_eq!(
+        err,
+        tagnav_sim::SimError::FrameNotRendered {
+            frame: 0,
+            needed_by: 2
+        }
+    );
+    assert!(err.to_string().contains("frame 0"), "{err}");
+}
