@@ -30,7 +30,7 @@ use tagnav_core::{
 use tagnav_estimation::ekf::{Ekf, EkfConfig, UpdateOutcome};
 use tagnav_estimation::localizer::{Localizer, LocalizerConfig, LocalizerMethod, PixelNoise};
 use tagnav_estimation::EstimationError;
-use tagnav_sim::{FrameJob, SimError, SimTick, Simulator};
+use tagnav_sim::{SimError, SimTick, Simulator};
 use tagnav_vision::{Detector, DetectorConfig, VisionError};
 use thiserror::Error;
 
@@ -398,91 +398,65 @@ impl SimPipeline {
     /// calling [`SimPipeline::tick`] in a loop, in less wall time on a multi-core machine.
     ///
     /// A scripted driver looks only at the truth, so the simulator need not wait for the
-    /// estimator, and auto-exposure steers a frame from the frame before last
-    /// ([`tagnav_sim::AUTO_EXPOSURE_LATENCY`]): so the physics steps to frames `k` and
-    /// `k + 1` come first (cheap), then both frames are rendered and detected at once, one
-    /// per core (`rayon::join`, two detectors), and the estimator takes the steps and the
-    /// detections in their order. Whole frames in parallel keep both cores busy with no
-    /// waiting inside a frame. The stage times overlap, so they may add up to more than the
-    /// wall time.
+    /// estimator: while the detector reads frame `k`, the simulator steps (and renders)
+    /// up to frame `k + 1` on the other cores (`rayon::join`); the estimator then takes
+    /// frame `k`'s detections and the buffered steps in their order. The stage times
+    /// overlap, so they may add up to more than the wall time.
     pub fn run_driver<E: From<PipelineError>>(
         &mut self,
         driver: &mut dyn tagnav_sim::Driver,
         end_s: f64,
         mut on_tick: impl FnMut(&SimTick) -> Result<(), E>,
     ) -> Result<(), E> {
-        // Each frame's detector runs on its own core, so on one thread (a pool of its own
-        // would compete with the other frame for the same cores); the second frame of a
-        // pair gets a detector of its own.
-        let mut second = None;
+        // The detector runs beside the renderer here, so on one thread: a pool of its own
+        // would compete with the renderer's for the same cores (measured: a 60 s
+        // small-arena run 13.5-14.1 s with one detector thread, 14.5-15.1 s with two).
         if let Some(det) = &mut self.estimator.detector {
-            let config = DetectorConfig {
-                threads: 1,
-                ..det.config().clone()
-            };
             if det.config().threads > 1 {
-                *det = Detector::new(config.clone()).map_err(PipelineError::from)?;
-            }
-            second = Some(Detector::new(config).map_err(PipelineError::from)?);
-        }
-        let render_threads = self.sim.config().sensor.threads;
-        self.sim.set_render_threads(1);
-        let run = self.run_pairs(driver, end_s, second.as_mut(), &mut on_tick);
-        self.sim.set_render_threads(render_threads);
-        run
-    }
-
-    /// [`SimPipeline::run_driver`]'s loop over pairs of frames.
-    fn run_pairs<E: From<PipelineError>>(
-        &mut self,
-        driver: &mut dyn tagnav_sim::Driver,
-        end_s: f64,
-        mut second: Option<&mut Detector>,
-        on_tick: &mut impl FnMut(&SimTick) -> Result<(), E>,
-    ) -> Result<(), E> {
-        loop {
-            // sim: the steps to frames k and k + 1, in order
-            let started = Instant::now();
-            let mut first = step_to_frame(&mut self.sim, &mut self.command, driver, end_s)?;
-            let mut next = step_to_frame(&mut self.sim, &mut self.command, driver, end_s)?;
-            self.estimator.times.sim_s += started.elapsed().as_secs_f64();
-            if first.is_empty() {
-                return Ok(());
-            }
-            // sim (render) + vision on both frames at once
-            let (sim, d0, d1) = (
-                &self.sim,
-                self.estimator.detector.as_mut(),
-                second.as_deref_mut(),
-            );
-            let (a, b) = rayon::join(
-                || see_frame(sim, first.last_mut(), d0),
-                || see_frame(sim, next.last_mut(), d1),
-            );
-            let mut detected = [(&first, a?), (&next, b?)].map(|(steps, seen)| {
-                if let (Some((_, job)), Some(s)) = (steps.last(), &seen) {
-                    if let Some(job) = job {
-                        self.sim.frame_rendered(job, s.mean);
-                    }
-                    self.estimator.times.sim_s += s.render_s;
-                    self.estimator.times.detect_s += s.detect_s;
-                }
-                seen.map(|s| s.detections)
-            });
-            // estimation, in the order of the steps
-            for (steps, detections) in [first, next].into_iter().zip(&mut detected) {
-                for (tick, _) in steps {
-                    self.predict(&tick)?;
-                    if let Some(frame) = &tick.frame {
-                        let detections = detections.take().unwrap_or_default();
-                        let result = self.estimator.fuse(frame.stamp, detections)?;
-                        self.record_frame(&tick, &result);
-                    }
-                    self.record_step(&tick);
-                    on_tick(&tick)?;
-                }
+                let config = DetectorConfig {
+                    threads: 1,
+                    ..det.config().clone()
+                };
+                *det = Detector::new(config).map_err(PipelineError::from)?;
             }
         }
+        let mut ahead = step_to_frame(&mut self.sim, &mut self.command, driver, end_s)?;
+        self.estimator.times.sim_s += ahead.1;
+        while !ahead.0.is_empty() {
+            let ticks = std::mem::take(&mut ahead.0);
+            for tick in ticks {
+                self.predict(&tick)?;
+                if let Some(frame) = &tick.frame {
+                    // vision on frame k, while the simulator makes the steps to frame k + 1
+                    let (sim, command, detector) = (
+                        &mut self.sim,
+                        &mut self.command,
+                        self.estimator.detector.as_mut(),
+                    );
+                    let (detected, stepped) = rayon::join(
+                        || {
+                            let started = Instant::now();
+                            detect_frame(
+                                detector,
+                                frame.image.as_ref(),
+                                frame.detections.as_deref(),
+                            )
+                            .map(|d| (d, started.elapsed().as_secs_f64()))
+                        },
+                        || step_to_frame(sim, command, driver, end_s),
+                    );
+                    let (detections, detect_s) = detected.map_err(PipelineError::from)?;
+                    ahead = stepped?;
+                    self.estimator.times.detect_s += detect_s;
+                    self.estimator.times.sim_s += ahead.1;
+                    let result = self.estimator.fuse(frame.stamp, detections)?;
+                    self.record_frame(&tick, &result);
+                }
+                self.record_step(&tick);
+                on_tick(&tick)?;
+            }
+        }
+        Ok(())
     }
 
     /// The filters predict with a tick's odometry; collisions are counted.
@@ -510,64 +484,23 @@ impl SimPipeline {
 
 /// Steps the simulator under a scripted driver, each step's command from the driver, up
 /// to and including the next step with a camera frame, while the time is before `end_s`
-/// and the driver is not done. The frame is left to render: each step comes with its
-/// [`FrameJob`] (the last one's, if any).
+/// and the driver is not done. Returns the steps and the wall time they took (s).
 fn step_to_frame(
     sim: &mut Simulator,
     command: &mut VelocityCommand,
     driver: &mut dyn tagnav_sim::Driver,
     end_s: f64,
-) -> Result<Vec<(SimTick, Option<FrameJob>)>, PipelineError> {
-    let mut steps = Vec::new();
+) -> Result<(Vec<SimTick>, f64), PipelineError> {
+    let started = Instant::now();
+    let mut ticks = Vec::new();
     while sim.time() + 1e-9 < end_s && !driver.done() {
-        let (tick, job) = sim.step_deferred(*command)?;
+        let tick = sim.step(*command)?;
         *command = driver.command(tick.time, &tick.truth);
         let frame = tick.frame.is_some();
-        steps.push((tick, job));
+        ticks.push(tick);
         if frame {
             break;
         }
     }
-    Ok(steps)
-}
-
-/// What [`see_frame`] made of a frame.
-struct Seen {
-    detections: Vec<Detection>,
-    /// The image's mean level, for auto-exposure.
-    mean: f64,
-    /// Wall time of rendering and of detection (s).
-    render_s: f64,
-    detect_s: f64,
-}
-
-/// Renders the frame of a step (if it has one: `None` for a step without a frame) into
-/// its tick and detects its tags.
-fn see_frame(
-    sim: &Simulator,
-    step: Option<&mut (SimTick, Option<FrameJob>)>,
-    detector: Option<&mut Detector>,
-) -> Result<Option<Seen>, PipelineError> {
-    let Some((tick, job)) = step else {
-        return Ok(None);
-    };
-    let Some(frame) = &mut tick.frame else {
-        return Ok(None);
-    };
-    let started = Instant::now();
-    let mut mean = 0.0;
-    if let Some(job) = job {
-        let (image, m) = sim.render_frame(job)?;
-        frame.image = Some(image);
-        mean = m;
-    }
-    let render_s = started.elapsed().as_secs_f64();
-    let started = Instant::now();
-    let detections = detect_frame(detector, frame.image.as_ref(), frame.detections.as_deref())?;
-    Ok(Some(Seen {
-        detections,
-        mean,
-        render_s,
-        detect_s: started.elapsed().as_secs_f64(),
-    }))
+    Ok((ticks, started.elapsed().as_secs_f64()))
 }

@@ -52,13 +52,6 @@ pub enum SimError {
     /// The start pose puts the robot's footprint into a wall or an obstacle.
     #[error("start pose ({x:.3}, {y:.3}) puts the robot into a wall or obstacle")]
     StartInCollision { x: f64, y: f64 },
-    /// Deferred frames used out of order: auto-exposure needs frame `frame`'s mean level
-    /// ([`crate::Simulator::frame_rendered`]) before it prepares frame `needed_by`.
-    #[error("frame {frame} was not reported rendered before frame {needed_by} was prepared (auto-exposure needs its mean level)")]
-    FrameNotRendered { frame: u64, needed_by: u64 },
-    /// A frame job given to a simulator with the geometric camera (no renderer).
-    #[error("frame job {0} given to a simulator without a rendered camera")]
-    NoRenderer(u64),
     /// An error of tagnav-core (camera model, images, tag families).
     #[error(transparent)]
     Core(#[from] tagnav_core::CoreError),

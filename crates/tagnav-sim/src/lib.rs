@@ -38,7 +38,5 @@ pub use config::{
 pub use drivers::{driver_by_name, CircleDriver, Driver, TourDriver, WaypointDriver};
 pub use error::SimError;
 pub use robot::RobotSpec;
-pub use sim::{
-    footprint_collides, CameraFrame, FrameJob, SimTick, Simulator, AUTO_EXPOSURE_LATENCY,
-};
+pub use sim::{footprint_collides, CameraFrame, SimTick, Simulator};
 pub use world::World;

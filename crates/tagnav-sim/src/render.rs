@@ -239,15 +239,27 @@ impl Texture {
                 as usize
         };
         let (start, pw, scale, wm, hm) = self.consts[level];
-        // (`max` then `min`: a NaN coordinate becomes 0, never an index out of range.)
-        let fx = (x * scale - 0.5).max(0.0).min(wm);
-        let fy = (y * scale - 0.5).max(0.0).min(hm);
+        // Clamped to `[0, wm]`: written as comparisons (one `maxsd` and one `minsd` each,
+        // where `f64::max` and `min` add NaN handling), a NaN coordinate becomes 0, never
+        // an index out of range.
+        let clamp = |v: f64, hi: f64| {
+            let v = if v > 0.0 { v } else { 0.0 };
+            if v < hi {
+                v
+            } else {
+                hi
+            }
+        };
+        let fx = clamp(x * scale - 0.5, wm);
+        let fy = clamp(y * scale - 0.5, hm);
         let ((x0, x0f), (y0, y0f)) = (floor_small(fx), floor_small(fy));
         let (ax, ay) = ((fx - x0f) as f32, (fy - y0f) as f32);
-        // The padding makes `x0 + 1` and `y0 + 1` the clamped neighbours.
+        // The padding makes `x0 + 1` and `y0 + 1` the clamped neighbours; one bounds test
+        // for the four texels.
         let k = start + y0 * pw + x0;
-        let (t00, t10) = (self.padded[k], self.padded[k + 1]);
-        let (t01, t11) = (self.padded[k + pw], self.padded[k + pw + 1]);
+        let quad = &self.padded[k..k + pw + 2];
+        let (t00, t10) = (quad[0], quad[1]);
+        let (t01, t11) = (quad[pw], quad[pw + 1]);
         let a = t00 + (t10 - t00) * ax;
         let b = t01 + (t11 - t01) * ax;
         (a + (b - a) * ay) as f64

@@ -16,15 +16,6 @@
 //! A frame is exposed over `[t - exposure, t]` where `t` is the step it is emitted on; its
 //! `stamp` and `truth` are the middle of the exposure (where its tags' corners are, the
 //! blur being symmetric about it).
-//!
-//! ## Auto-exposure latency
-//! Frame `j`'s exposure and gain come from the mean levels of frames up to `j - 2`
-//! ([`AUTO_EXPOSURE_LATENCY`]): a sensor integrates the next frame while the current one
-//! is read out, so a new setting lands a frame late. It also means two consecutive
-//! frames can be rendered at once: [`Simulator::step_deferred`] leaves a frame's image
-//! to the caller as a [`FrameJob`], which [`Simulator::render_frame`] renders (from a
-//! shared `&Simulator`, on any thread) and [`Simulator::frame_rendered`] reports back.
-//! [`Simulator::step`] does all three in turn; both ways give the same frames.
 
 use crate::config::{CameraKind, Fault, SimConfig};
 use crate::geom::{point_in_polygon, point_segment_distance, segments_intersect};
@@ -38,22 +29,6 @@ use tagnav_core::{
     Rng, Se2, Se3, VelocityCommand,
 };
 
-/// Frames between a frame's mean level and the first frame whose exposure it steers (see
-/// the module docs): one frame read out while the next integrates.
-pub const AUTO_EXPOSURE_LATENCY: u64 = 2;
-
-/// A rendered camera frame still to be drawn: what [`Simulator::render_frame`] needs.
-#[derive(Debug, Clone, PartialEq)]
-pub struct FrameJob {
-    /// Index of the frame among this simulator's rendered frames (0, 1, ...).
-    pub index: u64,
-    /// `map_from_camera` at the start, middle and end of the exposure.
-    cams: [Se3; 3],
-    gain: f64,
-    exposure: f64,
-    seed: u64,
-}
-
 /// One camera frame.
 #[derive(Debug, Clone, PartialEq)]
 pub struct CameraFrame {
@@ -61,8 +36,7 @@ pub struct CameraFrame {
     pub stamp: f64,
     /// True `map_from_base` at `stamp`.
     pub truth: Se2,
-    /// The rendered image (`CameraKind::Rendered`), else `None`; also `None` in a tick of
-    /// [`Simulator::step_deferred`] until the caller renders the frame's [`FrameJob`].
+    /// The rendered image (`CameraKind::Rendered`), else `None`.
     pub image: Option<GrayImage>,
     /// `CameraKind::Geometric`: the visible tags' noisy projected corners (always `Some`,
     /// maybe empty). `CameraKind::Rendered`: `None`, except that the `false-tags` fault
@@ -115,12 +89,6 @@ pub struct Simulator {
     true_tags: Vec<MappedTag>,
     renderer: Option<Renderer>,
     exposure: ExposureState,
-    /// Index of the next rendered frame.
-    next_frame: u64,
-    /// Frames whose mean level auto-exposure has taken in (`0..exposure_applied`).
-    exposure_applied: u64,
-    /// Mean levels reported by [`Simulator::frame_rendered`], not yet taken in.
-    reported_means: std::collections::BTreeMap<u64, f64>,
     kidnap_done: bool,
     collisions: u64,
 }
@@ -202,9 +170,6 @@ impl Simulator {
             true_tags,
             renderer,
             exposure,
-            next_frame: 0,
-            exposure_applied: 0,
-            reported_means: std::collections::BTreeMap::new(),
             kidnap_done: false,
             collisions: 0,
             config,
@@ -213,54 +178,6 @@ impl Simulator {
 
     /// Advances by `dt()` under `command`.
     pub fn step(&mut self, command: VelocityCommand) -> Result<SimTick, SimError> {
-        let (mut tick, job) = self.step_deferred(command)?;
-        if let Some(job) = job {
-            let (image, mean) = self.render_frame(&job)?;
-            self.frame_rendered(&job, mean);
-            if let Some(frame) = &mut tick.frame {
-                frame.image = Some(image);
-            }
-        }
-        Ok(tick)
-    }
-
-    /// Worker threads of the renderer (0 = rayon's pool, 1 = the calling thread only; see
-    /// [`crate::config::CameraSensor::threads`]); the images do not depend on it.
-    pub fn set_render_threads(&mut self, threads: usize) {
-        self.config.sensor.threads = threads;
-        if let Some(r) = &mut self.renderer {
-            r.set_threads(threads);
-        }
-    }
-
-    /// Renders a frame job of [`Simulator::step_deferred`]: the image and its mean level
-    /// (for [`Simulator::frame_rendered`]). Takes `&self`: frames may render concurrently,
-    /// and the result does not depend on when or where.
-    pub fn render_frame(&self, job: &FrameJob) -> Result<(GrayImage, f64), SimError> {
-        let renderer = self
-            .renderer
-            .as_ref()
-            .ok_or(SimError::NoRenderer(job.index))?;
-        renderer.render(&job.cams, job.gain, job.exposure, job.seed)
-    }
-
-    /// Reports a rendered frame's mean level to auto-exposure, which takes it in when it
-    /// prepares frame `job.index + AUTO_EXPOSURE_LATENCY`.
-    pub fn frame_rendered(&mut self, job: &FrameJob, mean: f64) {
-        if job.index >= self.exposure_applied {
-            self.reported_means.insert(job.index, mean);
-        }
-    }
-
-    /// [`Simulator::step`] without drawing the camera frame: a camera step's tick has its
-    /// frame with `image: None`, and the [`FrameJob`] to render it. Frame `k`'s job must
-    /// be reported ([`Simulator::frame_rendered`]) before the step that prepares frame
-    /// `k + AUTO_EXPOSURE_LATENCY`, or that step fails with
-    /// [`SimError::FrameNotRendered`].
-    pub fn step_deferred(
-        &mut self,
-        command: VelocityCommand,
-    ) -> Result<(SimTick, Option<FrameJob>), SimError> {
         if !(command.v.is_finite() && command.w.is_finite()) {
             return Err(SimError::NonFiniteCommand {
                 v: command.v,
@@ -331,13 +248,10 @@ impl Simulator {
                 right: self.ticks[1],
             },
         };
-        let (frame, job) = if self.steps.is_multiple_of(self.camera_every) {
-            match self.make_frame(time)? {
-                Some((frame, job)) => (Some(frame), job),
-                None => (None, None),
-            }
+        let frame = if self.steps.is_multiple_of(self.camera_every) {
+            self.make_frame(time)?
         } else {
-            (None, None)
+            None
         };
         let scan = if self.config.laser && self.steps.is_multiple_of(self.laser_every) {
             Some(laser::scan(
@@ -350,7 +264,7 @@ impl Simulator {
         } else {
             None
         };
-        let tick = SimTick {
+        Ok(SimTick {
             time,
             truth: self.truth,
             odometry,
@@ -358,8 +272,7 @@ impl Simulator {
             scan,
             collided,
             kidnapped,
-        };
-        Ok((tick, job))
+        })
     }
 
     /// The encoder reading at time 0 (all zeros), the baseline for the first tick.
@@ -396,34 +309,10 @@ impl Simulator {
         self.truth
     }
 
-    /// Auto-exposure takes in the mean levels of the frames before `index -
-    /// AUTO_EXPOSURE_LATENCY + 1`, in order.
-    fn expose_for(&mut self, index: u64) -> Result<(), SimError> {
-        while self.exposure_applied + AUTO_EXPOSURE_LATENCY <= index {
-            let frame = self.exposure_applied;
-            let mean = self
-                .reported_means
-                .remove(&frame)
-                .ok_or(SimError::FrameNotRendered {
-                    frame,
-                    needed_by: index,
-                })?;
-            self.exposure.update(mean, &self.config.sensor);
-            self.exposure_applied += 1;
-        }
-        Ok(())
-    }
-
-    fn make_frame(
-        &mut self,
-        time: f64,
-    ) -> Result<Option<(CameraFrame, Option<FrameJob>)>, SimError> {
+    fn make_frame(&mut self, time: f64) -> Result<Option<CameraFrame>, SimError> {
         let p = self.config.fault_params;
         if self.config.has(Fault::CameraDropout) && time >= p.dropout.0 && time < p.dropout.1 {
             return Ok(None);
-        }
-        if self.renderer.is_some() {
-            self.expose_for(self.next_frame)?;
         }
         let blur_fault = self.config.has(Fault::Blur);
         let base_from_camera = self.robot.config.base_from_camera;
@@ -434,8 +323,8 @@ impl Simulator {
         let t0 = (time - exposure).max(0.0);
         let mid = 0.5 * (t0 + time);
         let poses = [t0, mid, time].map(|t| self.history_pose(t));
-        let (job, exposure, mid_time) = match &self.renderer {
-            Some(_) => {
+        let (image, exposure, mid_time) = match &mut self.renderer {
+            Some(renderer) => {
                 let mut cams = poses.map(|b| b.to_se3() * base_from_camera);
                 if blur_fault {
                     // Camera shake: extra rotation over the exposure, about the mid pose.
@@ -446,15 +335,11 @@ impl Simulator {
                     cams[0] = cams[1] * half.inverse();
                     cams[2] = cams[1] * half;
                 }
-                let job = FrameJob {
-                    index: self.next_frame,
-                    cams,
-                    gain: self.exposure.gain(),
-                    exposure,
-                    seed: self.rng_camera.next_u64(),
-                };
-                self.next_frame += 1;
-                (Some(job), exposure, mid)
+                let frame_seed = self.rng_camera.next_u64();
+                let (img, mean) =
+                    renderer.render(&cams, self.exposure.gain(), exposure, frame_seed)?;
+                self.exposure.update(mean, &self.config.sensor);
+                (Some(img), exposure, mid)
             }
             None => (None, 0.0, time),
         };
@@ -480,14 +365,13 @@ impl Simulator {
                 detections.get_or_insert_with(Vec::new).push(f);
             }
         }
-        let frame = CameraFrame {
+        Ok(Some(CameraFrame {
             stamp: mid_time,
             truth,
-            image: None,
+            image,
             detections,
             exposure,
-        };
-        Ok(Some((frame, job)))
+        }))
     }
 
     fn history_pose(&self, t: f64) -> Se2 {
