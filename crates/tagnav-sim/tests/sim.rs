@@ -463,6 +463,42 @@ fn rendering_on_one_thread_and_on_the_pool_gives_the_same_bytes() {
     }
 }
 
+/// One renderer shared by two threads rendering different views at once (each frame takes
+/// its own buffers from the renderer's pool) gives each view the bytes it gets alone.
+#[test]
+fn concurrent_renders_of_one_renderer_equal_sequential_ones() {
+    let world = World::builtin("small-arena").unwrap();
+    let camera = CameraModel::d435_640x480();
+    let base_from_camera = RobotConfig::turtlebot2().base_from_camera;
+    let sensor = CameraSensor {
+        threads: 1,
+        ..Default::default()
+    };
+    let r = Renderer::new(&world, world.tags(), camera, sensor, 1).unwrap();
+    let poses = |x: f64, y: f64, yaw: f64| {
+        [-0.008, 0.0, 0.008]
+            .map(|dt| Se2::new(x + 0.2 * dt, y, yaw + 0.67 * dt).to_se3() * base_from_camera)
+    };
+    let (pa, pb) = (poses(1.0, 0.7, 0.0), poses(0.6, 1.2, 2.0));
+    let alone_a = r.render(&pa, 1.0, 0.016, 7).unwrap().0;
+    let alone_b = r.render(&pb, 1.2, 0.012, 8).unwrap().0;
+    assert!(alone_a.data() != alone_b.data());
+    for _ in 0..3 {
+        let (a, b) = rayon::join(
+            || r.render(&pa, 1.0, 0.016, 7).unwrap().0,
+            || r.render(&pb, 1.2, 0.012, 8).unwrap().0,
+        );
+        assert!(
+            a.data() == alone_a.data(),
+            "view a differs when rendered beside b"
+        );
+        assert!(
+            b.data() == alone_b.data(),
+            "view b differs when rendered beside a"
+        );
+    }
+}
+
 /// Half-rate shading (the default) against every pixel shaded, on the same views, noise and
 /// blur: tags and edges are always shaded, so only smooth texture is interpolated, and no
 /// pixel may move by more than half of `HALF_RATE_MAX_STEP` (6 gray levels) plus rounding.
