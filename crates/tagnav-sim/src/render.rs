@@ -1524,11 +1524,10 @@ impl Renderer {
         let mut ids = std::mem::take(&mut scratch.ids);
         let mut depth = std::mem::take(&mut scratch.depth);
         {
-            let this = self;
             // Half-rate shading (level cameras): rows 3, 5, .., h - 5 come second, from the
             // rows above and below them where those agree (see below), after the other
             // rows, whose odd columns come from their row neighbours where those agree.
-            let half = this.sensor.half_rate_shading && columns.is_some();
+            let half = self.sensor.half_rate_shading && columns.is_some();
             let second = |j: usize| half && j % 2 == 1 && j >= 3 && j + 3 < h;
             // A tag may be hit only inside one of column i's tag boxes: with the spans
             // `[x0, x1]` of the boxes that contain row v (found once per row), where column
@@ -1574,11 +1573,11 @@ impl Renderer {
                          cols: &[LevelColumn],
                          (r, id, d): (&mut f32, &mut u16, &mut f32)| {
                 let col = &cols[i];
-                let base = this.shade_level(&view.c, col, lrow, 1.0);
+                let base = self.shade_level(&view.c, col, lrow, 1.0);
                 if let (true, Some((_, cands, starts))) = (tag_rows(spans, i), columns) {
                     let dn = (col.dxy2 + lrow.dz2).sqrt();
                     let cand = &cands[starts[i]..starts[i + 1]];
-                    let s = this.tag_over(&view, i as f64 + 0.5, v, 1.0, dn, cand, base);
+                    let s = self.tag_over(&view, i as f64 + 0.5, v, 1.0, dn, cand, base);
                     store(s, scale, (r, id, d));
                 } else {
                     store(base, scale, (r, id, d));
@@ -1635,7 +1634,7 @@ impl Renderer {
                         );
                     } else {
                         store(
-                            this.shade_level(&view.c, &cols[i], lrow, 1.0),
+                            self.shade_level(&view.c, &cols[i], lrow, 1.0),
                             scale,
                             (&mut rr[i], &mut ri[i], &mut rd[i]),
                         );
@@ -1646,7 +1645,7 @@ impl Renderer {
                 let v = j as f64 + 0.5;
                 let Some((cols, _, _)) = columns else {
                     for i in 0..w {
-                        let s = this.shade(&view, i as f64 + 0.5, v, 1.0, None);
+                        let s = self.shade(&view, i as f64 + 0.5, v, 1.0, None);
                         rr[i] = s.radiance as f32 * scale;
                         ri[i] = s.id;
                         rd[i] = s.t as f32;
@@ -1656,7 +1655,7 @@ impl Renderer {
                 if second(j) {
                     return;
                 }
-                let lrow = this.level_row(&view, v);
+                let lrow = self.level_row(&view, v);
                 let spans = tag_spans(v);
                 let spans = spans.as_slice();
                 if !half {
@@ -1686,7 +1685,7 @@ impl Renderer {
                         );
                     } else {
                         store(
-                            this.shade_level(&view.c, &cols[i], &lrow, 1.0),
+                            self.shade_level(&view.c, &cols[i], &lrow, 1.0),
                             scale,
                             (&mut rr[i], &mut ri[i], &mut rd[i]),
                         );
@@ -1731,7 +1730,7 @@ impl Renderer {
                 let odd = |(q, ((or, oi), od)): RowBuffers<'_>| {
                     let j = 2 * q + 3;
                     let v = j as f64 + 0.5;
-                    let lrow = this.level_row(&view, v);
+                    let lrow = self.level_row(&view, v);
                     let spans = tag_spans(v);
                     let spans = spans.as_slice();
                     // Even row 2 m is `rad[m]`: rows j - 3, j - 1, j + 1, j + 3 are
@@ -1785,7 +1784,7 @@ impl Renderer {
                             od[i] = 0.5 * (d_up[i] + d_down[i]);
                         } else if i % 2 == 1 && i + 1 < w {
                             // Left for `fill_odd` (its neighbours i +- 1, i +- 3 are even
-                            // columns, final after this loop).
+                            // columns, final after self loop).
                             oi[i] = PENDING;
                         } else if tag_rows(spans, i) {
                             exact(
@@ -1798,7 +1797,7 @@ impl Renderer {
                             );
                         } else {
                             store(
-                                this.shade_level(&view.c, &cols[i], &lrow, 1.0),
+                                self.shade_level(&view.c, &cols[i], &lrow, 1.0),
                                 scale,
                                 (&mut or[i], &mut oi[i], &mut od[i]),
                             );
@@ -1807,25 +1806,21 @@ impl Renderer {
                     // The rest of the odd columns (the floor, mostly) as in the other rows.
                     fill_odd((or, oi, od), v, &lrow, spans, cols, true);
                 };
-                // Odd row 2 m + 1 is `odd_*[m]`: the second rows 2 q + 3 are m = q + 1...
+                // Odd row 2 m + 1 is `odd_*[m]`: the second rows 2 q + 3 are m = 1 ..= rows.
                 let rows = (3..h).filter(|&j| second(j)).count();
-                odd_r.truncate(rows + 1);
-                odd_i.truncate(rows + 1);
-                odd_d.truncate(rows + 1);
-                let (odd_r, odd_i, odd_d) = (
-                    odd_r.into_iter().skip(1),
-                    odd_i.into_iter().skip(1),
-                    odd_d.into_iter().skip(1),
-                );
+                let m = 1..rows + 1;
                 if threads == 1 {
-                    odd_r.zip(odd_i).zip(odd_d).enumerate().for_each(odd);
-                } else {
-                    let (odd_r, odd_i, odd_d): (Vec<_>, Vec<_>, Vec<_>) =
-                        (odd_r.collect(), odd_i.collect(), odd_d.collect());
                     odd_r
-                        .into_par_iter()
-                        .zip(odd_i)
-                        .zip(odd_d)
+                        .drain(m.clone())
+                        .zip(odd_i.drain(m.clone()))
+                        .zip(odd_d.drain(m))
+                        .enumerate()
+                        .for_each(odd);
+                } else {
+                    odd_r
+                        .par_drain(m.clone())
+                        .zip(odd_i.par_drain(m.clone()))
+                        .zip(odd_d.par_drain(m))
                         .enumerate()
                         .for_each(odd);
                 }
@@ -1839,13 +1834,12 @@ impl Renderer {
         prefix.resize(h * (w + 1), 0.0);
         // Pass 2: supersample pixels where the surface changes.
         {
-            let this = self;
             let ids_ref = &ids;
             let sub_cols = &sub_cols;
             // (Scratch rows per worker: `for_each_init`.)
             let fix = |flags: &mut Vec<u16>, (j, (rr, pp)): (usize, (&mut [f32], &mut [f64]))| {
                 if n > 1 {
-                    this.supersample_row(&view, sub_cols, ids_ref, j, n, scale, rr, flags);
+                    self.supersample_row(&view, sub_cols, ids_ref, j, n, scale, rr, flags);
                 }
                 if moving {
                     row_prefix(rr, pp);
@@ -1881,13 +1875,12 @@ impl Renderer {
         let read2 = (self.sensor.read_noise * gain).powi(2) as f32;
         let shot = (self.sensor.shot_noise * gain) as f32;
         {
-            let this = self;
             let rad = &radiance;
             let dep = &depth;
             // A pixel's streak: its hit point seen from the start and end cameras.
             let motion = |(i, j): (usize, usize)| -> Option<(f32, f32)> {
                 let k = j * w + i;
-                let n = this.normalized(i as f64 + 0.5, j as f64 + 0.5);
+                let n = self.normalized(i as f64 + 0.5, j as f64 + 0.5);
                 let t = if dep[k].is_finite() {
                     dep[k].min(50.0)
                 } else {
@@ -1905,12 +1898,12 @@ impl Renderer {
                 let mut rng =
                     tagnav_core::Rng::new(seed ^ (j as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15));
                 let offset = rng.below(NOISE_TABLE as u64) as usize;
-                let table = &this.noise;
+                let table = &self.noise;
                 let mut streak = StreakPieces::default();
                 let mut vals = [0.0f64; MOTION_BLOCK];
                 blurred.resize(w, 0.0);
                 let rad_row = &rad[j * w..(j + 1) * w];
-                // Sets `streak` to the streak of the pixel at `centre` of this row; false
+                // Sets `streak` to the streak of the pixel at `centre` of self row; false
                 // where there is no blur.
                 let streak_at = |streak: &mut StreakPieces, centre: usize| {
                     moving
@@ -2241,8 +2234,8 @@ impl StreakPieces {
             let p = &prefix[r * (w + 1)..(r + 1) * (w + 1)];
             let (xa0, xb0) = (i0 as f64 + 0.5 + xa, i0 as f64 + 0.5 + xb);
             let (fa, fb) = (ffloor(xa0), ffloor(xb0));
+            let (ta, tb) = (xa0 - fa as f64, xb0 - fb as f64);
             if fa.min(fb) >= 0 && fa.max(fb) + (n as i64) <= w as i64 {
-                let (ta, tb) = (xa0 - fa as f64, xb0 - fb as f64);
                 let (fa, fb) = (fa as usize, fb as usize);
                 let (pa, ra) = (&p[fa..fa + n], &row[fa..fa + n]);
                 let (pb, rb) = (&p[fb..fb + n], &row[fb..fb + n]);
@@ -2255,7 +2248,6 @@ impl StreakPieces {
             } else {
                 // A block at the row's ends: the pixels whose streak stays inside the row as
                 // above, the others through `row_integral` (which extends the row).
-                let (ta, tb) = (xa0 - fa as f64, xb0 - fb as f64);
                 let q_lo = (-fa.min(fb)).max(0);
                 let q_hi = w as i64 - 1 - fa.max(fb);
                 for (q, o) in out.iter_mut().enumerate() {

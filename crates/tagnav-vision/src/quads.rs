@@ -397,7 +397,8 @@ fn segment(params: &QuadParams, s: &mut QuadScratch) -> Option<[usize; 4]> {
     s.errs.extend((n - 3..n).map(err_at));
     // Where the window `[i - k, i + k]` does not wrap (`k < i`, `i + k < n`), the same
     // fit without the wrap tests.
-    let (inner0, inner1) = ((k + 1).min(n), n.saturating_sub(k).max(k + 1).min(n));
+    let inner0 = (k + 1).min(n);
+    let inner1 = n.saturating_sub(k).max(inner0);
     s.errs.extend((0..inner0).map(err_at));
     for i in inner0..inner1 {
         let m = s.cum[i + k].minus(&s.cum[i - k - 1]);
