@@ -149,7 +149,7 @@ pub struct RunPlot {
 }
 
 /// Size of the XY plot (px).
-const XY_SIZE: (u32, u32) = (1300, 1200);
+const XY_SIZE: (u32, u32) = (1300, 1300);
 /// Size of the stacked time plots (px).
 const TIME_SIZE: (u32, u32) = (1600, 1500);
 /// Time tolerance to pair an estimate with the ground truth for its error (s).
@@ -293,9 +293,28 @@ fn draw_xy<DB: DrawingBackend>(run: &RunPlot, area: &DrawingArea<DB, Shift>) -> 
     }
     let (mut x0, mut x1, mut y0, mut y1) =
         bounds(pts.into_iter(), 0.25).unwrap_or((-1.0, 1.0, -1.0, 1.0));
+    let width = area.dim_in_pixel().0;
+    let area = area
+        .titled(&run.title, ("sans-serif", title_px(&run.title, width)))
+        .map_err(err)?;
+    // The legend in a strip of its own under the title, where it hides no part of the map.
+    let mut entries: Vec<(&str, RGBColor, TraceStyle)> = Vec::new();
+    if run.map.as_ref().is_some_and(|m| !m.tags.is_empty()) {
+        entries.push(("tag", colors::TAG, TraceStyle::Line));
+    }
+    entries.extend(
+        run.traces
+            .iter()
+            .map(|t| (t.label.as_str(), t.color, t.style)),
+    );
+    entries.push(("ground truth", colors::TRUTH, TraceStyle::Line));
+    let layout = LegendLayout::new(&entries, width);
+    let (strip, area) = area.split_vertically(layout.height());
+    draw_legend(&strip, &entries, &layout)?;
+    let area = &area;
     // Equal scale on both axes: widen the narrower range to the plot area's aspect.
     let (w, h) = area.dim_in_pixel();
-    let aspect = (w as f64 - 160.0) / (h as f64 - 175.0);
+    let aspect = (w as f64 - 160.0) / (h as f64 - 115.0);
     let (dx, dy) = (x1 - x0, y1 - y0);
     if dx / dy < aspect {
         let extra = (dy * aspect - dx) / 2.0;
@@ -307,7 +326,6 @@ fn draw_xy<DB: DrawingBackend>(run: &RunPlot, area: &DrawingArea<DB, Shift>) -> 
         y1 += extra;
     }
     let mut chart = ChartBuilder::on(area)
-        .caption(&run.title, ("sans-serif", title_px(&run.title, w)))
         .margin(15)
         .x_label_area_size(85)
         .y_label_area_size(130)
@@ -356,25 +374,18 @@ fn draw_xy<DB: DrawingBackend>(run: &RunPlot, area: &DrawingArea<DB, Shift>) -> 
                 pts.iter().map(|p| p.1).sum::<f64>() / n,
             )
         };
-        let mut first_tag = true;
         for t in &map.tags {
             let (hx, hy) = (t.along.0 * t.size / 2.0, t.along.1 * t.size / 2.0);
             let seg = vec![
                 (t.center.0 - hx, t.center.1 - hy),
                 (t.center.0 + hx, t.center.1 + hy),
             ];
-            let s = chart
+            chart
                 .draw_series(std::iter::once(PathElement::new(
                     seg,
                     colors::TAG.stroke_width(7),
                 )))
                 .map_err(err)?;
-            if first_tag {
-                s.label("tag").legend(|(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 20, y)], colors::TAG.stroke_width(7))
-                });
-                first_tag = false;
-            }
             chart
                 .draw_series(std::iter::once(Text::new(
                     format!("{}", t.id),
@@ -391,16 +402,10 @@ fn draw_xy<DB: DrawingBackend>(run: &RunPlot, area: &DrawingArea<DB, Shift>) -> 
         match trace.style {
             TraceStyle::Dots => chart
                 .draw_series(points.map(move |p| Circle::new(p, 2, color.filled())))
-                .map_err(err)?
-                .label(trace.label.clone())
-                .legend(move |(x, y)| Circle::new((x + 10, y), 4, color.filled())),
+                .map_err(err)?,
             TraceStyle::Line => chart
                 .draw_series(LineSeries::new(points, color.stroke_width(2)))
-                .map_err(err)?
-                .label(trace.label.clone())
-                .legend(move |(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(3))
-                }),
+                .map_err(err)?,
         };
     }
     chart
@@ -408,18 +413,6 @@ fn draw_xy<DB: DrawingBackend>(run: &RunPlot, area: &DrawingArea<DB, Shift>) -> 
             run.truth.iter().map(|(_, p)| (p.x, p.y)),
             colors::TRUTH.stroke_width(2),
         ))
-        .map_err(err)?
-        .label("ground truth")
-        .legend(|(x, y)| {
-            PathElement::new(vec![(x, y), (x + 20, y)], colors::TRUTH.stroke_width(3))
-        });
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::UpperRight)
-        .label_font(("sans-serif", LABEL_PX))
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .draw()
         .map_err(err)?;
     Ok(())
 }
@@ -494,6 +487,14 @@ fn draw_panels<DB: DrawingBackend>(
     area.fill(&WHITE).map_err(err)?;
     let px = title_px(title, area.dim_in_pixel().0);
     let area = area.titled(title, ("sans-serif", px)).map_err(err)?;
+    // The legend in a strip of its own above the panels, where it hides no data.
+    let entries: Vec<(&str, RGBColor, TraceStyle)> = panels
+        .first()
+        .map(|p| p.series.iter().map(|s| (s.0.as_str(), s.1, s.2)).collect())
+        .unwrap_or_default();
+    let layout = LegendLayout::new(&entries, area.dim_in_pixel().0);
+    let (strip, area) = area.split_vertically(layout.height());
+    draw_legend(&strip, &entries, &layout)?;
     let rows = area.split_evenly((panels.len(), 1));
     let t_range = panels
         .iter()
@@ -546,68 +547,117 @@ fn draw_panels<DB: DrawingBackend>(
             mesh.x_desc("time (s)");
         }
         mesh.draw().map_err(err)?;
-        for (label, color, style, pts) in &panel.series {
+        for (_, color, style, pts) in &panel.series {
             let color = *color;
-            let anno = match style {
-                TraceStyle::Dots => chart
-                    .draw_series(
-                        pts.iter()
-                            .filter(|p| p.1 >= v0 && p.1 <= v1)
-                            .map(move |&p| Circle::new(p, 2, color.filled())),
-                    )
-                    .map_err(err)?,
+            match style {
+                TraceStyle::Dots => {
+                    chart
+                        .draw_series(
+                            pts.iter()
+                                .filter(|p| p.1 >= v0 && p.1 <= v1)
+                                .map(move |&p| Circle::new(p, 2, color.filled())),
+                        )
+                        .map_err(err)?;
+                }
                 TraceStyle::Line => {
                     let parts = match panel.wrap_jump {
                         Some(j) => split_at_jumps(pts.clone(), j),
                         None => vec![pts.clone()],
                     };
                     // Off the axis range: break the line rather than flatten it on the edge.
-                    let parts: Vec<Vec<(f64, f64)>> = parts
-                        .into_iter()
-                        .flat_map(|part| {
-                            part.split(|p| p.1 < v0 || p.1 > v1)
-                                .filter(|s| !s.is_empty())
-                                .map(<[(f64, f64)]>::to_vec)
-                                .collect::<Vec<_>>()
-                        })
-                        .collect();
-                    let mut a = None;
                     for part in parts {
-                        a = Some(
+                        for piece in part
+                            .split(|p| p.1 < v0 || p.1 > v1)
+                            .filter(|s| !s.is_empty())
+                        {
                             chart
-                                .draw_series(LineSeries::new(part, color.stroke_width(2)))
-                                .map_err(err)?,
-                        );
-                    }
-                    match a {
-                        Some(a) => a,
-                        None => chart
-                            .draw_series(std::iter::empty::<Circle<(f64, f64), i32>>())
-                            .map_err(err)?,
+                                .draw_series(LineSeries::new(
+                                    piece.iter().copied(),
+                                    color.stroke_width(2),
+                                ))
+                                .map_err(err)?;
+                        }
                     }
                 }
-            };
-            if i == 0 {
-                match style {
-                    TraceStyle::Dots => anno
-                        .label(label.clone())
-                        .legend(move |(x, y)| Circle::new((x + 10, y), 4, color.filled())),
-                    TraceStyle::Line => anno.label(label.clone()).legend(move |(x, y)| {
-                        PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(3))
-                    }),
-                };
             }
         }
-        if i == 0 {
-            chart
-                .configure_series_labels()
-                .position(SeriesLabelPosition::UpperRight)
-                .label_font(("sans-serif", LABEL_PX))
-                .background_style(WHITE.mix(0.85))
-                .border_style(BLACK)
-                .draw()
-                .map_err(err)?;
+    }
+    Ok(())
+}
+
+/// Where the entries of a legend strip go: columns as wide as the longest entry, as many
+/// as fit the width, filled row by row.
+struct LegendLayout {
+    columns: usize,
+    rows: usize,
+    column_px: i32,
+}
+
+/// Left edge of a legend strip's entries (px): the panels' y-label area and margin.
+const LEGEND_LEFT_PX: i32 = 160;
+/// Height of one row of a legend strip (px).
+const LEGEND_ROW_PX: i32 = 46;
+/// Width of an entry's marker and the gap after it (px).
+const LEGEND_MARKER_PX: i32 = 40;
+
+impl LegendLayout {
+    fn new(entries: &[(&str, RGBColor, TraceStyle)], width: u32) -> Self {
+        // plotters lays text out at 0.455 * size px per character (see `LABEL_PX`).
+        let char_px = 0.455 * LABEL_PX as f64;
+        let longest = entries
+            .iter()
+            .map(|e| e.0.chars().count())
+            .max()
+            .unwrap_or(0);
+        let column_px = LEGEND_MARKER_PX + (char_px * longest as f64).ceil() as i32 + 40;
+        let usable = (width as i32 - LEGEND_LEFT_PX - 20).max(column_px);
+        let columns = ((usable / column_px.max(1)) as usize).clamp(1, entries.len().max(1));
+        LegendLayout {
+            columns,
+            rows: entries.len().div_ceil(columns),
+            column_px,
         }
+    }
+    /// Height of the strip (px); none without entries.
+    fn height(&self) -> i32 {
+        if self.rows == 0 {
+            0
+        } else {
+            self.rows as i32 * LEGEND_ROW_PX + 14
+        }
+    }
+}
+
+fn draw_legend<DB: DrawingBackend>(
+    strip: &DrawingArea<DB, Shift>,
+    entries: &[(&str, RGBColor, TraceStyle)],
+    layout: &LegendLayout,
+) -> Result<(), String> {
+    for (k, &(label, color, style)) in entries.iter().enumerate() {
+        let (col, row) = ((k % layout.columns) as i32, (k / layout.columns) as i32);
+        let x = LEGEND_LEFT_PX + col * layout.column_px;
+        let y = 10 + row * LEGEND_ROW_PX + LEGEND_ROW_PX / 2;
+        match style {
+            TraceStyle::Dots => strip
+                .draw(&Circle::new((x + 12, y), 5, color.filled()))
+                .map_err(err)?,
+            TraceStyle::Line => strip
+                .draw(&PathElement::new(
+                    vec![(x, y), (x + 26, y)],
+                    color.stroke_width(4),
+                ))
+                .map_err(err)?,
+        }
+        let style = ("sans-serif", LABEL_PX).into_font().color(&BLACK).pos(
+            plotters::style::text_anchor::Pos::new(HPos::Left, VPos::Center),
+        );
+        strip
+            .draw(&Text::new(
+                label.to_string(),
+                (x + LEGEND_MARKER_PX, y),
+                style,
+            ))
+            .map_err(err)?;
     }
     Ok(())
 }
@@ -665,6 +715,22 @@ pub fn errors_against_truth(truth: &[(f64, Se2)], poses: &[(f64, Se2)]) -> Vec<E
     out
 }
 
+/// Decimals of centimetre that give the smallest of `lengths` (m) two significant digits
+/// (at least one, at most four), so that one legend's errors share a unit and a format and
+/// a 0.5 mm error does not read "0.0 cm".
+fn cm_decimals(lengths: &[f64]) -> usize {
+    let smallest = lengths
+        .iter()
+        .copied()
+        .filter(|m| m.is_finite() && *m > 0.0)
+        .fold(f64::INFINITY, f64::min);
+    if smallest.is_finite() {
+        (1.0 - (100.0 * smallest).log10().floor()).clamp(1.0, 4.0) as usize
+    } else {
+        1
+    }
+}
+
 fn draw_error_time<DB: DrawingBackend>(
     run: &RunPlot,
     area: &DrawingArea<DB, Shift>,
@@ -683,11 +749,18 @@ fn draw_error_time<DB: DrawingBackend>(
         robust_range: true,
     })
     .collect();
-    for t in &run.traces {
-        let e = errors_against_truth(&run.truth, &t.poses);
-        let n = e.len().max(1) as f64;
-        let rmse = (e.iter().map(|q| q.4 * q.4).sum::<f64>() / n).sqrt();
-        let label = format!("{} (rmse {:.1} cm)", t.label, 100.0 * rmse);
+    let errors: Vec<Vec<ErrorSample>> = run
+        .traces
+        .iter()
+        .map(|t| errors_against_truth(&run.truth, &t.poses))
+        .collect();
+    let rmses: Vec<f64> = errors
+        .iter()
+        .map(|e| (e.iter().map(|q| q.4 * q.4).sum::<f64>() / e.len().max(1) as f64).sqrt())
+        .collect();
+    let decimals = cm_decimals(&rmses);
+    for ((t, e), rmse) in run.traces.iter().zip(&errors).zip(&rmses) {
+        let label = format!("{} (rmse {:.*} cm)", t.label, decimals, 100.0 * rmse);
         let comps: [fn(&ErrorSample) -> f64; 4] =
             [|q| 100.0 * q.1, |q| 100.0 * q.2, |q| q.3, |q| 100.0 * q.4];
         for (panel, f) in panels.iter_mut().zip(comps) {
@@ -921,6 +994,36 @@ impl DrawingBackend for &mut PngBackend {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn legend_strip_fits_its_entries_in_the_width() {
+        let long = "thesis tag-only (rmse 1.117 cm)";
+        let entries: Vec<(&str, RGBColor, TraceStyle)> = vec![(long, BLACK, TraceStyle::Dots); 5];
+        let l = LegendLayout::new(&entries, TIME_SIZE.0);
+        // Every entry's text ends inside the figure, and the rows hold all entries.
+        let text_px = (0.455 * LABEL_PX as f64 * long.len() as f64) as i32;
+        assert!(
+            LEGEND_LEFT_PX + (l.columns as i32 - 1) * l.column_px + LEGEND_MARKER_PX + text_px
+                <= TIME_SIZE.0 as i32
+        );
+        assert!(l.columns >= 2 && l.columns * l.rows >= entries.len());
+        assert_eq!(l.height(), l.rows as i32 * LEGEND_ROW_PX + 14);
+        // No entries, no strip; one entry too wide for the figure still gets a row.
+        assert_eq!(LegendLayout::new(&[], 800).height(), 0);
+        assert_eq!(LegendLayout::new(&entries[..1], 100).rows, 1);
+    }
+
+    #[test]
+    fn legend_errors_keep_two_significant_digits_of_the_smallest() {
+        // The small arena's EKF error (about half a millimetre) must not read as zero.
+        assert_eq!(cm_decimals(&[0.000475, 0.0112, 0.0062]), 3);
+        assert_eq!(cm_decimals(&[0.0037, 0.0112]), 2);
+        // Large errors keep one decimal; missing or zero errors do not decide.
+        assert_eq!(cm_decimals(&[0.6512, 0.0117, f64::NAN, 0.0]), 1);
+        assert_eq!(cm_decimals(&[0.6512, 0.0097]), 2);
+        assert_eq!(cm_decimals(&[0.6512, 1.3]), 1);
+        assert_eq!(cm_decimals(&[]), 1);
+    }
 
     #[test]
     fn png_backend_draws_text_pixels() {
