@@ -155,6 +155,8 @@ const TIME_SIZE: (u32, u32) = (1600, 1500);
 /// Time tolerance to pair an estimate with the ground truth for its error (s).
 const ERROR_MAX_DIFF_S: f64 = 0.02;
 
+/// A panel whose value range is at least this wide labels its ticks as whole numbers.
+const WHOLE_TICKS_RANGE: f64 = 20.0;
 /// Font sizes: plotters lays text out for `0.455 * size` px per character, which is exactly
 /// the 8 px font8x8 glyph at scale 2 (35 px) and 3 (53 px), so PNG and SVG lay out alike.
 const TITLE_PX: u32 = 53;
@@ -521,7 +523,10 @@ fn draw_panels<DB: DrawingBackend>(
         } else {
             None
         };
-        let (v0, v1) = if let Some((q, signed)) = robust {
+        let (v0, v1) = if let Some(j) = panel.wrap_jump {
+            // A wrapped angle: its whole range, no more.
+            (-j, j)
+        } else if let Some((q, signed)) = robust {
             (if signed { -1.15 * q } else { 0.0 }, 1.15 * q)
         } else if v0.is_finite() && v1 > v0 {
             let pad = 0.06 * (v1 - v0);
@@ -539,10 +544,18 @@ fn draw_panels<DB: DrawingBackend>(
             .y_label_area_size(150)
             .build_cartesian_2d(t0..t1, v0..v1)
             .map_err(err)?;
+        // Ticks of a wide range are whole numbers: no "150.0".
+        let whole = |v: &f64| format!("{v:.0}");
         let mut mesh = chart.configure_mesh();
         mesh.y_desc(panel.y_desc)
             .label_style(("sans-serif", LABEL_PX))
             .light_line_style(RGBColor(238, 238, 238));
+        if v1 - v0 >= WHOLE_TICKS_RANGE {
+            mesh.y_label_formatter(&whole);
+        }
+        if t1 - t0 >= WHOLE_TICKS_RANGE {
+            mesh.x_label_formatter(&whole);
+        }
         if last {
             mesh.x_desc("time (s)");
         }
