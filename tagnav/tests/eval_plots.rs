@@ -127,3 +127,56 @@ fn writes_every_plot_as_svg_and_png() {
         eprintln!("plots in {}", dir.display());
     }
 }
+
+/// `(y, text)` of every `<text>` element of an SVG written by plotters (the text on the
+/// line after the tag).
+fn svg_texts(svg: &str) -> Vec<(f64, String)> {
+    let lines: Vec<&str> = svg.lines().collect();
+    let mut out = Vec::new();
+    for (k, l) in lines.iter().enumerate() {
+        if let (Some(start), Some(text)) = (l.find("<text"), lines.get(k + 1)) {
+            let y = l[start..]
+                .split(" y=\"")
+                .nth(1)
+                .and_then(|r| r.split('"').next())
+                .and_then(|v| v.parse::<f64>().ok());
+            if let Some(y) = y {
+                out.push((y, text.trim().to_string()));
+            }
+        }
+    }
+    out
+}
+
+#[test]
+fn legends_sit_above_the_panels_and_angle_ticks_are_whole_degrees() {
+    let dir = std::env::temp_dir().join(format!("tagnav-plots-axes-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    write_run_plots(&circle_run(), &dir).unwrap();
+    for name in ["pose_time.svg", "error_time.svg", "xy.svg"] {
+        let texts = svg_texts(&std::fs::read_to_string(dir.join(name)).unwrap());
+        let legend = texts
+            .iter()
+            .find(|(_, t)| t.starts_with("tagnav ekf"))
+            .unwrap_or_else(|| panic!("{name}: no legend entry"));
+        // Every tick label (a number) is below the legend: it covers no panel.
+        let ticks: Vec<&(f64, String)> = texts
+            .iter()
+            .filter(|(_, t)| t.parse::<f64>().is_ok())
+            .collect();
+        assert!(!ticks.is_empty(), "{name}: no tick labels");
+        for (y, t) in &ticks {
+            assert!(
+                *y > legend.0,
+                "{name}: tick {t} at y {y} above the legend at {}",
+                legend.0
+            );
+        }
+    }
+    // The wrapped yaw spans -180..180 deg, and a 30 s run's time ticks are whole seconds.
+    let texts = svg_texts(&std::fs::read_to_string(dir.join("pose_time.svg")).unwrap());
+    let has = |s: &str| texts.iter().any(|(_, t)| t == s);
+    assert!(has("150") && has("-150") && has("10"), "{texts:?}");
+    assert!(!has("200") && !has("-200.0") && !has("150.0") && !has("10.0"));
+    std::fs::remove_dir_all(&dir).unwrap();
+}
