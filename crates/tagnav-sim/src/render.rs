@@ -1784,7 +1784,7 @@ impl Renderer {
                             od[i] = 0.5 * (d_up[i] + d_down[i]);
                         } else if i % 2 == 1 && i + 1 < w {
                             // Left for `fill_odd` (its neighbours i +- 1, i +- 3 are even
-                            // columns, final after self loop).
+                            // columns, final after this loop).
                             oi[i] = PENDING;
                         } else if tag_rows(spans, i) {
                             exact(
@@ -1903,7 +1903,7 @@ impl Renderer {
                 let mut vals = [0.0f64; MOTION_BLOCK];
                 blurred.resize(w, 0.0);
                 let rad_row = &rad[j * w..(j + 1) * w];
-                // Sets `streak` to the streak of the pixel at `centre` of self row; false
+                // Sets `streak` to the streak of the pixel at `centre` of this row; false
                 // where there is no blur.
                 let streak_at = |streak: &mut StreakPieces, centre: usize| {
                     moving
