@@ -295,12 +295,7 @@ fn draw_xy<DB: DrawingBackend>(run: &RunPlot, area: &DrawingArea<DB, Shift>) -> 
     }
     let (mut x0, mut x1, mut y0, mut y1) =
         bounds(pts.into_iter(), 0.25).unwrap_or((-1.0, 1.0, -1.0, 1.0));
-    let width = area.dim_in_pixel().0;
-    let area = area
-        .titled(&run.title, ("sans-serif", title_px(&run.title, width)))
-        .map_err(err)?;
-    // The legend in a strip of its own under the title, where it hides no part of the map.
-    let mut entries: Vec<(&str, RGBColor, TraceStyle)> = Vec::new();
+    let mut entries: Vec<LegendEntry<'_>> = Vec::new();
     if run.map.as_ref().is_some_and(|m| !m.tags.is_empty()) {
         entries.push(("tag", colors::TAG, TraceStyle::Line));
     }
@@ -310,10 +305,7 @@ fn draw_xy<DB: DrawingBackend>(run: &RunPlot, area: &DrawingArea<DB, Shift>) -> 
             .map(|t| (t.label.as_str(), t.color, t.style)),
     );
     entries.push(("ground truth", colors::TRUTH, TraceStyle::Line));
-    let layout = LegendLayout::new(&entries, width);
-    let (strip, area) = area.split_vertically(layout.height());
-    draw_legend(&strip, &entries, &layout)?;
-    let area = &area;
+    let area = &titled_with_legend(area, &run.title, &entries)?;
     // Equal scale on both axes: widen the narrower range to the plot area's aspect.
     let (w, h) = area.dim_in_pixel();
     let aspect = (w as f64 - 160.0) / (h as f64 - 115.0);
@@ -487,16 +479,11 @@ fn draw_panels<DB: DrawingBackend>(
     panels: &[Panel],
 ) -> Result<(), String> {
     area.fill(&WHITE).map_err(err)?;
-    let px = title_px(title, area.dim_in_pixel().0);
-    let area = area.titled(title, ("sans-serif", px)).map_err(err)?;
-    // The legend in a strip of its own above the panels, where it hides no data.
-    let entries: Vec<(&str, RGBColor, TraceStyle)> = panels
+    let entries: Vec<LegendEntry<'_>> = panels
         .first()
         .map(|p| p.series.iter().map(|s| (s.0.as_str(), s.1, s.2)).collect())
         .unwrap_or_default();
-    let layout = LegendLayout::new(&entries, area.dim_in_pixel().0);
-    let (strip, area) = area.split_vertically(layout.height());
-    draw_legend(&strip, &entries, &layout)?;
+    let area = titled_with_legend(area, title, &entries)?;
     let rows = area.split_evenly((panels.len(), 1));
     let t_range = panels
         .iter()
@@ -598,6 +585,9 @@ fn draw_panels<DB: DrawingBackend>(
     Ok(())
 }
 
+/// A legend entry: label, colour, how its trace is drawn.
+type LegendEntry<'a> = (&'a str, RGBColor, TraceStyle);
+
 /// Where the entries of a legend strip go: columns as wide as the longest entry, as many
 /// as fit the width, filled row by row.
 struct LegendLayout {
@@ -610,21 +600,30 @@ struct LegendLayout {
 const LEGEND_LEFT_PX: i32 = 160;
 /// Height of one row of a legend strip (px).
 const LEGEND_ROW_PX: i32 = 46;
+/// Space above a legend strip's first row (px).
+const LEGEND_TOP_PX: i32 = 10;
+/// Space below a legend strip's last row (px).
+const LEGEND_BOTTOM_PX: i32 = 4;
 /// Width of an entry's marker and the gap after it (px).
 const LEGEND_MARKER_PX: i32 = 40;
+/// Gap between a legend strip's columns (px).
+const LEGEND_GAP_PX: i32 = 40;
+
+/// Width (px) plotters lays out for `chars` characters of a label (see `LABEL_PX`).
+fn label_text_px(chars: usize) -> i32 {
+    (0.455 * LABEL_PX as f64 * chars as f64).ceil() as i32
+}
 
 impl LegendLayout {
-    fn new(entries: &[(&str, RGBColor, TraceStyle)], width: u32) -> Self {
-        // plotters lays text out at 0.455 * size px per character (see `LABEL_PX`).
-        let char_px = 0.455 * LABEL_PX as f64;
+    fn new(entries: &[LegendEntry<'_>], width: u32) -> Self {
         let longest = entries
             .iter()
             .map(|e| e.0.chars().count())
             .max()
             .unwrap_or(0);
-        let column_px = LEGEND_MARKER_PX + (char_px * longest as f64).ceil() as i32 + 40;
+        let column_px = LEGEND_MARKER_PX + label_text_px(longest) + LEGEND_GAP_PX;
         let usable = (width as i32 - LEGEND_LEFT_PX - 20).max(column_px);
-        let columns = ((usable / column_px.max(1)) as usize).clamp(1, entries.len().max(1));
+        let columns = ((usable / column_px) as usize).clamp(1, entries.len().max(1));
         LegendLayout {
             columns,
             rows: entries.len().div_ceil(columns),
@@ -636,20 +635,37 @@ impl LegendLayout {
         if self.rows == 0 {
             0
         } else {
-            self.rows as i32 * LEGEND_ROW_PX + 14
+            LEGEND_TOP_PX + self.rows as i32 * LEGEND_ROW_PX + LEGEND_BOTTOM_PX
         }
+    }
+    /// Left end of entry `k`'s marker and the centre line of its row (px in the strip).
+    fn position(&self, k: usize) -> (i32, i32) {
+        let (col, row) = ((k % self.columns) as i32, (k / self.columns) as i32);
+        (
+            LEGEND_LEFT_PX + col * self.column_px,
+            LEGEND_TOP_PX + row * LEGEND_ROW_PX + LEGEND_ROW_PX / 2,
+        )
     }
 }
 
-fn draw_legend<DB: DrawingBackend>(
-    strip: &DrawingArea<DB, Shift>,
-    entries: &[(&str, RGBColor, TraceStyle)],
-    layout: &LegendLayout,
-) -> Result<(), String> {
+/// `area` titled, with a legend of `entries` in a strip of its own under the title (where
+/// it hides no data); returns the area left below the strip.
+fn titled_with_legend<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    title: &str,
+    entries: &[LegendEntry<'_>],
+) -> Result<DrawingArea<DB, Shift>, String> {
+    let width = area.dim_in_pixel().0;
+    let area = area
+        .titled(title, ("sans-serif", title_px(title, width)))
+        .map_err(err)?;
+    let layout = LegendLayout::new(entries, width);
+    let (strip, rest) = area.split_vertically(layout.height());
+    let text = ("sans-serif", LABEL_PX).into_font().color(&BLACK).pos(
+        plotters::style::text_anchor::Pos::new(HPos::Left, VPos::Center),
+    );
     for (k, &(label, color, style)) in entries.iter().enumerate() {
-        let (col, row) = ((k % layout.columns) as i32, (k / layout.columns) as i32);
-        let x = LEGEND_LEFT_PX + col * layout.column_px;
-        let y = 10 + row * LEGEND_ROW_PX + LEGEND_ROW_PX / 2;
+        let (x, y) = layout.position(k);
         match style {
             TraceStyle::Dots => strip
                 .draw(&Circle::new((x + 12, y), 5, color.filled()))
@@ -661,18 +677,15 @@ fn draw_legend<DB: DrawingBackend>(
                 ))
                 .map_err(err)?,
         }
-        let style = ("sans-serif", LABEL_PX).into_font().color(&BLACK).pos(
-            plotters::style::text_anchor::Pos::new(HPos::Left, VPos::Center),
-        );
         strip
             .draw(&Text::new(
                 label.to_string(),
                 (x + LEGEND_MARKER_PX, y),
-                style,
+                text.clone(),
             ))
             .map_err(err)?;
     }
-    Ok(())
+    Ok(rest)
 }
 
 fn draw_pose_time<DB: DrawingBackend>(
@@ -1011,16 +1024,19 @@ mod tests {
     #[test]
     fn legend_strip_fits_its_entries_in_the_width() {
         let long = "thesis tag-only (rmse 1.117 cm)";
-        let entries: Vec<(&str, RGBColor, TraceStyle)> = vec![(long, BLACK, TraceStyle::Dots); 5];
+        let entries: Vec<LegendEntry<'_>> = vec![(long, BLACK, TraceStyle::Dots); 5];
         let l = LegendLayout::new(&entries, TIME_SIZE.0);
-        // Every entry's text ends inside the figure, and the rows hold all entries.
-        let text_px = (0.455 * LABEL_PX as f64 * long.len() as f64) as i32;
-        assert!(
-            LEGEND_LEFT_PX + (l.columns as i32 - 1) * l.column_px + LEGEND_MARKER_PX + text_px
-                <= TIME_SIZE.0 as i32
-        );
-        assert!(l.columns >= 2 && l.columns * l.rows >= entries.len());
-        assert_eq!(l.height(), l.rows as i32 * LEGEND_ROW_PX + 14);
+        assert!(l.columns >= 2, "{} columns", l.columns);
+        // Every entry's text ends inside the figure and its row inside the strip, and no
+        // two entries share a place.
+        let mut seen = Vec::new();
+        for k in 0..entries.len() {
+            let (x, y) = l.position(k);
+            assert!(x + LEGEND_MARKER_PX + label_text_px(long.len()) <= TIME_SIZE.0 as i32);
+            assert!(y - LEGEND_ROW_PX / 2 >= 0 && y + LEGEND_ROW_PX / 2 <= l.height());
+            assert!(!seen.contains(&(x, y)), "entry {k} overlaps another");
+            seen.push((x, y));
+        }
         // No entries, no strip; one entry too wide for the figure still gets a row.
         assert_eq!(LegendLayout::new(&[], 800).height(), 0);
         assert_eq!(LegendLayout::new(&entries[..1], 100).rows, 1);
