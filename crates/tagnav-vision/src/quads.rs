@@ -400,9 +400,16 @@ fn segment(params: &QuadParams, s: &mut QuadScratch) -> Option<[usize; 4]> {
     let inner0 = (k + 1).min(n);
     let inner1 = n.saturating_sub(k).max(inner0);
     s.errs.extend((0..inner0).map(err_at));
-    for i in inner0..inner1 {
-        let m = s.cum[i + k].minus(&s.cum[i - k - 1]);
-        s.errs.push(line_err_of(&m, 2 * k + 1).0);
+    // (One zip of two slices, so that `extend` knows its length: no capacity test per
+    // point.)
+    if inner1 > inner0 {
+        let hi = &s.cum[inner0 + k..inner1 + k];
+        let lo = &s.cum[inner0 - k - 1..inner1 - k - 1];
+        s.errs.extend(
+            hi.iter()
+                .zip(lo)
+                .map(|(h, l)| line_err_of(&h.minus(l), 2 * k + 1).0),
+        );
     }
     s.errs.extend((inner1..n).map(err_at));
     s.errs.extend((0..3).map(err_at));

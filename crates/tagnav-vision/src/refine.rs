@@ -53,13 +53,13 @@ pub fn refine_edges(
         let m = ((len / 8.0) as usize).max(16);
         let range = decimate + 1.0;
         let (mut sx, mut sy, mut sxx, mut sxy, mut syy, mut cnt) = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
+        // Nearest pixel (floor) of `(x, y)`, or NO_PIXEL off the image. The range test
+        // in floats comes first (`floor(x) < w` exactly when `x < w` for `x >= 0`), so the
+        // conversions need no saturation.
+        let (wf, hf) = (w as f64, h as f64);
         let pixel = |x: f64, y: f64| -> i32 {
-            if x < 0.0 || y < 0.0 {
-                return NO_PIXEL;
-            }
-            let (ix, iy) = (x as usize, y as usize);
-            if ix < w && iy < h {
-                img[iy * w + ix] as i32
+            if x >= 0.0 && y >= 0.0 && x < wf && y < hf {
+                img[(y as usize) * w + x as usize] as i32
             } else {
                 NO_PIXEL
             }
