@@ -170,7 +170,9 @@ struct Texture {
     padded: Vec<f32>,
     /// Per level (level `k` has texels `2^k` times larger than level 0, the last is 1 x 1):
     /// start in `padded`, padded row length, texels per metre, `width - 1`, `height - 1`.
-    consts: Vec<(usize, usize, f64, f64, f64)>,
+    consts: Vec<(usize, u32, f64, f64, f64)>,
+    /// `consts.len() - 1` (there is always a level).
+    last_level: usize,
     inv_texel: f64,
 }
 
@@ -210,7 +212,8 @@ impl Texture {
         for (k, (w, h, t)) in levels.iter().enumerate() {
             consts.push((
                 padded.len(),
-                w + 1,
+                // (A row of 2^32 texels would be 16 GB; such a texture cannot be baked.)
+                u32::try_from(w + 1).unwrap_or(u32::MAX),
                 inv_texel / (1u64 << k) as f64,
                 (w - 1) as f64,
                 (h - 1) as f64,
@@ -223,6 +226,7 @@ impl Texture {
         }
         Texture {
             padded,
+            last_level: consts.len().saturating_sub(1),
             consts,
             inv_texel,
         }
@@ -234,11 +238,13 @@ impl Texture {
         let level = if ratio <= 1.0 {
             0
         } else {
-            // floor(log2(ratio)) from the exponent bits.
-            (((ratio.to_bits() >> 52) & 0x7ff) as i64 - 1023).clamp(0, self.consts.len() as i64 - 1)
-                as usize
+            // floor(log2(ratio)) from the exponent bits (at least 1023 here, a NaN's 2047).
+            let e = ((ratio.to_bits() >> 52) & 0x7ff) as usize;
+            e.saturating_sub(1023).min(self.last_level)
         };
-        let (start, pw, scale, wm, hm) = self.consts[level];
+        let Some(&(start, pw, scale, wm, hm)) = self.consts.get(level) else {
+            return 0.0;
+        };
         // Clamped to `[0, wm]`: written as comparisons (one `maxsd` and one `minsd` each,
         // where `f64::max` and `min` add NaN handling), a NaN coordinate becomes 0, never
         // an index out of range.
@@ -256,7 +262,9 @@ impl Texture {
         let (ax, ay) = ((fx - x0f) as f32, (fy - y0f) as f32);
         // The padding makes `x0 + 1` and `y0 + 1` the clamped neighbours; one bounds test
         // for the four texels.
-        let k = start + y0 * pw + x0;
+        // (`y0` and `pw` are 32-bit: their product is one 32 x 32 -> 64 bit multiply.)
+        let pw = pw as usize;
+        let k = start + ((y0 as u32 as u64) * (pw as u32 as u64)) as usize + x0;
         let quad = &self.padded[k..k + pw + 2];
         let (t00, t10) = (quad[0], quad[1]);
         let (t01, t11) = (quad[pw], quad[pw + 1]);
