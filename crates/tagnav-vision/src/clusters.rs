@@ -280,13 +280,6 @@ struct RowScan<'a> {
 }
 
 impl RowScan<'_> {
-    /// Stages `p` (pair `key`) when `keep`: it is always written, and kept by advancing.
-    #[inline(always)]
-    fn stage(&mut self, keep: bool, key: u64, p: Point) {
-        self.out[self.n] = Staged { key, p };
-        self.n += keep as usize;
-    }
-
     /// The points of pixel `x` (`1 <= x < w - 1`) with its four forward neighbours,
     /// staged in the order right, down, down-left, down-right. Branch-free: which of them
     /// exist is close to random along a boundary.
@@ -320,10 +313,32 @@ impl RowScan<'_> {
         self.last_x = x;
         self.last_dr = if keep_dr { kdr } else { NO_PAIR };
         let g = |x: u16, y: u16, gx: i8, gy: i8| Point { x, y, gx, gy };
-        self.stage(keep_r, kr, g(px + 1, py, dv, 0));
-        self.stage(keep_d, kd, g(px, py + 1, 0, dv));
-        self.stage(keep_dl, kdl, g(px - 1, py + 1, -dv, dv));
-        self.stage(keep_dr, kdr, g(px + 1, py + 1, dv, dv));
+        // The four candidates go to `out[n..n + 4]`, one bounds test for all of them (the
+        // buffer holds four per pixel); each is kept by advancing past it.
+        let n = self.n;
+        let Some(out) = self.out.get_mut(n..n + 4) else {
+            return;
+        };
+        out[0] = Staged {
+            key: kr,
+            p: g(px + 1, py, dv, 0),
+        };
+        let n1 = keep_r as usize;
+        out[n1] = Staged {
+            key: kd,
+            p: g(px, py + 1, 0, dv),
+        };
+        let n2 = n1 + keep_d as usize;
+        out[n2] = Staged {
+            key: kdl,
+            p: g(px - 1, py + 1, -dv, dv),
+        };
+        let n3 = n2 + keep_dl as usize;
+        out[n3] = Staged {
+            key: kdr,
+            p: g(px + 1, py + 1, dv, dv),
+        };
+        self.n = n + n3 + keep_dr as usize;
     }
 }
 
