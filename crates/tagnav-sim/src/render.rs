@@ -433,6 +433,7 @@ struct LevelColumn {
 }
 
 /// A row of a level undistorted camera: `D_z`, its square, and the floor's ray parameter.
+#[derive(Clone, Copy)]
 struct LevelRow {
     dz: f64,
     dz2: f64,
@@ -1187,11 +1188,22 @@ impl Renderer {
         if view.level_columns {
             // Sub-columns (from the frame's table, filled whenever `n > 1`) and sub-rows of
             // the level camera.
-            let mut rows = [const { None }; 16];
-            for (b, r) in rows.iter_mut().enumerate().take(n) {
+            // (The default 3 x 3 grid's rows fit a small array that is set up inline; a
+            // 16-entry one took a `memset` call per pixel.)
+            let sub_row = |b: usize| {
                 let v = j as f64 + (b as f64 + 0.5) * sub;
-                *r = Some((v, self.level_row(view, v)));
-            }
+                (v, self.level_row(view, v))
+            };
+            let (mut few, mut many) = ([sub_row(0); 4], Vec::new());
+            let rows: &[(f64, LevelRow)] = if n <= few.len() {
+                for (b, r) in few.iter_mut().enumerate().take(n).skip(1) {
+                    *r = sub_row(b);
+                }
+                &few[..n]
+            } else {
+                many.extend((0..n).map(sub_row));
+                &many
+            };
             // Only the tags whose box meets the pixel's square can be hit by a sample
             // (the same test `tag_over` makes per sample, in the same order).
             let (x0p, x1p, y0p, y1p) = (i as f64, (i + 1) as f64, j as f64, (j + 1) as f64);
@@ -1212,7 +1224,7 @@ impl Renderer {
             for a in 0..n {
                 let u = i as f64 + (a as f64 + 0.5) * sub;
                 let col = &sub_cols[i * n + a];
-                for (v, row) in rows.iter().take(n).flatten() {
+                for (v, row) in rows {
                     let base = self.shade_level(&view.c, col, row, sub);
                     let dn = (col.dxy2 + row.dz2).sqrt();
                     acc += self.tag_over(view, u, *v, sub, dn, cands, base).radiance;
