@@ -1623,6 +1623,12 @@ impl Renderer {
                             spans: &[(i64, i64)],
                             cols: &[LevelColumn],
                             pending_only: bool| {
+                // (Rows of exactly `w`: the index tests below then follow from the loop's.)
+                let (Some(rr), Some(ri), Some(rd)) =
+                    (rr.get_mut(..w), ri.get_mut(..w), rd.get_mut(..w))
+                else {
+                    return;
+                };
                 for i in (1..w.saturating_sub(1)).step_by(2) {
                     if pending_only && ri[i] != PENDING {
                         continue;
