@@ -1681,6 +1681,15 @@ impl Renderer {
                 if second(j) {
                     return;
                 }
+                // (Rows and columns of exactly `w`: the index tests follow from the loops'.)
+                let (Some(rr), Some(ri), Some(rd), Some(cols)) = (
+                    rr.get_mut(..w),
+                    ri.get_mut(..w),
+                    rd.get_mut(..w),
+                    cols.get(..w),
+                ) else {
+                    return;
+                };
                 let lrow = self.level_row(&view, v);
                 let spans = tag_spans(v);
                 let spans = spans.as_slice();
@@ -1764,6 +1773,28 @@ impl Renderer {
                     let (up3, up, down, down3) = (rad[q], rad[q + 1], rad[q + 2], rad[q + 3]);
                     let (id_up, id_down) = (idr[q + 1], idr[q + 2]);
                     let (d_up, d_down) = (dep[q + 1], dep[q + 2]);
+                    // (All of exactly `w`: the index tests follow from the loops'.)
+                    let (Some(or), Some(oi), Some(od), Some(cols)) = (
+                        or.get_mut(..w),
+                        oi.get_mut(..w),
+                        od.get_mut(..w),
+                        cols.get(..w),
+                    ) else {
+                        return;
+                    };
+                    let (Some(up3), Some(up), Some(down), Some(down3)) =
+                        (up3.get(..w), up.get(..w), down.get(..w), down3.get(..w))
+                    else {
+                        return;
+                    };
+                    let (Some(id_up), Some(id_down), Some(d_up), Some(d_down)) = (
+                        id_up.get(..w),
+                        id_down.get(..w),
+                        d_up.get(..w),
+                        d_down.get(..w),
+                    ) else {
+                        return;
+                    };
                     // First, in a loop the compiler vectorizes: the mean wherever the rows
                     // above and below show one wall or the background smoothly; every other
                     // pixel, and every pixel under a tag box's span (a superset of the
