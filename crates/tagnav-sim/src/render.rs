@@ -2055,8 +2055,12 @@ fn split_rows<T>(buf: &mut [T], w: usize) -> (Vec<&[T]>, Vec<&mut [T]>) {
 /// row is summed as four independent quarters, which pipeline, and the quarters' totals
 /// are then added on: the same bits as one running sum, a quarter of its latency chain.
 fn row_prefix(row: &[f32], p: &mut [f64]) {
-    p[0] = 0.0;
     let n = row.len();
+    // (Exactly `n + 1` sums: the index tests below follow from the loops'.)
+    let Some(p) = p.get_mut(..n + 1) else {
+        return;
+    };
+    p[0] = 0.0;
     let q = n / 4;
     if q == 0 {
         let mut acc = 0.0f64;
