@@ -1629,7 +1629,9 @@ impl Renderer {
                 else {
                     return;
                 };
-                for i in (1..w.saturating_sub(1)).step_by(2) {
+                // Odd i = 2 k + 1 < w - 1 (a counted loop: `step_by` added its own tests).
+                for k in 0..w.saturating_sub(1) / 2 {
+                    let i = 2 * k + 1;
                     if pending_only && ri[i] != PENDING {
                         continue;
                     }
@@ -1708,7 +1710,8 @@ impl Renderer {
                 }
                 // Even columns (and the last) exactly, then the odd ones. Outside the tag
                 // boxes the shading is inlined here (no call per pixel).
-                for i in (0..w).step_by(2) {
+                for k in 0..w.div_ceil(2) {
+                    let i = 2 * k;
                     if tag_rows(spans, i) {
                         exact(
                             i,
