@@ -171,8 +171,6 @@ struct Texture {
     /// Per level (level `k` has texels `2^k` times larger than level 0, the last is 1 x 1):
     /// start in `padded`, padded row length, texels per metre, `width - 1`, `height - 1`.
     consts: Vec<(usize, u32, f64, f64, f64)>,
-    /// `consts.len() - 1` (there is always a level).
-    last_level: usize,
     inv_texel: f64,
 }
 
@@ -226,7 +224,6 @@ impl Texture {
         }
         Texture {
             padded,
-            last_level: consts.len().saturating_sub(1),
             consts,
             inv_texel,
         }
@@ -240,7 +237,8 @@ impl Texture {
         } else {
             // floor(log2(ratio)) from the exponent bits (at least 1023 here, a NaN's 2047).
             let e = ((ratio.to_bits() >> 52) & 0x7ff) as usize;
-            e.saturating_sub(1023).min(self.last_level)
+            e.saturating_sub(1023)
+                .min(self.consts.len().saturating_sub(1))
         };
         let Some(&(start, pw, scale, wm, hm)) = self.consts.get(level) else {
             return 0.0;
@@ -263,8 +261,8 @@ impl Texture {
         // The padding makes `x0 + 1` and `y0 + 1` the clamped neighbours; one bounds test
         // for the four texels.
         // (`y0` and `pw` are 32-bit: their product is one 32 x 32 -> 64 bit multiply.)
+        let k = start + (y0 as u64 * pw as u64) as usize + x0;
         let pw = pw as usize;
-        let k = start + ((y0 as u32 as u64) * (pw as u32 as u64)) as usize + x0;
         let quad = &self.padded[k..k + pw + 2];
         let (t00, t10) = (quad[0], quad[1]);
         let (t01, t11) = (quad[pw], quad[pw + 1]);
@@ -458,6 +456,18 @@ impl RowSpans {
 
 /// One row of the first pass's buffers: index, radiance, surface ids, depth.
 type RowBuffers<'a> = (usize, ((&'a mut [f32], &'a mut [u16]), &'a mut [f32]));
+
+/// A row's radiance, ids and depths cut to exactly `w` entries (`None` if one is shorter):
+/// per-pixel loops over them then need no index tests beyond their own bounds.
+#[inline(always)]
+fn row_of_width<'a>(
+    w: usize,
+    rr: &'a mut [f32],
+    ri: &'a mut [u16],
+    rd: &'a mut [f32],
+) -> Option<(&'a mut [f32], &'a mut [u16], &'a mut [f32])> {
+    Some((rr.get_mut(..w)?, ri.get_mut(..w)?, rd.get_mut(..w)?))
+}
 
 /// What a sample hit.
 #[derive(Clone, Copy)]
@@ -1188,21 +1198,27 @@ impl Renderer {
         if view.level_columns {
             // Sub-columns (from the frame's table, filled whenever `n > 1`) and sub-rows of
             // the level camera.
-            // (The default 3 x 3 grid's rows fit a small array that is set up inline; a
-            // 16-entry one took a `memset` call per pixel.)
+            // (The default 3 x 3 grid's rows fit a small array set up inline; only a grid
+            // of more than 4 rows, up to the configured 16, takes the large one.)
             let sub_row = |b: usize| {
                 let v = j as f64 + (b as f64 + 0.5) * sub;
                 (v, self.level_row(view, v))
             };
-            let (mut few, mut many) = ([sub_row(0); 4], Vec::new());
-            let rows: &[(f64, LevelRow)] = if n <= few.len() {
-                for (b, r) in few.iter_mut().enumerate().take(n).skip(1) {
+            let fill = |rows: &mut [(f64, LevelRow)]| {
+                for (b, r) in rows.iter_mut().enumerate().skip(1) {
                     *r = sub_row(b);
                 }
+            };
+            let (mut few, mut many);
+            let rows: &[(f64, LevelRow)] = if n <= 4 {
+                few = [sub_row(0); 4];
+                fill(&mut few[..n]);
                 &few[..n]
             } else {
-                many.extend((0..n).map(sub_row));
-                &many
+                many = [sub_row(0); 16];
+                let n = n.min(many.len());
+                fill(&mut many[..n]);
+                &many[..n]
             };
             // Only the tags whose box meets the pixel's square can be hit by a sample
             // (the same test `tag_over` makes per sample, in the same order).
@@ -1623,10 +1639,7 @@ impl Renderer {
                             spans: &[(i64, i64)],
                             cols: &[LevelColumn],
                             pending_only: bool| {
-                // (Rows of exactly `w`: the index tests below then follow from the loop's.)
-                let (Some(rr), Some(ri), Some(rd)) =
-                    (rr.get_mut(..w), ri.get_mut(..w), rd.get_mut(..w))
-                else {
+                let Some((rr, ri, rd)) = row_of_width(w, rr, ri, rd) else {
                     return;
                 };
                 // Odd i = 2 k + 1 < w - 1 (a counted loop: `step_by` added its own tests).
@@ -1683,13 +1696,8 @@ impl Renderer {
                 if second(j) {
                     return;
                 }
-                // (Rows and columns of exactly `w`: the index tests follow from the loops'.)
-                let (Some(rr), Some(ri), Some(rd), Some(cols)) = (
-                    rr.get_mut(..w),
-                    ri.get_mut(..w),
-                    rd.get_mut(..w),
-                    cols.get(..w),
-                ) else {
+                let (Some((rr, ri, rd)), Some(cols)) = (row_of_width(w, rr, ri, rd), cols.get(..w))
+                else {
                     return;
                 };
                 let lrow = self.level_row(&view, v);
@@ -1777,12 +1785,9 @@ impl Renderer {
                     let (id_up, id_down) = (idr[q + 1], idr[q + 2]);
                     let (d_up, d_down) = (dep[q + 1], dep[q + 2]);
                     // (All of exactly `w`: the index tests follow from the loops'.)
-                    let (Some(or), Some(oi), Some(od), Some(cols)) = (
-                        or.get_mut(..w),
-                        oi.get_mut(..w),
-                        od.get_mut(..w),
-                        cols.get(..w),
-                    ) else {
+                    let (Some((or, oi, od)), Some(cols)) =
+                        (row_of_width(w, or, oi, od), cols.get(..w))
+                    else {
                         return;
                     };
                     let (Some(up3), Some(up), Some(down), Some(down3)) =
