@@ -92,8 +92,15 @@ fn render_and_detect_on_one_thread(seconds: f64) {
         ),
         _ => String::new(),
     };
+    // The build's vector extensions: `RUSTFLAGS="-C target-cpu=x86-64-v3"` (or `native`)
+    // turns AVX2 on (README, "Building for your CPU").
+    let build = if cfg!(target_feature = "avx2") {
+        "AVX2 build"
+    } else {
+        "baseline build"
+    };
     println!(
-        "small-arena circle {seconds} s on one thread: {n} frames, sim+render {render:.2} s ({:.2} ms/frame), detect {detect:.2} s ({:.2} ms/frame, {:.2} tags/frame), {:.2}x real time (wall){cpu}",
+        "small-arena circle {seconds} s on one thread ({build}): {n} frames, sim+render {render:.2} s ({:.2} ms/frame), detect {detect:.2} s ({:.2} ms/frame, {:.2} tags/frame), {:.2}x real time (wall){cpu}",
         1e3 * render / n as f64,
         1e3 * detect / n as f64,
         decoded as f64 / n as f64,
