@@ -92,12 +92,15 @@ fn render_and_detect_on_one_thread(seconds: f64) {
         ),
         _ => String::new(),
     };
-    // The build's vector extensions: `RUSTFLAGS="-C target-cpu=x86-64-v3"` (or `native`)
-    // turns AVX2 on (README, "Building for your CPU").
+    // The code that ran: a whole build for AVX2 (`RUSTFLAGS="-C target-cpu=x86-64-v3"` or
+    // `native`), or the portable build with its x86-64-v3 one-thread paths picked at run
+    // time, or without them (README, "Building for your CPU").
     let build = if cfg!(target_feature = "avx2") {
         "AVX2 build"
+    } else if tagnav_core::simd::fast_path_active() {
+        "portable build, x86-64-v3 paths"
     } else {
-        "baseline build"
+        "portable build, baseline paths"
     };
     println!(
         "small-arena circle {seconds} s on one thread ({build}): {n} frames, sim+render {render:.2} s ({:.2} ms/frame), detect {detect:.2} s ({:.2} ms/frame, {:.2} tags/frame), {:.2}x real time (wall){cpu}",

@@ -39,6 +39,7 @@ pub mod image;
 pub mod messages;
 pub mod rng;
 pub mod robot;
+pub mod simd;
 pub mod tag_map;
 
 pub use camera::{CameraModel, Distortion};

@@ -1477,6 +1477,54 @@ impl Renderer {
         exposure: f64,
         seed: u64,
     ) -> Result<(GrayImage, f64), SimError> {
+        #[cfg(target_arch = "x86_64")]
+        if self.sensor.threads == 1 && tagnav_core::simd::has_x86_64_v3() {
+            // SAFETY: `render_v3` needs the x86-64-v3 features, which this CPU has (checked
+            // above).
+            return unsafe { self.render_v3(map_from_camera, gain, exposure, seed) };
+        }
+        self.render_with::<true>(map_from_camera, gain, exposure, seed)
+    }
+
+    /// [`Renderer::render`] on one thread, compiled for x86-64-v3 (AVX2, FMA, BMI, SSE4.2):
+    /// the same arithmetic (Rust never fuses a multiply and an add by itself and keeps the
+    /// order of every sum), so the same frame bit for bit. One-thread only, so that each
+    /// pass's closure has one call site and is inlined here, where the features apply (a
+    /// closure does not inherit them).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx,avx2,bmi1,bmi2,fma,lzcnt,popcnt,sse3,ssse3,sse4.1,sse4.2")]
+    unsafe fn render_v3(
+        &self,
+        map_from_camera: &[Se3; 3],
+        gain: f64,
+        exposure: f64,
+        seed: u64,
+    ) -> Result<(GrayImage, f64), SimError> {
+        self.render_with::<false>(map_from_camera, gain, exposure, seed)
+    }
+
+    /// [`Renderer::render`] through the portable code only, never its x86-64-v3 build:
+    /// the same frame bit for bit (a test compares the two).
+    pub fn render_baseline(
+        &self,
+        map_from_camera: &[Se3; 3],
+        gain: f64,
+        exposure: f64,
+        seed: u64,
+    ) -> Result<(GrayImage, f64), SimError> {
+        self.render_with::<true>(map_from_camera, gain, exposure, seed)
+    }
+
+    /// The renderer; `POOL` false leaves out the thread-pool paths (whatever
+    /// `CameraSensor::threads` says).
+    #[inline(always)]
+    fn render_with<const POOL: bool>(
+        &self,
+        map_from_camera: &[Se3; 3],
+        gain: f64,
+        exposure: f64,
+        seed: u64,
+    ) -> Result<(GrayImage, f64), SimError> {
         let (w, h) = (self.camera.width as usize, self.camera.height as usize);
         let view = self.prepare_view(&map_from_camera[1]);
         // Per column (level undistorted camera): the face hits and the tags whose pixel
@@ -1516,7 +1564,7 @@ impl Renderer {
                 for (i, c) in cols.iter_mut().enumerate() {
                     column((i, (c, &mut [])));
                 }
-            } else if self.sensor.threads == 1 {
+            } else if !POOL || self.sensor.threads == 1 {
                 cols.iter_mut()
                     .zip(sub_cols.chunks_mut(n))
                     .enumerate()
@@ -1542,7 +1590,7 @@ impl Renderer {
         }
         let columns = view.level_columns.then_some((&cols, &cands, &starts));
         let scale = (exposure * gain / self.sensor.exposure) as f32 * 255.0;
-        let threads = self.sensor.threads;
+        let one_thread = !POOL || self.sensor.threads == 1;
         // Per tag, the bits of a pixel wholly inside one black or one white cell, as
         // `tag_over` and `exact` compute it (coverage 1).
         let pure: Vec<[u32; 2]> = self
@@ -1753,7 +1801,7 @@ impl Renderer {
                 .chunks_mut(w)
                 .zip(ids.chunks_mut(w))
                 .zip(depth.chunks_mut(w));
-            if threads == 1 {
+            if one_thread {
                 it.enumerate().for_each(row);
             } else {
                 radiance
@@ -1874,7 +1922,7 @@ impl Renderer {
                 // Odd row 2 m + 1 is `odd_*[m]`: the second rows 2 q + 3 are m = 1 ..= rows.
                 let rows = (3..h).filter(|&j| second(j)).count();
                 let m = 1..rows + 1;
-                if threads == 1 {
+                if one_thread {
                     odd_r
                         .drain(m.clone())
                         .zip(odd_i.drain(m.clone()))
@@ -1910,7 +1958,7 @@ impl Renderer {
                     row_prefix(rr, pp);
                 }
             };
-            if threads == 1 {
+            if one_thread {
                 let mut flags = Vec::new();
                 radiance
                     .chunks_mut(w)
@@ -2015,7 +2063,7 @@ impl Renderer {
                     *o = (val.clamp(0.0, 255.0) + 8_388_608.0).to_bits() as u8;
                 }
             };
-            if threads == 1 {
+            if one_thread {
                 let mut blurred = Vec::new();
                 out.chunks_mut(w)
                     .enumerate()

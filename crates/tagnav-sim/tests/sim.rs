@@ -499,6 +499,53 @@ fn concurrent_renders_of_one_renderer_equal_sequential_ones() {
     }
 }
 
+/// The renderer's x86-64-v3 build (picked at run time on one thread, `tagnav_core::simd`)
+/// draws exactly the portable code's frames, blur, noise and tags included. On a CPU
+/// without those features both calls run the portable code and the test says so.
+#[test]
+fn fast_path_renders_the_portable_frames_bit_for_bit() {
+    println!(
+        "x86-64-v3 path {}",
+        if tagnav_core::simd::fast_path_active() {
+            "active: comparing it with the portable code"
+        } else {
+            "not available on this CPU: both calls run the portable code"
+        }
+    );
+    let camera = CameraModel::d435_640x480();
+    for (world, x, y, yaw) in [
+        ("small-arena", 1.0, 0.7, 0.0),
+        ("small-arena", 0.6, 1.2, 2.0),
+        ("small-arena", 1.4, 1.4, -2.5),
+        ("large-arena", 2.0, 2.5, 1.0),
+        ("obstacle-course", 1.0, 1.0, 0.7),
+    ] {
+        let world = World::builtin(world).unwrap();
+        let base_from_camera = RobotConfig::turtlebot2().base_from_camera;
+        // One thread: the x86-64-v3 build is the one-thread renderer's.
+        let sensor = CameraSensor {
+            threads: 1,
+            ..Default::default()
+        };
+        let r = Renderer::new(&world, world.tags(), camera, sensor, 1).unwrap();
+        let poses = [-0.008, 0.0, 0.008]
+            .map(|dt| Se2::new(x + 0.2 * dt, y, yaw + 0.67 * dt).to_se3() * base_from_camera);
+        let (fast, fast_mean) = r.render(&poses, 1.0, 0.016, 7).unwrap();
+        let (base, base_mean) = r.render_baseline(&poses, 1.0, 0.016, 7).unwrap();
+        assert!(
+            fast.data() == base.data(),
+            "frames differ at ({x}, {y}, {yaw})"
+        );
+        assert_eq!(fast_mean.to_bits(), base_mean.to_bits());
+        // Not a flat frame: the comparison is of textured views.
+        let (lo, hi) = (
+            fast.data().iter().min().unwrap(),
+            fast.data().iter().max().unwrap(),
+        );
+        assert!(hi - lo > 100, "flat frame ({lo}..{hi})");
+    }
+}
+
 /// Half-rate shading (the default) against every pixel shaded, on the same views, noise and
 /// blur: tags and edges are always shaded, so only smooth texture is interpolated, and no
 /// pixel may move by more than half of `HALF_RATE_MAX_STEP` (6 gray levels) plus rounding.

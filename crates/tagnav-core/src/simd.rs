@@ -1,0 +1,45 @@
+//! Run-time CPU feature tests for code compiled a second time for newer CPUs.
+//!
+//! The simulator's renderer has, for one thread, a second build for x86-64-v3 (AVX2, FMA,
+//! BMI1/2, LZCNT, POPCNT, SSE3-4.2), picked when the CPU has those features: the same code,
+//! so the same frames bit for bit (Rust never fuses a multiply and an add by itself, and
+//! keeps the order of every sum). A portable binary then runs the faster code where it
+//! can, and the baseline code elsewhere (ARM, older x86).
+
+/// Environment variable that, when set (to anything), keeps the baseline code on any CPU
+/// (to compare the two builds, or to rule the faster one out when hunting a problem).
+pub const NO_SIMD_ENV: &str = "TAGNAV_NO_SIMD";
+
+/// Whether this CPU has every x86-64-v3 feature the second builds use and
+/// [`NO_SIMD_ENV`] is not set; tested once per process.
+#[cfg(target_arch = "x86_64")]
+pub fn has_x86_64_v3() -> bool {
+    use std::sync::OnceLock;
+    static HAS: OnceLock<bool> = OnceLock::new();
+    *HAS.get_or_init(|| {
+        std::env::var_os(NO_SIMD_ENV).is_none()
+            && std::arch::is_x86_feature_detected!("avx")
+            && std::arch::is_x86_feature_detected!("avx2")
+            && std::arch::is_x86_feature_detected!("bmi1")
+            && std::arch::is_x86_feature_detected!("bmi2")
+            && std::arch::is_x86_feature_detected!("fma")
+            && std::arch::is_x86_feature_detected!("lzcnt")
+            && std::arch::is_x86_feature_detected!("popcnt")
+            && std::arch::is_x86_feature_detected!("sse3")
+            && std::arch::is_x86_feature_detected!("ssse3")
+            && std::arch::is_x86_feature_detected!("sse4.1")
+            && std::arch::is_x86_feature_detected!("sse4.2")
+    })
+}
+
+/// Whether the x86-64-v3 builds run here (never off x86-64).
+pub fn fast_path_active() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        has_x86_64_v3()
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
