@@ -7,10 +7,10 @@
 //! can, and the baseline code elsewhere (ARM, older x86).
 
 /// Environment variable that, when set (to anything), keeps the baseline code on any CPU
-/// (to compare the two builds, or to rule the faster one out when hunting a problem).
+/// (to compare the two, or to rule the faster one out when hunting a problem).
 pub const NO_SIMD_ENV: &str = "TAGNAV_NO_SIMD";
 
-/// Whether this CPU has every x86-64-v3 feature the second builds use and
+/// Whether this CPU has every x86-64-v3 feature the second build uses and
 /// [`NO_SIMD_ENV`] is not set; tested once per process.
 #[cfg(target_arch = "x86_64")]
 pub fn has_x86_64_v3() -> bool {
@@ -32,7 +32,7 @@ pub fn has_x86_64_v3() -> bool {
     })
 }
 
-/// Whether the x86-64-v3 builds run here (never off x86-64).
+/// Whether the x86-64-v3 build runs here (never off x86-64).
 pub fn fast_path_active() -> bool {
     #[cfg(target_arch = "x86_64")]
     {

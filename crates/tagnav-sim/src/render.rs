@@ -552,6 +552,8 @@ pub struct Renderer {
     /// Frame buffers for [`Renderer::render`], one set per frame being rendered at once
     /// (taken out for a frame, put back after: frames may render concurrently).
     scratch: Mutex<Vec<Scratch>>,
+    /// Whether one-thread frames may take the x86-64-v3 build ([`Renderer::set_fast_path`]).
+    fast_path: bool,
 }
 
 /// The buffers one frame is rendered in (refilled each frame, kept for the next).
@@ -650,6 +652,7 @@ impl Renderer {
             all_tags: (0..tags.len() as u16).collect(),
             directions: world.faces().iter().map(Face::direction).collect(),
             scratch: Mutex::new(Vec::new()),
+            fast_path: true,
         };
         // Bake the floor and every face: albedo times irradiance.
         let fw = ((hi.x - lo.x) / FLOOR_TEXEL).ceil() as usize;
@@ -720,6 +723,13 @@ impl Renderer {
     /// Sets the number of render threads (0 = rayon's pool, 1 = this thread only).
     pub fn set_threads(&mut self, threads: usize) {
         self.sensor.threads = threads;
+    }
+
+    /// Sets whether one-thread frames take the renderer's x86-64-v3 build where the CPU
+    /// has it (the default; `tagnav_core::simd`). The frames are the same bit for bit
+    /// either way: off is for comparing the two.
+    pub fn set_fast_path(&mut self, on: bool) {
+        self.fast_path = on;
     }
 
     /// Sets whether motion blur is applied.
@@ -1478,7 +1488,7 @@ impl Renderer {
         seed: u64,
     ) -> Result<(GrayImage, f64), SimError> {
         #[cfg(target_arch = "x86_64")]
-        if self.sensor.threads == 1 && tagnav_core::simd::has_x86_64_v3() {
+        if self.fast_path && self.sensor.threads == 1 && tagnav_core::simd::has_x86_64_v3() {
             // SAFETY: `render_v3` needs the x86-64-v3 features, which this CPU has (checked
             // above).
             return unsafe { self.render_v3(map_from_camera, gain, exposure, seed) };
@@ -1501,18 +1511,6 @@ impl Renderer {
         seed: u64,
     ) -> Result<(GrayImage, f64), SimError> {
         self.render_with::<false>(map_from_camera, gain, exposure, seed)
-    }
-
-    /// [`Renderer::render`] through the portable code only, never its x86-64-v3 build:
-    /// the same frame bit for bit (a test compares the two).
-    pub fn render_baseline(
-        &self,
-        map_from_camera: &[Se3; 3],
-        gain: f64,
-        exposure: f64,
-        seed: u64,
-    ) -> Result<(GrayImage, f64), SimError> {
-        self.render_with::<true>(map_from_camera, gain, exposure, seed)
     }
 
     /// The renderer; `POOL` false leaves out the thread-pool paths (whatever

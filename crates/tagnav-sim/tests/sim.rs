@@ -527,11 +527,12 @@ fn fast_path_renders_the_portable_frames_bit_for_bit() {
             threads: 1,
             ..Default::default()
         };
-        let r = Renderer::new(&world, world.tags(), camera, sensor, 1).unwrap();
+        let mut r = Renderer::new(&world, world.tags(), camera, sensor, 1).unwrap();
         let poses = [-0.008, 0.0, 0.008]
             .map(|dt| Se2::new(x + 0.2 * dt, y, yaw + 0.67 * dt).to_se3() * base_from_camera);
         let (fast, fast_mean) = r.render(&poses, 1.0, 0.016, 7).unwrap();
-        let (base, base_mean) = r.render_baseline(&poses, 1.0, 0.016, 7).unwrap();
+        r.set_fast_path(false);
+        let (base, base_mean) = r.render(&poses, 1.0, 0.016, 7).unwrap();
         assert!(
             fast.data() == base.data(),
             "frames differ at ({x}, {y}, {yaw})"
