@@ -1,10 +1,11 @@
 //! Run-time CPU feature tests for code compiled a second time for newer CPUs.
 //!
-//! The simulator's renderer has, for one thread, a second build for x86-64-v3 (AVX2, FMA,
-//! BMI1/2, LZCNT, POPCNT, SSE3-4.2), picked when the CPU has those features: the same code,
-//! so the same frames bit for bit (Rust never fuses a multiply and an add by itself, and
-//! keeps the order of every sum). A portable binary then runs the faster code where it
-//! can, and the baseline code elsewhere (ARM, older x86).
+//! The simulator's renderer (on one thread) and the detector's quad fit and edge
+//! refinement (on any thread count) have a second build for x86-64-v3 (AVX2, FMA, BMI1/2,
+//! LZCNT, POPCNT, SSE3-4.2), picked when the CPU has those features: the same code, so the
+//! same frames and detections bit for bit (Rust never fuses a multiply and an add by
+//! itself, and keeps the order of every sum). A portable binary then runs the faster code
+//! where it can, and the baseline code elsewhere (ARM, older x86).
 
 /// Environment variable that, when set (to anything), keeps the baseline code on any CPU
 /// (to compare the two, or to rule the faster one out when hunting a problem).

@@ -744,7 +744,7 @@ impl Renderer {
     }
 
     /// Normalized coordinates of a continuous pixel position (interpolated table).
-    #[inline]
+    #[inline(always)]
     fn normalized(&self, u: f64, v: f64) -> Vector2<f64> {
         let w = self.camera.width as usize;
         if self.undistorted {
@@ -923,6 +923,22 @@ impl Renderer {
     #[allow(clippy::too_many_arguments)]
     #[inline]
     fn tag_over(
+        &self,
+        view: &View,
+        u: f64,
+        v: f64,
+        scale: f64,
+        dn: f64,
+        cands: &[u16],
+        base: Sample,
+    ) -> Sample {
+        self.tag_over_inline(view, u, v, scale, dn, cands, base)
+    }
+
+    /// [`Renderer::tag_over`], inlined (into the renderer's x86-64-v3 build).
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    fn tag_over_inline(
         &self,
         view: &View,
         u: f64,
@@ -1659,7 +1675,12 @@ impl Renderer {
                 if let (true, Some((_, cands, starts))) = (tag_rows(spans, i), columns) {
                     let dn = (col.dxy2 + lrow.dz2).sqrt();
                     let cand = &cands[starts[i]..starts[i + 1]];
-                    let s = self.tag_over(&view, i as f64 + 0.5, v, 1.0, dn, cand, base);
+                    let u = i as f64 + 0.5;
+                    let s = if POOL {
+                        self.tag_over(&view, u, v, 1.0, dn, cand, base)
+                    } else {
+                        self.tag_over_inline(&view, u, v, 1.0, dn, cand, base)
+                    };
                     store(s, scale, (r, id, d));
                 } else {
                     store(base, scale, (r, id, d));
@@ -1953,7 +1974,11 @@ impl Renderer {
                     self.supersample_row(&view, sub_cols, ids_ref, j, n, scale, rr, flags);
                 }
                 if moving {
-                    row_prefix(rr, pp);
+                    if POOL {
+                        row_prefix(rr, pp);
+                    } else {
+                        row_prefix_inline(rr, pp);
+                    }
                 }
             };
             if one_thread {
@@ -2039,7 +2064,11 @@ impl Renderer {
                     }
                     let block = &mut vals[..i1 - i0];
                     if on {
-                        streak.block_means(pre, rad, w, h, i0, block);
+                        if POOL {
+                            streak.block_means(pre, rad, w, h, i0, block);
+                        } else {
+                            streak.block_means_inline(pre, rad, w, h, i0, block);
+                        }
                     } else {
                         for (b, &r) in block.iter_mut().zip(&rad_row[i0..i1]) {
                             *b = r as f64;
@@ -2109,6 +2138,13 @@ fn split_rows<T>(buf: &mut [T], w: usize) -> (Vec<&[T]>, Vec<&mut [T]>) {
 /// row is summed as four independent quarters, which pipeline, and the quarters' totals
 /// are then added on: the same bits as one running sum, a quarter of its latency chain.
 fn row_prefix(row: &[f32], p: &mut [f64]) {
+    row_prefix_inline(row, p);
+}
+
+/// [`row_prefix`], inlined (into the renderer's x86-64-v3 build, where it then runs with
+/// the wider vectors).
+#[inline(always)]
+fn row_prefix_inline(row: &[f32], p: &mut [f64]) {
     let n = row.len();
     // (Exactly `n + 1` sums: the index tests below follow from the loops'.)
     let Some(p) = p.get_mut(..n + 1) else {
@@ -2258,6 +2294,7 @@ impl StreakPieces {
     }
 
     /// Finds the pieces of the streak `(mx, my)` for the pixels of the row centred at `v`.
+    #[inline(always)]
     fn set(&mut self, v: f64, mx: f64, my: f64, h: usize) {
         let row_of = |r: i64| r.clamp(0, h as i64 - 1) as usize;
         let this = self;
@@ -2314,6 +2351,20 @@ impl StreakPieces {
     /// piece, pixel `i0 + q`'s ends sit `q` pixels right of pixel `i0`'s, with the same
     /// fractions, so the row integrals are two loads and a multiply-add each.
     fn block_means(
+        &self,
+        prefix: &[f64],
+        rad: &[f32],
+        w: usize,
+        h: usize,
+        i0: usize,
+        out: &mut [f64],
+    ) {
+        self.block_means_inline(prefix, rad, w, h, i0, out);
+    }
+
+    /// [`StreakPieces::block_means`], inlined (into the renderer's x86-64-v3 build).
+    #[inline(always)]
+    fn block_means_inline(
         &self,
         prefix: &[f64],
         rad: &[f32],

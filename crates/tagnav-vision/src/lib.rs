@@ -116,6 +116,7 @@ impl Detector {
             min_tag_width,
             normal_border: decoders.iter().any(|d| !d.family.reversed_border),
             reversed_border: decoders.iter().any(|d| d.family.reversed_border),
+            fast_path: true,
         };
         let pool = if config.threads > 1 {
             Some(
@@ -137,6 +138,13 @@ impl Detector {
             pool,
             bufs: Buffers::default(),
         })
+    }
+
+    /// Whether the quad fit runs its x86-64-v3 build where the CPU has it
+    /// ([`tagnav_core::simd`]; on by default, and `TAGNAV_NO_SIMD` turns it off for the
+    /// whole process). Either way the detections are the same, bit for bit.
+    pub fn set_fast_path(&mut self, on: bool) {
+        self.quad_params.fast_path = on;
     }
 
     /// The configuration this detector was built with.
@@ -242,6 +250,7 @@ impl Detector {
         // 7. Back to full resolution, refine edges, decode.
         let full = image.data();
         let decoders = &self.decoders;
+        let fast_path = qp.fast_path;
         let one = |q: &Quad, s: &mut DecodeScratch, out: &mut Vec<Detection>| {
             let mut p = q.p;
             if decimating {
@@ -251,7 +260,15 @@ impl Detector {
                 }
             }
             if cfg.refine_edges {
-                refine::refine_edges(&mut p, q.reversed_border, full, w, h, cfg.decimate as f64);
+                refine::refine_edges(
+                    &mut p,
+                    q.reversed_border,
+                    full,
+                    w,
+                    h,
+                    cfg.decimate as f64,
+                    fast_path,
+                );
             }
             for d in decoders {
                 if d.family.reversed_border != q.reversed_border {

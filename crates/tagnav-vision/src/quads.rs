@@ -56,6 +56,10 @@ pub struct QuadParams {
     pub normal_border: bool,
     /// Accept quads with white outside / black inside.
     pub reversed_border: bool,
+    /// Run the fit's x86-64-v3 build where the CPU has it ([`tagnav_core::simd`]): the
+    /// same arithmetic (no fused multiply-adds, the same order of every sum), so the same
+    /// quads bit for bit.
+    pub fast_path: bool,
 }
 
 /// Fewest points a cluster needs after deduplication (AprilTag 3's 24).
@@ -139,6 +143,39 @@ fn pseudo_angle(dx: f32, dy: f32) -> f32 {
 /// Fits a quad to `pts` (doubled coordinates); `img` is the decimated image (`w` x `h`)
 /// used for the point weights.
 pub fn fit_quad(
+    pts: &[Point],
+    img: &[u8],
+    w: usize,
+    h: usize,
+    params: &QuadParams,
+    s: &mut QuadScratch,
+) -> Option<Quad> {
+    #[cfg(target_arch = "x86_64")]
+    if params.fast_path && tagnav_core::simd::has_x86_64_v3() {
+        // SAFETY: the CPU has the x86-64-v3 features `fit_quad_v3` is compiled for
+        // (checked above).
+        return unsafe { fit_quad_v3(pts, img, w, h, params, s) };
+    }
+    fit(pts, img, w, h, params, s)
+}
+
+/// [`fit_quad`] compiled for x86-64-v3.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx,avx2,bmi1,bmi2,fma,lzcnt,popcnt,sse3,ssse3,sse4.1,sse4.2")]
+unsafe fn fit_quad_v3(
+    pts: &[Point],
+    img: &[u8],
+    w: usize,
+    h: usize,
+    params: &QuadParams,
+    s: &mut QuadScratch,
+) -> Option<Quad> {
+    fit(pts, img, w, h, params, s)
+}
+
+/// The fit itself (inlined into both builds, with the steps it calls once).
+#[inline(always)]
+fn fit(
     pts: &[Point],
     img: &[u8],
     w: usize,
@@ -256,6 +293,7 @@ pub(crate) fn intersect(a: &Line, b: &Line) -> Option<[f64; 2]> {
     Some([(ca * b.ny - a.ny * cb) / det, (a.nx * cb - ca * b.nx) / det])
 }
 
+#[inline(always)]
 fn cumulative_moments(pts: &[u64], img: &[u8], w: usize, h: usize, cum: &mut Vec<Moments>) {
     cum.clear();
     let mut m = Moments::default();
@@ -381,6 +419,7 @@ fn fit_line(cum: &[Moments], i0: usize, i1: usize) -> (Line, f64, f64) {
 }
 
 /// Steps 3-4: the indices of the four corners, or `None`.
+#[inline(always)]
 fn segment(params: &QuadParams, s: &mut QuadScratch) -> Option<[usize; 4]> {
     let n = s.cum.len();
     let k = (n / 12).min(20);
@@ -531,6 +570,7 @@ mod tests {
             min_tag_width: 3.0,
             normal_border: true,
             reversed_border: false,
+            fast_path: false,
         }
     }
 

@@ -17,8 +17,45 @@ use crate::quads::{intersect, Line};
 const NO_PIXEL: i32 = i32::MIN;
 
 /// Refines the corners `p` (full-resolution pixel-corner coordinates, clockwise on screen)
-/// in place on `img` (`w` x `h`).
+/// in place on `img` (`w` x `h`). With `fast_path`, runs the x86-64-v3 build where the CPU
+/// has it ([`tagnav_core::simd`]): the same arithmetic, so the same corners bit for bit.
 pub fn refine_edges(
+    p: &mut [[f64; 2]; 4],
+    reversed_border: bool,
+    img: &[u8],
+    w: usize,
+    h: usize,
+    decimate: f64,
+    fast_path: bool,
+) {
+    #[cfg(target_arch = "x86_64")]
+    if fast_path && tagnav_core::simd::has_x86_64_v3() {
+        // SAFETY: the CPU has the x86-64-v3 features `refine_v3` is compiled for (checked
+        // above).
+        return unsafe { refine_v3(p, reversed_border, img, w, h, decimate) };
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = fast_path;
+    refine(p, reversed_border, img, w, h, decimate);
+}
+
+/// [`refine_edges`] compiled for x86-64-v3.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx,avx2,bmi1,bmi2,fma,lzcnt,popcnt,sse3,ssse3,sse4.1,sse4.2")]
+unsafe fn refine_v3(
+    p: &mut [[f64; 2]; 4],
+    reversed_border: bool,
+    img: &[u8],
+    w: usize,
+    h: usize,
+    decimate: f64,
+) {
+    refine(p, reversed_border, img, w, h, decimate);
+}
+
+/// The refinement itself (inlined into both builds).
+#[inline(always)]
+fn refine(
     p: &mut [[f64; 2]; 4],
     reversed_border: bool,
     img: &[u8],
@@ -141,8 +178,16 @@ mod tests {
                 (128.0 - 100.0 * d.clamp(-1.0, 1.0)) as u8
             })
             .collect();
-        let mut p = [[21.0, 24.2], [59.2, 25.8], [60.8, 64.0], [19.3, 65.7]];
-        refine_edges(&mut p, false, &img, w, h, 2.0);
+        let rough = [[21.0, 24.2], [59.2, 25.8], [60.8, 64.0], [19.3, 65.7]];
+        let mut p = rough;
+        refine_edges(&mut p, false, &img, w, h, 2.0, false);
+        // The x86-64-v3 build (where this CPU has it) gives the same corners, bit for bit.
+        let mut fast = rough;
+        refine_edges(&mut fast, false, &img, w, h, 2.0, true);
+        assert_eq!(
+            p.map(|c| c.map(f64::to_bits)),
+            fast.map(|c| c.map(f64::to_bits))
+        );
         let want = [[20.0, 25.0], [60.0, 25.0], [60.0, 65.0], [20.0, 65.0]];
         for i in 0..4 {
             let d = ((p[i][0] - want[i][0]).powi(2) + (p[i][1] - want[i][1]).powi(2)).sqrt();

@@ -894,3 +894,58 @@ fn several_families_at_once() {
     let d16 = det16.detect(&img).unwrap();
     assert!(match_tag(&d16, &tags[0]).is_some(), "tag16h5 missed");
 }
+
+/// On a CPU with the x86-64-v3 features the quad fit and the edge refinement run their
+/// second build (`tagnav_core::simd`): the detections must be the portable code's, bit for
+/// bit (every float of every corner, centre, homography and margin), on one thread and on
+/// a pool. Elsewhere both runs take the portable code and the test still holds.
+#[test]
+fn fast_path_gives_the_portable_detections_bit_for_bit() {
+    let mut rng = Rng::new(11);
+    let families = [TagFamilyKind::Tag36h11, TagFamilyKind::TagStandard41h12];
+    let mut frames = Vec::new();
+    for (k, (blur, noise)) in [(0.0, 0.0), (1.0, 4.0), (2.0, 6.0)].into_iter().enumerate() {
+        let mut c = Canvas::new(W, H, 128.0);
+        let tags = [
+            Placed {
+                family: TagFamilyKind::Tag36h11,
+                id: 7 + k as u32,
+                homography: pose_homography(70.0 + 20.0 * k as f64, 0.5, -0.3, 0.2, 180.0, 220.0),
+            },
+            Placed {
+                family: TagFamilyKind::TagStandard41h12,
+                id: 300 + k as u32,
+                homography: pose_homography(60.0, -0.6, 0.4, -1.0, 450.0, 260.0),
+            },
+        ];
+        for t in &tags {
+            c.draw_tag(t, 20.0, 235.0);
+        }
+        c.blur(blur);
+        c.noise(&mut rng, noise);
+        frames.push(c.to_image());
+    }
+    for threads in [1, 2] {
+        let config = DetectorConfig {
+            families: families.to_vec(),
+            threads,
+            ..DetectorConfig::default()
+        };
+        let mut fast = Detector::new(config.clone()).unwrap();
+        let mut portable = Detector::new(config).unwrap();
+        portable.set_fast_path(false);
+        let mut found = 0;
+        for f in &frames {
+            let (a, b) = (fast.detect(f).unwrap(), portable.detect(f).unwrap());
+            // `Debug` prints every float in its shortest round-trip form: equal strings
+            // are equal bits.
+            assert_eq!(format!("{a:?}"), format!("{b:?}"), "threads {threads}");
+            found += a.len();
+        }
+        assert_eq!(
+            found,
+            2 * frames.len(),
+            "threads {threads}: every tag found"
+        );
+    }
+}
