@@ -76,8 +76,15 @@ pub fn threshold(
                     } else {
                         ((lo + (hi - lo) / 2) as u8, 0u8)
                     };
-                    thr[x0..x1].fill(t);
-                    unk[x0..x1].fill(u);
+                    // (A whole tile as one 4-byte store each: `fill` of a runtime length
+                    // is a library call.)
+                    if x1 - x0 == TILE {
+                        thr[x0..x0 + TILE].copy_from_slice(&[t; TILE]);
+                        unk[x0..x0 + TILE].copy_from_slice(&[u; TILE]);
+                    } else {
+                        thr[x0..x1].fill(t);
+                        unk[x0..x1].fill(u);
+                    }
                 }
             }
             let irow = &img[y * w..(y + 1) * w];
