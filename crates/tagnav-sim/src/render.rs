@@ -83,14 +83,16 @@ const SEAM: f64 = 0.006;
 const SKIRTING: f64 = 0.05;
 /// The streak is computed once per this many pixels of a row (it varies slowly: rotation
 /// dominates, translation enters only through the depth), or per half as many when it is
-/// longer than [`LONG_BLOCK_MAX_STREAK`]. Across 16 px a streak's ends move by well under
-/// 0.1 px at the robots' speeds, and a short streak's across 32 px as little; the streak
-/// stays centred on its pixel, so that changes the blur's width a little and not where an
-/// edge's 50 % level falls. Each block's setup costs about 300 instructions (16 px blocks
-/// everywhere: 8 M per frame).
-const MOTION_BLOCK: usize = 32;
+/// longer than [`LONG_BLOCK_MAX_STREAK`]. The streak stays centred on its pixel, so sharing
+/// it changes the blur's width a little and not where an edge's 50 % level falls. Each
+/// block's setup costs about 300 instructions (16 px blocks everywhere: 8 M per frame).
+/// Against 32 px blocks (16 px for long streaks), 64 px change 0.7 % of the pixels of a
+/// 3 s small-arena circle (95 % of them by one gray level, the read noise alone being 1.5;
+/// at most by 6) and 0.002 % of a 3 s large-arena tour's (by one), and save 1.4 M
+/// instructions per frame.
+const MOTION_BLOCK: usize = 64;
 /// Longest streak (px) whose block spans all of [`MOTION_BLOCK`] (the circle drives' are
-/// 4-7 px; camera shake's are longer and keep 16 px blocks).
+/// 4-7 px; camera shake's are longer and keep 32 px blocks).
 const LONG_BLOCK_MAX_STREAK: f64 = 8.0;
 /// Half-rate shading interpolates a pixel only where its two exact neighbours (two pixels
 /// apart) differ by less than this (gray levels before noise; the read noise alone is
