@@ -62,6 +62,9 @@ pub struct Clusters {
     pub clusters: Vec<Vec<Point>>,
     count: usize,
     labels: [Vec<u32>; 2],
+    /// Per pixel of the same two rows: 0xff where the label is a large component's, 0
+    /// where it is [`NO_LABEL`] (the byte masks of the scan's word-wide test).
+    labelled: [Vec<u8>; 2],
     /// Per component label `a`: the smaller label `b` of its last pair `{a, b}` (`a > b`)
     /// and that cluster's index (a one-entry cache in front of the hash map).
     slot_partner: Vec<u32>,
@@ -188,12 +191,15 @@ impl Clusters {
     /// Scans source rows `y0..y1` (each with the row below it).
     fn scan(&mut self, t: &[u8], w: usize, y0: usize, y1: usize, comps: &Components) {
         let [mut cur, mut next] = std::mem::take(&mut self.labels);
+        let [mut ok_cur, mut ok_next] = std::mem::take(&mut self.labelled);
         let mut staged = std::mem::take(&mut self.staged);
         // A row stages at most four points per pixel.
         staged.resize(4 * w, Staged::default());
         comps.label_row(y0, &mut cur);
+        labelled_mask(&cur[..w], &mut ok_cur);
         for y in y0..y1 {
             comps.label_row(y + 1, &mut next);
+            labelled_mask(&next[..w], &mut ok_next);
             let t0 = &t[y * w..(y + 1) * w];
             let t1 = &t[(y + 1) * w..(y + 2) * w];
             let mut row = RowScan {
@@ -207,16 +213,18 @@ impl Clusters {
                 out: &mut staged[..],
                 n: 0,
             };
-            // Only a pixel whose value differs from one of its forward neighbours can make
-            // a point: those are found eight at a time as the non-zero bytes of
-            // `v(p) ^ v(p + d)`.
+            // Only a labelled pixel whose value differs from a labelled forward neighbour's
+            // can make a point (4-neighbours with different labels differ in value, and
+            // diagonal ones must): those are found eight at a time as the non-zero bytes
+            // of `(v(p) ^ v(p + d)) & labelled(p + d)`, masked by `labelled(p)`.
             let mut x = 1;
             while x + 9 <= w {
                 let a = load8(t0, x);
-                let diff = (a ^ load8(t0, x + 1))
-                    | (a ^ load8(t1, x - 1))
-                    | (a ^ load8(t1, x))
-                    | (a ^ load8(t1, x + 1));
+                let diff = (((a ^ load8(t0, x + 1)) & load8(&ok_cur, x + 1))
+                    | ((a ^ load8(t1, x - 1)) & load8(&ok_next, x - 1))
+                    | ((a ^ load8(t1, x)) & load8(&ok_next, x))
+                    | ((a ^ load8(t1, x + 1)) & load8(&ok_next, x + 1)))
+                    & load8(&ok_cur, x);
                 if diff != 0 {
                     const LOW7: u64 = 0x7f7f_7f7f_7f7f_7f7f;
                     let mut m = (diff | ((diff & LOW7) + LOW7)) & !LOW7;
@@ -236,8 +244,10 @@ impl Clusters {
                 self.push(e.key, e.p);
             }
             std::mem::swap(&mut cur, &mut next);
+            std::mem::swap(&mut ok_cur, &mut ok_next);
         }
         self.labels = [cur, next];
+        self.labelled = [ok_cur, ok_next];
         self.staged = staged;
     }
 }
@@ -344,6 +354,13 @@ impl RowScan<'_> {
 
 /// No component pair.
 const NO_PAIR: u64 = u64::MAX;
+
+/// `out[x]` = 0xff where `labels[x]` is a label, 0 where it is [`NO_LABEL`] (a loop the
+/// compiler vectorizes).
+fn labelled_mask(labels: &[u32], out: &mut Vec<u8>) {
+    out.clear();
+    out.extend(labels.iter().map(|&l| if l == NO_LABEL { 0 } else { 0xff }));
+}
 
 /// The unordered pair `{a, b}` as one key (`max << 32 | min`).
 #[inline(always)]
