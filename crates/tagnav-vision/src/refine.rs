@@ -92,11 +92,12 @@ fn refine(
         let (mut sx, mut sy, mut sxx, mut sxy, mut syy, mut cnt) = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
         // Nearest pixel (floor) of `(x, y)`, or NO_PIXEL off the image. The range test
         // in floats comes first (`floor(x) < w` exactly when `x < w` for `x >= 0`), so the
-        // conversions need no saturation.
+        // conversions need no saturation, and go through `i64` (one instruction; `as usize`
+        // is a longer unsigned sequence), the same value.
         let (wf, hf) = (w as f64, h as f64);
         let pixel = |x: f64, y: f64| -> i32 {
             if x >= 0.0 && y >= 0.0 && x < wf && y < hf {
-                img[(y as usize) * w + x as usize] as i32
+                img[(y as i64 as usize) * w + x as i64 as usize] as i32
             } else {
                 NO_PIXEL
             }
