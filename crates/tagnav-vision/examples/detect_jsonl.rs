@@ -4,42 +4,79 @@
 //! `cargo run --release -p tagnav-vision --example detect_jsonl -- [--family F[,F]]
 //!  [--decimate D] [--sigma S] [--threads N] [--refine-edges 0|1] [--sharpening X]
 //!  [--max-hamming N] [--repeat N] [--warmup N] [--no-detections] IMAGE...`
-//! (`TAGNAV_THREADS` sets the default thread count.)
-#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+//! (`TAGNAV_THREADS` sets the default thread count.) Users want `tagnav detect`, which
+//! prints the same lines; this example exists so the harness can time the detector alone.
 
+use std::process::ExitCode;
+use std::str::FromStr;
 use std::time::Instant;
 use tagnav_core::{GrayImage, TagFamilyKind};
 use tagnav_vision::{Detector, DetectorConfig};
 
-fn main() {
+const USAGE: &str = "usage: detect_jsonl [--family F[,F]] [--decimate D] [--sigma S] \
+[--threads N] [--refine-edges 0|1] [--sharpening X] [--max-hamming N] [--repeat N] \
+[--warmup N] [--no-detections] IMAGE...";
+
+fn main() -> ExitCode {
+    match run() {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(msg) => {
+            eprintln!("detect_jsonl: {msg}");
+            ExitCode::from(2)
+        }
+    }
+}
+
+/// Parses `text` as the value of option `name`, or says which option was wrong.
+fn parse<T: FromStr>(name: &str, text: &str) -> Result<T, String> {
+    text.parse()
+        .map_err(|_| format!("{name}: cannot parse {text:?}"))
+}
+
+fn run() -> Result<(), String> {
     let mut cfg = DetectorConfig::default();
     if let Ok(t) = std::env::var("TAGNAV_THREADS") {
-        cfg.threads = t.parse().expect("TAGNAV_THREADS");
+        cfg.threads = parse("TAGNAV_THREADS", &t)?;
     }
     let mut families: Vec<TagFamilyKind> = Vec::new();
     let (mut repeat, mut warmup, mut no_dets) = (1usize, 0usize, false);
     let mut files = Vec::new();
     let mut args = std::env::args().skip(1);
     while let Some(a) = args.next() {
-        let mut val = || args.next().expect("missing option value");
+        if a == "-h" || a == "--help" {
+            println!("{USAGE}");
+            return Ok(());
+        }
+        let takes_value = !matches!(a.as_str(), "--no-detections" | "--sort")
+            && a.starts_with('-')
+            && a.len() > 1;
+        let v = if takes_value {
+            args.next()
+                .ok_or_else(|| format!("{a}: missing value\n{USAGE}"))?
+        } else {
+            String::new()
+        };
         match a.as_str() {
             "-f" | "--family" => {
-                for f in val().split(',') {
-                    families.push(f.parse().expect("family"));
+                for f in v.split(',') {
+                    families.push(f.parse().map_err(|e| format!("--family: {e}"))?);
                 }
             }
-            "-x" | "--decimate" => cfg.decimate = val().parse().unwrap(),
-            "-b" | "--sigma" => cfg.sigma = val().parse().unwrap(),
-            "-t" | "--threads" => cfg.threads = val().parse().unwrap(),
-            "-e" | "--refine-edges" => cfg.refine_edges = val() != "0",
-            "-s" | "--sharpening" => cfg.sharpening = val().parse().unwrap(),
-            "-m" | "--max-hamming" => cfg.max_hamming = val().parse().unwrap(),
-            "-r" | "--repeat" => repeat = val().parse().unwrap(),
-            "--warmup" => warmup = val().parse().unwrap(),
-            "--no-detections" => no_dets = true,
-            "--sort" => {}
+            "-x" | "--decimate" => cfg.decimate = parse(&a, &v)?,
+            "-b" | "--sigma" => cfg.sigma = parse(&a, &v)?,
+            "-t" | "--threads" => cfg.threads = parse(&a, &v)?,
+            "-e" | "--refine-edges" => cfg.refine_edges = v != "0",
+            "-s" | "--sharpening" => cfg.sharpening = parse(&a, &v)?,
+            "-m" | "--max-hamming" => cfg.max_hamming = parse(&a, &v)?,
+            "-r" | "--repeat" => repeat = parse(&a, &v)?,
+            "--warmup" => warmup = parse(&a, &v)?,
+            "--no-detections" | "--sort" => no_dets |= a == "--no-detections",
+            _ if takes_value => return Err(format!("unknown option {a}\n{USAGE}")),
             _ => files.push(a),
         }
+    }
+    if files.is_empty() {
+        return Err(format!("no images given\n{USAGE}"));
     }
     if !families.is_empty() {
         cfg.families = families;
@@ -50,27 +87,28 @@ fn main() {
         .map(|f| f.name())
         .collect::<Vec<_>>()
         .join(",");
-    let mut det = Detector::new(cfg.clone()).expect("config");
+    let mut det = Detector::new(cfg.clone()).map_err(|e| format!("configuration: {e}"))?;
     for file in files {
-        let img = image::open(&file).expect("image").to_luma8();
+        let img = image::open(&file)
+            .map_err(|e| format!("{file}: {e}"))?
+            .to_luma8();
         let (w, h) = (img.width() as usize, img.height() as usize);
-        let g = GrayImage::from_vec(w, h, img.into_raw()).unwrap();
+        let g = GrayImage::from_vec(w, h, img.into_raw()).map_err(|e| format!("{file}: {e}"))?;
+        let detect = |det: &mut Detector| det.detect(&g).map_err(|e| format!("{file}: {e}"));
         for _ in 0..warmup {
-            det.detect(&g).unwrap();
+            detect(&mut det)?;
         }
         let mut times = Vec::new();
         let mut dets = Vec::new();
         for _ in 0..repeat.max(1) {
             let t = Instant::now();
-            dets = det.detect(&g).unwrap();
+            dets = detect(&mut det)?;
             times.push(t.elapsed().as_secs_f64() * 1e3);
         }
         times.sort_by(f64::total_cmp);
         let name = std::path::Path::new(&file)
             .file_name()
-            .unwrap()
-            .to_string_lossy()
-            .to_string();
+            .map_or_else(|| file.clone(), |n| n.to_string_lossy().to_string());
         if !no_dets {
             for d in &dets {
                 let c: Vec<[f64; 2]> = d.corners.iter().map(|p| [p.x, p.y]).collect();
@@ -82,13 +120,15 @@ fn main() {
                 );
             }
         }
+        let (min, median, max) = (times[0], times[times.len() / 2], times[times.len() - 1]);
         println!(
             "{}",
             serde_json::json!({"type":"image","file":name,"width":w,"height":h,"decoder":"image-rs",
                 "families":fams,"decimate":cfg.decimate,"sigma":cfg.sigma,"threads":cfg.threads,
                 "refine_edges":cfg.refine_edges as u8,"max_hamming":cfg.max_hamming,
-                "n_detections":dets.len(),"repeat":times.len(),"median_ms":times[times.len()/2],
-                "min_ms":times[0],"max_ms":times[times.len()-1]})
+                "n_detections":dets.len(),"repeat":times.len(),"median_ms":median,
+                "min_ms":min,"max_ms":max})
         );
     }
+    Ok(())
 }
