@@ -47,31 +47,29 @@ fn run() -> Result<(), String> {
             println!("{USAGE}");
             return Ok(());
         }
-        let takes_value = !matches!(a.as_str(), "--no-detections" | "--sort")
-            && a.starts_with('-')
-            && a.len() > 1;
-        let v = if takes_value {
+        let mut val = || {
             args.next()
-                .ok_or_else(|| format!("{a}: missing value\n{USAGE}"))?
-        } else {
-            String::new()
+                .ok_or_else(|| format!("{a}: missing value\n{USAGE}"))
         };
         match a.as_str() {
             "-f" | "--family" => {
-                for f in v.split(',') {
+                for f in val()?.split(',') {
                     families.push(f.parse().map_err(|e| format!("--family: {e}"))?);
                 }
             }
-            "-x" | "--decimate" => cfg.decimate = parse(&a, &v)?,
-            "-b" | "--sigma" => cfg.sigma = parse(&a, &v)?,
-            "-t" | "--threads" => cfg.threads = parse(&a, &v)?,
-            "-e" | "--refine-edges" => cfg.refine_edges = v != "0",
-            "-s" | "--sharpening" => cfg.sharpening = parse(&a, &v)?,
-            "-m" | "--max-hamming" => cfg.max_hamming = parse(&a, &v)?,
-            "-r" | "--repeat" => repeat = parse(&a, &v)?,
-            "--warmup" => warmup = parse(&a, &v)?,
-            "--no-detections" | "--sort" => no_dets |= a == "--no-detections",
-            _ if takes_value => return Err(format!("unknown option {a}\n{USAGE}")),
+            "-x" | "--decimate" => cfg.decimate = parse(&a, &val()?)?,
+            "-b" | "--sigma" => cfg.sigma = parse(&a, &val()?)?,
+            "-t" | "--threads" => cfg.threads = parse(&a, &val()?)?,
+            "-e" | "--refine-edges" => cfg.refine_edges = val()? != "0",
+            "-s" | "--sharpening" => cfg.sharpening = parse(&a, &val()?)?,
+            "-m" | "--max-hamming" => cfg.max_hamming = parse(&a, &val()?)?,
+            "-r" | "--repeat" => repeat = parse(&a, &val()?)?,
+            "--warmup" => warmup = parse(&a, &val()?)?,
+            "--no-detections" => no_dets = true,
+            "--sort" => {}
+            o if o.starts_with('-') && o.len() > 1 => {
+                return Err(format!("unknown option {o}\n{USAGE}"))
+            }
             _ => files.push(a),
         }
     }
