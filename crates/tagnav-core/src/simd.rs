@@ -44,3 +44,32 @@ pub fn fast_path_active() -> bool {
         false
     }
 }
+
+/// Defines an `unsafe fn` (a free function or a method) compiled for x86-64-v3, on
+/// x86-64 only: the one place the feature list of the second builds is written (it must
+/// match [`has_x86_64_v3`]'s tests). The function's body is the portable build's, called
+/// through an `#[inline(always)]` function so that it is compiled inside each build:
+///
+/// ```ignore
+/// tagnav_core::x86_64_v3! {
+///     /// `work` compiled for x86-64-v3.
+///     unsafe fn work_v3(x: &mut [f32]) {
+///         work(x)
+///     }
+/// }
+/// ```
+///
+/// The one call of it, `unsafe` (with `#[allow(unsafe_code)]` and a `SAFETY` comment),
+/// follows a [`has_x86_64_v3`] test: these dispatch sites are the workspace's only unsafe
+/// code.
+#[macro_export]
+macro_rules! x86_64_v3 {
+    ($(#[$attr:meta])* $vis:vis unsafe fn $($rest:tt)*) => {
+        $(#[$attr])*
+        #[cfg(target_arch = "x86_64")]
+        #[target_feature(enable = "avx,avx2,bmi1,bmi2,fma,lzcnt,popcnt,sse3,ssse3,sse4.1,sse4.2")]
+        // (Declaring an `unsafe fn` is unsafe code: its callers must have tested the CPU.)
+        #[allow(unsafe_code)]
+        $vis unsafe fn $($rest)*
+    };
+}

@@ -42,7 +42,9 @@ pub trait Driver: Send {
 /// Constant speed on a circle.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct CircleDriver {
+    /// Radius (m, positive = counter-clockwise).
     pub radius: f64,
+    /// Speed (m/s).
     pub speed: f64,
 }
 

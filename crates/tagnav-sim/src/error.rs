@@ -7,21 +7,33 @@ use thiserror::Error;
 pub enum SimError {
     /// A world file that could not be read.
     #[error("{file}: cannot read: {message}")]
-    Io { file: String, message: String },
+    Io {
+        /// The file.
+        file: String,
+        /// What the system said.
+        message: String,
+    },
     /// A world file that is not valid YAML or does not match the schema.
     #[error("{file}{}: {message}", line.map(|l| format!(":{l}")).unwrap_or_default())]
     Yaml {
+        /// The file.
         file: String,
+        /// The line of the problem, where known.
         line: Option<u64>,
+        /// What the parser said.
         message: String,
     },
     /// A world file that parses but describes an impossible world: names the file, the
     /// entry (e.g. `tags[3] (id 7)`) and the field.
     #[error("{file}: {entry}: {field}: {message}")]
     World {
+        /// The file.
         file: String,
+        /// The entry, e.g. `tags[3] (id 7)`.
         entry: String,
+        /// The entry's field.
         field: String,
+        /// What is wrong with it.
         message: String,
     },
     /// No built-in world of that name.
@@ -32,26 +44,49 @@ pub enum SimError {
     UnknownRobot(String),
     /// No driver of that name, or bad driver parameters.
     #[error("unknown driver '{name}': {reason}")]
-    UnknownDriver { name: String, reason: String },
+    UnknownDriver {
+        /// The driver asked for.
+        name: String,
+        /// Why it cannot be made.
+        reason: String,
+    },
     /// No fault of that name.
     #[error("unknown fault '{0}' (known: moved-tag, false-tags, camera-dropout, wheel-slip, kidnap, blur)")]
     UnknownFault(String),
     /// A place the configuration or a driver needs is not in the world.
     #[error("world '{world}' has no place '{place}'")]
-    MissingPlace { world: String, place: String },
+    MissingPlace {
+        /// The world's name.
+        world: String,
+        /// The place asked for.
+        place: String,
+    },
     /// A configuration value outside its valid range.
     #[error("invalid {name} = {value}: {reason}")]
     InvalidConfig {
+        /// The setting.
         name: &'static str,
+        /// Its value.
         value: f64,
+        /// The valid range.
         reason: &'static str,
     },
     /// A velocity command with a NaN or infinite component.
     #[error("velocity command is not finite (v = {v}, w = {w})")]
-    NonFiniteCommand { v: f64, w: f64 },
+    NonFiniteCommand {
+        /// Linear velocity (m/s).
+        v: f64,
+        /// Angular velocity (rad/s).
+        w: f64,
+    },
     /// The start pose puts the robot's footprint into a wall or an obstacle.
     #[error("start pose ({x:.3}, {y:.3}) puts the robot into a wall or obstacle")]
-    StartInCollision { x: f64, y: f64 },
+    StartInCollision {
+        /// Start position (m).
+        x: f64,
+        /// Start position (m).
+        y: f64,
+    },
     /// An error of tagnav-core (camera model, images, tag families).
     #[error(transparent)]
     Core(#[from] tagnav_core::CoreError),

@@ -21,6 +21,8 @@
 //! # Ok::<(), tagnav_sim::SimError>(())
 //! ```
 
+#![warn(missing_docs)]
+
 pub mod config;
 pub mod drivers;
 pub mod error;

@@ -154,23 +154,24 @@ pub fn fit_quad(
     if params.fast_path && tagnav_core::simd::has_x86_64_v3() {
         // SAFETY: the CPU has the x86-64-v3 features `fit_quad_v3` is compiled for
         // (checked above).
+        #[allow(unsafe_code)]
         return unsafe { fit_quad_v3(pts, img, w, h, params, s) };
     }
     fit(pts, img, w, h, params, s)
 }
 
-/// [`fit_quad`] compiled for x86-64-v3.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx,avx2,bmi1,bmi2,fma,lzcnt,popcnt,sse3,ssse3,sse4.1,sse4.2")]
-unsafe fn fit_quad_v3(
-    pts: &[Point],
-    img: &[u8],
-    w: usize,
-    h: usize,
-    params: &QuadParams,
-    s: &mut QuadScratch,
-) -> Option<Quad> {
-    fit(pts, img, w, h, params, s)
+tagnav_core::x86_64_v3! {
+    /// [`fit_quad`] compiled for x86-64-v3.
+    unsafe fn fit_quad_v3(
+        pts: &[Point],
+        img: &[u8],
+        w: usize,
+        h: usize,
+        params: &QuadParams,
+        s: &mut QuadScratch,
+    ) -> Option<Quad> {
+        fit(pts, img, w, h, params, s)
+    }
 }
 
 /// The fit itself (inlined into both builds, with the steps it calls once).

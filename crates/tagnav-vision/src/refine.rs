@@ -32,6 +32,7 @@ pub fn refine_edges(
     if fast_path && tagnav_core::simd::has_x86_64_v3() {
         // SAFETY: the CPU has the x86-64-v3 features `refine_v3` is compiled for (checked
         // above).
+        #[allow(unsafe_code)]
         return unsafe { refine_v3(p, reversed_border, img, w, h, decimate) };
     }
     #[cfg(not(target_arch = "x86_64"))]
@@ -39,18 +40,18 @@ pub fn refine_edges(
     refine(p, reversed_border, img, w, h, decimate);
 }
 
-/// [`refine_edges`] compiled for x86-64-v3.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx,avx2,bmi1,bmi2,fma,lzcnt,popcnt,sse3,ssse3,sse4.1,sse4.2")]
-unsafe fn refine_v3(
-    p: &mut [[f64; 2]; 4],
-    reversed_border: bool,
-    img: &[u8],
-    w: usize,
-    h: usize,
-    decimate: f64,
-) {
-    refine(p, reversed_border, img, w, h, decimate);
+tagnav_core::x86_64_v3! {
+    /// [`refine_edges`] compiled for x86-64-v3.
+    unsafe fn refine_v3(
+        p: &mut [[f64; 2]; 4],
+        reversed_border: bool,
+        img: &[u8],
+        w: usize,
+        h: usize,
+        decimate: f64,
+    ) {
+        refine(p, reversed_border, img, w, h, decimate);
+    }
 }
 
 /// The refinement itself (inlined into both builds).

@@ -13,9 +13,12 @@ use tagnav_core::GrayImage;
 use tagnav_vision::{Detector, DetectorConfig};
 
 struct Counting;
+// A counting allocator must implement the unsafe `GlobalAlloc` trait (test code only; it
+// forwards every call to `System` unchanged).
 static LIVE: AtomicUsize = AtomicUsize::new(0);
 static PEAK: AtomicUsize = AtomicUsize::new(0);
 
+#[allow(unsafe_code)]
 unsafe impl GlobalAlloc for Counting {
     unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
         let p = unsafe { System.alloc(layout) };
