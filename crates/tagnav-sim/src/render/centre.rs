@@ -96,20 +96,23 @@ impl<'a, const POOL: bool> CentrePass<'a, POOL> {
         one_thread: bool,
     ) {
         let w = self.w;
-        let row = |r: RowBuffers<'_>| self.row(r);
-        let it = radiance
-            .chunks_mut(w)
-            .zip(ids.chunks_mut(w))
-            .zip(depth.chunks_mut(w));
         if one_thread {
-            it.enumerate().for_each(row);
+            // (A loop calling the inlined method, not a closure: a closure would be
+            // compiled apart from the x86-64-v3 build, without its features.)
+            let it = radiance
+                .chunks_mut(w)
+                .zip(ids.chunks_mut(w))
+                .zip(depth.chunks_mut(w));
+            for r in it.enumerate() {
+                self.row(r);
+            }
         } else {
             radiance
                 .par_chunks_mut(w)
                 .zip(ids.par_chunks_mut(w))
                 .zip(depth.par_chunks_mut(w))
                 .enumerate()
-                .for_each(row);
+                .for_each(|r| self.row(r));
         }
         if let (true, Some(columns)) = (self.half, self.columns) {
             self.second_rows(columns.cols, radiance, ids, depth, one_thread);

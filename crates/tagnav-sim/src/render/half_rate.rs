@@ -140,56 +140,68 @@ impl<const POOL: bool> CentrePass<'_, POOL> {
         let (rad, mut odd_r) = split_rows(radiance, w);
         let (idr, mut odd_i) = split_rows(ids, w);
         let (dep, mut odd_d) = split_rows(depth, w);
-        let (rad, idr, dep) = (&rad, &idr, &dep);
-        let odd = |(q, ((or, oi), od)): RowBuffers<'_>| {
-            // Even row 2 m is `rad[m]`: rows j - 3, j - 1, j + 1, j + 3 are
-            // m = q .. q + 3. (All of exactly `w`: the index tests follow from the loops'.)
-            let (Some(up3), Some(up), Some(down), Some(down3)) = (
-                rad[q].get(..w),
-                rad[q + 1].get(..w),
-                rad[q + 2].get(..w),
-                rad[q + 3].get(..w),
-            ) else {
-                return;
-            };
-            let (Some(id_up), Some(id_down), Some(d_up), Some(d_down)) = (
-                idr[q + 1].get(..w),
-                idr[q + 2].get(..w),
-                dep[q + 1].get(..w),
-                dep[q + 2].get(..w),
-            ) else {
-                return;
-            };
-            let nb = Neighbours {
-                up3,
-                up,
-                down,
-                down3,
-                id_up,
-                id_down,
-                d_up,
-                d_down,
-            };
-            self.second_row(2 * q + 3, cols, (or, oi, od), &nb);
-        };
         // Odd row 2 m + 1 is `odd_*[m]`: the second rows 2 q + 3 are m = 1 ..= rows.
         let rows = (3..self.h).filter(|&j| self.second(j)).count();
         let m = 1..rows + 1;
+        let even = (&rad[..], &idr[..], &dep[..]);
         if one_thread {
-            odd_r
+            // (A loop, not a closure: see `CentrePass::run`.)
+            let it = odd_r
                 .drain(m.clone())
                 .zip(odd_i.drain(m.clone()))
                 .zip(odd_d.drain(m))
-                .enumerate()
-                .for_each(odd);
+                .enumerate();
+            for r in it {
+                self.second_row_at(cols, even, r);
+            }
         } else {
             odd_r
                 .par_drain(m.clone())
                 .zip(odd_i.par_drain(m.clone()))
                 .zip(odd_d.par_drain(m))
                 .enumerate()
-                .for_each(odd);
+                .for_each(|r| self.second_row_at(cols, even, r));
         }
+    }
+
+    /// Second row `2 q + 3` from the even rows `(rad, idr, dep)` (row `2 m` is entry `m`).
+    #[inline(always)]
+    fn second_row_at(
+        &self,
+        cols: &[LevelColumn],
+        (rad, idr, dep): (&[&[f32]], &[&[SurfaceId]], &[&[f32]]),
+        (q, ((or, oi), od)): RowBuffers<'_>,
+    ) {
+        let w = self.w;
+        // Even row 2 m is `rad[m]`: rows j - 3, j - 1, j + 1, j + 3 are
+        // m = q .. q + 3. (All of exactly `w`: the index tests follow from the loops'.)
+        let (Some(up3), Some(up), Some(down), Some(down3)) = (
+            rad[q].get(..w),
+            rad[q + 1].get(..w),
+            rad[q + 2].get(..w),
+            rad[q + 3].get(..w),
+        ) else {
+            return;
+        };
+        let (Some(id_up), Some(id_down), Some(d_up), Some(d_down)) = (
+            idr[q + 1].get(..w),
+            idr[q + 2].get(..w),
+            dep[q + 1].get(..w),
+            dep[q + 2].get(..w),
+        ) else {
+            return;
+        };
+        let nb = Neighbours {
+            up3,
+            up,
+            down,
+            down3,
+            id_up,
+            id_down,
+            d_up,
+            d_down,
+        };
+        self.second_row(2 * q + 3, cols, (or, oi, od), &nb);
     }
 
     /// Second row `j` from its neighbour rows `nb`.

@@ -214,6 +214,7 @@ impl Renderer {
     }
 
     /// The floor's albedo at `(x, y)` (m) over a footprint `foot` (m): tiles, grout, grain.
+    #[inline]
     pub(super) fn floor_albedo(&self, x: f64, y: f64, foot: f64) -> f64 {
         let s = self.texture_seed;
         let (ix, iy) = (ffloor(x / TILE), ffloor(y / TILE));
@@ -230,6 +231,7 @@ impl Renderer {
 
     /// Face `f`'s albedo at `along` (m from the perimeter's start) and height `z` over a
     /// footprint `foot` (m): panels, seams, blotches, grain and the skirting board.
+    #[inline]
     pub(super) fn wall_albedo(&self, f: &Face, along: f64, z: f64, foot: f64) -> f64 {
         let s = self.texture_seed ^ (f.solid as u32).wrapping_mul(0x9e37_79b9);
         let fade1 = (1.0 - foot / 0.08).clamp(0.0, 1.0);
