@@ -131,6 +131,56 @@ pub fn associate(reference: &[f64], estimate: &[f64], max_diff: f64) -> Vec<(usi
     pairs
 }
 
+/// [`associate`] on two stamped trajectories: the index pairs `(reference, estimate)`.
+pub fn associate_stamped<A, B>(
+    reference: &[(f64, A)],
+    estimate: &[(f64, B)],
+    max_diff: f64,
+) -> Vec<(usize, usize)> {
+    let t_ref: Vec<f64> = reference.iter().map(|p| p.0).collect();
+    let t_est: Vec<f64> = estimate.iter().map(|p| p.0).collect();
+    associate(&t_ref, &t_est, max_diff)
+}
+
+/// The error of one estimated pose against the ground truth at its time.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ErrorSample {
+    /// Stamp of the estimate (s).
+    pub stamp: f64,
+    /// `x_est - x_truth` (m).
+    pub dx_m: f64,
+    /// `y_est - y_truth` (m).
+    pub dy_m: f64,
+    /// `yaw_est - yaw_truth`, wrapped to `(-pi, pi]` (rad).
+    pub dyaw_rad: f64,
+    /// Position error `sqrt(dx^2 + dy^2)` (m).
+    pub position_m: f64,
+}
+
+/// The errors of a planar estimate against the ground truth, poses paired as evo does
+/// ([`associate`] with `max_diff`), in order of the estimate's stamps.
+pub fn error_samples(
+    truth: &[(f64, Se2)],
+    estimate: &[(f64, Se2)],
+    max_diff: f64,
+) -> Vec<ErrorSample> {
+    let mut out: Vec<ErrorSample> = associate_stamped(truth, estimate, max_diff)
+        .into_iter()
+        .map(|(i, j)| {
+            let (g, e) = (truth[i].1, estimate[j].1);
+            ErrorSample {
+                stamp: estimate[j].0,
+                dx_m: e.x - g.x,
+                dy_m: e.y - g.y,
+                dyaw_rad: wrap_angle(e.theta - g.theta),
+                position_m: e.distance(&g),
+            }
+        })
+        .collect();
+    out.sort_by(|a, b| a.stamp.total_cmp(&b.stamp));
+    out
+}
+
 /// evo's `matching_time_indices`, sorted branch.
 fn nearest_sorted(long: &[f64], t: f64, max_diff: f64) -> Option<usize> {
     let (first, last) = (*long.first()?, *long.last()?);
@@ -275,9 +325,7 @@ pub fn ape(
 ) -> Result<ApeResult, EvalError> {
     check_finite("reference", reference)?;
     check_finite("estimate", estimate)?;
-    let t_ref: Vec<f64> = reference.iter().map(|p| p.0).collect();
-    let t_est: Vec<f64> = estimate.iter().map(|p| p.0).collect();
-    let pairs = associate(&t_ref, &t_est, options.max_diff);
+    let pairs = associate_stamped(reference, estimate, options.max_diff);
     if pairs.is_empty() {
         return Err(EvalError::NoMatches {
             reference: reference.len(),
@@ -386,9 +434,7 @@ impl PlanarMetrics {
         estimate: &[(f64, Se2)],
         max_diff: f64,
     ) -> Option<PlanarMetrics> {
-        let tt: Vec<f64> = truth.iter().map(|p| p.0).collect();
-        let te: Vec<f64> = estimate.iter().map(|p| p.0).collect();
-        let pairs: Vec<(Se2, Se2)> = associate(&tt, &te, max_diff)
+        let pairs: Vec<(Se2, Se2)> = associate_stamped(truth, estimate, max_diff)
             .into_iter()
             .map(|(i, j)| (truth[i].1, estimate[j].1))
             .collect();

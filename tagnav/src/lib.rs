@@ -17,4 +17,5 @@ pub mod pipeline;
 pub mod plots;
 pub mod recording;
 pub mod scenarios;
+pub mod stamped;
 pub mod tum;

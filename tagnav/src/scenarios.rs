@@ -5,7 +5,7 @@
 //! small-arena circle (thesis: 5.34 cm total average error) and the large-arena tour
 //! (13.1 cm).
 
-use crate::eval::{associate, PlanarMetrics, EVO_MAX_DIFF_S};
+use crate::eval::{error_samples, ErrorSample, PlanarMetrics, EVO_MAX_DIFF_S};
 use crate::pipeline::{PipelineError, RunLog, SimPipeline, StageTimes, METHODS};
 use crate::plots::{self, colors, MapSketch, RunPlot, Trace, TraceStyle};
 use serde::{Deserialize, Serialize};
@@ -169,28 +169,21 @@ pub struct Robustness {
 /// A filter counts as lost when further off than this (m).
 pub const OFF_THRESHOLD_M: f64 = 0.10;
 
-/// Errors `(t, position error)` of an estimate against the truth, associated as evo does.
-pub fn position_errors(truth: &[(f64, Se2)], estimate: &[(f64, Se2)]) -> Vec<(f64, f64)> {
-    let tt: Vec<f64> = truth.iter().map(|p| p.0).collect();
-    let te: Vec<f64> = estimate.iter().map(|p| p.0).collect();
-    let mut e: Vec<(f64, f64)> = associate(&tt, &te, EVO_MAX_DIFF_S)
-        .into_iter()
-        .map(|(i, j)| (estimate[j].0, estimate[j].1.distance(&truth[i].1)))
-        .collect();
-    e.sort_by(|a, b| a.0.total_cmp(&b.0));
-    e
-}
-
 fn robustness(truth: &[(f64, Se2)], log: &crate::pipeline::MethodLog) -> Robustness {
     let first_fix_s = log
         .status
         .iter()
         .find(|s| s.1 != LocalizationStatus::Unlocalized)
         .map(|s| s.0);
-    let errors = position_errors(truth, &log.ekf);
+    let errors = error_samples(truth, &log.ekf, EVO_MAX_DIFF_S);
     let (mut max_error_m, mut longest, mut total, mut spell_start) = (0.0f64, 0.0f64, 0.0, None);
     let mut prev_t: Option<f64> = None;
-    for &(t, e) in &errors {
+    for &ErrorSample {
+        stamp: t,
+        position_m: e,
+        ..
+    } in &errors
+    {
         max_error_m = max_error_m.max(e);
         let dt = prev_t.map_or(0.0, |p| t - p);
         prev_t = Some(t);
@@ -207,7 +200,7 @@ fn robustness(truth: &[(f64, Se2)], log: &crate::pipeline::MethodLog) -> Robustn
         max_error_m,
         longest_off_s: longest,
         total_off_s: total,
-        final_error_m: errors.last().map_or(f64::NAN, |e| e.1),
+        final_error_m: errors.last().map_or(f64::NAN, |e| e.position_m),
         rejected: log.rejected,
         reinitialized: log.reinitialized,
     }

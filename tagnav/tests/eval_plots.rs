@@ -95,7 +95,7 @@ fn writes_every_plot_as_svg_and_png() {
         assert!(meta.len() > 1000, "{} is {} bytes", f.display(), meta.len());
         if f.extension().unwrap() == "png" {
             let img = image::open(f).unwrap().to_rgb8();
-            let has = |c: plotters::style::RGBColor| img.pixels().any(|p| p.0 == [c.0, c.1, c.2]);
+            let has = |c: tagnav::plots::Rgb| img.pixels().any(|p| p.0 == [c.0, c.1, c.2]);
             assert!(
                 has(colors::TAGNAV_EKF),
                 "{}: no tagnav ekf pixel",

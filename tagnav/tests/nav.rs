@@ -33,7 +33,7 @@ fn check(records: &[nav::RunRecord]) {
         );
         assert!(r.min_clearance_m > 0.0);
         // an arrival means the last true pose is within the tolerance of the goal
-        let (_, last) = r.truth.last().unwrap();
+        let last = r.truth.last().unwrap().value;
         let world = course();
         let g = nav::parse_goal(&world, &r.goal).unwrap().point;
         assert!((last.translation() - g.coords).norm() < nav::GOAL_TOLERANCE);
@@ -53,7 +53,7 @@ fn every_planner_reaches_a_b_c_on_the_true_pose() {
     check(&records);
     // DWA within 1.3x of the optimal time on each goal (issue target)
     for g in goals(&world) {
-        let (opt, _) = nav::optimal_time(&world, g.point).unwrap();
+        let opt = nav::optimal_route(&world, &g).unwrap().time_s;
         let r = records
             .iter()
             .find(|r| r.planner == "dwa" && r.goal == g.name)
@@ -86,7 +86,7 @@ fn every_goal_has_a_tag_in_the_cameras_view_along_the_last_leg() {
     let robot = tagnav::sim::RobotSpec::by_name(world.robot_name()).unwrap();
     let camera = tagnav::core::CameraModel::d435_640x480();
     for g in goals(&world) {
-        let (_, path) = nav::optimal_time(&world, g.point).unwrap();
+        let path = nav::optimal_route(&world, &g).unwrap().path;
         let n = path.len();
         let leg = path[n - 1] - path[n - 2];
         let pose = tagnav::core::Se2::new(g.point.x, g.point.y, leg.y.atan2(leg.x));
@@ -166,8 +166,8 @@ fn json_report_has_the_issue_fields() {
         Localization::Truth,
     );
     let records = nav::run_all(&world, &specs).unwrap();
-    let (opt, _) = nav::optimal_time(&world, g.point).unwrap();
-    let summary = nav::summarize(&records, &[(g.name.clone(), opt)]);
+    let opt = nav::optimal_route(&world, &g).unwrap();
+    let summary = nav::summarize(&records, std::slice::from_ref(&opt));
     let v: serde_json::Value = serde_json::to_value(nav::Report {
         runs: &records,
         summary: &summary,
@@ -209,7 +209,7 @@ fn json_report_has_the_issue_fields() {
     assert_eq!(s.len(), 8);
     // the straight line from start to A bounds the optimal time from below
     let start = world.place("start").unwrap();
-    assert!(opt * 0.22 >= (g.point.coords - start.translation()).norm());
+    assert!(opt.time_s * 0.22 >= (g.point.coords - start.translation()).norm());
 }
 
 #[test]
@@ -224,16 +224,9 @@ fn outputs_are_written() {
         Localization::Truth,
     );
     let records = nav::run_all(&world, &specs).unwrap();
-    let (_, path) = nav::optimal_time(&world, g.point).unwrap();
+    let optimal = nav::optimal_route(&world, &g).unwrap();
     let dir = std::env::temp_dir().join(format!("tagnav-nav-test-{}", std::process::id()));
-    nav::write_outputs(
-        &dir,
-        &world,
-        &records,
-        Localization::Truth,
-        &[(g.name.clone(), path)],
-    )
-    .unwrap();
+    nav::write_outputs(&dir, &world, &records, Localization::Truth, &[optimal]).unwrap();
     let svg = std::fs::read_to_string(dir.join("paths_truth.svg")).unwrap();
     assert!(svg.starts_with("<svg") && svg.contains("</svg>"));
     let tum = std::fs::read_to_string(dir.join("bug0_A_truth_seed5_truth.tum")).unwrap();

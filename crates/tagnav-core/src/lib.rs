@@ -37,6 +37,7 @@ pub mod files;
 pub mod geometry;
 pub mod image;
 pub mod messages;
+pub mod plane;
 pub mod rng;
 pub mod robot;
 pub mod simd;

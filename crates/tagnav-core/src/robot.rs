@@ -188,4 +188,12 @@ impl Footprint {
             }
         }
     }
+    /// Half the width swept when driving straight (m): the clearance the base origin needs
+    /// from a wall it drives along.
+    pub fn half_width(&self) -> f64 {
+        match *self {
+            Footprint::Circle { radius } => radius,
+            Footprint::Rectangle { width, .. } => 0.5 * width,
+        }
+    }
 }

@@ -20,6 +20,7 @@ use crate::boundary::{stopping_speed, Side, WallFollower};
 use crate::shape::{bearing, goal_in_base, pose_is_finite, PoseHistory, Shape};
 use crate::{Planner, PlanningError};
 use nalgebra::Point2;
+use tagnav_core::plane::point_segment_distance;
 use tagnav_core::{Belief, Footprint, LaserScan, MotionLimits, VelocityCommand};
 
 /// Gain from heading error (rad) to yaw rate when going to the goal (1/s).
@@ -383,7 +384,8 @@ impl Bug {
                     }
                 }
                 Variant::Bug2 => {
-                    let on_m_line = distance_to_segment(pos, start, goal) < M_LINE_TOLERANCE;
+                    let on_m_line =
+                        point_segment_distance(&pos, &start, &goal).0 < M_LINE_TOLERANCE;
                     let free_enough =
                         way_free || (f.relaxed && free_to_goal >= RELAXED_LEAVE.min(goal_distance));
                     if on_m_line
@@ -478,17 +480,6 @@ impl Bug {
     }
 }
 
-/// Distance from `p` to the segment `a`-`b`.
-fn distance_to_segment(p: Point2<f64>, a: Point2<f64>, b: Point2<f64>) -> f64 {
-    let ab = b - a;
-    let l2 = ab.norm_squared();
-    if l2 < 1e-12 {
-        return (p - a).norm();
-    }
-    let t = ((p - a).dot(&ab) / l2).clamp(0.0, 1.0);
-    (p - (a + ab * t)).norm()
-}
-
 macro_rules! bug_planner {
     ($name:ident, $variant:expr, $label:literal, $doc:literal) => {
         #[doc = $doc]
@@ -539,24 +530,3 @@ bug_planner!(
     "bug2",
     "Bug-2: leave where the M-line is met nearer the goal."
 );
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn segment_distance() {
-        let d = distance_to_segment(
-            Point2::new(0.5, 0.3),
-            Point2::new(0.0, 0.0),
-            Point2::new(1.0, 0.0),
-        );
-        assert!((d - 0.3).abs() < 1e-12);
-        let d = distance_to_segment(
-            Point2::new(2.0, 0.0),
-            Point2::new(0.0, 0.0),
-            Point2::new(1.0, 0.0),
-        );
-        assert!((d - 1.0).abs() < 1e-12);
-    }
-}

@@ -92,10 +92,7 @@ pub struct DwaConfig {
 impl DwaConfig {
     /// Defaults for a robot.
     pub fn new(limits: MotionLimits, footprint: Footprint) -> Self {
-        let half_width = match footprint {
-            Footprint::Circle { radius } => radius,
-            Footprint::Rectangle { width, .. } => 0.5 * width,
-        };
+        let half_width = footprint.half_width();
         Self {
             limits,
             footprint,

@@ -19,6 +19,14 @@ pub enum PlanningError {
         /// Why it is refused.
         reason: &'static str,
     },
+    /// The global search found no collision-free path to the goal.
+    #[error("goal ({x}, {y}) is not reachable: no collision-free path on the map")]
+    Unreachable {
+        /// Goal x (m).
+        x: f64,
+        /// Goal y (m).
+        y: f64,
+    },
 }
 
 /// Refuses the first `(name, value)` that is not positive and finite.

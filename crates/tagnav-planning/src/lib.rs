@@ -13,6 +13,8 @@
 //!   stall recovery;
 //! - [`fix`]: arrive on a fresh fix: near the goal, with a stale estimate, stop and turn
 //!   toward a mapped tag the camera should see, wait for a tag measurement, then finish;
+//! - [`global`]: the shortest collision-free path on a known map (grid search on the
+//!   inflated map, then string pulling), the reference the experiments compare against;
 //! - [`shape`]: the footprint's distance queries, scan helpers, and the pose history that
 //!   re-expresses a scan taken up to a control period ago in the current base frame.
 //!
@@ -25,6 +27,7 @@ pub mod bug;
 pub mod dwa;
 pub mod error;
 pub mod fix;
+pub mod global;
 pub mod grid;
 pub mod shape;
 
@@ -33,6 +36,7 @@ pub use bug::{Bug0, Bug1, Bug2, BugConfig, TurnRule};
 pub use dwa::{is_admissible, Candidate, Dwa, DwaChoice, DwaConfig};
 pub use error::PlanningError;
 pub use fix::{FixSeeker, FixSeekerConfig, Landmark, SeekState};
+pub use global::{shortest_path, KnownMap, ShortestPath};
 pub use grid::OccupancyGrid;
 pub use shape::Shape;
 

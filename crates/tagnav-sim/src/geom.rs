@@ -88,17 +88,9 @@ pub fn point_in_polygon(p: &Point2<f64>, points: &[Point2<f64>]) -> bool {
     inside
 }
 
-/// Distance from `p` to the segment `a b` and the segment parameter of the nearest point.
-pub fn point_segment_distance(p: &Point2<f64>, a: &Point2<f64>, b: &Point2<f64>) -> (f64, f64) {
-    let e = b - a;
-    let l2 = e.norm_squared();
-    let s = if l2 > 0.0 {
-        ((p - a).dot(&e) / l2).clamp(0.0, 1.0)
-    } else {
-        0.0
-    };
-    ((a + e * s - p).norm(), s)
-}
+/// Distance from `p` to the segment `a b` and the segment parameter of the nearest point
+/// (one definition for every crate, in the core).
+pub use tagnav_core::plane::point_segment_distance;
 
 /// Ray `o + t d` against segment `a b`: the ray parameter `t > 0` of the hit, if any.
 #[inline]

@@ -12,15 +12,9 @@ use tagnav::scenarios::{metrics_table, write_outputs};
 /// Arguments of `tagnav localize`.
 #[derive(clap::Args, Debug)]
 pub struct Args {
-    /// Tag map (YAML).
-    #[arg(long)]
-    pub map: PathBuf,
-    /// Camera calibration (ROS camera_info or OpenCV YAML).
-    #[arg(long)]
-    pub camera: PathBuf,
-    /// Robot file (base_from_camera, wheels).
-    #[arg(long)]
-    pub robot: PathBuf,
+    /// The map, camera and robot files.
+    #[command(flatten)]
+    pub setup: super::setup::SetupFiles,
     /// Folder of images: stamps in times.csv (file,t[,arrival]) or in the file names.
     #[arg(long)]
     pub images: PathBuf,
@@ -41,9 +35,9 @@ pub struct Args {
 /// Runs `tagnav localize`.
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let rec = Recording::load(
-        &args.map,
-        &args.camera,
-        &args.robot,
+        &args.setup.map,
+        &args.setup.camera,
+        &args.setup.robot,
         &args.images,
         args.odom.as_deref(),
         args.gt.as_deref(),

@@ -24,15 +24,9 @@ use tagnav_core::files::{load_camera, load_robot, load_tag_map};
 /// Arguments of `tagnav locate`.
 #[derive(clap::Args, Debug)]
 pub struct Args {
-    /// Tag map YAML.
-    #[arg(long)]
-    pub map: PathBuf,
-    /// Camera calibration (ROS camera_info or OpenCV YAML).
-    #[arg(long)]
-    pub camera: PathBuf,
-    /// Robot description YAML (camera mount, wheels).
-    #[arg(long)]
-    pub robot: PathBuf,
+    /// The map, camera and robot files.
+    #[command(flatten)]
+    pub setup: super::setup::SetupFiles,
     /// Estimator: tagnav (joint robust solve) or thesis (the baseline).
     #[arg(long, default_value = "tagnav")]
     pub method: String,
@@ -46,9 +40,9 @@ pub struct Args {
 
 /// Runs `tagnav locate`.
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
-    let map = load_tag_map(&args.map)?;
-    let camera = load_camera(&args.camera)?;
-    let robot = load_robot(&args.robot)?;
+    let map = load_tag_map(&args.setup.map)?;
+    let camera = load_camera(&args.setup.camera)?;
+    let robot = load_robot(&args.setup.robot)?;
     let method: LocalizerMethod = args
         .method
         .parse()
@@ -57,7 +51,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     families.sort();
     families.dedup();
     if families.is_empty() {
-        anyhow::bail!("{}: the map has no tags", args.map.display());
+        anyhow::bail!("{}: the map has no tags", args.setup.map.display());
     }
     let localizer = Localizer::new(
         map,

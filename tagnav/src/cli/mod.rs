@@ -6,6 +6,7 @@ pub mod localize;
 pub mod locate;
 pub mod nav;
 pub mod pose;
+pub mod setup;
 pub mod sim;
 pub mod tags;
 pub mod world;

@@ -68,19 +68,15 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             vec![nav::parse_goal(&world, &args.goal)?],
         )
     };
-    let mut optimal_times = Vec::new();
-    let mut optimal_paths = Vec::new();
-    for g in &goals {
-        let (t, path) =
-            nav::optimal_time(&world, g.point).with_context(|| format!("goal {}", g.name))?;
-        optimal_times.push((g.name.clone(), t));
-        optimal_paths.push((g.name.clone(), path));
-    }
+    let optimal = goals
+        .iter()
+        .map(|g| nav::optimal_route(&world, g).with_context(|| format!("goal {}", g.name)))
+        .collect::<anyhow::Result<Vec<_>>>()?;
     let specs = nav::specs(&planners, &goals, args.runs, args.seed, localization);
     let records = nav::run_all(&world, &specs)?;
-    let summary = nav::summarize(&records, &optimal_times);
+    let summary = nav::summarize(&records, &optimal);
     if let Some(dir) = &args.out {
-        nav::write_outputs(dir, &world, &records, localization, &optimal_paths)?;
+        nav::write_outputs(dir, &world, &records, localization, &optimal)?;
     }
     if args.json {
         let report = nav::Report {

@@ -1,0 +1,324 @@
+//! Vision and estimation without a simulator: the [`Estimator`] takes odometry readings and
+//! camera frames (an image and/or detections) and keeps one localizer and filter per
+//! configured method ([`MethodSpec`]), plus, if asked, a filter without measurements that
+//! dead-reckons the odometry-only trajectory from the known start.
+
+use std::time::Instant;
+use tagnav_core::{
+    Belief, CameraModel, Detection, GrayImage, Odometry, PoseMeasurement, RobotConfig, Se2,
+    TagFamilyKind, TagMap,
+};
+use tagnav_estimation::ekf::{Ekf, EkfConfig, EkfStats, UpdateOutcome};
+use tagnav_estimation::localizer::{Localizer, LocalizerConfig, LocalizerMethod, PixelNoise};
+use tagnav_vision::{Detector, DetectorConfig, VisionError};
+
+use super::{PipelineError, METHODS};
+
+/// One estimation method: which localizer, which filter.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MethodSpec {
+    /// Name in reports and file names (`thesis`, `tagnav`, ...).
+    pub name: &'static str,
+    /// The localizer turning a frame's tags into a robot pose.
+    pub localizer: LocalizerConfig,
+    /// The filter fusing those poses with the odometry.
+    pub ekf: EkfConfig,
+    /// Weight the corners with the corner noise the solve's own residuals show over the
+    /// recent frames ([`PixelNoise`], started at the localizer's `pixel_sigma`) instead of
+    /// the fixed `pixel_sigma`.
+    pub adapt_pixel_noise: bool,
+}
+
+impl MethodSpec {
+    /// `thesis`: the thesis's localizer (per-tag poses, mean x and y, first tag's yaw) with
+    /// the thesis's filter (fixed noise, no gating).
+    pub fn thesis() -> MethodSpec {
+        MethodSpec {
+            name: METHODS[0],
+            localizer: LocalizerConfig {
+                method: LocalizerMethod::Thesis,
+                ..LocalizerConfig::thesis()
+            },
+            ekf: EkfConfig::thesis(),
+            adapt_pixel_noise: false,
+        }
+    }
+
+    /// `tagnav`: the joint robust solve with the default filter (measurement covariances,
+    /// chi-square gating, kidnap recovery), weighting corners with the adapted pixel noise.
+    pub fn tagnav() -> MethodSpec {
+        MethodSpec {
+            name: METHODS[1],
+            localizer: LocalizerConfig::default(),
+            ekf: EkfConfig::default(),
+            adapt_pixel_noise: true,
+        }
+    }
+}
+
+/// Which methods and filters an [`Estimator`] runs.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EstimatorConfig {
+    /// The methods, each on the same detections and odometry, in this order everywhere.
+    pub methods: Vec<MethodSpec>,
+    /// Also dead-reckon the odometry from the known start (the odometry-only trajectory).
+    pub odometry_only: bool,
+}
+
+impl EstimatorConfig {
+    /// The comparison every `sim`, `demo` and `localize` run makes: [`METHODS`] (`thesis`,
+    /// `tagnav`) and odometry alone.
+    pub fn comparison() -> EstimatorConfig {
+        EstimatorConfig {
+            methods: vec![MethodSpec::thesis(), MethodSpec::tagnav()],
+            odometry_only: true,
+        }
+    }
+
+    /// No estimation at all (a run on the ground truth).
+    pub fn none() -> EstimatorConfig {
+        EstimatorConfig {
+            methods: Vec::new(),
+            odometry_only: false,
+        }
+    }
+}
+
+/// One method at work: a localizer and its filter, and (if adapted) the running
+/// corner-noise estimate the localizer weights with.
+struct Method {
+    localizer: Localizer,
+    ekf: Ekf,
+    pixel_noise: Option<PixelNoise>,
+}
+
+/// What one camera frame gave one method.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MethodFrame {
+    /// The tag-only pose of this frame, if the localizer found one.
+    pub measurement: Option<PoseMeasurement>,
+    /// What the filter made of it.
+    pub outcome: Option<UpdateOutcome>,
+}
+
+/// What one camera frame gave.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FrameResult {
+    /// Stamp of the frame (s).
+    pub stamp: f64,
+    /// Tags detected (plus injected ones).
+    pub detections: Vec<Detection>,
+    /// Per method, in the configured order.
+    pub methods: Vec<MethodFrame>,
+}
+
+/// Wall time spent per stage (s).
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct StageTimes {
+    /// Simulator steps (physics, rendering, laser).
+    pub sim_s: f64,
+    /// Tag detection.
+    pub detect_s: f64,
+    /// Localizers and filters.
+    pub estimate_s: f64,
+}
+
+/// Vision + estimation for the configured methods, fed with odometry and camera frames.
+pub struct Estimator {
+    pub(super) detector: Option<Detector>,
+    methods: Vec<Method>,
+    odometry_only: Option<Ekf>,
+    /// Wall time spent so far in detection and in estimation (s).
+    pub times: StageTimes,
+}
+
+/// Most detector threads the pipeline asks for (the detector's parallel stages gain little
+/// past a few threads at 640x480).
+const PIPELINE_DETECTOR_THREADS: usize = 4;
+
+/// The detector configuration for a map: AprilTag 3's defaults with the map's families, on
+/// as many threads as the machine has (up to [`PIPELINE_DETECTOR_THREADS`]; the detections
+/// do not depend on the thread count).
+pub fn detector_config_for(map: &TagMap) -> DetectorConfig {
+    let mut families: Vec<TagFamilyKind> = Vec::new();
+    for t in map.tags() {
+        if !families.contains(&t.family) {
+            families.push(t.family);
+        }
+    }
+    let threads = std::thread::available_parallelism()
+        .map_or(1, |n| n.get())
+        .clamp(1, PIPELINE_DETECTOR_THREADS);
+    DetectorConfig {
+        families,
+        threads,
+        ..DetectorConfig::default()
+    }
+}
+
+impl Estimator {
+    /// Builds the comparison ([`EstimatorConfig::comparison`]) for a map, camera and robot.
+    /// `start` is the known initial pose, used only by the odometry-only trajectory (the
+    /// filters localize globally). `detector`: `None` for a camera that delivers
+    /// detections (geometric).
+    pub fn new(
+        map: TagMap,
+        camera: CameraModel,
+        robot: RobotConfig,
+        detector: Option<DetectorConfig>,
+        start: Se2,
+    ) -> Result<Estimator, PipelineError> {
+        Estimator::with_config(
+            map,
+            camera,
+            robot,
+            detector,
+            start,
+            &EstimatorConfig::comparison(),
+        )
+    }
+
+    /// Builds the methods and filters `config` names (see [`Estimator::new`]).
+    pub fn with_config(
+        map: TagMap,
+        camera: CameraModel,
+        robot: RobotConfig,
+        detector: Option<DetectorConfig>,
+        start: Se2,
+        config: &EstimatorConfig,
+    ) -> Result<Estimator, PipelineError> {
+        let methods = config
+            .methods
+            .iter()
+            .map(|m| -> Result<Method, PipelineError> {
+                Ok(Method {
+                    localizer: Localizer::new(map.clone(), camera, robot, m.localizer)?,
+                    ekf: Ekf::new(m.ekf, robot)?,
+                    pixel_noise: m
+                        .adapt_pixel_noise
+                        .then(|| PixelNoise::for_config(&m.localizer))
+                        .transpose()?,
+                })
+            })
+            .collect::<Result<Vec<_>, _>>()?;
+        let odometry_only = if config.odometry_only {
+            let mut ekf = Ekf::new(EkfConfig::thesis(), robot)?;
+            ekf.set_pose(0.0, start, nalgebra::Matrix3::identity() * 1e-9)?;
+            Some(ekf)
+        } else {
+            None
+        };
+        let detector = detector.map(Detector::new).transpose()?;
+        Ok(Estimator {
+            detector,
+            methods,
+            odometry_only,
+            times: StageTimes::default(),
+        })
+    }
+
+    /// Every filter predicts with one odometry reading.
+    pub fn odometry(&mut self, odometry: &Odometry) -> Result<(), PipelineError> {
+        let started = Instant::now();
+        for m in &mut self.methods {
+            m.ekf.predict(odometry)?;
+        }
+        if let Some(ekf) = &mut self.odometry_only {
+            ekf.predict(odometry)?;
+        }
+        self.times.estimate_s += started.elapsed().as_secs_f64();
+        Ok(())
+    }
+
+    /// One camera frame: detect the tags in `image` (and add `injected` detections: a
+    /// geometric camera's, or the false-tags fault's), localize with every method, fuse.
+    pub fn frame(
+        &mut self,
+        stamp: f64,
+        image: Option<&GrayImage>,
+        injected: Option<&[Detection]>,
+    ) -> Result<FrameResult, PipelineError> {
+        // vision
+        let started = Instant::now();
+        let detections = detect_frame(self.detector.as_mut(), image, injected)?;
+        self.times.detect_s += started.elapsed().as_secs_f64();
+        // estimation
+        self.fuse(stamp, detections)
+    }
+
+    /// Estimation for one frame's detections: every method localizes on the same
+    /// detections and fuses.
+    pub(super) fn fuse(
+        &mut self,
+        stamp: f64,
+        detections: Vec<Detection>,
+    ) -> Result<FrameResult, PipelineError> {
+        let detected = Instant::now();
+        let mut out = Vec::with_capacity(self.methods.len());
+        for m in &mut self.methods {
+            if let Some(noise) = &m.pixel_noise {
+                m.localizer.set_pixel_sigma(noise.sigma())?;
+            }
+            let measurement = m.localizer.localize(stamp, &detections);
+            let mut outcome = None;
+            if let Some(z) = &measurement {
+                if let Some(noise) = &mut m.pixel_noise {
+                    noise.add(z);
+                }
+                outcome = Some(m.ekf.update(z)?);
+            }
+            out.push(MethodFrame {
+                measurement,
+                outcome,
+            });
+        }
+        self.times.estimate_s += detected.elapsed().as_secs_f64();
+        Ok(FrameResult {
+            stamp,
+            detections,
+            methods: out,
+        })
+    }
+
+    /// How many methods run.
+    pub fn method_count(&self) -> usize {
+        self.methods.len()
+    }
+
+    /// Method `k`'s belief (configured order), `None` past the last method.
+    pub fn belief(&self, k: usize) -> Option<Belief> {
+        self.methods.get(k).map(|m| m.ekf.belief())
+    }
+
+    /// The filters' beliefs, in the configured order.
+    pub fn beliefs(&self) -> impl Iterator<Item = Belief> + '_ {
+        self.methods.iter().map(|m| m.ekf.belief())
+    }
+
+    /// The odometry-only pose (dead reckoning from the start), if configured.
+    pub fn odometry_pose(&self) -> Option<Se2> {
+        self.odometry_only
+            .as_ref()
+            .map(|e| e.belief().map_from_base)
+    }
+
+    /// The filters' counters, in the configured order.
+    pub fn ekf_stats(&self) -> Vec<EkfStats> {
+        self.methods.iter().map(|m| m.ekf.stats()).collect()
+    }
+}
+
+/// Vision: the tags the detector finds in `image` (none without a detector or an image),
+/// then the `injected` ones (a geometric camera's, or the false-tags fault's).
+pub(super) fn detect_frame(
+    detector: Option<&mut Detector>,
+    image: Option<&GrayImage>,
+    injected: Option<&[Detection]>,
+) -> Result<Vec<Detection>, VisionError> {
+    let mut detections = match (image, detector) {
+        (Some(img), Some(det)) => det.detect(img)?,
+        _ => Vec::new(),
+    };
+    detections.extend(injected.unwrap_or_default().iter().cloned());
+    Ok(detections)
+}

@@ -1,0 +1,96 @@
+//! What a run produced, kept for the figures: the ground truth, the odometry-only
+//! trajectory and, per method, the tag-only poses, the filter's poses and statuses.
+
+use tagnav_core::{LocalizationStatus, Se2};
+use tagnav_estimation::ekf::UpdateOutcome;
+
+use super::{Estimator, FrameResult};
+
+/// One method's recorded outputs.
+#[derive(Debug, Clone, Default)]
+pub struct MethodLog {
+    /// Tag-only poses, at their frames' stamps.
+    pub tag_only: Vec<(f64, Se2)>,
+    /// Filter beliefs after each odometry step, once localized.
+    pub ekf: Vec<(f64, Se2)>,
+    /// Status of the filter after each odometry step.
+    pub status: Vec<(f64, LocalizationStatus)>,
+    /// Measurements rejected by the filter's gate.
+    pub rejected: usize,
+    /// Re-initialisations (kidnap recoveries).
+    pub reinitialized: usize,
+}
+
+/// Everything a run produced. Figures are computed from these trajectories against the
+/// ground truth by timestamp association, as `tagnav eval` (evo) does on the TUM files.
+#[derive(Debug, Clone, Default)]
+pub struct RunLog {
+    /// Ground truth: the pose after each step and at each frame's stamp, in time order.
+    pub truth: Vec<(f64, Se2)>,
+    /// Odometry-only pose after each odometry step (empty when not configured).
+    pub odometry: Vec<(f64, Se2)>,
+    /// Per method, in the estimator's order ([`super::METHODS`] for the comparison).
+    pub methods: Vec<MethodLog>,
+    /// Camera frames processed.
+    pub frames: usize,
+    /// Frames in which at least one tag was detected.
+    pub frames_with_tags: usize,
+    /// Steps on which the robot touched something.
+    pub collisions: usize,
+}
+
+impl RunLog {
+    /// An empty log for an estimator's methods.
+    pub fn for_estimator(estimator: &Estimator) -> RunLog {
+        RunLog {
+            methods: vec![MethodLog::default(); estimator.method_count()],
+            ..RunLog::default()
+        }
+    }
+
+    /// One [`MethodLog`] per method, at least `n` (a default log grows on first use).
+    fn ensure_methods(&mut self, n: usize) {
+        if self.methods.len() < n {
+            self.methods.resize_with(n, MethodLog::default);
+        }
+    }
+
+    /// Records one frame's results.
+    pub fn record_frame(&mut self, frame: &FrameResult) {
+        self.ensure_methods(frame.methods.len());
+        self.frames += 1;
+        if !frame.detections.is_empty() {
+            self.frames_with_tags += 1;
+        }
+        for (log, m) in self.methods.iter_mut().zip(&frame.methods) {
+            if let Some(z) = &m.measurement {
+                log.tag_only.push((frame.stamp, z.map_from_base));
+            }
+            match m.outcome {
+                Some(UpdateOutcome::Rejected { .. }) => log.rejected += 1,
+                Some(UpdateOutcome::Reinitialized) => log.reinitialized += 1,
+                _ => {}
+            }
+        }
+    }
+
+    /// Records the estimates after one odometry step.
+    pub fn record_step(&mut self, time: f64, estimator: &Estimator) {
+        self.ensure_methods(estimator.method_count());
+        if let Some(pose) = estimator.odometry_pose() {
+            self.odometry.push((time, pose));
+        }
+        for (log, b) in self.methods.iter_mut().zip(estimator.beliefs()) {
+            log.status.push((time, b.status));
+            if b.status != LocalizationStatus::Unlocalized {
+                log.ekf.push((time, b.map_from_base));
+            }
+        }
+    }
+
+    /// Records a ground-truth pose (kept in time order).
+    pub fn record_truth(&mut self, time: f64, pose: Se2) {
+        let at = self.truth.partition_point(|p| p.0 <= time);
+        self.truth.insert(at, (time, pose));
+    }
+}
