@@ -9,9 +9,7 @@
 
 use criterion::Criterion;
 use tagnav::pipeline::{Commander, SimPipeline};
-use tagnav_core::TagFamilyKind;
 use tagnav_sim::{driver_by_name, CameraKind, SimConfig, Simulator, World};
-use tagnav_vision::{Detector, DetectorConfig};
 
 fn pipeline(camera: CameraKind) -> (SimPipeline, Box<dyn tagnav_sim::Driver>) {
     let world = World::builtin("small-arena").unwrap();
@@ -57,33 +55,10 @@ fn thread_cpu_seconds() -> Option<f64> {
 }
 
 /// A `seconds` small-arena circle: simulator (render, laser, odometry) and detector on this
-/// thread only.
+/// thread only (`tagnav::figures::render_and_detect_one_thread`, a row of `tagnav bench`).
 fn render_and_detect_on_one_thread(seconds: f64) {
-    let world = World::builtin("small-arena").unwrap();
-    let mut driver = driver_by_name("circle", &world, 1).unwrap();
-    let mut cfg = SimConfig::default();
-    cfg.sensor.threads = 1;
-    let mut sim = Simulator::new(world, cfg).unwrap();
-    let mut det = Detector::new(DetectorConfig {
-        families: vec![TagFamilyKind::Tag36h11],
-        threads: 1,
-        ..DetectorConfig::default()
-    })
-    .unwrap();
-    let (mut render, mut detect, mut n, mut decoded) = (0.0, 0.0, 0usize, 0usize);
     let cpu0 = thread_cpu_seconds();
-    while sim.time() < seconds {
-        let c = driver.command(sim.time(), &sim.truth());
-        let t0 = std::time::Instant::now();
-        let tick = sim.step(c).unwrap();
-        render += t0.elapsed().as_secs_f64();
-        if let Some(f) = tick.frame {
-            let t1 = std::time::Instant::now();
-            decoded += det.detect(f.image.as_ref().unwrap()).unwrap().len();
-            detect += t1.elapsed().as_secs_f64();
-            n += 1;
-        }
-    }
+    let run = tagnav::figures::render_and_detect_one_thread(seconds).unwrap();
     let cpu = match (cpu0, thread_cpu_seconds()) {
         (Some(a), Some(b)) => format!(
             "; thread CPU {:.2} s: {:.2}x real time",
@@ -92,22 +67,17 @@ fn render_and_detect_on_one_thread(seconds: f64) {
         ),
         _ => String::new(),
     };
-    // The code that ran: a whole build for AVX2 (`RUSTFLAGS="-C target-cpu=x86-64-v3"` or
-    // `native`), or the portable build with its x86-64-v3 one-thread paths picked at run
-    // time, or without them (README, "Building for your CPU").
-    let build = if cfg!(target_feature = "avx2") {
-        "AVX2 build"
-    } else if tagnav_core::simd::fast_path_active() {
-        "portable build, x86-64-v3 paths"
-    } else {
-        "portable build, baseline paths"
-    };
+    let n = run.frames as f64;
     println!(
-        "small-arena circle {seconds} s on one thread ({build}): {n} frames, sim+render {render:.2} s ({:.2} ms/frame), detect {detect:.2} s ({:.2} ms/frame, {:.2} tags/frame), {:.2}x real time (wall){cpu}",
-        1e3 * render / n as f64,
-        1e3 * detect / n as f64,
-        decoded as f64 / n as f64,
-        seconds / (render + detect),
+        "small-arena circle {seconds} s on one thread ({}): {} frames, sim+render {:.2} s ({:.2} ms/frame), detect {:.2} s ({:.2} ms/frame, {:.2} tags/frame), {:.2}x real time (wall){cpu}",
+        tagnav::figures::build_name(),
+        run.frames,
+        run.render_s,
+        1e3 * run.render_s / n,
+        run.detect_s,
+        1e3 * run.detect_s / n,
+        run.tags as f64 / n,
+        run.real_time_factor(),
     );
 }
 

@@ -10,6 +10,7 @@ pub use tagnav_planning as planning;
 pub use tagnav_sim as sim;
 pub use tagnav_vision as vision;
 pub mod eval;
+pub mod figures;
 pub mod formats;
 pub mod image_io;
 pub mod nav;

@@ -36,6 +36,8 @@ enum Command {
     Localize(cli::localize::Args),
     /// Obstacle-avoidance experiments: Bug-0/1/2 and DWA in the obstacle course.
     Nav(cli::nav::Args),
+    /// Measure the table of current figures (detector vs AprilTag 3, render, pipeline, EKF, DWA) as Markdown.
+    Bench(cli::bench::Args),
 }
 
 fn main() -> ExitCode {
@@ -51,6 +53,7 @@ fn main() -> ExitCode {
         Command::Eval(a) => cli::eval::run(a),
         Command::Localize(a) => cli::localize::run(a),
         Command::Nav(a) => cli::nav::run(a),
+        Command::Bench(a) => cli::bench::run(a),
     };
     match result {
         Ok(code) => code,

@@ -57,18 +57,3 @@ pub use tag_map::{MappedTag, TagMap};
 
 /// Result type of this crate.
 pub type Result<T, E = CoreError> = std::result::Result<T, E>;
-
-/// Locates the project's shared test data (`shared/data`): the `TAGNAV_SHARED_DATA`
-/// environment variable if set, else the first `shared/data` folder found in `start` or one
-/// of its ancestors. Tests pass `env!("CARGO_MANIFEST_DIR")` and skip, printing why, when
-/// this returns `None`.
-pub fn shared_data_dir(start: &str) -> Option<std::path::PathBuf> {
-    if let Some(p) = std::env::var_os("TAGNAV_SHARED_DATA") {
-        let p = std::path::PathBuf::from(p);
-        return p.is_dir().then_some(p);
-    }
-    std::path::Path::new(start)
-        .ancestors()
-        .map(|a| a.join("shared").join("data"))
-        .find(|p| p.is_dir())
-}

@@ -64,7 +64,7 @@ fn synthetic(w: usize, h: usize) -> GrayImage {
 }
 
 fn frames() -> Vec<(String, GrayImage)> {
-    if let Some(data) = tagnav_core::shared_data_dir(env!("CARGO_MANIFEST_DIR")) {
+    if let Some(data) = tagnav_testdata::find_shared_data(env!("CARGO_MANIFEST_DIR")) {
         let v: Vec<_> = FRAMES
             .iter()
             .filter_map(|(l, p)| load(&data.join(p)).map(|i| (l.to_string(), i)))

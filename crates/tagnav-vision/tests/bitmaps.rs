@@ -20,7 +20,7 @@ const SETS: [(&str, &str, TagFamilyKind); 5] = [
 
 #[test]
 fn render_matches_official_bitmaps() {
-    let Some(data) = tagnav_core::shared_data_dir(env!("CARGO_MANIFEST_DIR")) else {
+    let Some(data) = tagnav_testdata::shared_data(env!("CARGO_MANIFEST_DIR")) else {
         println!("SKIP render_matches_official_bitmaps: shared/data not found");
         return;
     };

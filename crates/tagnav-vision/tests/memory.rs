@@ -55,7 +55,7 @@ const FRAMES_FULL: usize = 10_000;
 const WARMUP_FRAMES: usize = 3;
 
 fn frame() -> GrayImage {
-    if let Some(data) = tagnav_core::shared_data_dir(env!("CARGO_MANIFEST_DIR")) {
+    if let Some(data) = tagnav_testdata::shared_data(env!("CARGO_MANIFEST_DIR")) {
         let p = data.join("real-tags/images/photonvision__GeneralField2.png");
         if let Ok(img) = image::open(&p) {
             let img = img.to_luma8();

@@ -277,7 +277,7 @@ impl Runner {
 }
 
 fn shared() -> Option<PathBuf> {
-    let d = tagnav_core::shared_data_dir(env!("CARGO_MANIFEST_DIR"));
+    let d = tagnav_testdata::shared_data(env!("CARGO_MANIFEST_DIR"));
     if d.is_none() {
         println!("SKIP parity: shared/data not found (set TAGNAV_SHARED_DATA)");
     }

@@ -1,4 +1,5 @@
 //! Subcommands, one module each (owner in brackets in ARCHITECTURE.md).
+pub mod bench;
 pub mod demo;
 pub mod detect;
 pub mod eval;

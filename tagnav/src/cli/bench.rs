@@ -1,0 +1,54 @@
+//! `tagnav bench`: measures the README's table of current figures and prints it as
+//! Markdown (see `tagnav::figures`), so the README is refreshed by running it.
+
+use anyhow::Context;
+use std::path::PathBuf;
+use std::process::ExitCode;
+use tagnav::figures::{measure, FiguresConfig};
+
+/// Arguments of `tagnav bench`.
+#[derive(clap::Args, Debug)]
+#[command(
+    after_help = "Example (the README's table, with the accuracy rows):\n  \
+    cargo run --release -- bench --accuracy --out figures.md\n\
+    Quick check that everything runs (numbers not for quoting):\n  \
+    cargo run --release -- bench --quick"
+)]
+pub struct Args {
+    /// Short versions of every measurement (seconds instead of minutes; not for quoting).
+    #[arg(long)]
+    pub quick: bool,
+    /// Also the accuracy rows: EKF position RMSE over seeds 1-5 (several minutes).
+    #[arg(long)]
+    pub accuracy: bool,
+    /// The AprilTag 3 reference tool (default: $TAGNAV_APRILTAG_REF, else
+    /// shared/tools/apriltag-ref/apriltag_ref beside the repository).
+    #[arg(long = "apriltag-ref", value_name = "PATH")]
+    pub apriltag_ref: Option<PathBuf>,
+    /// Write the table to FILE (atomically) instead of stdout.
+    #[arg(long, value_name = "FILE")]
+    pub out: Option<PathBuf>,
+}
+
+/// Runs `tagnav bench`.
+pub fn run(args: Args) -> anyhow::Result<ExitCode> {
+    let config = FiguresConfig {
+        quick: args.quick,
+        accuracy: args.accuracy,
+        apriltag_ref: args.apriltag_ref,
+    };
+    let started = std::time::Instant::now();
+    let table = measure(&config, &mut |what| {
+        eprintln!("bench [{:5.1} s] {what}", started.elapsed().as_secs_f64());
+    })?;
+    let text = table.markdown();
+    match &args.out {
+        Some(path) => {
+            tagnav::image_io::write_atomic(path, text.as_bytes())
+                .with_context(|| format!("writing {}", path.display()))?;
+            eprintln!("bench: wrote {}", path.display());
+        }
+        None => print!("{text}"),
+    }
+    Ok(ExitCode::SUCCESS)
+}

@@ -1,0 +1,131 @@
+//! `tagnav bench`: the table's shape, and every figure parses and is positive.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
+mod common;
+use common::{scratch, tagnav};
+
+/// The numbers of a cell: `2.31 ms (2.20-2.50)`, `3.10x`, `1x`; `None` for `-`.
+fn numbers(cell: &str) -> Option<Vec<f64>> {
+    if cell == "-" {
+        return None;
+    }
+    let mut parts = cell.split_whitespace();
+    let first = parts.next().unwrap_or_else(|| panic!("empty cell"));
+    let median: f64 = first
+        .trim_end_matches('x')
+        .parse()
+        .unwrap_or_else(|e| panic!("{cell:?}: {e}"));
+    let mut v = vec![median];
+    if let Some(range) = cell.split_once('(').map(|(_, r)| r.trim_end_matches(')')) {
+        let (lo, hi) = range
+            .split_once('-')
+            .unwrap_or_else(|| panic!("{cell:?}: no range"));
+        let lo: f64 = lo.parse().unwrap_or_else(|e| panic!("{cell:?}: {e}"));
+        let hi: f64 = hi.parse().unwrap_or_else(|e| panic!("{cell:?}: {e}"));
+        assert!(
+            lo <= median && median <= hi,
+            "{cell:?}: median outside its range"
+        );
+        v.extend([lo, hi]);
+    }
+    Some(v)
+}
+
+#[test]
+fn quick_table_has_every_row_with_positive_figures() {
+    let dir = scratch("bench", "quick");
+    let out = dir.join("figures.md");
+    let run = tagnav()
+        .args(["bench", "--quick", "--accuracy", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert!(run.status.success(), "{stderr}");
+    assert!(run.stdout.is_empty(), "the table went to --out, not stdout");
+    assert!(
+        stderr.contains("timing the detector"),
+        "progress on stderr: {stderr}"
+    );
+    let text = std::fs::read_to_string(&out).unwrap();
+    let lines: Vec<&str> = text.lines().collect();
+    let header = lines[0];
+    assert!(
+        header.starts_with("Measured ")
+            && header.contains(" UTC on ")
+            && header.contains(" cores)"),
+        "{header}"
+    );
+    assert_eq!(lines[1], "");
+    assert_eq!(
+        lines[2],
+        "| what | tagnav | reference (same run) | command |"
+    );
+    assert_eq!(lines[3], "|---|---|---|---|");
+    let rows: Vec<Vec<&str>> = lines[4..]
+        .iter()
+        .take_while(|l| l.starts_with('|'))
+        .map(|l| {
+            l.trim_start_matches("| ")
+                .trim_end_matches(" |")
+                .split(" | ")
+                .collect()
+        })
+        .collect();
+    for want in [
+        "detector, ms per rendered",
+        "render one 640x480 small-arena frame with motion blur, 1 thread",
+        "render one 640x480 small-arena frame with motion blur, 2 threads",
+        "render+detect on one thread",
+        "`tagnav sim` small-arena circle",
+        "robot pose from one 9-tag frame",
+        "one tag's 6-DOF pose",
+        "EKF: one odometry predict",
+        "one DWA step",
+        "EKF position RMSE, small-arena circle",
+        "EKF position RMSE, large-arena tour",
+    ] {
+        assert!(
+            rows.iter().any(|r| r[0].starts_with(want)),
+            "no row {want:?} in\n{text}"
+        );
+    }
+    for r in &rows {
+        assert_eq!(r.len(), 4, "{r:?}");
+        let ours = numbers(r[1]).unwrap_or_else(|| panic!("no tagnav figure: {r:?}"));
+        assert!(ours.iter().all(|&x| x > 0.0 && x.is_finite()), "{r:?}");
+        if let Some(theirs) = numbers(r[2]) {
+            assert!(theirs.iter().all(|&x| x > 0.0 && x.is_finite()), "{r:?}");
+        }
+        assert!(r[3].starts_with('`'), "a command: {r:?}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn missing_reference_tool_is_a_clear_error() {
+    let run = tagnav()
+        .args([
+            "bench",
+            "--quick",
+            "--apriltag-ref",
+            "/nonexistent/apriltag_ref",
+        ])
+        .output()
+        .unwrap();
+    assert!(!run.status.success());
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert!(
+        stderr.contains("/nonexistent/apriltag_ref") && stderr.contains("build.sh"),
+        "{stderr}"
+    );
+}
+
+#[test]
+fn help_has_an_example() {
+    let run = tagnav().args(["bench", "--help"]).output().unwrap();
+    assert!(run.status.success());
+    let text = String::from_utf8_lossy(&run.stdout);
+    assert!(text.contains("cargo run --release -- bench"), "{text}");
+    assert!(text.contains("--quick") && text.contains("--out"), "{text}");
+}
