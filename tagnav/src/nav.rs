@@ -21,7 +21,9 @@ use rayon::prelude::*;
 use serde::Serialize;
 use std::collections::BinaryHeap;
 use std::path::Path;
-use tagnav_core::{Belief, Footprint, LocalizationStatus, MotionLimits, Rng, Se2, VelocityCommand};
+use tagnav_core::{
+    Belief, Footprint, LocalizationStatus, MotionLimits, Rng, Se2, Trajectory, VelocityCommand,
+};
 use tagnav_estimation::ekf::{Ekf, EkfConfig, UpdateOutcome};
 use tagnav_estimation::localizer::{Localizer, LocalizerConfig};
 use tagnav_planning::{planner_by_name, FixSeeker, FixSeekerConfig};
@@ -756,15 +758,16 @@ pub fn write_outputs(
             r.seed
         );
         let p = dir.join(format!("{stem}_truth.tum"));
-        crate::tum::write_tum(&p, &r.truth).map_err(|e| io_err(&p, e))?;
+        tagnav_io::write_tum(&p, &Trajectory::from_pairs(&r.truth)).map_err(|e| io_err(&p, e))?;
         if localization == Localization::Ekf {
             let p = dir.join(format!("{stem}_estimate.tum"));
-            crate::tum::write_tum(&p, &r.estimate).map_err(|e| io_err(&p, e))?;
+            tagnav_io::write_tum(&p, &Trajectory::from_pairs(&r.estimate))
+                .map_err(|e| io_err(&p, e))?;
         }
     }
     let svg = render_svg(world, records, optimal).map_err(|e| io_err(&dir.join("paths.svg"), e))?;
     let p = dir.join(format!("paths_{}.svg", localization.name()));
-    crate::image_io::write_atomic(&p, svg.as_bytes()).map_err(|e| io_err(&p, e))?;
+    tagnav_io::write_atomic(&p, svg.as_bytes()).map_err(|e| io_err(&p, e))?;
     Ok(())
 }
 

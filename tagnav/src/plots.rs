@@ -33,12 +33,8 @@ pub enum PlotError {
     #[error("plot {file}: {message}")]
     Draw { file: PathBuf, message: String },
     /// Writing the file failed.
-    #[error("{file}: {source}")]
-    Io {
-        file: PathBuf,
-        #[source]
-        source: std::io::Error,
-    },
+    #[error(transparent)]
+    Io(#[from] tagnav_io::IoError),
 }
 
 /// The colours of the trace kinds.
@@ -210,7 +206,7 @@ fn write_figure(
             message: e.to_string(),
         })?;
     }
-    write_atomic(&svg_path, svg.as_bytes())?;
+    tagnav_io::write_atomic(&svg_path, svg.as_bytes())?;
 
     let png_path = dir.join(format!("{name}.png"));
     let mut backend = PngBackend::new(size.0, size.1);
@@ -242,21 +238,6 @@ fn draw_figure<DB: DrawingBackend>(
         Figure::PoseTime => draw_pose_time(run, area),
         Figure::ErrorTime => draw_error_time(run, area),
     }
-}
-
-/// Writes bytes to `path` through a temporary file in the same directory.
-pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), PlotError> {
-    let io = |source| PlotError::Io {
-        file: path.to_path_buf(),
-        source,
-    };
-    let tmp = path.with_extension(format!(
-        "{}.tmp{}",
-        path.extension().and_then(|e| e.to_str()).unwrap_or(""),
-        std::process::id()
-    ));
-    std::fs::write(&tmp, bytes).map_err(io)?;
-    std::fs::rename(&tmp, path).map_err(io)
 }
 
 fn err<E: std::fmt::Display>(e: E) -> String {
@@ -843,7 +824,7 @@ impl PngBackend {
             file: path.to_path_buf(),
             message: e.to_string(),
         })?;
-        write_atomic(path, &bytes)
+        Ok(tagnav_io::write_atomic(path, &bytes)?)
     }
 
     fn glyph(c: char) -> [u8; 8] {

@@ -12,7 +12,7 @@ use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
-use tagnav_core::{LocalizationStatus, Se2};
+use tagnav_core::{LocalizationStatus, Se2, Trajectory};
 use tagnav_sim::{
     driver_by_name, CameraKind, Fault, SimConfig, SimError, SimTick, Simulator, World,
 };
@@ -43,6 +43,9 @@ pub enum ScenarioError {
     /// Plotting failed.
     #[error(transparent)]
     Plot(#[from] plots::PlotError),
+    /// A file could not be read or written.
+    #[error(transparent)]
+    File(#[from] tagnav_io::IoError),
     /// A bad value.
     #[error("{0}")]
     Invalid(String),
@@ -399,25 +402,21 @@ pub fn write_outputs(
     metrics: &Metrics,
     map: Option<MapSketch>,
 ) -> Result<Vec<PathBuf>, ScenarioError> {
-    let io = |file: &Path| {
-        let file = file.to_path_buf();
-        move |source| ScenarioError::Io { file, source }
-    };
-    std::fs::create_dir_all(dir).map_err(io(dir))?;
+    tagnav_io::create_dir(dir)?;
     let mut written = Vec::new();
     let gt = dir.join("ground_truth.tum");
-    crate::tum::write_tum(&gt, truth).map_err(io(&gt))?;
+    tagnav_io::write_tum(&gt, &Trajectory::from_pairs(truth))?;
     written.push(gt);
     let traces = traces(log);
     for (name, t) in &traces {
         let p = dir.join(format!("{name}.tum"));
-        crate::tum::write_tum(&p, &t.poses).map_err(io(&p))?;
+        tagnav_io::write_tum(&p, &Trajectory::from_pairs(&t.poses))?;
         written.push(p);
     }
     let mpath = dir.join("metrics.json");
     let json = serde_json::to_string_pretty(metrics)
         .map_err(|e| ScenarioError::Invalid(format!("metrics.json: {e}")))?;
-    plots::write_atomic(&mpath, format!("{json}\n").as_bytes())?;
+    tagnav_io::write_atomic(&mpath, format!("{json}\n").as_bytes())?;
     written.push(mpath);
     let run = RunPlot {
         title: title.to_string(),

@@ -1,13 +1,13 @@
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
-//! `tagnav::image_io::load_gray` never panics: random bytes, and valid PNG / JPEG / PGM
+//! `tagnav_io::load_gray` never panics: random bytes, and valid PNG / JPEG / PGM
 //! files truncated, bit-flipped or with forged header dimensions. Every success stays
 //! within the pixel limit; every failure names the file.
 
 use proptest::prelude::*;
 use proptest::test_runner::{Config, TestRunner};
 use std::path::{Path, PathBuf};
-use tagnav::image_io::{load_gray, save_gray_png};
 use tagnav_core::GrayImage;
+use tagnav_io::{load_gray, save_gray_png};
 
 /// Pixel limit used by the fuzz loads.
 const MAX_PIXELS: usize = 1 << 20;

@@ -10,7 +10,7 @@
 use std::path::PathBuf;
 use std::process::Command;
 use tagnav::eval::{ape, ApeOptions, Stats};
-use tagnav::tum::read_tum;
+use tagnav_io::read_tum;
 
 const TOL: f64 = 1e-6;
 
@@ -63,8 +63,8 @@ fn evo_printed_values_are_the_ones_in_this_test() {
 
 #[test]
 fn ape_matches_evo_unaligned() {
-    let gt = read_tum(&data("gt.tum")).unwrap();
-    let est = read_tum(&data("est.tum")).unwrap();
+    let gt = read_tum(&data("gt.tum")).unwrap().to_pairs();
+    let est = read_tum(&data("est.tum")).unwrap().to_pairs();
     let r = ape(&gt, &est, ApeOptions::default()).unwrap();
     assert_eq!(r.stats.n, 401, "evo associates 401 of 407 poses");
     check(&r.stats, evo_printed("evo_ape.txt"));
@@ -73,8 +73,8 @@ fn ape_matches_evo_unaligned() {
 
 #[test]
 fn ape_matches_evo_aligned() {
-    let gt = read_tum(&data("gt.tum")).unwrap();
-    let est = read_tum(&data("est.tum")).unwrap();
+    let gt = read_tum(&data("gt.tum")).unwrap().to_pairs();
+    let est = read_tum(&data("est.tum")).unwrap().to_pairs();
     let options = ApeOptions {
         align: true,
         ..ApeOptions::default()

@@ -122,16 +122,16 @@ fn missing_files_are_named() {
     )
     .unwrap();
     let cam = tagnav_core::CameraModel::d435_640x480();
-    std::fs::write(root.join("camera.yaml"), tagnav::formats::camera_yaml(&cam)).unwrap();
+    std::fs::write(root.join("camera.yaml"), tagnav_io::camera_yaml(&cam)).unwrap();
     std::fs::write(
         root.join("robot.yaml"),
-        tagnav::formats::robot_yaml(&tagnav_core::RobotConfig::turtlebot2()),
+        tagnav_io::robot_yaml(&tagnav_core::RobotConfig::turtlebot2()),
     )
     .unwrap();
     let world = tagnav_sim::World::builtin("small-arena").unwrap();
     std::fs::write(
         root.join("map.yaml"),
-        tagnav::formats::tag_map_yaml(&world.tag_map()),
+        tagnav_io::tag_map_yaml(&world.tag_map()),
     )
     .unwrap();
     let out = tagnav(&args.iter().map(String::as_str).collect::<Vec<_>>());

@@ -125,8 +125,12 @@ fn same_seed_same_figures_and_files_are_written() {
         }
     }
     // The TUM files give the same figure through the evo-compatible evaluation.
-    let gt = tagnav::tum::read_tum(&dir.join("ground_truth.tum")).unwrap();
-    let est = tagnav::tum::read_tum(&dir.join("tagnav_ekf.tum")).unwrap();
+    let gt = tagnav_io::read_tum(&dir.join("ground_truth.tum"))
+        .unwrap()
+        .to_pairs();
+    let est = tagnav_io::read_tum(&dir.join("tagnav_ekf.tum"))
+        .unwrap()
+        .to_pairs();
     let r = tagnav::eval::ape(&gt, &est, tagnav::eval::ApeOptions::default()).unwrap();
     assert!(
         (r.stats.rmse - tagnav).abs() < 1e-6,

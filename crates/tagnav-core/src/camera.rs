@@ -21,10 +21,15 @@ use serde::{Deserialize, Serialize};
 /// Radial-tangential distortion coefficients in OpenCV's order.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct Distortion {
+    /// First radial coefficient (`r^2` term).
     pub k1: f64,
+    /// Second radial coefficient (`r^4` term).
     pub k2: f64,
+    /// First tangential coefficient.
     pub p1: f64,
+    /// Second tangential coefficient.
     pub p2: f64,
+    /// Third radial coefficient (`r^6` term).
     pub k3: f64,
 }
 

@@ -7,27 +7,42 @@ use thiserror::Error;
 pub enum CoreError {
     /// An image of zero width or height.
     #[error("image has zero size ({width}x{height})")]
-    ZeroSizeImage { width: usize, height: usize },
+    ZeroSizeImage {
+        /// Width (pixels).
+        width: usize,
+        /// Height (pixels).
+        height: usize,
+    },
     /// Image dimensions beyond the configured limit, refused before allocating.
     #[error("image {width}x{height} exceeds the limit of {max_pixels} pixels")]
     ImageTooLarge {
+        /// Width (pixels).
         width: usize,
+        /// Height (pixels).
         height: usize,
+        /// The limit in force.
         max_pixels: usize,
     },
     /// Pixel buffer length does not match `width * height`.
     #[error("image buffer holds {len} bytes, {width}x{height} needs {expected}")]
     ImageBufferSize {
+        /// Width (pixels).
         width: usize,
+        /// Height (pixels).
         height: usize,
+        /// Bytes given.
         len: usize,
+        /// Bytes needed.
         expected: usize,
     },
     /// A parameter outside its valid range.
     #[error("invalid {name} = {value}: {reason}")]
     InvalidParameter {
+        /// The parameter.
         name: &'static str,
+        /// Its value.
         value: f64,
+        /// The valid range, in words.
         reason: &'static str,
     },
     /// An unknown tag family name.
@@ -35,27 +50,20 @@ pub enum CoreError {
     UnknownFamily(String),
     /// Two map entries with the same family and id.
     #[error("duplicate tag {family} id {id}")]
-    DuplicateTag { family: String, id: u32 },
+    DuplicateTag {
+        /// The family.
+        family: String,
+        /// The id.
+        id: u32,
+    },
     /// A tag id outside its family's code list.
     #[error("tag id {id} does not exist in {family} ({ncodes} codes)")]
     UnknownTagId {
+        /// The family.
         family: String,
+        /// The id.
         id: u32,
+        /// Number of codes in the family.
         ncodes: usize,
-    },
-    /// A file that could not be read or parsed; names the file, the line (1-based, when
-    /// known) and the field.
-    #[error("{file}{}: {field}: {message}", line.map(|l| format!(":{l}")).unwrap_or_default())]
-    File {
-        file: String,
-        line: Option<usize>,
-        field: String,
-        message: String,
-    },
-    /// Several errors in one file (every bad entry of a tag map, say), each a `File` error.
-    #[error("{file}: {} errors:\n{}", errors.len(), errors.iter().map(|e| format!("  {e}")).collect::<Vec<_>>().join("\n"))]
-    FileErrors {
-        file: String,
-        errors: Vec<CoreError>,
     },
 }

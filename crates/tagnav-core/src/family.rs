@@ -25,18 +25,25 @@ use std::str::FromStr;
 /// The AprilTag 3 families tagnav knows.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
 pub enum TagFamilyKind {
+    /// 16 data bits, minimum Hamming distance 5 (30 codes).
     #[serde(rename = "tag16h5")]
     Tag16h5,
+    /// 25 data bits, minimum Hamming distance 9 (35 codes).
     #[serde(rename = "tag25h9")]
     Tag25h9,
+    /// 36 data bits, minimum Hamming distance 10 (2320 codes).
     #[serde(rename = "tag36h10")]
     Tag36h10,
+    /// 36 data bits, minimum Hamming distance 11 (587 codes): the usual choice.
     #[serde(rename = "tag36h11")]
     Tag36h11,
+    /// Circular layout, 21 data bits, minimum Hamming distance 7 (38 codes).
     #[serde(rename = "tagCircle21h7")]
     TagCircle21h7,
+    /// 41 data bits, minimum Hamming distance 12 (2115 codes).
     #[serde(rename = "tagStandard41h12")]
     TagStandard41h12,
+    /// 52 data bits, minimum Hamming distance 13 (48714 codes).
     #[serde(rename = "tagStandard52h13")]
     TagStandard52h13,
 }

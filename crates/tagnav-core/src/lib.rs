@@ -25,21 +25,24 @@
 //! `(0,0)` is the top-left corner of the top-left pixel; pixel `(i,j)` covers
 //! `[i,i+1) x [j,j+1)` and its centre is `(i+0.5, j+0.5)`. This is the convention of the
 //! AprilTag reference tool's output. ROS/OpenCV calibration files put `(0,0)` at the centre
-//! of the top-left pixel; the camera file loaders add 0.5 to their principal point.
+//! of the top-left pixel; the camera file loaders (`tagnav-io`) add 0.5 to their principal
+//! point.
 //!
 //! ## Time
-//! Stamps are seconds as `f64` on one clock shared by odometry, camera and laser.
+//! Stamps are seconds as `f64` on one clock shared by odometry, camera and laser; a value
+//! with its stamp is a [`Stamped`], time-ordered poses a [`Trajectory`].
+#![warn(missing_docs)]
 
 pub mod camera;
 pub mod error;
 pub mod family;
-pub mod files;
 pub mod geometry;
 pub mod image;
 pub mod messages;
 pub mod rng;
 pub mod robot;
 pub mod simd;
+pub mod stamped;
 pub mod tag_map;
 
 pub use camera::{CameraModel, Distortion};
@@ -53,6 +56,7 @@ pub use messages::{
 };
 pub use rng::Rng;
 pub use robot::{Footprint, MotionLimits, RobotConfig};
+pub use stamped::{Stamped, Trajectory};
 pub use tag_map::{MappedTag, TagMap};
 
 /// Result type of this crate.

@@ -31,11 +31,26 @@ pub struct Detection {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub enum OdometryReading {
     /// Cumulative encoder ticks of the left and right wheels.
-    Ticks { left: i64, right: i64 },
+    Ticks {
+        /// Left wheel's count.
+        left: i64,
+        /// Right wheel's count.
+        right: i64,
+    },
     /// Wheel angular speeds (rad/s), held since the previous reading.
-    WheelSpeeds { left: f64, right: f64 },
+    WheelSpeeds {
+        /// Left wheel (rad/s).
+        left: f64,
+        /// Right wheel (rad/s).
+        right: f64,
+    },
     /// Body twist: forward speed (m/s) and yaw rate (rad/s), held since the previous reading.
-    Twist { v: f64, w: f64 },
+    Twist {
+        /// Forward speed (m/s).
+        v: f64,
+        /// Yaw rate (rad/s).
+        w: f64,
+    },
     /// An integrated odometry pose `odom_from_base`.
     Pose(Se2),
 }

@@ -162,9 +162,17 @@ impl MotionLimits {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Footprint {
     /// A disc of this radius (m).
-    Circle { radius: f64 },
+    Circle {
+        /// Radius (m).
+        radius: f64,
+    },
     /// A rectangle `length` (along x) by `width` (along y), metres.
-    Rectangle { length: f64, width: f64 },
+    Rectangle {
+        /// Length along x (m).
+        length: f64,
+        /// Width along y (m).
+        width: f64,
+    },
 }
 
 impl Footprint {

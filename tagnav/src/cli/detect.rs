@@ -19,9 +19,9 @@ use std::io::Write;
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Instant;
-use tagnav::image_io::load_gray;
 use tagnav::vision::{Detector, DetectorConfig};
 use tagnav_core::{Detection, TagFamilyKind};
+use tagnav_io::load_gray;
 
 /// Corner coordinate difference below which `--sort` treats two corners as equal (px), as
 /// the reference tool's `--sort` (upstream test_detection's comparison).

@@ -4,7 +4,7 @@ use anyhow::Context;
 use std::path::PathBuf;
 use std::process::ExitCode;
 use tagnav::eval::{ape, associate, ApeOptions, PlanarMetrics, EVO_MAX_DIFF_S};
-use tagnav::tum::read_tum;
+use tagnav_io::read_tum;
 
 /// Arguments of `tagnav eval`.
 #[derive(clap::Args, Debug)]
@@ -26,8 +26,9 @@ pub struct Args {
 
 /// Runs `tagnav eval`.
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
-    let gt = read_tum(&args.gt)?;
-    let est = read_tum(&args.est)?;
+    // `ape` takes (stamp, pose) pairs.
+    let gt = read_tum(&args.gt)?.to_pairs();
+    let est = read_tum(&args.est)?.to_pairs();
     let options = ApeOptions {
         align: args.align,
         max_diff: args.t_max_diff,

@@ -6,8 +6,9 @@ use anyhow::Context;
 use std::path::PathBuf;
 use std::process::ExitCode;
 use tagnav::plots::MapSketch;
-use tagnav::recording::{localize, Recording};
+use tagnav::replay::localize;
 use tagnav::scenarios::{metrics_table, write_outputs};
+use tagnav_io::{FolderPaths, FolderRecording, RecordingSource};
 
 /// Arguments of `tagnav localize`.
 #[derive(clap::Args, Debug)]
@@ -40,25 +41,22 @@ pub struct Args {
 
 /// Runs `tagnav localize`.
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
-    let rec = Recording::load(
-        &args.map,
-        &args.camera,
-        &args.robot,
-        &args.images,
-        args.odom.as_deref(),
-        args.gt.as_deref(),
-    )?;
-    if rec.frames.is_empty() {
+    let (setup, mut rec) = FolderRecording::open(&FolderPaths {
+        map: args.map.clone(),
+        camera: args.camera.clone(),
+        robot: args.robot.clone(),
+        images: args.images.clone(),
+        odom: args.odom.clone(),
+        gt: args.gt.clone(),
+    })?;
+    let info = rec.describe();
+    if info.frames == Some(0) {
         anyhow::bail!("{}: no images", args.images.display());
     }
-    let name = args
-        .images
-        .parent()
-        .and_then(|p| p.file_name())
-        .map(|n| n.to_string_lossy().to_string())
-        .unwrap_or_else(|| "recording".to_string());
-    let bar = super::sim::progress_bar(rec.frames.len() as f64 / 10.0, "frames");
-    let out = localize(&rec, &name, |done, _| {
+    let frames = info.frames.unwrap_or(0);
+    let name = info.name;
+    let bar = super::sim::progress_bar(frames as f64 / 10.0, "frames");
+    let out = localize(&setup, &mut rec, |done| {
         if let Some(b) = &bar {
             b.set_position(done as u64);
             b.set_message(format!("{done}"));
@@ -74,7 +72,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         &out.log.truth,
         &out.log,
         &out.metrics,
-        Some(MapSketch::from_tag_map(&rec.map)),
+        Some(MapSketch::from_tag_map(&setup.map)),
     )
     .with_context(|| format!("writing {}", args.out.display()))?;
     if args.json {
@@ -85,11 +83,11 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             "{name}: {} frames ({} with tags), {} odometry readings, {:.1} s recorded, {:.1} s wall",
             m.frames,
             m.frames_with_tags,
-            rec.odometry.len(),
+            out.odometry_readings,
             m.duration_s,
             m.wall_s
         );
-        if rec.truth.is_some() {
+        if setup.truth.is_some() {
             print!("{}", metrics_table(m));
         } else {
             println!("(no --gt: trajectories and plots only)");

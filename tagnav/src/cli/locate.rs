@@ -19,7 +19,7 @@ use tagnav::estimation::localizer::{
     Localizer, LocalizerConfig, LocalizerMethod, DEFAULT_PIXEL_SIGMA,
 };
 use tagnav::vision::{Detector, DetectorConfig};
-use tagnav_core::files::{load_camera, load_robot, load_tag_map};
+use tagnav_io::{load_camera, load_robot, load_tag_map};
 
 /// Arguments of `tagnav locate`.
 #[derive(clap::Args, Debug)]

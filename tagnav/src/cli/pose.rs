@@ -20,9 +20,9 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use tagnav::estimation::localizer::DEFAULT_PIXEL_SIGMA;
 use tagnav::estimation::tag_pose::{estimate_tag_pose, TagPoseSolution};
-use tagnav::image_io::load_gray;
 use tagnav::vision::{Detector, DetectorConfig};
 use tagnav_core::{CameraModel, GrayImage, Se3, TagFamilyKind};
+use tagnav_io::load_gray;
 
 /// Arguments of `tagnav pose`.
 #[derive(clap::Args, Debug)]
@@ -105,7 +105,7 @@ pub(crate) fn report_failed(
 
 /// Runs `tagnav pose`.
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
-    let camera = tagnav_core::files::load_camera(&args.camera)?;
+    let camera = tagnav_io::load_camera(&args.camera)?;
     let family: TagFamilyKind = args
         .family
         .parse()

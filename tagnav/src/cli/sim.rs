@@ -6,7 +6,9 @@ use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::process::ExitCode;
 use tagnav::scenarios::{metrics_table, run_sim, write_sim_outputs, SimSpec};
-use tagnav_sim::{CameraKind, Fault};
+use tagnav_core::{Odometry, OdometryReading, Trajectory};
+use tagnav_io::RecordingWriter;
+use tagnav_sim::{CameraKind, Fault, SimTick};
 
 /// Arguments of `tagnav sim`.
 #[derive(clap::Args, Debug)]
@@ -73,12 +75,38 @@ pub fn progress_bar(total_s: f64, what: &str) -> Option<indicatif::ProgressBar> 
     Some(bar)
 }
 
+/// Starts `--export-recording`: needs the rendered camera (images).
+fn start_recording(dir: &std::path::Path, spec: &SimSpec) -> anyhow::Result<RecordingWriter> {
+    if spec.camera != CameraKind::Rendered {
+        anyhow::bail!("--export-recording needs the rendered camera (images)");
+    }
+    let mut writer = RecordingWriter::new(dir)?;
+    // The encoders' reading at time 0, as the simulator's first baseline.
+    writer.odometry(Odometry {
+        stamp: 0.0,
+        reading: OdometryReading::Ticks { left: 0, right: 0 },
+    });
+    Ok(writer)
+}
+
+/// Records one step: odometry, and the frame's image if there is one (stamped at the
+/// exposure, arrived at the tick).
+fn record(writer: &mut RecordingWriter, tick: &SimTick) -> Result<(), tagnav_io::IoError> {
+    writer.odometry(tick.odometry);
+    if let Some(frame) = &tick.frame {
+        if let Some(img) = &frame.image {
+            writer.frame(frame.stamp, tick.time, img)?;
+        }
+    }
+    Ok(())
+}
+
 /// Runs `tagnav sim`.
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let spec = spec_of(&args)?;
     let bar = progress_bar(spec.duration_s, &format!("{} {}", spec.world, spec.driver));
     let mut recorder = match &args.export_recording {
-        Some(dir) => Some(tagnav::recording::RecordingWriter::new(dir, &spec)?),
+        Some(dir) => Some(start_recording(dir, &spec)?),
         None => None,
     };
     let run = run_sim(&spec, |tick| {
@@ -87,7 +115,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             b.set_message(format!("{:.1}/{:.0}", tick.time, spec.duration_s));
         }
         if let Some(r) = recorder.as_mut() {
-            r.record(tick)?;
+            record(r, tick)?;
         }
         Ok(())
     })?;
@@ -97,7 +125,8 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let files = write_sim_outputs(&run, &args.out)
         .with_context(|| format!("writing {}", args.out.display()))?;
     if let Some(r) = recorder {
-        r.finish(&run)?;
+        let truth = Trajectory::from_pairs(&run.log.truth);
+        r.finish(&run.world.tag_map(), &run.camera, &run.robot, &truth)?;
     }
     if args.json {
         println!("{}", serde_json::to_string_pretty(&run.metrics)?);

@@ -183,8 +183,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         let _ = writeln!(svg, "</g>");
     }
     let _ = writeln!(svg, "</svg>");
-    tagnav::image_io::write_atomic(&args.out, svg.as_bytes())
-        .with_context(|| format!("{}: cannot write", args.out.display()))?;
+    tagnav_io::write_atomic(&args.out, svg.as_bytes())?;
     eprintln!(
         "wrote {} tags ({} mm border, {} x {} mm page) to {}",
         ids.len(),

@@ -15,15 +15,15 @@
 //! and `.jpg` through its own baseline decoder (luma channel), so only gray files (every
 //! shared data set is an 8-bit gray PNG) give bit-identical input to both tools.
 //!
-//! [`save_gray_png`] writes a temporary file next to the target and renames it, so a
-//! crash never leaves a half-written PNG.
+//! [`save_gray_png`] writes through [`crate::write_atomic`], so a crash never leaves a
+//! half-written PNG.
 
-use image::{DynamicImage, ImageDecoder, ImageFormat, ImageReader, Limits};
+use crate::IoError;
+use image::{DynamicImage, ImageDecoder, ImageEncoder, ImageFormat, ImageReader, Limits};
 use std::fs::File;
-use std::io::{self, BufReader, BufWriter, Write};
-use std::path::{Path, PathBuf};
+use std::io::{self, BufReader};
+use std::path::Path;
 use tagnav_core::GrayImage;
-use thiserror::Error;
 
 /// stb_image's luma weights (`stbi__compute_y`): `(77 r + 150 g + 29 b) >> 8`.
 const STB_WEIGHTS: [u32; 3] = [77, 150, 29];
@@ -34,90 +34,13 @@ const ALLOC_BYTES_PER_PIXEL: u64 = 8;
 /// Fixed slack of the decoder's allocation limit (headers, tables, row buffers).
 const ALLOC_SLACK_BYTES: u64 = 16 << 20;
 
-/// What can go wrong reading or writing an image. Every variant names the file.
-#[derive(Debug, Error)]
-pub enum ImageIoError {
-    /// The file could not be opened or read.
-    #[error("{file}: cannot read: {source}")]
-    Unreadable {
-        /// The file.
-        file: PathBuf,
-        /// The I/O error.
-        #[source]
-        source: io::Error,
-    },
-    /// The content is not a PNG, JPEG or PNM image.
-    #[error("{file}: not an image (expected PNG, JPEG or PGM/PPM)")]
-    NotAnImage {
-        /// The file.
-        file: PathBuf,
-    },
-    /// The header or the pixel data could not be decoded (truncated or corrupt file).
-    #[error("{file}: truncated or corrupt {format} image: {message}")]
-    Corrupt {
-        /// The file.
-        file: PathBuf,
-        /// The format the content was recognised as.
-        format: String,
-        /// The decoder's message.
-        message: String,
-    },
-    /// Zero width or height.
-    #[error("{file}: image has zero size ({width}x{height})")]
-    ZeroSize {
-        /// The file.
-        file: PathBuf,
-        /// Width from the header.
-        width: u64,
-        /// Height from the header.
-        height: u64,
-    },
-    /// More pixels than allowed; refused before decoding.
-    #[error("{file}: image {width}x{height} exceeds the limit of {max_pixels} pixels")]
-    TooLarge {
-        /// The file.
-        file: PathBuf,
-        /// Width from the header.
-        width: u64,
-        /// Height from the header.
-        height: u64,
-        /// The limit in force.
-        max_pixels: usize,
-    },
-    /// The decoder needed more memory than allowed for `max_pixels`.
-    #[error("{file}: decoder memory limit exceeded: {message}")]
-    DecoderLimit {
-        /// The file.
-        file: PathBuf,
-        /// The decoder's message.
-        message: String,
-    },
-    /// The output file could not be written.
-    #[error("{file}: cannot write: {source}")]
-    Write {
-        /// The file.
-        file: PathBuf,
-        /// The I/O error.
-        #[source]
-        source: io::Error,
-    },
-    /// The PNG encoder failed.
-    #[error("{file}: cannot encode PNG: {message}")]
-    Encode {
-        /// The file.
-        file: PathBuf,
-        /// The encoder's message.
-        message: String,
-    },
-}
-
 /// Reads `path` as an 8-bit grayscale image.
 ///
 /// Errors (each naming the file): unreadable, not an image, truncated/corrupt, zero size,
 /// or more than `max_pixels` pixels (checked from the header, before the pixels are
 /// decoded or allocated).
-pub fn load_gray(path: &Path, max_pixels: usize) -> Result<GrayImage, ImageIoError> {
-    let unreadable = |source| ImageIoError::Unreadable {
+pub fn load_gray(path: &Path, max_pixels: usize) -> Result<GrayImage, IoError> {
+    let unreadable = |source| IoError::Read {
         file: path.to_path_buf(),
         source,
     };
@@ -128,7 +51,7 @@ pub fn load_gray(path: &Path, max_pixels: usize) -> Result<GrayImage, ImageIoErr
     let format = match reader.format() {
         Some(f @ (ImageFormat::Png | ImageFormat::Jpeg | ImageFormat::Pnm)) => f,
         _ => {
-            return Err(ImageIoError::NotAnImage {
+            return Err(IoError::NotAnImage {
                 file: path.to_path_buf(),
             })
         }
@@ -147,13 +70,13 @@ pub fn load_gray(path: &Path, max_pixels: usize) -> Result<GrayImage, ImageIoErr
     let (w, h) = decoder.dimensions();
     let (width, height) = (u64::from(w), u64::from(h));
     if width == 0 || height == 0 {
-        return Err(ImageIoError::ZeroSize {
+        return Err(IoError::ZeroSizeImage {
             file: path.to_path_buf(),
             width,
             height,
         });
     }
-    let too_large = || ImageIoError::TooLarge {
+    let too_large = || IoError::ImageTooLarge {
         file: path.to_path_buf(),
         width,
         height,
@@ -175,22 +98,22 @@ pub fn load_gray(path: &Path, max_pixels: usize) -> Result<GrayImage, ImageIoErr
     GrayImage::from_vec(w, h, data).map_err(|_| too_large())
 }
 
-fn corrupt_error(path: &Path, format: ImageFormat, e: image::ImageError) -> ImageIoError {
+fn corrupt_error(path: &Path, format: ImageFormat, e: image::ImageError) -> IoError {
     match e {
-        image::ImageError::Limits(e) => ImageIoError::DecoderLimit {
+        image::ImageError::Limits(source) => IoError::DecoderLimit {
             file: path.to_path_buf(),
-            message: e.to_string(),
+            source,
         },
         image::ImageError::IoError(source) if source.kind() != io::ErrorKind::UnexpectedEof => {
-            ImageIoError::Unreadable {
+            IoError::Read {
                 file: path.to_path_buf(),
                 source,
             }
         }
-        other => ImageIoError::Corrupt {
+        source => IoError::CorruptImage {
             file: path.to_path_buf(),
             format: format!("{format:?}").to_uppercase(),
-            message: other.to_string(),
+            source,
         },
     }
 }
@@ -227,70 +150,29 @@ fn to_gray_stb(img: DynamicImage) -> Vec<u8> {
     }
 }
 
-/// Writes `img` as an 8-bit gray PNG at `path`, atomically (temporary file in the same
-/// folder, then rename).
-pub fn save_gray_png(img: &GrayImage, path: &Path) -> Result<(), ImageIoError> {
-    let tmp = temp_path(path);
-    let result = write_png(img, path, &tmp).and_then(|()| {
-        std::fs::rename(&tmp, path).map_err(|source| ImageIoError::Write {
+/// Writes `img` as an 8-bit gray PNG at `path`, atomically ([`crate::write_atomic`]).
+pub fn save_gray_png(img: &GrayImage, path: &Path) -> Result<(), IoError> {
+    crate::write_atomic(path, &gray_png(img, path)?)
+}
+
+/// `img` encoded as an 8-bit gray PNG; `path` names the file in errors.
+pub fn gray_png(img: &GrayImage, path: &Path) -> Result<Vec<u8>, IoError> {
+    let mut bytes = Vec::new();
+    let (w, h) = (img.width() as u32, img.height() as u32);
+    image::codecs::png::PngEncoder::new(&mut bytes)
+        .write_image(img.data(), w, h, image::ExtendedColorType::L8)
+        .map_err(|source| IoError::Encode {
             file: path.to_path_buf(),
             source,
-        })
-    });
-    if result.is_err() {
-        let _ = std::fs::remove_file(&tmp);
-    }
-    result
-}
-
-fn write_png(img: &GrayImage, path: &Path, tmp: &Path) -> Result<(), ImageIoError> {
-    use image::ImageEncoder;
-    let write_err = |source| ImageIoError::Write {
-        file: path.to_path_buf(),
-        source,
-    };
-    let file = File::create(tmp).map_err(write_err)?;
-    let mut out = BufWriter::new(file);
-    let (w, h) = (img.width() as u32, img.height() as u32);
-    image::codecs::png::PngEncoder::new(&mut out)
-        .write_image(img.data(), w, h, image::ExtendedColorType::L8)
-        .map_err(|e| ImageIoError::Encode {
-            file: path.to_path_buf(),
-            message: e.to_string(),
         })?;
-    let file = out.into_inner().map_err(|e| write_err(e.into_error()))?;
-    file.sync_all().map_err(write_err)
-}
-
-/// `dir/.name.tmp-<pid>`: a sibling of `path`, so that the rename stays on one file system.
-pub(crate) fn temp_path(path: &Path) -> PathBuf {
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_else(|| "out".to_string());
-    path.with_file_name(format!(".{name}.tmp-{}", std::process::id()))
-}
-
-/// Writes `bytes` to `path` atomically (temporary sibling file, then rename).
-pub fn write_atomic(path: &Path, bytes: &[u8]) -> io::Result<()> {
-    let tmp = temp_path(path);
-    let result = (|| {
-        let mut f = File::create(&tmp)?;
-        f.write_all(bytes)?;
-        f.sync_all()?;
-        std::fs::rename(&tmp, path)
-    })();
-    if result.is_err() {
-        let _ = std::fs::remove_file(&tmp);
-    }
-    result
+    Ok(bytes)
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
 
-    fn tmpdir(name: &str) -> PathBuf {
+    fn tmpdir(name: &str) -> std::path::PathBuf {
         let d = std::env::temp_dir().join(format!("tagnav-image-io-{name}-{}", std::process::id()));
         std::fs::create_dir_all(&d).unwrap();
         d
@@ -339,13 +221,13 @@ mod tests {
         let d = tmpdir("bad");
         let missing = d.join("missing.png");
         let e = load_gray(&missing, 100).unwrap_err();
-        assert!(matches!(e, ImageIoError::Unreadable { .. }), "{e}");
+        assert!(matches!(e, IoError::Read { .. }), "{e}");
         assert!(e.to_string().contains("missing.png"));
 
         let text = d.join("notes.png");
         std::fs::write(&text, b"hello, not an image").unwrap();
         let e = load_gray(&text, 100).unwrap_err();
-        assert!(matches!(e, ImageIoError::NotAnImage { .. }), "{e}");
+        assert!(matches!(e, IoError::NotAnImage { .. }), "{e}");
         assert!(e.to_string().contains("notes.png"));
 
         // truncated PNG: a valid file cut in half
@@ -357,7 +239,7 @@ mod tests {
         let cut = d.join("cut.png");
         std::fs::write(&cut, &bytes[..bytes.len() / 2]).unwrap();
         let e = load_gray(&cut, 1 << 20).unwrap_err();
-        assert!(matches!(e, ImageIoError::Corrupt { .. }), "{e}");
+        assert!(matches!(e, IoError::CorruptImage { .. }), "{e}");
         assert!(e.to_string().contains("cut.png"));
 
         // too large, judged from the header only
@@ -365,7 +247,7 @@ mod tests {
         assert!(
             matches!(
                 e,
-                ImageIoError::TooLarge {
+                IoError::ImageTooLarge {
                     width: 64,
                     height: 64,
                     ..
@@ -379,7 +261,7 @@ mod tests {
         std::fs::write(&huge, b"P5\n100000 100000\n255\n").unwrap();
         let e = load_gray(&huge, 1 << 24).unwrap_err();
         assert!(
-            matches!(e, ImageIoError::TooLarge { width: 100000, .. }),
+            matches!(e, IoError::ImageTooLarge { width: 100000, .. }),
             "{e}"
         );
         std::fs::remove_dir_all(&d).unwrap();

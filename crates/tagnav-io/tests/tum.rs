@@ -4,8 +4,8 @@
 use std::path::PathBuf;
 
 use nalgebra::Vector3;
-use tagnav::tum::{read_tum, write_tum, write_tum_se3, TumError};
-use tagnav_core::{Se2, Se3, So3};
+use tagnav_core::{Se2, Se3, So3, Trajectory};
+use tagnav_io::{read_tum, write_tum, write_tum_se3, IoError};
 
 fn temp_dir(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("tagnav-tum-{name}-{}", std::process::id()));
@@ -26,7 +26,7 @@ fn planar_round_trip_and_field_layout() {
             )
         })
         .collect();
-    write_tum(&path, &poses).unwrap();
+    write_tum(&path, &Trajectory::from_pairs(&poses)).unwrap();
     let text = std::fs::read_to_string(&path).unwrap();
     // no temporary file left behind
     assert_eq!(std::fs::read_dir(&dir).unwrap().count(), 1);
@@ -41,7 +41,7 @@ fn planar_round_trip_and_field_layout() {
     assert!((f[6] - s * (yaw / 2.0).sin()).abs() < 1e-9);
     assert!((f[7] - s * (yaw / 2.0).cos()).abs() < 1e-9);
 
-    let back = read_tum(&path).unwrap();
+    let back = read_tum(&path).unwrap().to_pairs();
     assert_eq!(back.len(), poses.len());
     for ((t, p), (tb, pb)) in poses.iter().zip(&back) {
         assert!((t - tb).abs() < 1e-6);
@@ -64,8 +64,8 @@ fn se3_round_trip() {
             Se3::new(So3::identity(), Vector3::new(-1.0, 0.0, 1e-3)),
         ),
     ];
-    write_tum_se3(&path, &poses).unwrap();
-    let back = read_tum(&path).unwrap();
+    write_tum_se3(&path, &Trajectory::from_pairs(&poses)).unwrap();
+    let back = read_tum(&path).unwrap().to_pairs();
     for ((_, p), (_, q)) in poses.iter().zip(&back) {
         assert!((p.translation - q.translation).norm() < 1e-8);
         assert!(p.rotation.quaternion.angle_to(&q.rotation.quaternion) < 1e-8);
@@ -84,8 +84,8 @@ fn comments_and_blank_lines_are_skipped_quaternions_normalised() {
     .unwrap();
     let back = read_tum(&path).unwrap();
     assert_eq!(back.len(), 2);
-    assert!(back[0].1.rotation.angle() < 1e-12);
-    assert!((back[1].1.to_se2().theta - std::f64::consts::FRAC_PI_2).abs() < 1e-12);
+    assert!(back.poses[0].value.rotation.angle() < 1e-12);
+    assert!((back.poses[1].value.to_se2().theta - std::f64::consts::FRAC_PI_2).abs() < 1e-12);
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
@@ -103,7 +103,7 @@ fn malformed_lines_name_file_and_line() {
         let path = dir.join(format!("bad{i}.tum"));
         std::fs::write(&path, format!("# ok\n0.5 0 0 0 0 0 0 1\n{bad}")).unwrap();
         match read_tum(&path) {
-            Err(e @ TumError::Parse { line: 3, .. }) => {
+            Err(e @ IoError::Line { line: 3, .. }) => {
                 let msg = e.to_string();
                 assert!(msg.contains(&format!("bad{i}.tum:3")), "{msg}");
                 assert!(msg.contains(what), "{msg} lacks {what}");
@@ -113,7 +113,7 @@ fn malformed_lines_name_file_and_line() {
     }
     let missing = dir.join("missing.tum");
     match read_tum(&missing) {
-        Err(e @ TumError::Io { .. }) => assert!(e.to_string().contains("missing.tum")),
+        Err(e @ IoError::Read { .. }) => assert!(e.to_string().contains("missing.tum")),
         other => panic!("{other:?}"),
     }
     std::fs::remove_dir_all(&dir).unwrap();
@@ -123,7 +123,8 @@ fn malformed_lines_name_file_and_line() {
 fn writing_into_a_missing_directory_fails_cleanly() {
     let dir = temp_dir("nodir");
     let path = dir.join("no").join("such").join("t.tum");
-    assert!(write_tum(&path, &[(0.0, Se2::identity())]).is_err());
+    let one = Trajectory::from_pairs(&[(0.0, Se2::identity())]);
+    assert!(matches!(write_tum(&path, &one), Err(IoError::Write { .. })));
     assert!(!path.exists());
     std::fs::remove_dir_all(&dir).unwrap();
 }

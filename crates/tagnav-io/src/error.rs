@@ -1,0 +1,154 @@
+//! The one error type of `tagnav-io`: every variant names the file, and the line and field
+//! where known; errors of the libraries underneath are kept as sources.
+
+use std::fmt;
+use std::path::PathBuf;
+use thiserror::Error;
+
+/// Everything that can go wrong reading or writing a tagnav file.
+#[derive(Debug, Error)]
+pub enum IoError {
+    /// A file or folder could not be read.
+    #[error("{}: cannot read: {source}", file.display())]
+    Read {
+        /// The file.
+        file: PathBuf,
+        /// The operating system's error.
+        #[source]
+        source: std::io::Error,
+    },
+    /// A file or folder could not be written (or created).
+    #[error("{}: cannot write: {source}", file.display())]
+    Write {
+        /// The file.
+        file: PathBuf,
+        /// The operating system's error.
+        #[source]
+        source: std::io::Error,
+    },
+    /// Text that is not YAML.
+    #[error("{}{}: (yaml): {source}", file.display(), Line(*line))]
+    Yaml {
+        /// The file.
+        file: PathBuf,
+        /// Line (1-based) when the parser knows it.
+        line: Option<usize>,
+        /// The parser's error (boxed: it is large).
+        #[source]
+        source: Box<serde_saphyr::Error>,
+    },
+    /// A bad field of a YAML file: `file:line: field: reason`.
+    #[error("{}{}: {field}: {message}", file.display(), Line(*line))]
+    Field {
+        /// The file.
+        file: PathBuf,
+        /// Line (1-based), when known.
+        line: Option<usize>,
+        /// The field's path, e.g. `tags[3].size`.
+        field: String,
+        /// What is wrong with it.
+        message: String,
+    },
+    /// Several errors in one file (every bad entry of a tag map, say), each a `Field` error.
+    #[error("{}: {} errors:\n{}", file.display(), errors.len(), Indented(errors))]
+    Fields {
+        /// The file.
+        file: PathBuf,
+        /// One error per bad field.
+        errors: Vec<IoError>,
+    },
+    /// A bad line of a line-based text file (CSV, TUM): `file:line: reason`.
+    #[error("{}:{line}: {message}", file.display())]
+    Line {
+        /// The file.
+        file: PathBuf,
+        /// Line (1-based; 0 for a problem with the file as a whole, such as its name).
+        line: usize,
+        /// What is wrong with it.
+        message: String,
+    },
+    /// The content is not a PNG, JPEG or PNM image.
+    #[error("{}: not an image (expected PNG, JPEG or PGM/PPM)", file.display())]
+    NotAnImage {
+        /// The file.
+        file: PathBuf,
+    },
+    /// The header or the pixel data could not be decoded (truncated or corrupt file).
+    #[error("{}: truncated or corrupt {format} image: {source}", file.display())]
+    CorruptImage {
+        /// The file.
+        file: PathBuf,
+        /// The format the content was recognised as (`PNG`, `JPEG`, `PNM`).
+        format: String,
+        /// The decoder's error.
+        #[source]
+        source: image::ImageError,
+    },
+    /// Zero width or height.
+    #[error("{}: image has zero size ({width}x{height})", file.display())]
+    ZeroSizeImage {
+        /// The file.
+        file: PathBuf,
+        /// Width from the header.
+        width: u64,
+        /// Height from the header.
+        height: u64,
+    },
+    /// More pixels than allowed; refused before decoding.
+    #[error("{}: image {width}x{height} exceeds the limit of {max_pixels} pixels", file.display())]
+    ImageTooLarge {
+        /// The file.
+        file: PathBuf,
+        /// Width from the header.
+        width: u64,
+        /// Height from the header.
+        height: u64,
+        /// The limit in force.
+        max_pixels: usize,
+    },
+    /// The decoder needed more memory than allowed for the pixel limit.
+    #[error("{}: decoder memory limit exceeded: {source}", file.display())]
+    DecoderLimit {
+        /// The file.
+        file: PathBuf,
+        /// The decoder's error.
+        #[source]
+        source: image::error::LimitError,
+    },
+    /// The PNG encoder failed.
+    #[error("{}: cannot encode PNG: {source}", file.display())]
+    Encode {
+        /// The file.
+        file: PathBuf,
+        /// The encoder's error.
+        #[source]
+        source: image::ImageError,
+    },
+}
+
+/// `:line` when the line is known, nothing otherwise.
+struct Line(Option<usize>);
+
+impl fmt::Display for Line {
+    fn fmt(&self, f: &mut fmt::Formatter) -> fmt::Result {
+        match self.0 {
+            Some(l) => write!(f, ":{l}"),
+            None => Ok(()),
+        }
+    }
+}
+
+/// One error a line, indented by two spaces.
+struct Indented<'a>(&'a [IoError]);
+
+impl fmt::Display for Indented<'_> {
+    fn fmt(&self, f: &mut fmt::Formatter) -> fmt::Result {
+        for (i, e) in self.0.iter().enumerate() {
+            if i > 0 {
+                f.write_str("\n")?;
+            }
+            write!(f, "  {e}")?;
+        }
+        Ok(())
+    }
+}

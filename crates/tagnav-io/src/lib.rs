@@ -1,0 +1,45 @@
+//! # tagnav-io: every file tagnav reads or writes
+//!
+//! | module | format | read | write |
+//! | --- | --- | --- | --- |
+//! | [`camera`] | ROS `camera_info` / OpenCV calibration YAML | [`load_camera`] | [`camera_yaml`] |
+//! | [`tag_map`] | tag map YAML | [`load_tag_map`] | [`tag_map_yaml`] |
+//! | [`robot`] | robot description YAML | [`load_robot`] | [`robot_yaml`] |
+//! | [`odometry_csv`] | wheel odometry CSV | [`read_odometry_csv`] | [`odometry_csv()`] |
+//! | [`tum`] | TUM trajectories (evo) | [`read_tum`] | [`write_tum`] |
+//! | [`image`] | PNG, JPEG, PGM/PPM as 8-bit gray | [`load_gray`] | [`save_gray_png`] |
+//! | [`recording`] | a robot's recording (folder) | [`FolderRecording`] | [`RecordingWriter`] |
+//!
+//! Every file is written through [`write_atomic`] (temporary sibling, then rename), so no
+//! reader ever sees half a file. Every error is an [`IoError`] naming the file, and the
+//! line and field where known.
+//!
+//! A recording is read as a time-ordered stream of [`SensorEvent`]s through the
+//! [`RecordingSource`] trait, so that a folder, a ROS 2 bag or the simulator feed the same
+//! pipeline.
+#![warn(missing_docs)]
+
+pub mod atomic;
+pub mod camera;
+mod csv;
+mod error;
+pub mod image;
+pub mod odometry_csv;
+pub mod recording;
+pub mod robot;
+pub mod tag_map;
+pub mod tum;
+mod yaml;
+
+pub use atomic::{create_dir, write_atomic};
+pub use camera::{camera_yaml, load_camera, parse_camera};
+pub use error::IoError;
+pub use image::{load_gray, save_gray_png};
+pub use odometry_csv::{odometry_csv, parse_odometry_csv, read_odometry_csv, OdometryCsvForm};
+pub use recording::{
+    CameraFrame, FolderPaths, FolderRecording, ImageSource, RecordingInfo, RecordingSetup,
+    RecordingSource, RecordingWriter, SensorEvent,
+};
+pub use robot::{load_robot, parse_robot, robot_yaml};
+pub use tag_map::{load_tag_map, parse_tag_map, tag_map_yaml};
+pub use tum::{parse_tum, read_tum, write_tum, write_tum_se3};
