@@ -44,7 +44,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let text = table.markdown();
     match &args.out {
         Some(path) => {
-            tagnav::image_io::write_atomic(path, text.as_bytes())
+            tagnav_io::write_atomic(path, text.as_bytes())
                 .with_context(|| format!("writing {}", path.display()))?;
             eprintln!("bench: wrote {}", path.display());
         }

@@ -160,7 +160,7 @@ fn save_frames(frames: &[GrayImage]) -> Result<(PathBuf, Vec<PathBuf>), FiguresE
     let mut files = Vec::with_capacity(frames.len());
     for (i, f) in frames.iter().enumerate() {
         let p = dir.join(format!("frame_{i:04}.png"));
-        crate::image_io::save_gray_png(f, &p)?;
+        tagnav_io::save_gray_png(f, &p)?;
         files.push(p);
     }
     Ok((dir, files))

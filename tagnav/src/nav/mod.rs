@@ -31,7 +31,7 @@ pub use report::{
 };
 pub use run::{run_all, run_once, NavController};
 
-use crate::stamped::Trajectory;
+use tagnav_core::Trajectory;
 use nalgebra::Point2;
 use serde::Serialize;
 use tagnav_core::plane::{ring_edges, Segment};

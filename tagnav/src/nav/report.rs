@@ -2,7 +2,6 @@
 //! thesis's figures, the `--json` document, and the files (TUM paths, the SVG of all paths).
 
 use super::{Localization, NavError, OptimalRoute, RunRecord};
-use crate::stamped::as_pairs;
 use serde::Serialize;
 use std::path::Path;
 use tagnav_sim::World;
@@ -180,16 +179,16 @@ pub fn write_outputs(
             r.seed
         );
         let p = dir.join(format!("{stem}_truth.tum"));
-        crate::tum::write_tum(&p, &as_pairs(&r.truth)).map_err(|e| io_err(&p, e))?;
+        tagnav_io::write_tum(&p, &r.truth).map_err(|e| io_err(&p, e))?;
         if localization == Localization::Ekf {
             let p = dir.join(format!("{stem}_estimate.tum"));
-            crate::tum::write_tum(&p, &as_pairs(&r.estimate)).map_err(|e| io_err(&p, e))?;
+            tagnav_io::write_tum(&p, &r.estimate).map_err(|e| io_err(&p, e))?;
         }
     }
     let svg = crate::plots::nav_paths::render_svg(world, records, optimal)
         .map_err(|e| io_err(&dir.join("paths.svg"), e))?;
     let p = dir.join(format!("paths_{}.svg", localization.name()));
-    crate::image_io::write_atomic(&p, svg.as_bytes()).map_err(|e| io_err(&p, e))?;
+    tagnav_io::write_atomic(&p, svg.as_bytes()).map_err(|e| io_err(&p, e))?;
     Ok(())
 }
 

@@ -5,7 +5,7 @@
 use super::{jittered_start, obstacle_segments, Localization, NavError, RunRecord, RunSpec};
 use super::{CONTROL_HZ, GOAL_TOLERANCE};
 use crate::pipeline::{Commander, Controller, EstimatorConfig, MethodSpec, SimPipeline, TickView};
-use crate::stamped::{Stamped, Trajectory};
+use tagnav_core::{Stamped, Trajectory};
 use nalgebra::Point2;
 use rayon::prelude::*;
 use tagnav_core::plane::{footprint_clearance, Segment};
@@ -103,8 +103,8 @@ impl NavController {
             command: VelocityCommand::stop(),
             scan: None,
             last: start,
-            truth: vec![Stamped::new(0.0, start)],
-            estimate: Vec::new(),
+            truth: Trajectory::new(vec![Stamped::new(0.0, start)]),
+            estimate: Trajectory::default(),
             path_m: 0.0,
             reached: false,
             collided: false,
@@ -141,7 +141,7 @@ impl NavController {
             return VelocityCommand::new(0.0, SEARCH_TURN_RAD_S);
         }
         let time = view.tick.time;
-        self.estimate.push(Stamped::new(time, belief.map_from_base));
+        self.estimate.poses.push(Stamped::new(time, belief.map_from_base));
         belief.stamp = time;
         // near the goal on a stale estimate: get a tag fix before arriving
         if let Some(c) = self
@@ -183,7 +183,7 @@ impl Controller for NavController {
         }
         if (tick.truth.translation() - self.goal.coords).norm() < GOAL_TOLERANCE {
             self.reached = true;
-            self.truth.push(Stamped::new(tick.time, tick.truth));
+            self.truth.poses.push(Stamped::new(tick.time, tick.truth));
             return VelocityCommand::stop();
         }
         if !self.step.is_multiple_of(self.control_every) {
@@ -194,7 +194,7 @@ impl Controller for NavController {
             &tick.truth,
             &self.segments,
         ));
-        self.truth.push(Stamped::new(tick.time, tick.truth));
+        self.truth.poses.push(Stamped::new(tick.time, tick.truth));
         self.command = self.control(view);
         self.command
     }

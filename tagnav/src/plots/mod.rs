@@ -45,12 +45,8 @@ pub enum PlotError {
     #[error("plot {file}: {message}")]
     Draw { file: PathBuf, message: String },
     /// Writing the file failed.
-    #[error("{file}: {source}")]
-    Io {
-        file: PathBuf,
-        #[source]
-        source: std::io::Error,
-    },
+    #[error(transparent)]
+    Io(#[from] tagnav_io::IoError),
 }
 
 /// Size of the XY plot (px).
@@ -90,17 +86,7 @@ fn write_figure(
     Ok([svg_path, png_path])
 }
 
-/// Writes bytes to `path` through a temporary file in the same directory.
+/// Writes bytes to `path` through the one atomic writer (`tagnav_io::write_atomic`).
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), PlotError> {
-    let io = |source| PlotError::Io {
-        file: path.to_path_buf(),
-        source,
-    };
-    let tmp = path.with_extension(format!(
-        "{}.tmp{}",
-        path.extension().and_then(|e| e.to_str()).unwrap_or(""),
-        std::process::id()
-    ));
-    std::fs::write(&tmp, bytes).map_err(io)?;
-    std::fs::rename(&tmp, path).map_err(io)
+    Ok(tagnav_io::write_atomic(path, bytes)?)
 }
