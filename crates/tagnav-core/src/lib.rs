@@ -35,6 +35,7 @@ pub mod error;
 pub mod family;
 pub mod files;
 pub mod geometry;
+pub mod homography;
 pub mod image;
 pub mod messages;
 pub mod rng;

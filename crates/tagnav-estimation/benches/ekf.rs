@@ -73,16 +73,16 @@ fn warmed_up(feed: &mut Feed) -> Ekf {
     ekf
 }
 
-fn bench(c: &mut Criterion) {
-    // The simulated inputs are made outside the timed routine (iter_batched), and the
-    // measurement is handed back so that its drop is not timed either.
+/// Times predict + update with each measurement stamped `lag` s before the odometry
+/// reading it arrives with (plus the fixed offset within the interval); returns the filter.
+fn bench_predict_update(c: &mut Criterion, name: &str, lag: f64) -> Ekf {
     let mut feed = Feed::new();
     let mut ekf = warmed_up(&mut feed);
-    c.bench_function("ekf predict + update (in order)", |b| {
+    c.bench_function(name, |b| {
         b.iter_batched(
             || {
                 let o = feed.odometry();
-                let m = feed.measurement(o.stamp + 0.4 * DT);
+                let m = feed.measurement(o.stamp - lag + 0.4 * DT);
                 (o, m)
             },
             |(o, m)| {
@@ -93,6 +93,13 @@ fn bench(c: &mut Criterion) {
             BatchSize::SmallInput,
         )
     });
+    ekf
+}
+
+fn bench(c: &mut Criterion) {
+    // The simulated inputs are made outside the timed routine (iter_batched), and the
+    // measurement is handed back so that its drop is not timed either.
+    let ekf = bench_predict_update(c, "ekf predict + update (in order)", 0.0);
     let s = ekf.stats();
     assert!(s.rejected * 20 < s.accepted, "{s:?}");
 
@@ -106,23 +113,7 @@ fn bench(c: &mut Criterion) {
         )
     });
 
-    let mut feed = Feed::new();
-    let mut ekf = warmed_up(&mut feed);
-    c.bench_function("ekf predict + update 100 ms late (replay)", |b| {
-        b.iter_batched(
-            || {
-                let o = feed.odometry();
-                let m = feed.measurement(o.stamp - 0.1 + 0.4 * DT);
-                (o, m)
-            },
-            |(o, m)| {
-                ekf.predict(&o).unwrap();
-                let out = ekf.update(&m).unwrap();
-                (m, out)
-            },
-            BatchSize::SmallInput,
-        )
-    });
+    bench_predict_update(c, "ekf predict + update 100 ms late (replay)", 0.1);
 }
 
 criterion_group!(benches, bench);

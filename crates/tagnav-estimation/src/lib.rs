@@ -7,6 +7,8 @@
 //!   method and tagnav's joint robust solve behind one API);
 //! - [`ekf`]: wheel odometry and pose measurements fused in an extended Kalman filter.
 
+#![warn(missing_docs)]
+
 pub mod ekf;
 pub mod error;
 pub mod localizer;

@@ -33,6 +33,7 @@ use nalgebra::{
     Vector6,
 };
 use tagnav_core::geometry::skew;
+use tagnav_core::homography;
 use tagnav_core::tag_map::tag_corners;
 use tagnav_core::{CameraModel, Detection, Se3, So3};
 
@@ -205,45 +206,21 @@ fn same_pose(a: &Se3, b: &Se3) -> bool {
 }
 
 /// Homography mapping tag-plane points (metres, corners of [`tag_corners`]) to the given
-/// normalized image points, scaled so that `h33 = 1`.
+/// normalized image points, scaled so that `h33 = 1`: solved on the unit square (`+-1`) for
+/// conditioning, then rescaled to metres.
 fn homography_from_square(n: &[Vector2<f64>; 4], tag_size: f64) -> Result<Matrix3<f64>> {
-    // Solve on the unit square (+-1) for conditioning, then rescale to metres.
-    let unit = [(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)];
-    let mut a = SMatrix::<f64, 8, 8>::zeros();
-    let mut b = SVector::<f64, 8>::zeros();
-    for (i, (&(x, y), p)) in unit.iter().zip(n).enumerate() {
-        let (u, v) = (p.x, p.y);
-        let r = 2 * i;
-        a.set_row(
-            r,
-            &SMatrix::<f64, 1, 8>::from_row_slice(&[x, y, 1.0, 0.0, 0.0, 0.0, -u * x, -u * y]),
-        );
-        b[r] = u;
-        a.set_row(
-            r + 1,
-            &SMatrix::<f64, 1, 8>::from_row_slice(&[0.0, 0.0, 0.0, x, y, 1.0, -v * x, -v * y]),
-        );
-        b[r + 1] = v;
-    }
-    let sol = a.lu().solve(&b).ok_or(EstimationError::Numerical {
+    let degenerate = EstimationError::Numerical {
         context: "tag homography (degenerate corners)",
-    })?;
+    };
+    let unit = homography::from_unit_square(&n.map(|p| [p.x, p.y])).ok_or(degenerate.clone())?;
     let k = 2.0 / tag_size;
-    let h = Matrix3::new(
-        sol[0] * k,
-        sol[1] * k,
-        sol[2],
-        sol[3] * k,
-        sol[4] * k,
-        sol[5],
-        sol[6] * k,
-        sol[7] * k,
-        1.0,
-    );
+    let mut h = unit;
+    for r in 0..3 {
+        h[(r, 0)] *= k;
+        h[(r, 1)] *= k;
+    }
     if h.iter().any(|v| !v.is_finite()) {
-        return Err(EstimationError::Numerical {
-            context: "tag homography (degenerate corners)",
-        });
+        return Err(degenerate);
     }
     Ok(h)
 }

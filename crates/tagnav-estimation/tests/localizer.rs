@@ -11,6 +11,7 @@ use tagnav_core::{
 };
 use tagnav_estimation::localizer::{Localizer, LocalizerConfig, LocalizerMethod, PixelNoise};
 use tagnav_estimation::tag_pose::estimate_tag_pose;
+use tagnav_estimation::EstimationError;
 
 const TAG_SIZE: f64 = 0.14;
 const NOISE_PX: f64 = 0.5;
@@ -465,27 +466,37 @@ fn config_is_validated() {
         pixel_sigma: 0.0,
         ..LocalizerConfig::default()
     };
-    assert!(Localizer::new(
-        map.clone(),
-        CameraModel::d435_640x480(),
-        RobotConfig::turtlebot2(),
-        bad
-    )
-    .is_err());
+    assert!(matches!(
+        Localizer::new(
+            map.clone(),
+            CameraModel::d435_640x480(),
+            RobotConfig::turtlebot2(),
+            bad
+        ),
+        Err(EstimationError::InvalidConfig {
+            name: "pixel_sigma",
+            ..
+        })
+    ));
     let mut cam = CameraModel::d435_640x480();
     cam.fx = f64::NAN;
-    assert!(Localizer::new(
-        map,
-        cam,
-        RobotConfig::turtlebot2(),
-        LocalizerConfig::default()
-    )
-    .is_err());
+    assert!(matches!(
+        Localizer::new(
+            map,
+            cam,
+            RobotConfig::turtlebot2(),
+            LocalizerConfig::default()
+        ),
+        Err(EstimationError::Core(_))
+    ));
     assert_eq!(
         "thesis".parse::<LocalizerMethod>().unwrap(),
         LocalizerMethod::Thesis
     );
-    assert!("best".parse::<LocalizerMethod>().is_err());
+    assert!(matches!(
+        "best".parse::<LocalizerMethod>(),
+        Err(EstimationError::UnknownMethod { name }) if name == "best"
+    ));
 }
 
 #[test]
@@ -542,6 +553,12 @@ fn pixel_noise_is_estimated_from_the_residuals() {
             "sigma {true_sigma}: NEES {mean}"
         );
     }
-    assert!(PixelNoise::new(0.0, 13.0, 100.0).is_err());
-    assert!(PixelNoise::new(1.0, 13.0, 0.5).is_err());
+    assert!(matches!(
+        PixelNoise::new(0.0, 13.0, 100.0),
+        Err(EstimationError::InvalidConfig { .. })
+    ));
+    assert!(matches!(
+        PixelNoise::new(1.0, 13.0, 0.5),
+        Err(EstimationError::InvalidConfig { .. })
+    ));
 }

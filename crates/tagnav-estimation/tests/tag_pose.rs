@@ -126,7 +126,10 @@ fn bad_input_is_an_error_not_a_panic() {
     ));
     let mut inf = good;
     inf[0].x = f64::INFINITY;
-    assert!(estimate_tag_pose_from_corners(&inf, 0.14, &cam, 0.5).is_err());
+    assert!(matches!(
+        estimate_tag_pose_from_corners(&inf, 0.14, &cam, 0.5),
+        Err(EstimationError::NonFinite { .. })
+    ));
     let same = [Point2::new(100.0, 100.0); 4];
     assert!(matches!(
         estimate_tag_pose_from_corners(&same, 0.14, &cam, 0.5),
@@ -138,10 +141,21 @@ fn bad_input_is_an_error_not_a_panic() {
         Point2::new(30.0, 30.0),
         Point2::new(40.0, 40.0),
     ];
-    assert!(estimate_tag_pose_from_corners(&collinear, 0.14, &cam, 0.5).is_err());
-    assert!(estimate_tag_pose_from_corners(&good, 0.0, &cam, 0.5).is_err());
-    assert!(estimate_tag_pose_from_corners(&good, 0.14, &cam, -1.0).is_err());
-    assert!(estimate_tag_pose_from_corners(&good, f64::NAN, &cam, 0.5).is_err());
+    assert!(matches!(
+        estimate_tag_pose_from_corners(&collinear, 0.14, &cam, 0.5),
+        Err(EstimationError::Numerical { .. })
+    ));
+    for (size, sigma, field) in [
+        (0.0, 0.5, "tag_size"),
+        (0.14, -1.0, "pixel_sigma"),
+        (f64::NAN, 0.5, "tag_size"),
+    ] {
+        let r = estimate_tag_pose_from_corners(&good, size, &cam, sigma);
+        assert!(
+            matches!(r, Err(EstimationError::InvalidConfig { name, .. }) if name == field),
+            "{r:?}"
+        );
+    }
 }
 
 /// Oblique views (30-60 degrees, 0.5-1.5 m) with 0.5 px noise: the lower-error solution is

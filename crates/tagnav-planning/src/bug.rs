@@ -149,6 +149,16 @@ struct Follow {
     relaxed: bool,
 }
 
+impl Follow {
+    /// Follows the boundary the other way round, the loop bookkeeping restarted.
+    fn turn_back(&mut self) {
+        self.side = self.side.flipped();
+        self.left_hit = false;
+        self.travelled = 0.0;
+        self.loop_from = 0.0;
+    }
+}
+
 #[derive(Debug, Clone, Copy, PartialEq)]
 enum Mode {
     ToGoal,
@@ -189,6 +199,23 @@ const M_LINE_TOLERANCE: f64 = 0.06;
 /// across the M-line, as the long wall above the U): the classic rule, leave if the robot
 /// can move toward the goal; it then meets the other obstacle and follows that one.
 const RELAXED_LEAVE: f64 = 0.3;
+
+/// Where the robot is on its way, for the boundary-following rules.
+#[derive(Debug, Clone, Copy)]
+struct Progress {
+    /// Position now (map).
+    pos: Point2<f64>,
+    /// Where the run started (one end of Bug-2's M-line).
+    start: Point2<f64>,
+    /// The goal (map).
+    goal: Point2<f64>,
+    /// Distance moved since the previous call (m).
+    step: f64,
+    /// Free way toward the goal (m).
+    free_to_goal: f64,
+    /// Distance to the goal (m).
+    goal_distance: f64,
+}
 
 impl Bug {
     fn new(variant: Variant, config: BugConfig) -> Result<Self, PlanningError> {
@@ -291,17 +318,44 @@ impl Bug {
         let goal_bearing = bearing(g.coords);
         let margin = self.config.safety_margin;
 
-        // Watchdog: no 0.1 m of movement within stall_time -> stuck; follow the other way
-        // and leave only nearer the goal.
-        self.history.push_back((belief.stamp, pos));
+        self.check_stall(belief.stamp, pos);
+        let free_to_goal = self.shape.free_distance(&points, goal_bearing, margin);
+        if let Mode::Follow(mut f) = self.mode {
+            let progress = Progress {
+                pos,
+                start,
+                goal,
+                step,
+                free_to_goal,
+                goal_distance,
+            };
+            if self.leaves_boundary(&mut f, &progress) {
+                self.mode = Mode::ToGoal;
+            } else {
+                self.mode = Mode::Follow(f);
+                return self.follower(f.side).command(&points, f64::INFINITY);
+            }
+        }
+        // Go to goal, or start following the obstacle met on the way.
+        let hit_free = self.config.hit_distance - self.shape.half_length();
+        if free_to_goal < hit_free.min(goal_distance) {
+            return self.start_following(&points, goal_bearing, pos, goal);
+        }
+        self.go_to_goal(&points, goal_bearing, goal_distance)
+    }
+
+    /// Watchdog: no 0.1 m of movement within `stall_time` -> stuck; follow the other way
+    /// and leave only nearer the goal.
+    fn check_stall(&mut self, stamp: f64, pos: Point2<f64>) {
+        self.history.push_back((stamp, pos));
         while self
             .history
             .front()
-            .is_some_and(|(t, _)| belief.stamp - t > self.config.stall_time)
+            .is_some_and(|(t, _)| stamp - t > self.config.stall_time)
         {
             self.history.pop_front();
         }
-        let span = self.history.front().map_or(0.0, |(t, _)| belief.stamp - t);
+        let span = self.history.front().map_or(0.0, |(t, _)| stamp - t);
         let spread = self
             .history
             .iter()
@@ -312,146 +366,148 @@ impl Bug {
             self.flip = !self.flip;
             self.strict = true;
             if let Mode::Follow(f) = &mut self.mode {
-                f.side = f.side.flipped();
-                f.left_hit = false;
+                f.turn_back();
                 f.anchored = false;
                 f.hit = pos;
-                f.travelled = 0.0;
-                f.loop_from = 0.0;
             }
         }
+    }
 
-        let free_to_goal = self.shape.free_distance(&points, goal_bearing, margin);
+    /// One step of boundary following: the variant's leave rule (Bug-0: a free way toward
+    /// the goal; Bug-1: round the whole boundary, then back to its point nearest the goal;
+    /// Bug-2: the M-line nearer the goal than the hit point), with the loop guards. Returns
+    /// whether the robot leaves the boundary now.
+    fn leaves_boundary(&self, f: &mut Follow, at: &Progress) -> bool {
+        let Progress {
+            pos,
+            start,
+            goal,
+            step,
+            free_to_goal,
+            goal_distance,
+        } = *at;
         let leave_need = self.config.leave_distance.min(goal_distance);
-        if let Mode::Follow(mut f) = self.mode {
-            f.travelled += step;
-            if self.variant == Variant::Bug1 && !f.anchored && f.travelled >= ANCHOR_TRAVEL {
-                // Bug-1: H onto the settled track; the loop bookkeeping restarts there (the
-                // loop from H round to H covers the whole boundary again). Bug-0 and Bug-2
-                // only use H as a loop guard and keep the hit position.
-                f.anchored = true;
-                f.left_hit = false;
-                f.hit = pos;
-                f.loop_from = f.travelled;
-                f.travel_at_best = f.travelled;
-                f.best = pos;
-                f.best_goal_distance = (goal - pos).norm();
-            }
-            if (pos - f.hit).norm() > 2.0 * RETURN_RADIUS {
-                f.left_hit = true;
-            }
-            let back_at_hit = (f.anchored || self.variant != Variant::Bug1)
-                && f.left_hit
-                && (pos - f.hit).norm() < RETURN_RADIUS;
-            let way_free = free_to_goal >= leave_need;
-            let d_goal_map = (goal - pos).norm();
-            let mut leave = false;
-            match self.variant {
-                Variant::Bug0 => {
-                    leave = way_free
-                        && f.travelled > 0.15
-                        && (!self.strict || d_goal_map < f.hit_goal_distance - 0.2);
-                    if back_at_hit && !leave {
-                        f.side = f.side.flipped();
-                        f.left_hit = false;
-                        f.travelled = 0.0;
-                        f.loop_from = 0.0;
-                    }
-                }
-                Variant::Bug1 => {
-                    if d_goal_map < f.best_goal_distance {
-                        f.best = pos;
-                        f.best_goal_distance = d_goal_map;
-                        f.travel_at_best = f.travelled;
-                    }
-                    match f.phase {
-                        Bug1Phase::Circle => {
-                            let around = f.travelled - f.loop_from;
-                            if back_at_hit && around > 1.0 {
-                                f.phase = Bug1Phase::ToLeave;
-                                // the shorter way back to L along the boundary
-                                if f.travel_at_best - f.loop_from > 0.5 * around {
-                                    f.side = f.side.flipped();
-                                }
-                            }
-                        }
-                        Bug1Phase::ToLeave => {
-                            if (pos - f.best).norm() < RETURN_RADIUS && way_free {
-                                leave = true;
-                            }
-                        }
-                    }
-                }
-                Variant::Bug2 => {
-                    let on_m_line = distance_to_segment(pos, start, goal) < M_LINE_TOLERANCE;
-                    let free_enough =
-                        way_free || (f.relaxed && free_to_goal >= RELAXED_LEAVE.min(goal_distance));
-                    if on_m_line
-                        && d_goal_map < f.hit_goal_distance - 0.1
-                        && free_enough
-                        && f.travelled > 0.2
-                    {
-                        leave = true;
-                    } else if back_at_hit {
-                        // went all round without a leave point: try the other way, and
-                        // accept a shorter free way toward the goal
-                        f.side = f.side.flipped();
-                        f.relaxed = true;
-                        f.left_hit = false;
-                        f.travelled = 0.0;
-                        f.loop_from = 0.0;
-                    }
-                }
-            }
-            if leave {
-                self.mode = Mode::ToGoal;
-            } else {
-                self.mode = Mode::Follow(f);
-                return self.follower(f.side).command(&points, f64::INFINITY);
-            }
+        f.travelled += step;
+        if self.variant == Variant::Bug1 && !f.anchored && f.travelled >= ANCHOR_TRAVEL {
+            // Bug-1: H onto the settled track; the loop bookkeeping restarts there (the
+            // loop from H round to H covers the whole boundary again). Bug-0 and Bug-2
+            // only use H as a loop guard and keep the hit position.
+            f.anchored = true;
+            f.left_hit = false;
+            f.hit = pos;
+            f.loop_from = f.travelled;
+            f.travel_at_best = f.travelled;
+            f.best = pos;
+            f.best_goal_distance = (goal - pos).norm();
         }
-
-        // Go to goal.
-        let hit_free = self.config.hit_distance - self.shape.half_length();
-        if free_to_goal < hit_free.min(goal_distance) {
-            let side = self.choose_side(&points, goal_bearing);
-            if self.variant == Variant::Bug0 {
-                if self
-                    .hits
-                    .iter()
-                    .any(|h| (h - pos).norm() < 1.5 * RETURN_RADIUS)
+        if (pos - f.hit).norm() > 2.0 * RETURN_RADIUS {
+            f.left_hit = true;
+        }
+        let back_at_hit = (f.anchored || self.variant != Variant::Bug1)
+            && f.left_hit
+            && (pos - f.hit).norm() < RETURN_RADIUS;
+        let way_free = free_to_goal >= leave_need;
+        let d_goal_map = (goal - pos).norm();
+        let mut leave = false;
+        match self.variant {
+            Variant::Bug0 => {
+                leave = way_free
+                    && f.travelled > 0.15
+                    && (!self.strict || d_goal_map < f.hit_goal_distance - 0.2);
+                if back_at_hit && !leave {
+                    f.turn_back();
+                }
+            }
+            Variant::Bug1 => {
+                if d_goal_map < f.best_goal_distance {
+                    f.best = pos;
+                    f.best_goal_distance = d_goal_map;
+                    f.travel_at_best = f.travelled;
+                }
+                match f.phase {
+                    Bug1Phase::Circle => {
+                        let around = f.travelled - f.loop_from;
+                        if back_at_hit && around > 1.0 {
+                            f.phase = Bug1Phase::ToLeave;
+                            // the shorter way back to L along the boundary
+                            if f.travel_at_best - f.loop_from > 0.5 * around {
+                                f.side = f.side.flipped();
+                            }
+                        }
+                    }
+                    Bug1Phase::ToLeave => {
+                        if (pos - f.best).norm() < RETURN_RADIUS && way_free {
+                            leave = true;
+                        }
+                    }
+                }
+            }
+            Variant::Bug2 => {
+                let on_m_line = distance_to_segment(pos, start, goal) < M_LINE_TOLERANCE;
+                let free_enough =
+                    way_free || (f.relaxed && free_to_goal >= RELAXED_LEAVE.min(goal_distance));
+                if on_m_line
+                    && d_goal_map < f.hit_goal_distance - 0.1
+                    && free_enough
+                    && f.travelled > 0.2
                 {
-                    // met this obstacle here before: a loop; go the other way this time and
-                    // leave only nearer the goal than this hit point
-                    self.flip = !self.flip;
-                    self.strict = true;
+                    leave = true;
+                } else if back_at_hit {
+                    // went all round without a leave point: try the other way, and
+                    // accept a shorter free way toward the goal
+                    f.turn_back();
+                    f.relaxed = true;
                 }
-                self.hits.push(pos);
             }
-            let side = if self.variant == Variant::Bug0 {
-                self.choose_side(&points, goal_bearing)
-            } else {
-                side
-            };
-            let d_goal_map = (goal - pos).norm();
-            let f = Follow {
-                side,
-                hit: pos,
-                hit_goal_distance: d_goal_map,
-                travelled: 0.0,
-                best: pos,
-                best_goal_distance: d_goal_map,
-                travel_at_best: 0.0,
-                phase: Bug1Phase::Circle,
-                left_hit: false,
-                anchored: false,
-                loop_from: 0.0,
-                relaxed: false,
-            };
-            self.mode = Mode::Follow(f);
-            return self.follower(side).command(&points, f64::INFINITY);
         }
-        self.go_to_goal(&points, goal_bearing, goal_distance)
+        leave
+    }
+
+    /// An obstacle is in the way: choose the side (Bug-0 remembers its hit points and flips
+    /// on a loop) and start following its boundary.
+    fn start_following(
+        &mut self,
+        points: &[Point2<f64>],
+        goal_bearing: f64,
+        pos: Point2<f64>,
+        goal: Point2<f64>,
+    ) -> VelocityCommand {
+        let side = self.choose_side(points, goal_bearing);
+        if self.variant == Variant::Bug0 {
+            if self
+                .hits
+                .iter()
+                .any(|h| (h - pos).norm() < 1.5 * RETURN_RADIUS)
+            {
+                // met this obstacle here before: a loop; go the other way this time and
+                // leave only nearer the goal than this hit point
+                self.flip = !self.flip;
+                self.strict = true;
+            }
+            self.hits.push(pos);
+        }
+        let side = if self.variant == Variant::Bug0 {
+            self.choose_side(points, goal_bearing)
+        } else {
+            side
+        };
+        let d_goal_map = (goal - pos).norm();
+        let f = Follow {
+            side,
+            hit: pos,
+            hit_goal_distance: d_goal_map,
+            travelled: 0.0,
+            best: pos,
+            best_goal_distance: d_goal_map,
+            travel_at_best: 0.0,
+            phase: Bug1Phase::Circle,
+            left_hit: false,
+            anchored: false,
+            loop_from: 0.0,
+            relaxed: false,
+        };
+        self.mode = Mode::Follow(f);
+        self.follower(side).command(points, f64::INFINITY)
     }
 
     fn go_to_goal(

@@ -497,9 +497,18 @@ mod tests {
     fn bad_settings_are_refused() {
         let mut c = FixSeekerConfig::new(615.0, 320.0, Footprint::burger());
         c.dwell = 0.0;
-        assert!(FixSeeker::new(c, &[]).is_err());
+        assert!(matches!(
+            FixSeeker::new(c, &[]),
+            Err(PlanningError::InvalidParameter { name: "dwell", .. })
+        ));
         let mut c = FixSeekerConfig::new(615.0, 320.0, Footprint::burger());
         c.aim_tolerance = 1.0;
-        assert!(FixSeeker::new(c, &[]).is_err());
+        assert!(matches!(
+            FixSeeker::new(c, &[]),
+            Err(PlanningError::InvalidParameter {
+                name: "aim_tolerance",
+                ..
+            })
+        ));
     }
 }

@@ -105,27 +105,32 @@ impl OccupancyGrid {
         let Some(c) = self.cell(p) else {
             return out;
         };
-        for dy in -r..=r {
-            for dx in -r..=r {
-                let (x, y) = (c.0 as i64 + dx, c.1 as i64 + dy);
-                if x < 0 || y < 0 || x >= self.size as i64 || y >= self.size as i64 {
-                    continue;
-                }
-                let cc = (x as usize, y as usize);
-                if self.is_occupied(cc) {
-                    let h = self.hit[self.index(cc)];
-                    let q = if h[0].is_nan() {
-                        self.center(cc)
-                    } else {
-                        Point2::new(f64::from(h[0]), f64::from(h[1]))
-                    };
-                    if (q - p).norm() <= radius {
-                        out.push(q);
-                    }
+        for (_, cc) in self.square_around(c, r) {
+            if self.is_occupied(cc) {
+                let h = self.hit[self.index(cc)];
+                let q = if h[0].is_nan() {
+                    self.center(cc)
+                } else {
+                    Point2::new(f64::from(h[0]), f64::from(h[1]))
+                };
+                if (q - p).norm() <= radius {
+                    out.push(q);
                 }
             }
         }
         out
+    }
+
+    /// The cells of the grid within `r` cells of `c` along each axis (a square, clipped to
+    /// the grid), row by row, each with its squared offset `dx^2 + dy^2` (cells).
+    fn square_around(&self, c: Cell, r: i64) -> impl Iterator<Item = (i64, Cell)> + '_ {
+        (-r..=r).flat_map(move |dy| {
+            (-r..=r).filter_map(move |dx| {
+                let (x, y) = (c.0 as i64 + dx, c.1 as i64 + dy);
+                let inside = x >= 0 && y >= 0 && x < self.size as i64 && y < self.size as i64;
+                inside.then_some((dx * dx + dy * dy, (x as usize, y as usize)))
+            })
+        })
     }
 
     /// Marks a map point occupied outright (for tests and for known maps).
@@ -436,19 +441,10 @@ impl OccupancyGrid {
         }
         let reach = (1.0 / self.resolution) as i64;
         let mut best: Option<(i64, Cell)> = None;
-        for dy in -reach..=reach {
-            for dx in -reach..=reach {
-                let (x, y) = (c.0 as i64 + dx, c.1 as i64 + dy);
-                if x < 0 || y < 0 || x >= self.size as i64 || y >= self.size as i64 {
-                    continue;
-                }
-                let cc = (x as usize, y as usize);
-                if f64::from(self.distance[self.index(cc)]) >= hard {
-                    let d2 = dx * dx + dy * dy;
-                    if best.is_none_or(|(b, _)| d2 < b) {
-                        best = Some((d2, cc));
-                    }
-                }
+        for (d2, cc) in self.square_around(c, reach) {
+            if f64::from(self.distance[self.index(cc)]) >= hard && best.is_none_or(|(b, _)| d2 < b)
+            {
+                best = Some((d2, cc));
             }
         }
         best.map(|(_, c)| c)

@@ -20,6 +20,8 @@
 //! 0.36-0.65 ms on the shared 2-core build machine depending on its load (aim: under 1 ms);
 //! a full tick (grid update, replanning every 0.5 s, DWA) about 1.4 ms.
 
+#![warn(missing_docs)]
+
 pub mod boundary;
 pub mod bug;
 pub mod dwa;

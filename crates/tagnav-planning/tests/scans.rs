@@ -6,7 +6,9 @@ mod common;
 use common::*;
 use tagnav_core::{Footprint, MotionLimits, Se2, VelocityCommand};
 use tagnav_planning::dwa::arc;
-use tagnav_planning::{is_admissible, planner_by_name, Dwa, DwaConfig, Shape, PLANNER_NAMES};
+use tagnav_planning::{
+    is_admissible, planner_by_name, Dwa, DwaConfig, PlanningError, Shape, PLANNER_NAMES,
+};
 
 fn planner(name: &str) -> Box<dyn tagnav_planning::Planner> {
     planner_by_name(name, MotionLimits::burger(), Footprint::burger()).unwrap()
@@ -14,7 +16,10 @@ fn planner(name: &str) -> Box<dyn tagnav_planning::Planner> {
 
 #[test]
 fn unknown_planner_is_an_error() {
-    assert!(planner_by_name("astar", MotionLimits::burger(), Footprint::burger()).is_err());
+    assert!(matches!(
+        planner_by_name("astar", MotionLimits::burger(), Footprint::burger()),
+        Err(PlanningError::UnknownPlanner { name }) if name == "astar"
+    ));
 }
 
 #[test]

@@ -8,7 +8,8 @@
 
 use crate::geom::ray_segment;
 use crate::World;
-use nalgebra::{Matrix3, Point2, SMatrix, SVector, Vector2, Vector3};
+use nalgebra::{Matrix3, Point2, Vector2, Vector3};
+use tagnav_core::homography;
 use tagnav_core::{CameraModel, Detection, MappedTag, Rng, Se3};
 
 /// Smallest border-square side (px) the geometric camera reports (about what the detector
@@ -64,48 +65,10 @@ pub fn visible_corners(
 }
 
 /// Homography from tag coordinates (`(-1,-1)` bottom-left ... `(1,1)` top-right) to the
-/// four corners in detection order; `None` for degenerate corners.
+/// four corners in detection order ([`tagnav_core::homography::from_unit_square`]); `None`
+/// for degenerate corners.
 pub fn homography(corners: &[Point2<f64>; 4]) -> Option<Matrix3<f64>> {
-    let src = [(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)];
-    let mut a = SMatrix::<f64, 8, 8>::zeros();
-    let mut b = SVector::<f64, 8>::zeros();
-    for k in 0..4 {
-        let (x, y) = src[k];
-        let (u, v) = (corners[k].x, corners[k].y);
-        let r = 2 * k;
-        a.set_row(
-            r,
-            &nalgebra::RowSVector::<f64, 8>::from_row_slice(&[
-                x,
-                y,
-                1.0,
-                0.0,
-                0.0,
-                0.0,
-                -u * x,
-                -u * y,
-            ]),
-        );
-        a.set_row(
-            r + 1,
-            &nalgebra::RowSVector::<f64, 8>::from_row_slice(&[
-                0.0,
-                0.0,
-                0.0,
-                x,
-                y,
-                1.0,
-                -v * x,
-                -v * y,
-            ]),
-        );
-        b[r] = u;
-        b[r + 1] = v;
-    }
-    let h = a.lu().solve(&b)?;
-    Some(Matrix3::new(
-        h[0], h[1], h[2], h[3], h[4], h[5], h[6], h[7], 1.0,
-    ))
+    homography::from_unit_square(&corners.map(|p| [p.x, p.y]))
 }
 
 fn detection(

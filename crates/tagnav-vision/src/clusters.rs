@@ -376,6 +376,32 @@ pub(crate) fn load8(s: &[u8], i: usize) -> u64 {
     u64::from_le_bytes(b)
 }
 
+/// A thresholded `w` x `h` image, white but for the black rectangle `xs` x `ys`, with its
+/// components and clusters (a fixture of the stage tests).
+#[cfg(test)]
+pub(crate) fn black_rectangle(
+    w: usize,
+    h: usize,
+    xs: std::ops::Range<usize>,
+    ys: std::ops::Range<usize>,
+) -> (Vec<u8>, Components, Clusters) {
+    let t: Vec<u8> = (0..w * h)
+        .map(|i| {
+            let (x, y) = (i % w, i / w);
+            if xs.contains(&x) && ys.contains(&y) {
+                0
+            } else {
+                255
+            }
+        })
+        .collect();
+    let mut comps = Components::default();
+    comps.build(&t, w, h, None);
+    let mut cl = Clusters::default();
+    cl.build(&t, w, h, &mut comps, None);
+    (t, comps, cl)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -383,20 +409,7 @@ mod tests {
     #[test]
     fn a_black_square_on_white_gives_one_closed_cluster() {
         let (w, h) = (20, 20);
-        let t: Vec<u8> = (0..w * h)
-            .map(|i| {
-                let (x, y) = (i % w, i / w);
-                if (5..15).contains(&x) && (5..15).contains(&y) {
-                    0
-                } else {
-                    255
-                }
-            })
-            .collect();
-        let mut comps = Components::default();
-        comps.build(&t, w, h, None);
-        let mut cl = Clusters::default();
-        cl.build(&t, w, h, &mut comps, None);
+        let (t, mut comps, mut cl) = black_rectangle(w, h, 5..15, 5..15);
         assert_eq!(cl.len(), 1);
         let pts = &cl.as_mut_slice()[0];
         // Every point lies on the square's outline x or y = 10 or 30 (doubled 5 and 15).

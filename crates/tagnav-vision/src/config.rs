@@ -198,7 +198,7 @@ mod tests {
 
     #[test]
     fn defaults_are_valid_and_bad_values_are_named() {
-        assert_eq!(DetectorConfig::default().validate(), Ok(()));
+        assert!(DetectorConfig::default().validate().is_ok());
         let bad = DetectorConfig {
             decimate: 0.5,
             ..DetectorConfig::default()
@@ -211,11 +211,17 @@ mod tests {
             families: vec![],
             ..DetectorConfig::default()
         };
-        assert_eq!(bad.validate(), Err(VisionError::NoFamilies));
+        assert!(matches!(bad.validate(), Err(VisionError::NoFamilies)));
         let bad = DetectorConfig {
             threads: 0,
             ..DetectorConfig::default()
         };
-        assert!(bad.validate().is_err());
+        assert!(matches!(
+            bad.validate(),
+            Err(VisionError::InvalidConfig {
+                name: "threads",
+                ..
+            })
+        ));
     }
 }

@@ -34,7 +34,7 @@
 //! 28 KB. A lookup binary-searches each chunk and checks the candidates' full distance
 //! with `popcount`.
 
-use crate::homography::{self, project};
+use tagnav_core::homography::{self, project};
 
 /// Fewest pixels per cell along the shortest edge of the border square for a quad to be
 /// decoded (tagnav's addition to AprilTag 3): below one pixel per cell the bit samples
@@ -247,10 +247,7 @@ impl FamilyDecoder {
         if shortest.is_nan() || shortest < MIN_PIXELS_PER_CELL * fam.width_at_border as f64 {
             return None;
         }
-        let hq = homography::from_correspondences(
-            &[[-1.0, -1.0], [1.0, -1.0], [1.0, 1.0], [-1.0, 1.0]],
-            p,
-        )?;
+        let hq = homography::from_unit_square(p)?;
         let wb = fam.width_at_border as usize;
         let wbf = wb as f64;
         // Sample lines: (x0, y0, dx, dy, white?) in cell units of the border square.

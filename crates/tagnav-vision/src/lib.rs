@@ -12,7 +12,7 @@
 //! 4. [`clusters`]: boundary points between every pair of large black/white components;
 //! 5. [`quads`]: a quad fitted to each cluster (corner search + line fits);
 //! 6. [`refine`]: quad edges re-fitted on the full-resolution image;
-//! 7. [`decode`]: homography, bit sampling, sharpening, rotation and Hamming lookup;
+//! 7. [`decode`]: homography ([`tagnav_core::homography`]), bit sampling, sharpening, rotation and Hamming lookup;
 //! 8. [`dedupe`]: overlapping detections of one tag reduced to the best.
 //!
 //! Corners come in the tag's own order (bottom-left, bottom-right, top-right, top-left),
@@ -40,6 +40,7 @@
 // Index loops read like the equations in the module docs; stage functions take the
 // image planes and their sizes explicitly.
 #![allow(clippy::needless_range_loop, clippy::too_many_arguments)]
+#![warn(missing_docs)]
 
 pub mod blur;
 pub mod clusters;
@@ -49,7 +50,6 @@ pub mod decimate;
 pub mod decode;
 pub mod dedupe;
 pub mod error;
-pub mod homography;
 pub mod quads;
 pub mod refine;
 pub mod threshold;
@@ -62,6 +62,7 @@ use components::Components;
 use decode::{DecodeScratch, FamilyDecoder};
 use nalgebra::{Matrix3, Point2};
 use quads::{Quad, QuadParams, QuadScratch};
+use tagnav_core::homography;
 use tagnav_core::{Detection, GrayImage};
 use threshold::ThresholdScratch;
 
@@ -125,7 +126,7 @@ impl Detector {
                     .build()
                     .map_err(|e| VisionError::ThreadPool {
                         threads: config.threads,
-                        message: e.to_string(),
+                        source: std::sync::Arc::new(e),
                     })?,
             )
         } else {
@@ -213,102 +214,147 @@ impl Detector {
         // 5. Gradient clusters.
         b.clusters.build(&b.thresh, dw, dh, &mut b.comps, pool);
         // 6. Quads.
-        let max_points = 2 * (2 * dw + 2 * dh);
         let qp = self.quad_params;
-        let usable = |c: &Vec<clusters::Point>| {
-            c.len() >= qp.min_cluster_pixels.max(quads::MIN_POINTS) && c.len() <= max_points
-        };
-        b.quads.clear();
-        match pool {
-            Some(pool) => {
-                use rayon::prelude::*;
-                let clusters = b.clusters.as_mut_slice();
-                let found: Vec<Quad> = pool.install(|| {
-                    clusters
-                        .par_iter()
-                        .with_min_len(8)
-                        .filter(|c| usable(c))
-                        .map_init(QuadScratch::default, |s, c| {
-                            quads::fit_quad(c, small, dw, dh, &qp, s)
-                        })
-                        .flatten()
-                        .collect()
-                });
-                b.quads.extend(found);
-            }
-            None => {
-                for c in b.clusters.as_mut_slice() {
-                    if usable(c) {
-                        if let Some(q) = quads::fit_quad(c, small, dw, dh, &qp, &mut b.quad_scratch)
-                        {
-                            b.quads.push(q);
-                        }
-                    }
-                }
-            }
-        }
+        find_quads(
+            &mut b.clusters,
+            small,
+            dw,
+            dh,
+            &qp,
+            pool,
+            &mut b.quads,
+            &mut b.quad_scratch,
+        );
         // 7. Back to full resolution, refine edges, decode.
-        let full = image.data();
-        let decoders = &self.decoders;
-        let fast_path = qp.fast_path;
-        let one = |q: &Quad, s: &mut DecodeScratch, out: &mut Vec<Detection>| {
-            let mut p = q.p;
-            if decimating {
-                for c in &mut p {
-                    c[0] = decimate::to_full_resolution(c[0], cfg.decimate);
-                    c[1] = decimate::to_full_resolution(c[1], cfg.decimate);
-                }
-            }
-            if cfg.refine_edges {
-                refine::refine_edges(
-                    &mut p,
-                    q.reversed_border,
-                    full,
-                    w,
-                    h,
-                    cfg.decimate as f64,
-                    fast_path,
-                );
-            }
-            for d in decoders {
-                if d.family.reversed_border != q.reversed_border {
-                    continue;
-                }
-                if let Some(dec) = d.decode(&p, full, w, h, cfg.sharpening, s) {
-                    if let Some(det) = to_detection(d.family.kind, &dec) {
-                        out.push(det);
-                    }
-                }
-            }
-        };
-        let mut detections = Vec::new();
-        match pool {
-            Some(pool) => {
-                use rayon::prelude::*;
-                let quads = &b.quads;
-                detections = pool.install(|| {
-                    quads
-                        .par_iter()
-                        .with_min_len(4)
-                        .map_init(DecodeScratch::default, |s, q| {
-                            let mut v = Vec::new();
-                            one(q, s, &mut v);
-                            v
-                        })
-                        .flatten()
-                        .collect()
-                });
-            }
-            None => {
-                for q in &b.quads {
-                    one(q, &mut b.decode_scratch, &mut detections);
-                }
-            }
-        }
+        let mut detections = decode_quads(
+            &b.quads,
+            image,
+            cfg,
+            &self.decoders,
+            qp.fast_path,
+            decimating,
+            pool,
+            &mut b.decode_scratch,
+        );
         // 8. Duplicates.
         dedupe::dedupe(&mut detections);
         Ok(detections)
     }
+}
+
+/// Step 6: a quad fitted to every usable cluster (in parallel on `pool`), into `quads`.
+fn find_quads(
+    clusters: &mut Clusters,
+    small: &[u8],
+    dw: usize,
+    dh: usize,
+    qp: &QuadParams,
+    pool: Option<&rayon::ThreadPool>,
+    out: &mut Vec<Quad>,
+    scratch: &mut QuadScratch,
+) {
+    let max_points = 2 * (2 * dw + 2 * dh);
+    let usable = |c: &Vec<clusters::Point>| {
+        c.len() >= qp.min_cluster_pixels.max(quads::MIN_POINTS) && c.len() <= max_points
+    };
+    out.clear();
+    match pool {
+        Some(pool) => {
+            use rayon::prelude::*;
+            let clusters = clusters.as_mut_slice();
+            let found: Vec<Quad> = pool.install(|| {
+                clusters
+                    .par_iter()
+                    .with_min_len(8)
+                    .filter(|c| usable(c))
+                    .map_init(QuadScratch::default, |s, c| {
+                        quads::fit_quad(c, small, dw, dh, qp, s)
+                    })
+                    .flatten()
+                    .collect()
+            });
+            out.extend(found);
+        }
+        None => {
+            for c in clusters.as_mut_slice() {
+                if usable(c) {
+                    if let Some(q) = quads::fit_quad(c, small, dw, dh, qp, scratch) {
+                        out.push(q);
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// Step 7: every quad back at full resolution, its edges refined, decoded against each
+/// family of its border polarity (in parallel on `pool`).
+fn decode_quads(
+    quads: &[Quad],
+    image: &GrayImage,
+    cfg: &DetectorConfig,
+    decoders: &[FamilyDecoder],
+    fast_path: bool,
+    decimating: bool,
+    pool: Option<&rayon::ThreadPool>,
+    scratch: &mut DecodeScratch,
+) -> Vec<Detection> {
+    let (w, h) = (image.width(), image.height());
+    let full = image.data();
+    let one = |q: &Quad, s: &mut DecodeScratch, out: &mut Vec<Detection>| {
+        let mut p = q.p;
+        if decimating {
+            for c in &mut p {
+                c[0] = decimate::to_full_resolution(c[0], cfg.decimate);
+                c[1] = decimate::to_full_resolution(c[1], cfg.decimate);
+            }
+        }
+        if cfg.refine_edges {
+            refine::refine_edges(
+                &mut p,
+                q.reversed_border,
+                full,
+                w,
+                h,
+                cfg.decimate as f64,
+                fast_path,
+            );
+        }
+        for d in decoders {
+            if d.family.reversed_border != q.reversed_border {
+                continue;
+            }
+            if let Some(dec) = d.decode(&p, full, w, h, cfg.sharpening, s) {
+                if let Some(det) = to_detection(d.family.kind, &dec) {
+                    out.push(det);
+                }
+            }
+        }
+    };
+    let mut detections = Vec::new();
+    match pool {
+        Some(pool) => {
+            use rayon::prelude::*;
+            detections = pool.install(|| {
+                quads
+                    .par_iter()
+                    .with_min_len(4)
+                    .map_init(DecodeScratch::default, |s, q| {
+                        let mut v = Vec::new();
+                        one(q, s, &mut v);
+                        v
+                    })
+                    .flatten()
+                    .collect()
+            });
+        }
+        None => {
+            for q in quads {
+                one(q, scratch, &mut detections);
+            }
+        }
+    }
+    detections
 }
 
 /// Builds the public detection: homography in tag coordinates with y up, corners in the
@@ -503,14 +549,14 @@ mod tests {
         })
         .unwrap();
         let img = GrayImage::filled(20, 10, 0).unwrap();
-        assert_eq!(
+        assert!(matches!(
             det.detect(&img),
             Err(VisionError::ImageTooLarge {
                 width: 20,
                 height: 10,
                 max_pixels: 100
             })
-        );
+        ));
         for (w, h) in [(1, 1), (1, 9), (9, 1), (3, 3), (7, 5)] {
             let img = GrayImage::filled(w, h, 9).unwrap();
             assert!(det.detect(&img).unwrap().is_empty());

@@ -125,6 +125,16 @@ pub(crate) struct Line {
     pub ny: f64,
 }
 
+impl Line {
+    /// All zeros: the value of a line not fitted yet.
+    pub const ZERO: Line = Line {
+        px: 0.0,
+        py: 0.0,
+        nx: 0.0,
+        ny: 0.0,
+    };
+}
+
 /// Pseudo-angle of `(dx, dy)` in `[0, 4)`, increasing with `atan2(dy, dx)` from `-pi/2`.
 #[inline]
 fn pseudo_angle(dx: f32, dy: f32) -> f32 {
@@ -225,12 +235,7 @@ fn fit(
     }
     cumulative_moments(&s.sorted, img, w, h, &mut s.cum);
     let idx = segment(params, s)?;
-    let mut lines = [Line {
-        px: 0.0,
-        py: 0.0,
-        nx: 0.0,
-        ny: 0.0,
-    }; 4];
+    let mut lines = [Line::ZERO; 4];
     for i in 0..4 {
         let (line, _, mse) = fit_line(&s.cum, idx[i], idx[(i + 1) % 4]);
         if mse > params.max_line_fit_mse {
@@ -558,8 +563,6 @@ fn segment(params: &QuadParams, s: &mut QuadScratch) -> Option<[usize; 4]> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::clusters::Clusters;
-    use crate::components::Components;
 
     fn params() -> QuadParams {
         QuadParams {
@@ -577,20 +580,7 @@ mod tests {
     #[test]
     fn fits_the_corners_of_a_black_square() {
         let (w, h) = (40, 40);
-        let t: Vec<u8> = (0..w * h)
-            .map(|i| {
-                let (x, y) = (i % w, i / w);
-                if (10..30).contains(&x) && (12..28).contains(&y) {
-                    0
-                } else {
-                    255
-                }
-            })
-            .collect();
-        let mut comps = Components::default();
-        comps.build(&t, w, h, None);
-        let mut cl = Clusters::default();
-        cl.build(&t, w, h, &mut comps, None);
+        let (t, _, mut cl) = crate::clusters::black_rectangle(w, h, 10..30, 12..28);
         assert_eq!(cl.len(), 1);
         let mut s = QuadScratch::default();
         let q = fit_quad(&cl.as_mut_slice()[0], &t, w, h, &params(), &mut s).unwrap();

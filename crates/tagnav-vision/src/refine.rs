@@ -63,12 +63,7 @@ fn refine(
     h: usize,
     decimate: f64,
 ) {
-    let mut lines = [Line {
-        px: 0.0,
-        py: 0.0,
-        nx: 0.0,
-        ny: 0.0,
-    }; 4];
+    let mut lines = [Line::ZERO; 4];
     // Intensities along one sample's normal (`NO_PIXEL` outside the image), written
     // before they are read at every sample, so set up once per quad.
     let mut vals = [NO_PIXEL; 4 * (crate::config::MAX_DECIMATE as usize + 1) * 2 + 9];

@@ -6,7 +6,7 @@
 use proptest::prelude::*;
 use proptest::test_runner::{Config, TestRunner};
 use tagnav_core::{GrayImage, TagFamilyKind};
-use tagnav_vision::{Detector, DetectorConfig};
+use tagnav_vision::{Detector, DetectorConfig, VisionError};
 
 /// Random cases per configuration (kept small: the suite must stay fast in the dev profile).
 const CASES: u32 = 128;
@@ -147,8 +147,13 @@ fn degenerate_shapes_and_limits() {
         ..DetectorConfig::default()
     })
     .unwrap();
-    assert!(small
-        .detect(&GrayImage::filled(11, 10, 0).unwrap())
-        .is_err());
+    assert!(matches!(
+        small.detect(&GrayImage::filled(11, 10, 0).unwrap()),
+        Err(VisionError::ImageTooLarge {
+            width: 11,
+            height: 10,
+            max_pixels: 100
+        })
+    ));
     assert!(small.detect(&GrayImage::filled(10, 10, 0).unwrap()).is_ok());
 }

@@ -466,4 +466,13 @@ mod tests {
             assert!((col - f.column(j)).norm() < 1e-6);
         }
     }
+
+    #[test]
+    fn exp_unwrapped_matches_se2_exp() {
+        for xi in [Vector3::new(0.3, 0.1, 0.5), Vector3::new(-0.2, 0.0, 1e-8)] {
+            let a = exp_unwrapped(&xi);
+            let b = Se2::exp(&xi);
+            assert!(a.distance(&b) < 1e-15 && (a.theta - b.theta).abs() < 1e-15);
+        }
+    }
 }

@@ -1,14 +1,27 @@
-//! Plane-to-image homographies from four point correspondences (direct linear solve).
+//! Plane-to-image homographies from four point correspondences (direct linear solve), the
+//! one solver the detector, the per-tag pose and the geometric camera share.
 //!
 //! With `H = [[h0 h1 h2] [h3 h4 h5] [h6 h7 1]]`, each correspondence `(x, y) -> (u, v)`
 //! gives the two linear equations
 //! `h0 x + h1 y + h2 - u h6 x - u h7 y = u` and `h3 x + h4 y + h5 - v h6 x - v h7 y = v`;
-//! four correspondences give an 8x8 system, solved by Gaussian elimination with partial
-//! pivoting (degenerate quads give `None`).
+//! four correspondences give an 8x8 system, solved by Gauss-Jordan elimination with partial
+//! pivoting (degenerate quads give `None`). A tag's homography maps its border square
+//! [`UNIT_SQUARE`] (`+-1`, y up, detection order) onto its four image corners.
 
 use nalgebra::Matrix3;
 
-/// The homography mapping each `src[i]` to `dst[i]`.
+/// The tag's border square in its own coordinates (`+-1`, y up), in detection order: the
+/// tag's bottom-left, bottom-right, top-right, top-left corners.
+pub const UNIT_SQUARE: [[f64; 2]; 4] = [[-1.0, -1.0], [1.0, -1.0], [1.0, 1.0], [-1.0, 1.0]];
+
+/// Pivots smaller than this in magnitude mean the four points are degenerate (collinear
+/// or coincident): no homography.
+const MIN_PIVOT: f64 = 1e-12;
+
+/// The homography mapping each `src[i]` to `dst[i]`, scaled so that `h33 = 1`; `None` when
+/// the points are degenerate or the result is not finite.
+// Index loops read like the elimination on the augmented matrix `[A | b]`.
+#[allow(clippy::needless_range_loop)]
 pub fn from_correspondences(src: &[[f64; 2]; 4], dst: &[[f64; 2]; 4]) -> Option<Matrix3<f64>> {
     let mut a = [[0.0f64; 9]; 8];
     for i in 0..4 {
@@ -19,7 +32,7 @@ pub fn from_correspondences(src: &[[f64; 2]; 4], dst: &[[f64; 2]; 4]) -> Option<
     }
     for col in 0..8 {
         let piv = (col..8).max_by(|&r, &s| a[r][col].abs().total_cmp(&a[s][col].abs()))?;
-        if a[piv][col].abs() < 1e-12 {
+        if a[piv][col].abs() < MIN_PIVOT {
             return None;
         }
         a.swap(col, piv);
@@ -34,9 +47,15 @@ pub fn from_correspondences(src: &[[f64; 2]; 4], dst: &[[f64; 2]; 4]) -> Option<
             }
         }
     }
-    let h: Vec<f64> = (0..8).map(|r| a[r][8] / a[r][r]).collect();
+    let h: [f64; 8] = std::array::from_fn(|r| a[r][8] / a[r][r]);
     let m = Matrix3::new(h[0], h[1], h[2], h[3], h[4], h[5], h[6], h[7], 1.0);
     m.iter().all(|v| v.is_finite()).then_some(m)
+}
+
+/// The homography mapping [`UNIT_SQUARE`] onto the four image points `dst` (a tag's
+/// corners in detection order).
+pub fn from_unit_square(dst: &[[f64; 2]; 4]) -> Option<Matrix3<f64>> {
+    from_correspondences(&UNIT_SQUARE, dst)
 }
 
 /// Applies `h` to `(x, y)`.
@@ -55,14 +74,14 @@ mod tests {
 
     #[test]
     fn maps_the_four_points() {
-        let src = [[-1.0, -1.0], [1.0, -1.0], [1.0, 1.0], [-1.0, 1.0]];
         let dst = [[10.0, 20.0], [50.0, 22.0], [47.0, 70.0], [12.0, 60.0]];
-        let h = from_correspondences(&src, &dst).unwrap();
+        let h = from_unit_square(&dst).unwrap();
         for i in 0..4 {
-            let p = project(&h, src[i][0], src[i][1]);
+            let p = project(&h, UNIT_SQUARE[i][0], UNIT_SQUARE[i][1]);
             assert!((p[0] - dst[i][0]).abs() < 1e-9 && (p[1] - dst[i][1]).abs() < 1e-9);
         }
         let flat = [[0.0, 0.0], [1.0, 0.0], [2.0, 0.0], [3.0, 0.0]];
-        assert!(from_correspondences(&src, &flat).is_none());
+        assert!(from_unit_square(&flat).is_none());
+        assert!(from_unit_square(&[[f64::NAN, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]]).is_none());
     }
 }
