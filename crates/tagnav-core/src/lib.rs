@@ -37,6 +37,7 @@ pub mod camera;
 pub mod error;
 pub mod family;
 pub mod geometry;
+pub mod homography;
 pub mod image;
 pub mod messages;
 pub mod plane;
