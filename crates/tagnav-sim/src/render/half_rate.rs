@@ -38,6 +38,9 @@ const HALF_RATE_MAX_CURVATURE: f32 = 2.0;
 /// under a pixel wide, and foreshortening across a tag stays far below this factor of 3.
 pub(super) const TAG_FILL_MIN_CELL_PX: f64 = 3.0;
 
+/// The even rows of the frame's radiance, ids and depths (row `2 m` is entry `m`).
+type EvenRows<'a> = (&'a [&'a [f32]], &'a [&'a [SurfaceId]], &'a [&'a [f32]]);
+
 /// The rows above and below a second row (`j - 3`, `j - 1`, `j + 1`, `j + 3` for the
 /// radiance, `j - 1` and `j + 1` for ids and depths), each exactly `w` long.
 struct Neighbours<'a> {
@@ -169,7 +172,7 @@ impl<const POOL: bool> CentrePass<'_, POOL> {
     fn second_row_at(
         &self,
         cols: &[LevelColumn],
-        (rad, idr, dep): (&[&[f32]], &[&[SurfaceId]], &[&[f32]]),
+        (rad, idr, dep): EvenRows<'_>,
         (q, ((or, oi), od)): RowBuffers<'_>,
     ) {
         let w = self.w;

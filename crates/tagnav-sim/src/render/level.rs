@@ -226,10 +226,6 @@ impl Renderer {
         }
     }
 
-    /// Pass 2 for row `j`: every pixel whose surface differs from a neighbour's (other
-    /// than a tag's outline against its own face, already blended by its coverage) gets
-    /// the mean of an `n x n` grid of samples (times `scale`), unless every sample of that
-
     /// The surface id [`Renderer::shade_level`] finds for a column and row, unshaded.
     #[inline]
     pub(super) fn surface_level(
