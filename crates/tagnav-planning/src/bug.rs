@@ -378,36 +378,28 @@ impl Bug {
     /// Bug-2: the M-line nearer the goal than the hit point), with the loop guards. Returns
     /// whether the robot leaves the boundary now.
     fn leaves_boundary(&self, f: &mut Follow, at: &Progress) -> bool {
-        let Progress {
-            pos,
-            start,
-            goal,
-            step,
-            free_to_goal,
-            goal_distance,
-        } = *at;
-        let leave_need = self.config.leave_distance.min(goal_distance);
-        f.travelled += step;
+        let leave_need = self.config.leave_distance.min(at.goal_distance);
+        f.travelled += at.step;
         if self.variant == Variant::Bug1 && !f.anchored && f.travelled >= ANCHOR_TRAVEL {
             // Bug-1: H onto the settled track; the loop bookkeeping restarts there (the
             // loop from H round to H covers the whole boundary again). Bug-0 and Bug-2
             // only use H as a loop guard and keep the hit position.
             f.anchored = true;
             f.left_hit = false;
-            f.hit = pos;
+            f.hit = at.pos;
             f.loop_from = f.travelled;
             f.travel_at_best = f.travelled;
-            f.best = pos;
-            f.best_goal_distance = (goal - pos).norm();
+            f.best = at.pos;
+            f.best_goal_distance = (at.goal - at.pos).norm();
         }
-        if (pos - f.hit).norm() > 2.0 * RETURN_RADIUS {
+        if (at.pos - f.hit).norm() > 2.0 * RETURN_RADIUS {
             f.left_hit = true;
         }
         let back_at_hit = (f.anchored || self.variant != Variant::Bug1)
             && f.left_hit
-            && (pos - f.hit).norm() < RETURN_RADIUS;
-        let way_free = free_to_goal >= leave_need;
-        let d_goal_map = (goal - pos).norm();
+            && (at.pos - f.hit).norm() < RETURN_RADIUS;
+        let way_free = at.free_to_goal >= leave_need;
+        let d_goal_map = (at.goal - at.pos).norm();
         let mut leave = false;
         match self.variant {
             Variant::Bug0 => {
@@ -420,7 +412,7 @@ impl Bug {
             }
             Variant::Bug1 => {
                 if d_goal_map < f.best_goal_distance {
-                    f.best = pos;
+                    f.best = at.pos;
                     f.best_goal_distance = d_goal_map;
                     f.travel_at_best = f.travelled;
                 }
@@ -436,16 +428,16 @@ impl Bug {
                         }
                     }
                     Bug1Phase::ToLeave => {
-                        if (pos - f.best).norm() < RETURN_RADIUS && way_free {
+                        if (at.pos - f.best).norm() < RETURN_RADIUS && way_free {
                             leave = true;
                         }
                     }
                 }
             }
             Variant::Bug2 => {
-                let on_m_line = distance_to_segment(pos, start, goal) < M_LINE_TOLERANCE;
-                let free_enough =
-                    way_free || (f.relaxed && free_to_goal >= RELAXED_LEAVE.min(goal_distance));
+                let on_m_line = distance_to_segment(at.pos, at.start, at.goal) < M_LINE_TOLERANCE;
+                let free_enough = way_free
+                    || (f.relaxed && at.free_to_goal >= RELAXED_LEAVE.min(at.goal_distance));
                 if on_m_line
                     && d_goal_map < f.hit_goal_distance - 0.1
                     && free_enough
