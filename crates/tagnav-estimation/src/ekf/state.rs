@@ -89,6 +89,7 @@ impl NisWindow {
 
     /// The factor on the measurement covariance: `max(1, median / median of chi2(3))`, 1
     /// until the window holds 5 values.
+    #[inline]
     pub(super) fn scale(&self) -> f64 {
         if self.len < 5 {
             return 1.0;
