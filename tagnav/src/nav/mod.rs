@@ -31,10 +31,10 @@ pub use report::{
 };
 pub use run::{run_all, run_once, NavController};
 
-use tagnav_core::Trajectory;
 use nalgebra::Point2;
 use serde::Serialize;
 use tagnav_core::plane::{ring_edges, Segment};
+use tagnav_core::Trajectory;
 use tagnav_core::{Footprint, MotionLimits, Rng, Se2};
 use tagnav_planning::global::{shortest_path, KnownMap, DEFAULT_CELL_M};
 use tagnav_sim::{footprint_collides, RobotSpec, World};

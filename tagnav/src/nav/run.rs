@@ -5,11 +5,11 @@
 use super::{jittered_start, obstacle_segments, Localization, NavError, RunRecord, RunSpec};
 use super::{CONTROL_HZ, GOAL_TOLERANCE};
 use crate::pipeline::{Commander, Controller, EstimatorConfig, MethodSpec, SimPipeline, TickView};
-use tagnav_core::{Stamped, Trajectory};
 use nalgebra::Point2;
 use rayon::prelude::*;
 use tagnav_core::plane::{footprint_clearance, Segment};
 use tagnav_core::{Belief, Footprint, LaserScan, LocalizationStatus, Se2, VelocityCommand};
+use tagnav_core::{Stamped, Trajectory};
 use tagnav_estimation::ekf::EkfConfig;
 use tagnav_estimation::ekf::UpdateOutcome;
 use tagnav_estimation::localizer::LocalizerConfig;
@@ -141,7 +141,9 @@ impl NavController {
             return VelocityCommand::new(0.0, SEARCH_TURN_RAD_S);
         }
         let time = view.tick.time;
-        self.estimate.poses.push(Stamped::new(time, belief.map_from_base));
+        self.estimate
+            .poses
+            .push(Stamped::new(time, belief.map_from_base));
         belief.stamp = time;
         // near the goal on a stale estimate: get a tag fix before arriving
         if let Some(c) = self

@@ -61,7 +61,12 @@ pub fn render_svg(
         let mut labelled: Vec<String> = Vec::new();
         for r in records {
             let colour = colors::planner(&r.planner);
-            let pts: Vec<(f64, f64)> = r.truth.poses.iter().map(|s| (s.value.x, s.value.y)).collect();
+            let pts: Vec<(f64, f64)> = r
+                .truth
+                .poses
+                .iter()
+                .map(|s| (s.value.x, s.value.y))
+                .collect();
             let series = chart
                 .draw_series(std::iter::once(PathElement::new(
                     pts,
