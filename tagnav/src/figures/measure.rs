@@ -55,7 +55,7 @@ impl Sizes {
                 batch_localize: 2,
                 batch_ekf: 20,
                 batch_dwa: 2,
-                accuracy_s: (1.0, 1.0),
+                accuracy_s: (2.0, 8.0),
                 seeds: 1,
             }
         } else {
@@ -346,13 +346,13 @@ fn pipeline_row(sizes: &Sizes) -> Result<Row, FiguresError> {
     })?;
     Ok(Row {
         what: format!(
-            "render+detect on one thread, small-arena circle {:.0} s at 30 Hz, real-time factor (simulated s / wall s)",
+            "render+detect on one thread, small-arena circle {} s at 30 Hz, real-time factor (simulated s / wall s)",
             sizes.pipeline_s
         ),
         tagnav: t.cell("x", 2),
         reference: "-".into(),
         command: format!(
-            "`TAGNAV_BENCH_SECONDS={:.0} cargo bench -p tagnav --bench pipeline`",
+            "`TAGNAV_BENCH_SECONDS={} cargo bench -p tagnav --bench pipeline`",
             sizes.pipeline_s
         ),
     })
@@ -373,12 +373,12 @@ fn sim_row(sizes: &Sizes) -> Result<Row, FiguresError> {
     })?;
     Ok(Row {
         what: format!(
-            "`tagnav sim` small-arena circle {:.0} s, rendered camera, wall time (without writing files)",
+            "`tagnav sim` small-arena circle {} s, rendered camera, wall time (without writing files)",
             sizes.sim_s
         ),
         tagnav: t.cell("s", 2),
         reference: "-".into(),
-        command: format!("`tagnav sim --world small-arena --duration {:.0}`", sizes.sim_s),
+        command: format!("`tagnav sim --world small-arena --duration {}`", sizes.sim_s),
     })
 }
 
@@ -495,7 +495,7 @@ fn accuracy_rows(sizes: &Sizes, progress: &mut dyn FnMut(&str)) -> Result<Vec<Ro
         let (mut ours, mut theirs) = (Vec::new(), Vec::new());
         for seed in 1..=sizes.seeds {
             progress(&format!(
-                "accuracy: {world} {driver} {seconds:.0} s, seed {seed}"
+                "accuracy: {world} {driver} {seconds} s, seed {seed}"
             ));
             let mut spec = SimSpec::new(world, driver, seconds);
             spec.seed = seed;
@@ -525,13 +525,13 @@ fn accuracy_rows(sizes: &Sizes, progress: &mut dyn FnMut(&str)) -> Result<Vec<Ro
         };
         rows.push(Row {
             what: format!(
-                "EKF position RMSE, {world} {driver} {seconds:.0} s, mean (min-max) of seeds 1-{}; reference: the thesis's method on the same frames",
+                "EKF position RMSE, {world} {driver} {seconds} s, mean (min-max) of seeds 1 to {}; reference: the thesis's method on the same frames",
                 sizes.seeds
             ),
             tagnav: cell(&ours)?,
             reference: cell(&theirs)?,
             command: format!(
-                "`tagnav sim --world {world} --driver {driver} --duration {seconds:.0} --seed S --json` for S in 1..{}",
+                "`tagnav sim --world {world} --driver {driver} --duration {seconds} --seed S --json`, S = 1 to {}",
                 sizes.seeds
             ),
         });

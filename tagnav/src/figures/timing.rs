@@ -52,10 +52,12 @@ impl Summary {
         }
     }
 
-    /// `median unit (min-max)` with `decimals` digits after the point.
+    /// `median unit (min-max)` with `decimals` digits after the point (`2.10x (...)` for
+    /// the unit `x`, a factor).
     pub fn cell(&self, unit: &str, decimals: usize) -> String {
+        let sep = if unit == "x" { "" } else { " " };
         format!(
-            "{:.d$} {unit} ({:.d$}-{:.d$})",
+            "{:.d$}{sep}{unit} ({:.d$}-{:.d$})",
             self.median,
             self.min,
             self.max,
