@@ -83,27 +83,37 @@ fn diff(expected: &str, actual: &str) -> String {
     out
 }
 
-/// Compares `actual` with the golden file `name`, or rewrites it with `TAGNAV_BLESS=1`.
-fn check(name: &str, actual: &str) {
+/// Compares `actual` with the golden file `name`, or rewrites it with `TAGNAV_BLESS=1`;
+/// the failure message, if any.
+fn compare(name: &str, actual: &str) -> Option<String> {
     let path = golden_path(name);
     if std::env::var("TAGNAV_BLESS").is_ok_and(|v| v == "1") {
         std::fs::create_dir_all(path.parent().unwrap()).unwrap();
         std::fs::write(&path, actual).unwrap();
         println!("blessed {}", path.display());
-        return;
+        return None;
     }
-    let expected = std::fs::read_to_string(&path).unwrap_or_else(|e| {
-        panic!(
-            "{}: {e}; write it with TAGNAV_BLESS=1 cargo test -p tagnav --test golden",
+    let expected = match std::fs::read_to_string(&path) {
+        Ok(e) => e,
+        Err(e) => return Some(format!("{}: {e}", path.display())),
+    };
+    let d = diff(&expected, actual);
+    (!d.is_empty()).then(|| {
+        format!(
+            "output differs from the golden file {}\n{d}",
             path.display()
         )
-    });
-    let d = diff(&expected, actual);
+    })
+}
+
+/// Compares each `(golden file, output)` pair and fails with every mismatch.
+fn check(pairs: &[(&str, &str)]) {
+    let failures: Vec<String> = pairs.iter().filter_map(|(n, a)| compare(n, a)).collect();
     assert!(
-        d.is_empty(),
-        "output differs from the golden file {}\n{d}\nIf the change is intended: \
-         TAGNAV_BLESS=1 cargo test -p tagnav --test golden, and commit the new file.",
-        path.display()
+        failures.is_empty(),
+        "{}\nIf the change is intended: TAGNAV_BLESS=1 cargo test -p tagnav --test golden, \
+         and commit the new files.",
+        failures.join("\n")
     );
 }
 
@@ -131,11 +141,11 @@ fn sim_3s_small_arena_frames_and_metrics() {
     let obj = metrics.as_object_mut().unwrap();
     obj.remove("wall_s");
     obj.remove("timing");
-    check("sim3_frames.txt", &frames);
-    check(
-        "sim3_metrics.json",
-        &format!("{}\n", serde_json::to_string_pretty(&metrics).unwrap()),
-    );
+    let metrics = format!("{}\n", serde_json::to_string_pretty(&metrics).unwrap());
+    check(&[
+        ("sim3_frames.txt", &frames),
+        ("sim3_metrics.json", &metrics),
+    ]);
 }
 
 /// The shared photos, sorted by path relative to the data folder.
@@ -186,7 +196,7 @@ fn detections_on_the_shared_photos() {
             "n_detections": dets.len()});
         lines.push_str(&format!("{v}\n"));
     }
-    check("detections.jsonl", &lines);
+    check(&[("detections.jsonl", &lines)]);
 }
 
 #[test]
