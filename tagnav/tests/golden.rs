@@ -160,7 +160,11 @@ fn photos(data: &Path) -> Vec<String> {
         let entries = std::fs::read_dir(&dir).unwrap_or_else(|e| panic!("{}: {e}", dir.display()));
         for e in entries {
             let p = e.unwrap().path();
-            if p.is_file() && ext.map_or(true, |x| p.extension().is_some_and(|y| y == x)) {
+            let wanted = match ext {
+                Some(x) => p.extension().is_some_and(|y| y == x),
+                None => true,
+            };
+            if p.is_file() && wanted {
                 let name = p.file_name().unwrap().to_string_lossy().to_string();
                 out.push(format!("{folder}/{name}"));
             }
