@@ -436,16 +436,10 @@ impl Bug {
                 }
             }
             Variant::Bug2 => {
-<<<<<<< HEAD
                 let on_m_line =
-                    point_segment_distance(&pos, &start, &goal).0 < M_LINE_TOLERANCE;
-                let free_enough =
-                    way_free || (f.relaxed && free_to_goal >= RELAXED_LEAVE.min(goal_distance));
-=======
-                let on_m_line = distance_to_segment(at.pos, at.start, at.goal) < M_LINE_TOLERANCE;
+                    point_segment_distance(&at.pos, &at.start, &at.goal).0 < M_LINE_TOLERANCE;
                 let free_enough = way_free
                     || (f.relaxed && at.free_to_goal >= RELAXED_LEAVE.min(at.goal_distance));
->>>>>>> h-est
                 if on_m_line
                     && d_goal_map < f.hit_goal_distance - 0.1
                     && free_enough
