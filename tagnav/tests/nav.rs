@@ -33,7 +33,7 @@ fn check(records: &[nav::RunRecord]) {
         );
         assert!(r.min_clearance_m > 0.0);
         // an arrival means the last true pose is within the tolerance of the goal
-        let last = r.truth.last().unwrap().value;
+        let last = r.truth.poses.last().unwrap().value;
         let world = course();
         let g = nav::parse_goal(&world, &r.goal).unwrap().point;
         assert!((last.translation() - g.coords).norm() < nav::GOAL_TOLERANCE);

@@ -54,7 +54,7 @@ pub enum FiguresError {
     Scenario(#[from] crate::scenarios::ScenarioError),
     /// A frame could not be saved for the reference tool.
     #[error(transparent)]
-    Io(#[from] tagnav_io::IoError),
+    Format(#[from] tagnav_io::IoError),
     /// The two-thread pool could not be built.
     #[error("thread pool: {0}")]
     Pool(#[from] rayon::ThreadPoolBuildError),
