@@ -4,11 +4,21 @@
 //! With `H = [[h0 h1 h2] [h3 h4 h5] [h6 h7 1]]`, each correspondence `(x, y) -> (u, v)`
 //! gives the two linear equations
 //! `h0 x + h1 y + h2 - u h6 x - u h7 y = u` and `h3 x + h4 y + h5 - v h6 x - v h7 y = v`;
-//! four correspondences give an 8x8 system, solved by Gauss-Jordan elimination with partial
-//! pivoting (degenerate quads give `None`). A tag's homography maps its border square
+//! four correspondences give an 8x8 system. A tag's homography maps its border square
 //! [`UNIT_SQUARE`] (`+-1`, y up, detection order) onto its four image corners.
+//!
+//! The system is solved two ways, which agree to about `1e-15` relative but not bit for bit:
+//! - [`from_correspondences`] / [`from_unit_square`]: Gauss-Jordan elimination with partial
+//!   pivoting, AprilTag 3's order of operations. The detector decodes with it, so its
+//!   sampling points (and so its detections) match the reference's.
+//! - [`from_unit_square_lu`]: an LU solve of the same system (nalgebra). The per-tag pose and
+//!   the simulator's geometric camera use it; the recorded figures (the golden record,
+//!   `tagnav/tests/golden/`) depend on those bits, so the two are kept rather than one
+//!   changing every pose's last digits.
+//!
+//! Degenerate quads (collinear or coincident points) give `None` in both.
 
-use nalgebra::Matrix3;
+use nalgebra::{Matrix3, SMatrix, SVector};
 
 /// The tag's border square in its own coordinates (`+-1`, y up), in detection order: the
 /// tag's bottom-left, bottom-right, top-right, top-left corners.
@@ -58,6 +68,29 @@ pub fn from_unit_square(dst: &[[f64; 2]; 4]) -> Option<Matrix3<f64>> {
     from_correspondences(&UNIT_SQUARE, dst)
 }
 
+/// The homography mapping [`UNIT_SQUARE`] onto `dst`, by an LU solve of the 8x8 system
+/// (see the module docs for why there are two solves); `None` when degenerate.
+pub fn from_unit_square_lu(dst: &[[f64; 2]; 4]) -> Option<Matrix3<f64>> {
+    let mut a = SMatrix::<f64, 8, 8>::zeros();
+    let mut b = SVector::<f64, 8>::zeros();
+    for (i, (&[x, y], &[u, v])) in UNIT_SQUARE.iter().zip(dst).enumerate() {
+        let r = 2 * i;
+        a.set_row(
+            r,
+            &SMatrix::<f64, 1, 8>::from_row_slice(&[x, y, 1.0, 0.0, 0.0, 0.0, -u * x, -u * y]),
+        );
+        b[r] = u;
+        a.set_row(
+            r + 1,
+            &SMatrix::<f64, 1, 8>::from_row_slice(&[0.0, 0.0, 0.0, x, y, 1.0, -v * x, -v * y]),
+        );
+        b[r + 1] = v;
+    }
+    let h = a.lu().solve(&b)?;
+    let m = Matrix3::new(h[0], h[1], h[2], h[3], h[4], h[5], h[6], h[7], 1.0);
+    m.iter().all(|v| v.is_finite()).then_some(m)
+}
+
 /// Applies `h` to `(x, y)`.
 #[inline]
 pub fn project(h: &Matrix3<f64>, x: f64, y: f64) -> [f64; 2] {
@@ -80,8 +113,11 @@ mod tests {
             let p = project(&h, UNIT_SQUARE[i][0], UNIT_SQUARE[i][1]);
             assert!((p[0] - dst[i][0]).abs() < 1e-9 && (p[1] - dst[i][1]).abs() < 1e-9);
         }
+        let lu = from_unit_square_lu(&dst).unwrap();
+        assert!((lu - h).abs().max() < 1e-9, "the two solves agree");
         let flat = [[0.0, 0.0], [1.0, 0.0], [2.0, 0.0], [3.0, 0.0]];
         assert!(from_unit_square(&flat).is_none());
+        assert!(from_unit_square_lu(&flat).is_none());
         assert!(from_unit_square(&[[f64::NAN, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]]).is_none());
     }
 }

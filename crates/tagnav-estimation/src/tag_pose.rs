@@ -212,7 +212,7 @@ fn homography_from_square(n: &[Vector2<f64>; 4], tag_size: f64) -> Result<Matrix
     let degenerate = EstimationError::Numerical {
         context: "tag homography (degenerate corners)",
     };
-    let unit = homography::from_unit_square(&n.map(|p| [p.x, p.y])).ok_or(degenerate.clone())?;
+    let unit = homography::from_unit_square_lu(&n.map(|p| [p.x, p.y])).ok_or(degenerate.clone())?;
     let k = 2.0 / tag_size;
     let mut h = unit;
     for r in 0..3 {

@@ -65,10 +65,10 @@ pub fn visible_corners(
 }
 
 /// Homography from tag coordinates (`(-1,-1)` bottom-left ... `(1,1)` top-right) to the
-/// four corners in detection order ([`tagnav_core::homography::from_unit_square`]); `None`
+/// four corners in detection order ([`tagnav_core::homography::from_unit_square_lu`]); `None`
 /// for degenerate corners.
 pub fn homography(corners: &[Point2<f64>; 4]) -> Option<Matrix3<f64>> {
-    homography::from_unit_square(&corners.map(|p| [p.x, p.y]))
+    homography::from_unit_square_lu(&corners.map(|p| [p.x, p.y]))
 }
 
 fn detection(
