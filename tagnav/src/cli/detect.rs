@@ -111,76 +111,17 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let stdout = std::io::stdout();
     let mut out = std::io::BufWriter::new(stdout.lock());
     let mut failed = 0usize;
-    let mut times = Vec::with_capacity(repeat);
     for path in &args.images {
-        let file = path.to_string_lossy().into_owned();
-        let image = match load_gray(path, args.max_pixels) {
-            Ok(im) => im,
-            Err(e) => {
-                report_error(&mut out, &file, &e.to_string())?;
-                failed += 1;
-                continue;
-            }
-        };
-        let mut result = Ok(Vec::new());
-        for _ in 0..args.warmup {
-            result = detector.detect(&image);
-        }
-        times.clear();
-        for _ in 0..repeat {
-            let t0 = Instant::now();
-            result = detector.detect(&image);
-            times.push(t0.elapsed().as_secs_f64() * 1e3);
-            if result.is_err() {
-                break;
-            }
-        }
-        let mut dets = match result {
-            Ok(d) => d,
-            Err(e) => {
-                report_error(&mut out, &file, &format!("{file}: {e}"))?;
-                failed += 1;
-                continue;
-            }
-        };
-        if args.sort {
-            dets.sort_by(compare_detections);
-        }
-        if !args.no_detections {
-            for d in &dets {
-                writeln!(out, "{}", detection_line(&file, d))?;
-            }
-        }
-        times.sort_by(f64::total_cmp);
-        let n = times.len();
-        let median = if n % 2 == 1 {
-            times[n / 2]
-        } else {
-            0.5 * (times[n / 2 - 1] + times[n / 2])
-        };
-        writeln!(
-            out,
-            "{{\"type\":\"image\",\"file\":{},\"width\":{},\"height\":{},\"decoder\":\"{}\",\
-             \"families\":{},\"decimate\":{:.2},\"sigma\":{:.2},\"threads\":{},\"refine_edges\":{},\
-             \"max_hamming\":{},\"n_detections\":{},\"repeat\":{},\"median_ms\":{:.3},\
-             \"min_ms\":{:.3},\"max_ms\":{:.3}}}",
-            json_str(&file),
-            image.width(),
-            image.height(),
-            DECODER_NAME,
-            json_str(&families_field),
-            args.decimate,
-            args.sigma,
-            args.threads,
-            u8::from(args.refine_edges),
-            args.max_hamming,
-            dets.len(),
+        if !detect_one(
+            &args,
+            &mut detector,
+            &families_field,
             repeat,
-            median,
-            times[0],
-            times[n - 1],
-        )?;
-        out.flush()?;
+            path,
+            &mut out,
+        )? {
+            failed += 1;
+        }
     }
     out.flush()?;
     if failed > 0 {
@@ -191,6 +132,85 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         return Ok(ExitCode::FAILURE);
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// Detects the tags of one image and prints its detection lines and its `image` line (or
+/// an `error` line); `Ok(false)` when the image could not be read or detected.
+fn detect_one(
+    args: &Args,
+    detector: &mut Detector,
+    families_field: &str,
+    repeat: usize,
+    path: &std::path::Path,
+    out: &mut impl Write,
+) -> anyhow::Result<bool> {
+    let file = path.to_string_lossy().into_owned();
+    let image = match load_gray(path, args.max_pixels) {
+        Ok(im) => im,
+        Err(e) => {
+            report_error(out, &file, &e.to_string())?;
+            return Ok(false);
+        }
+    };
+    let mut result = Ok(Vec::new());
+    for _ in 0..args.warmup {
+        result = detector.detect(&image);
+    }
+    let mut times = Vec::with_capacity(repeat);
+    for _ in 0..repeat {
+        let t0 = Instant::now();
+        result = detector.detect(&image);
+        times.push(t0.elapsed().as_secs_f64() * 1e3);
+        if result.is_err() {
+            break;
+        }
+    }
+    let mut dets = match result {
+        Ok(d) => d,
+        Err(e) => {
+            report_error(out, &file, &format!("{file}: {e}"))?;
+            return Ok(false);
+        }
+    };
+    if args.sort {
+        dets.sort_by(compare_detections);
+    }
+    if !args.no_detections {
+        for d in &dets {
+            writeln!(out, "{}", detection_line(&file, d))?;
+        }
+    }
+    times.sort_by(f64::total_cmp);
+    let n = times.len();
+    let median = if n % 2 == 1 {
+        times[n / 2]
+    } else {
+        0.5 * (times[n / 2 - 1] + times[n / 2])
+    };
+    writeln!(
+        out,
+        "{{\"type\":\"image\",\"file\":{},\"width\":{},\"height\":{},\"decoder\":\"{}\",\
+         \"families\":{},\"decimate\":{:.2},\"sigma\":{:.2},\"threads\":{},\"refine_edges\":{},\
+         \"max_hamming\":{},\"n_detections\":{},\"repeat\":{},\"median_ms\":{:.3},\
+         \"min_ms\":{:.3},\"max_ms\":{:.3}}}",
+        json_str(&file),
+        image.width(),
+        image.height(),
+        DECODER_NAME,
+        json_str(families_field),
+        args.decimate,
+        args.sigma,
+        args.threads,
+        u8::from(args.refine_edges),
+        args.max_hamming,
+        dets.len(),
+        repeat,
+        median,
+        times[0],
+        times[n - 1],
+    )?;
+    out.flush()?;
+    Ok(true)
 }
 
 fn report_error(out: &mut impl Write, file: &str, message: &str) -> anyhow::Result<()> {
