@@ -83,13 +83,8 @@ const ROS_CAMERA_KEYS: [&str; 8] = [
 
 /// Parses a camera from ROS `camera_info` or OpenCV YAML text; `file` names it in errors.
 pub fn parse_camera(text: &str, file: &str) -> Result<CameraModel, IoError> {
-    let mut cx = Ctx::new(file);
     let (text, opencv) = strip_opencv(text);
-    let Some(root) = cx.parse(&text) else {
-        return cx.finish(None);
-    };
-    let cam = camera_from_tree(&mut cx, &root, opencv);
-    cx.finish(cam)
+    Ctx::read(file, &text, |cx, root| camera_from_tree(cx, root, opencv))
 }
 
 fn camera_from_tree(cx: &mut Ctx, root: &Node, opencv: bool) -> Option<CameraModel> {
@@ -264,15 +259,6 @@ pub fn camera_yaml(c: &CameraModel) -> String {
 mod tests {
     use super::*;
 
-    fn file_errors(e: &IoError) -> Vec<(Option<usize>, String)> {
-        match e {
-            IoError::Field { line, field, .. } => vec![(*line, field.clone())],
-            IoError::Yaml { line, .. } => vec![(*line, "(yaml)".to_string())],
-            IoError::Fields { errors, .. } => errors.iter().flat_map(file_errors).collect(),
-            _ => vec![],
-        }
-    }
-
     const ROS: &str = "image_width: 640
 image_height: 480
 camera_name: d435
@@ -334,19 +320,19 @@ avg_reprojection_error: 0.21
         let msg = e.to_string();
         assert!(msg.starts_with("cam.yaml:4: camera_matrix (fy)"), "{msg}");
         let bad = ROS.replace("plumb_bob", "equidistant");
-        let errs = file_errors(&parse_camera(&bad, "cam.yaml").unwrap_err());
+        let errs = parse_camera(&bad, "cam.yaml").unwrap_err().field_errors();
         assert_eq!(errs, vec![(Some(8), "distortion_model".to_string())]);
         let bad = ROS.replace("camera_name: d435", "camera_nmae: d435");
-        let errs = file_errors(&parse_camera(&bad, "cam.yaml").unwrap_err());
+        let errs = parse_camera(&bad, "cam.yaml").unwrap_err().field_errors();
         assert_eq!(errs, vec![(Some(3), "camera_nmae".to_string())]);
         let bad = ROS.replace(
             "[615.0, 0.0, 319.5, 0.0, 616.0, 239.5, 0.0, 0.0, 1.0]",
             "[615.0, 0.0]",
         );
-        let errs = file_errors(&parse_camera(&bad, "cam.yaml").unwrap_err());
+        let errs = parse_camera(&bad, "cam.yaml").unwrap_err().field_errors();
         assert_eq!(errs, vec![(Some(7), "camera_matrix.data".to_string())]);
         let bad = ROS.replace("image_width: 640", "image_width: .nan");
-        let errs = file_errors(&parse_camera(&bad, "cam.yaml").unwrap_err());
+        let errs = parse_camera(&bad, "cam.yaml").unwrap_err().field_errors();
         assert_eq!(errs, vec![(Some(1), "image_width".to_string())]);
         // principal point outside the image
         let bad = OPENCV.replace("319.5", "900.0");

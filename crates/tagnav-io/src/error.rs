@@ -126,6 +126,22 @@ pub enum IoError {
     },
 }
 
+impl IoError {
+    /// The `(line, field)` of every field error this error holds (one for a `Field`, each
+    /// of a `Fields`, `"(yaml)"` for a YAML syntax error; none for other kinds): what a
+    /// caller or a test needs to point at the places in the file.
+    pub fn field_errors(&self) -> Vec<(Option<usize>, String)> {
+        match self {
+            IoError::Field { line, field, .. } => vec![(*line, field.clone())],
+            IoError::Yaml { line, .. } => vec![(*line, "(yaml)".to_string())],
+            IoError::Fields { errors, .. } => {
+                errors.iter().flat_map(IoError::field_errors).collect()
+            }
+            _ => vec![],
+        }
+    }
+}
+
 /// `:line` when the line is known, nothing otherwise.
 struct Line(Option<usize>);
 

@@ -23,12 +23,7 @@ pub fn load_robot(path: &Path) -> Result<RobotConfig, IoError> {
 
 /// Parses a robot description from YAML text; `file` names it in errors.
 pub fn parse_robot(text: &str, file: &str) -> Result<RobotConfig, IoError> {
-    let mut cx = Ctx::new(file);
-    let Some(root) = cx.parse(text) else {
-        return cx.finish(None);
-    };
-    let robot = robot_from_tree(&mut cx, &root);
-    cx.finish(robot)
+    Ctx::read(file, text, robot_from_tree)
 }
 
 fn robot_from_tree(cx: &mut Ctx, root: &Node) -> Option<RobotConfig> {
@@ -81,15 +76,6 @@ pub fn robot_yaml(r: &RobotConfig) -> String {
 mod tests {
     use super::*;
 
-    fn file_errors(e: &IoError) -> Vec<(Option<usize>, String)> {
-        match e {
-            IoError::Field { line, field, .. } => vec![(*line, field.clone())],
-            IoError::Yaml { line, .. } => vec![(*line, "(yaml)".to_string())],
-            IoError::Fields { errors, .. } => errors.iter().flat_map(file_errors).collect(),
-            _ => vec![],
-        }
-    }
-
     #[test]
     fn robot_file() {
         let text = "base_from_camera: {x: 0.1, y: 0.0, z: 0.25, roll: -1.5707963267948966, pitch: 0, yaw: -1.5707963267948966}
@@ -104,7 +90,7 @@ wheel_separation: 0.230
         let bad = text
             .replace("0.035", "-1")
             .replace("wheel_separation", "wheel_sep");
-        let mut errs = file_errors(&parse_robot(&bad, "robot.yaml").unwrap_err());
+        let mut errs = parse_robot(&bad, "robot.yaml").unwrap_err().field_errors();
         errs.sort();
         assert_eq!(
             errs,

@@ -47,12 +47,7 @@ const TAG_KEYS: [&str; 7] = [
 
 /// Parses a tag map from YAML text; `file` names it in errors. Every bad entry is reported.
 pub fn parse_tag_map(text: &str, file: &str) -> Result<TagMap, IoError> {
-    let mut cx = Ctx::new(file);
-    let Some(root) = cx.parse(text) else {
-        return cx.finish(None);
-    };
-    let map = tag_map_from_tree(&mut cx, &root);
-    cx.finish(map)
+    Ctx::read(file, text, tag_map_from_tree)
 }
 
 fn tag_map_from_tree(cx: &mut Ctx, root: &Node) -> Option<TagMap> {
@@ -249,15 +244,6 @@ pub fn tag_map_yaml(map: &TagMap) -> String {
 mod tests {
     use super::*;
 
-    fn file_errors(e: &IoError) -> Vec<(Option<usize>, String)> {
-        match e {
-            IoError::Field { line, field, .. } => vec![(*line, field.clone())],
-            IoError::Yaml { line, .. } => vec![(*line, "(yaml)".to_string())],
-            IoError::Fields { errors, .. } => errors.iter().flat_map(file_errors).collect(),
-            _ => vec![],
-        }
-    }
-
     const MAP: &str = "tags:
   - id: 0
     family: tag36h11
@@ -330,7 +316,7 @@ mod tests {
     pose: {x: 3, y: 0, z: 0.3, roll: 0, pitch: 0, yaw: 0}
 ";
         let e = parse_tag_map(text, "map.yaml").unwrap_err();
-        let errs = file_errors(&e);
+        let errs = e.field_errors();
         let expect: Vec<(Option<usize>, String)> = vec![
             (Some(6), "tags[1].id".into()),
             (Some(12), "tags[2].size".into()),

@@ -146,6 +146,20 @@ impl<'a> Ctx<'a> {
             }),
         }
     }
+    /// Parses `text` of `file` and builds a value from its tree with `build`, reporting
+    /// every error the parse and the build found (the one entry of each YAML reader).
+    pub(crate) fn read<T>(
+        file: &str,
+        text: &str,
+        build: impl FnOnce(&mut Ctx, &Node) -> Option<T>,
+    ) -> Result<T, IoError> {
+        let mut cx = Ctx::new(file);
+        let Some(root) = cx.parse(text) else {
+            return cx.finish(None);
+        };
+        let value = build(&mut cx, &root);
+        cx.finish(value)
+    }
     pub(crate) fn parse(&mut self, text: &str) -> Option<Node> {
         // NaN/inf reach the visitor so that they are reported per field, not per file.
         let mut options = serde_saphyr::Options::default();

@@ -27,7 +27,7 @@ mod measure;
 pub mod reference;
 pub mod timing;
 
-pub use fixtures::{cluttered_scan, tag_frame, CircleFeed};
+pub use fixtures::{cluttered_scan, tag_frame, CircleFeed, ODOMETRY_DT_S, TAG_SIZE_M};
 pub use machine::{build_name, Machine};
 pub use measure::{render_and_detect_one_thread, OneThreadRun};
 
