@@ -424,7 +424,7 @@ fn estimator_rows(sizes: &Sizes) -> Result<Vec<Row>, FiguresError> {
             .into(),
         tagnav: localize(LocalizerMethod::Tagnav)?,
         reference: localize(LocalizerMethod::Thesis)?,
-        command: "`cargo bench -p tagnav-estimation --bench localize`".into(),
+        command: "`cargo bench -p tagnav --bench estimation -- localize`".into(),
     }];
     let mut i = 0;
     let s = seconds_per_call(sizes.samples, sizes.batch_localize, || {
@@ -435,7 +435,7 @@ fn estimator_rows(sizes: &Sizes) -> Result<Vec<Row>, FiguresError> {
         what: "one tag's 6-DOF pose (both ambiguity branches, refinement, covariance)".into(),
         tagnav: us(s)?,
         reference: "-".into(),
-        command: "`cargo bench -p tagnav-estimation --bench localize -- tag_pose`".into(),
+        command: "`cargo bench -p tagnav --bench estimation -- \"tag pose\"`".into(),
     });
     let mut feed = CircleFeed::new(1);
     let mut ekf = Ekf::new(EkfConfig::default(), feed.robot)?;
@@ -455,7 +455,7 @@ fn estimator_rows(sizes: &Sizes) -> Result<Vec<Row>, FiguresError> {
             .into(),
         tagnav: us(s)?,
         reference: "-".into(),
-        command: "`cargo bench -p tagnav-estimation --bench ekf`".into(),
+        command: "`cargo bench -p tagnav --bench estimation -- \"ekf predict + update (in order)\"`".into(),
     });
     Ok(rows)
 }
@@ -480,7 +480,7 @@ fn dwa_row(sizes: &Sizes) -> Result<Row, FiguresError> {
         what: "one DWA step, 360-beam cluttered scan".into(),
         tagnav: t.scaled(1e6).cell("us", 1),
         reference: "-".into(),
-        command: "`cargo bench -p tagnav-planning --bench dwa -- dwa_evaluate_360_beams`".into(),
+        command: "`cargo bench -p tagnav --bench dwa -- dwa_evaluate_360_beams`".into(),
     })
 }
 

@@ -83,12 +83,15 @@ pub enum NavError {
     /// From the pipeline (simulator, estimators).
     #[error(transparent)]
     Pipeline(#[from] crate::pipeline::PipelineError),
-    /// Writing outputs.
-    #[error("writing {file}: {message}")]
-    Io {
-        /// The file.
-        file: String,
-        /// What failed.
+    /// Writing an output file (the file and the OS error are in the source).
+    #[error(transparent)]
+    Io(#[from] tagnav_io::IoError),
+    /// Drawing the paths figure failed (plotters' message).
+    #[error("drawing {}: {message}", file.display())]
+    Draw {
+        /// The figure's file.
+        file: std::path::PathBuf,
+        /// plotters' message.
         message: String,
     },
 }

@@ -153,13 +153,6 @@ pub struct Report<'a> {
     pub summary: &'a [Summary],
 }
 
-fn io_err(file: &Path, e: impl std::fmt::Display) -> NavError {
-    NavError::Io {
-        file: file.display().to_string(),
-        message: e.to_string(),
-    }
-}
-
 /// Writes each run's true and estimated path (TUM files) and `paths.svg` (all runs over the
 /// map with the optimal paths) into `dir`, each file atomically.
 pub fn write_outputs(
@@ -169,7 +162,7 @@ pub fn write_outputs(
     localization: Localization,
     optimal: &[OptimalRoute],
 ) -> Result<(), NavError> {
-    std::fs::create_dir_all(dir).map_err(|e| io_err(dir, e))?;
+    tagnav_io::create_dir(dir)?;
     for r in records {
         let stem = format!(
             "{}_{}_{}_seed{}",
@@ -179,16 +172,20 @@ pub fn write_outputs(
             r.seed
         );
         let p = dir.join(format!("{stem}_truth.tum"));
-        tagnav_io::write_tum(&p, &r.truth).map_err(|e| io_err(&p, e))?;
+        tagnav_io::write_tum(&p, &r.truth)?;
         if localization == Localization::Ekf {
             let p = dir.join(format!("{stem}_estimate.tum"));
-            tagnav_io::write_tum(&p, &r.estimate).map_err(|e| io_err(&p, e))?;
+            tagnav_io::write_tum(&p, &r.estimate)?;
         }
     }
-    let svg = crate::plots::nav_paths::render_svg(world, records, optimal)
-        .map_err(|e| io_err(&dir.join("paths.svg"), e))?;
     let p = dir.join(format!("paths_{}.svg", localization.name()));
-    tagnav_io::write_atomic(&p, svg.as_bytes()).map_err(|e| io_err(&p, e))?;
+    let svg = crate::plots::nav_paths::render_svg(world, records, optimal).map_err(|message| {
+        NavError::Draw {
+            file: p.clone(),
+            message,
+        }
+    })?;
+    tagnav_io::write_atomic(&p, svg.as_bytes())?;
     Ok(())
 }
 
