@@ -27,21 +27,32 @@ pub enum EvalError {
     /// No pose of the estimate lies within `max_diff` of a reference pose.
     #[error("no matching timestamps between reference ({reference} poses) and estimate ({estimate} poses) within {max_diff} s")]
     NoMatches {
+        /// Poses in the reference.
         reference: usize,
+        /// Poses in the estimate.
         estimate: usize,
+        /// The largest stamp difference allowed for a pair (s).
         max_diff: f64,
     },
     /// Umeyama alignment needs at least `needed` matched poses.
     #[error("alignment needs at least {needed} matched poses, got {got}")]
-    TooFewForAlignment { needed: usize, got: usize },
+    TooFewForAlignment {
+        /// Matched poses the alignment needs.
+        needed: usize,
+        /// Matched poses there are.
+        got: usize,
+    },
     /// Alignment is degenerate (all points on one spot).
     #[error("degenerate alignment: the estimated positions have zero spread")]
     DegenerateAlignment,
     /// A stamp or pose that is not a finite number.
     #[error("{what} pose {index} (t = {stamp}) is not finite")]
     NotFinite {
+        /// Which trajectory (`reference` or `estimate`).
         what: &'static str,
+        /// Index of the pose in it.
         index: usize,
+        /// Its stamp (s).
         stamp: f64,
     },
 }

@@ -5,6 +5,8 @@
 //! evaluation against ground truth and plots. File formats are in `tagnav-io`.
 //! The `tagnav` binary (`src/main.rs`) is the command line over this library.
 
+#![warn(missing_docs)]
+
 pub use tagnav_core as core;
 pub use tagnav_estimation as estimation;
 pub use tagnav_io as io;

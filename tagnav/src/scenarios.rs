@@ -36,7 +36,9 @@ pub enum ScenarioError {
     /// A file could not be written.
     #[error("{file}: {source}")]
     Io {
+        /// The file.
         file: PathBuf,
+        /// The operating system's error.
         #[source]
         source: std::io::Error,
     },

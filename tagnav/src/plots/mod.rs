@@ -43,7 +43,12 @@ use thiserror::Error;
 pub enum PlotError {
     /// Drawing failed (plotters).
     #[error("plot {file}: {message}")]
-    Draw { file: PathBuf, message: String },
+    Draw {
+        /// The figure's file.
+        file: PathBuf,
+        /// plotters' message.
+        message: String,
+    },
     /// Writing the file failed.
     #[error(transparent)]
     Io(#[from] tagnav_io::IoError),
