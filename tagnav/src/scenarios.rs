@@ -33,15 +33,6 @@ pub enum ScenarioError {
     /// The pipeline failed.
     #[error(transparent)]
     Pipeline(#[from] PipelineError),
-    /// A file could not be written.
-    #[error("{file}: {source}")]
-    Io {
-        /// The file.
-        file: PathBuf,
-        /// The operating system's error.
-        #[source]
-        source: std::io::Error,
-    },
     /// Plotting failed.
     #[error(transparent)]
     Plot(#[from] plots::PlotError),

@@ -350,16 +350,10 @@ avg_reprojection_error: 0.21
         assert_eq!(back, cam);
     }
 
-    fn example(name: &str) -> std::path::PathBuf {
-        Path::new(env!("CARGO_MANIFEST_DIR"))
-            .join("../../examples/config")
-            .join(name)
-    }
-
     #[test]
     fn the_example_files_load() {
-        let a = load_camera(&example("camera.yaml")).unwrap();
-        let b = load_camera(&example("camera_opencv.yaml")).unwrap();
+        let a = load_camera(&crate::example_config("camera.yaml")).unwrap();
+        let b = load_camera(&crate::example_config("camera_opencv.yaml")).unwrap();
         assert_eq!(a, b);
         assert_eq!(a, CameraModel::d435_640x480());
     }

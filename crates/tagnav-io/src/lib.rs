@@ -43,3 +43,12 @@ pub use recording::{
 pub use robot::{load_robot, parse_robot, robot_yaml};
 pub use tag_map::{load_tag_map, parse_tag_map, tag_map_yaml};
 pub use tum::{parse_tum, read_tum, write_tum, write_tum_se3};
+
+/// A file of the repository's `examples/config/`, for the tests that load the documented
+/// example files.
+#[cfg(test)]
+pub(crate) fn example_config(name: &str) -> std::path::PathBuf {
+    std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../examples/config")
+        .join(name)
+}

@@ -123,15 +123,9 @@ wheel_separation: 0.230
         assert_eq!(back.ticks_per_revolution, robot.ticks_per_revolution);
     }
 
-    fn example(name: &str) -> std::path::PathBuf {
-        Path::new(env!("CARGO_MANIFEST_DIR"))
-            .join("../../examples/config")
-            .join(name)
-    }
-
     #[test]
     fn the_example_file_loads() {
-        let r = load_robot(&example("robot.yaml")).unwrap();
+        let r = load_robot(&crate::example_config("robot.yaml")).unwrap();
         let t = RobotConfig::turtlebot2();
         assert!(
             (r.base_from_camera.rotation.inverse() * t.base_from_camera.rotation).angle() < 1e-6

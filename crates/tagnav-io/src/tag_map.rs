@@ -357,15 +357,9 @@ mod tests {
         }
     }
 
-    fn example(name: &str) -> std::path::PathBuf {
-        Path::new(env!("CARGO_MANIFEST_DIR"))
-            .join("../../examples/config")
-            .join(name)
-    }
-
     #[test]
     fn the_example_file_loads() {
-        let m = load_tag_map(&example("map.yaml")).unwrap();
+        let m = load_tag_map(&crate::example_config("map.yaml")).unwrap();
         assert_eq!(m.len(), 5);
         let t0 = m.get(TagFamilyKind::Tag36h11, 0).unwrap().map_from_tag;
         let t4 = m.get(TagFamilyKind::Tag36h11, 4).unwrap().map_from_tag;

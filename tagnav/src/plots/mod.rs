@@ -90,8 +90,3 @@ fn write_figure(
     png::write_figure(run, which, size, &png_path)?;
     Ok([svg_path, png_path])
 }
-
-/// Writes bytes to `path` through the one atomic writer (`tagnav_io::write_atomic`).
-pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), PlotError> {
-    Ok(tagnav_io::write_atomic(path, bytes)?)
-}

@@ -4,7 +4,7 @@
 
 use super::figures::{draw_figure, Figure};
 use super::model::RunPlot;
-use super::{write_atomic, PlotError};
+use super::PlotError;
 use plotters::prelude::*;
 use plotters_backend::text_anchor::{HPos, VPos};
 use plotters_backend::FontTransform;
@@ -68,7 +68,7 @@ impl PngBackend {
             file: path.to_path_buf(),
             message: e.to_string(),
         })?;
-        write_atomic(path, &bytes)
+        Ok(tagnav_io::write_atomic(path, &bytes)?)
     }
 
     fn glyph(c: char) -> [u8; 8] {

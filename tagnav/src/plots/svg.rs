@@ -2,7 +2,7 @@
 
 use super::figures::{draw_figure, Figure};
 use super::model::RunPlot;
-use super::{write_atomic, PlotError};
+use super::PlotError;
 use plotters::prelude::*;
 use std::path::Path;
 
@@ -25,5 +25,5 @@ pub fn write_figure(
             message: e.to_string(),
         })?;
     }
-    write_atomic(path, svg.as_bytes())
+    Ok(tagnav_io::write_atomic(path, svg.as_bytes())?)
 }
