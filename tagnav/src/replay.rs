@@ -81,6 +81,17 @@ pub fn localize(
     let (mut frames, mut readings) = (0, 0);
     // The reading whose step is open (logged when the next reading or the end comes).
     let mut open_step: Option<f64> = None;
+    // Both methods on the recording's setup, started from the true pose at the first
+    // odometry reading (for the odometry-only trajectory).
+    let new_estimator = |detector, first_odometry| {
+        Estimator::new(
+            setup.map.clone(),
+            setup.camera,
+            setup.robot,
+            detector,
+            start_pose(setup.truth.as_ref(), first_odometry),
+        )
+    };
     while let Some(event) = source.next_event() {
         let event = event?;
         // The estimator starts at the first event, from the first reading's true pose.
@@ -90,15 +101,11 @@ pub fn localize(
         };
         let e = match est.as_mut() {
             Some(e) => e,
-            None => est.insert(Estimator::new(
-                setup.map.clone(),
-                setup.camera,
-                setup.robot,
-                detector.take(),
-                start_pose(setup.truth.as_ref(), first_odometry),
-            )?),
+            None => est.insert(new_estimator(detector.take(), first_odometry)?),
         };
-        match event {
+        // Odometry steps the filters; a camera frame (an image to detect in, or the
+        // detections themselves) is fused.
+        let (stamp, arrival, image, detections) = match event {
             SensorEvent::Odometry(o) => {
                 if let Some(t) = open_step.replace(o.stamp) {
                     log.record_step(t, e);
@@ -107,35 +114,22 @@ pub fn localize(
                 span.first_odometry.get_or_insert(o.stamp);
                 span.last_odometry = Some(o.stamp);
                 readings += 1;
+                continue;
             }
-            SensorEvent::Frame(f) => {
-                close_step_before(&mut open_step, f.arrival, &mut log, e);
-                let img = f.image.load(max_pixels)?;
-                let r = e.frame(f.stamp, Some(&img), None)?;
-                log.record_frame(&r);
-                frame_done(&mut log, e, &mut span, f.stamp, readings);
-                frames += 1;
-                progress(frames);
-            }
-            SensorEvent::Detections(d) => {
-                close_step_before(&mut open_step, d.stamp, &mut log, e);
-                let r = e.frame(d.stamp, None, Some(&d.value))?;
-                log.record_frame(&r);
-                frame_done(&mut log, e, &mut span, d.stamp, readings);
-                frames += 1;
-                progress(frames);
-            }
-        }
+            SensorEvent::Frame(f) => (f.stamp, f.arrival, Some(f.image), None),
+            SensorEvent::Detections(d) => (d.stamp, d.stamp, None, Some(d.value)),
+        };
+        close_step_before(&mut open_step, arrival, &mut log, e);
+        let img = image.as_ref().map(|i| i.load(max_pixels)).transpose()?;
+        let r = e.frame(stamp, img.as_deref(), detections.as_deref())?;
+        log.record_frame(&r);
+        frame_done(&mut log, e, &mut span, stamp, readings);
+        frames += 1;
+        progress(frames);
     }
     let est = match est {
         Some(e) => e,
-        None => Estimator::new(
-            setup.map.clone(),
-            setup.camera,
-            setup.robot,
-            detector.take(),
-            start_pose(setup.truth.as_ref(), None),
-        )?,
+        None => new_estimator(detector.take(), None)?,
     };
     if let Some(t) = open_step {
         log.record_step(t, &est);
