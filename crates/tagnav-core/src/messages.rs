@@ -37,6 +37,13 @@ pub enum OdometryReading {
         /// Right wheel's count.
         right: i64,
     },
+    /// Cumulative wheel angles (rad), as a ROS `sensor_msgs/JointState` gives them.
+    WheelAngles {
+        /// Left wheel's angle (rad).
+        left: f64,
+        /// Right wheel's angle (rad).
+        right: f64,
+    },
     /// Wheel angular speeds (rad/s), held since the previous reading.
     WheelSpeeds {
         /// Left wheel (rad/s).

@@ -159,7 +159,7 @@ pub fn odometry_csv(readings: &[Odometry]) -> String {
             OdometryReading::Pose(p) => {
                 s.push_str(&format!("{:.9},{},{},{}\n", o.stamp, p.x, p.y, p.theta))
             }
-            OdometryReading::WheelSpeeds { .. } => {}
+            OdometryReading::WheelSpeeds { .. } | OdometryReading::WheelAngles { .. } => {}
         }
     }
     s

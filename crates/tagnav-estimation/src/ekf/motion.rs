@@ -168,6 +168,7 @@ pub(crate) fn exp_unwrapped(xi: &Vector3<f64>) -> Se2 {
 pub(crate) struct OdometryTracker {
     last_stamp: Option<f64>,
     last_ticks: Option<(i64, i64)>,
+    last_angles: Option<(f64, f64)>,
     last_pose: Option<Se2>,
 }
 
@@ -229,6 +230,16 @@ impl OdometryTracker {
                     None => Vector3::zeros(),
                 };
                 next.last_ticks = Some((left, right));
+                xi
+            }
+            OdometryReading::WheelAngles { left, right } => {
+                let left = finite(left, "odometry left wheel angle")?;
+                let right = finite(right, "odometry right wheel angle")?;
+                let xi = match self.last_angles {
+                    Some((l0, r0)) => wheel_twist((left - l0) * r, (right - r0) * r, d),
+                    None => Vector3::zeros(),
+                };
+                next.last_angles = Some((left, right));
                 xi
             }
             OdometryReading::WheelSpeeds { left, right } => {
@@ -435,6 +446,62 @@ mod tests {
         assert!((next[2] - (theta + 0.2)).abs() < 1e-15);
         let half = inc.delta(0.5);
         assert!((half.x - 0.25 * 0.1f64.cos()).abs() < 1e-15);
+    }
+
+    #[test]
+    fn wheel_angles_give_the_increment_of_the_same_ticks() {
+        let robot = RobotConfig::turtlebot2();
+        let noise = ProcessNoise {
+            alpha: [0.0; 4],
+            per_second: Vector3::zeros(),
+            wheel_walk: 0.0,
+        };
+        let rad_per_tick = 2.0 * std::f64::consts::PI / robot.ticks_per_revolution;
+        let reading = |t: f64, l: i64, r: i64, angles: bool| Odometry {
+            stamp: t,
+            reading: if angles {
+                OdometryReading::WheelAngles {
+                    left: l as f64 * rad_per_tick,
+                    right: r as f64 * rad_per_tick,
+                }
+            } else {
+                OdometryReading::Ticks { left: l, right: r }
+            },
+        };
+        let step = |angles: bool| {
+            let t0 = OdometryTracker::default();
+            let (_, t1) = t0
+                .next(
+                    &reading(0.0, 100, 200, angles),
+                    &robot,
+                    &noise,
+                    MotionModel::ThesisEq319,
+                )
+                .unwrap();
+            let (inc, _) = t1
+                .next(
+                    &reading(0.1, 400, 650, angles),
+                    &robot,
+                    &noise,
+                    MotionModel::ThesisEq319,
+                )
+                .unwrap();
+            inc.delta(1.0)
+        };
+        let (a, t) = (step(true), step(false));
+        assert!(a.distance(&t) < 1e-12 && (a.theta - t.theta).abs() < 1e-12);
+        assert!(t.x > 0.01, "the wheels moved: {t:?}");
+        // a NaN angle is refused, not integrated
+        let bad = Odometry {
+            stamp: 0.2,
+            reading: OdometryReading::WheelAngles {
+                left: f64::NAN,
+                right: 0.0,
+            },
+        };
+        assert!(OdometryTracker::default()
+            .next(&bad, &robot, &noise, MotionModel::ThesisEq319)
+            .is_err());
     }
 
     #[test]
