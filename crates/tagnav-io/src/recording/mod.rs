@@ -24,10 +24,12 @@
 //! order); frames that arrived after the last reading come last. A recording without
 //! odometry is its frames in arrival order.
 
+pub mod arrival;
 mod folder;
 pub mod times_csv;
 mod writer;
 
+pub use arrival::ArrivalOrder;
 pub use folder::{FolderPaths, FolderRecording};
 pub use times_csv::FrameEntry;
 pub use writer::RecordingWriter;
