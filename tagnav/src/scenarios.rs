@@ -6,16 +6,14 @@
 //! (13.1 cm).
 
 use crate::eval::{error_samples, ErrorSample, PlanarMetrics, EVO_MAX_DIFF_S};
-use crate::pipeline::{PipelineError, RunLog, SimPipeline, StageTimes, METHODS};
+use crate::pipeline::{PipelineError, RunLog, SimPipeline, StageTimes, TickView, METHODS};
 use crate::plots::{self, colors, MapSketch, RunPlot, Trace, TraceStyle};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 use tagnav_core::{LocalizationStatus, Se2, Trajectory};
-use tagnav_sim::{
-    driver_by_name, CameraKind, Fault, SimConfig, SimError, SimTick, Simulator, World,
-};
+use tagnav_sim::{driver_by_name, CameraKind, Fault, SimConfig, SimError, Simulator, World};
 use thiserror::Error;
 
 /// The thesis's total average error (mean of the x and y mean absolute errors), small real
@@ -276,7 +274,7 @@ pub struct SimRun {
 /// bars, recording export).
 pub fn run_sim(
     spec: &SimSpec,
-    mut on_tick: impl FnMut(&SimTick) -> Result<(), ScenarioError>,
+    mut on_tick: impl FnMut(&TickView<'_>) -> Result<(), ScenarioError>,
 ) -> Result<SimRun, ScenarioError> {
     if !(spec.duration_s.is_finite() && spec.duration_s > 0.0) {
         return Err(ScenarioError::Invalid(format!(

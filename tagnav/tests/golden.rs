@@ -121,8 +121,8 @@ fn check(pairs: &[(&str, &str)]) {
 fn sim_3s_small_arena_frames_and_metrics() {
     let mut frames = String::new();
     let mut n = 0usize;
-    let run = run_sim(&SimSpec::new("small-arena", "circle", 3.0), |tick| {
-        if let Some(f) = &tick.frame {
+    let run = run_sim(&SimSpec::new("small-arena", "circle", 3.0), |view| {
+        if let Some(f) = &view.tick.frame {
             let img = f.image.as_ref().expect("rendered camera gives images");
             frames.push_str(&format!(
                 "{n:3} t={:?} {}x{} fnv1a64={:016x}\n",

@@ -169,8 +169,8 @@ fn overlapped_driver_run_equals_the_tick_loop() {
     let mut driver = driver_by_name("circle", &world, 5).unwrap();
     let mut ticks = Vec::new();
     overlapped
-        .run_driver::<tagnav::pipeline::PipelineError>(driver.as_mut(), end_s, |t| {
-            ticks.push(t.clone());
+        .run_driver::<tagnav::pipeline::PipelineError>(driver.as_mut(), end_s, |view| {
+            ticks.push(view.tick.clone());
             Ok(())
         })
         .unwrap();

@@ -33,7 +33,8 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             .out
             .join(format!("{}-{}", spec.world, spec.driver.replace(':', "_")));
         let bar = super::sim::progress_bar(spec.duration_s, label);
-        let run = run_sim(&spec, |tick| {
+        let run = run_sim(&spec, |view| {
+            let tick = view.tick;
             if let Some(b) = &bar {
                 b.set_position((tick.time * 10.0).round() as u64);
                 b.set_message(format!("{:.1}/{:.0}", tick.time, spec.duration_s));

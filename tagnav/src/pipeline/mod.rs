@@ -182,7 +182,8 @@ impl SimPipeline {
     }
 
     /// Runs a scripted driver until the simulated time reaches `end_s` or the driver is
-    /// done, giving each tick to `on_tick` in order: the same ticks, estimates and log as
+    /// done, giving each tick (with its frame's results and the estimator after it) to
+    /// `on_tick` in order: the same ticks, estimates and log as
     /// calling [`SimPipeline::tick`] in a loop, in less wall time on a multi-core machine.
     ///
     /// A scripted driver looks only at the truth, so the simulator need not wait for the
@@ -194,7 +195,7 @@ impl SimPipeline {
         &mut self,
         driver: &mut dyn tagnav_sim::Driver,
         end_s: f64,
-        mut on_tick: impl FnMut(&SimTick) -> Result<(), E>,
+        mut on_tick: impl FnMut(&TickView<'_>) -> Result<(), E>,
     ) -> Result<(), E> {
         // The detector runs beside the renderer here, so on one thread: a pool of its own
         // would compete with the renderer's for the same cores (measured: a 60 s
@@ -214,6 +215,7 @@ impl SimPipeline {
             let ticks = std::mem::take(&mut ahead.0);
             for tick in ticks {
                 self.predict(&tick)?;
+                let mut result = None;
                 if let Some(frame) = &tick.frame {
                     // vision on frame k, while the simulator makes the steps to frame k + 1
                     let (sim, command, detector) = (
@@ -237,11 +239,16 @@ impl SimPipeline {
                     ahead = stepped?;
                     self.estimator.times.detect_s += detect_s;
                     self.estimator.times.sim_s += ahead.1;
-                    let result = self.estimator.fuse(frame.stamp, detections)?;
-                    self.record_frame(&tick, &result);
+                    let r = self.estimator.fuse(frame.stamp, detections)?;
+                    self.record_frame(&tick, &r);
+                    result = Some(r);
                 }
                 self.record_step(&tick);
-                on_tick(&tick)?;
+                on_tick(&TickView {
+                    tick: &tick,
+                    frame: result.as_ref(),
+                    estimator: &self.estimator,
+                })?;
             }
         }
         Ok(())
