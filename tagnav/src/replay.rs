@@ -12,7 +12,7 @@
 //! A recording without odometry logs a step after every frame instead. So a recording that
 //! `tagnav sim --export-recording` wrote gives the figures of the run itself.
 
-use crate::pipeline::{detector_config_for, Estimator, RunLog};
+use crate::pipeline::{detector_config_for, Estimator, FrameResult, RunLog, RunObserver};
 use crate::scenarios::{metrics_of, Metrics, MetricsHead, ScenarioError};
 use std::time::Instant;
 use tagnav_core::{Se2, Trajectory};
@@ -64,11 +64,42 @@ fn start_pose(truth: Option<&Trajectory>, first_odometry: Option<f64>) -> Se2 {
     gt.poses[i].value
 }
 
+/// The log, and whoever else watches the run (a results bag).
+struct Recorder<'a> {
+    log: RunLog,
+    observer: Option<&'a mut dyn RunObserver>,
+}
+
+impl Recorder<'_> {
+    /// Logs the estimates of a step.
+    fn step(&mut self, time: f64, est: &Estimator) -> Result<(), ScenarioError> {
+        self.log.record_step(time, est);
+        if let Some(o) = self.observer.as_mut() {
+            o.step(time, est)?;
+        }
+        Ok(())
+    }
+
+    /// Logs a frame's results.
+    fn frame(
+        &mut self,
+        image: Option<&tagnav_core::GrayImage>,
+        result: &FrameResult,
+    ) -> Result<(), ScenarioError> {
+        self.log.record_frame(result);
+        if let Some(o) = self.observer.as_mut() {
+            o.frame(image, result)?;
+        }
+        Ok(())
+    }
+}
+
 /// Runs a recording's events through vision and estimation; `progress(frames done)` after
-/// every frame.
+/// every frame; `observer` (a results bag) sees every frame and step as it is logged.
 pub fn localize(
     setup: &RecordingSetup,
     source: &mut dyn RecordingSource,
+    observer: Option<&mut dyn RunObserver>,
     mut progress: impl FnMut(usize),
 ) -> Result<LocalizedRecording, ScenarioError> {
     let started = Instant::now();
@@ -76,7 +107,10 @@ pub fn localize(
     let max_pixels = detector.max_pixels;
     let mut detector = Some(detector);
     let mut est: Option<Estimator> = None;
-    let mut log = RunLog::default();
+    let mut rec = Recorder {
+        log: RunLog::default(),
+        observer,
+    };
     let mut span = Span::default();
     let (mut frames, mut readings) = (0, 0);
     // The reading whose step is open (logged when the next reading or the end comes).
@@ -108,7 +142,7 @@ pub fn localize(
         let (stamp, arrival, image, detections) = match event {
             SensorEvent::Odometry(o) => {
                 if let Some(t) = open_step.replace(o.stamp) {
-                    log.record_step(t, e);
+                    rec.step(t, e)?;
                 }
                 e.odometry(&o)?;
                 span.first_odometry.get_or_insert(o.stamp);
@@ -119,11 +153,11 @@ pub fn localize(
             SensorEvent::Frame(f) => (f.stamp, f.arrival, Some(f.image), None),
             SensorEvent::Detections(d) => (d.stamp, d.stamp, None, Some(d.value)),
         };
-        close_step_before(&mut open_step, arrival, &mut log, e);
+        close_step_before(&mut open_step, arrival, &mut rec, e)?;
         let img = image.as_ref().map(|i| i.load(max_pixels)).transpose()?;
         let r = e.frame(stamp, img.as_deref(), detections.as_deref())?;
-        log.record_frame(&r);
-        frame_done(&mut log, e, &mut span, stamp, readings);
+        rec.frame(img.as_deref(), &r)?;
+        frame_done(&mut rec, e, &mut span, stamp, readings)?;
         frames += 1;
         progress(frames);
     }
@@ -132,8 +166,9 @@ pub fn localize(
         None => new_estimator(detector.take(), None)?,
     };
     if let Some(t) = open_step {
-        log.record_step(t, &est);
+        rec.step(t, &est)?;
     }
+    let mut log = rec.log;
     if readings == 0 {
         log.odometry.clear();
     }
@@ -163,19 +198,32 @@ pub fn localize(
 }
 
 /// Logs the open step when a frame arrived after it (`arrival` > the step's stamp).
-fn close_step_before(open_step: &mut Option<f64>, arrival: f64, log: &mut RunLog, est: &Estimator) {
+fn close_step_before(
+    open_step: &mut Option<f64>,
+    arrival: f64,
+    rec: &mut Recorder<'_>,
+    est: &Estimator,
+) -> Result<(), ScenarioError> {
     if let Some(t) = open_step.filter(|t| arrival > *t) {
-        log.record_step(t, est);
+        rec.step(t, est)?;
         *open_step = None;
     }
+    Ok(())
 }
 
 /// After a frame: its stamp extends the span; without odometry so far, the step is logged
 /// at the frame.
-fn frame_done(log: &mut RunLog, est: &Estimator, span: &mut Span, stamp: f64, readings: usize) {
+fn frame_done(
+    rec: &mut Recorder<'_>,
+    est: &Estimator,
+    span: &mut Span,
+    stamp: f64,
+    readings: usize,
+) -> Result<(), ScenarioError> {
     span.first_frame.get_or_insert(stamp);
     span.last_frame = Some(stamp);
     if readings == 0 {
-        log.record_step(stamp, est);
+        rec.step(stamp, est)?;
     }
+    Ok(())
 }

@@ -50,7 +50,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let frames = info.frames.unwrap_or(0);
     let name = info.name;
     let bar = super::sim::progress_bar(frames as f64 / 10.0, "frames");
-    let out = localize(&setup, &mut rec, |done| {
+    let out = localize(&setup, &mut rec, None, |done| {
         if let Some(b) = &bar {
             b.set_position(done as u64);
             b.set_message(format!("{done}"));

@@ -31,12 +31,14 @@
 
 mod estimator;
 mod log;
+mod observer;
 
 pub use estimator::{
     detector_config_for, Estimator, EstimatorConfig, FrameResult, MethodFrame, MethodSpec,
     StageTimes,
 };
 pub use log::{MethodLog, RunLog};
+pub use observer::RunObserver;
 
 use estimator::detect_frame;
 use std::time::Instant;
