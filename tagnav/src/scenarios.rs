@@ -274,6 +274,26 @@ pub struct SimRun {
 /// bars, recording export).
 pub fn run_sim(
     spec: &SimSpec,
+    on_tick: impl FnMut(&TickView<'_>) -> Result<(), ScenarioError>,
+) -> Result<SimRun, ScenarioError> {
+    run_sim_with(spec, |_| Ok(()), on_tick)
+}
+
+/// What a simulated run is made of, before its first step.
+pub struct SimSetup<'a> {
+    /// The world.
+    pub world: &'a World,
+    /// The camera the simulator renders with.
+    pub camera: &'a tagnav_core::CameraModel,
+    /// The robot it drives.
+    pub robot: &'a tagnav_core::RobotConfig,
+}
+
+/// [`run_sim`], with `on_start` told the world, camera and robot before the first step
+/// (to start files that need them, e.g. a bag).
+pub fn run_sim_with(
+    spec: &SimSpec,
+    on_start: impl FnOnce(&SimSetup<'_>) -> Result<(), ScenarioError>,
     mut on_tick: impl FnMut(&TickView<'_>) -> Result<(), ScenarioError>,
 ) -> Result<SimRun, ScenarioError> {
     if !(spec.duration_s.is_finite() && spec.duration_s > 0.0) {
@@ -293,6 +313,11 @@ pub fn run_sim(
     let started = Instant::now();
     let sim = Simulator::new(world.clone(), config)?;
     let mut pipeline = SimPipeline::new(sim)?;
+    on_start(&SimSetup {
+        world: &world,
+        camera: pipeline.sim.camera_model(),
+        robot: &pipeline.sim.robot().config,
+    })?;
     pipeline.run_driver(driver.as_mut(), spec.duration_s, &mut on_tick)?;
     let wall_s = started.elapsed().as_secs_f64();
     let camera = *pipeline.sim.camera_model();
