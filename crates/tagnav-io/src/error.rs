@@ -124,6 +124,36 @@ pub enum IoError {
         #[source]
         source: image::ImageError,
     },
+    /// Bytes that are not a valid CDR message of the expected ROS 2 type.
+    #[error("CDR {type_name}: byte {offset}: {reason}")]
+    Cdr {
+        /// The ROS 2 type being decoded (`sensor_msgs/msg/Image`).
+        type_name: &'static str,
+        /// Byte offset of the failing read, from the start of the buffer (header included).
+        offset: usize,
+        /// What is wrong, with its numbers.
+        reason: crate::ros::CdrFault,
+    },
+    /// A well-formed ROS 2 message whose content tagnav cannot use (an unsupported image
+    /// encoding or distortion model, sizes that disagree, an unknown tag family).
+    #[error("{type_name}: {field}: {message}")]
+    RosContent {
+        /// The ROS 2 type (`sensor_msgs/msg/Image`).
+        type_name: &'static str,
+        /// The field at fault (`encoding`, `data`, `distortion_model`).
+        field: &'static str,
+        /// What is wrong with it (naming the value).
+        message: String,
+    },
+    /// The buffer of a `sensor_msgs/msg/CompressedImage` could not be decoded.
+    #[error("sensor_msgs/msg/CompressedImage (format {format:?}): cannot decode: {source}")]
+    RosImageDecode {
+        /// The message's `format` string.
+        format: String,
+        /// The decoder's error.
+        #[source]
+        source: image::ImageError,
+    },
 }
 
 impl IoError {

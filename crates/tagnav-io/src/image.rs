@@ -26,7 +26,7 @@ use std::path::Path;
 use tagnav_core::GrayImage;
 
 /// stb_image's luma weights (`stbi__compute_y`): `(77 r + 150 g + 29 b) >> 8`.
-const STB_WEIGHTS: [u32; 3] = [77, 150, 29];
+pub(crate) const STB_WEIGHTS: [u32; 3] = [77, 150, 29];
 
 /// Bytes the decoder may allocate per allowed pixel (RGBA at 16 bits), plus fixed slack:
 /// the decoder's own allocation limit, a second guard behind the explicit dimension check.
@@ -119,7 +119,7 @@ fn corrupt_error(path: &Path, format: ImageFormat, e: image::ImageError) -> IoEr
 }
 
 /// Gray conversion of any decoded image, stb's way (see the module docs).
-fn to_gray_stb(img: DynamicImage) -> Vec<u8> {
+pub(crate) fn to_gray_stb(img: DynamicImage) -> Vec<u8> {
     let y8 = |r: u8, g: u8, b: u8| {
         ((STB_WEIGHTS[0] * u32::from(r)
             + STB_WEIGHTS[1] * u32::from(g)

@@ -9,6 +9,7 @@
 //! | [`tum`] | TUM trajectories (evo) | [`read_tum`] | [`write_tum`] |
 //! | [`image`] | PNG, JPEG, PGM/PPM as 8-bit gray | [`load_gray`] | [`save_gray_png`] |
 //! | [`recording`] | a robot's recording (folder) | [`FolderRecording`] | [`RecordingWriter`] |
+//! | [`ros`] | ROS 2 messages (CDR) and their conversions | [`ros::from_cdr`] | [`ros::to_cdr`] |
 //!
 //! Every file is written through [`write_atomic`] (temporary sibling, then rename), so no
 //! reader ever sees half a file. Every error is an [`IoError`] naming the file, and the
@@ -27,6 +28,7 @@ pub mod image;
 pub mod odometry_csv;
 pub mod recording;
 pub mod robot;
+pub mod ros;
 pub mod tag_map;
 pub mod tum;
 mod yaml;
@@ -41,6 +43,7 @@ pub use recording::{
     RecordingSource, RecordingWriter, SensorEvent,
 };
 pub use robot::{load_robot, parse_robot, robot_yaml};
+pub use ros::{from_cdr, to_cdr, RosMessage};
 pub use tag_map::{load_tag_map, parse_tag_map, tag_map_yaml};
 pub use tum::{parse_tum, read_tum, write_tum, write_tum_se3};
 
