@@ -21,6 +21,7 @@ Regenerate (from the repository root):
     /tmp/venv-ros/bin/python tools/ros_fixture.py
 """
 
+import dataclasses
 import io
 import json
 import shutil
@@ -68,8 +69,10 @@ def to_json(v):
         return float(v)
     if isinstance(v, np.integer):
         return int(v)
-    if hasattr(v, "__dataclass_fields__"):
-        return {k: to_json(getattr(v, k)) for k in v.__dataclass_fields__ if k != "__msgtype__"}
+    if dataclasses.is_dataclass(v):
+        # ROS 2 field names are lower case; upper-case names are constants (Marker.ARROW)
+        return {f.name: to_json(getattr(v, f.name)) for f in dataclasses.fields(v)
+                if f.name != "__msgtype__" and not f.name.isupper()}
     raise TypeError(f"cannot express {type(v)} as JSON")
 
 
@@ -156,6 +159,31 @@ def raw_images(ns0):
         padded += rows[r * W:(r + 1) * W] + [0xEE] * 4
     out.append(("/camera/mono8_padded", image(ns0 + 14, "mono8", 1, padded, 12)))
     return out
+
+
+def expected_gray(msg):
+    """tagnav's documented gray conversion of a raw Image, computed here independently."""
+    enc, data, step = msg.encoding, bytes(msg.data), msg.step
+    out = []
+    for r in range(msg.height):
+        row = data[r * step:(r + 1) * step]
+        for c in range(msg.width):
+            if enc == "mono8":
+                out.append(row[c])
+            elif enc == "mono16":
+                hi = row[2 * c] if msg.is_bigendian else row[2 * c + 1]
+                out.append(hi)
+            elif enc in ("rgb8", "bgr8", "rgba8", "bgra8"):
+                n = 3 if enc in ("rgb8", "bgr8") else 4
+                px = row[n * c:n * c + 3]
+                red, green, blue = (px[0], px[1], px[2]) if enc.startswith("rgb") else \
+                    (px[2], px[1], px[0])
+                out.append((77 * red + 150 * green + 29 * blue) >> 8)
+            elif enc == "yuv422":
+                out.append(row[2 * c + 1])
+            elif enc == "yuyv":
+                out.append(row[2 * c])
+    return bytes(out).hex()
 
 
 def compressed(ns, fmt, kind):
@@ -340,10 +368,13 @@ def main():
         for direction, topic, msg, log_ns, cdr in lines:
             # the decoded values as rosbags reads its own bytes back
             back = TS.deserialize_cdr(cdr, msg.__msgtype__)
-            f.write(json.dumps({"direction": direction, "topic": topic,
-                                "type": msg.__msgtype__, "log_time_ns": log_ns,
-                                "cdr": cdr.hex(), "fields": to_json(back)},
-                               sort_keys=True) + "\n")
+            line = {"direction": direction, "topic": topic, "type": msg.__msgtype__,
+                    "log_time_ns": log_ns, "cdr": cdr.hex(), "fields": to_json(back)}
+            if msg.__msgtype__ == "sensor_msgs/msg/Image":
+                line["expected_gray"] = expected_gray(back)
+            elif msg.__msgtype__ == "sensor_msgs/msg/CompressedImage" and "png" in msg.format:
+                line["expected_gray"] = bytes(pattern(1, 17)).hex()  # PNG is lossless
+            f.write(json.dumps(line, sort_keys=True) + "\n")
     print(f"wrote {len(lines)} messages to {OUT}")
 
 

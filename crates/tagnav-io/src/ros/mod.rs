@@ -20,8 +20,10 @@
 pub mod cdr;
 pub mod convert;
 pub mod msg;
+pub mod value;
 
 pub use cdr::{CdrFault, CdrField, CdrReader, CdrWriter};
+pub use value::{RosValue, ToRosValue};
 
 use crate::IoError;
 

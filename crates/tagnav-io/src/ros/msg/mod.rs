@@ -11,7 +11,8 @@
 //! | [`visualization`] | `visualization_msgs` | [`Marker`], [`MarkerArray`], [`UVCoordinate`], [`MeshFile`] |
 //!
 //! Each type implements [`RosMessage`](crate::ros::RosMessage) (CDR encoding in field order)
-//! and [`CdrField`](crate::ros::CdrField) (so that it can be nested and sequenced).
+//! and [`CdrField`](crate::ros::CdrField) (so that it can be nested and sequenced), and
+//! [`ToRosValue`](crate::ros::ToRosValue) (its fields as a generic tree).
 
 #[macro_use]
 pub mod defs;
@@ -48,6 +49,22 @@ macro_rules! ros_message {
             }
             fn read(r: &mut $crate::ros::CdrReader<'_>) -> Result<Self, $crate::IoError> {
                 <Self as $crate::ros::RosMessage>::decode(r)
+            }
+        }
+
+        impl $crate::ros::ToRosValue for $name {
+            fn to_ros_value(&self) -> $crate::ros::RosValue {
+                $crate::ros::RosValue::Struct(vec![
+                    $( ($crate::ros::value::field_name(stringify!($field)), $crate::ros::ToRosValue::to_ros_value(&self.$field)), )*
+                ])
+            }
+        }
+
+        impl $crate::ros::ToRosValue for Vec<$name> {
+            fn to_ros_value(&self) -> $crate::ros::RosValue {
+                $crate::ros::RosValue::List(
+                    self.iter().map($crate::ros::ToRosValue::to_ros_value).collect(),
+                )
             }
         }
 
