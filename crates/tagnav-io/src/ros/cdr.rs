@@ -497,12 +497,17 @@ mod tests {
 
     #[test]
     fn big_endian_is_read() {
-        let mut b = vec![0, 0, 0, 0, 0, 0, 0, 42];
+        // header, u32 42, 4 bytes padding (f64 aligned to 8 after the header), f64
+        let mut b = vec![0, 0, 0, 0, 0, 0, 0, 42, 0, 0, 0, 0];
         b.extend_from_slice(&(-2.25f64).to_be_bytes());
         let mut r = CdrReader::new(&b, "t").unwrap();
         assert!(r.is_big_endian());
         assert_eq!(r.read_u32().unwrap(), 42);
         assert_eq!(r.read_f64().unwrap(), -2.25);
+        // a whole message
+        let t: crate::ros::msg::Time =
+            crate::ros::from_cdr(&[0, 0, 0, 0, 0, 0, 0, 5, 0, 0, 0, 6]).unwrap();
+        assert_eq!((t.sec, t.nanosec), (5, 6));
     }
 
     #[test]
