@@ -7,7 +7,7 @@
 //! christianrauch/apriltag_msgs 2.0.1), comments dropped, every non-builtin field type
 //! written with its package (`geometry_msgs/Point position`) so that no name depends on the
 //! enclosing package. A dependency section is rosbag2's: a line of 80 `=`, `MSG: pkg/Type`,
-//! the dependency's text ([`dep!`]).
+//! the dependency's text (the `dep!` macro).
 
 /// One dependency section: newline, 80 `=`, `MSG: <name>`, the text.
 macro_rules! dep {
