@@ -124,6 +124,87 @@ pub enum IoError {
         #[source]
         source: image::ImageError,
     },
+    /// Not an MCAP file: it does not start with the MCAP magic (or is shorter than it).
+    #[error("{}: not an MCAP file ({found})", file.display())]
+    BagNotMcap {
+        /// The file.
+        file: PathBuf,
+        /// What was found instead, e.g. `empty file` or `starts with 89 50 4e 47 ..`.
+        found: String,
+    },
+    /// The bag ends early: the data up to `offset` was read, the record there is cut.
+    #[error("{}: truncated at byte {offset}{}: {messages_read} messages read", file.display(), inside)]
+    BagTruncated {
+        /// The file.
+        file: PathBuf,
+        /// Where the intact data ends.
+        offset: u64,
+        /// Which record was cut, e.g. ` inside the Chunk record at offset 4711 (declared 800000 bytes)`.
+        inside: String,
+        /// Messages read before it.
+        messages_read: u64,
+    },
+    /// A CRC of the bag does not match its data.
+    #[error("{}: {what} at offset {offset}: CRC mismatch: recorded {recorded:08x}, computed {computed:08x}", file.display())]
+    BagCrc {
+        /// The file.
+        file: PathBuf,
+        /// What the CRC covers: `chunk` or `data section` (the DataEnd record's offset).
+        what: &'static str,
+        /// The byte offset of the chunk (or of the DataEnd record).
+        offset: u64,
+        /// The CRC the file records.
+        recorded: u32,
+        /// The CRC of the bytes read.
+        computed: u32,
+    },
+    /// A chunk compressed with a compression this reader does not know.
+    #[error("{}: chunk at offset {offset}: unknown compression `{compression}` (known: zstd, lz4, none)", file.display())]
+    BagCompression {
+        /// The file.
+        file: PathBuf,
+        /// The chunk's byte offset.
+        offset: u64,
+        /// The chunk's compression string.
+        compression: String,
+    },
+    /// A message on a channel no Channel record announced.
+    #[error("{}: message in the record at offset {offset} is on unknown channel {channel_id}", file.display())]
+    BagUnknownChannel {
+        /// The file.
+        file: PathBuf,
+        /// The byte offset of the message's record (its chunk, when in a chunk).
+        offset: u64,
+        /// The channel id.
+        channel_id: u16,
+    },
+    /// A damaged record of a bag: a length beyond the limit, an unparsable body, a chunk that
+    /// does not decompress.
+    #[error("{}: {what} at offset {offset}: {message}", file.display())]
+    BagCorrupt {
+        /// The file.
+        file: PathBuf,
+        /// The record's byte offset (its chunk, when in a chunk).
+        offset: u64,
+        /// The record's kind, e.g. `Chunk record`.
+        what: String,
+        /// What is wrong.
+        message: String,
+        /// The MCAP library's error, when it found the problem.
+        #[source]
+        source: Option<mcap::McapError>,
+    },
+    /// Writing a bag failed (in the MCAP library, or a bad use such as an unknown channel).
+    #[error("{}: cannot write the bag: {message}", file.display())]
+    BagWrite {
+        /// The file.
+        file: PathBuf,
+        /// What failed.
+        message: String,
+        /// The MCAP library's error, when it failed there.
+        #[source]
+        source: Option<mcap::McapError>,
+    },
 }
 
 impl IoError {

@@ -9,6 +9,7 @@
 //! | [`tum`] | TUM trajectories (evo) | [`read_tum`] | [`write_tum`] |
 //! | [`image`] | PNG, JPEG, PGM/PPM as 8-bit gray | [`load_gray`] | [`save_gray_png`] |
 //! | [`recording`] | a robot's recording (folder) | [`FolderRecording`] | [`RecordingWriter`] |
+//! | [`bag`] | ROS 2 bags (MCAP container; messages as bytes) | [`BagReader`] | [`BagWriter`] |
 //!
 //! Every file is written through [`write_atomic`] (temporary sibling, then rename), so no
 //! reader ever sees half a file. Every error is an [`IoError`] naming the file, and the
@@ -20,6 +21,7 @@
 #![warn(missing_docs)]
 
 pub mod atomic;
+pub mod bag;
 pub mod camera;
 mod csv;
 mod error;
@@ -32,6 +34,7 @@ pub mod tum;
 mod yaml;
 
 pub use atomic::{create_dir, write_atomic};
+pub use bag::{BagMessage, BagReader, BagStop, BagSummary, BagWriter, ChannelInfo};
 pub use camera::{camera_yaml, load_camera, parse_camera};
 pub use error::IoError;
 pub use image::{load_gray, save_gray_png};
