@@ -154,6 +154,27 @@ pub enum IoError {
         #[source]
         source: image::ImageError,
     },
+    /// A bag recording's topic for a role is missing, ambiguous or of the wrong type.
+    #[error("{}: {role} topic: {message}", file.display())]
+    BagTopic {
+        /// The bag.
+        file: PathBuf,
+        /// What the topic is for (`images`, `odometry`, ...).
+        role: &'static str,
+        /// What is wrong, the option that chooses the topic, and the bag's topics with
+        /// their types and counts, one per line.
+        message: String,
+    },
+    /// Something a recording's setup needs that the bag does not give.
+    #[error("{}: {what}: {reason}", file.display())]
+    BagSetup {
+        /// The bag.
+        file: PathBuf,
+        /// What was looked for (`camera calibration`, `camera mount`).
+        what: String,
+        /// Why it was not found.
+        reason: String,
+    },
     /// Not an MCAP file: it does not start with the MCAP magic (or is shorter than it).
     #[error("{}: not an MCAP file ({found})", file.display())]
     BagNotMcap {
@@ -222,7 +243,7 @@ pub enum IoError {
         message: String,
         /// The MCAP library's error, when it found the problem.
         #[source]
-        source: Option<mcap::McapError>,
+        source: Option<Box<mcap::McapError>>,
     },
     /// Writing a bag failed (in the MCAP library, or a bad use such as an unknown channel).
     #[error("{}: cannot write the bag: {message}", file.display())]
@@ -233,7 +254,7 @@ pub enum IoError {
         message: String,
         /// The MCAP library's error, when it failed there.
         #[source]
-        source: Option<mcap::McapError>,
+        source: Option<Box<mcap::McapError>>,
     },
 }
 

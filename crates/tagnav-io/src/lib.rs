@@ -42,8 +42,9 @@ pub use error::IoError;
 pub use image::{load_gray, save_gray_png};
 pub use odometry_csv::{odometry_csv, parse_odometry_csv, read_odometry_csv, OdometryCsvForm};
 pub use recording::{
-    CameraFrame, FolderPaths, FolderRecording, ImageSource, RecordingInfo, RecordingSetup,
-    RecordingSource, RecordingWriter, SensorEvent,
+    ArrivalOrder, BagPaths, BagRecording, CameraFrame, FolderPaths, FolderRecording, ImageSource,
+    RecordingInfo, RecordingSetup, RecordingSource, RecordingWriter, SensorEvent, TopicChoice,
+    DEFAULT_BASE_FRAME,
 };
 pub use robot::{load_robot, parse_robot, robot_yaml};
 pub use ros::{from_cdr, to_cdr, RosMessage};

@@ -2,10 +2,13 @@
 //! trajectories, metrics and plots written to `--out`.
 
 use anyhow::Context;
+use std::cell::RefCell;
 use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::process::ExitCode;
-use tagnav::scenarios::{metrics_table, run_sim, write_sim_outputs, SimSpec};
+use tagnav::bags::{ResultsBag, ResultsBagConfig, SensorBag, RESULTS_BAG};
+use tagnav::pipeline::{RunObserver, TickView};
+use tagnav::scenarios::{metrics_table, run_sim_with, write_sim_outputs, SimSetup, SimSpec};
 use tagnav_core::{Odometry, OdometryReading, Trajectory};
 use tagnav_io::RecordingWriter;
 use tagnav_sim::{CameraKind, Fault, SimTick};
@@ -40,6 +43,79 @@ pub struct Args {
     /// Also write the run as a recording for `tagnav localize` (images, times.csv, odom.csv, gt.tum, map/camera/robot YAML).
     #[arg(long)]
     pub export_recording: Option<PathBuf>,
+    /// Also write the raw sensor streams as a ROS 2 bag (MCAP: images, camera_info, joint states, odometry, tf, laser, ground truth), with the map and robot YAML beside it (NAME.map.yaml, NAME.robot.yaml).
+    #[arg(long)]
+    pub export_bag: Option<PathBuf>,
+    /// Camera frames in the results bag (OUT/tagnav.mcap): auto (runs up to 10 s), on, off.
+    #[arg(long, default_value = "auto", value_parser = ["auto", "on", "off"])]
+    pub bag_images: String,
+}
+
+/// Simulated seconds up to which `--bag-images auto` puts the frames in the results bag.
+const AUTO_BAG_IMAGES_MAX_S: f64 = 10.0;
+
+/// The bags a run writes as it goes.
+#[derive(Default)]
+struct Bags {
+    results: Option<ResultsBag>,
+    sensors: Option<SensorBag>,
+}
+
+impl Bags {
+    /// Starts the results bag (and the sensor bag, when asked) once the setup is known.
+    fn start(
+        &mut self,
+        args: &Args,
+        spec: &SimSpec,
+        setup: &SimSetup<'_>,
+    ) -> Result<(), tagnav_io::IoError> {
+        let images = match args.bag_images.as_str() {
+            "on" => true,
+            "off" => false,
+            _ => spec.duration_s <= AUTO_BAG_IMAGES_MAX_S,
+        };
+        tagnav_io::create_dir(&args.out)?;
+        self.results = Some(ResultsBag::create(
+            &args.out.join(RESULTS_BAG),
+            &setup.world.tag_map(),
+            setup.camera,
+            setup.robot,
+            ResultsBagConfig { images },
+        )?);
+        if let Some(path) = &args.export_bag {
+            self.sensors = Some(SensorBag::create(path, setup.camera, setup.robot)?);
+        }
+        Ok(())
+    }
+
+    /// One tick into both bags.
+    fn tick(&mut self, view: &TickView<'_>) -> Result<(), tagnav_io::IoError> {
+        let tick = view.tick;
+        if let Some(b) = self.results.as_mut() {
+            if let (Some(result), Some(frame)) = (view.frame, &tick.frame) {
+                b.frame(frame.image.as_ref(), result)?;
+                b.truth(frame.stamp, &frame.truth)?;
+            }
+            b.step(tick.time, view.estimator)?;
+            b.truth(tick.time, &tick.truth)?;
+            if let Some(scan) = &tick.scan {
+                b.scan(scan)?;
+            }
+        }
+        if let Some(s) = self.sensors.as_mut() {
+            s.tick(tick)?;
+        }
+        Ok(())
+    }
+}
+
+/// The map and robot files beside an exported bag: `run.mcap` -> `run.map.yaml`, `run.robot.yaml`.
+fn beside_bag(bag: &std::path::Path, what: &str) -> PathBuf {
+    let stem = bag
+        .file_stem()
+        .map(|s| s.to_string_lossy().to_string())
+        .unwrap_or_else(|| "run".into());
+    bag.with_file_name(format!("{stem}.{what}.yaml"))
 }
 
 /// Parses the spec of a sim command line.
@@ -109,22 +185,46 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         Some(dir) => Some(start_recording(dir, &spec)?),
         None => None,
     };
-    let run = run_sim(&spec, |view| {
-        let tick = view.tick;
-        if let Some(b) = &bar {
-            b.set_position((tick.time * 10.0).round() as u64);
-            b.set_message(format!("{:.1}/{:.0}", tick.time, spec.duration_s));
-        }
-        if let Some(r) = recorder.as_mut() {
-            record(r, tick)?;
-        }
-        Ok(())
-    })?;
+    if args.export_bag.is_some() && spec.camera != CameraKind::Rendered {
+        anyhow::bail!("--export-bag needs the rendered camera (images)");
+    }
+    let bags = RefCell::new(Bags::default());
+    let run = run_sim_with(
+        &spec,
+        |setup| Ok(bags.borrow_mut().start(&args, &spec, setup)?),
+        |view| {
+            let tick = view.tick;
+            bags.borrow_mut().tick(view)?;
+            if let Some(b) = &bar {
+                b.set_position((tick.time * 10.0).round() as u64);
+                b.set_message(format!("{:.1}/{:.0}", tick.time, spec.duration_s));
+            }
+            if let Some(r) = recorder.as_mut() {
+                record(r, tick)?;
+            }
+            Ok(())
+        },
+    )?;
+    let bags = bags.into_inner();
     if let Some(b) = bar {
         b.finish_and_clear();
     }
-    let files = write_sim_outputs(&run, &args.out)
+    let mut files = write_sim_outputs(&run, &args.out)
         .with_context(|| format!("writing {}", args.out.display()))?;
+    if let Some(b) = bags.results {
+        files.push(b.finish()?);
+    }
+    if let (Some(b), Some(path)) = (bags.sensors, &args.export_bag) {
+        b.finish()?;
+        tagnav_io::write_atomic(
+            &beside_bag(path, "map"),
+            tagnav_io::tag_map_yaml(&run.world.tag_map()).as_bytes(),
+        )?;
+        tagnav_io::write_atomic(
+            &beside_bag(path, "robot"),
+            tagnav_io::robot_yaml(&run.robot).as_bytes(),
+        )?;
+    }
     if let Some(r) = recorder {
         let truth = Trajectory::from_pairs(&run.log.truth);
         r.finish(&run.world.tag_map(), &run.camera, &run.robot, &truth)?;
@@ -166,6 +266,17 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         println!("wrote {} files to {}", files.len(), args.out.display());
         if let Some(dir) = &args.export_recording {
             println!("recording in {}", dir.display());
+        }
+        if let Some(bag) = &args.export_bag {
+            println!(
+                "bag {} (with {} and {}): tagnav localize --bag {} --map {} --robot {}",
+                bag.display(),
+                beside_bag(bag, "map").display(),
+                beside_bag(bag, "robot").display(),
+                bag.display(),
+                beside_bag(bag, "map").display(),
+                beside_bag(bag, "robot").display()
+            );
         }
     }
     Ok(ExitCode::SUCCESS)

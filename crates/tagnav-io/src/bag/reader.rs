@@ -458,7 +458,7 @@ impl BagReader {
                         offset,
                         what,
                         message,
-                        source,
+                        source: source.map(Box::new),
                     };
                     return self.fail_with(e);
                 }
@@ -546,7 +546,7 @@ impl BagReader {
                     format!("{} record", r.kind())
                 }),
                 message: other.to_string(),
-                source: Some(other),
+                source: Some(Box::new(other)),
             },
         };
         self.fail_with(err)
@@ -633,6 +633,6 @@ fn corrupt(path: &Path, offset: u64, what: &str, e: McapError) -> IoError {
         offset,
         what: what.to_string(),
         message: e.to_string(),
-        source: Some(e),
+        source: Some(Box::new(e)),
     }
 }

@@ -219,6 +219,6 @@ fn write_err(path: &Path, what: &str, e: McapError) -> IoError {
     IoError::BagWrite {
         file: path.to_path_buf(),
         message: format!("{what}: {e}"),
-        source: Some(e),
+        source: Some(Box::new(e)),
     }
 }

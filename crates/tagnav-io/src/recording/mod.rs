@@ -25,11 +25,15 @@
 //! odometry is its frames in arrival order.
 
 pub mod arrival;
+mod bag;
+pub mod bag_topics;
 mod folder;
 pub mod times_csv;
 mod writer;
 
 pub use arrival::ArrivalOrder;
+pub use bag::{BagPaths, BagRecording, DEFAULT_BASE_FRAME};
+pub use bag_topics::TopicChoice;
 pub use folder::{FolderPaths, FolderRecording};
 pub use times_csv::FrameEntry;
 pub use writer::RecordingWriter;
@@ -101,6 +105,11 @@ pub trait RecordingSource {
     fn next_event(&mut self) -> Option<Result<SensorEvent, IoError>>;
     /// What the recording says about itself.
     fn describe(&self) -> RecordingInfo;
+    /// Warnings since the last call: what the source skipped or could not read (a bag's
+    /// undecodable messages, where a truncated bag stopped), for the user to see.
+    fn take_warnings(&mut self) -> Vec<String> {
+        Vec::new()
+    }
 }
 
 /// What stays the same during a recording.
