@@ -45,6 +45,13 @@ pub enum EvalError {
     /// Alignment is degenerate (all points on one spot).
     #[error("degenerate alignment: the estimated positions have zero spread")]
     DegenerateAlignment,
+    /// The alignment's arithmetic overflowed (positions too large) or its SVD did not
+    /// converge.
+    #[error("alignment failed: the positions are too large for the arithmetic (a sum of squares overflows) or the SVD did not converge in {MAX_SVD_ITERATIONS} iterations")]
+    AlignmentFailed,
+    /// The errors overflowed (positions too large for their squares to be summed).
+    #[error("the errors are not finite: the positions are too large for the arithmetic")]
+    ErrorsNotFinite,
     /// A stamp or pose that is not a finite number.
     #[error("{what} pose {index} (t = {stamp}) is not finite")]
     NotFinite {
@@ -227,6 +234,10 @@ fn nearest_linear(long: &[f64], t: f64, max_diff: f64) -> Option<usize> {
     best.filter(|&(_, d)| d <= max_diff).map(|(i, _)| i)
 }
 
+/// Iterations the SVD of the alignment may take: a 3x3 SVD converges in a few dozen, so
+/// reaching this means the input is not a covariance of real data.
+const MAX_SVD_ITERATIONS: usize = 10_000;
+
 /// Umeyama's least-squares rigid alignment (Umeyama 1991, eq. 34-42, without scale):
 /// the `Se3` `T` minimising `sum |dst_i - T src_i|^2`, as evo's `umeyama_alignment(src, dst)`.
 pub fn umeyama(src: &[Vector3<f64>], dst: &[Vector3<f64>]) -> Result<Se3, EvalError> {
@@ -249,7 +260,14 @@ pub fn umeyama(src: &[Vector3<f64>], dst: &[Vector3<f64>]) -> Result<Se3, EvalEr
     if spread / nf <= f64::EPSILON {
         return Err(EvalError::DegenerateAlignment);
     }
-    let svd = cov.svd(true, true);
+    // Sums of squares of huge coordinates overflow to infinity, and an SVD of a matrix
+    // with a non-finite entry never converges: refuse it, and bound the iterations.
+    if !cov.iter().all(|v| v.is_finite()) || !spread.is_finite() {
+        return Err(EvalError::AlignmentFailed);
+    }
+    let Some(svd) = cov.try_svd(true, true, f64::EPSILON, MAX_SVD_ITERATIONS) else {
+        return Err(EvalError::AlignmentFailed);
+    };
     let (Some(u), Some(v_t)) = (svd.u, svd.v_t) else {
         return Err(EvalError::DegenerateAlignment);
     };
@@ -372,6 +390,13 @@ pub fn ape(
         estimate: estimate.len(),
         max_diff: options.max_diff,
     })?;
+    let s = &stats;
+    if ![s.rmse, s.mean, s.median, s.std, s.min, s.max, s.sse]
+        .iter()
+        .all(|v| v.is_finite())
+    {
+        return Err(EvalError::ErrorsNotFinite);
+    }
     Ok(ApeResult {
         stats,
         alignment,

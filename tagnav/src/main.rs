@@ -57,9 +57,17 @@ fn main() -> ExitCode {
     };
     match result {
         Ok(code) => code,
-        Err(e) => {
-            eprintln!("error: {e:#}");
-            ExitCode::FAILURE
-        }
+        Err(e) => match cli::out::StdoutError::find(&e) {
+            // The reader went away (`| head`): nothing to tell it, or anyone.
+            Some(s) if s.is_broken_pipe() => ExitCode::from(cli::out::BROKEN_PIPE_STATUS),
+            Some(s) => {
+                eprintln!("error: {s}");
+                ExitCode::FAILURE
+            }
+            None => {
+                eprintln!("error: {}", cli::error_message(&e));
+                ExitCode::FAILURE
+            }
+        },
     }
 }

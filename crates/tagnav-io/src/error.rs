@@ -9,7 +9,7 @@ use thiserror::Error;
 #[derive(Debug, Error)]
 pub enum IoError {
     /// A file or folder could not be read.
-    #[error("{}: cannot read: {source}", file.display())]
+    #[error("{}: cannot read: {}", file.display(), crate::file::os_reason(source))]
     Read {
         /// The file.
         file: PathBuf,
@@ -18,13 +18,85 @@ pub enum IoError {
         source: std::io::Error,
     },
     /// A file or folder could not be written (or created).
-    #[error("{}: cannot write: {source}", file.display())]
+    #[error("{}: cannot write: {}", file.display(), crate::file::os_reason(source))]
     Write {
         /// The file.
         file: PathBuf,
         /// The operating system's error.
         #[source]
         source: std::io::Error,
+    },
+    /// An input that is not a regular file (a directory, a named pipe, a device, a
+    /// socket): refused before it is opened for reading, so that nothing blocks.
+    #[error("{}: is {kind}, not a regular file", file.display())]
+    NotRegularFile {
+        /// The file.
+        file: PathBuf,
+        /// What it is instead ("a directory", "a named pipe (FIFO)", ...).
+        kind: &'static str,
+    },
+    /// An output path that names something other than a regular file: it is never
+    /// replaced (a device node, a pipe or a folder stays what it is).
+    #[error(
+        "{}: is {kind}; outputs are written only as regular files (whole, then renamed into place), choose another path",
+        file.display()
+    )]
+    OutputNotRegular {
+        /// The path.
+        file: PathBuf,
+        /// What it is ("a character device", ...).
+        kind: &'static str,
+    },
+    /// An input file larger than the cap of its kind.
+    #[error(
+        "{}: larger than {limit_bytes} bytes, the limit for this kind of file ({raise})",
+        file.display()
+    )]
+    FileTooLarge {
+        /// The file.
+        file: PathBuf,
+        /// The cap in force, in bytes.
+        limit_bytes: u64,
+        /// How to raise the cap (an environment variable or an option).
+        raise: &'static str,
+    },
+    /// A text file that is not UTF-8.
+    #[error("{}: not UTF-8 text (invalid byte at offset {offset})", file.display())]
+    NotUtf8 {
+        /// The file.
+        file: PathBuf,
+        /// Byte offset (0-based) of the first invalid byte.
+        offset: usize,
+    },
+    /// A problem with a file as a whole (its name, say), not with one of its lines.
+    #[error("{}: {message}", file.display())]
+    File {
+        /// The file.
+        file: PathBuf,
+        /// What is wrong with it.
+        message: String,
+    },
+    /// An output folder another tagnav run is writing into.
+    #[error(
+        "{}: another tagnav run{} is writing into this folder (lock file {}); wait for it or choose another --out",
+        dir.display(), pid.map(|p| format!(" (pid {p})")).unwrap_or_default(), lock.display()
+    )]
+    FolderLocked {
+        /// The folder.
+        dir: PathBuf,
+        /// The lock file.
+        lock: PathBuf,
+        /// The other run's process id, when its lock file names it.
+        pid: Option<u32>,
+    },
+    /// A JPEG whose data ends before its end-of-image marker: the decoder would fill the
+    /// missing rows with grey.
+    #[error("{}: truncated JPEG: {detail}", file.display())]
+    TruncatedJpeg {
+        /// The file.
+        file: PathBuf,
+        /// What is missing.
+        detail: String,
     },
     /// Text that is not YAML.
     #[error("{}{}: (yaml): {source}", file.display(), Line(*line))]
@@ -62,7 +134,7 @@ pub enum IoError {
     Line {
         /// The file.
         file: PathBuf,
-        /// Line (1-based; 0 for a problem with the file as a whole, such as its name).
+        /// Line (1-based).
         line: usize,
         /// What is wrong with it.
         message: String,

@@ -20,8 +20,7 @@
 
 use crate::IoError;
 use image::{DynamicImage, ImageDecoder, ImageEncoder, ImageFormat, ImageReader, Limits};
-use std::fs::File;
-use std::io::{self, BufReader};
+use std::io::{self, Cursor, Read};
 use std::path::Path;
 use tagnav_core::GrayImage;
 
@@ -44,8 +43,21 @@ pub fn load_gray(path: &Path, max_pixels: usize) -> Result<GrayImage, IoError> {
         file: path.to_path_buf(),
         source,
     };
-    let file = File::open(path).map_err(unreadable)?;
-    let mut reader = ImageReader::new(BufReader::new(file))
+    let (file, len) = crate::file::open_input(path)?;
+    // The compressed file is never larger than its pixels at the decoder's limit.
+    let cap = (max_pixels as u64)
+        .saturating_mul(ALLOC_BYTES_PER_PIXEL)
+        .saturating_add(ALLOC_SLACK_BYTES);
+    if len > cap {
+        return Err(IoError::FileTooLarge {
+            file: path.to_path_buf(),
+            limit_bytes: cap,
+            raise: "an image's file is never larger than its pixels allow: raise --max-pixels",
+        });
+    }
+    let mut bytes = Vec::with_capacity(len as usize);
+    file.take(cap).read_to_end(&mut bytes).map_err(unreadable)?;
+    let mut reader = ImageReader::new(Cursor::new(&bytes[..]))
         .with_guessed_format()
         .map_err(unreadable)?;
     let format = match reader.format() {
@@ -56,6 +68,9 @@ pub fn load_gray(path: &Path, max_pixels: usize) -> Result<GrayImage, IoError> {
             })
         }
     };
+    if format == ImageFormat::Jpeg {
+        check_jpeg_end(path, &bytes)?;
+    }
     let corrupt = |e: image::ImageError| corrupt_error(path, format, e);
     let mut limits = Limits::default();
     limits.max_alloc = Some(
@@ -96,6 +111,35 @@ pub fn load_gray(path: &Path, max_pixels: usize) -> Result<GrayImage, IoError> {
         to_gray_stb(DynamicImage::from_decoder(decoder).map_err(corrupt)?)
     };
     GrayImage::from_vec(w, h, data).map_err(|_| too_large())
+}
+
+/// JPEG markers (ITU-T T.81, table B.1): start of scan and end of image.
+const JPEG_SOS: [u8; 2] = [0xFF, 0xDA];
+/// End of image.
+const JPEG_EOI: [u8; 2] = [0xFF, 0xD9];
+
+/// A JPEG must end its last scan with the end-of-image marker: the decoder fills the
+/// rows of a truncated file with grey and reports no error. The last start-of-scan marker
+/// is found first (entropy-coded data cannot hold `FF DA` or `FF D9`: a data byte `FF` is
+/// followed by `00`), so that the end marker of an embedded thumbnail does not count and
+/// bytes after the end marker (a camera's trailer) are fine.
+fn check_jpeg_end(path: &Path, bytes: &[u8]) -> Result<(), IoError> {
+    let truncated = |detail: String| IoError::TruncatedJpeg {
+        file: path.to_path_buf(),
+        detail,
+    };
+    let last_sos = bytes
+        .windows(2)
+        .rposition(|w| w == JPEG_SOS)
+        .ok_or_else(|| truncated(format!("no start-of-scan marker in {} bytes", bytes.len())))?;
+    let tail = bytes.get(last_sos + 2..).unwrap_or_default();
+    if !tail.windows(2).any(|w| w == JPEG_EOI) {
+        return Err(truncated(format!(
+            "the data ends after {} bytes without the end-of-image marker (FF D9)",
+            bytes.len()
+        )));
+    }
+    Ok(())
 }
 
 fn corrupt_error(path: &Path, format: ImageFormat, e: image::ImageError) -> IoError {
@@ -213,6 +257,47 @@ mod tests {
             .save(&png)
             .unwrap();
         assert_eq!(load_gray(&png, 100).unwrap().data(), &[124, 178]);
+        std::fs::remove_dir_all(&d).unwrap();
+    }
+
+    #[test]
+    fn truncated_jpegs_and_pngs_are_errors() {
+        let d = tmpdir("cut");
+        let img =
+            image::GrayImage::from_fn(64, 48, |x, y| image::Luma([((x * 5 + y * 3) % 256) as u8]));
+        let mut jpeg = Vec::new();
+        image::codecs::jpeg::JpegEncoder::new_with_quality(&mut jpeg, 90)
+            .encode_image(&img)
+            .unwrap();
+        let p = d.join("a.jpg");
+        std::fs::write(&p, &jpeg).unwrap();
+        assert_eq!(load_gray(&p, 10_000).unwrap().width(), 64);
+        // bytes after the end marker (a camera's trailer) are fine
+        let mut trailer = jpeg.clone();
+        trailer.extend_from_slice(b"\0\0trailer");
+        std::fs::write(&p, &trailer).unwrap();
+        assert!(load_gray(&p, 10_000).is_ok());
+        let png = gray_png(
+            &GrayImage::from_vec(64, 48, img.as_raw().clone()).unwrap(),
+            &d.join("a.png"),
+        )
+        .unwrap();
+        for pct in [10, 50, 90, 99] {
+            std::fs::write(&p, &jpeg[..jpeg.len() * pct / 100]).unwrap();
+            let e = load_gray(&p, 10_000).unwrap_err();
+            assert!(
+                matches!(
+                    e,
+                    IoError::TruncatedJpeg { .. } | IoError::CorruptImage { .. }
+                ),
+                "{pct} %: {e}"
+            );
+            assert!(e.to_string().contains("a.jpg"), "{e}");
+            let q = d.join("a.png");
+            std::fs::write(&q, &png[..png.len() * pct / 100]).unwrap();
+            let e = load_gray(&q, 10_000).unwrap_err();
+            assert!(matches!(e, IoError::CorruptImage { .. }), "{pct} %: {e}");
+        }
         std::fs::remove_dir_all(&d).unwrap();
     }
 

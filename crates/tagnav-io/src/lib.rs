@@ -11,7 +11,8 @@
 //! | [`recording`] | a robot's recording (folder) | [`FolderRecording`] | [`RecordingWriter`] |
 //!
 //! Every file is written through [`write_atomic`] (temporary sibling, then rename), so no
-//! reader ever sees half a file. Every error is an [`IoError`] naming the file, and the
+//! reader ever sees half a file; every input is opened through [`open_input`] (regular
+//! files only, never blocking) and text through [`read_text`] (size-capped, BOM dropped). Every error is an [`IoError`] naming the file, and the
 //! line and field where known.
 //!
 //! A recording is read as a time-ordered stream of [`SensorEvent`]s through the
@@ -23,6 +24,7 @@ pub mod atomic;
 pub mod camera;
 mod csv;
 mod error;
+pub mod file;
 pub mod image;
 pub mod odometry_csv;
 pub mod recording;
@@ -31,9 +33,10 @@ pub mod tag_map;
 pub mod tum;
 mod yaml;
 
-pub use atomic::{create_dir, write_atomic};
+pub use atomic::{create_dir, lock_folder, write_atomic, FolderLock};
 pub use camera::{camera_yaml, load_camera, parse_camera};
 pub use error::IoError;
+pub use file::{open_input, read_text, TextKind};
 pub use image::{load_gray, save_gray_png};
 pub use odometry_csv::{odometry_csv, parse_odometry_csv, read_odometry_csv, OdometryCsvForm};
 pub use recording::{

@@ -9,7 +9,9 @@
 //! `t` is in seconds on the camera's clock. Lines must come in time order.
 //!
 
-use crate::csv::csv_lines;
+use crate::csv::{
+    bounded_number, csv_lines, MAX_ABS_POSITION_M, MAX_ABS_RATE, MAX_ABS_STAMP_S, MAX_ABS_TICKS,
+};
 use crate::IoError;
 use std::path::Path;
 use tagnav_core::{Odometry, OdometryReading, Se2};
@@ -85,18 +87,14 @@ pub fn parse_odometry_csv(
             ));
         }
         let num = |k: usize| -> Result<f64, IoError> {
-            let f = fields[cols[k]];
-            let v: f64 = f
-                .parse()
-                .map_err(|_| err(line, format!("{} = {f:?} is not a number", names[cols[k]])))?;
-            if v.is_finite() {
-                Ok(v)
+            let bound = if k == 0 {
+                MAX_ABS_STAMP_S
+            } else if form == OdometryCsvForm::Pose && k < 3 {
+                MAX_ABS_POSITION_M
             } else {
-                Err(err(
-                    line,
-                    format!("{} = {f:?} is not finite", names[cols[k]]),
-                ))
-            }
+                MAX_ABS_RATE
+            };
+            bounded_number(&names[cols[k]], fields[cols[k]], bound).map_err(|m| err(line, m))
         };
         let stamp = num(0)?;
         if let Some(prev) = out.last() {
@@ -114,12 +112,20 @@ pub fn parse_odometry_csv(
             OdometryCsvForm::Ticks => {
                 let tick = |k: usize| -> Result<i64, IoError> {
                     let f = fields[cols[k]];
-                    f.parse::<i64>().map_err(|_| {
-                        err(
+                    match f.parse::<i64>() {
+                        Ok(v) if v.abs() <= MAX_ABS_TICKS => Ok(v),
+                        Ok(_) => Err(err(
+                            line,
+                            format!(
+                                "{} = {f} is outside the range -{MAX_ABS_TICKS}..={MAX_ABS_TICKS} (2^53)",
+                                names[cols[k]]
+                            ),
+                        )),
+                        Err(_) => Err(err(
                             line,
                             format!("{} = {f:?} is not an integer tick count", names[cols[k]]),
-                        )
-                    })
+                        )),
+                    }
                 };
                 OdometryReading::Ticks {
                     left: tick(1)?,
@@ -168,6 +174,19 @@ pub fn odometry_csv(readings: &[Odometry]) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_byte_order_mark_and_bounds() {
+        let f = Path::new("odom.csv");
+        let (form, r) = parse_odometry_csv("\u{feff}t,v,w\n0,0.1,0\n", f).unwrap();
+        assert_eq!((form, r.len()), (OdometryCsvForm::Twist, 1));
+        let e = parse_odometry_csv("t,x,y,yaw\n0,1e200,0,0\n", f).unwrap_err();
+        assert!(matches!(e, IoError::Line { line: 2, .. }), "{e}");
+        assert!(e.to_string().contains("x = \"1e200\" is outside"), "{e}");
+        let e = parse_odometry_csv("t,left_ticks,right_ticks\n0,9223372036854775807,0\n", f)
+            .unwrap_err();
+        assert!(e.to_string().contains("2^53"), "{e}");
+    }
 
     #[test]
     fn odometry_forms_are_detected_from_the_header() {

@@ -10,6 +10,7 @@
 use std::fmt::Write as _;
 use std::path::Path;
 
+use crate::csv::{bounded_number, MAX_ABS_POSITION_M, MAX_ABS_STAMP_S};
 use crate::IoError;
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 use tagnav_core::{Se2, Se3, So3, Stamped, Trajectory};
@@ -17,6 +18,9 @@ use tagnav_core::{Se2, Se3, So3, Stamped, Trajectory};
 /// Decimal places written for the stamp (1 ns) and the pose values (1 nm, 1e-9 of a
 /// quaternion component): finer than any sensor, round-trips to 1e-9.
 const DIGITS: usize = 9;
+
+/// The names of a TUM line's eight fields, for messages.
+const TUM_FIELDS: [&str; 8] = ["t", "tx", "ty", "tz", "qx", "qy", "qz", "qw"];
 
 /// Writes planar poses as a TUM trajectory (`z = 0`, yaw about z).
 pub fn write_tum(path: &Path, poses: &Trajectory<Se2>) -> Result<(), IoError> {
@@ -58,7 +62,9 @@ pub fn tum_text(poses: &Trajectory<Se3>) -> String {
 }
 
 /// Reads a TUM trajectory. Blank lines and lines starting with `#` are skipped; every other
-/// line must hold eight finite numbers with a non-zero quaternion (normalised on reading).
+/// line must hold eight finite numbers with a non-zero quaternion (normalised on reading),
+/// the stamp within ±[`crate::csv::MAX_ABS_STAMP_S`], the others within
+/// ±[`crate::csv::MAX_ABS_POSITION_M`].
 /// The file's order is kept.
 pub fn read_tum(path: &Path) -> Result<Trajectory<Se3>, IoError> {
     parse_tum(&crate::atomic::read_text(path)?, path)
@@ -66,6 +72,7 @@ pub fn read_tum(path: &Path) -> Result<Trajectory<Se3>, IoError> {
 
 /// Parses the text of a TUM trajectory; `file` names it in errors.
 pub fn parse_tum(text: &str, file: &Path) -> Result<Trajectory<Se3>, IoError> {
+    let text = text.strip_prefix('\u{feff}').unwrap_or(text);
     let mut out = Vec::new();
     for (i, raw) in text.lines().enumerate() {
         let line = raw.trim();
@@ -85,12 +92,12 @@ pub fn parse_tum(text: &str, file: &Path) -> Result<Trajectory<Se3>, IoError> {
                     "more than 8 fields (expected `t x y z qx qy qz qw`): {line:?}"
                 )));
             }
-            v[n] = field
-                .parse::<f64>()
-                .map_err(|e| err(format!("field {} {field:?} is not a number: {e}", n + 1)))?;
-            if !v[n].is_finite() {
-                return Err(err(format!("field {} {field:?} is not finite", n + 1)));
-            }
+            let bound = match n {
+                0 => MAX_ABS_STAMP_S,
+                _ => MAX_ABS_POSITION_M,
+            };
+            v[n] = bounded_number(TUM_FIELDS[n], field, bound)
+                .map_err(|m| err(format!("field {} ({m})", n + 1)))?;
             n += 1;
         }
         if n != 8 {

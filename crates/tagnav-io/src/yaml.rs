@@ -15,7 +15,7 @@ use tagnav_core::Se3;
 
 /// Reads a YAML file's text; the error names the file.
 pub(crate) fn read(path: &Path) -> Result<(String, String), IoError> {
-    let text = crate::atomic::read_text(path)?;
+    let text = crate::file::read_text(path, crate::file::TextKind::Config)?;
     Ok((text, path.display().to_string()))
 }
 

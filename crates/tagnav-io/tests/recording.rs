@@ -111,7 +111,8 @@ fn bad_recordings_name_the_file() {
     .unwrap();
     std::fs::remove_file(dir.join("images").join("times.csv")).unwrap();
     let e = FolderRecording::open(&paths(&dir)).unwrap_err();
-    assert!(matches!(e, IoError::Line { line: 0, .. }), "{e}");
+    assert!(matches!(e, IoError::File { .. }), "{e}");
+    assert!(!e.to_string().contains(":0:"), "{e}");
     assert!(e.to_string().contains("frame_000000.png"), "{e}");
     std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -39,11 +39,7 @@ impl FromStr for CameraKind {
         match s {
             "rendered" => Ok(CameraKind::Rendered),
             "geometric" => Ok(CameraKind::Geometric),
-            _ => Err(SimError::InvalidConfig {
-                name: "camera",
-                value: f64::NAN,
-                reason: "camera kind must be 'rendered' or 'geometric'",
-            }),
+            _ => Err(SimError::UnknownCamera(s.to_string())),
         }
     }
 }

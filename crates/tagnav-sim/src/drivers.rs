@@ -183,6 +183,13 @@ impl TourDriver {
                 reason: "the world has no `tour`".into(),
             });
         }
+        if !(speed.is_finite() && speed > 0.0) {
+            return Err(SimError::InvalidConfig {
+                name: "speed",
+                value: speed,
+                reason: "must be positive",
+            });
+        }
         let mut rng = Rng::new(seed ^ 0x7041_5452);
         Ok(Self {
             stops,
@@ -272,9 +279,26 @@ pub fn driver_by_name(name: &str, world: &World, seed: u64) -> Result<Box<dyn Dr
         Some(p) => p
             .split(',')
             .map(|s| s.trim().parse::<f64>())
+            // "circle:" (no parameter) is an empty list, as "circle"
+            .filter(|r| r.is_ok() || !p.trim().is_empty())
             .collect::<Result<_, _>>()
             .map_err(|_| bad("parameters must be numbers, e.g. circle:0.5,0.2"))?,
     };
+    let max_params = match base {
+        "circle" => 2,
+        "waypoints" | "tour" => 1,
+        _ => 0,
+    };
+    if nums.len() > max_params {
+        return Err(bad(match base {
+            "circle" => "circle takes at most 2 parameters: circle:RADIUS,SPEED (m, m/s)",
+            "waypoints" => "waypoints takes at most 1 parameter: waypoints:SPEED (m/s)",
+            _ => "tour takes at most 1 parameter: tour:SPEED (m/s)",
+        }));
+    }
+    if let Some(v) = nums.iter().find(|v| !v.is_finite()) {
+        return Err(bad(&format!("parameter {v} is not a finite number")));
+    }
     match base {
         "circle" => {
             let radius = nums.first().copied().unwrap_or(DEFAULT_CIRCLE_RADIUS);

@@ -50,6 +50,14 @@ pub enum SimError {
         /// Why it cannot be made.
         reason: String,
     },
+    /// A world file that could not be read (missing, not a regular file, too large, not
+    /// UTF-8): `tagnav_io`'s message, which names the file (kept as text: this enum is
+    /// `Clone + PartialEq`, `IoError` is not).
+    #[error("{0}")]
+    Read(String),
+    /// No camera of that name.
+    #[error("unknown camera '{0}' (known: rendered, geometric)")]
+    UnknownCamera(String),
     /// No fault of that name.
     #[error("unknown fault '{0}' (known: moved-tag, false-tags, camera-dropout, wheel-slip, kidnap, blur)")]
     UnknownFault(String),

@@ -6,6 +6,8 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 use tagnav::scenarios::{demo_specs, metrics_table, run_sim, write_sim_outputs};
 
+use super::out::{out, outln};
+
 /// Arguments of `tagnav demo`.
 #[derive(clap::Args, Debug)]
 pub struct Args {
@@ -26,6 +28,8 @@ fn cm(v: Option<f64>) -> String {
 
 /// Runs `tagnav demo`.
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
+    // Held to the end: a second run into the same folder fails at once.
+    let _lock = tagnav_io::lock_folder(&args.out)?;
     let mut rows = Vec::new();
     for (mut spec, label, thesis_figure) in demo_specs(args.quick) {
         spec.seed = args.seed;
@@ -46,17 +50,22 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         }
         write_sim_outputs(&run, &dir).with_context(|| format!("writing {}", dir.display()))?;
         let m = &run.metrics;
-        println!(
+        outln!(
             "== {label}: {} ({:.0} s simulated in {:.1} s, {} frames, {} with tags, {} camera)",
-            m.world, m.duration_s, m.wall_s, m.frames, m.frames_with_tags, m.camera
-        );
-        print!("{}", metrics_table(m));
-        println!("plots and trajectories: {}\n", dir.display());
+            m.world,
+            m.duration_s,
+            m.wall_s,
+            m.frames,
+            m.frames_with_tags,
+            m.camera
+        )?;
+        out!("{}", metrics_table(m))?;
+        outln!("plots and trajectories: {}\n", dir.display())?;
         rows.push((label, thesis_figure, run.metrics, dir));
     }
 
-    println!("Total average error (mean of the x and y mean absolute errors, cm), as the thesis reports it:");
-    println!(
+    outln!("Total average error (mean of the x and y mean absolute errors, cm), as the thesis reports it:")?;
+    outln!(
         "{:<22} {:>14} {:>14} {:>14} {:>16} {:>16}",
         "experiment",
         "thesis (paper)",
@@ -64,10 +73,10 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         "tagnav ekf",
         "tagnav rmse_pos",
         "thesis rmse_pos"
-    );
+    )?;
     for (label, figure, m, _) in &rows {
         let get = |name: &str| m.methods.get(name).and_then(|x| x.ekf);
-        println!(
+        outln!(
             "{:<22} {:>14} {:>14} {:>14} {:>16} {:>16}",
             label,
             format!("{:.2}", 100.0 * figure),
@@ -75,17 +84,17 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             cm(get("tagnav").map(|e| e.mae_xy_mean_m)),
             cm(get("tagnav").map(|e| e.rmse_pos_m)),
             cm(get("thesis").map(|e| e.rmse_pos_m)),
-        );
+        )?;
     }
-    println!(
+    outln!(
         "\n\"thesis (paper)\" is the real-robot figure of the thesis (sec. 3.2.5); \"thesis ekf\" is the thesis's\n\
          method (per-tag poses averaged, first tag's yaw, fixed-noise EKF) re-run here on the same simulated frames."
-    );
+    )?;
     for (label, _, _, dir) in &rows {
-        println!(
+        outln!(
             "{label}: {}/{{xy,pose_time,error_time}}.{{png,svg}}, metrics.json, *.tum",
             dir.display()
-        );
+        )?;
     }
     Ok(ExitCode::SUCCESS)
 }

@@ -23,12 +23,18 @@ use tagnav::vision::{Detector, DetectorConfig};
 use tagnav_core::{Detection, TagFamilyKind};
 use tagnav_io::load_gray;
 
+use super::values;
+
 /// Corner coordinate difference below which `--sort` treats two corners as equal (px), as
 /// the reference tool's `--sort` (upstream test_detection's comparison).
 const SORT_CORNER_TOLERANCE_PX: f64 = 0.1;
 
 /// What the `decoder` field reports: the pure-Rust `image` crate decoded the file.
 const DECODER_NAME: &str = "image-rs";
+
+/// Most timed (or warm-up) runs per image: a million runs of the smallest image take
+/// minutes; more is a typo.
+const MAX_REPEAT: usize = 1_000_000;
 
 /// Arguments of `tagnav detect`.
 #[derive(clap::Args, Debug)]
@@ -43,28 +49,35 @@ pub struct Args {
     )]
     pub family: Vec<String>,
     /// Quad decimation factor (quad_decimate).
-    #[arg(short = 'x', long, default_value_t = tagnav::vision::config::DEFAULT_DECIMATE)]
+    #[arg(short = 'x', long, default_value_t = tagnav::vision::config::DEFAULT_DECIMATE,
+          allow_negative_numbers = true, value_parser = values::f32_in(1.0, tagnav::vision::config::MAX_DECIMATE, ""))]
     pub decimate: f32,
     /// Gaussian blur sigma before thresholding (quad_sigma; negative sharpens).
-    #[arg(short = 'b', long, default_value_t = tagnav::vision::config::DEFAULT_SIGMA, allow_hyphen_values = true)]
+    #[arg(short = 'b', long, default_value_t = tagnav::vision::config::DEFAULT_SIGMA, allow_negative_numbers = true,
+          value_parser = values::f32_in(-tagnav::vision::config::MAX_SIGMA, tagnav::vision::config::MAX_SIGMA, ""))]
     pub sigma: f32,
     /// Worker threads.
-    #[arg(short = 't', long, default_value_t = tagnav::vision::config::DEFAULT_THREADS)]
+    #[arg(short = 't', long, default_value_t = tagnav::vision::config::DEFAULT_THREADS,
+          allow_negative_numbers = true, value_parser = values::count_in(1, tagnav::vision::config::MAX_THREADS, ""))]
     pub threads: usize,
-    /// Refine quad edges on the full-resolution image (0/1, also false/no/off).
-    #[arg(short = 'e', long = "refine-edges", default_value = "1", action = clap::ArgAction::Set, value_parser = parse_bool)]
+    /// Refine quad edges on the full-resolution image (1/true/yes/on or 0/false/no/off).
+    #[arg(short = 'e', long = "refine-edges", default_value = "1", action = clap::ArgAction::Set, value_parser = values::strict_bool)]
     pub refine_edges: bool,
     /// Decode sharpening weight (decode_sharpening).
-    #[arg(short = 's', long, default_value_t = tagnav::vision::config::DEFAULT_SHARPENING)]
+    #[arg(short = 's', long, default_value_t = tagnav::vision::config::DEFAULT_SHARPENING,
+          allow_negative_numbers = true, value_parser = values::f64_in(0.0, 100.0, ""))]
     pub sharpening: f64,
     /// Maximum number of corrected bits (0..=3).
-    #[arg(short = 'm', long = "max-hamming", default_value_t = tagnav::vision::config::DEFAULT_MAX_HAMMING)]
+    #[arg(short = 'm', long = "max-hamming", default_value_t = tagnav::vision::config::DEFAULT_MAX_HAMMING,
+          allow_negative_numbers = true, value_parser = clap::value_parser!(u32).range(0..=3))]
     pub max_hamming: u32,
     /// Run the detector N times per image and report median/min/max ms.
-    #[arg(short = 'r', long, default_value_t = 1)]
+    #[arg(short = 'r', long, default_value_t = 1, allow_negative_numbers = true,
+          value_parser = values::count_in(1, MAX_REPEAT, ""))]
     pub repeat: usize,
     /// Untimed runs per image before the timed ones.
-    #[arg(long, default_value_t = 0)]
+    #[arg(long, default_value_t = 0, allow_negative_numbers = true,
+          value_parser = values::count_in(0, MAX_REPEAT, ""))]
     pub warmup: usize,
     /// Sort detections by (family, id, corners) before printing, like the reference's --sort.
     #[arg(long)]
@@ -73,17 +86,12 @@ pub struct Args {
     #[arg(long = "no-detections")]
     pub no_detections: bool,
     /// Images with more pixels are refused (from the header, before decoding).
-    #[arg(long = "max-pixels", default_value_t = tagnav::vision::config::DEFAULT_MAX_PIXELS)]
+    #[arg(long = "max-pixels", default_value_t = tagnav::vision::config::DEFAULT_MAX_PIXELS,
+          allow_negative_numbers = true, value_parser = values::count_in(1, usize::MAX, ""))]
     pub max_pixels: usize,
     /// Images (PNG, JPEG, PGM/PPM; colour is converted to gray).
     #[arg(required = true)]
     pub images: Vec<PathBuf>,
-}
-
-fn parse_bool(s: &str) -> Result<bool, String> {
-    // The reference tool: "0", "false", "no", "off" (any case) are false, anything else true.
-    let l = s.to_ascii_lowercase();
-    Ok(!(l == "0" || l == "false" || l == "no" || l == "off"))
 }
 
 /// Runs `tagnav detect`.
@@ -106,10 +114,9 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     };
     let mut detector = Detector::new(config).context("detector configuration")?;
     let families_field = args.family.join(",");
-    let repeat = args.repeat.max(1);
+    let repeat = args.repeat;
 
-    let stdout = std::io::stdout();
-    let mut out = std::io::BufWriter::new(stdout.lock());
+    let mut out = super::out::Console::new();
     let mut failed = 0usize;
     for path in &args.images {
         if !detect_one(

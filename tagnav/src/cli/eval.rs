@@ -6,6 +6,11 @@ use std::process::ExitCode;
 use tagnav::eval::{ape, associate, ApeOptions, PlanarMetrics, EVO_MAX_DIFF_S};
 use tagnav_io::read_tum;
 
+use super::out::outln;
+
+/// Largest `--t-max-diff` (s): a day; past that any two trajectories "match".
+const MAX_T_MAX_DIFF_S: f64 = 86_400.0;
+
 /// Arguments of `tagnav eval`.
 #[derive(clap::Args, Debug)]
 pub struct Args {
@@ -17,7 +22,8 @@ pub struct Args {
     #[arg(short = 'a', long)]
     pub align: bool,
     /// Timestamp association tolerance (s), as evo's `--t_max_diff`.
-    #[arg(long, default_value_t = EVO_MAX_DIFF_S)]
+    #[arg(long, default_value_t = EVO_MAX_DIFF_S, allow_negative_numbers = true,
+          value_parser = super::values::f64_in(0.0, MAX_T_MAX_DIFF_S, " s"))]
     pub t_max_diff: f64,
     /// Print JSON instead of the table.
     #[arg(long)]
@@ -61,18 +67,18 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             "ape_translation_m": s,
             "planar": planar,
         });
-        println!("{}", serde_json::to_string_pretty(&v)?);
+        outln!("{}", serde_json::to_string_pretty(&v)?)?;
     } else {
-        println!("APE w.r.t. translation part (m)");
-        println!(
+        outln!("APE w.r.t. translation part (m)")?;
+        outln!(
             "({})",
             if args.align {
                 "with SE(3) Umeyama alignment"
             } else {
                 "not aligned"
             }
-        );
-        println!("{} of {} estimated poses associated\n", s.n, est.len());
+        )?;
+        outln!("{} of {} estimated poses associated\n", s.n, est.len())?;
         for (name, value) in [
             ("max", s.max),
             ("mean", s.mean),
@@ -82,21 +88,21 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             ("sse", s.sse),
             ("std", s.std),
         ] {
-            println!("{name:>10}\t{value:.6}");
+            outln!("{name:>10}\t{value:.6}")?;
         }
         if let Some(m) = planar {
-            println!("\nplanar (x, y, yaw):");
-            println!("    rmse_x_m\t{:.6}", m.rmse_x_m);
-            println!("    rmse_y_m\t{:.6}", m.rmse_y_m);
-            println!("  rmse_pos_m\t{:.6}", m.rmse_pos_m);
-            println!("rmse_yaw_deg\t{:.6}", m.rmse_yaw_deg);
-            println!("     mae_x_m\t{:.6}", m.mae_x_m);
-            println!("     mae_y_m\t{:.6}", m.mae_y_m);
-            println!(
+            outln!("\nplanar (x, y, yaw):")?;
+            outln!("    rmse_x_m\t{:.6}", m.rmse_x_m)?;
+            outln!("    rmse_y_m\t{:.6}", m.rmse_y_m)?;
+            outln!("  rmse_pos_m\t{:.6}", m.rmse_pos_m)?;
+            outln!("rmse_yaw_deg\t{:.6}", m.rmse_yaw_deg)?;
+            outln!("     mae_x_m\t{:.6}", m.mae_x_m)?;
+            outln!("     mae_y_m\t{:.6}", m.mae_y_m)?;
+            outln!(
                 "mae_xy_mean_m\t{:.6}  (the thesis's total average error)",
                 m.mae_xy_mean_m
-            );
-            println!("   max_pos_m\t{:.6}", m.max_pos_m);
+            )?;
+            outln!("   max_pos_m\t{:.6}", m.max_pos_m)?;
         }
     }
     Ok(ExitCode::SUCCESS)

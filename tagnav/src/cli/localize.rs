@@ -10,6 +10,8 @@ use tagnav::replay::localize;
 use tagnav::scenarios::{metrics_table, write_outputs};
 use tagnav_io::{FolderPaths, FolderRecording, RecordingSource};
 
+use super::out::{out, outln};
+
 /// Arguments of `tagnav localize`.
 #[derive(clap::Args, Debug)]
 pub struct Args {
@@ -35,6 +37,8 @@ pub struct Args {
 
 /// Runs `tagnav localize`.
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
+    // Held to the end: a second run into the same folder fails at once.
+    let _lock = tagnav_io::lock_folder(&args.out)?;
     let (setup, mut rec) = FolderRecording::open(&FolderPaths {
         map: args.setup.map.clone(),
         camera: args.setup.camera.clone(),
@@ -70,23 +74,23 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     )
     .with_context(|| format!("writing {}", args.out.display()))?;
     if args.json {
-        println!("{}", serde_json::to_string_pretty(&out.metrics)?);
+        outln!("{}", serde_json::to_string_pretty(&out.metrics)?)?;
     } else {
         let m = &out.metrics;
-        println!(
+        outln!(
             "{name}: {} frames ({} with tags), {} odometry readings, {:.1} s recorded, {:.1} s wall",
             m.frames,
             m.frames_with_tags,
             out.odometry_readings,
             m.duration_s,
             m.wall_s
-        );
+        )?;
         if setup.truth.is_some() {
-            print!("{}", metrics_table(m));
+            out!("{}", metrics_table(m))?;
         } else {
-            println!("(no --gt: trajectories and plots only)");
+            outln!("(no --gt: trajectories and plots only)")?;
         }
-        println!("wrote {} files to {}", files.len(), args.out.display());
+        outln!("wrote {} files to {}", files.len(), args.out.display())?;
     }
     Ok(ExitCode::SUCCESS)
 }

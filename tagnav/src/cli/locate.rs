@@ -31,7 +31,8 @@ pub struct Args {
     #[arg(long, default_value = "tagnav")]
     pub method: String,
     /// Corner noise of the pixel-noise model (px per axis).
-    #[arg(long = "pixel-sigma", default_value_t = DEFAULT_PIXEL_SIGMA)]
+    #[arg(long = "pixel-sigma", default_value_t = DEFAULT_PIXEL_SIGMA, allow_negative_numbers = true,
+          value_parser = super::values::f64_in(super::pose::MIN_PIXEL_SIGMA, super::pose::MAX_PIXEL_SIGMA, " px"))]
     pub pixel_sigma: f64,
     /// Images (PNG, JPEG, PGM).
     #[arg(required = true)]
@@ -73,8 +74,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         LocalizerMethod::Thesis => "thesis",
         LocalizerMethod::Tagnav => "tagnav",
     };
-    let stdout = std::io::stdout();
-    let mut out = stdout.lock();
+    let mut out = super::out::Console::new();
     let mut failed = 0usize;
     for (i, path) in args.images.iter().enumerate() {
         let file = path.display().to_string();
@@ -102,6 +102,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
                            "n_detections": detections.len()}),
         };
         writeln!(out, "{line}")?;
+        out.flush()?;
     }
     out.flush()?;
     Ok(if failed > 0 {

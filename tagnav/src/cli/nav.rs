@@ -8,6 +8,25 @@ use tagnav::nav::{self, Localization};
 use tagnav::sim::World;
 use tagnav_planning::PLANNER_NAMES;
 
+use super::out::{out, outln};
+
+/// Most runs per planner and goal by default: every run's record (path, figures) is held
+/// in memory for the summary, a few hundred kB each, so 10 000 runs of `--all` (12
+/// combinations) stay within a few GB; `TAGNAV_MAX_NAV_RUNS` raises it.
+pub const MAX_NAV_RUNS: usize = 10_000;
+/// Environment variable that raises [`MAX_NAV_RUNS`].
+pub const MAX_NAV_RUNS_ENV: &str = "TAGNAV_MAX_NAV_RUNS";
+
+/// The parser of `--runs`: 1 to the bound in force.
+fn runs_parser() -> impl Fn(&str) -> Result<usize, String> + Clone + Send + Sync + 'static {
+    let bound = super::values::bound_from_env(MAX_NAV_RUNS_ENV, MAX_NAV_RUNS as f64);
+    super::values::count_in(
+        1,
+        bound as usize,
+        " (the upper bound is $TAGNAV_MAX_NAV_RUNS, default 10000: set it for more runs)",
+    )
+}
+
 /// Arguments of `tagnav nav`.
 #[derive(clap::Args, Debug)]
 pub struct Args {
@@ -21,7 +40,7 @@ pub struct Args {
     #[arg(long, default_value = "A")]
     pub goal: String,
     /// Runs per planner and goal (seeds seed, seed+1, ...).
-    #[arg(long, default_value_t = 20)]
+    #[arg(long, default_value_t = 20, allow_negative_numbers = true, value_parser = runs_parser())]
     pub runs: usize,
     /// First seed.
     #[arg(long, default_value_t = 1)]
@@ -42,6 +61,11 @@ pub struct Args {
 
 /// Runs `tagnav nav`.
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
+    // Held to the end: a second run into the same folder fails at once.
+    let _lock = match &args.out {
+        Some(dir) => Some(tagnav_io::lock_folder(dir)?),
+        None => None,
+    };
     let world = if World::builtin_names().contains(&args.world.as_str()) {
         World::builtin(&args.world)?
     } else {
@@ -83,11 +107,11 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             runs: &records,
             summary: &summary,
         };
-        println!("{}", serde_json::to_string(&report)?);
+        outln!("{}", serde_json::to_string(&report)?)?;
     } else {
-        print!("{}", nav::format_table(&summary, localization));
+        out!("{}", nav::format_table(&summary, localization))?;
         if let Some(dir) = &args.out {
-            println!("paths and plot written to {}", dir.display());
+            outln!("paths and plot written to {}", dir.display())?;
         }
     }
     Ok(ExitCode::SUCCESS)

@@ -24,6 +24,15 @@ use tagnav::vision::{Detector, DetectorConfig};
 use tagnav_core::{CameraModel, GrayImage, Se3, TagFamilyKind};
 use tagnav_io::load_gray;
 
+/// Smallest tag (m): 1 mm, about the smallest that can be printed.
+const MIN_TAG_SIZE_M: f64 = 1e-3;
+/// Largest tag (m): 10 m.
+const MAX_TAG_SIZE_M: f64 = 10.0;
+/// Smallest corner noise (px): a thousandth of a pixel, far below any detector's.
+pub(crate) const MIN_PIXEL_SIGMA: f64 = 1e-3;
+/// Largest corner noise (px): a hundred pixels, past which no pose means anything.
+pub(crate) const MAX_PIXEL_SIGMA: f64 = 100.0;
+
 /// Arguments of `tagnav pose`.
 #[derive(clap::Args, Debug)]
 pub struct Args {
@@ -34,10 +43,12 @@ pub struct Args {
     #[arg(long, default_value = "tag36h11")]
     pub family: String,
     /// Tag size: edge of the black border square (m).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true,
+          value_parser = super::values::f64_in(MIN_TAG_SIZE_M, MAX_TAG_SIZE_M, " m"))]
     pub size: f64,
     /// Corner noise for the covariance (px per axis).
-    #[arg(long = "pixel-sigma", default_value_t = DEFAULT_PIXEL_SIGMA)]
+    #[arg(long = "pixel-sigma", default_value_t = DEFAULT_PIXEL_SIGMA, allow_negative_numbers = true,
+          value_parser = super::values::f64_in(MIN_PIXEL_SIGMA, MAX_PIXEL_SIGMA, " px"))]
     pub pixel_sigma: f64,
     /// Report poses in AprilTag 3's tag frame (x right, y down, z into the tag).
     #[arg(long = "apriltag3-frame")]
@@ -95,11 +106,12 @@ pub(crate) fn report_failed(
     file: &str,
     e: &anyhow::Error,
 ) -> std::io::Result<()> {
-    eprintln!("error: {e:#}");
+    let message = super::error_message(e);
+    eprintln!("error: {message}");
     writeln!(
         out,
         "{}",
-        json!({"type": "error", "file": file, "error": format!("{e:#}")})
+        json!({"type": "error", "file": file, "error": message})
     )
 }
 
@@ -137,8 +149,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             s.camera_from_tag
         }
     };
-    let stdout = std::io::stdout();
-    let mut out = stdout.lock();
+    let mut out = super::out::Console::new();
     let mut failed = 0usize;
     for path in &args.images {
         let file = path.display().to_string();
@@ -184,6 +195,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             json!({"type": "image", "file": file, "width": img.width(), "height": img.height(),
                    "n_detections": detections.len(), "n_poses": n_poses})
         )?;
+        out.flush()?;
     }
     out.flush()?;
     Ok(if failed > 0 {

@@ -10,6 +10,26 @@ use tagnav_core::{Odometry, OdometryReading, Trajectory};
 use tagnav_io::RecordingWriter;
 use tagnav_sim::{CameraKind, Fault, SimTick};
 
+use super::out::{out, outln};
+
+/// Longest simulated run by default (s): an hour. The run's logs are held in memory
+/// (about 0.25 MB per simulated second with the rendered camera), so an hour is about
+/// 1 GB; `TAGNAV_MAX_SIM_SECONDS` raises it.
+pub const MAX_SIM_SECONDS: f64 = 3600.0;
+/// Environment variable that raises [`MAX_SIM_SECONDS`].
+pub const MAX_SIM_SECONDS_ENV: &str = "TAGNAV_MAX_SIM_SECONDS";
+/// Shortest simulated run (s): one camera frame at 10 Hz.
+const MIN_SIM_SECONDS: f64 = 0.1;
+
+/// The parser of `--duration`: [`MIN_SIM_SECONDS`] to the bound in force.
+fn duration_parser() -> impl Fn(&str) -> Result<f64, String> + Clone + Send + Sync + 'static {
+    super::values::f64_in(
+        MIN_SIM_SECONDS,
+        super::values::bound_from_env(MAX_SIM_SECONDS_ENV, MAX_SIM_SECONDS),
+        " s (the upper bound is $TAGNAV_MAX_SIM_SECONDS, default 3600: set it to run longer)",
+    )
+}
+
 /// Arguments of `tagnav sim`.
 #[derive(clap::Args, Debug)]
 pub struct Args {
@@ -19,8 +39,8 @@ pub struct Args {
     /// Driver: circle, tour, waypoints (parameters after a colon, e.g. circle:0.5,0.2).
     #[arg(long, default_value = "circle")]
     pub driver: String,
-    /// Simulated seconds.
-    #[arg(long, default_value_t = 60.0)]
+    /// Simulated seconds (at most $TAGNAV_MAX_SIM_SECONDS, default 3600).
+    #[arg(long, default_value_t = 60.0, allow_negative_numbers = true, value_parser = duration_parser())]
     pub duration: f64,
     /// Seed of every random source.
     #[arg(long, default_value_t = 1)]
@@ -101,9 +121,24 @@ fn record(writer: &mut RecordingWriter, tick: &SimTick) -> Result<(), tagnav_io:
     Ok(())
 }
 
+/// Says so when the driver ended the run before `--duration` (a tour is driven once).
+pub fn warn_if_ended_early(spec: &SimSpec, simulated_s: f64) {
+    // One tick of slack: the run stops on a tick, not at the exact second.
+    const SLACK_S: f64 = 0.05;
+    if simulated_s + SLACK_S < spec.duration_s {
+        eprintln!(
+            "warning: the {} driver finished after {simulated_s:.1} s of the {} s asked for (--duration): \
+             the run ends with it (a tour is driven once, waypoints are visited once)",
+            spec.driver, spec.duration_s
+        );
+    }
+}
+
 /// Runs `tagnav sim`.
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let spec = spec_of(&args)?;
+    // Held to the end: a second run into the same folder fails at once.
+    let _lock = tagnav_io::lock_folder(&args.out)?;
     let bar = progress_bar(spec.duration_s, &format!("{} {}", spec.world, spec.driver));
     let mut recorder = match &args.export_recording {
         Some(dir) => Some(start_recording(dir, &spec)?),
@@ -128,11 +163,12 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         let truth = Trajectory::from_pairs(&run.log.truth);
         r.finish(&run.world.tag_map(), &run.camera, &run.robot, &truth)?;
     }
+    warn_if_ended_early(&spec, run.metrics.duration_s);
     if args.json {
-        println!("{}", serde_json::to_string_pretty(&run.metrics)?);
+        outln!("{}", serde_json::to_string_pretty(&run.metrics)?)?;
     } else {
         let m = &run.metrics;
-        println!(
+        outln!(
             "{} / {} / seed {} / {} camera: {:.1} s simulated in {:.1} s, {} frames, {} with tags",
             m.world,
             m.driver,
@@ -142,17 +178,17 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             m.wall_s,
             m.frames,
             m.frames_with_tags
-        );
-        print!("{}", metrics_table(m));
-        println!(
+        )?;
+        out!("{}", metrics_table(m))?;
+        outln!(
             "wall time: sim (physics + rendering) {:.1} s, detection {:.1} s, localizers + filters {:.2} s",
             m.timing.sim_s, m.timing.detect_s, m.timing.estimate_s
-        );
+        )?;
         for name in tagnav::pipeline::METHODS {
             let Some(r) = m.robustness.get(name) else {
                 continue;
             };
-            println!(
+            outln!(
                 "{name:>7} ekf: first fix {}, worst {:.1} cm, longest > {:.0} cm off {:.1} s, gate rejected {}, recoveries {}",
                 r.first_fix_s.map_or("never".to_string(), |t| format!("{t:.2} s")),
                 100.0 * r.max_error_m,
@@ -160,11 +196,11 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
                 r.longest_off_s,
                 r.rejected,
                 r.reinitialized
-            );
+            )?;
         }
-        println!("wrote {} files to {}", files.len(), args.out.display());
+        outln!("wrote {} files to {}", files.len(), args.out.display())?;
         if let Some(dir) = &args.export_recording {
-            println!("recording in {}", dir.display());
+            outln!("recording in {}", dir.display())?;
         }
     }
     Ok(ExitCode::SUCCESS)

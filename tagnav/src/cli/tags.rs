@@ -27,6 +27,12 @@ const LABEL_FONT_MM: f64 = 3.5;
 /// Most tags on one sheet (a guard against `--ids 0-48713` by accident).
 const MAX_TAGS: usize = 5000;
 
+/// Smallest tag (m): 1 mm, cells of 1/8 mm for tag36h11, about three dots of a
+/// 600-dpi printer; smaller cannot be printed.
+const MIN_TAG_SIZE_M: f64 = 1e-3;
+/// Largest tag (m): 10 m, past any sheet or wall.
+const MAX_TAG_SIZE_M: f64 = 10.0;
+
 /// Arguments of `tagnav tags`.
 #[derive(clap::Args, Debug)]
 pub struct Args {
@@ -37,13 +43,16 @@ pub struct Args {
     #[arg(long)]
     pub ids: String,
     /// Edge of the tag's black border square in metres (what the detector's corners outline).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true,
+          value_parser = super::values::f64_in(MIN_TAG_SIZE_M, MAX_TAG_SIZE_M, " m"))]
     pub size: f64,
     /// Tags per row (default: as many as fit across an A4 page, at most the number of tags).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true,
+          value_parser = super::values::count_in(1, MAX_TAGS, ""))]
     pub columns: Option<usize>,
     /// Page margin and gap between tags, metres.
-    #[arg(long, default_value_t = DEFAULT_MARGIN_M)]
+    #[arg(long, default_value_t = DEFAULT_MARGIN_M, allow_negative_numbers = true,
+          value_parser = super::values::f64_in(0.0, 1.0, " m"))]
     pub margin: f64,
     /// Output SVG file.
     #[arg(long)]

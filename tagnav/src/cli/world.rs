@@ -4,6 +4,8 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 use tagnav_sim::World;
 
+use super::out::{out, outln};
+
 /// Arguments of `tagnav world`.
 #[derive(clap::Args, Debug)]
 pub struct Args {
@@ -37,7 +39,8 @@ fn load(name: &str) -> anyhow::Result<World> {
         return Ok(World::builtin(name)?);
     }
     let path = PathBuf::from(name);
-    if path.exists() {
+    // Anything by that name (a symlink loop or a pipe too) gets the reader's own error.
+    if std::fs::symlink_metadata(&path).is_ok() {
         return Ok(World::load(&path)?);
     }
     anyhow::bail!(
@@ -52,18 +55,18 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         WorldCommand::List => {
             for n in World::builtin_names() {
                 let w = World::builtin(n)?;
-                println!("{n:16} {}", w.doc().description);
+                outln!("{n:16} {}", w.doc().description)?;
             }
             Ok(ExitCode::SUCCESS)
         }
         WorldCommand::Show { name, summary } => {
             let w = load(&name)?;
             if summary {
-                print!("{}", w.summary());
+                out!("{}", w.summary())?;
             } else {
                 match World::builtin_yaml(&name) {
-                    Some(text) => print!("{text}"),
-                    None => print!("{}", w.to_yaml()),
+                    Some(text) => out!("{text}")?,
+                    None => out!("{}", w.to_yaml())?,
                 }
                 eprint!("{}", w.summary());
             }
@@ -73,14 +76,14 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             let mut bad = 0;
             for f in &files {
                 match World::load(f) {
-                    Ok(w) => println!(
+                    Ok(w) => outln!(
                         "{}: ok ({}, robot {}, {} tags, {} obstacles)",
                         f.display(),
                         w.name(),
                         w.robot_name(),
                         w.tags().len(),
                         w.obstacles().len()
-                    ),
+                    )?,
                     Err(e) => {
                         bad += 1;
                         eprintln!("{e}");

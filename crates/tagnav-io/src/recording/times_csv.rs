@@ -55,11 +55,8 @@ pub fn parse_times_csv(text: &str, file: &Path, dir: &Path) -> Result<Vec<FrameE
             ));
         }
         let num = |k: usize, what: &str| -> Result<f64, IoError> {
-            let f = fields[k];
-            match f.parse::<f64>() {
-                Ok(v) if v.is_finite() => Ok(v),
-                _ => Err(err(line, format!("{what} = {f:?} is not a finite number"))),
-            }
+            crate::csv::bounded_number(what, fields[k], crate::csv::MAX_ABS_STAMP_S)
+                .map_err(|m| err(line, m))
         };
         let stamp = num(ct, "t")?;
         let arrival = match ca {
@@ -67,11 +64,24 @@ pub fn parse_times_csv(text: &str, file: &Path, dir: &Path) -> Result<Vec<FrameE
             None => stamp,
         };
         let path = dir.join(fields[cf]);
-        if !path.is_file() {
-            return Err(err(
-                line,
-                format!("image {} does not exist", path.display()),
-            ));
+        match std::fs::metadata(&path) {
+            Ok(m) if m.is_file() => {}
+            Ok(m) => {
+                return Err(err(
+                    line,
+                    format!(
+                        "image {} is {}, not a regular file",
+                        path.display(),
+                        crate::file::file_type_name(&m)
+                    ),
+                ))
+            }
+            Err(e) => {
+                return Err(err(
+                    line,
+                    format!("image {}: {}", path.display(), crate::file::os_reason(&e)),
+                ))
+            }
         }
         out.push(FrameEntry {
             path,
@@ -97,7 +107,9 @@ pub fn stamp_from_file_name(path: &Path) -> Option<f64> {
 /// file names (`.png`, `.jpg`, `.jpeg`, `.pgm`).
 pub fn list_frames(dir: &Path) -> Result<Vec<FrameEntry>, IoError> {
     let times = dir.join("times.csv");
-    if times.is_file() {
+    // Any kind of node named times.csv is meant as the stamps: read_text refuses a
+    // folder or a pipe by that name instead of falling back to the file names.
+    if std::fs::symlink_metadata(&times).is_ok() {
         return parse_times_csv(&crate::atomic::read_text(&times)?, &times, dir);
     }
     let io = |source| IoError::Read {
@@ -115,9 +127,8 @@ pub fn list_frames(dir: &Path) -> Result<Vec<FrameEntry>, IoError> {
         if !["png", "jpg", "jpeg", "pgm"].contains(&ext.as_str()) {
             continue;
         }
-        let stamp = stamp_from_file_name(&path).ok_or_else(|| IoError::Line {
+        let stamp = stamp_from_file_name(&path).ok_or_else(|| IoError::File {
             file: path.clone(),
-            line: 0,
             message: "no times.csv, and the file name is not a stamp in seconds (e.g. 1699999999.123456.png)".into(),
         })?;
         out.push(FrameEntry {

@@ -1,4 +1,10 @@
 //! Writing a folder recording, reading by reading (`tagnav sim --export-recording`).
+//!
+//! The recording is written into a sibling folder `DIR.partial-<pid>` and renamed to `DIR`
+//! by [`RecordingWriter::finish`], after `times.csv` and the other text files: `DIR` is
+//! never a folder of images without its stamps. A writer dropped unfinished (an error)
+//! removes its partial folder; a killed run leaves `DIR.partial-<pid>`, named for what it
+//! is. A `DIR` that exists is replaced only once the new recording is whole.
 
 use super::times_csv::{times_csv, FrameEntry};
 use crate::{write_atomic, IoError};
@@ -10,17 +16,32 @@ use tagnav_core::{CameraModel, GrayImage, Odometry, RobotConfig, TagMap, Traject
 /// [`write_atomic`].
 #[derive(Debug)]
 pub struct RecordingWriter {
+    /// The folder the recording ends up in.
+    target: PathBuf,
+    /// The partial folder written into until [`RecordingWriter::finish`].
     dir: PathBuf,
+    /// Set by `finish`, so that drop leaves the folder.
+    finished: bool,
     odometry: Vec<Odometry>,
     frames: Vec<FrameEntry>,
 }
 
 impl RecordingWriter {
-    /// Starts a recording in `dir` (created, with `images/` inside).
+    /// Starts a recording for `dir`, written into `dir.partial-<pid>` (created, with
+    /// `images/` inside) until [`RecordingWriter::finish`].
     pub fn new(dir: &Path) -> Result<RecordingWriter, IoError> {
-        crate::atomic::create_dir(&dir.join("images"))?;
+        let partial = sibling(dir, "partial");
+        if partial.exists() {
+            std::fs::remove_dir_all(&partial).map_err(|source| IoError::Write {
+                file: partial.clone(),
+                source,
+            })?;
+        }
+        crate::atomic::create_dir(&partial.join("images"))?;
         Ok(RecordingWriter {
-            dir: dir.to_path_buf(),
+            target: dir.to_path_buf(),
+            dir: partial,
+            finished: false,
             odometry: Vec::new(),
             frames: Vec::new(),
         })
@@ -46,7 +67,7 @@ impl RecordingWriter {
     /// Writes `odom.csv`, `images/times.csv`, `gt.tum` (the ground truth) and the map,
     /// camera and robot YAML files.
     pub fn finish(
-        self,
+        mut self,
         map: &TagMap,
         camera: &CameraModel,
         robot: &RobotConfig,
@@ -62,6 +83,63 @@ impl RecordingWriter {
         write("map.yaml", crate::tag_map::tag_map_yaml(map))?;
         write("camera.yaml", crate::camera::camera_yaml(camera))?;
         write("robot.yaml", crate::robot::robot_yaml(robot))?;
+        self.rename_into_place()?;
+        self.finished = true;
         Ok(())
     }
+
+    /// The partial folder becomes the target; a target that exists is moved aside first
+    /// and removed after.
+    fn rename_into_place(&self) -> Result<(), IoError> {
+        let write_err = |file: &Path| {
+            let file = file.to_path_buf();
+            move |source| IoError::Write { file, source }
+        };
+        let old = sibling(&self.target, "old");
+        let had_old = match std::fs::symlink_metadata(&self.target) {
+            Ok(m) if m.is_dir() => {
+                std::fs::rename(&self.target, &old).map_err(write_err(&self.target))?;
+                true
+            }
+            Ok(m) => {
+                return Err(IoError::OutputNotRegular {
+                    file: self.target.clone(),
+                    kind: crate::file::file_type_name(&m),
+                })
+            }
+            Err(_) => false,
+        };
+        if let Err(e) = std::fs::rename(&self.dir, &self.target) {
+            if had_old {
+                let _ = std::fs::rename(&old, &self.target);
+            }
+            return Err(write_err(&self.target)(e));
+        }
+        if had_old {
+            std::fs::remove_dir_all(&old).map_err(write_err(&old))?;
+        }
+        Ok(())
+    }
+
+    /// The folder the recording is written into until it is finished.
+    pub fn partial_dir(&self) -> &Path {
+        &self.dir
+    }
+}
+
+impl Drop for RecordingWriter {
+    fn drop(&mut self) {
+        if !self.finished {
+            let _ = std::fs::remove_dir_all(&self.dir);
+        }
+    }
+}
+
+/// `dir.<what>-<pid>`: a sibling of `dir`, so that renames stay on one file system.
+fn sibling(dir: &Path, what: &str) -> PathBuf {
+    let name = dir
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "recording".to_string());
+    dir.with_file_name(format!("{name}.{what}-{}", std::process::id()))
 }

@@ -180,12 +180,10 @@ impl World {
 
     /// Loads and validates a world file.
     pub fn load(path: &Path) -> Result<World, SimError> {
-        let file = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|e| SimError::Io {
-            file: file.clone(),
-            message: e.to_string(),
-        })?;
-        World::from_yaml(&text, &file)
+        // Regular files only, size-capped, never blocking (tagnav_io's one reader).
+        let text = tagnav_io::read_text(path, tagnav_io::TextKind::Config)
+            .map_err(|e| SimError::Read(e.to_string()))?;
+        World::from_yaml(&text, &path.display().to_string())
     }
 
     /// Parses and validates a world from YAML text; `file` names it in errors.
