@@ -523,6 +523,18 @@ mod tests {
     }
 
     #[test]
+    fn umeyama_refuses_overflowing_points_instead_of_spinning() {
+        let src: Vec<Vector3<f64>> = (0..10)
+            .map(|i| Vector3::new(f64::from(i) * 1e200, 1.0, 0.0))
+            .collect();
+        let dst = src.clone();
+        assert!(matches!(
+            umeyama(&src, &dst),
+            Err(EvalError::AlignmentFailed)
+        ));
+    }
+
+    #[test]
     fn umeyama_on_planar_points_stays_proper() {
         let t = Se2::new(1.0, 2.0, 2.5).to_se3();
         let src: Vec<Vector3<f64>> = (0..12)

@@ -476,3 +476,32 @@ fn a_killed_recording_export_leaves_no_folder_without_times_csv() {
     assert!(partial.exists());
     std::fs::remove_dir_all(&d).unwrap();
 }
+
+#[test]
+fn a_tour_shorter_than_the_duration_says_so() {
+    let d = scratch("hardening", "tour");
+    let o = run(tagnav()
+        .args([
+            "sim",
+            "--world",
+            "large-arena",
+            "--driver",
+            "tour",
+            "--camera",
+            "geometric",
+            "--duration",
+            "300",
+            "--json",
+            "--out",
+        ])
+        .arg(d.join("out")));
+    assert!(o.status.success(), "{}", stderr(&o));
+    let err = stderr(&o);
+    assert!(
+        err.contains("warning: the tour driver finished after") && err.contains("of the 300 s"),
+        "{err}"
+    );
+    let m: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert!(m["duration_s"].as_f64().unwrap() < 300.0);
+    std::fs::remove_dir_all(&d).unwrap();
+}

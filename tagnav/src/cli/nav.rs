@@ -10,9 +10,10 @@ use tagnav_planning::PLANNER_NAMES;
 
 use super::out::{out, outln};
 
-/// Most runs per planner and goal by default: every run's record (path, figures) is held
-/// in memory for the summary, a few hundred kB each, so 10 000 runs of `--all` (12
-/// combinations) stay within a few GB; `TAGNAV_MAX_NAV_RUNS` raises it.
+/// Most runs per planner and goal by default. The runs are planned up front and every
+/// run's record is held for the summary (measured: about 4 kB and 0.2 s a run), so 10 000
+/// runs of `--all` (12 combinations) take about 500 MB and several hours;
+/// `TAGNAV_MAX_NAV_RUNS` raises it.
 pub const MAX_NAV_RUNS: usize = 10_000;
 /// Environment variable that raises [`MAX_NAV_RUNS`].
 pub const MAX_NAV_RUNS_ENV: &str = "TAGNAV_MAX_NAV_RUNS";
