@@ -116,3 +116,51 @@ fn bad_recordings_name_the_file() {
     assert!(e.to_string().contains("frame_000000.png"), "{e}");
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn a_recording_appears_whole_or_not_at_all() {
+    let root = temp_dir("whole");
+    let dir = root.join("rec");
+    let img = GrayImage::from_vec(4, 3, vec![7; 12]).unwrap();
+    let names = |d: &Path| {
+        let mut v: Vec<String> = std::fs::read_dir(d)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().into_string().unwrap())
+            .collect();
+        v.sort();
+        v
+    };
+    // unfinished (an error on the way): nothing is left
+    let mut w = RecordingWriter::new(&dir).unwrap();
+    w.frame(0.1, 0.1, &img).unwrap();
+    assert!(w.partial_dir().join("images/frame_000000.png").is_file());
+    assert!(!dir.exists(), "frames go to the partial folder");
+    drop(w);
+    assert!(names(&root).is_empty(), "{:?}", names(&root));
+    // into a folder that holds other files and an older recording
+    std::fs::create_dir_all(dir.join("images")).unwrap();
+    std::fs::write(dir.join("images/frame_000009.png"), "old").unwrap();
+    std::fs::write(dir.join("notes.txt"), "mine").unwrap();
+    let mut w = RecordingWriter::new(&dir).unwrap();
+    w.odometry(ticks(0.0, 0, 0));
+    w.frame(0.1, 0.1, &img).unwrap();
+    let truth = Trajectory::from_pairs(&[(0.0, Se2::identity())]);
+    w.finish(
+        &one_tag_map(),
+        &CameraModel::d435_640x480(),
+        &RobotConfig::turtlebot2(),
+        &truth,
+    )
+    .unwrap();
+    assert_eq!(names(&root), ["rec"]);
+    assert_eq!(
+        names(&dir.join("images")),
+        ["frame_000000.png", "times.csv"]
+    );
+    assert_eq!(
+        std::fs::read_to_string(dir.join("notes.txt")).unwrap(),
+        "mine"
+    );
+    assert!(dir.join("odom.csv").is_file() && dir.join("gt.tum").is_file());
+    std::fs::remove_dir_all(&root).unwrap();
+}

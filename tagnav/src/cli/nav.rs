@@ -38,7 +38,7 @@ pub struct Args {
     #[arg(long, default_value = "dwa")]
     pub planner: String,
     /// Destination: a place of the world (A, B, C) or `x,y` in metres.
-    #[arg(long, default_value = "A")]
+    #[arg(long, default_value = "A", allow_hyphen_values = true)]
     pub goal: String,
     /// Runs per planner and goal (seeds seed, seed+1, ...).
     #[arg(long, default_value_t = 20, allow_negative_numbers = true, value_parser = runs_parser())]

@@ -4,7 +4,8 @@
 //! by [`RecordingWriter::finish`], after `times.csv` and the other text files: `DIR` is
 //! never a folder of images without its stamps. A writer dropped unfinished (an error)
 //! removes its partial folder; a killed run leaves `DIR.partial-<pid>`, named for what it
-//! is. A `DIR` that exists is replaced only once the new recording is whole.
+//! is. In a `DIR` that exists, the recording's files replace those of their names once
+//! the new recording is whole (`images/` in one rename); other files stay.
 
 use super::times_csv::{times_csv, FrameEntry};
 use crate::{write_atomic, IoError};
@@ -88,37 +89,44 @@ impl RecordingWriter {
         Ok(())
     }
 
-    /// The partial folder becomes the target; a target that exists is moved aside first
-    /// and removed after.
+    /// The partial folder becomes the target. A target that exists keeps its other files:
+    /// each file of the recording replaces the one of its name (a rename), and `images/`
+    /// (with its `times.csv`) replaces the old `images/` in one rename, the old one moved
+    /// aside first and removed after.
     fn rename_into_place(&self) -> Result<(), IoError> {
         let write_err = |file: &Path| {
             let file = file.to_path_buf();
             move |source| IoError::Write { file, source }
         };
-        let old = sibling(&self.target, "old");
-        let had_old = match std::fs::symlink_metadata(&self.target) {
-            Ok(m) if m.is_dir() => {
-                std::fs::rename(&self.target, &old).map_err(write_err(&self.target))?;
-                true
+        match std::fs::symlink_metadata(&self.target) {
+            Err(_) => {
+                return std::fs::rename(&self.dir, &self.target).map_err(write_err(&self.target))
             }
-            Ok(m) => {
+            Ok(m) if !m.is_dir() => {
                 return Err(IoError::OutputNotRegular {
                     file: self.target.clone(),
                     kind: crate::file::file_type_name(&m),
                 })
             }
-            Err(_) => false,
-        };
-        if let Err(e) = std::fs::rename(&self.dir, &self.target) {
-            if had_old {
-                let _ = std::fs::rename(&old, &self.target);
+            Ok(_) => {}
+        }
+        let entries = std::fs::read_dir(&self.dir).map_err(write_err(&self.dir))?;
+        for entry in entries {
+            let name = entry.map_err(write_err(&self.dir))?.file_name();
+            let (from, to) = (self.dir.join(&name), self.target.join(&name));
+            if to.is_dir() {
+                let old = sibling(&to, "old");
+                std::fs::rename(&to, &old).map_err(write_err(&to))?;
+                if let Err(e) = std::fs::rename(&from, &to) {
+                    let _ = std::fs::rename(&old, &to);
+                    return Err(write_err(&to)(e));
+                }
+                std::fs::remove_dir_all(&old).map_err(write_err(&old))?;
+            } else {
+                std::fs::rename(&from, &to).map_err(write_err(&to))?;
             }
-            return Err(write_err(&self.target)(e));
         }
-        if had_old {
-            std::fs::remove_dir_all(&old).map_err(write_err(&old))?;
-        }
-        Ok(())
+        std::fs::remove_dir(&self.dir).map_err(write_err(&self.dir))
     }
 
     /// The folder the recording is written into until it is finished.
