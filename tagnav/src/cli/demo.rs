@@ -18,7 +18,7 @@ pub struct Args {
     #[arg(long)]
     pub quick: bool,
     /// Seed.
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = 1, allow_negative_numbers = true)]
     pub seed: u64,
 }
 

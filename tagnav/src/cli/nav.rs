@@ -44,7 +44,7 @@ pub struct Args {
     #[arg(long, default_value_t = 20, allow_negative_numbers = true, value_parser = runs_parser())]
     pub runs: usize,
     /// First seed.
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = 1, allow_negative_numbers = true)]
     pub seed: u64,
     /// Pose the planner navigates on: truth or ekf (tagnav's own estimate).
     #[arg(long, default_value = "truth")]

@@ -43,7 +43,7 @@ pub struct Args {
     #[arg(long, default_value_t = 60.0, allow_negative_numbers = true, value_parser = duration_parser())]
     pub duration: f64,
     /// Seed of every random source.
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = 1, allow_negative_numbers = true)]
     pub seed: u64,
     /// Output directory.
     #[arg(long, default_value = "out/sim")]
