@@ -154,6 +154,17 @@ const LOCK_ATTEMPTS: usize = 8;
 /// `kill -9`); the drop removes the lock file, and the folder too when this call created
 /// it and it is still empty (a run that failed before writing leaves nothing).
 pub fn lock_folder(dir: &Path) -> Result<FolderLock, IoError> {
+    if let Ok(m) = std::fs::metadata(dir) {
+        if !m.is_dir() {
+            return Err(IoError::Write {
+                file: dir.to_path_buf(),
+                source: std::io::Error::other(format!(
+                    "is {}, not a folder (--out names a folder)",
+                    crate::file::file_type_name(&m)
+                )),
+            });
+        }
+    }
     let created = (!dir.exists()).then(|| dir.to_path_buf());
     create_dir(dir)?;
     let path = dir.join(LOCK_FILE_NAME);
@@ -310,6 +321,12 @@ mod tests {
             other => panic!("{other}"),
         }
         assert!(e.to_string().contains("out"), "{e}");
+        let e = lock_folder(Path::new("/dev/null")).unwrap_err();
+        assert!(
+            e.to_string()
+                .contains("is a character device, not a folder"),
+            "{e}"
+        );
         drop(first);
         // the folder was created by the lock and is empty: gone with it
         assert!(!d.join("out").exists());
