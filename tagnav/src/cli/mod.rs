@@ -1,4 +1,6 @@
-//! Subcommands, one module each (owner in brackets in ARCHITECTURE.md).
+//! Subcommands, one module each (owner in brackets in ARCHITECTURE.md), and what they
+//! share: [`out`] (stdout that returns its errors), [`values`] (range-checked option
+//! parsers), [`setup`] (the map/camera/robot options).
 pub mod bench;
 pub mod demo;
 pub mod detect;
@@ -34,4 +36,23 @@ pub fn error_message(e: &anyhow::Error) -> String {
         text.push_str(&msg);
     }
     text
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_cause_already_said_is_not_repeated() {
+        let io = std::io::Error::from_raw_os_error(21); // EISDIR
+        let e = anyhow::Error::new(tagnav_io::IoError::Read {
+            file: "maps".into(),
+            source: io,
+        })
+        .context("loading the map");
+        assert_eq!(
+            error_message(&e),
+            "loading the map: maps: cannot read: Is a directory"
+        );
+    }
 }
