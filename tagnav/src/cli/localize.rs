@@ -2,6 +2,7 @@
 //! odometry) through the detector, both localizers and filters; TUM trajectories, metrics
 //! (with a ground truth), plots and a results bag (`tagnav.mcap`).
 
+use super::out::{out, outln};
 use anyhow::Context;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -121,6 +122,8 @@ fn open(args: &Args) -> anyhow::Result<(RecordingSetup, Box<dyn RecordingSource>
 
 /// Runs `tagnav localize`.
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
+    // Held to the end: a second run into the same folder fails at once.
+    let _lock = tagnav_io::lock_folder(&args.out)?;
     let (setup, mut rec) = open(&args)?;
     let info = rec.describe();
     if info.frames == Some(0) {
@@ -134,7 +137,6 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     }
     let frames = info.frames.unwrap_or(0);
     let name = info.name;
-    tagnav_io::create_dir(&args.out)?;
     let images = match args.bag_images.as_str() {
         "on" => true,
         "off" => false,
@@ -183,23 +185,23 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     .with_context(|| format!("writing {}", args.out.display()))?;
     files.push(bag.finish()?);
     if args.json {
-        println!("{}", serde_json::to_string_pretty(&out.metrics)?);
+        outln!("{}", serde_json::to_string_pretty(&out.metrics)?)?;
     } else {
         let m = &out.metrics;
-        println!(
+        outln!(
             "{name}: {} frames ({} with tags), {} odometry readings, {:.1} s recorded, {:.1} s wall",
             m.frames,
             m.frames_with_tags,
             out.odometry_readings,
             m.duration_s,
             m.wall_s
-        );
+        )?;
         if setup.truth.is_some() {
-            print!("{}", metrics_table(m));
+            out!("{}", metrics_table(m))?;
         } else {
-            println!("(no --gt: trajectories and plots only)");
+            outln!("(no --gt: trajectories and plots only)")?;
         }
-        println!("wrote {} files to {}", files.len(), args.out.display());
+        outln!("wrote {} files to {}", files.len(), args.out.display())?;
     }
     Ok(ExitCode::SUCCESS)
 }
