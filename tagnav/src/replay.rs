@@ -11,12 +11,70 @@
 //!
 //! A recording without odometry logs a step after every frame instead. So a recording that
 //! `tagnav sim --export-recording` wrote gives the figures of the run itself.
+//!
+//! ## What is skipped, and what ends the run
+//! Partial data is not lost: what cannot be used is reported (a warning, and counts in
+//! [`Metrics`]) and the run goes on with the rest.
+//! - **An odometry gap**: two readings more than [`ODOMETRY_GAP_S`] apart, or frames more
+//!   than that past the last reading. Over the gap the frames are localized with tags
+//!   alone: before each of them every filter restarts ([`Estimator::odometry_gap`]:
+//!   unlocalized, re-initialised by the frame's measurement when it is precise enough), so
+//!   no filter propagates over the gap with odometry that does not cover it, and the step is
+//!   logged at the frame. The reading that ends the gap restarts the filters once more
+//!   (the motion between the last frame of the gap and it is unknown) and is their new
+//!   odometry reference. The odometry-only trajectory holds its pose over the gap. A
+//!   reading that ends a hole is held back until the frames that arrived before it (the
+//!   frames inside the hole, which a folder recording gives after it) are done. Frames up
+//!   to [`ODOMETRY_GAP_S`] past the last reading are fused as the filter fuses any frame
+//!   ahead of its odometry. Each gap is in [`Metrics::gaps`].
+//! - **A bad frame**: an image that cannot be read or decoded, or whose size differs from
+//!   the camera file's, is skipped; [`Metrics::skipped_frames`] counts them by reason.
+//! - **A bad event**: an `Err` from [`RecordingSource::next_event`] is one event lost (see
+//!   the trait's docs on how sources classify errors); it is reported and counted like a
+//!   bad frame, and the stream goes on.
+//! - The run fails (an error) only when it cannot do its job: a filter error, or no frame
+//!   at all could be used although the recording had some.
 
 use crate::pipeline::{detector_config_for, Estimator, RunLog};
 use crate::scenarios::{metrics_of, Metrics, MetricsHead, ScenarioError};
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
 use std::time::Instant;
-use tagnav_core::{Se2, Trajectory};
-use tagnav_io::{RecordingSetup, RecordingSource, SensorEvent};
+use tagnav_core::{Detection, Odometry, Se2, Trajectory};
+use tagnav_estimation::ekf::DEFAULT_HISTORY_SECONDS;
+use tagnav_io::{ImageSource, RecordingSetup, RecordingSource, SensorEvent};
+use tagnav_vision::DetectorConfig;
+
+/// The longest time (s) between two odometry readings, or from the last reading to a
+/// frame, that the filters bridge: the filter's default history, since a frame further
+/// ahead of the odometry is refused by the filter (its clock seems to disagree), and a late
+/// frame cannot wait longer for the reading that covers it.
+pub const ODOMETRY_GAP_S: f64 = DEFAULT_HISTORY_SECONDS;
+
+/// Most warnings a replay keeps (the rest are counted in the metrics; a recording with
+/// every frame bad would otherwise keep one line per frame).
+pub const MAX_WARNINGS: usize = 50;
+
+/// Reason of a frame whose image could not be read or decoded.
+pub const SKIP_UNREADABLE: &str = "unreadable image";
+/// Reason of a frame whose size differs from the camera file's.
+pub const SKIP_SIZE: &str = "image size differs from the camera";
+/// Reason of an event the source could not give.
+pub const SKIP_EVENT: &str = "unreadable event";
+
+/// A gap in the odometry, bridged with tags alone.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct OdometryGap {
+    /// Stamp of the last reading before the gap (s).
+    pub from: f64,
+    /// Stamp of the first reading after it, or of the last frame when the odometry ended
+    /// before the frames (s).
+    pub to: f64,
+    /// The odometry's source (its file name).
+    pub source: String,
+    /// Frames localized with tags only inside the gap.
+    pub frames: usize,
+}
 
 /// A localized recording.
 pub struct LocalizedRecording {
@@ -26,6 +84,9 @@ pub struct LocalizedRecording {
     pub metrics: Metrics,
     /// Number of odometry readings replayed.
     pub odometry_readings: usize,
+    /// What was skipped or bridged, one line each (at most [`MAX_WARNINGS`], then a line
+    /// saying how many more).
+    pub warnings: Vec<String>,
 }
 
 /// The first and last stamps of a recording, for its duration: the odometry's span when it
@@ -64,8 +125,39 @@ fn start_pose(truth: Option<&Trajectory>, first_odometry: Option<f64>) -> Se2 {
     gt.poses[i].value
 }
 
+/// An odometry gap not yet closed.
+struct OpenGap {
+    /// The last reading before it.
+    from: f64,
+    /// The reading that ends it, held back while the frames inside the gap come.
+    pending: Option<Odometry>,
+    /// Frames localized inside it.
+    frames: usize,
+}
+
+/// The replay's state between events.
+struct Replay<'a> {
+    setup: &'a RecordingSetup,
+    detector: Option<DetectorConfig>,
+    max_pixels: usize,
+    est: Option<Estimator>,
+    log: RunLog,
+    span: Span,
+    frames: usize,
+    readings: usize,
+    /// The reading whose step is open (logged when the next reading or the end comes).
+    open_step: Option<f64>,
+    last_reading: Option<f64>,
+    gap: Option<OpenGap>,
+    gaps: Vec<OdometryGap>,
+    odometry_source: String,
+    skipped: BTreeMap<String, usize>,
+    warnings: Vec<String>,
+    warnings_dropped: usize,
+}
+
 /// Runs a recording's events through vision and estimation; `progress(frames done)` after
-/// every frame.
+/// every frame (skipped ones included). See the module docs for what is skipped.
 pub fn localize(
     setup: &RecordingSetup,
     source: &mut dyn RecordingSource,
@@ -73,109 +165,302 @@ pub fn localize(
 ) -> Result<LocalizedRecording, ScenarioError> {
     let started = Instant::now();
     let detector = detector_config_for(&setup.map);
-    let max_pixels = detector.max_pixels;
-    let mut detector = Some(detector);
-    let mut est: Option<Estimator> = None;
-    let mut log = RunLog::default();
-    let mut span = Span::default();
-    let (mut frames, mut readings) = (0, 0);
-    // The reading whose step is open (logged when the next reading or the end comes).
-    let mut open_step: Option<f64> = None;
-    // Both methods on the recording's setup, started from the true pose at the first
-    // odometry reading (for the odometry-only trajectory).
-    let new_estimator = |detector, first_odometry| {
-        Estimator::new(
-            setup.map.clone(),
-            setup.camera,
-            setup.robot,
-            detector,
-            start_pose(setup.truth.as_ref(), first_odometry),
-        )
+    let mut r = Replay {
+        setup,
+        max_pixels: detector.max_pixels,
+        detector: Some(detector),
+        est: None,
+        log: RunLog::default(),
+        span: Span::default(),
+        frames: 0,
+        readings: 0,
+        open_step: None,
+        last_reading: None,
+        gap: None,
+        gaps: Vec::new(),
+        odometry_source: source.odometry_source(),
+        skipped: BTreeMap::new(),
+        warnings: Vec::new(),
+        warnings_dropped: 0,
     };
+    let mut seen = 0;
     while let Some(event) = source.next_event() {
-        let event = event?;
-        // The estimator starts at the first event, from the first reading's true pose.
-        let first_odometry = match &event {
-            SensorEvent::Odometry(o) => Some(o.stamp),
-            _ => None,
-        };
-        let e = match est.as_mut() {
-            Some(e) => e,
-            None => est.insert(new_estimator(detector.take(), first_odometry)?),
-        };
-        // Odometry steps the filters; a camera frame (an image to detect in, or the
-        // detections themselves) is fused.
-        let (stamp, arrival, image, detections) = match event {
-            SensorEvent::Odometry(o) => {
-                if let Some(t) = open_step.replace(o.stamp) {
-                    log.record_step(t, e);
-                }
-                e.odometry(&o)?;
-                span.first_odometry.get_or_insert(o.stamp);
-                span.last_odometry = Some(o.stamp);
-                readings += 1;
+        match event {
+            Err(e) => {
+                r.skip(SKIP_EVENT, format!("skipped an event: {e}"));
                 continue;
             }
-            SensorEvent::Frame(f) => (f.stamp, f.arrival, Some(f.image), None),
-            SensorEvent::Detections(d) => (d.stamp, d.stamp, None, Some(d.value)),
+            Ok(SensorEvent::Odometry(o)) => r.reading(o)?,
+            Ok(SensorEvent::Frame(f)) => r.frame(f.stamp, f.arrival, Some(&f.image), None)?,
+            Ok(SensorEvent::Detections(d)) => r.frame(d.stamp, d.stamp, None, Some(&d.value))?,
+        }
+        if r.frames + r.skipped_frames() > seen {
+            seen = r.frames + r.skipped_frames();
+            progress(seen);
+        }
+    }
+    r.finish(source.describe().name, started)
+}
+
+impl Replay<'_> {
+    /// Builds the estimator at the first event (from the first reading's true pose).
+    fn ensure_estimator(&mut self, first_odometry: Option<f64>) -> Result<(), ScenarioError> {
+        if self.est.is_none() {
+            self.est = Some(Estimator::new(
+                self.setup.map.clone(),
+                self.setup.camera,
+                self.setup.robot,
+                self.detector.take(),
+                start_pose(self.setup.truth.as_ref(), first_odometry),
+            )?);
+        }
+        Ok(())
+    }
+
+    /// The estimator (built if no event came yet).
+    fn estimator(&mut self) -> Result<&mut Estimator, ScenarioError> {
+        self.ensure_estimator(None)?;
+        self.est
+            .as_mut()
+            .ok_or_else(|| ScenarioError::Invalid("no estimator".to_string()))
+    }
+
+    /// Logs the estimates at `t`.
+    fn record_step(&mut self, t: f64) -> Result<(), ScenarioError> {
+        self.ensure_estimator(None)?;
+        if let Some(e) = &self.est {
+            self.log.record_step(t, e);
+        }
+        Ok(())
+    }
+
+    fn skipped_frames(&self) -> usize {
+        self.skipped.values().sum()
+    }
+
+    fn warn(&mut self, message: String) {
+        if self.warnings.len() < MAX_WARNINGS {
+            self.warnings.push(message);
+        } else {
+            self.warnings_dropped += 1;
+        }
+    }
+
+    fn skip(&mut self, reason: &str, message: String) {
+        *self.skipped.entry(reason.to_string()).or_insert(0) += 1;
+        self.warn(message);
+    }
+
+    /// An odometry reading: closes a gap, opens one (a hole seen at its end), or steps the
+    /// filters.
+    fn reading(&mut self, o: Odometry) -> Result<(), ScenarioError> {
+        if self.gap.is_some() {
+            self.close_gap(o.stamp)?;
+            return self.feed(o);
+        }
+        if let Some(t) = self.last_reading.filter(|t| o.stamp - t > ODOMETRY_GAP_S) {
+            // The frames inside the hole arrived before this reading and come after it.
+            self.ensure_estimator(Some(o.stamp))?;
+            if let Some(step) = self.open_step.take() {
+                self.record_step(step)?;
+            }
+            self.gap = Some(OpenGap {
+                from: t,
+                pending: Some(o),
+                frames: 0,
+            });
+            return Ok(());
+        }
+        self.feed(o)
+    }
+
+    /// Steps the filters with a reading.
+    fn feed(&mut self, o: Odometry) -> Result<(), ScenarioError> {
+        self.ensure_estimator(Some(o.stamp))?;
+        if let Some(t) = self.open_step.replace(o.stamp) {
+            self.record_step(t)?;
+        }
+        self.estimator()?.odometry(&o)?;
+        self.span.first_odometry.get_or_insert(o.stamp);
+        self.span.last_odometry = Some(o.stamp);
+        self.last_reading = Some(o.stamp);
+        self.readings += 1;
+        Ok(())
+    }
+
+    /// Ends the open gap at `to` (a reading's stamp): the filters restart there, and the
+    /// held-back reading (if any) becomes their reference.
+    fn close_gap(&mut self, to: f64) -> Result<(), ScenarioError> {
+        let Some(gap) = self.gap.take() else {
+            return Ok(());
         };
-        close_step_before(&mut open_step, arrival, &mut log, e);
-        let img = image.as_ref().map(|i| i.load(max_pixels)).transpose()?;
-        let r = e.frame(stamp, img.as_deref(), detections.as_deref())?;
-        log.record_frame(&r);
-        frame_done(&mut log, e, &mut span, stamp, readings);
-        frames += 1;
-        progress(frames);
+        let to = gap.pending.as_ref().map_or(to, |p| p.stamp);
+        self.estimator()?.odometry_gap(to)?;
+        self.record_gap(gap.from, to, gap.frames);
+        match gap.pending {
+            Some(p) => self.feed(p),
+            None => Ok(()),
+        }
     }
-    let est = match est {
-        Some(e) => e,
-        None => new_estimator(detector.take(), None)?,
-    };
-    if let Some(t) = open_step {
-        log.record_step(t, &est);
-    }
-    if readings == 0 {
-        log.odometry.clear();
-    }
-    log.truth = setup
-        .truth
-        .as_ref()
-        .map(Trajectory::to_pairs)
-        .unwrap_or_default();
-    let metrics = metrics_of(
-        &log,
-        MetricsHead {
-            world: source.describe().name,
-            driver: "recording".to_string(),
-            seed: 0,
-            duration_s: span.seconds(),
-            wall_s: started.elapsed().as_secs_f64(),
-            camera: "recording".to_string(),
-            faults: Vec::new(),
-            timing: est.times,
-        },
-    );
-    Ok(LocalizedRecording {
-        log,
-        metrics,
-        odometry_readings: readings,
-    })
-}
 
-/// Logs the open step when a frame arrived after it (`arrival` > the step's stamp).
-fn close_step_before(open_step: &mut Option<f64>, arrival: f64, log: &mut RunLog, est: &Estimator) {
-    if let Some(t) = open_step.filter(|t| arrival > *t) {
-        log.record_step(t, est);
-        *open_step = None;
+    fn record_gap(&mut self, from: f64, to: f64, frames: usize) {
+        self.warn(format!(
+            "{}: no odometry from {from:.3} s to {to:.3} s ({:.3} s, more than {ODOMETRY_GAP_S} s): \
+             {frames} frames localized with tags alone",
+            self.odometry_source,
+            to - from
+        ));
+        self.gaps.push(OdometryGap {
+            from,
+            to,
+            source: self.odometry_source.clone(),
+            frames,
+        });
     }
-}
 
-/// After a frame: its stamp extends the span; without odometry so far, the step is logged
-/// at the frame.
-fn frame_done(log: &mut RunLog, est: &Estimator, span: &mut Span, stamp: f64, readings: usize) {
-    span.first_frame.get_or_insert(stamp);
-    span.last_frame = Some(stamp);
-    if readings == 0 {
-        log.record_step(stamp, est);
+    /// A camera frame (an image to detect in, or detections made elsewhere).
+    fn frame(
+        &mut self,
+        stamp: f64,
+        arrival: f64,
+        image: Option<&ImageSource>,
+        detections: Option<&[Detection]>,
+    ) -> Result<(), ScenarioError> {
+        // A frame at or after the reading that ends a hole is past the hole.
+        let past_hole = self
+            .gap
+            .as_ref()
+            .and_then(|g| g.pending.as_ref())
+            .is_some_and(|p| stamp >= p.stamp);
+        if past_hole {
+            self.close_gap(stamp)?;
+        }
+        // Frames too far past the last reading open a gap.
+        if let Some(t) = self.last_reading.filter(|t| stamp > t + ODOMETRY_GAP_S) {
+            if self.gap.is_none() {
+                self.gap = Some(OpenGap {
+                    from: t,
+                    pending: None,
+                    frames: 0,
+                });
+            }
+        }
+        self.ensure_estimator(None)?;
+        if let Some(t) = self.open_step.filter(|t| arrival > *t) {
+            self.record_step(t)?;
+            self.open_step = None;
+        }
+        let img = match image.map(|i| i.load(self.max_pixels)).transpose() {
+            Ok(img) => img,
+            Err(err) => {
+                self.skip(SKIP_UNREADABLE, format!("skipped a frame: {err}"));
+                return Ok(());
+            }
+        };
+        let camera = self.setup.camera;
+        if let Some(i) = img.as_deref() {
+            if i.width() != camera.width as usize || i.height() != camera.height as usize {
+                let name = match image {
+                    Some(ImageSource::File(p)) => p.display().to_string(),
+                    _ => format!("frame at {stamp:.3} s"),
+                };
+                self.skip(
+                    SKIP_SIZE,
+                    format!(
+                        "{name}: skipped: image is {}x{}, the camera file says {}x{}",
+                        i.width(),
+                        i.height(),
+                        camera.width,
+                        camera.height
+                    ),
+                );
+                return Ok(());
+            }
+        }
+        let in_gap = self.gap.is_some();
+        let e = self.estimator()?;
+        if in_gap {
+            // Tags alone: no filter carries anything over the gap to this frame.
+            e.odometry_gap(stamp)?;
+        }
+        let result = e.frame(stamp, img.as_deref(), detections)?;
+        self.log.record_frame(&result);
+        self.span.first_frame.get_or_insert(stamp);
+        self.span.last_frame = Some(stamp);
+        if self.readings == 0 || in_gap {
+            self.record_step(stamp)?;
+        }
+        if let Some(g) = &mut self.gap {
+            g.frames += 1;
+        }
+        self.frames += 1;
+        Ok(())
+    }
+
+    /// The end of the stream: the open gap and step are closed, the figures computed.
+    fn finish(
+        mut self,
+        name: String,
+        started: Instant,
+    ) -> Result<LocalizedRecording, ScenarioError> {
+        if let Some(gap) = self.gap.take() {
+            match gap.pending {
+                Some(_) => {
+                    self.gap = Some(gap);
+                    self.close_gap(f64::NAN)?;
+                }
+                None => {
+                    let to = self.span.last_frame.unwrap_or(gap.from);
+                    self.record_gap(gap.from, to, gap.frames);
+                }
+            }
+        }
+        let skipped = self.skipped_frames();
+        if self.frames == 0 && skipped > 0 {
+            let first = self.warnings.first().cloned().unwrap_or_default();
+            return Err(ScenarioError::Invalid(format!(
+                "no frame of the recording could be used ({skipped} skipped; the first: {first})"
+            )));
+        }
+        if let Some(t) = self.open_step.take() {
+            self.record_step(t)?;
+        }
+        let timing = self.estimator()?.times;
+        if self.readings == 0 {
+            self.log.odometry.clear();
+        }
+        self.log.truth = self
+            .setup
+            .truth
+            .as_ref()
+            .map(Trajectory::to_pairs)
+            .unwrap_or_default();
+        let mut metrics = metrics_of(
+            &self.log,
+            MetricsHead {
+                world: name,
+                driver: "recording".to_string(),
+                seed: 0,
+                duration_s: self.span.seconds(),
+                wall_s: started.elapsed().as_secs_f64(),
+                camera: "recording".to_string(),
+                faults: Vec::new(),
+                timing,
+            },
+        );
+        metrics.gaps = self.gaps;
+        metrics.skipped_frames = self.skipped;
+        if self.warnings_dropped > 0 {
+            self.warnings.push(format!(
+                "... and {} more warnings (counted in metrics.json)",
+                self.warnings_dropped
+            ));
+        }
+        Ok(LocalizedRecording {
+            log: self.log,
+            metrics,
+            odometry_readings: self.readings,
+            warnings: self.warnings,
+        })
     }
 }

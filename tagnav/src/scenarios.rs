@@ -12,7 +12,7 @@ use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
-use tagnav_core::{LocalizationStatus, Se2, Trajectory};
+use tagnav_core::{LocalizationStatus, Se2};
 use tagnav_sim::{
     driver_by_name, CameraKind, Fault, SimConfig, SimError, SimTick, Simulator, World,
 };
@@ -140,6 +140,13 @@ pub struct Metrics {
     pub robustness: BTreeMap<String, Robustness>,
     /// Wall time per stage (s).
     pub timing: StageTimes,
+    /// Gaps in a recording's odometry, bridged with tags alone (`tagnav localize`; absent
+    /// when there were none).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub gaps: Vec<crate::replay::OdometryGap>,
+    /// Frames (or events) of a recording skipped, per reason (absent when none were).
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub skipped_frames: BTreeMap<String, usize>,
 }
 
 /// How a filter coped over a run: the largest position error and the longest spell it
@@ -232,6 +239,8 @@ pub fn metrics_of(log: &RunLog, head: MetricsHead) -> Metrics {
         odometry: fig(&log.odometry),
         robustness: robust,
         timing: head.timing,
+        gaps: Vec::new(),
+        skipped_frames: BTreeMap::new(),
     }
 }
 
@@ -391,12 +400,13 @@ pub fn write_outputs(
     tagnav_io::create_dir(dir)?;
     let mut written = Vec::new();
     let gt = dir.join("ground_truth.tum");
-    tagnav_io::write_tum(&gt, &Trajectory::from_pairs(truth))?;
+    // Row by row: a long run's trajectories are not copied whole to be written.
+    tagnav_io::write_tum_pairs(&gt, truth)?;
     written.push(gt);
     let traces = traces(log);
     for (name, t) in &traces {
         let p = dir.join(format!("{name}.tum"));
-        tagnav_io::write_tum(&p, &Trajectory::from_pairs(&t.poses))?;
+        tagnav_io::write_tum_pairs(&p, &t.poses)?;
         written.push(p);
     }
     let mpath = dir.join("metrics.json");

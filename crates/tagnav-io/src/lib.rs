@@ -31,7 +31,7 @@ pub mod tag_map;
 pub mod tum;
 mod yaml;
 
-pub use atomic::{create_dir, write_atomic};
+pub use atomic::{create_dir, write_atomic, write_atomic_with};
 pub use camera::{camera_yaml, load_camera, parse_camera};
 pub use error::IoError;
 pub use image::{load_gray, save_gray_png};
@@ -42,7 +42,7 @@ pub use recording::{
 };
 pub use robot::{load_robot, parse_robot, robot_yaml};
 pub use tag_map::{load_tag_map, parse_tag_map, tag_map_yaml};
-pub use tum::{parse_tum, read_tum, write_tum, write_tum_se3};
+pub use tum::{parse_tum, read_tum, write_tum, write_tum_pairs, write_tum_se3};
 
 /// A file of the repository's `examples/config/`, for the tests that load the documented
 /// example files.

@@ -31,18 +31,40 @@ pub fn write_tum_se3(path: &Path, poses: &Trajectory<Se3>) -> Result<(), IoError
 /// The text of a TUM trajectory.
 pub fn tum_text(poses: &Trajectory<Se3>) -> String {
     let mut text = String::with_capacity(poses.len() * 96 + 32);
-    text.push_str("# timestamp tx ty tz qx qy qz qw\n");
-    for Stamped {
-        stamp: t,
-        value: pose,
-    } in &poses.poses
-    {
+    text.push_str(TUM_HEADER);
+    for Stamped { stamp, value } in &poses.poses {
+        let _ = writeln!(text, "{}", Row(*stamp, value));
+    }
+    text
+}
+
+/// Writes stamped planar poses as a TUM trajectory, row by row as they come (the same
+/// bytes as [`write_tum`] of their trajectory, without a copy of it in memory).
+pub fn write_tum_pairs(path: &Path, poses: &[(f64, Se2)]) -> Result<(), IoError> {
+    crate::atomic::write_atomic_with(path, |w| {
+        w.write_all(TUM_HEADER.as_bytes())?;
+        for (t, p) in poses {
+            writeln!(w, "{}", Row(*t, &p.to_se3()))?;
+        }
+        Ok(())
+    })
+}
+
+/// The comment line every TUM file tagnav writes starts with.
+const TUM_HEADER: &str = "# timestamp tx ty tz qx qy qz qw\n";
+
+/// One TUM row (without its newline).
+struct Row<'a>(f64, &'a Se3);
+
+impl std::fmt::Display for Row<'_> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let (t, pose) = (self.0, self.1);
         let tr = pose.translation;
         let q = pose.rotation.quaternion;
         // w >= 0 keeps one of the two equivalent signs, so files diff cleanly.
         let s = if q.w < 0.0 { -1.0 } else { 1.0 };
-        let _ = writeln!(
-            text,
+        write!(
+            f,
             "{t:.d$} {:.d$} {:.d$} {:.d$} {:.d$} {:.d$} {:.d$} {:.d$}",
             tr.x,
             tr.y,
@@ -52,9 +74,8 @@ pub fn tum_text(poses: &Trajectory<Se3>) -> String {
             s * q.k,
             s * q.w,
             d = DIGITS
-        );
+        )
     }
-    text
 }
 
 /// Reads a TUM trajectory. Blank lines and lines starting with `#` are skipped; every other

@@ -24,11 +24,13 @@ pub enum SimError {
         message: String,
     },
     /// A world file that parses but describes an impossible world: names the file, the
-    /// entry (e.g. `tags[3] (id 7)`) and the field.
-    #[error("{file}: {entry}: {field}: {message}")]
+    /// entry (e.g. `tags[3] (id 7)`), the field and, where known, the line.
+    #[error("{file}{}: {entry}: {field}: {message}", line.map(|l| format!(":{l}")).unwrap_or_default())]
     World {
         /// The file.
         file: String,
+        /// The entry's line in the file, where known.
+        line: Option<u64>,
         /// The entry, e.g. `tags[3] (id 7)`.
         entry: String,
         /// The entry's field.

@@ -47,6 +47,13 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     if info.frames == Some(0) {
         anyhow::bail!("{}: no images", args.images.display());
     }
+    if let (Some(odom), Some(0)) = (&args.odom, info.odometry) {
+        eprintln!(
+            "warning: {}: no odometry readings (a header only): localizing with tags alone, \
+             as a recording without odometry",
+            odom.display()
+        );
+    }
     let frames = info.frames.unwrap_or(0);
     let name = info.name;
     let bar = super::sim::progress_bar(frames as f64 / 10.0, "frames");
@@ -58,6 +65,9 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     })?;
     if let Some(b) = bar {
         b.finish_and_clear();
+    }
+    for w in &out.warnings {
+        eprintln!("warning: {w}");
     }
     let title = format!("recording {name}");
     let files = write_outputs(
@@ -81,6 +91,15 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             m.duration_s,
             m.wall_s
         );
+        for g in &m.gaps {
+            println!(
+                "odometry gap {:.3}-{:.3} s in {}: {} frames localized with tags alone",
+                g.from, g.to, g.source, g.frames
+            );
+        }
+        for (reason, n) in &m.skipped_frames {
+            println!("skipped {n} frames: {reason}");
+        }
         if setup.truth.is_some() {
             print!("{}", metrics_table(m));
         } else {

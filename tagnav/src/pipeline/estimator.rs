@@ -230,6 +230,21 @@ impl Estimator {
         Ok(())
     }
 
+    /// A gap in the odometry, from `stamp` on: every method's filter restarts
+    /// ([`Ekf::restart`]: unlocalized, re-initialised from the next measurement that may
+    /// start it, its next reading only a reference) and the odometry-only trajectory holds
+    /// its pose ([`Ekf::forget_odometry`]): neither propagates over the gap with odometry
+    /// that does not cover it.
+    pub fn odometry_gap(&mut self, stamp: f64) -> Result<(), PipelineError> {
+        for m in &mut self.methods {
+            m.ekf.restart(stamp)?;
+        }
+        if let Some(ekf) = &mut self.odometry_only {
+            ekf.forget_odometry();
+        }
+        Ok(())
+    }
+
     /// One camera frame: detect the tags in `image` (and add `injected` detections: a
     /// geometric camera's, or the false-tags fault's), localize with every method, fuse.
     pub fn frame(

@@ -25,7 +25,8 @@ pub struct MethodLog {
 /// ground truth by timestamp association, as `tagnav eval` (evo) does on the TUM files.
 #[derive(Debug, Clone, Default)]
 pub struct RunLog {
-    /// Ground truth: the pose after each step and at each frame's stamp, in time order.
+    /// Ground truth: the pose after each step and at each frame's stamp, in time order,
+    /// one per stamp.
     pub truth: Vec<(f64, Se2)>,
     /// Odometry-only pose after each odometry step (empty when not configured).
     pub odometry: Vec<(f64, Se2)>,
@@ -88,9 +89,17 @@ impl RunLog {
         }
     }
 
-    /// Records a ground-truth pose (kept in time order).
+    /// Records a ground-truth pose (kept in time order, one per stamp: a frame stamped at
+    /// its step's time, as the geometric camera's are, is that step's truth, not a second
+    /// row).
     pub fn record_truth(&mut self, time: f64, pose: Se2) {
         let at = self.truth.partition_point(|p| p.0 <= time);
-        self.truth.insert(at, (time, pose));
+        let seen = at
+            .checked_sub(1)
+            .and_then(|i| self.truth.get(i))
+            .is_some_and(|p| p.0 == time);
+        if !seen {
+            self.truth.insert(at, (time, pose));
+        }
     }
 }

@@ -20,10 +20,14 @@
 //!   public-domain `font8x8` glyphs for text, so no system font is needed; the buffer is
 //!   encoded by the `image` crate;
 //! - [`svg`]: the same figures through plotters' SVG backend;
-//! - [`nav_paths`]: the map with every `nav` run's path and the optimal paths (SVG).
+//! - [`nav_paths`]: the map with every `nav` run's path and the optimal paths (SVG);
+//! - [`decimate`]: long series thinned for drawing (min/max per time bin, paths per grid
+//!   cell), so a figure's size and its drawing's memory do not grow with the run; short
+//!   series are drawn whole.
 //!
 //! Both files of a figure are written to a temporary name and renamed.
 
+pub mod decimate;
 pub mod figures;
 pub mod legend;
 pub mod model;

@@ -234,6 +234,44 @@ impl Ekf {
         Ok(())
     }
 
+    /// Forgets the odometry reference: the next reading only sets it again (no motion is
+    /// predicted from the reading before), the estimate stays as it is. For a gap in the
+    /// odometry whose motion is unknown (the dead-reckoned trajectory holds its pose over
+    /// it).
+    pub fn forget_odometry(&mut self) {
+        self.tracker = OdometryTracker::default();
+    }
+
+    /// Restarts the filter after a gap in the odometry: the estimate and the history are
+    /// dropped (the filter is [`LocalizationStatus::Unlocalized`] and re-initialises from
+    /// the next measurement that may start it, as at the start of a run), the odometry
+    /// reference is forgotten ([`Ekf::forget_odometry`]) and nothing stamped before `stamp`
+    /// can be fused any more. A filter predicted over the gap with the last odometry would
+    /// claim a precision it does not have; without a motion model over the gap, a pose is
+    /// known only from the measurements after it. The wheel scale estimate and the
+    /// counters are kept.
+    pub fn restart(&mut self, stamp: f64) -> Result<(), EstimationError> {
+        if !stamp.is_finite() {
+            return Err(EstimationError::NonFinite {
+                what: "restart stamp",
+            });
+        }
+        let current = *self.current();
+        let mut core = Core::start(self.config.scale_variance());
+        core.scale = current.scale;
+        core.cov
+            .fixed_view_mut::<2, 2>(3, 3)
+            .copy_from(&current.cov.fixed_view::<2, 2>(3, 3));
+        core.counts = current.counts;
+        core.time = stamp;
+        core.stamp = stamp;
+        self.base = core;
+        self.base_stamp = stamp;
+        self.events.clear();
+        self.forget_odometry();
+        Ok(())
+    }
+
     /// Takes one odometry reading: predicts the state over the interval since the previous
     /// reading (the first reading only sets the reference). Readings must come in time
     /// order. NaN/inf values are an error and leave the filter unchanged.

@@ -201,3 +201,75 @@ fn wheel_scale_errors_are_learned_and_dead_reckoning_improves() {
     assert!(with_sum < 0.5 * without_sum);
     assert!(nees_sum / n < 6.0);
 }
+
+/// After a gap in the odometry, `restart` leaves the filter unlocalized with no odometry
+/// reference: a measurement far ahead of the last reading is fused (it would be refused as
+/// from another clock before), the next reading predicts nothing, and `forget_odometry`
+/// keeps the pose while the reading after the gap does not move it.
+#[test]
+fn restart_after_an_odometry_gap() {
+    use tagnav_core::{LocalizationStatus, PoseMeasurement};
+    use tagnav_estimation::ekf::UpdateOutcome;
+    use tagnav_estimation::EstimationError;
+    let robot = RobotConfig::turtlebot2();
+    let ticks = |k: i64| Odometry {
+        stamp: k as f64 * 0.1,
+        reading: OdometryReading::Ticks {
+            left: 100 * k,
+            right: 100 * k,
+        },
+    };
+    let z = |stamp: f64, x: f64| PoseMeasurement {
+        stamp,
+        map_from_base: Se2::new(x, 0.0, 0.0),
+        covariance: Matrix3::from_diagonal_element(1e-4),
+        tags_used: vec![1],
+        tags_rejected: vec![],
+        unknown_tags: 0,
+        residual_rms_px: 0.3,
+    };
+    let mut ekf = Ekf::new(EkfConfig::default(), robot).unwrap();
+    for k in 0..=10 {
+        ekf.predict(&ticks(k)).unwrap();
+    }
+    ekf.update(&z(1.0, 0.5)).unwrap();
+    // 5 s after the last reading: the clocks seem to disagree
+    assert!(matches!(
+        ekf.update(&z(6.0, 2.0)),
+        Err(EstimationError::MeasurementAhead { .. })
+    ));
+    let accepted = ekf.stats().accepted;
+    ekf.restart(6.0).unwrap();
+    assert_eq!(ekf.belief().status, LocalizationStatus::Unlocalized);
+    assert_eq!(ekf.stats().accepted, accepted, "counters kept");
+    // older than the restart: refused
+    assert!(matches!(
+        ekf.update(&z(5.0, 2.0)).unwrap(),
+        UpdateOutcome::TooOld { .. }
+    ));
+    assert_eq!(
+        ekf.update(&z(6.0, 2.0)).unwrap(),
+        UpdateOutcome::Initialized
+    );
+    // the reading after the gap only sets the reference: the wheels' travel over the gap
+    // (ticks 10 -> 60) does not move the pose
+    ekf.predict(&ticks(60)).unwrap();
+    assert!((ekf.belief().map_from_base.x - 2.0).abs() < 1e-9);
+    ekf.predict(&ticks(61)).unwrap();
+    assert!(
+        ekf.belief().map_from_base.x > 2.0,
+        "odometry goes on after it"
+    );
+
+    let mut dead = Ekf::new(EkfConfig::thesis(), robot).unwrap();
+    dead.set_pose(0.0, Se2::identity(), Matrix3::identity() * 1e-9)
+        .unwrap();
+    for k in 0..=10 {
+        dead.predict(&ticks(k)).unwrap();
+    }
+    let before = dead.belief().map_from_base.x;
+    dead.forget_odometry();
+    dead.predict(&ticks(60)).unwrap();
+    assert_eq!(dead.belief().map_from_base.x, before);
+    assert_eq!(dead.belief().status, LocalizationStatus::Localized);
+}

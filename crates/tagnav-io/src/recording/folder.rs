@@ -37,6 +37,8 @@ pub struct FolderRecording {
     reading_given: bool,
     /// Index of the next frame.
     frame: usize,
+    /// The odometry file's name, for warnings (`odometry` when none was given).
+    odometry_file: String,
 }
 
 impl FolderRecording {
@@ -68,7 +70,11 @@ impl FolderRecording {
             robot,
             truth,
         };
-        Ok((setup, FolderRecording::new(name, frames, odometry)))
+        let mut rec = FolderRecording::new(name, frames, odometry);
+        if let Some(p) = &paths.odom {
+            rec.odometry_file = p.display().to_string();
+        }
+        Ok((setup, rec))
     }
 
     /// A recording of `frames` (in arrival order) and `odometry` (in time order).
@@ -80,6 +86,7 @@ impl FolderRecording {
             reading: 0,
             reading_given: false,
             frame: 0,
+            odometry_file: "odometry".to_string(),
         }
     }
 
@@ -123,6 +130,10 @@ impl RecordingSource for FolderRecording {
             frames: Some(self.frames.len()),
             odometry: Some(self.odometry.len()),
         }
+    }
+
+    fn odometry_source(&self) -> String {
+        self.odometry_file.clone()
     }
 }
 

@@ -93,12 +93,27 @@ pub struct RecordingInfo {
 }
 
 /// A recording read as a time-ordered stream of sensor events (see the module docs on the
-/// order). `None` ends the stream; an error is reported once and may end it.
+/// order). `None` ends the stream.
+///
+/// ## Errors: one event lost, or the end
+/// `Some(Err(e))` is one event the source could not give (a corrupt message, a line that
+/// does not parse): the consumer reports it, counts it as skipped and asks for the next
+/// event; the stream goes on. A source that cannot go on after an error (a truncated file,
+/// an index that does not parse) gives that error once and then `None`, so the consumer
+/// keeps what came before it. Every call must make progress (an error is never repeated
+/// for the same event). What makes a whole recording unusable (its setup files, an
+/// unreadable odometry file) is an error of the source's constructor, before the first
+/// event. Images are read when their frame is processed ([`ImageSource::load`]): an image
+/// that cannot be read is the consumer's to skip, like an image of the wrong size.
 pub trait RecordingSource {
     /// The next event, `None` at the end.
     fn next_event(&mut self) -> Option<Result<SensorEvent, IoError>>;
     /// What the recording says about itself.
     fn describe(&self) -> RecordingInfo;
+    /// The odometry's source, as warnings about it name it (a file name, a topic).
+    fn odometry_source(&self) -> String {
+        "odometry".to_string()
+    }
 }
 
 /// What stays the same during a recording.

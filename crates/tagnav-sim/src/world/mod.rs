@@ -39,6 +39,7 @@
 //! unknown families or ids, duplicate tags, a missing or unknown robot, a missing `start`.
 
 mod doc;
+mod lines;
 mod validate;
 
 pub use doc::{
@@ -195,7 +196,7 @@ impl World {
             line: e.location().map(|l| l.line()),
             message: e.to_string(),
         })?;
-        World::from_doc(doc, file)
+        World::from_doc_at(doc, file, &lines::Lines::of(text))
     }
 
     /// The world as YAML (the document it was loaded from, normalized).
@@ -446,5 +447,64 @@ mod tests {
             Err(SimError::Yaml { file, .. }) => assert_eq!(file, "broken.yaml"),
             other => panic!("{other:?}"),
         }
+    }
+}
+
+#[cfg(test)]
+mod drive_and_tag_tests {
+    use super::*;
+
+    const ROOM: &str = "name: t\nrobot: turtlebot2\nwalls: {height: 0.5, points: [[0, 0], [2, 0], [2, 2], [0, 2]]}\nobstacles: [{height: 0.3, points: [[1.2, 1.2], [1.6, 1.2], [1.6, 1.6], [1.2, 1.6]]}]\nplaces: {start: {x: 0.5, y: 0.5}}\n";
+    const TAG: &str =
+        "tags: [{id: 3, family: tag36h11, size: 0.14, on: {edge: 0, along: 1.0, z: 0.25}}]\n";
+
+    fn refusal(text: &str) -> (Option<u64>, String, String, String) {
+        match World::from_yaml(text, "w.yaml") {
+            Err(e @ SimError::World { .. }) => {
+                let shown = e.to_string();
+                let SimError::World {
+                    line, entry, field, ..
+                } = e
+                else {
+                    unreachable!()
+                };
+                (line, entry, field, shown)
+            }
+            other => panic!("expected a world error, got {other:?}"),
+        }
+    }
+
+    #[test]
+    fn a_world_without_tags_is_refused_at_its_line() {
+        let (line, entry, field, shown) = refusal(&format!("{ROOM}tags: []\n"));
+        assert_eq!(
+            (line, entry.as_str(), field.as_str()),
+            (Some(6), "world", "tags")
+        );
+        assert!(shown.starts_with("w.yaml:6: world: tags: empty"), "{shown}");
+        // missing altogether: no line to name
+        let (line, _, field, _) = refusal(ROOM);
+        assert_eq!((line, field.as_str()), (None, "tags"));
+        assert!(World::from_yaml(&format!("{ROOM}{TAG}"), "w.yaml").is_ok());
+    }
+
+    #[test]
+    fn tour_stops_and_waypoints_must_be_in_free_space() {
+        let t = format!("{ROOM}{TAG}tour:\n  - {{x: 1, y: 0.5}}\n  - {{x: 300, y: 0.5}}\n");
+        let (line, entry, field, shown) = refusal(&t);
+        assert_eq!(
+            (line, entry.as_str(), field.as_str()),
+            (Some(9), "tour[1]", "x/y")
+        );
+        assert!(shown.contains("outside the walls"), "{shown}");
+        let t = format!("{ROOM}{TAG}tour: [{{x: 1.4, y: 1.4}}]\n");
+        let (line, entry, _, shown) = refusal(&t);
+        assert_eq!((line, entry.as_str()), (Some(7), "tour[0]"));
+        assert!(shown.contains("inside obstacles[0]"), "{shown}");
+        let t = format!("{ROOM}{TAG}waypoints:\n  - [1, 1]\n  - [-1, 1]\n");
+        let (line, entry, _, _) = refusal(&t);
+        assert_eq!((line, entry.as_str()), (Some(9), "waypoints[1]"));
+        let ok = format!("{ROOM}{TAG}tour: [{{x: 1, y: 0.5}}]\nwaypoints: [[1, 1], [0.5, 1.5]]\n");
+        assert!(World::from_yaml(&ok, "w.yaml").is_ok());
     }
 }

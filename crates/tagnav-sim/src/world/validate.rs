@@ -3,6 +3,7 @@
 //! Every refusal names the file, the entry and the field (`SimError::World`).
 
 use super::doc::{PolygonDoc, TagDoc, WorldDoc};
+use super::lines::Lines;
 use super::{
     printed_width, tag_on_face, Face, Lamp, Light, World, DEFAULT_AMBIENT, TAG_FACE_TOLERANCE,
     TAG_FACING_MIN_COS,
@@ -23,8 +24,14 @@ type Polygon = Vec<Point2<f64>>;
 impl World {
     /// Validates a parsed document.
     pub fn from_doc(doc: WorldDoc, file: &str) -> Result<World, SimError> {
+        World::from_doc_at(doc, file, &Lines::default())
+    }
+
+    /// Validates a parsed document whose entries are at `lines` of `file`.
+    pub(crate) fn from_doc_at(doc: WorldDoc, file: &str, lines: &Lines) -> Result<World, SimError> {
         let err = |entry: String, field: &str, message: String| SimError::World {
             file: file.to_string(),
+            line: None,
             entry,
             field: field.to_string(),
             message,
@@ -35,7 +42,19 @@ impl World {
         let tags = check_tags(&doc, &faces, &err)?;
         let places = check_places(&doc, &walls, &obstacles, &err)?;
         let light = check_light(&doc, &err)?;
-        check_tour(&doc, &err)?;
+        check_tour(&doc, &walls, &obstacles, lines, &err)?;
+        if doc.tags.is_empty() {
+            // The detector's families come from the map: a world without tags cannot be
+            // localized in (`tagnav sim` would stop at "no tag family given").
+            return Err(at_line(
+                err(
+                    "world".into(),
+                    "tags",
+                    "empty (or missing): a world needs at least one tag to localize in".into(),
+                ),
+                lines.tags,
+            ));
+        }
         Ok(World {
             file: file.to_string(),
             walls,
@@ -317,17 +336,66 @@ fn check_light(doc: &WorldDoc, err: ErrFn) -> Result<Light, SimError> {
 }
 
 /// The tour's stops: finite, pauses not negative.
-fn check_tour(doc: &WorldDoc, err: ErrFn) -> Result<(), SimError> {
+fn check_tour(
+    doc: &WorldDoc,
+    walls: &Polygon,
+    obstacles: &[Polygon],
+    lines: &Lines,
+    err: ErrFn,
+) -> Result<(), SimError> {
     for (i, t) in doc.tour.iter().enumerate() {
+        let line = lines.tour.get(i).copied();
+        let entry = format!("tour[{i}]");
         if ![t.x, t.y, t.pause, t.spin].iter().all(|v| v.is_finite()) || t.pause < 0.0 {
-            return Err(err(
-                format!("tour[{i}]"),
-                "x/y/pause/spin",
-                "must be finite, pause >= 0".into(),
+            return Err(at_line(
+                err(entry, "x/y/pause/spin", "must be finite, pause >= 0".into()),
+                line,
             ));
         }
+        check_free(t.x, t.y, walls, obstacles).map_err(|m| at_line(err(entry, "x/y", m), line))?;
+    }
+    for (i, &[x, y]) in doc.waypoints.iter().enumerate() {
+        let line = lines.waypoints.get(i).copied();
+        let entry = format!("waypoints[{i}]");
+        if !(x.is_finite() && y.is_finite()) {
+            return Err(at_line(err(entry, "x/y", "not finite".into()), line));
+        }
+        check_free(x, y, walls, obstacles).map_err(|m| at_line(err(entry, "x/y", m), line))?;
     }
     Ok(())
+}
+
+/// A point the robot is to drive to: inside the walls, outside every obstacle (else the
+/// driver steers into a wall and the run sees nothing).
+fn check_free(x: f64, y: f64, walls: &Polygon, obstacles: &[Polygon]) -> Result<(), String> {
+    let pt = Point2::new(x, y);
+    if !point_in_polygon(&pt, walls) {
+        return Err(format!("({x}, {y}) is outside the walls"));
+    }
+    if let Some(k) = obstacles.iter().position(|o| point_in_polygon(&pt, o)) {
+        return Err(format!("({x}, {y}) is inside obstacles[{k}]"));
+    }
+    Ok(())
+}
+
+/// A refusal at `line` of the file (where known).
+fn at_line(e: SimError, at: Option<u64>) -> SimError {
+    match e {
+        SimError::World {
+            file,
+            line,
+            entry,
+            field,
+            message,
+        } => SimError::World {
+            file,
+            line: line.or(at),
+            entry,
+            field,
+            message,
+        },
+        other => other,
+    }
 }
 
 /// The name of entry `i` of `list` in refusals.

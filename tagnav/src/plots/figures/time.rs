@@ -4,6 +4,7 @@
 
 use super::err;
 use crate::eval::{error_samples, ErrorSample};
+use crate::plots::decimate;
 use crate::plots::legend::{titled_with_legend, LegendEntry, LABEL_PX};
 use crate::plots::model::{colors, Rgb, RunPlot, TraceStyle};
 use plotters::coord::Shift;
@@ -179,6 +180,14 @@ fn draw_panels<DB: DrawingBackend>(
     Ok(())
 }
 
+/// The first and last of `stamps` (the figure's time range; long series are decimated
+/// over it).
+fn time_range(stamps: impl Iterator<Item = f64>) -> (f64, f64) {
+    stamps.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), t| {
+        (a.min(t), b.max(t))
+    })
+}
+
 pub(super) fn draw_pose_time<DB: DrawingBackend>(
     run: &RunPlot,
     area: &DrawingArea<DB, Shift>,
@@ -192,6 +201,13 @@ pub(super) fn draw_pose_time<DB: DrawingBackend>(
             robust_range: false,
         })
         .collect();
+    let range = time_range(
+        run.traces
+            .iter()
+            .map(|t| t.poses.as_slice())
+            .chain([run.truth.as_slice()])
+            .flat_map(|s| s.iter().map(|q| q.0)),
+    );
     let mut add = |label: &str, color: Rgb, style: TraceStyle, poses: &[(f64, Se2)]| {
         let comps: [fn(&Se2) -> f64; 3] = [|p| p.x, |p| p.y, |p| p.theta.to_degrees()];
         for (panel, f) in panels.iter_mut().zip(comps) {
@@ -199,7 +215,7 @@ pub(super) fn draw_pose_time<DB: DrawingBackend>(
                 label.to_string(),
                 color,
                 style,
-                poses.iter().map(|(t, p)| (*t, f(p))).collect(),
+                decimate::time_series(poses.iter().map(|(t, p)| (*t, f(p))), poses.len(), range),
             ));
         }
     };
@@ -249,6 +265,7 @@ pub(super) fn draw_error_time<DB: DrawingBackend>(
         .iter()
         .map(|t| error_samples(&run.truth, &t.poses, ERROR_MAX_DIFF_S))
         .collect();
+    let range = time_range(errors.iter().flat_map(|e| e.iter().map(|q| q.stamp)));
     let rmses: Vec<f64> = errors
         .iter()
         .map(|e| {
@@ -270,7 +287,7 @@ pub(super) fn draw_error_time<DB: DrawingBackend>(
                 label.clone(),
                 t.color,
                 t.style,
-                e.iter().map(|q| (q.stamp, f(q))).collect(),
+                decimate::time_series(e.iter().map(|q| (q.stamp, f(q))), e.len(), range),
             ));
         }
     }

@@ -2,6 +2,7 @@
 //! both axes.
 
 use super::err;
+use crate::plots::decimate;
 use crate::plots::legend::{titled_with_legend, LegendEntry, LABEL_PX};
 use crate::plots::model::{colors, RunPlot, TraceStyle};
 use plotters::coord::Shift;
@@ -137,24 +138,35 @@ pub(super) fn draw_xy<DB: DrawingBackend>(
                 .map_err(err)?;
         }
     }
+    // Long paths are decimated for drawing (`plots::decimate`; short ones drawn whole).
     for trace in &run.traces {
         let color = trace.color;
         let points = trace.poses.iter().map(|(_, p)| (p.x, p.y));
         match trace.style {
-            TraceStyle::Dots => chart
-                .draw_series(points.map(move |p| Circle::new(p, 2, color.filled())))
-                .map_err(err)?,
-            TraceStyle::Line => chart
-                .draw_series(LineSeries::new(points, color.stroke_width(2)))
-                .map_err(err)?,
+            TraceStyle::Dots => {
+                let dots = decimate::dots(points, trace.poses.len());
+                chart
+                    .draw_series(
+                        dots.into_iter()
+                            .map(move |p| Circle::new(p, 2, color.filled())),
+                    )
+                    .map_err(err)?;
+            }
+            TraceStyle::Line => {
+                for piece in decimate::path(points, trace.poses.len()) {
+                    chart
+                        .draw_series(LineSeries::new(piece, color.stroke_width(2)))
+                        .map_err(err)?;
+                }
+            }
         };
     }
-    chart
-        .draw_series(LineSeries::new(
-            run.truth.iter().map(|(_, p)| (p.x, p.y)),
-            colors::TRUTH.stroke_width(2),
-        ))
-        .map_err(err)?;
+    let truth = run.truth.iter().map(|(_, p)| (p.x, p.y));
+    for piece in decimate::path(truth, run.truth.len()) {
+        chart
+            .draw_series(LineSeries::new(piece, colors::TRUTH.stroke_width(2)))
+            .map_err(err)?;
+    }
     Ok(())
 }
 
