@@ -35,7 +35,10 @@ pub use atomic::{create_dir, write_atomic, write_atomic_with};
 pub use camera::{camera_yaml, load_camera, parse_camera};
 pub use error::IoError;
 pub use image::{load_gray, save_gray_png};
-pub use odometry_csv::{odometry_csv, parse_odometry_csv, read_odometry_csv, OdometryCsvForm};
+pub use odometry_csv::{
+    check_odometry_csv, odometry_csv, parse_odometry_csv, read_odometry_csv, OdometryCsvForm,
+    OdometryCsvStream,
+};
 pub use recording::{
     CameraFrame, FolderPaths, FolderRecording, ImageSource, RecordingInfo, RecordingSetup,
     RecordingSource, RecordingWriter, SensorEvent,

@@ -4,6 +4,7 @@ use super::times_csv::{list_frames, FrameEntry};
 use super::{
     CameraFrame, ImageSource, RecordingInfo, RecordingSetup, RecordingSource, SensorEvent,
 };
+use crate::odometry_csv::OdometryCsvStream;
 use crate::IoError;
 use std::path::PathBuf;
 use tagnav_core::Odometry;
@@ -25,14 +26,38 @@ pub struct FolderPaths {
     pub gt: Option<PathBuf>,
 }
 
-/// A folder recording's frames and odometry, replayed as events.
-#[derive(Debug, Clone)]
+/// Where a folder recording's readings come from.
+#[derive(Debug)]
+enum Readings {
+    /// Readings in memory.
+    Memory(std::vec::IntoIter<Odometry>),
+    /// An odometry file read line by line as the replay goes (checked whole at `open`).
+    File(OdometryCsvStream),
+}
+
+impl Iterator for Readings {
+    type Item = Result<Odometry, IoError>;
+    fn next(&mut self) -> Option<Self::Item> {
+        match self {
+            Readings::Memory(v) => v.next().map(Ok),
+            Readings::File(s) => s.next(),
+        }
+    }
+}
+
+/// A folder recording's frames and odometry, replayed as events. The odometry file is
+/// read line by line as the events are given: memory does not grow with its length.
+#[derive(Debug)]
 pub struct FolderRecording {
     name: String,
     frames: Vec<FrameEntry>,
-    odometry: Vec<Odometry>,
-    /// Index of the current odometry reading.
-    reading: usize,
+    odometry: Readings,
+    /// Number of readings.
+    readings: usize,
+    /// The current reading (`None`: the next is to be read).
+    current: Option<Odometry>,
+    /// No reading left.
+    readings_done: bool,
     /// Whether the current reading has been given out (its frames come next).
     reading_given: bool,
     /// Index of the next frame.
@@ -42,16 +67,21 @@ pub struct FolderRecording {
 }
 
 impl FolderRecording {
-    /// Reads the files of a recording (tag map, camera, robot, the images' stamps, odometry,
-    /// ground truth; the images themselves are read as their events are processed).
+    /// Reads the files of a recording (tag map, camera, robot, the images' stamps, ground
+    /// truth; the odometry file is checked line by line here and read again as the events
+    /// are given; the images are read as their events are processed).
     pub fn open(paths: &FolderPaths) -> Result<(RecordingSetup, FolderRecording), IoError> {
         let map = crate::tag_map::load_tag_map(&paths.map)?;
         let camera = crate::camera::load_camera(&paths.camera)?;
         let robot = crate::robot::load_robot(&paths.robot)?;
         let frames = list_frames(&paths.images)?;
         let odometry = match &paths.odom {
-            Some(p) => crate::odometry_csv::read_odometry_csv(p)?.1,
-            None => Vec::new(),
+            // Every line is checked before the first event: a bad line refuses the file.
+            Some(p) => Some((
+                crate::odometry_csv::check_odometry_csv(p)?.1,
+                OdometryCsvStream::open(p)?,
+            )),
+            None => None,
         };
         let truth = match &paths.gt {
             Some(p) => Some(crate::tum::read_tum(p)?.to_se2()),
@@ -70,9 +100,11 @@ impl FolderRecording {
             robot,
             truth,
         };
-        let mut rec = FolderRecording::new(name, frames, odometry);
-        if let Some(p) = &paths.odom {
+        let mut rec = FolderRecording::new(name, frames, Vec::new());
+        if let (Some(p), Some((n, stream))) = (&paths.odom, odometry) {
             rec.odometry_file = p.display().to_string();
+            rec.odometry = Readings::File(stream);
+            rec.readings = n;
         }
         Ok((setup, rec))
     }
@@ -82,31 +114,45 @@ impl FolderRecording {
         FolderRecording {
             name,
             frames,
-            odometry,
-            reading: 0,
+            readings: odometry.len(),
+            odometry: Readings::Memory(odometry.into_iter()),
+            current: None,
+            readings_done: false,
             reading_given: false,
             frame: 0,
             odometry_file: "odometry".to_string(),
         }
     }
 
-    fn next_frame(&mut self) -> SensorEvent {
-        let f = &self.frames[self.frame];
+    /// The next frame's event; `None` after the last.
+    fn next_frame(&mut self) -> Option<SensorEvent> {
+        let f = self.frames.get(self.frame)?;
         self.frame += 1;
-        SensorEvent::Frame(CameraFrame {
+        Some(SensorEvent::Frame(CameraFrame {
             stamp: f.stamp,
             arrival: f.arrival,
             image: ImageSource::File(f.path.clone()),
-        })
+        }))
     }
 }
 
 impl RecordingSource for FolderRecording {
     fn next_event(&mut self) -> Option<Result<SensorEvent, IoError>> {
         loop {
-            let Some(o) = self.odometry.get(self.reading).copied() else {
+            if self.current.is_none() && !self.readings_done {
+                match self.odometry.next() {
+                    Some(Ok(o)) => {
+                        self.current = Some(o);
+                        self.reading_given = false;
+                    }
+                    // One line lost (the file changed since it was checked): said, skipped.
+                    Some(Err(e)) => return Some(Err(e)),
+                    None => self.readings_done = true,
+                }
+            }
+            let Some(o) = self.current else {
                 // After the last reading: the frames that arrived later.
-                return (self.frame < self.frames.len()).then(|| Ok(self.next_frame()));
+                return self.next_frame().map(Ok);
             };
             if !self.reading_given {
                 self.reading_given = true;
@@ -117,10 +163,9 @@ impl RecordingSource for FolderRecording {
                 .get(self.frame)
                 .is_some_and(|f| f.arrival <= o.stamp)
             {
-                return Some(Ok(self.next_frame()));
+                return self.next_frame().map(Ok);
             }
-            self.reading += 1;
-            self.reading_given = false;
+            self.current = None;
         }
     }
 
@@ -128,7 +173,7 @@ impl RecordingSource for FolderRecording {
         RecordingInfo {
             name: self.name.clone(),
             frames: Some(self.frames.len()),
-            odometry: Some(self.odometry.len()),
+            odometry: Some(self.readings),
         }
     }
 
