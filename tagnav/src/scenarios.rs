@@ -9,6 +9,7 @@ use crate::eval::{error_samples, ErrorSample, PlanarMetrics, EVO_MAX_DIFF_S};
 use crate::pipeline::{PipelineError, RunLog, SimPipeline, StageTimes, METHODS};
 use crate::plots::{self, colors, MapSketch, RunPlot, Trace, TraceStyle};
 use serde::{Deserialize, Serialize};
+use std::borrow::Cow;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -346,14 +347,14 @@ pub fn map_sketch(world: &World) -> MapSketch {
 }
 
 /// The traces of a run log, in drawing order, with their file names.
-pub fn traces(log: &RunLog) -> Vec<(String, Trace)> {
+pub fn traces(log: &RunLog) -> Vec<(String, Trace<'_>)> {
     let mut out = vec![(
         "odometry".to_string(),
         Trace {
             label: "odometry".into(),
             color: colors::ODOMETRY,
             style: TraceStyle::Line,
-            poses: log.odometry.clone(),
+            poses: Cow::Borrowed(&log.odometry),
         },
     )];
     let style = [
@@ -367,7 +368,7 @@ pub fn traces(log: &RunLog) -> Vec<(String, Trace)> {
                 label: format!("{name} tag-only"),
                 color: c_tag,
                 style: TraceStyle::Dots,
-                poses: m.tag_only.clone(),
+                poses: Cow::Borrowed(&m.tag_only),
             },
         ));
     }
@@ -378,7 +379,7 @@ pub fn traces(log: &RunLog) -> Vec<(String, Trace)> {
                 label: format!("{name} ekf"),
                 color: c_ekf,
                 style: TraceStyle::Line,
-                poses: m.ekf.clone(),
+                poses: Cow::Borrowed(&m.ekf),
             },
         ));
     }
@@ -416,7 +417,7 @@ pub fn write_outputs(
     written.push(mpath);
     let run = RunPlot {
         title: title.to_string(),
-        truth: truth.to_vec(),
+        truth: Cow::Borrowed(truth),
         traces: traces.into_iter().map(|(_, t)| t).collect(),
         map,
     };

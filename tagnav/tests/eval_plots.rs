@@ -5,7 +5,7 @@
 use tagnav::plots::{colors, write_run_plots, MapSketch, RunPlot, TagMark, Trace, TraceStyle};
 use tagnav_core::{Rng, Se2};
 
-fn circle_run() -> RunPlot {
+fn circle_run() -> RunPlot<'static> {
     let mut rng = Rng::new(7);
     let truth: Vec<(f64, Se2)> = (0..600)
         .map(|i| {
@@ -53,28 +53,28 @@ fn circle_run() -> RunPlot {
                 label: "thesis tag-only".into(),
                 color: colors::THESIS_TAG,
                 style: TraceStyle::Dots,
-                poses: noisy(0.05, &mut rng, 2),
+                poses: noisy(0.05, &mut rng, 2).into(),
             },
             Trace {
                 label: "tagnav tag-only".into(),
                 color: colors::TAGNAV_TAG,
                 style: TraceStyle::Dots,
-                poses: noisy(0.01, &mut rng, 2),
+                poses: noisy(0.01, &mut rng, 2).into(),
             },
             Trace {
                 label: "thesis ekf".into(),
                 color: colors::THESIS_EKF,
                 style: TraceStyle::Line,
-                poses: noisy(0.02, &mut rng, 1),
+                poses: noisy(0.02, &mut rng, 1).into(),
             },
             Trace {
                 label: "tagnav ekf".into(),
                 color: colors::TAGNAV_EKF,
                 style: TraceStyle::Line,
-                poses: noisy(0.003, &mut rng, 1),
+                poses: noisy(0.003, &mut rng, 1).into(),
             },
         ],
-        truth,
+        truth: truth.into(),
         map: Some(MapSketch {
             walls,
             obstacles: vec![],

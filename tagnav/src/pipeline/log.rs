@@ -6,6 +6,10 @@ use tagnav_estimation::ekf::UpdateOutcome;
 
 use super::{Estimator, FrameResult};
 
+/// Most steps [`RunLog::reserve`] reserves room for: 4 M steps (7.7 h at 150 Hz, about
+/// 130 MB per series); longer runs grow their series as they go.
+pub const MAX_RESERVED_STEPS: usize = 1 << 22;
+
 /// One method's recorded outputs.
 #[derive(Debug, Clone, Default)]
 pub struct MethodLog {
@@ -13,7 +17,8 @@ pub struct MethodLog {
     pub tag_only: Vec<(f64, Se2)>,
     /// Filter beliefs after each odometry step, once localized.
     pub ekf: Vec<(f64, Se2)>,
-    /// Status of the filter after each odometry step.
+    /// The filter's status at the first step and at each step where it changed (a run of
+    /// hours keeps a handful of entries, not one per step).
     pub status: Vec<(f64, LocalizationStatus)>,
     /// Measurements rejected by the filter's gate.
     pub rejected: usize,
@@ -82,10 +87,26 @@ impl RunLog {
             self.odometry.push((time, pose));
         }
         for (log, b) in self.methods.iter_mut().zip(estimator.beliefs()) {
-            log.status.push((time, b.status));
+            if log.status.last().map(|s| s.1) != Some(b.status) {
+                log.status.push((time, b.status));
+            }
             if b.status != LocalizationStatus::Unlocalized {
                 log.ekf.push((time, b.map_from_base));
             }
+        }
+    }
+
+    /// Reserves room for `steps` more steps and `frames` more frames (a simulated run knows
+    /// its length), so the per-step series do not grow by doubling past what they hold;
+    /// at most [`MAX_RESERVED_STEPS`] steps are reserved.
+    pub fn reserve(&mut self, steps: usize, frames: usize) {
+        let steps = steps.min(MAX_RESERVED_STEPS);
+        let frames = frames.min(steps);
+        self.truth.reserve_exact(steps + frames);
+        self.odometry.reserve_exact(steps);
+        for m in &mut self.methods {
+            m.ekf.reserve_exact(steps);
+            m.tag_only.reserve_exact(frames);
         }
     }
 

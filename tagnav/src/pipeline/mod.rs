@@ -208,6 +208,13 @@ impl SimPipeline {
                 *det = Detector::new(config).map_err(PipelineError::from)?;
             }
         }
+        // The run's length is known: the log's series get their room once.
+        let config = self.sim.config();
+        let steps = ((end_s - self.sim.time()) * config.physics_hz).ceil();
+        if steps.is_finite() && steps > 0.0 {
+            let frames = steps * config.camera_hz / config.physics_hz;
+            self.log.reserve(steps as usize, frames.ceil() as usize);
+        }
         let mut ahead = step_to_frame(&mut self.sim, &mut self.command, driver, end_s)?;
         self.estimator.times.sim_s += ahead.1;
         while !ahead.0.is_empty() {

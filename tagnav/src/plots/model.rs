@@ -1,6 +1,7 @@
 //! What a plot shows, independent of how it is drawn: the run (ground truth, the estimated
 //! traces, the map), and the colours of the trace kinds.
 
+use std::borrow::Cow;
 use tagnav_core::{Se2, TagMap};
 
 /// A colour, 8 bits per channel (red, green, blue).
@@ -98,9 +99,9 @@ pub enum TraceStyle {
     Dots,
 }
 
-/// One estimated trajectory to draw.
+/// One estimated trajectory to draw (its poses borrowed from the run's log, or owned).
 #[derive(Debug, Clone)]
-pub struct Trace {
+pub struct Trace<'a> {
     /// Legend label.
     pub label: String,
     /// Colour.
@@ -108,18 +109,18 @@ pub struct Trace {
     /// Line or dots.
     pub style: TraceStyle,
     /// Stamped poses.
-    pub poses: Vec<(f64, Se2)>,
+    pub poses: Cow<'a, [(f64, Se2)]>,
 }
 
 /// Everything the plots of one run show.
 #[derive(Debug, Clone)]
-pub struct RunPlot {
+pub struct RunPlot<'a> {
     /// Title line (world, driver, seed...).
     pub title: String,
     /// Ground truth, stamped (every simulator step, or the recording's gt.tum).
-    pub truth: Vec<(f64, Se2)>,
+    pub truth: Cow<'a, [(f64, Se2)]>,
     /// Estimates, drawn in this order (last on top).
-    pub traces: Vec<Trace>,
+    pub traces: Vec<Trace<'a>>,
     /// The map, when known.
     pub map: Option<MapSketch>,
 }

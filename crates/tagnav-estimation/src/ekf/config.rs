@@ -28,6 +28,14 @@ pub const DEFAULT_INIT_MAX_POSITION_SIGMA: f64 = 0.2;
 /// odometry rate, a few hundred events at 100 Hz.
 pub const DEFAULT_HISTORY_SECONDS: f64 = 1.5;
 
+/// Most events (odometry readings and measurements) the late-measurement history holds,
+/// whatever its `history_seconds`: 1.5 s at 2.7 kHz, far above any wheel encoder's rate,
+/// so the history is bounded by the memory of a few thousand states (about 4 MB) and a late
+/// frame's replay by as many steps, when odometry comes faster (a recording of 10^7 lines
+/// over a few minutes). Past it the oldest events leave the history early (a measurement
+/// older than what is left is refused as too old).
+pub const MAX_HISTORY_EVENTS: usize = 4096;
+
 /// Default alpha1..4: none; the wheel random walk ([`DEFAULT_WHEEL_WALK`]) models the
 /// encoders without depending on the odometry rate (the alpha model's variance per interval
 /// grows with the square of the interval's motion, so its figures hold for one rate only).

@@ -505,7 +505,8 @@ impl Ekf {
         let _ = self.replay(from);
     }
 
-    /// Drops events older than the history window.
+    /// Drops events older than the history window, and the oldest beyond
+    /// [`MAX_HISTORY_EVENTS`].
     fn prune(&mut self) {
         let newest = match self.events.back() {
             Some(e) => e.stamp,
@@ -513,8 +514,9 @@ impl Ekf {
         };
         let limit = newest - self.config.history_seconds;
         while self.events.len() > 1 {
+            let full = self.events.len() > MAX_HISTORY_EVENTS;
             match self.events.front() {
-                Some(front) if front.stamp < limit => {
+                Some(front) if front.stamp < limit || full => {
                     self.base = front.after;
                     self.base_stamp = front.stamp;
                     self.events.pop_front();

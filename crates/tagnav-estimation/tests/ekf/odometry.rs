@@ -273,3 +273,48 @@ fn restart_after_an_odometry_gap() {
     assert_eq!(dead.belief().map_from_base.x, before);
     assert_eq!(dead.belief().status, LocalizationStatus::Localized);
 }
+
+/// Odometry far faster than any encoder (10 kHz): the history keeps at most
+/// `MAX_HISTORY_EVENTS` events, so a measurement 1 s late (inside `history_seconds`, but
+/// beyond the events kept) is refused as too old instead of the history growing with the
+/// rate; one inside the kept events is fused late.
+#[test]
+fn the_history_is_bounded_in_events_too() {
+    use tagnav_core::PoseMeasurement;
+    use tagnav_estimation::ekf::{UpdateOutcome, MAX_HISTORY_EVENTS};
+    let robot = RobotConfig::turtlebot2();
+    let mut ekf = Ekf::new(EkfConfig::default(), robot).unwrap();
+    ekf.set_pose(0.0, Se2::identity(), Matrix3::from_diagonal_element(1e-4))
+        .unwrap();
+    let dt = 1e-4;
+    for k in 0..20_000 {
+        ekf.predict(&Odometry {
+            stamp: k as f64 * dt,
+            reading: OdometryReading::Ticks {
+                left: k / 10,
+                right: k / 10,
+            },
+        })
+        .unwrap();
+    }
+    let z = |stamp: f64| PoseMeasurement {
+        stamp,
+        map_from_base: Se2::new(0.0, 0.0, 0.0),
+        covariance: Matrix3::from_diagonal_element(1e-2),
+        tags_used: vec![1],
+        tags_rejected: vec![],
+        unknown_tags: 0,
+        residual_rms_px: 0.3,
+    };
+    let now = 19_999.0 * dt;
+    assert!(matches!(
+        ekf.update(&z(now - 1.0)).unwrap(),
+        UpdateOutcome::TooOld { .. }
+    ));
+    let kept = (MAX_HISTORY_EVENTS / 2) as f64 * dt;
+    assert!(!matches!(
+        ekf.update(&z(now - kept)).unwrap(),
+        UpdateOutcome::TooOld { .. }
+    ));
+    assert_eq!(ekf.stats().late, 1);
+}

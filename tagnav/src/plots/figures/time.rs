@@ -204,8 +204,8 @@ pub(super) fn draw_pose_time<DB: DrawingBackend>(
     let range = time_range(
         run.traces
             .iter()
-            .map(|t| t.poses.as_slice())
-            .chain([run.truth.as_slice()])
+            .map(|t| &*t.poses)
+            .chain([&*run.truth])
             .flat_map(|s| s.iter().map(|q| q.0)),
     );
     let mut add = |label: &str, color: Rgb, style: TraceStyle, poses: &[(f64, Se2)]| {
@@ -260,35 +260,38 @@ pub(super) fn draw_error_time<DB: DrawingBackend>(
         robust_range: true,
     })
     .collect();
-    let errors: Vec<Vec<ErrorSample>> = run
-        .traces
-        .iter()
-        .map(|t| error_samples(&run.truth, &t.poses, ERROR_MAX_DIFF_S))
-        .collect();
-    let range = time_range(errors.iter().flat_map(|e| e.iter().map(|q| q.stamp)));
-    let rmses: Vec<f64> = errors
-        .iter()
-        .map(|e| {
+    // Each trace's errors are made, summed and decimated in turn: a long run's samples are
+    // not all held at once. The time range is the traces' (the errors lie within it).
+    let range = time_range(
+        run.traces
+            .iter()
+            .map(|t| &*t.poses)
+            .chain([&*run.truth])
+            .flat_map(|s| s.iter().map(|q| q.0)),
+    );
+    let comps: [fn(&ErrorSample) -> f64; 4] = [
+        |q| 100.0 * q.dx_m,
+        |q| 100.0 * q.dy_m,
+        |q| q.dyaw_rad.to_degrees(),
+        |q| 100.0 * q.position_m,
+    ];
+    let mut rmses = Vec::with_capacity(run.traces.len());
+    let mut drawn: Vec<[Vec<(f64, f64)>; 4]> = Vec::with_capacity(run.traces.len());
+    for t in &run.traces {
+        let e = error_samples(&run.truth, &t.poses, ERROR_MAX_DIFF_S);
+        rmses.push(
             (e.iter().map(|q| q.position_m * q.position_m).sum::<f64>() / e.len().max(1) as f64)
-                .sqrt()
-        })
-        .collect();
+                .sqrt(),
+        );
+        drawn.push(
+            comps.map(|f| decimate::time_series(e.iter().map(|q| (q.stamp, f(q))), e.len(), range)),
+        );
+    }
     let decimals = cm_decimals(&rmses);
-    for ((t, e), rmse) in run.traces.iter().zip(&errors).zip(&rmses) {
+    for ((t, series), rmse) in run.traces.iter().zip(drawn).zip(&rmses) {
         let label = format!("{} (rmse {:.*} cm)", t.label, decimals, 100.0 * rmse);
-        let comps: [fn(&ErrorSample) -> f64; 4] = [
-            |q| 100.0 * q.dx_m,
-            |q| 100.0 * q.dy_m,
-            |q| q.dyaw_rad.to_degrees(),
-            |q| 100.0 * q.position_m,
-        ];
-        for (panel, f) in panels.iter_mut().zip(comps) {
-            panel.series.push((
-                label.clone(),
-                t.color,
-                t.style,
-                decimate::time_series(e.iter().map(|q| (q.stamp, f(q))), e.len(), range),
-            ));
+        for (panel, points) in panels.iter_mut().zip(series) {
+            panel.series.push((label.clone(), t.color, t.style, points));
         }
     }
     draw_panels(
