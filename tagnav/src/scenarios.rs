@@ -9,10 +9,11 @@ use crate::eval::{error_samples, ErrorSample, PlanarMetrics, EVO_MAX_DIFF_S};
 use crate::pipeline::{PipelineError, RunLog, SimPipeline, StageTimes, TickView, METHODS};
 use crate::plots::{self, colors, MapSketch, RunPlot, Trace, TraceStyle};
 use serde::{Deserialize, Serialize};
+use std::borrow::Cow;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
-use tagnav_core::{LocalizationStatus, Se2, Trajectory};
+use tagnav_core::{LocalizationStatus, Se2};
 use tagnav_sim::{driver_by_name, CameraKind, Fault, SimConfig, SimError, Simulator, World};
 use thiserror::Error;
 
@@ -138,6 +139,13 @@ pub struct Metrics {
     pub robustness: BTreeMap<String, Robustness>,
     /// Wall time per stage (s).
     pub timing: StageTimes,
+    /// Gaps in a recording's odometry, bridged with tags alone (`tagnav localize`; absent
+    /// when there were none).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub gaps: Vec<crate::replay::OdometryGap>,
+    /// Frames (or events) of a recording skipped, per reason (absent when none were).
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub skipped_frames: BTreeMap<String, usize>,
 }
 
 /// How a filter coped over a run: the largest position error and the longest spell it
@@ -230,6 +238,8 @@ pub fn metrics_of(log: &RunLog, head: MetricsHead) -> Metrics {
         odometry: fig(&log.odometry),
         robustness: robust,
         timing: head.timing,
+        gaps: Vec::new(),
+        skipped_frames: BTreeMap::new(),
     }
 }
 
@@ -360,14 +370,14 @@ pub fn map_sketch(world: &World) -> MapSketch {
 }
 
 /// The traces of a run log, in drawing order, with their file names.
-pub fn traces(log: &RunLog) -> Vec<(String, Trace)> {
+pub fn traces(log: &RunLog) -> Vec<(String, Trace<'_>)> {
     let mut out = vec![(
         "odometry".to_string(),
         Trace {
             label: "odometry".into(),
             color: colors::ODOMETRY,
             style: TraceStyle::Line,
-            poses: log.odometry.clone(),
+            poses: Cow::Borrowed(&log.odometry),
         },
     )];
     let style = [
@@ -381,7 +391,7 @@ pub fn traces(log: &RunLog) -> Vec<(String, Trace)> {
                 label: format!("{name} tag-only"),
                 color: c_tag,
                 style: TraceStyle::Dots,
-                poses: m.tag_only.clone(),
+                poses: Cow::Borrowed(&m.tag_only),
             },
         ));
     }
@@ -392,7 +402,7 @@ pub fn traces(log: &RunLog) -> Vec<(String, Trace)> {
                 label: format!("{name} ekf"),
                 color: c_ekf,
                 style: TraceStyle::Line,
-                poses: m.ekf.clone(),
+                poses: Cow::Borrowed(&m.ekf),
             },
         ));
     }
@@ -414,12 +424,13 @@ pub fn write_outputs(
     tagnav_io::create_dir(dir)?;
     let mut written = Vec::new();
     let gt = dir.join("ground_truth.tum");
-    tagnav_io::write_tum(&gt, &Trajectory::from_pairs(truth))?;
+    // Row by row: a long run's trajectories are not copied whole to be written.
+    tagnav_io::write_tum_pairs(&gt, truth)?;
     written.push(gt);
     let traces = traces(log);
     for (name, t) in &traces {
         let p = dir.join(format!("{name}.tum"));
-        tagnav_io::write_tum(&p, &Trajectory::from_pairs(&t.poses))?;
+        tagnav_io::write_tum_pairs(&p, &t.poses)?;
         written.push(p);
     }
     let mpath = dir.join("metrics.json");
@@ -429,7 +440,7 @@ pub fn write_outputs(
     written.push(mpath);
     let run = RunPlot {
         title: title.to_string(),
-        truth: truth.to_vec(),
+        truth: Cow::Borrowed(truth),
         traces: traces.into_iter().map(|(_, t)| t).collect(),
         map,
     };

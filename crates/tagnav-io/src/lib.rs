@@ -37,13 +37,16 @@ pub mod tag_map;
 pub mod tum;
 mod yaml;
 
-pub use atomic::{create_dir, lock_folder, write_atomic, FolderLock};
+pub use atomic::{create_dir, lock_folder, write_atomic, write_atomic_with, FolderLock};
 pub use bag::{BagMessage, BagReader, BagStop, BagSummary, BagWriter, ChannelInfo};
 pub use camera::{camera_yaml, load_camera, parse_camera};
 pub use error::IoError;
 pub use file::{open_input, read_text, TextKind};
 pub use image::{load_gray, save_gray_png};
-pub use odometry_csv::{odometry_csv, parse_odometry_csv, read_odometry_csv, OdometryCsvForm};
+pub use odometry_csv::{
+    check_odometry_csv, odometry_csv, parse_odometry_csv, read_odometry_csv, OdometryCsvForm,
+    OdometryCsvStream,
+};
 pub use recording::{
     ArrivalOrder, BagPaths, BagRecording, CameraFrame, FolderPaths, FolderRecording, ImageSource,
     RecordingInfo, RecordingSetup, RecordingSource, RecordingWriter, SensorEvent, TopicChoice,
@@ -52,7 +55,7 @@ pub use recording::{
 pub use robot::{load_robot, parse_robot, robot_yaml};
 pub use ros::{from_cdr, to_cdr, RosMessage};
 pub use tag_map::{load_tag_map, parse_tag_map, tag_map_yaml};
-pub use tum::{parse_tum, read_tum, write_tum, write_tum_se3};
+pub use tum::{parse_tum, read_tum, write_tum, write_tum_pairs, write_tum_se3};
 
 /// A file of the repository's `examples/config/`, for the tests that load the documented
 /// example files.

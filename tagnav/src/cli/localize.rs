@@ -135,6 +135,13 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
                 .map_or(String::new(), |p| p.display().to_string())
         );
     }
+    if let (Some(odom), Some(0)) = (&args.odom, info.odometry) {
+        eprintln!(
+            "warning: {}: no odometry readings (a header only): localizing with tags alone, \
+             as a recording without odometry",
+            odom.display()
+        );
+    }
     let frames = info.frames.unwrap_or(0);
     let name = info.name;
     let images = match args.bag_images.as_str() {
@@ -164,7 +171,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     if let Some(b) = bar {
         b.finish_and_clear();
     }
-    for w in rec.take_warnings() {
+    for w in &out.warnings {
         eprintln!("warning: {w}");
     }
     if let Some(truth) = &setup.truth {
@@ -196,6 +203,18 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             m.duration_s,
             m.wall_s
         )?;
+        for g in &m.gaps {
+            outln!(
+                "odometry gap {:.3}-{:.3} s in {}: {} frames localized with tags alone",
+                g.from,
+                g.to,
+                g.source,
+                g.frames
+            )?;
+        }
+        for (reason, n) in &m.skipped_frames {
+            outln!("skipped {n} frames: {reason}")?;
+        }
         if setup.truth.is_some() {
             out!("{}", metrics_table(m))?;
         } else {

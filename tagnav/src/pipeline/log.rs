@@ -6,6 +6,10 @@ use tagnav_estimation::ekf::UpdateOutcome;
 
 use super::{Estimator, FrameResult};
 
+/// Most steps [`RunLog::reserve`] reserves room for: 4 M steps (7.7 h at 150 Hz, about
+/// 130 MB per series); longer runs grow their series as they go.
+pub const MAX_RESERVED_STEPS: usize = 1 << 22;
+
 /// One method's recorded outputs.
 #[derive(Debug, Clone, Default)]
 pub struct MethodLog {
@@ -13,7 +17,8 @@ pub struct MethodLog {
     pub tag_only: Vec<(f64, Se2)>,
     /// Filter beliefs after each odometry step, once localized.
     pub ekf: Vec<(f64, Se2)>,
-    /// Status of the filter after each odometry step.
+    /// The filter's status at the first step and at each step where it changed (a run of
+    /// hours keeps a handful of entries, not one per step).
     pub status: Vec<(f64, LocalizationStatus)>,
     /// Measurements rejected by the filter's gate.
     pub rejected: usize,
@@ -25,7 +30,8 @@ pub struct MethodLog {
 /// ground truth by timestamp association, as `tagnav eval` (evo) does on the TUM files.
 #[derive(Debug, Clone, Default)]
 pub struct RunLog {
-    /// Ground truth: the pose after each step and at each frame's stamp, in time order.
+    /// Ground truth: the pose after each step and at each frame's stamp, in time order,
+    /// one per stamp.
     pub truth: Vec<(f64, Se2)>,
     /// Odometry-only pose after each odometry step (empty when not configured).
     pub odometry: Vec<(f64, Se2)>,
@@ -81,16 +87,40 @@ impl RunLog {
             self.odometry.push((time, pose));
         }
         for (log, b) in self.methods.iter_mut().zip(estimator.beliefs()) {
-            log.status.push((time, b.status));
+            if log.status.last().map(|s| s.1) != Some(b.status) {
+                log.status.push((time, b.status));
+            }
             if b.status != LocalizationStatus::Unlocalized {
                 log.ekf.push((time, b.map_from_base));
             }
         }
     }
 
-    /// Records a ground-truth pose (kept in time order).
+    /// Reserves room for `steps` more steps and `frames` more frames (a simulated run knows
+    /// its length), so the per-step series do not grow by doubling past what they hold;
+    /// at most [`MAX_RESERVED_STEPS`] steps are reserved.
+    pub fn reserve(&mut self, steps: usize, frames: usize) {
+        let steps = steps.min(MAX_RESERVED_STEPS);
+        let frames = frames.min(steps);
+        self.truth.reserve_exact(steps + frames);
+        self.odometry.reserve_exact(steps);
+        for m in &mut self.methods {
+            m.ekf.reserve_exact(steps);
+            m.tag_only.reserve_exact(frames);
+        }
+    }
+
+    /// Records a ground-truth pose (kept in time order, one per stamp: a frame stamped at
+    /// its step's time, as the geometric camera's are, is that step's truth, not a second
+    /// row).
     pub fn record_truth(&mut self, time: f64, pose: Se2) {
         let at = self.truth.partition_point(|p| p.0 <= time);
-        self.truth.insert(at, (time, pose));
+        let seen = at
+            .checked_sub(1)
+            .and_then(|i| self.truth.get(i))
+            .is_some_and(|p| p.0 == time);
+        if !seen {
+            self.truth.insert(at, (time, pose));
+        }
     }
 }

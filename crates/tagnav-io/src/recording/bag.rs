@@ -453,6 +453,13 @@ impl RecordingSource for BagRecording {
     fn take_warnings(&mut self) -> Vec<String> {
         std::mem::take(&mut self.warnings)
     }
+
+    fn odometry_source(&self) -> String {
+        match &self.topics.odometry {
+            Some((topic, _)) => format!("{} {topic}", self.file.display()),
+            None => self.file.display().to_string(),
+        }
+    }
 }
 
 /// What the setup pass must find in the bag.
