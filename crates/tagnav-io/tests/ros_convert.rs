@@ -284,3 +284,37 @@ fn detections_round_trip_with_row_major_homography_and_both_family_forms() {
     bad.corners[2].x = f64::INFINITY;
     assert_eq!(content(detection_from_ros(&bad).unwrap_err()).0, "corners");
 }
+
+#[test]
+fn an_owned_mono8_image_gives_the_same_gray() {
+    use tagnav_io::ros::convert::{image_into_gray, image_to_gray};
+    use tagnav_io::ros::msg::Image;
+    let packed = Image {
+        height: 2,
+        width: 3,
+        encoding: "mono8".into(),
+        step: 3,
+        data: vec![1, 2, 3, 4, 5, 6],
+        ..Image::default()
+    };
+    let padded = Image {
+        step: 4,
+        data: vec![1, 2, 3, 0, 4, 5, 6, 0],
+        ..packed.clone()
+    };
+    for img in [packed, padded] {
+        let a = image_to_gray(&img).unwrap();
+        let b = image_into_gray(img).unwrap();
+        assert_eq!(a.data(), b.data());
+        assert_eq!(a.data(), &[1, 2, 3, 4, 5, 6]);
+    }
+    let short = Image {
+        height: 2,
+        width: 3,
+        encoding: "mono8".into(),
+        step: 3,
+        data: vec![1, 2, 3],
+        ..Image::default()
+    };
+    assert!(image_into_gray(short).is_err());
+}

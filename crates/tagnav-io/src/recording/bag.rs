@@ -334,7 +334,8 @@ impl BagRecording {
         Ok(match self.topics.frames.1 {
             FrameKind::Raw => {
                 let img: msg::Image = from_cdr(&m.data)?;
-                frame(seconds(&img.header.stamp), convert::image_to_gray(&img)?)
+                let stamp = seconds(&img.header.stamp);
+                frame(stamp, convert::image_into_gray(img)?)
             }
             FrameKind::Compressed => {
                 let img: msg::CompressedImage = from_cdr(&m.data)?;

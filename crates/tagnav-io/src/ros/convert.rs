@@ -56,7 +56,7 @@ fn content<M: RosMessage>(field: &'static str, message: String) -> IoError {
 }
 
 /// How the gray value of one pixel is read from its bytes.
-#[derive(Clone, Copy)]
+#[derive(Clone, Copy, PartialEq, Eq)]
 enum Layout {
     /// One byte.
     Mono8,
@@ -183,9 +183,31 @@ pub fn image_to_gray(img: &Image) -> Result<GrayImage, IoError> {
     let mut out = Vec::with_capacity(w * h);
     for r in img.data.chunks_exact(step) {
         let pixels = r.get(..row).unwrap_or(&[]);
-        out.extend(pixels.chunks_exact(bpp).map(|p| layout.gray(p)));
+        if layout == Layout::Mono8 {
+            // the pixels are the gray values: one copy per row
+            out.extend_from_slice(pixels);
+        } else {
+            out.extend(pixels.chunks_exact(bpp).map(|p| layout.gray(p)));
+        }
     }
     GrayImage::from_vec(w, h, out).map_err(|e| bad("data", e.to_string()))
+}
+
+/// [`image_to_gray`] of an image that is no longer needed: a `mono8` image without row
+/// padding gives its buffer to the gray image instead of copying it (a camera's usual
+/// frame, so a bag's frames are decoded without a copy).
+pub fn image_into_gray(img: Image) -> Result<GrayImage, IoError> {
+    let (w, h) = (img.width as usize, img.height as usize);
+    let packed_mono8 = Layout::of(&img.encoding, img.is_bigendian) == Some(Layout::Mono8)
+        && img.step as usize == w
+        && w > 0
+        && Some(img.data.len()) == w.checked_mul(h);
+    if packed_mono8 {
+        let encoding = img.encoding.clone();
+        return GrayImage::from_vec(w, h, img.data)
+            .map_err(|e| content::<Image>("data", format!("{e} (encoding {encoding:?})")));
+    }
+    image_to_gray(&img)
 }
 
 /// A gray image as a `mono8` [`Image`] with `step == width`.
