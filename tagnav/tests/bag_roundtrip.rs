@@ -209,3 +209,29 @@ fn bad_bags_are_refused_cleanly() {
     );
     std::fs::remove_dir_all(&root).unwrap();
 }
+
+#[test]
+fn the_example_bag_localizes() {
+    let ex = Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/bag");
+    let root = temp("example");
+    let m = json(&tagnav(&[
+        "localize",
+        "--bag",
+        s(&ex.join("run.mcap")),
+        "--map",
+        s(&ex.join("run.map.yaml")),
+        "--robot",
+        s(&ex.join("run.robot.yaml")),
+        "--out",
+        s(&root),
+        "--json",
+    ]));
+    // detections instead of images, the ground truth from its topic
+    assert_eq!(m["frames"], 60);
+    assert_eq!(m["frames_with_tags"], 60);
+    let rmse = m["methods"]["tagnav"]["ekf"]["rmse_pos_m"]
+        .as_f64()
+        .unwrap();
+    assert!(rmse > 0.0 && rmse < 0.05, "{m}");
+    std::fs::remove_dir_all(&root).unwrap();
+}

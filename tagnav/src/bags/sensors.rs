@@ -4,6 +4,7 @@
 //! | topic | type | stamp / log time |
 //! | --- | --- | --- |
 //! | `/camera/image_raw` | `sensor_msgs/msg/Image` (mono8) | exposure middle / arrival |
+//! | `/detections` | `apriltag_msgs/msg/AprilTagDetectionArray` (the geometric camera, instead of images) | exposure middle / arrival |
 //! | `/camera/camera_info` | `sensor_msgs/msg/CameraInfo` (plumb_bob) | with each image |
 //! | `/joint_states` | `sensor_msgs/msg/JointState` (`wheel_left_joint`, `wheel_right_joint`: encoder angles, rad) | each step |
 //! | `/odom` | `nav_msgs/msg/Odometry` (`odom` -> `base_link`, dead reckoning of the encoders) | each step |
@@ -22,10 +23,12 @@ use super::{BASE_FRAME, CAMERA_FRAME, MAP_FRAME, ODOM_FRAME};
 use nalgebra::Matrix3;
 use std::path::{Path, PathBuf};
 use tagnav_core::{CameraModel, LaserScan, OdometryReading, RobotConfig, Se2};
-use tagnav_io::ros::convert::{gray_to_image, model_to_camera_info, se2_to_pose, se3_to_transform};
+use tagnav_io::ros::convert::{
+    detection_to_ros, gray_to_image, model_to_camera_info, se2_to_pose, se3_to_transform,
+};
 use tagnav_io::ros::msg::{
-    JointState, Odometry as RosOdometry, PoseStamped, PoseWithCovariance, TFMessage,
-    TransformStamped, TwistWithCovariance,
+    AprilTagDetectionArray, JointState, Odometry as RosOdometry, PoseStamped, PoseWithCovariance,
+    TFMessage, TransformStamped, TwistWithCovariance,
 };
 use tagnav_io::IoError;
 use tagnav_sim::SimTick;
@@ -139,9 +142,16 @@ impl SensorBag {
             if let Some(img) = &frame.image {
                 let image = gray_to_image(img, header(frame.stamp, CAMERA_FRAME));
                 self.bag.publish("/camera/image_raw", t, &image)?;
-                let info = model_to_camera_info(&self.camera, header(frame.stamp, CAMERA_FRAME));
-                self.bag.publish("/camera/camera_info", t, &info)?;
+            } else if let Some(found) = &frame.detections {
+                // the geometric camera: its projected corners, as apriltag_ros would give them
+                let msg = AprilTagDetectionArray {
+                    header: header(frame.stamp, CAMERA_FRAME),
+                    detections: found.iter().map(detection_to_ros).collect(),
+                };
+                self.bag.publish("/detections", t, &msg)?;
             }
+            let info = model_to_camera_info(&self.camera, header(frame.stamp, CAMERA_FRAME));
+            self.bag.publish("/camera/camera_info", t, &info)?;
             self.truth(frame.stamp, t, &frame.truth)?;
         }
         if let OdometryReading::Ticks { left, right } = tick.odometry.reading {

@@ -63,7 +63,7 @@ pub struct Args {
     /// Also write the run as a recording for `tagnav localize` (images, times.csv, odom.csv, gt.tum, map/camera/robot YAML).
     #[arg(long)]
     pub export_recording: Option<PathBuf>,
-    /// Also write the raw sensor streams as a ROS 2 bag (MCAP: images, camera_info, joint states, odometry, tf, laser, ground truth), with the map and robot YAML beside it (NAME.map.yaml, NAME.robot.yaml).
+    /// Also write the raw sensor streams as a ROS 2 bag (MCAP: images, or detections with the geometric camera; camera_info, joint states, odometry, tf, laser, ground truth), with the map and robot YAML beside it (NAME.map.yaml, NAME.robot.yaml).
     #[arg(long)]
     pub export_bag: Option<PathBuf>,
     /// Camera frames in the results bag (OUT/tagnav.mcap): auto (runs up to 10 s), on, off.
@@ -219,9 +219,6 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         Some(dir) => Some(start_recording(dir, &spec)?),
         None => None,
     };
-    if args.export_bag.is_some() && spec.camera != CameraKind::Rendered {
-        anyhow::bail!("--export-bag needs the rendered camera (images)");
-    }
     let bags = RefCell::new(Bags::default());
     let run = run_sim_with(
         &spec,
