@@ -166,3 +166,99 @@ fn detections_of_apriltag_ros_stand_in_for_images() {
         (300.0, 260.0)
     );
 }
+
+/// A bag written here with faults: an image in an encoding tagnav does not read, an
+/// odometry reading stamped before the previous one, messages logged out of order.
+#[test]
+fn faults_inside_a_bag_are_warnings_naming_topic_and_time() {
+    use tagnav_io::ros::convert::{gray_to_image, model_to_camera_info};
+    use tagnav_io::ros::msg::{Header, Image, JointState, Time};
+    use tagnav_io::{to_cdr, BagWriter, RosMessage};
+    let dir = std::env::temp_dir().join(format!("tagnav-bagfaults-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("faults.mcap");
+    let mut w = BagWriter::create(&path).unwrap();
+    let img_ch = w
+        .add_channel("/cam/image_raw", Image::TYPE_NAME, Image::DEFINITION)
+        .unwrap();
+    let info_ch = w
+        .add_channel(
+            "/cam/camera_info",
+            tagnav_io::ros::msg::CameraInfo::TYPE_NAME,
+            tagnav_io::ros::msg::CameraInfo::DEFINITION,
+        )
+        .unwrap();
+    let js_ch = w
+        .add_channel(
+            "/joint_states",
+            JointState::TYPE_NAME,
+            JointState::DEFINITION,
+        )
+        .unwrap();
+    let ns = |t: f64| (t * 1e9) as u64;
+    let header = |t: f64| Header::new(Time::from_seconds(t).unwrap(), "cam");
+    let camera = tagnav_core::CameraModel::d435_640x480();
+    let gray = tagnav_core::GrayImage::new(640, 480).unwrap();
+    w.write(
+        info_ch,
+        ns(0.0),
+        ns(0.0),
+        &to_cdr(&model_to_camera_info(&camera, header(0.0))),
+    )
+    .unwrap();
+    for (k, t) in [0.0, 0.1, 0.05, 0.2].iter().enumerate() {
+        let js = JointState {
+            header: header(*t),
+            name: vec!["left_wheel".into(), "right_wheel".into()],
+            position: vec![k as f64, k as f64],
+            ..JointState::default()
+        };
+        // the third reading is stamped (and logged) before the second
+        w.write(js_ch, ns(*t), ns(*t), &to_cdr(&js)).unwrap();
+    }
+    let mut bayer = gray_to_image(&gray, header(0.15));
+    bayer.encoding = "bayer_rggb8".into();
+    w.write(img_ch, ns(0.15), ns(0.15), &to_cdr(&bayer))
+        .unwrap();
+    w.write(
+        img_ch,
+        ns(0.18),
+        ns(0.18),
+        &to_cdr(&gray_to_image(&gray, header(0.18))),
+    )
+    .unwrap();
+    w.finish().unwrap();
+
+    let paths = BagPaths {
+        bag: path.clone(),
+        map: example("map.yaml"),
+        camera: None,
+        robot: Some(example("robot.yaml")),
+        gt: None,
+        topics: TopicChoice::default(),
+        base_frame: None,
+    };
+    // no tf: the mount comes from the robot file; the camera from camera_info
+    let (setup, mut rec) = BagRecording::open(&paths, 1 << 24).unwrap();
+    assert_eq!(setup.camera.width, 640);
+    let (mut frames, mut readings) = (0, 0);
+    while let Some(e) = rec.next_event() {
+        match e.unwrap() {
+            SensorEvent::Frame(_) => frames += 1,
+            SensorEvent::Odometry(_) => readings += 1,
+            SensorEvent::Detections(_) => {}
+        }
+    }
+    assert_eq!((frames, readings), (1, 3));
+    let warnings = rec.take_warnings().join("\n");
+    assert!(
+        warnings.contains("/cam/image_raw") && warnings.contains("bayer_rggb8"),
+        "{warnings}"
+    );
+    assert!(
+        warnings.contains("/joint_states") && warnings.contains("before the previous reading"),
+        "{warnings}"
+    );
+    assert!(warnings.contains("logged earlier"), "{warnings}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
