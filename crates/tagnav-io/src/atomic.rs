@@ -38,7 +38,7 @@ fn temp_path(path: &Path) -> PathBuf {
 
 /// The path a write to `path` replaces: `path` itself, or the file its symbolic links
 /// lead to (which need not exist yet). Errors for a loop of links.
-fn resolve_output(path: &Path) -> Result<PathBuf, IoError> {
+pub(crate) fn resolve_output(path: &Path) -> Result<PathBuf, IoError> {
     let write_err = |source| IoError::Write {
         file: path.to_path_buf(),
         source,

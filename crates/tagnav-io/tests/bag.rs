@@ -457,3 +457,27 @@ fn a_message_on_an_unknown_channel_is_an_error_and_reading_goes_on() {
     assert_eq!(rest[0].sequence, 1);
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn the_writer_follows_symlinks_and_never_replaces_a_special_file() {
+    let dir = std::env::temp_dir().join(format!("tagnav-bagw-special-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    // a symbolic link: the bag is written to its target, the link stays
+    let target = dir.join("real.mcap");
+    let link = dir.join("link.mcap");
+    let _ = std::fs::remove_file(&link);
+    std::os::unix::fs::symlink(&target, &link).unwrap();
+    let w = tagnav_io::BagWriter::create(&link).unwrap();
+    w.finish().unwrap();
+    assert!(std::fs::symlink_metadata(&link)
+        .unwrap()
+        .file_type()
+        .is_symlink());
+    assert!(tagnav_io::BagReader::open(&target).is_ok());
+    // a directory in the way is refused, not replaced
+    let d = dir.join("folder.mcap");
+    std::fs::create_dir_all(&d).unwrap();
+    assert!(tagnav_io::BagWriter::create(&d).is_err());
+    assert!(d.is_dir());
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -50,6 +50,9 @@ fn temp_path(path: &Path) -> PathBuf {
 impl BagWriter {
     /// Starts a bag at `path` (written to a temporary sibling until [`finish`](Self::finish)).
     pub fn create(path: &Path) -> Result<BagWriter, IoError> {
+        // the write_atomic policy: through symbolic links, never over a special file
+        let target = crate::atomic::resolve_output(path)?;
+        let path = target.as_path();
         let tmp = temp_path(path);
         let file = File::create(&tmp).map_err(|source| IoError::Write {
             file: path.to_path_buf(),
