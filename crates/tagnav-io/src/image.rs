@@ -124,22 +124,28 @@ const JPEG_EOI: [u8; 2] = [0xFF, 0xD9];
 /// followed by `00`), so that the end marker of an embedded thumbnail does not count and
 /// bytes after the end marker (a camera's trailer) are fine.
 fn check_jpeg_end(path: &Path, bytes: &[u8]) -> Result<(), IoError> {
-    let truncated = |detail: String| IoError::TruncatedJpeg {
-        file: path.to_path_buf(),
-        detail,
+    match jpeg_end_problem(bytes) {
+        Some(detail) => Err(IoError::TruncatedJpeg {
+            file: path.to_path_buf(),
+            detail,
+        }),
+        None => Ok(()),
+    }
+}
+
+/// Why a JPEG's bytes do not end its last scan with the end-of-image marker, if they do
+/// not (see [`check_jpeg_end`]).
+pub(crate) fn jpeg_end_problem(bytes: &[u8]) -> Option<String> {
+    let Some(last_sos) = bytes.windows(2).rposition(|w| w == JPEG_SOS) else {
+        return Some(format!("no start-of-scan marker in {} bytes", bytes.len()));
     };
-    let last_sos = bytes
-        .windows(2)
-        .rposition(|w| w == JPEG_SOS)
-        .ok_or_else(|| truncated(format!("no start-of-scan marker in {} bytes", bytes.len())))?;
     let tail = bytes.get(last_sos + 2..).unwrap_or_default();
-    if !tail.windows(2).any(|w| w == JPEG_EOI) {
-        return Err(truncated(format!(
+    (!tail.windows(2).any(|w| w == JPEG_EOI)).then(|| {
+        format!(
             "the data ends after {} bytes without the end-of-image marker (FF D9)",
             bytes.len()
-        )));
-    }
-    Ok(())
+        )
+    })
 }
 
 fn corrupt_error(path: &Path, format: ImageFormat, e: image::ImageError) -> IoError {

@@ -318,3 +318,26 @@ fn an_owned_mono8_image_gives_the_same_gray() {
     };
     assert!(image_into_gray(short).is_err());
 }
+
+#[test]
+fn a_cut_jpeg_in_a_compressed_image_is_refused() {
+    use tagnav_io::ros::convert::compressed_to_gray;
+    use tagnav_io::ros::msg::CompressedImage;
+    let img = image::GrayImage::from_fn(32, 24, |x, y| image::Luma([(x * 7 + y * 3) as u8]));
+    let mut jpeg = Vec::new();
+    image::codecs::jpeg::JpegEncoder::new(&mut jpeg)
+        .write_image(img.as_raw(), 32, 24, image::ExtendedColorType::L8)
+        .unwrap();
+    let whole = CompressedImage {
+        format: "jpeg".into(),
+        data: jpeg.clone(),
+        ..CompressedImage::default()
+    };
+    assert_eq!(compressed_to_gray(&whole, 1 << 20).unwrap().width(), 32);
+    let cut = CompressedImage {
+        data: jpeg[..jpeg.len() * 9 / 10].to_vec(),
+        ..whole
+    };
+    let e = compressed_to_gray(&cut, 1 << 20).unwrap_err().to_string();
+    assert!(e.contains("truncated JPEG"), "{e}");
+}

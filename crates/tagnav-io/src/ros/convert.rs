@@ -278,7 +278,14 @@ pub fn compressed_to_gray(msg: &CompressedImage, max_pixels: usize) -> Result<Gr
             .saturating_add(ALLOC_SLACK_BYTES),
     );
     decoder.set_limits(limits).map_err(decode_err)?;
-    let data = crate::image::to_gray_stb(DynamicImage::from_decoder(decoder).map_err(decode_err)?);
+    let decoded = DynamicImage::from_decoder(decoder).map_err(decode_err)?;
+    // a cut JPEG decodes as grey rows without an error: refuse it as image.rs does
+    if format == ImageFormat::Jpeg {
+        if let Some(detail) = crate::image::jpeg_end_problem(&msg.data) {
+            return Err(bad("data", format!("truncated JPEG: {detail}")));
+        }
+    }
+    let data = crate::image::to_gray_stb(decoded);
     GrayImage::from_vec(w as usize, h as usize, data).map_err(|e| bad("data", e.to_string()))
 }
 
