@@ -279,16 +279,18 @@ fn truncated_jpegs_are_errors_naming_the_file() {
     std::fs::remove_dir_all(&d).unwrap();
 }
 
-/// Runs `args` with stdout a pipe whose reader is already gone.
+/// Runs `args` with stdout a pipe whose reader is gone before the program starts (so
+/// that its first write fails, whatever the timing).
 fn with_closed_stdout(args: &[&str]) -> Output {
+    let (reader, writer) = std::io::pipe().unwrap();
+    drop(reader);
     let mut child = tagnav()
         .args(args)
         .stdin(Stdio::null())
-        .stdout(Stdio::piped())
+        .stdout(writer)
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-    drop(child.stdout.take());
     let start = Instant::now();
     while child.try_wait().unwrap().is_none() {
         assert!(start.elapsed() < TIMEOUT, "{args:?} hangs");
