@@ -3,25 +3,10 @@
 //! (`tagnav localize --bag`) gives the figures of the run itself; both runs write a results
 //! bag; bad bags give errors naming the file, and a non-zero exit, and leave no output bag.
 
+mod common;
+use common::{run as tagnav, run_json as json};
 use std::path::{Path, PathBuf};
-use std::process::Command;
 use tagnav_io::bag::BagReader;
-
-fn tagnav(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_tagnav"))
-        .args(args)
-        .output()
-        .unwrap()
-}
-
-fn json(out: &std::process::Output) -> serde_json::Value {
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    serde_json::from_slice(&out.stdout).unwrap()
-}
 
 fn s(p: &Path) -> &str {
     p.to_str().unwrap()
@@ -78,30 +63,7 @@ fn export_bag_then_localize_gives_the_same_figures() {
         s(&loc_out),
         "--json",
     ]));
-    assert_eq!(sim["frames"], loc["frames"]);
-    assert_eq!(sim["frames_with_tags"], loc["frames_with_tags"]);
-    assert!(
-        sim["frames_with_tags"].as_u64().unwrap() > 0,
-        "no tags seen"
-    );
-    for method in ["thesis", "tagnav"] {
-        for kind in ["tag_only", "ekf"] {
-            let (a, b) = (&sim["methods"][method][kind], &loc["methods"][method][kind]);
-            assert_eq!(a["n"], b["n"], "{method} {kind}");
-            for key in ["rmse_pos_m", "rmse_yaw_deg", "mae_xy_mean_m", "max_pos_m"] {
-                let (x, y) = (a[key].as_f64().unwrap(), b[key].as_f64().unwrap());
-                assert!(
-                    (x - y).abs() < 1e-6,
-                    "{method} {kind} {key}: sim {x}, localize {y}"
-                );
-            }
-        }
-    }
-    let (x, y) = (
-        sim["odometry"]["rmse_pos_m"].as_f64().unwrap(),
-        loc["odometry"]["rmse_pos_m"].as_f64().unwrap(),
-    );
-    assert!((x - y).abs() < 1e-6, "odometry: sim {x}, localize {y}");
+    common::assert_same_figures(&sim, &loc);
 
     // The exported bag holds the raw streams, one image and camera_info per frame.
     let raw = counts(&bag);

@@ -36,3 +36,50 @@ pub fn run_ok(cmd: &mut Command) -> Vec<Value> {
     );
     json_lines(&out.stdout)
 }
+
+/// Runs the tagnav binary with `args`.
+pub fn run(args: &[&str]) -> std::process::Output {
+    std::process::Command::new(env!("CARGO_BIN_EXE_tagnav"))
+        .args(args)
+        .output()
+        .unwrap()
+}
+
+/// The JSON a successful run printed.
+pub fn run_json(out: &std::process::Output) -> serde_json::Value {
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).unwrap()
+}
+
+/// `sim --json` and `localize --json` of the same run agree: frame counts, and every
+/// method's and the odometry's figures within 1e-6 m (or deg).
+pub fn assert_same_figures(sim: &serde_json::Value, loc: &serde_json::Value) {
+    assert_eq!(sim["frames"], loc["frames"]);
+    assert_eq!(sim["frames_with_tags"], loc["frames_with_tags"]);
+    assert!(
+        sim["frames_with_tags"].as_u64().unwrap() > 0,
+        "no tags seen"
+    );
+    for method in ["thesis", "tagnav"] {
+        for kind in ["tag_only", "ekf"] {
+            let (a, b) = (&sim["methods"][method][kind], &loc["methods"][method][kind]);
+            assert_eq!(a["n"], b["n"], "{method} {kind}");
+            for key in ["rmse_pos_m", "rmse_yaw_deg", "mae_xy_mean_m", "max_pos_m"] {
+                let (x, y) = (a[key].as_f64().unwrap(), b[key].as_f64().unwrap());
+                assert!(
+                    (x - y).abs() < 1e-6,
+                    "{method} {kind} {key}: sim {x}, localize {y}"
+                );
+            }
+        }
+    }
+    let (x, y) = (
+        sim["odometry"]["rmse_pos_m"].as_f64().unwrap(),
+        loc["odometry"]["rmse_pos_m"].as_f64().unwrap(),
+    );
+    assert!((x - y).abs() < 1e-6, "odometry: sim {x}, localize {y}");
+}
