@@ -209,18 +209,16 @@ impl BagRecording {
             }
         };
         let truth = gt_file.or(found.truth);
-        let frame_count = channels
-            .iter()
-            .find(|c| *c.topic == *topics.frames.0)
-            .and_then(|c| c.message_count)
-            .and_then(|n| usize::try_from(n).ok());
-        let odometry_count = topics.odometry.as_ref().and_then(|(t, _)| {
+        // the summary's message count of a topic, for progress bars
+        let count_of = |topic: &str| {
             channels
                 .iter()
-                .find(|c| *c.topic == **t)
+                .find(|c| *c.topic == *topic)
                 .and_then(|c| c.message_count)
                 .and_then(|n| usize::try_from(n).ok())
-        });
+        };
+        let frame_count = count_of(&topics.frames.0);
+        let odometry_count = topics.odometry.as_ref().and_then(|(t, _)| count_of(t));
         let name = paths
             .bag
             .file_stem()
