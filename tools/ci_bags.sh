@@ -1,14 +1,15 @@
 #!/usr/bin/env bash
 # Every message tagnav writes into a ROS 2 bag decodes with the independent Python readers
 # (`mcap` + `mcap-ros2-support`): the raw sensor bag of `sim --export-bag` and the results
-# bags of `sim` and `localize --bag`. Run from the repository root after a release build.
+# bags of `sim` and `localize --bag`. Run from the repository root after a build; TAGNAV_BIN
+# names the binary (default: the release build).
 set -euo pipefail
 OUT=${1:-target/ci-bags}
 rm -rf "$OUT"
 mkdir -p "$OUT"
 python3 -m venv "$OUT/venv"
 "$OUT/venv/bin/pip" install --quiet mcap==1.6.0 mcap-ros2-support==0.6.0
-T=./target/release/tagnav
+T=${TAGNAV_BIN:-./target/release/tagnav}
 $T sim --duration 3 --out "$OUT/sim" --export-bag "$OUT/run.mcap" > "$OUT/sim.txt"
 $T localize --bag "$OUT/run.mcap" --map "$OUT/run.map.yaml" --robot "$OUT/run.robot.yaml" \
     --out "$OUT/loc" > "$OUT/loc.txt"
