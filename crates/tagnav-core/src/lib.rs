@@ -36,26 +36,30 @@
 pub mod camera;
 pub mod error;
 pub mod family;
+pub mod fisheye;
 pub mod geometry;
 pub mod homography;
 pub mod image;
 pub mod messages;
 pub mod plane;
+pub mod rig;
 pub mod rng;
 pub mod robot;
 pub mod simd;
 pub mod stamped;
 pub mod tag_map;
 
-pub use camera::{CameraModel, Distortion};
+pub use camera::{CameraModel, Distortion, Lens};
 pub use error::CoreError;
 pub use family::TagFamilyKind;
+pub use fisheye::FisheyeDistortion;
 pub use geometry::{Se2, Se3, So3};
 pub use image::GrayImage;
 pub use messages::{
     Belief, Detection, LaserScan, LocalizationStatus, Odometry, OdometryReading, PoseMeasurement,
     VelocityCommand,
 };
+pub use rig::{CameraRig, RigCamera};
 pub use rng::Rng;
 pub use robot::{Footprint, MotionLimits, RobotConfig};
 pub use stamped::{Stamped, Trajectory};

@@ -8,7 +8,7 @@
 //! image_height: 480
 //! camera_name: d435_color          # optional
 //! camera_matrix: {rows: 3, cols: 3, data: [615, 0, 319.5, 0, 615, 239.5, 0, 0, 1]}
-//! distortion_model: plumb_bob      # the only model supported (k1 k2 p1 p2 k3)
+//! distortion_model: plumb_bob      # plumb_bob (k1 k2 p1 p2 k3) or equidistant (k1 k2 k3 k4)
 //! distortion_coefficients: {rows: 1, cols: 5, data: [0, 0, 0, 0, 0]}
 //! rectification_matrix: {...}      # optional, ignored
 //! projection_matrix: {...}         # optional, ignored
@@ -35,11 +35,17 @@
 //! top-left pixel; tagnav puts it at the pixel's corner, so **0.5 is added to `cx` and `cy`**.
 //! The camera matrix must have zero skew and last row `0 0 1`; 4, 5 or more distortion
 //! coefficients are accepted (k1 k2 p1 p2, optionally k3; higher OpenCV terms must be zero).
+//!
+//! **Fisheye**: `distortion_model: equidistant` (or `fisheye`) selects the equidistant lens
+//! (`tagnav_core::fisheye`; OpenCV `cv::fisheye`, ROS `equidistant`) with exactly 4
+//! coefficients `k1 k2 k3 k4`. OpenCV's own fisheye files do not say their model (their `D`
+//! has 4 numbers, like a plumb_bob without k3), so an OpenCV file of a fisheye lens needs the
+//! line `distortion_model: equidistant` added. The writer writes it.
 
 use crate::yaml::{get, key_line, line_of, read, Ctx, Entries, Node, Value};
 use crate::IoError;
 use std::path::Path;
-use tagnav_core::{CameraModel, CoreError, Distortion};
+use tagnav_core::{CameraModel, CoreError, Distortion, FisheyeDistortion, Lens};
 
 /// Loads a camera from a ROS `camera_info` or OpenCV calibration YAML file.
 pub fn load_camera(path: &Path) -> Result<CameraModel, IoError> {
@@ -111,47 +117,44 @@ fn camera_from_tree(cx: &mut Ctx, root: &Node, opencv: bool) -> Option<CameraMod
     let width = dim(cx, "image_width");
     let height = dim(cx, "image_height");
     let k = matrix(cx, m, root, "camera_matrix", opencv, Some(&[9]));
+    let mut fisheye = false;
     if let Some(n) = get(m, "distortion_model") {
         match &n.value {
             Value::Str(s) if s == "plumb_bob" || s == "radtan" => {}
+            Value::Str(s) if s == "equidistant" || s == "fisheye" => fisheye = true,
             _ => cx.push(
                 line_of(n),
                 "distortion_model",
-                "only plumb_bob (k1 k2 p1 p2 k3) is supported",
+                "only plumb_bob (k1 k2 p1 p2 k3) and equidistant (k1 k2 k3 k4) are supported",
             ),
         }
     }
     let dist = match get(m, "distortion_coefficients") {
         Some(_) => matrix(cx, m, root, "distortion_coefficients", opencv, None),
-        None => Some(vec![0.0; 5]),
+        None => Some(vec![0.0; if fisheye { 4 } else { 5 }]),
     };
-    let dist = dist.and_then(|d| {
-        let line = key_line(m, "distortion_coefficients");
-        if d.len() < 4 {
-            cx.push(
-                line,
-                "distortion_coefficients.data",
-                format!("expected 4 or 5 coefficients, got {}", d.len()),
-            );
-            return None;
-        }
-        if d.iter().skip(5).any(|v| *v != 0.0) {
-            cx.push(
-                line,
-                "distortion_coefficients.data",
-                "coefficients beyond k3 (rational/thin-prism models) are not supported",
-            );
-            return None;
-        }
-        Some(Distortion {
-            k1: d[0],
-            k2: d[1],
-            p1: d[2],
-            p2: d[3],
-            k3: d.get(4).copied().unwrap_or(0.0),
-        })
-    });
-    let (width, height, k, dist) = (width?, height?, k?, dist?);
+    let lens = if fisheye {
+        dist.clone()
+            .and_then(|d| match <[f64; 4]>::try_from(d.as_slice()) {
+                Ok(k) => Some(Lens::Equidistant(FisheyeDistortion::from_coefficients(k))),
+                Err(_) => {
+                    cx.push(
+                        key_line(m, "distortion_coefficients"),
+                        "distortion_coefficients.data",
+                        format!("equidistant takes 4 coefficients, got {}", d.len()),
+                    );
+                    None
+                }
+            })
+    } else {
+        Some(Lens::Pinhole)
+    };
+    let dist = if fisheye {
+        dist.map(|_| Distortion::default())
+    } else {
+        dist.and_then(|d| pinhole_distortion(cx, m, &d))
+    };
+    let (width, height, k, dist, lens) = (width?, height?, k?, dist?, lens?);
     let kline = key_line(m, "camera_matrix");
     let field = "camera_matrix.data";
     if k[1].abs() > 1e-9 * k[0].abs().max(1.0) {
@@ -167,14 +170,19 @@ fn camera_from_tree(cx: &mut Ctx, root: &Node, opencv: bool) -> Option<CameraMod
         return None;
     }
     // ROS and OpenCV: (0,0) at the centre of the top-left pixel; tagnav: at its corner.
-    match CameraModel::new(width, height, k[0], k[4], k[2] + 0.5, k[5] + 0.5, dist) {
+    let (fx, fy, px, py) = (k[0], k[4], k[2] + 0.5, k[5] + 0.5);
+    let built = match lens {
+        Lens::Pinhole => CameraModel::new(width, height, fx, fy, px, py, dist),
+        Lens::Equidistant(f) => CameraModel::equidistant(width, height, fx, fy, px, py, f),
+    };
+    match built {
         Ok(c) => Some(c),
         Err(CoreError::InvalidParameter {
             name,
             value,
             reason,
         }) => {
-            let line = if ["k1", "k2", "p1", "p2", "k3"].contains(&name) {
+            let line = if ["k1", "k2", "p1", "p2", "k3", "k4"].contains(&name) {
                 key_line(m, "distortion_coefficients")
             } else {
                 kline
@@ -191,6 +199,34 @@ fn camera_from_tree(cx: &mut Ctx, root: &Node, opencv: bool) -> Option<CameraMod
             None
         }
     }
+}
+
+/// The plumb_bob coefficients `k1 k2 p1 p2 [k3]` of `distortion_coefficients.data`.
+fn pinhole_distortion(cx: &mut Ctx, m: &Entries, d: &[f64]) -> Option<Distortion> {
+    let line = key_line(m, "distortion_coefficients");
+    if d.len() < 4 {
+        cx.push(
+            line,
+            "distortion_coefficients.data",
+            format!("expected 4 or 5 coefficients, got {}", d.len()),
+        );
+        return None;
+    }
+    if d.iter().skip(5).any(|v| *v != 0.0) {
+        cx.push(
+            line,
+            "distortion_coefficients.data",
+            "coefficients beyond k3 (rational/thin-prism models) are not supported",
+        );
+        return None;
+    }
+    Some(Distortion {
+        k1: d[0],
+        k2: d[1],
+        p1: d[2],
+        p2: d[3],
+        k3: d.get(4).copied().unwrap_or(0.0),
+    })
 }
 
 /// A `{rows, cols, [dt], data}` matrix field (ROS and OpenCV form) as its data.
@@ -236,6 +272,23 @@ fn matrix(
 
 /// A camera as ROS `camera_info` YAML (principal point back to the pixel-centre convention).
 pub fn camera_yaml(c: &CameraModel) -> String {
+    if let Lens::Equidistant(f) = c.lens {
+        return format!(
+            "# written by tagnav (ROS camera_info form)\nimage_width: {}\nimage_height: {}\ncamera_name: tagnav\n\
+             camera_matrix: {{rows: 3, cols: 3, data: [{:?}, 0.0, {:?}, 0.0, {:?}, {:?}, 0.0, 0.0, 1.0]}}\n\
+             distortion_model: equidistant\ndistortion_coefficients: {{rows: 1, cols: 4, data: [{:?}, {:?}, {:?}, {:?}]}}\n",
+            c.width,
+            c.height,
+            c.fx,
+            c.cx - 0.5,
+            c.fy,
+            c.cy - 0.5,
+            f.k1,
+            f.k2,
+            f.k3,
+            f.k4
+        );
+    }
     let d = c.distortion;
     format!(
         "# written by tagnav (ROS camera_info form)\nimage_width: {}\nimage_height: {}\ncamera_name: tagnav\n\
@@ -319,9 +372,16 @@ avg_reprojection_error: 0.21
         let e = parse_camera(&bad, "cam.yaml").unwrap_err();
         let msg = e.to_string();
         assert!(msg.starts_with("cam.yaml:4: camera_matrix (fy)"), "{msg}");
-        let bad = ROS.replace("plumb_bob", "equidistant");
+        let bad = ROS.replace("plumb_bob", "rational_polynomial");
         let errs = parse_camera(&bad, "cam.yaml").unwrap_err().field_errors();
         assert_eq!(errs, vec![(Some(8), "distortion_model".to_string())]);
+        // equidistant takes exactly 4 coefficients
+        let bad = ROS.replace("plumb_bob", "equidistant");
+        let errs = parse_camera(&bad, "cam.yaml").unwrap_err().field_errors();
+        assert_eq!(
+            errs,
+            vec![(Some(9), "distortion_coefficients.data".to_string())]
+        );
         let bad = ROS.replace("camera_name: d435", "camera_nmae: d435");
         let errs = parse_camera(&bad, "cam.yaml").unwrap_err().field_errors();
         assert_eq!(errs, vec![(Some(3), "camera_nmae".to_string())]);
@@ -348,6 +408,42 @@ avg_reprojection_error: 0.21
         let cam = CameraModel::d435_640x480();
         let back = parse_camera(&camera_yaml(&cam), "camera.yaml").unwrap();
         assert_eq!(back, cam);
+    }
+
+    #[test]
+    fn fisheye_cameras_read_in_both_forms_and_round_trip() {
+        let ros = ROS.replace("plumb_bob", "equidistant").replace(
+            "cols: 5\n  data: [-0.1, 0.02, 0.001, -0.002, 0.003]",
+            "cols: 4\n  data: [-0.01, 0.02, -0.003, 0.0004]",
+        );
+        let cv = OPENCV
+            .replace("flags: 0", "distortion_model: fisheye")
+            .replace("rows: 5", "rows: 4")
+            .replace(
+                "[ -0.1, 0.02, 0.001, -0.002, 0.003 ]",
+                "[ -0.01, 0.02, -0.003, 0.0004 ]",
+            );
+        let want = Lens::Equidistant(FisheyeDistortion::from_coefficients([
+            -0.01, 0.02, -0.003, 0.0004,
+        ]));
+        for (text, name) in [(ros, "ros.yaml"), (cv, "cv.yaml")] {
+            let c = parse_camera(&text, name).unwrap();
+            assert_eq!(c.lens, want, "{name}");
+            assert!(c.distortion.is_zero());
+            assert_eq!((c.cx, c.cy), (320.0, 240.0), "{name}");
+            let back = parse_camera(&camera_yaml(&c), "written.yaml").unwrap();
+            assert_eq!(back, c);
+        }
+        // NaN coefficients name the field
+        let bad = ROS.replace("plumb_bob", "equidistant").replace(
+            "cols: 5\n  data: [-0.1, 0.02, 0.001, -0.002, 0.003]",
+            "cols: 4\n  data: [-0.01, .nan, -0.003, 0.0004]",
+        );
+        let errs = parse_camera(&bad, "cam.yaml").unwrap_err().field_errors();
+        assert_eq!(
+            errs,
+            vec![(Some(12), "distortion_coefficients.data[1]".to_string())]
+        );
     }
 
     #[test]

@@ -3,6 +3,7 @@
 //! | module | format | read | write |
 //! | --- | --- | --- | --- |
 //! | [`camera`] | ROS `camera_info` / OpenCV calibration YAML | [`load_camera`] | [`camera_yaml`] |
+//! | [`camchain`] | Kalibr camera chain (`camchain.yaml`): a [`tagnav_core::CameraRig`] | [`read_camchain`] | - |
 //! | [`tag_map`] | tag map YAML | [`load_tag_map`] | [`tag_map_yaml`] |
 //! | [`robot`] | robot description YAML | [`load_robot`] | [`robot_yaml`] |
 //! | [`odometry_csv`] | wheel odometry CSV | [`read_odometry_csv`] | [`odometry_csv()`] |
@@ -24,6 +25,7 @@
 
 pub mod atomic;
 pub mod bag;
+pub mod camchain;
 pub mod camera;
 mod csv;
 mod error;
@@ -39,6 +41,7 @@ mod yaml;
 
 pub use atomic::{create_dir, lock_folder, write_atomic, write_atomic_with, FolderLock};
 pub use bag::{BagMessage, BagReader, BagStop, BagSummary, BagWriter, ChannelInfo};
+pub use camchain::{parse_camchain, read_camchain};
 pub use camera::{camera_yaml, load_camera, parse_camera};
 pub use error::IoError;
 pub use file::{open_input, read_text, TextKind};

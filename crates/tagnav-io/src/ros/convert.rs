@@ -4,7 +4,7 @@
 //! | --- | --- | --- |
 //! | [`Image`] | [`GrayImage`] | [`image_to_gray`], [`gray_to_image`] (mono8) |
 //! | [`CompressedImage`] | [`GrayImage`] | [`compressed_to_gray`] (PNG, JPEG), [`gray_to_compressed_png`] |
-//! | [`CameraInfo`] | [`CameraModel`] | [`camera_info_to_model`], [`model_to_camera_info`] (plumb_bob) |
+//! | [`CameraInfo`] | [`CameraModel`] | [`camera_info_to_model`], [`model_to_camera_info`] (plumb_bob, equidistant) |
 //! | [`Pose`], [`Transform`] | [`Se3`] | [`pose_to_se3`], [`se3_to_pose`], [`transform_to_se3`], [`se3_to_transform`] |
 //! | [`Pose`] | [`Se2`] | [`se2_to_pose`] (z = 0, yaw only); back through [`Se3::to_se2`] |
 //! | [`AprilTagDetection`] | [`Detection`] | [`detection_from_ros`], [`detection_to_ros`] |
@@ -37,7 +37,8 @@ use image::{DynamicImage, ImageDecoder, ImageFormat, ImageReader, Limits};
 use nalgebra::{Matrix3, Point2, UnitQuaternion, Vector3 as NVector3};
 use std::io::Cursor;
 use tagnav_core::{
-    CameraModel, CoreError, Detection, Distortion, GrayImage, Se2, Se3, So3, TagFamilyKind,
+    CameraModel, CoreError, Detection, Distortion, FisheyeDistortion, GrayImage, Lens, Se2, Se3,
+    So3, TagFamilyKind,
 };
 
 /// Bytes the compressed-image decoder may allocate per allowed pixel (RGBA at 16 bits).
@@ -301,12 +302,13 @@ pub fn gray_to_compressed_png(img: &GrayImage, header: Header) -> Result<Compres
 
 /// A `CameraInfo` as tagnav's camera model (`cx`, `cy` + 0.5, see the module docs).
 ///
-/// Accepted: `plumb_bob` with 5 coefficients (or 4: k3 = 0), or no distortion (an empty
-/// `d`, any model); zero skew; `K`'s last row `0 0 1`; no binning; no region of interest.
+/// Accepted: `plumb_bob` with 5 coefficients (or 4: k3 = 0), `equidistant` (or `fisheye`)
+/// with 4 (`k1..k4`, the equidistant lens), or no distortion (an empty `d`, any model); zero skew; `K`'s last row `0 0 1`; no binning; no region of interest.
 pub fn camera_info_to_model(info: &CameraInfo) -> Result<CameraModel, IoError> {
     let bad = |field, message: String| content::<CameraInfo>(field, message);
     let model = info.distortion_model.as_str();
     let d = &info.d;
+    let mut lens = Lens::Pinhole;
     let distortion = if d.is_empty() {
         Distortion::default()
     } else if model == "plumb_bob" && (d.len() == 4 || d.len() == 5) {
@@ -322,10 +324,19 @@ pub fn camera_info_to_model(info: &CameraInfo) -> Result<CameraModel, IoError> {
             "d",
             format!("plumb_bob takes 5 coefficients, {} given", d.len()),
         ));
+    } else if model == "equidistant" || model == "fisheye" {
+        let Ok(k) = <[f64; 4]>::try_from(d.as_slice()) else {
+            return Err(bad(
+                "d",
+                format!("equidistant takes 4 coefficients, {} given", d.len()),
+            ));
+        };
+        lens = Lens::Equidistant(FisheyeDistortion::from_coefficients(k));
+        Distortion::default()
     } else {
         return Err(bad(
             "distortion_model",
-            format!("distortion model {model:?} is not supported by tagnav's camera model (plumb_bob is)"),
+            format!("distortion model {model:?} is not supported by tagnav's camera model (plumb_bob and equidistant are)"),
         ));
     };
     let k = &info.k;
@@ -363,15 +374,11 @@ pub fn camera_info_to_model(info: &CameraInfo) -> Result<CameraModel, IoError> {
         ));
     }
     // ROS: (0,0) at the centre of the top-left pixel; tagnav: at its corner.
-    CameraModel::new(
-        info.width,
-        info.height,
-        k[0],
-        k[4],
-        k[2] + 0.5,
-        k[5] + 0.5,
-        distortion,
-    )
+    let (w, h, fx, fy, cx, cy) = (info.width, info.height, k[0], k[4], k[2] + 0.5, k[5] + 0.5);
+    match lens {
+        Lens::Pinhole => CameraModel::new(w, h, fx, fy, cx, cy, distortion),
+        Lens::Equidistant(f) => CameraModel::equidistant(w, h, fx, fy, cx, cy, f),
+    }
     .map_err(|e| match e {
         CoreError::InvalidParameter {
             name,
@@ -382,17 +389,21 @@ pub fn camera_info_to_model(info: &CameraInfo) -> Result<CameraModel, IoError> {
     })
 }
 
-/// Tagnav's camera model as a `plumb_bob` `CameraInfo` (`cx`, `cy` − 0.5 in `K` and `P`;
+/// Tagnav's camera model as a `plumb_bob` (or, fisheye, `equidistant`) `CameraInfo` (`cx`, `cy` − 0.5 in `K` and `P`;
 /// `R` identity; no binning, no ROI).
 pub fn model_to_camera_info(cam: &CameraModel, header: Header) -> CameraInfo {
     let (fx, fy, cx, cy) = (cam.fx, cam.fy, cam.cx - 0.5, cam.cy - 0.5);
     let d = cam.distortion;
+    let (distortion_model, d) = match cam.lens {
+        Lens::Pinhole => ("plumb_bob", vec![d.k1, d.k2, d.p1, d.p2, d.k3]),
+        Lens::Equidistant(f) => ("equidistant", f.coefficients().to_vec()),
+    };
     CameraInfo {
         header,
         height: cam.height,
         width: cam.width,
-        distortion_model: "plumb_bob".to_string(),
-        d: vec![d.k1, d.k2, d.p1, d.p2, d.k3],
+        distortion_model: distortion_model.to_string(),
+        d,
         k: [fx, 0.0, cx, 0.0, fy, cy, 0.0, 0.0, 1.0],
         r: [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0],
         p: [fx, 0.0, cx, 0.0, 0.0, fy, cy, 0.0, 0.0, 0.0, 1.0, 0.0],
