@@ -8,7 +8,7 @@
 //!
 //! ## Method
 //! 1. Undistort the corners to normalized coordinates `n_i = (X/Z, Y/Z)` with the camera's
-//!    plumb_bob model.
+//!    lens model (pinhole with plumb_bob, or equidistant fisheye: `CameraModel`).
 //! 2. Homography `H` from the tag plane (metres, `z = 0`) to normalized coordinates by the
 //!    4-point DLT with `h33 = 1` (exact for 4 points).
 //! 3. Infinitesimal plane-based pose estimation (IPPE, Collins & Bartoli, IJCV 2014, sec. 4):
@@ -22,8 +22,9 @@
 //!    `(R P_i + t)_y - v_i (R P_i + t)_z = 0`, least squares over the four corners.
 //! 4. Each solution is refined by Levenberg-Marquardt on SE(3) over the distorted pixel
 //!    residuals `r_i = pi(T P_i) - z_i`, with the left perturbation `T <- exp(xi) T` and the
-//!    analytic Jacobian `dr/dxi = K D(n) dn/dP [I | -[P]x]` (`D` the distortion Jacobian,
-//!    `dn/dP = [[1/Z, 0, -X/Z^2], [0, 1/Z, -Y/Z^2]]`).
+//!    analytic Jacobian `dr/dxi = (d pixel / dP) [I | -[P]x]`
+//!    (`CameraModel::project_with_jacobian`; pinhole: `K D(n) dn/dP`, `D` the distortion
+//!    Jacobian, `dn/dP = [[1/Z, 0, -X/Z^2], [0, 1/Z, -Y/Z^2]]`).
 //! 5. The solution with the lower reprojection error is `best`; its covariance is
 //!    `(J^T J)^-1 sigma_px^2` over `xi = (rho, phi)` of the left perturbation (camera frame).
 
@@ -331,7 +332,9 @@ fn translation_given_rotation(
 }
 
 /// Projects a camera-frame point to a distorted pixel with the 2x3 Jacobian
-/// `d pixel / d point`. `None` behind (or at) the camera plane.
+/// `d pixel / d point` ([`CameraModel::project_with_jacobian`], any lens). `None` behind
+/// (or at) the camera plane: the tag's corners must be in front of the camera, even for a
+/// fisheye that sees further round.
 pub(crate) fn project_with_jacobian(
     camera: &CameraModel,
     p: &Vector3<f64>,
@@ -339,20 +342,7 @@ pub(crate) fn project_with_jacobian(
     if p.z <= MIN_DEPTH {
         return None;
     }
-    let iz = 1.0 / p.z;
-    let n = Vector2::new(p.x * iz, p.y * iz);
-    let dn_dp = Matrix2x3::new(iz, 0.0, -n.x * iz, 0.0, iz, -n.y * iz);
-    let (pix, dd) = if camera.distortion.is_zero() {
-        (n, Matrix2::identity())
-    } else {
-        (
-            camera.distortion.distort(&n),
-            camera.distortion.jacobian(&n),
-        )
-    };
-    let k = Matrix2::new(camera.fx, 0.0, 0.0, camera.fy);
-    let px = Point2::new(camera.fx * pix.x + camera.cx, camera.fy * pix.y + camera.cy);
-    Some((px, k * dd * dn_dp))
+    camera.project_with_jacobian(p)
 }
 
 struct Refined {

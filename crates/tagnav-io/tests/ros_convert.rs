@@ -4,7 +4,9 @@
 
 use image::ImageEncoder;
 use nalgebra::{Matrix3, Point2, Vector3};
-use tagnav_core::{CameraModel, Detection, Distortion, GrayImage, Se2, Se3, TagFamilyKind};
+use tagnav_core::{
+    CameraModel, Detection, Distortion, FisheyeDistortion, GrayImage, Lens, Se2, Se3, TagFamilyKind,
+};
 use tagnav_io::ros::convert::*;
 use tagnav_io::ros::msg::*;
 use tagnav_io::IoError;
@@ -174,8 +176,31 @@ fn camera_info_shifts_the_principal_point_by_half_a_pixel() {
 }
 
 #[test]
+fn equidistant_camera_infos_round_trip_with_the_half_pixel_shift() {
+    let f = FisheyeDistortion::from_coefficients([-0.013, 0.021, -0.012, 0.0025]);
+    let cam = CameraModel::equidistant(640, 480, 285.0, 286.0, 321.0, 241.0, f).unwrap();
+    let i = model_to_camera_info(&cam, header());
+    assert_eq!(i.distortion_model, "equidistant");
+    assert_eq!(i.d, vec![-0.013, 0.021, -0.012, 0.0025]);
+    assert_eq!(
+        (i.k[2], i.k[5], i.p[2], i.p[6]),
+        (320.5, 240.5, 320.5, 240.5)
+    );
+    assert_eq!(camera_info_to_model(&i).unwrap(), cam);
+    // "fisheye" is the same model
+    let mut j = i.clone();
+    j.distortion_model = "fisheye".into();
+    assert_eq!(camera_info_to_model(&j).unwrap().lens, Lens::Equidistant(f));
+    // NaN coefficients are refused
+    j.d[2] = f64::NAN;
+    assert!(content(camera_info_to_model(&j).unwrap_err())
+        .1
+        .contains("k3"));
+}
+
+#[test]
 fn unsupported_camera_infos_say_why() {
-    for model in ["rational_polynomial", "equidistant"] {
+    for model in ["rational_polynomial", "kannala_brandt"] {
         let mut i = info();
         i.distortion_model = model.into();
         let (field, msg) = content(camera_info_to_model(&i).unwrap_err());
@@ -185,6 +210,12 @@ fn unsupported_camera_infos_say_why() {
             "{msg}"
         );
     }
+    // equidistant takes exactly 4 coefficients (info() has 5)
+    let mut i = info();
+    i.distortion_model = "equidistant".into();
+    let (field, msg) = content(camera_info_to_model(&i).unwrap_err());
+    assert_eq!(field, "d");
+    assert!(msg.contains("4 coefficients, 5 given"), "{msg}");
     let mut i = info();
     i.d.truncate(3);
     assert_eq!(content(camera_info_to_model(&i).unwrap_err()).0, "d");

@@ -1,8 +1,9 @@
 //! The camera renderer: per-pixel ray casting of the room's planes.
 //!
 //! A frame is rendered in passes, each in its own module (their docs carry the model):
-//! 1. `view`: the frame's camera pose, each pixel's ray `D = R (x_n, y_n, 1)`, and the
-//!    tags' projected boxes; for a level undistorted camera the per-column tables
+//! 1. `view`: the frame's camera pose, each pixel's ray `D = R (x_n, y_n, 1)` (through the
+//!    camera's lens model: pinhole with plumb_bob, or equidistant fisheye up to 85 degrees
+//!    off the axis), and the tags' projected boxes; for a level undistorted camera the per-column tables
 //!    (`level`: the faces a column's rays meet, shared by all of its rows).
 //! 2. `centre`: pass 1, the centre sample of every pixel, its surface (`surface`) and
 //!    depth: the nearest face or floor (`shade`, `level`), textured (`texture`), and
@@ -47,7 +48,7 @@ use nalgebra::{Point2, Vector2};
 use std::sync::Mutex;
 use surface::SurfaceId;
 use tag::RTag;
-use tagnav_core::{CameraModel, GrayImage, MappedTag, Se3};
+use tagnav_core::{CameraModel, GrayImage, Lens, MappedTag, Se3};
 use texture::Texture;
 
 /// Renders frames of one world.
@@ -82,6 +83,23 @@ pub struct Renderer {
     fast_path: bool,
 }
 
+/// The widest angle off the optical axis (rad, 85 degrees) at which a fisheye's pixels are
+/// drawn: the ray table holds `(X/Z, Y/Z)`, which grows without bound toward 90 degrees.
+const FISHEYE_MAX_RENDER_THETA: f64 = 85.0 * std::f64::consts::PI / 180.0;
+
+/// A fisheye pixel's normalized coordinates `(X/Z, Y/Z)` for the ray table: its ray, or for
+/// rays more than [`FISHEYE_MAX_RENDER_THETA`] off the axis (including those behind the
+/// camera plane) the ray at that angle in the same azimuth. `None` outside the lens model.
+fn fisheye_normalized(camera: &CameraModel, px: &Point2<f64>) -> Option<Vector2<f64>> {
+    let d = camera.pixel_to_ray(px)?;
+    let (r, z) = (d.x.hypot(d.y), d.z);
+    let max_tan = FISHEYE_MAX_RENDER_THETA.tan();
+    if z > 0.0 && r <= max_tan * z {
+        return Some(Vector2::new(d.x / z, d.y / z));
+    }
+    Some(Vector2::new(d.x, d.y) * (max_tan / r))
+}
+
 /// The buffers one frame is rendered in (refilled each frame, kept for the next).
 #[derive(Default)]
 struct Scratch {
@@ -109,7 +127,11 @@ impl Renderer {
         for j in 0..=h {
             for i in 0..=w {
                 let px = Point2::new(i as f64, j as f64);
-                let n = camera.pixel_to_normalized(&px).unwrap_or_else(|| {
+                let n = match camera.lens {
+                    Lens::Pinhole => camera.pixel_to_normalized(&px),
+                    Lens::Equidistant(_) => fisheye_normalized(&camera, &px),
+                };
+                let n = n.unwrap_or_else(|| {
                     Vector2::new(
                         (px.x - camera.cx) / camera.fx,
                         (px.y - camera.cy) / camera.fy,
@@ -125,7 +147,7 @@ impl Renderer {
             .collect::<Result<Vec<_>, _>>()?;
         let (lo, hi) = world.bounds();
         let mut this = Self {
-            undistorted: camera.distortion.is_zero(),
+            undistorted: camera.is_ideal_pinhole(),
             inv_f: Vector2::new(1.0 / camera.fx, 1.0 / camera.fy),
             camera,
             sensor,
