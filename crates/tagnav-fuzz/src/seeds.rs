@@ -144,6 +144,7 @@ pub fn seeds(target: &str) -> Result<Vec<(String, Vec<u8>)>, String> {
             "examples/config/camera.yaml",
             "examples/config/camera_opencv.yaml",
         ]),
+        "camchain" => files(&["examples/config/camchain.yaml"]),
         "tag_map" => files(&["examples/config/map.yaml"]),
         "robot" => files(&[
             "examples/config/robot.yaml",

@@ -188,6 +188,12 @@ pub const TARGETS: &[Target] = &[
         max_len: 8 << 10,
     },
     Target {
+        name: "camchain",
+        run: camchain,
+        dictionary: YAML_TOKENS,
+        max_len: 8 << 10,
+    },
+    Target {
         name: "tag_map",
         run: tag_map,
         dictionary: YAML_TOKENS,
@@ -427,6 +433,30 @@ pub fn camera(bytes: &[u8]) -> Outcome {
     if let Ok(c) = &r {
         tagnav_io::parse_camera(&tagnav_io::camera_yaml(c), "again.yaml")
             .map_err(|e| violation(format!("camera_yaml of a parsed camera refused: {e}")))?;
+    }
+    Ok(verdict(&r))
+}
+
+/// `parse_camchain`; every camera of a parsed rig must validate, with a finite mount and a
+/// unique name.
+pub fn camchain(bytes: &[u8]) -> Outcome {
+    let r = tagnav_io::parse_camchain(&text(bytes), "fuzz.yaml");
+    if let Ok(rig) = &r {
+        for (i, c) in rig.cameras.iter().enumerate() {
+            c.model.validate().map_err(|e| {
+                violation(format!("camera {} of a parsed rig invalid: {e}", c.name))
+            })?;
+            let m = c.body_from_camera.matrix();
+            if m.iter().any(|v| !v.is_finite()) {
+                return Err(violation(format!(
+                    "camera {} has a non-finite mount",
+                    c.name
+                )));
+            }
+            if rig.cameras[..i].iter().any(|o| o.name == c.name) {
+                return Err(violation(format!("camera name {} twice", c.name)));
+            }
+        }
     }
     Ok(verdict(&r))
 }

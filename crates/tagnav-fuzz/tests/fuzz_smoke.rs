@@ -61,7 +61,7 @@ fn image_decoders() {
 
 #[test]
 fn yaml_readers() {
-    for name in ["camera", "tag_map", "robot", "world"] {
+    for name in ["camera", "camchain", "tag_map", "robot", "world"] {
         smoke(target(name), SMOKE_CASES);
     }
 }
@@ -85,6 +85,7 @@ fn every_target_is_smoke_tested() {
         "cdr",
         "image",
         "camera",
+        "camchain",
         "tag_map",
         "robot",
         "world",
