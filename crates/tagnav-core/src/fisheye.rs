@@ -133,7 +133,7 @@ impl FisheyeDistortion {
                 break;
             }
             let d = self.theta_d_derivative(theta);
-            if !(d > 0.0) {
+            if d.is_nan() || d <= 0.0 {
                 return None;
             }
             // Stay inside the increasing branch.

@@ -10,13 +10,16 @@
 //! `s in [s_a, s_b]` and contributes `(R_r(u + s_b m_x) - R_r(u + s_a m_x)) / m_x` (`R_r`
 //! the row integral), or `(s_b - s_a) I(r, floor(u))` when the streak is vertical.
 //!
+//! The streak is the pinhole's `f (b_xy / b_z - a_xy / a_z)` for a pinhole camera (its
+//! plumb_bob distortion changes it little), and through the lens model for a fisheye.
+//!
 //! The streak is computed once per block of [`MOTION_BLOCK`] pixels of a row, and streaks
 //! under 0.3 px (or over 200 px) leave the pixel sharp.
 
 use super::fast_math::ffloor;
 use super::Renderer;
-use nalgebra::{Matrix3, Vector3};
-use tagnav_core::Se3;
+use nalgebra::{Matrix3, Point3, Vector3};
+use tagnav_core::{Lens, Se3};
 
 /// The streak is computed once per this many pixels of a row (it varies slowly: rotation
 /// dominates, translation enters only through the depth), or per half as many when it is
@@ -79,7 +82,16 @@ impl Renderer {
         let q = Vector3::new(n.x as f32 * t, n.y as f32 * t, t);
         let a = m.r0 * q + m.t0;
         let b = m.r2 * q + m.t2;
-        // Pinhole streak (distortion changes it little).
+        if let Lens::Equidistant(_) = self.camera.lens {
+            // A fisheye compresses the periphery: the streak through the lens model.
+            let p = |q: &Vector3<f32>| {
+                self.camera
+                    .project(&Point3::new(q.x as f64, q.y as f64, q.z as f64))
+            };
+            let (pa, pb) = (p(&a)?, p(&b)?);
+            return Some(((pb.x - pa.x) as f32, (pb.y - pa.y) as f32));
+        }
+        // Pinhole streak (plumb_bob distortion changes it little).
         (a.z > 1e-3 && b.z > 1e-3).then(|| {
             (
                 m.fx * (b.x / b.z - a.x / a.z),
