@@ -16,6 +16,7 @@ pub use tagnav_vision as vision;
 pub mod bags;
 pub mod eval;
 pub mod figures;
+pub mod metrics_json;
 pub mod nav;
 pub mod pipeline;
 pub mod plots;

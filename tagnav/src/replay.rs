@@ -449,7 +449,8 @@ impl Replay<'_> {
             .truth
             .as_ref()
             .map(Trajectory::to_pairs)
-            .unwrap_or_default();
+            .unwrap_or_default()
+            .into();
         let mut metrics = metrics_of(
             &self.log,
             MetricsHead {

@@ -5,15 +5,15 @@
 //! small-arena circle (thesis: 5.34 cm total average error) and the large-arena tour
 //! (13.1 cm).
 
-use crate::eval::{error_samples, ErrorSample, PlanarMetrics, EVO_MAX_DIFF_S};
-use crate::pipeline::{PipelineError, RunLog, SimPipeline, StageTimes, TickView, METHODS};
+use crate::eval::{planar_metrics, ErrorSample, ErrorSeries, PlanarMetrics, EVO_MAX_DIFF_S};
+use crate::pipeline::{PipelineError, RunLog, Series, SimPipeline, StageTimes, TickView, METHODS};
 use crate::plots::{self, colors, MapSketch, RunPlot, Trace, TraceStyle};
 use serde::{Deserialize, Serialize};
 use std::borrow::Cow;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
-use tagnav_core::{LocalizationStatus, Se2};
+use tagnav_core::LocalizationStatus;
 use tagnav_sim::{driver_by_name, CameraKind, Fault, SimConfig, SimError, Simulator, World};
 use thiserror::Error;
 
@@ -58,6 +58,10 @@ pub struct SimSpec {
     pub faults: Vec<Fault>,
     /// Camera kind.
     pub camera: CameraKind,
+    /// Where the run's log spills to disk as it goes (temporary files, removed at the end:
+    /// the output folder), so that memory does not grow with the run's length; `None`:
+    /// the log is held in memory.
+    pub spill_dir: Option<PathBuf>,
 }
 
 impl SimSpec {
@@ -70,6 +74,7 @@ impl SimSpec {
             seed: 1,
             faults: Vec::new(),
             camera: CameraKind::Rendered,
+            spill_dir: None,
         }
     }
 
@@ -101,16 +106,26 @@ pub fn demo_specs(quick: bool) -> Vec<(SimSpec, &'static str, f64)> {
     ]
 }
 
-/// Figures of one method.
+/// Figures of one method. A figure that cannot be computed is absent from the JSON, with
+/// its reason in [`Metrics::missing`].
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct MethodMetrics {
     /// Tag-only poses against the truth at their frames.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub tag_only: Option<PlanarMetrics>,
     /// Filtered poses against the truth at each step, from the first fix on.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub ekf: Option<PlanarMetrics>,
 }
 
 /// `metrics.json`.
+///
+/// Never `null` or `NaN` in its JSON (write it with [`Metrics::to_json`], the guard of
+/// [`crate::metrics_json`]): a figure that cannot be computed (no fix, no pose paired with
+/// the ground truth, no ground truth) is absent, and [`Metrics::missing`] says why, keyed
+/// by the figure's dotted path (`methods.thesis.ekf`, `robustness.tagnav.first_fix_s`,
+/// `odometry`); a number that came out non-finite is removed the same way, its reason
+/// [`crate::metrics_json::NOT_FINITE`]. A normal run has no `missing` member.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Metrics {
     /// World name.
@@ -134,6 +149,7 @@ pub struct Metrics {
     /// Per method (`thesis`, `tagnav`).
     pub methods: BTreeMap<String, MethodMetrics>,
     /// Wheel odometry alone from the known start.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub odometry: Option<PlanarMetrics>,
     /// Per method: how the filter coped (gating, recoveries, worst error spells).
     pub robustness: BTreeMap<String, Robustness>,
@@ -146,22 +162,52 @@ pub struct Metrics {
     /// Frames (or events) of a recording skipped, per reason (absent when none were).
     #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
     pub skipped_frames: BTreeMap<String, usize>,
+    /// The figures that are absent and why, by dotted path (absent when every figure is
+    /// there).
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub missing: BTreeMap<String, String>,
+}
+
+impl Metrics {
+    /// The JSON of `metrics.json` and `--json`, pretty, without `null` or `NaN` (see the
+    /// type's docs).
+    pub fn to_json(&self) -> Result<String, serde_json::Error> {
+        crate::metrics_json::to_json_pretty(self)
+    }
+}
+
+/// Why the figures of `estimate` against `truth` are missing (given that they are).
+fn missing_reason(truth: &Series, estimate: &Series, empty: &str) -> String {
+    if truth.is_empty() {
+        "no ground truth to compare with".to_string()
+    } else if estimate.is_empty() {
+        empty.to_string()
+    } else {
+        format!(
+            "none of its {} poses lies within {EVO_MAX_DIFF_S} s of a ground-truth pose",
+            estimate.len()
+        )
+    }
 }
 
 /// How a filter coped over a run: the largest position error and the longest spell it
 /// stayed more than [`OFF_THRESHOLD_M`] off, after its first fix.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Robustness {
-    /// Time of the first fix (s), if any.
+    /// Time of the first fix (s); absent when the filter never got one.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub first_fix_s: Option<f64>,
-    /// Largest position error after the first fix (m).
-    pub max_error_m: f64,
+    /// Largest position error after the first fix (m); absent when no filtered pose was
+    /// paired with the ground truth.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_error_m: Option<f64>,
     /// Longest time spent more than `OFF_THRESHOLD_M` off (s).
     pub longest_off_s: f64,
     /// Total time more than `OFF_THRESHOLD_M` off (s).
     pub total_off_s: f64,
-    /// Position error at the end of the run (m).
-    pub final_error_m: f64,
+    /// Position error at the end of the run (m); absent as `max_error_m`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub final_error_m: Option<f64>,
     /// Measurements the gate rejected.
     pub rejected: usize,
     /// Re-initialisations (kidnap recoveries).
@@ -171,21 +217,23 @@ pub struct Robustness {
 /// A filter counts as lost when further off than this (m).
 pub const OFF_THRESHOLD_M: f64 = 0.10;
 
-fn robustness(truth: &[(f64, Se2)], log: &crate::pipeline::MethodLog) -> Robustness {
+fn robustness(truth: &Series, log: &crate::pipeline::MethodLog) -> Robustness {
     let first_fix_s = log
         .status
         .iter()
         .find(|s| s.1 != LocalizationStatus::Unlocalized)
         .map(|s| s.0);
-    let errors = error_samples(truth, &log.ekf, EVO_MAX_DIFF_S);
+    let errors = ErrorSeries::new(truth, &log.ekf, EVO_MAX_DIFF_S);
     let (mut max_error_m, mut longest, mut total, mut spell_start) = (0.0f64, 0.0f64, 0.0, None);
     let mut prev_t: Option<f64> = None;
-    for &ErrorSample {
+    let mut final_error_m = None;
+    for ErrorSample {
         stamp: t,
         position_m: e,
         ..
-    } in &errors
+    } in errors.iter()
     {
+        final_error_m = Some(e);
         max_error_m = max_error_m.max(e);
         let dt = prev_t.map_or(0.0, |p| t - p);
         prev_t = Some(t);
@@ -199,10 +247,10 @@ fn robustness(truth: &[(f64, Se2)], log: &crate::pipeline::MethodLog) -> Robustn
     }
     Robustness {
         first_fix_s,
-        max_error_m,
+        max_error_m: final_error_m.map(|_| max_error_m),
         longest_off_s: longest,
         total_off_s: total,
-        final_error_m: errors.last().map_or(f64::NAN, |e| e.position_m),
+        final_error_m,
         rejected: log.rejected,
         reinitialized: log.reinitialized,
     }
@@ -211,18 +259,48 @@ fn robustness(truth: &[(f64, Se2)], log: &crate::pipeline::MethodLog) -> Robustn
 /// The figures of a run log against its ground truth (`log.truth`).
 pub fn metrics_of(log: &RunLog, head: MetricsHead) -> Metrics {
     let truth = &log.truth;
-    let fig = |est: &[(f64, Se2)]| PlanarMetrics::from_trajectories(truth, est, EVO_MAX_DIFF_S);
+    let fig = |est: &Series| planar_metrics(truth, est, EVO_MAX_DIFF_S);
     let mut methods = BTreeMap::new();
     let mut robust = BTreeMap::new();
+    let mut missing = BTreeMap::new();
+    let no_fix = "the filter never got a fix";
     for (name, m) in METHODS.iter().zip(&log.methods) {
-        methods.insert(
-            name.to_string(),
-            MethodMetrics {
-                tag_only: fig(&m.tag_only),
-                ekf: fig(&m.ekf),
-            },
+        let figures = MethodMetrics {
+            tag_only: fig(&m.tag_only),
+            ekf: fig(&m.ekf),
+        };
+        if figures.tag_only.is_none() {
+            let why = "no frame gave a tag-only pose (no usable tag seen)";
+            missing.insert(
+                format!("methods.{name}.tag_only"),
+                missing_reason(truth, &m.tag_only, why),
+            );
+        }
+        if figures.ekf.is_none() {
+            missing.insert(
+                format!("methods.{name}.ekf"),
+                missing_reason(truth, &m.ekf, no_fix),
+            );
+        }
+        methods.insert(name.to_string(), figures);
+        let r = robustness(truth, m);
+        if r.first_fix_s.is_none() {
+            missing.insert(format!("robustness.{name}.first_fix_s"), no_fix.to_string());
+        }
+        if r.max_error_m.is_none() {
+            let why = missing_reason(truth, &m.ekf, no_fix);
+            for field in ["max_error_m", "final_error_m"] {
+                missing.insert(format!("robustness.{name}.{field}"), why.clone());
+            }
+        }
+        robust.insert(name.to_string(), r);
+    }
+    let odometry = fig(&log.odometry);
+    if odometry.is_none() {
+        missing.insert(
+            "odometry".to_string(),
+            missing_reason(truth, &log.odometry, "no odometry was recorded"),
         );
-        robust.insert(name.to_string(), robustness(truth, m));
     }
     Metrics {
         world: head.world,
@@ -235,11 +313,12 @@ pub fn metrics_of(log: &RunLog, head: MetricsHead) -> Metrics {
         camera: head.camera,
         faults: head.faults,
         methods,
-        odometry: fig(&log.odometry),
+        odometry,
         robustness: robust,
         timing: head.timing,
         gaps: Vec::new(),
         skipped_frames: BTreeMap::new(),
+        missing,
     }
 }
 
@@ -323,6 +402,10 @@ pub fn run_sim_with(
     let started = Instant::now();
     let sim = Simulator::new(world.clone(), config)?;
     let mut pipeline = SimPipeline::new(sim)?;
+    if let Some(dir) = &spec.spill_dir {
+        tagnav_io::create_dir(dir)?;
+        pipeline.log.spill_to(dir);
+    }
     on_start(&SimSetup {
         world: &world,
         camera: pipeline.sim.camera_model(),
@@ -416,25 +499,36 @@ pub fn traces(log: &RunLog) -> Vec<(String, Trace<'_>)> {
 pub fn write_outputs(
     dir: &Path,
     title: &str,
-    truth: &[(f64, Se2)],
+    truth: &Series,
     log: &RunLog,
     metrics: &Metrics,
     map: Option<MapSketch>,
 ) -> Result<Vec<PathBuf>, ScenarioError> {
     tagnav_io::create_dir(dir)?;
+    // The figures were read from the log: a failed read of a spilled series stops here.
+    let check = |log: &RunLog, truth: &Series| {
+        log.check()
+            .and_then(|()| truth.check())
+            .map_err(|source| tagnav_io::IoError::Read {
+                file: dir.to_path_buf(),
+                source,
+            })
+    };
+    check(log, truth)?;
     let mut written = Vec::new();
     let gt = dir.join("ground_truth.tum");
     // Row by row: a long run's trajectories are not copied whole to be written.
-    tagnav_io::write_tum_pairs(&gt, truth)?;
+    tagnav_io::write_tum_stream(&gt, truth.iter())?;
     written.push(gt);
     let traces = traces(log);
     for (name, t) in &traces {
         let p = dir.join(format!("{name}.tum"));
-        tagnav_io::write_tum_pairs(&p, &t.poses)?;
+        tagnav_io::write_tum_stream(&p, t.poses.iter())?;
         written.push(p);
     }
     let mpath = dir.join("metrics.json");
-    let json = serde_json::to_string_pretty(metrics)
+    let json = metrics
+        .to_json()
         .map_err(|e| ScenarioError::Invalid(format!("metrics.json: {e}")))?;
     tagnav_io::write_atomic(&mpath, format!("{json}\n").as_bytes())?;
     written.push(mpath);
@@ -445,6 +539,7 @@ pub fn write_outputs(
         map,
     };
     written.extend(plots::write_run_plots(&run, dir)?);
+    check(log, truth)?;
     Ok(written)
 }
 

@@ -2,8 +2,15 @@
 //! Plots of a hand-made run: every file is written, the PNGs decode, show the traces in
 //! their colours, and the SVGs carry the titles and axis labels.
 
+use std::borrow::Cow;
+use tagnav::pipeline::Series;
 use tagnav::plots::{colors, write_run_plots, MapSketch, RunPlot, TagMark, Trace, TraceStyle};
 use tagnav_core::{Rng, Se2};
+
+/// Poses owned by the plot.
+fn owned(poses: Vec<(f64, Se2)>) -> Cow<'static, Series> {
+    Cow::Owned(Series::from(poses))
+}
 
 fn circle_run() -> RunPlot<'static> {
     let mut rng = Rng::new(7);
@@ -53,28 +60,28 @@ fn circle_run() -> RunPlot<'static> {
                 label: "thesis tag-only".into(),
                 color: colors::THESIS_TAG,
                 style: TraceStyle::Dots,
-                poses: noisy(0.05, &mut rng, 2).into(),
+                poses: owned(noisy(0.05, &mut rng, 2)),
             },
             Trace {
                 label: "tagnav tag-only".into(),
                 color: colors::TAGNAV_TAG,
                 style: TraceStyle::Dots,
-                poses: noisy(0.01, &mut rng, 2).into(),
+                poses: owned(noisy(0.01, &mut rng, 2)),
             },
             Trace {
                 label: "thesis ekf".into(),
                 color: colors::THESIS_EKF,
                 style: TraceStyle::Line,
-                poses: noisy(0.02, &mut rng, 1).into(),
+                poses: owned(noisy(0.02, &mut rng, 1)),
             },
             Trace {
                 label: "tagnav ekf".into(),
                 color: colors::TAGNAV_EKF,
                 style: TraceStyle::Line,
-                poses: noisy(0.003, &mut rng, 1).into(),
+                poses: owned(noisy(0.003, &mut rng, 1)),
             },
         ],
-        truth: truth.into(),
+        truth: owned(truth),
         map: Some(MapSketch {
             walls,
             obstacles: vec![],

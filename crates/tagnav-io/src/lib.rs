@@ -55,7 +55,7 @@ pub use recording::{
 pub use robot::{load_robot, parse_robot, robot_yaml};
 pub use ros::{from_cdr, to_cdr, RosMessage};
 pub use tag_map::{load_tag_map, parse_tag_map, tag_map_yaml};
-pub use tum::{parse_tum, read_tum, write_tum, write_tum_pairs, write_tum_se3};
+pub use tum::{parse_tum, read_tum, write_tum, write_tum_pairs, write_tum_se3, write_tum_stream};
 
 /// A file of the repository's `examples/config/`, for the tests that load the documented
 /// example files.

@@ -45,10 +45,18 @@ pub fn tum_text(poses: &Trajectory<Se3>) -> String {
 /// Writes stamped planar poses as a TUM trajectory, row by row as they come (the same
 /// bytes as [`write_tum`] of their trajectory, without a copy of it in memory).
 pub fn write_tum_pairs(path: &Path, poses: &[(f64, Se2)]) -> Result<(), IoError> {
+    write_tum_stream(path, poses.iter().copied())
+}
+
+/// [`write_tum_pairs`] on poses given one by one (a trajectory read back from disk).
+pub fn write_tum_stream(
+    path: &Path,
+    poses: impl Iterator<Item = (f64, Se2)>,
+) -> Result<(), IoError> {
     crate::atomic::write_atomic_with(path, |w| {
         w.write_all(TUM_HEADER.as_bytes())?;
         for (t, p) in poses {
-            writeln!(w, "{}", Row(*t, &p.to_se3()))?;
+            writeln!(w, "{}", Row(t, &p.to_se3()))?;
         }
         Ok(())
     })

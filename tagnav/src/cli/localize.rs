@@ -192,7 +192,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     .with_context(|| format!("writing {}", args.out.display()))?;
     files.push(bag.finish()?);
     if args.json {
-        outln!("{}", serde_json::to_string_pretty(&out.metrics)?)?;
+        outln!("{}", out.metrics.to_json()?)?;
     } else {
         let m = &out.metrics;
         outln!(

@@ -15,9 +15,9 @@ use tagnav_sim::{CameraKind, Fault, SimTick};
 
 use super::out::{out, outln};
 
-/// Longest simulated run by default (s): an hour. The run's logs are held in memory
-/// (about 0.25 MB per simulated second with the rendered camera), so an hour is about
-/// 1 GB; `TAGNAV_MAX_SIM_SECONDS` raises it.
+/// Longest simulated run by default (s): an hour. The run's log streams to the output
+/// folder (about 22 kB per simulated second with the rendered camera), so an hour is about
+/// 80 MB of disk while it runs; `TAGNAV_MAX_SIM_SECONDS` raises it.
 pub const MAX_SIM_SECONDS: f64 = 3600.0;
 /// Environment variable that raises [`MAX_SIM_SECONDS`].
 pub const MAX_SIM_SECONDS_ENV: &str = "TAGNAV_MAX_SIM_SECONDS";
@@ -152,6 +152,8 @@ pub fn spec_of(args: &Args) -> anyhow::Result<SimSpec> {
         seed: args.seed,
         faults,
         camera,
+        // The run's log streams into the output folder as it goes (removed at the end).
+        spill_dir: Some(args.out.clone()),
     })
 }
 
@@ -257,12 +259,12 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         )?;
     }
     if let Some(r) = recorder {
-        let truth = Trajectory::from_pairs(&run.log.truth);
+        let truth = Trajectory::from_pairs(&run.log.truth.to_vec());
         r.finish(&run.world.tag_map(), &run.camera, &run.robot, &truth)?;
     }
     warn_if_ended_early(&spec, run.metrics.duration_s);
     if args.json {
-        outln!("{}", serde_json::to_string_pretty(&run.metrics)?)?;
+        outln!("{}", run.metrics.to_json()?)?;
     } else {
         let m = &run.metrics;
         outln!(
@@ -286,9 +288,9 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
                 continue;
             };
             outln!(
-                "{name:>7} ekf: first fix {}, worst {:.1} cm, longest > {:.0} cm off {:.1} s, gate rejected {}, recoveries {}",
+                "{name:>7} ekf: first fix {}, worst {}, longest > {:.0} cm off {:.1} s, gate rejected {}, recoveries {}",
                 r.first_fix_s.map_or("never".to_string(), |t| format!("{t:.2} s")),
-                100.0 * r.max_error_m,
+                r.max_error_m.map_or("-".to_string(), |e| format!("{:.1} cm", 100.0 * e)),
                 100.0 * tagnav::scenarios::OFF_THRESHOLD_M,
                 r.longest_off_s,
                 r.rejected,

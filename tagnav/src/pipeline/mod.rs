@@ -16,7 +16,8 @@
 //!    e.g. a planner), via a [`Commander`].
 //!
 //! Steps 2-3 without a simulator are the [`Estimator`], which `tagnav localize` feeds from
-//! a recording. Everything the run produced is kept in a [`RunLog`].
+//! a recording. Everything the run produced is kept in a [`RunLog`] (its trajectories
+//! [`Series`], streamed to disk on long runs).
 //!
 //! Which methods run is an [`EstimatorConfig`]. The comparison of `sim`, `demo` and
 //! `localize` ([`EstimatorConfig::comparison`], the methods [`METHODS`]): `thesis` = the
@@ -32,6 +33,7 @@
 mod estimator;
 mod log;
 mod observer;
+pub mod series;
 
 pub use estimator::{
     detector_config_for, Estimator, EstimatorConfig, FrameResult, MethodFrame, MethodSpec,
@@ -39,6 +41,7 @@ pub use estimator::{
 };
 pub use log::{MethodLog, RunLog};
 pub use observer::RunObserver;
+pub use series::{Series, SeriesIter, Stamped};
 
 use estimator::detect_frame;
 use std::time::Instant;

@@ -13,7 +13,11 @@
 //!   ([`PATH_CELLS`] cells along the longer side of its extent, finer than a pixel) of the
 //!   last point kept, and a step between two cells already drawn between is left out (the
 //!   path is broken there and goes on from the next new step), so that a path driven many
-//!   times over the same ground costs what the ground does, not what the time does.
+//!   times over the same ground costs what the ground does, not what the time does. A path
+//!   whose cells still give more than [`MAX_DRAWN_POINTS`] points (a noisy or drifting path
+//!   that keeps finding new ground) is drawn on a grid half as fine, and so on down to
+//!   [`MIN_PATH_CELLS`], so that its figure's size stays bounded however long the run;
+//!   dots alike (a dot covers two cells of the coarsest grid).
 
 use std::collections::HashSet;
 
@@ -26,6 +30,19 @@ pub const TIME_BINS: usize = 2048;
 /// Cells along the longer side of a decimated path's extent: more than the XY figure's
 /// pixels (1300).
 pub const PATH_CELLS: f64 = 2048.0;
+
+/// The coarsest grid a path or its dots is drawn on (cells along the longer side), when
+/// the finer ones keep more than [`MAX_DRAWN_POINTS`] points: a cell of a 1300 px figure's
+/// 256 is about 4 px, the size of a dot.
+pub const MIN_PATH_CELLS: f64 = 256.0;
+
+/// The grids a long path is tried on, finest first.
+fn grid_sizes() -> impl Iterator<Item = f64> {
+    std::iter::successors(Some(PATH_CELLS), |c| {
+        let half = c / 2.0;
+        (half >= MIN_PATH_CELLS).then_some(half)
+    })
+}
 
 /// One bin of a decimated series: its first, lowest, highest and last sample.
 #[derive(Clone, Copy)]
@@ -103,9 +120,12 @@ fn flush(b: &Bin, out: &mut Vec<(f64, f64)>) {
     }
 }
 
-/// The extent of a path and the cell of a point in its grid ([`PATH_CELLS`] along the
-/// longer side); `None` for an empty or degenerate path.
-fn grid(points: impl Iterator<Item = (f64, f64)>) -> Option<impl Fn((f64, f64)) -> (i64, i64)> {
+/// The extent of a path and the cell of a point in its grid (`cells` along the longer
+/// side); `None` for an empty or degenerate path.
+fn grid(
+    points: impl Iterator<Item = (f64, f64)>,
+    cells: f64,
+) -> Option<impl Fn((f64, f64)) -> (i64, i64)> {
     let (mut lo, mut hi) = (
         (f64::INFINITY, f64::INFINITY),
         (f64::NEG_INFINITY, f64::NEG_INFINITY),
@@ -118,7 +138,7 @@ fn grid(points: impl Iterator<Item = (f64, f64)>) -> Option<impl Fn((f64, f64)) 
     if !(extent.is_finite() && extent > 0.0) {
         return None;
     }
-    let cell_size = extent / PATH_CELLS;
+    let cell_size = extent / cells;
     Some(move |p: (f64, f64)| {
         (
             ((p.0 - lo.0) / cell_size).floor() as i64,
@@ -133,7 +153,22 @@ pub fn path(points: impl Iterator<Item = (f64, f64)> + Clone, len: usize) -> Vec
     if len <= MAX_DRAWN_POINTS {
         return vec![points.collect()];
     }
-    let Some(cell) = grid(points.clone()) else {
+    let mut pieces = Vec::new();
+    for cells in grid_sizes() {
+        pieces = path_on_grid(points.clone(), cells);
+        if pieces.iter().map(Vec::len).sum::<usize>() <= MAX_DRAWN_POINTS {
+            break;
+        }
+    }
+    pieces
+}
+
+/// [`path`] on a grid of `cells` along the longer side.
+fn path_on_grid(
+    points: impl Iterator<Item = (f64, f64)> + Clone,
+    cells: f64,
+) -> Vec<Vec<(f64, f64)>> {
+    let Some(cell) = grid(points.clone(), cells) else {
         return vec![points.take(1).collect()];
     };
     let mut drawn: HashSet<((i64, i64), (i64, i64))> = HashSet::new();
@@ -175,11 +210,18 @@ pub fn dots(points: impl Iterator<Item = (f64, f64)> + Clone, len: usize) -> Vec
     if len <= MAX_DRAWN_POINTS {
         return points.collect();
     }
-    let Some(cell) = grid(points.clone()) else {
-        return points.take(1).collect();
-    };
-    let mut seen = HashSet::new();
-    points.filter(|&p| seen.insert(cell(p))).collect()
+    let mut out = Vec::new();
+    for cells in grid_sizes() {
+        let Some(cell) = grid(points.clone(), cells) else {
+            return points.take(1).collect();
+        };
+        let mut seen = HashSet::new();
+        out = points.clone().filter(|&p| seen.insert(cell(p))).collect();
+        if out.len() <= MAX_DRAWN_POINTS {
+            break;
+        }
+    }
+    out
 }
 
 #[cfg(test)]
@@ -229,6 +271,33 @@ mod tests {
         assert!(total < 20_000, "{total}");
         assert!(total > 3_000, "{total}");
         let d = dots(pts.iter().copied(), pts.len());
-        assert!(d.len() < 20_000 && d.len() > 3_000, "{}", d.len());
+        assert!(
+            d.len() <= MAX_DRAWN_POINTS && d.len() > 3_000,
+            "{}",
+            d.len()
+        );
+    }
+
+    #[test]
+    fn a_path_that_keeps_finding_new_ground_stays_within_the_budget() {
+        // a slowly drifting spiral with noise: every lap on new cells of the fine grid
+        let mut rng = tagnav_core::Rng::new(3);
+        let pts: Vec<(f64, f64)> = (0..400_000)
+            .map(|i| {
+                let a = i as f64 * std::f64::consts::TAU / 4_000.0;
+                let r = 1.0 + i as f64 * 2e-6;
+                (
+                    r * a.cos() + 1e-3 * rng.normal(),
+                    r * a.sin() + 1e-3 * rng.normal(),
+                )
+            })
+            .collect();
+        let fine = path_on_grid(pts.iter().copied(), PATH_CELLS);
+        assert!(fine.iter().map(Vec::len).sum::<usize>() > MAX_DRAWN_POINTS);
+        let pieces = path(pts.iter().copied(), pts.len());
+        let total: usize = pieces.iter().map(Vec::len).sum();
+        assert!(total <= MAX_DRAWN_POINTS && total > 1000, "{total}");
+        let d = dots(pts.iter().copied(), pts.len());
+        assert!(d.len() <= MAX_DRAWN_POINTS && d.len() > 1000, "{}", d.len());
     }
 }

@@ -1,8 +1,9 @@
 //! What a plot shows, independent of how it is drawn: the run (ground truth, the estimated
 //! traces, the map), and the colours of the trace kinds.
 
+use crate::pipeline::Series;
 use std::borrow::Cow;
-use tagnav_core::{Se2, TagMap};
+use tagnav_core::TagMap;
 
 /// A colour, 8 bits per channel (red, green, blue).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -108,8 +109,8 @@ pub struct Trace<'a> {
     pub color: Rgb,
     /// Line or dots.
     pub style: TraceStyle,
-    /// Stamped poses.
-    pub poses: Cow<'a, [(f64, Se2)]>,
+    /// Stamped poses (a run's log, perhaps spilled to disk, is read in passes).
+    pub poses: Cow<'a, Series>,
 }
 
 /// Everything the plots of one run show.
@@ -118,7 +119,7 @@ pub struct RunPlot<'a> {
     /// Title line (world, driver, seed...).
     pub title: String,
     /// Ground truth, stamped (every simulator step, or the recording's gt.tum).
-    pub truth: Cow<'a, [(f64, Se2)]>,
+    pub truth: Cow<'a, Series>,
     /// Estimates, drawn in this order (last on top).
     pub traces: Vec<Trace<'a>>,
     /// The map, when known.

@@ -1,9 +1,11 @@
 //! The stacked time figures: pose components (`pose_time`) and errors against the ground
 //! truth (`error_time`), one panel per component, the errors paired with the truth by
-//! [`error_samples`] (evo's association).
+//! [`crate::eval::error_samples`] (evo's association; [`ErrorSeries`] streams them from a
+//! run's log).
 
 use super::err;
-use crate::eval::{error_samples, ErrorSample};
+use crate::eval::{ErrorSample, ErrorSeries};
+use crate::pipeline::Series;
 use crate::plots::decimate;
 use crate::plots::legend::{titled_with_legend, LegendEntry, LABEL_PX};
 use crate::plots::model::{colors, Rgb, RunPlot, TraceStyle};
@@ -208,14 +210,14 @@ pub(super) fn draw_pose_time<DB: DrawingBackend>(
             .chain([&*run.truth])
             .flat_map(|s| s.iter().map(|q| q.0)),
     );
-    let mut add = |label: &str, color: Rgb, style: TraceStyle, poses: &[(f64, Se2)]| {
+    let mut add = |label: &str, color: Rgb, style: TraceStyle, poses: &Series| {
         let comps: [fn(&Se2) -> f64; 3] = [|p| p.x, |p| p.y, |p| p.theta.to_degrees()];
         for (panel, f) in panels.iter_mut().zip(comps) {
             panel.series.push((
                 label.to_string(),
                 color,
                 style,
-                decimate::time_series(poses.iter().map(|(t, p)| (*t, f(p))), poses.len(), range),
+                decimate::time_series(poses.iter().map(|(t, p)| (t, f(&p))), poses.len(), range),
             ));
         }
     };
@@ -278,14 +280,15 @@ pub(super) fn draw_error_time<DB: DrawingBackend>(
     let mut rmses = Vec::with_capacity(run.traces.len());
     let mut drawn: Vec<[Vec<(f64, f64)>; 4]> = Vec::with_capacity(run.traces.len());
     for t in &run.traces {
-        let e = error_samples(&run.truth, &t.poses, ERROR_MAX_DIFF_S);
+        let e = ErrorSeries::new(&run.truth, &t.poses, ERROR_MAX_DIFF_S);
         rmses.push(
             (e.iter().map(|q| q.position_m * q.position_m).sum::<f64>() / e.len().max(1) as f64)
                 .sqrt(),
         );
-        drawn.push(
-            comps.map(|f| decimate::time_series(e.iter().map(|q| (q.stamp, f(q))), e.len(), range)),
-        );
+        drawn
+            .push(comps.map(|f| {
+                decimate::time_series(e.iter().map(|q| (q.stamp, f(&q))), e.len(), range)
+            }));
     }
     let decimals = cm_decimals(&rmses);
     for ((t, series), rmse) in run.traces.iter().zip(drawn).zip(&rmses) {

@@ -28,21 +28,26 @@ pub(super) fn draw_xy<DB: DrawingBackend>(
     area: &DrawingArea<DB, Shift>,
 ) -> Result<(), String> {
     area.fill(&WHITE).map_err(err)?;
-    let mut pts: Vec<(f64, f64)> = run.truth.iter().map(|(_, p)| (p.x, p.y)).collect();
-    if let Some(map) = &run.map {
-        pts.extend(map.walls.iter().flatten().copied());
-        pts.extend(map.obstacles.iter().flatten().copied());
-        pts.extend(map.tags.iter().map(|t| t.center));
-    }
-    if pts.is_empty() {
-        pts.extend(
-            run.traces
-                .iter()
-                .flat_map(|t| t.poses.iter().map(|(_, p)| (p.x, p.y))),
-        );
-    }
-    let (mut x0, mut x1, mut y0, mut y1) =
-        bounds(pts.into_iter(), 0.25).unwrap_or((-1.0, 1.0, -1.0, 1.0));
+    // The bounds of the truth and the map (of the traces when there are neither), read in
+    // place: a long run's path is not copied.
+    let map_points = run.map.iter().flat_map(|map| {
+        let walls = map.walls.iter().flatten().copied();
+        let obstacles = map.obstacles.iter().flatten().copied();
+        walls
+            .chain(obstacles)
+            .chain(map.tags.iter().map(|t| t.center))
+    });
+    let fixed = run.truth.iter().map(|(_, p)| (p.x, p.y)).chain(map_points);
+    let b = if fixed.clone().next().is_some() {
+        bounds(fixed, 0.25)
+    } else {
+        let traces = run.traces.iter();
+        bounds(
+            traces.flat_map(|t| t.poses.iter().map(|(_, p)| (p.x, p.y))),
+            0.25,
+        )
+    };
+    let (mut x0, mut x1, mut y0, mut y1) = b.unwrap_or((-1.0, 1.0, -1.0, 1.0));
     let mut entries: Vec<LegendEntry<'_>> = Vec::new();
     if run.map.as_ref().is_some_and(|m| !m.tags.is_empty()) {
         entries.push(("tag", colors::TAG, TraceStyle::Line));

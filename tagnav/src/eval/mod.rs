@@ -12,6 +12,10 @@
 //!   `mae_xy_mean_m`, the thesis's "total average error" (sec. 3.2.5: 7.22 cm x, 3.47 cm y,
 //!   5.34 cm total in the small arena); the largest position error.
 
+pub mod series;
+
+pub use series::{associated_pairs, planar_metrics, ErrorSeries};
+
 use nalgebra::{Matrix3, Vector3};
 use serde::{Deserialize, Serialize};
 use tagnav_core::geometry::wrap_angle;
@@ -431,13 +435,16 @@ pub struct PlanarMetrics {
 impl PlanarMetrics {
     /// Figures over `(truth, estimate)` pairs; `None` when there are none.
     pub fn from_pairs(pairs: &[(Se2, Se2)]) -> Option<PlanarMetrics> {
-        if pairs.is_empty() {
-            return None;
-        }
-        let nf = pairs.len() as f64;
+        Self::from_pair_iter(pairs.iter().copied())
+    }
+
+    /// [`PlanarMetrics::from_pairs`] on pairs given one by one (summed in their order).
+    pub fn from_pair_iter(pairs: impl Iterator<Item = (Se2, Se2)>) -> Option<PlanarMetrics> {
+        let mut n = 0usize;
         let (mut sx, mut sy, mut syaw, mut ax, mut ay, mut max_pos) =
             (0.0, 0.0, 0.0, 0.0, 0.0, 0.0f64);
         for (truth, est) in pairs {
+            n += 1;
             let dx = est.x - truth.x;
             let dy = est.y - truth.y;
             let dyaw = wrap_angle(est.theta - truth.theta).to_degrees();
@@ -448,10 +455,14 @@ impl PlanarMetrics {
             ay += dy.abs();
             max_pos = max_pos.max(dx.hypot(dy));
         }
+        if n == 0 {
+            return None;
+        }
+        let nf = n as f64;
         let mae_x_m = ax / nf;
         let mae_y_m = ay / nf;
         Some(PlanarMetrics {
-            n: pairs.len(),
+            n,
             rmse_x_m: (sx / nf).sqrt(),
             rmse_y_m: (sy / nf).sqrt(),
             rmse_pos_m: ((sx + sy) / nf).sqrt(),
