@@ -165,6 +165,19 @@ pub fn localize<'a>(
     setup: &'a RecordingSetup,
     source: &mut dyn RecordingSource,
     observer: Option<&'a mut dyn RunObserver>,
+    progress: impl FnMut(usize),
+) -> Result<LocalizedRecording, ScenarioError> {
+    localize_spilling(setup, source, observer, None, progress)
+}
+
+/// [`localize`], the log's trajectories spilling to temporary files in `spill_dir` (the
+/// output folder; see [`RunLog::spill_to`]) so that a long recording's memory does not
+/// grow with its length.
+pub fn localize_spilling<'a>(
+    setup: &'a RecordingSetup,
+    source: &mut dyn RecordingSource,
+    observer: Option<&'a mut dyn RunObserver>,
+    spill_dir: Option<&std::path::Path>,
     mut progress: impl FnMut(usize),
 ) -> Result<LocalizedRecording, ScenarioError> {
     let started = Instant::now();
@@ -188,6 +201,10 @@ pub fn localize<'a>(
         warnings_dropped: 0,
         observer,
     };
+    if let Some(dir) = spill_dir {
+        tagnav_io::create_dir(dir)?;
+        r.log.spill_to(dir);
+    }
     let mut seen = 0;
     while let Some(event) = source.next_event() {
         match event {

@@ -157,7 +157,9 @@ fn odometry_gaps_and_bad_frames_are_reported_and_skipped() {
         stderr.contains("odom_header.csv: no odometry readings (a header only)"),
         "{stderr}"
     );
-    assert!(m["odometry"].is_null());
+    // no odometry figure, and metrics.json says why (no null)
+    assert!(m.get("odometry").is_none(), "{m}");
+    assert_eq!(m["missing"]["odometry"], "no odometry was recorded", "{m}");
 
     // Bad frames: one not an image, one 64x48, one 1200x1600; the others are localized.
     let bad = root.join("bad_images");

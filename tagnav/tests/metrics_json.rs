@@ -55,13 +55,18 @@ fn a_run_without_a_fix_or_a_matched_pose_names_each_missing_figure() {
     for (path, says) in [
         ("methods.thesis.ekf", "never got a fix"),
         ("methods.thesis.tag_only", "no frame gave a tag-only pose"),
-        ("methods.tagnav.tag_only", "none of its 2 poses lies within 0.01 s"),
+        (
+            "methods.tagnav.tag_only",
+            "none of its 2 poses lies within 0.01 s",
+        ),
         ("robustness.thesis.first_fix_s", "never got a fix"),
         ("robustness.thesis.max_error_m", "never got a fix"),
         ("robustness.thesis.final_error_m", "never got a fix"),
         ("odometry", "no odometry was recorded"),
     ] {
-        let why = missing[path].as_str().unwrap_or_else(|| panic!("{path}: {text}"));
+        let why = missing[path]
+            .as_str()
+            .unwrap_or_else(|| panic!("{path}: {text}"));
         assert!(why.contains(says), "{path}: {why}");
     }
     // the absent figures are absent, not null
@@ -85,7 +90,11 @@ fn a_run_without_ground_truth_says_so() {
         log.odometry.push(t, Se2::new(0.0, 0.0, 0.0));
     }
     let (text, v) = json(&metrics_of(&log, head()));
-    for path in ["methods.tagnav.ekf", "odometry", "robustness.tagnav.max_error_m"] {
+    for path in [
+        "methods.tagnav.ekf",
+        "odometry",
+        "robustness.tagnav.max_error_m",
+    ] {
         assert_eq!(
             v[MISSING_KEY][path], "no ground truth to compare with",
             "{path}: {text}"

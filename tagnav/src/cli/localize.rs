@@ -9,7 +9,7 @@ use std::process::ExitCode;
 use tagnav::bags::{ResultsBag, ResultsBagConfig, RESULTS_BAG};
 use tagnav::pipeline::RunObserver;
 use tagnav::plots::MapSketch;
-use tagnav::replay::localize;
+use tagnav::replay::localize_spilling;
 use tagnav::scenarios::{metrics_table, write_outputs};
 use tagnav_io::{
     BagPaths, BagRecording, FolderPaths, FolderRecording, RecordingSetup, RecordingSource,
@@ -157,10 +157,11 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         ResultsBagConfig { images },
     )?;
     let bar = super::sim::progress_bar(frames as f64 / 10.0, "frames");
-    let out = localize(
+    let out = localize_spilling(
         &setup,
         rec.as_mut(),
         Some(&mut bag as &mut dyn RunObserver),
+        Some(&args.out),
         |done| {
             if let Some(b) = &bar {
                 b.set_position(done as u64);
@@ -173,6 +174,9 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     }
     for w in &out.warnings {
         eprintln!("warning: {w}");
+    }
+    if let Some(note) = out.log.spill_note() {
+        eprintln!("warning: {note}");
     }
     if let Some(truth) = &setup.truth {
         for s in &truth.poses {

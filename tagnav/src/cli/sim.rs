@@ -242,6 +242,9 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     if let Some(b) = bar {
         b.finish_and_clear();
     }
+    if let Some(note) = run.log.spill_note() {
+        eprintln!("warning: {note}");
+    }
     let mut files = write_sim_outputs(&run, &args.out)
         .with_context(|| format!("writing {}", args.out.display()))?;
     if let Some(b) = bags.results {

@@ -19,7 +19,8 @@ use tagnav_core::geometry::wrap_angle;
 fn in_stamp_order(s: &Series) -> bool {
     let mut prev: Option<f64> = None;
     for (t, _) in s.iter() {
-        if prev.is_some_and(|p| !(t >= p)) {
+        // not `t >= p` (NaN on either side included)
+        if prev.is_some_and(|p| t < p || t.is_nan() || p.is_nan()) {
             return false;
         }
         prev = Some(t);

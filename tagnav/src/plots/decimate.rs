@@ -153,24 +153,28 @@ pub fn path(points: impl Iterator<Item = (f64, f64)> + Clone, len: usize) -> Vec
     if len <= MAX_DRAWN_POINTS {
         return vec![points.collect()];
     }
-    let mut pieces = Vec::new();
-    for cells in grid_sizes() {
-        pieces = path_on_grid(points.clone(), cells);
-        if pieces.iter().map(Vec::len).sum::<usize>() <= MAX_DRAWN_POINTS {
-            break;
+    // A grid that keeps too many points is left as soon as it does: the memory of the
+    // pass (its points and cell steps) stays within the budget too.
+    for cells in grid_sizes().filter(|&c| c > MIN_PATH_CELLS) {
+        if let Some(pieces) = path_on_grid(points.clone(), cells, Some(MAX_DRAWN_POINTS)) {
+            return pieces;
         }
     }
-    pieces
+    path_on_grid(points, MIN_PATH_CELLS, None).unwrap_or_default()
 }
 
-/// [`path`] on a grid of `cells` along the longer side.
+/// [`path`] on a grid of `cells` along the longer side; `None` as soon as it keeps more
+/// than `limit` points.
 fn path_on_grid(
     points: impl Iterator<Item = (f64, f64)> + Clone,
     cells: f64,
-) -> Vec<Vec<(f64, f64)>> {
+    limit: Option<usize>,
+) -> Option<Vec<Vec<(f64, f64)>>> {
     let Some(cell) = grid(points.clone(), cells) else {
-        return vec![points.take(1).collect()];
+        return Some(vec![points.take(1).collect()]);
     };
+    // points in `pieces` and `piece`
+    let mut kept = 0usize;
     let mut drawn: HashSet<((i64, i64), (i64, i64))> = HashSet::new();
     let mut pieces: Vec<Vec<(f64, f64)>> = Vec::new();
     let mut piece: Vec<(f64, f64)> = Vec::new();
@@ -189,11 +193,17 @@ fn path_on_grid(
         if drawn.insert(step) {
             if piece.is_empty() {
                 piece.push(lp);
+                kept += 1;
             }
             piece.push(p);
+            kept += 1;
+            if limit.is_some_and(|l| kept > l) {
+                return None;
+            }
         } else if piece.len() > 1 {
             pieces.push(std::mem::take(&mut piece));
         } else {
+            kept -= piece.len();
             piece.clear();
         }
         last = Some((p, c));
@@ -201,7 +211,7 @@ fn path_on_grid(
     if piece.len() > 1 {
         pieces.push(piece);
     }
-    pieces
+    Some(pieces)
 }
 
 /// The dots of `len` points to draw: all of them when few, else the first in each cell of
@@ -215,9 +225,19 @@ pub fn dots(points: impl Iterator<Item = (f64, f64)> + Clone, len: usize) -> Vec
         let Some(cell) = grid(points.clone(), cells) else {
             return points.take(1).collect();
         };
+        // Left as soon as it keeps too many (but the coarsest grid is kept whole).
+        let limit = (cells > MIN_PATH_CELLS).then_some(MAX_DRAWN_POINTS);
         let mut seen = HashSet::new();
-        out = points.clone().filter(|&p| seen.insert(cell(p))).collect();
-        if out.len() <= MAX_DRAWN_POINTS {
+        out.clear();
+        for p in points.clone() {
+            if seen.insert(cell(p)) {
+                out.push(p);
+                if limit.is_some_and(|l| out.len() > l) {
+                    break;
+                }
+            }
+        }
+        if limit.is_none_or(|l| out.len() <= l) {
             break;
         }
     }
@@ -292,8 +312,9 @@ mod tests {
                 )
             })
             .collect();
-        let fine = path_on_grid(pts.iter().copied(), PATH_CELLS);
+        let fine = path_on_grid(pts.iter().copied(), PATH_CELLS, None).unwrap();
         assert!(fine.iter().map(Vec::len).sum::<usize>() > MAX_DRAWN_POINTS);
+        assert!(path_on_grid(pts.iter().copied(), PATH_CELLS, Some(MAX_DRAWN_POINTS)).is_none());
         let pieces = path(pts.iter().copied(), pts.len());
         let total: usize = pieces.iter().map(Vec::len).sum();
         assert!(total <= MAX_DRAWN_POINTS && total > 1000, "{total}");
