@@ -46,9 +46,24 @@ pub fn finite_json<T: Serialize>(value: &T) -> Result<Value, serde_json::Error> 
     Ok(v)
 }
 
-/// [`finite_json`] as pretty text (two-space indents, as `serde_json::to_string_pretty`).
+/// [`finite_json`] as pretty text (two-space indents, as `serde_json::to_string_pretty`):
+/// the type's own JSON, members in its order, when it has no `null`; else the guarded
+/// JSON, whose members come sorted by name (serde_json's map).
 pub fn to_json_pretty<T: Serialize>(value: &T) -> Result<String, serde_json::Error> {
+    if !has_null(&serde_json::to_value(value)?) {
+        return serde_json::to_string_pretty(value);
+    }
     serde_json::to_string_pretty(&finite_json(value)?)
+}
+
+/// Whether `v` holds a `null` anywhere.
+fn has_null(v: &Value) -> bool {
+    match v {
+        Value::Null => true,
+        Value::Object(map) => map.values().any(has_null),
+        Value::Array(items) => items.iter().any(has_null),
+        _ => false,
+    }
 }
 
 fn strip_nulls(v: &mut Value, path: &str, removed: &mut Vec<String>) {
@@ -106,6 +121,12 @@ mod tests {
         list: Vec<f64>,
     }
 
+    #[derive(Serialize)]
+    struct Unsorted {
+        zeta: f64,
+        alpha: f64,
+    }
+
     #[test]
     fn non_finite_numbers_are_removed_and_named() {
         let v = Outer {
@@ -138,5 +159,12 @@ mod tests {
             to_json_pretty(&v).unwrap(),
             serde_json::to_string_pretty(&v).unwrap()
         );
+        // members in the type's order, not sorted
+        let u = Unsorted {
+            zeta: 1.0,
+            alpha: 2.0,
+        };
+        let text = to_json_pretty(&u).unwrap();
+        assert!(text.find("zeta") < text.find("alpha"), "{text}");
     }
 }
