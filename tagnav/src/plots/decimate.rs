@@ -13,7 +13,11 @@
 //!   ([`PATH_CELLS`] cells along the longer side of its extent, finer than a pixel) of the
 //!   last point kept, and a step between two cells already drawn between is left out (the
 //!   path is broken there and goes on from the next new step), so that a path driven many
-//!   times over the same ground costs what the ground does, not what the time does.
+//!   times over the same ground costs what the ground does, not what the time does. A path
+//!   whose cells still give more than [`MAX_DRAWN_POINTS`] points (a noisy or drifting path
+//!   that keeps finding new ground) is drawn on a grid half as fine, and so on down to
+//!   [`MIN_PATH_CELLS`], so that its figure's size stays bounded however long the run;
+//!   dots alike (a dot covers two cells of the coarsest grid).
 
 use std::collections::HashSet;
 
@@ -26,6 +30,19 @@ pub const TIME_BINS: usize = 2048;
 /// Cells along the longer side of a decimated path's extent: more than the XY figure's
 /// pixels (1300).
 pub const PATH_CELLS: f64 = 2048.0;
+
+/// The coarsest grid a path or its dots is drawn on (cells along the longer side), when
+/// the finer ones keep more than [`MAX_DRAWN_POINTS`] points: a cell of a 1300 px figure's
+/// 256 is about 4 px, the size of a dot.
+pub const MIN_PATH_CELLS: f64 = 256.0;
+
+/// The grids a long path is tried on, finest first.
+fn grid_sizes() -> impl Iterator<Item = f64> {
+    std::iter::successors(Some(PATH_CELLS), |c| {
+        let half = c / 2.0;
+        (half >= MIN_PATH_CELLS).then_some(half)
+    })
+}
 
 /// One bin of a decimated series: its first, lowest, highest and last sample.
 #[derive(Clone, Copy)]
@@ -103,9 +120,12 @@ fn flush(b: &Bin, out: &mut Vec<(f64, f64)>) {
     }
 }
 
-/// The extent of a path and the cell of a point in its grid ([`PATH_CELLS`] along the
-/// longer side); `None` for an empty or degenerate path.
-fn grid(points: impl Iterator<Item = (f64, f64)>) -> Option<impl Fn((f64, f64)) -> (i64, i64)> {
+/// The extent of a path and the cell of a point in its grid (`cells` along the longer
+/// side); `None` for an empty or degenerate path.
+fn grid(
+    points: impl Iterator<Item = (f64, f64)>,
+    cells: f64,
+) -> Option<impl Fn((f64, f64)) -> (i64, i64)> {
     let (mut lo, mut hi) = (
         (f64::INFINITY, f64::INFINITY),
         (f64::NEG_INFINITY, f64::NEG_INFINITY),
@@ -118,7 +138,7 @@ fn grid(points: impl Iterator<Item = (f64, f64)>) -> Option<impl Fn((f64, f64)) 
     if !(extent.is_finite() && extent > 0.0) {
         return None;
     }
-    let cell_size = extent / PATH_CELLS;
+    let cell_size = extent / cells;
     Some(move |p: (f64, f64)| {
         (
             ((p.0 - lo.0) / cell_size).floor() as i64,
@@ -133,9 +153,28 @@ pub fn path(points: impl Iterator<Item = (f64, f64)> + Clone, len: usize) -> Vec
     if len <= MAX_DRAWN_POINTS {
         return vec![points.collect()];
     }
-    let Some(cell) = grid(points.clone()) else {
-        return vec![points.take(1).collect()];
+    // A grid that keeps too many points is left as soon as it does: the memory of the
+    // pass (its points and cell steps) stays within the budget too.
+    for cells in grid_sizes().filter(|&c| c > MIN_PATH_CELLS) {
+        if let Some(pieces) = path_on_grid(points.clone(), cells, Some(MAX_DRAWN_POINTS)) {
+            return pieces;
+        }
+    }
+    path_on_grid(points, MIN_PATH_CELLS, None).unwrap_or_default()
+}
+
+/// [`path`] on a grid of `cells` along the longer side; `None` as soon as it keeps more
+/// than `limit` points.
+fn path_on_grid(
+    points: impl Iterator<Item = (f64, f64)> + Clone,
+    cells: f64,
+    limit: Option<usize>,
+) -> Option<Vec<Vec<(f64, f64)>>> {
+    let Some(cell) = grid(points.clone(), cells) else {
+        return Some(vec![points.take(1).collect()]);
     };
+    // points in `pieces` and `piece`
+    let mut kept = 0usize;
     let mut drawn: HashSet<((i64, i64), (i64, i64))> = HashSet::new();
     let mut pieces: Vec<Vec<(f64, f64)>> = Vec::new();
     let mut piece: Vec<(f64, f64)> = Vec::new();
@@ -154,11 +193,17 @@ pub fn path(points: impl Iterator<Item = (f64, f64)> + Clone, len: usize) -> Vec
         if drawn.insert(step) {
             if piece.is_empty() {
                 piece.push(lp);
+                kept += 1;
             }
             piece.push(p);
+            kept += 1;
+            if limit.is_some_and(|l| kept > l) {
+                return None;
+            }
         } else if piece.len() > 1 {
             pieces.push(std::mem::take(&mut piece));
         } else {
+            kept -= piece.len();
             piece.clear();
         }
         last = Some((p, c));
@@ -166,7 +211,7 @@ pub fn path(points: impl Iterator<Item = (f64, f64)> + Clone, len: usize) -> Vec
     if piece.len() > 1 {
         pieces.push(piece);
     }
-    pieces
+    Some(pieces)
 }
 
 /// The dots of `len` points to draw: all of them when few, else the first in each cell of
@@ -175,11 +220,28 @@ pub fn dots(points: impl Iterator<Item = (f64, f64)> + Clone, len: usize) -> Vec
     if len <= MAX_DRAWN_POINTS {
         return points.collect();
     }
-    let Some(cell) = grid(points.clone()) else {
-        return points.take(1).collect();
-    };
-    let mut seen = HashSet::new();
-    points.filter(|&p| seen.insert(cell(p))).collect()
+    let mut out = Vec::new();
+    for cells in grid_sizes() {
+        let Some(cell) = grid(points.clone(), cells) else {
+            return points.take(1).collect();
+        };
+        // Left as soon as it keeps too many (but the coarsest grid is kept whole).
+        let limit = (cells > MIN_PATH_CELLS).then_some(MAX_DRAWN_POINTS);
+        let mut seen = HashSet::new();
+        out.clear();
+        for p in points.clone() {
+            if seen.insert(cell(p)) {
+                out.push(p);
+                if limit.is_some_and(|l| out.len() > l) {
+                    break;
+                }
+            }
+        }
+        if limit.is_none_or(|l| out.len() <= l) {
+            break;
+        }
+    }
+    out
 }
 
 #[cfg(test)]
@@ -229,6 +291,34 @@ mod tests {
         assert!(total < 20_000, "{total}");
         assert!(total > 3_000, "{total}");
         let d = dots(pts.iter().copied(), pts.len());
-        assert!(d.len() < 20_000 && d.len() > 3_000, "{}", d.len());
+        assert!(
+            d.len() <= MAX_DRAWN_POINTS && d.len() > 3_000,
+            "{}",
+            d.len()
+        );
+    }
+
+    #[test]
+    fn a_path_that_keeps_finding_new_ground_stays_within_the_budget() {
+        // a slowly drifting spiral with noise: every lap on new cells of the fine grid
+        let mut rng = tagnav_core::Rng::new(3);
+        let pts: Vec<(f64, f64)> = (0..400_000)
+            .map(|i| {
+                let a = i as f64 * std::f64::consts::TAU / 4_000.0;
+                let r = 1.0 + i as f64 * 2e-6;
+                (
+                    r * a.cos() + 1e-3 * rng.normal(),
+                    r * a.sin() + 1e-3 * rng.normal(),
+                )
+            })
+            .collect();
+        let fine = path_on_grid(pts.iter().copied(), PATH_CELLS, None).unwrap();
+        assert!(fine.iter().map(Vec::len).sum::<usize>() > MAX_DRAWN_POINTS);
+        assert!(path_on_grid(pts.iter().copied(), PATH_CELLS, Some(MAX_DRAWN_POINTS)).is_none());
+        let pieces = path(pts.iter().copied(), pts.len());
+        let total: usize = pieces.iter().map(Vec::len).sum();
+        assert!(total <= MAX_DRAWN_POINTS && total > 1000, "{total}");
+        let d = dots(pts.iter().copied(), pts.len());
+        assert!(d.len() <= MAX_DRAWN_POINTS && d.len() > 1000, "{}", d.len());
     }
 }
