@@ -1,0 +1,439 @@
+//! `build_map`: the stages in order: check, keyframes, initialization, solve, rejection of
+//! tags whose views disagree, solve again, statistics.
+
+use crate::factors::{corner_error, odometry_weights};
+use crate::init::{initialize, Initial};
+use crate::input::{check_observations, check_odometry, MapCamera, OdometryPoses, TagObservation};
+use crate::keyframes::{select_keyframes, KeyframeSet};
+use crate::report::{MapReport, MapResult, RejectedTag, TagStats};
+use crate::solver::{OdometryFactor, Problem, ViewFactor};
+use crate::{MapError, MapperConfig};
+use nalgebra::{Matrix3, Matrix6};
+use std::collections::HashMap;
+use tagnav_core::tag_map::tag_corners;
+use tagnav_core::{MappedTag, Se3, Stamped, TagFamilyKind, TagMap, Trajectory};
+
+/// Builds the tag map from observations and odometry.
+///
+/// `anchor`: tags with known map poses, held fixed (they define the map frame); without
+/// it the first tag seen is the map frame's origin. Every anchor tag must be seen.
+pub fn build_map(
+    cameras: &[MapCamera],
+    observations: &[TagObservation],
+    odometry: &OdometryPoses,
+    anchor: Option<&TagMap>,
+    config: &MapperConfig,
+) -> Result<MapResult, MapError> {
+    config.validate()?;
+    check_observations(observations, cameras.len())?;
+    check_odometry(odometry)?;
+    if let Some(a) = anchor {
+        for t in a.tags() {
+            if !observations
+                .iter()
+                .any(|o| o.family == t.family && o.id == t.id)
+            {
+                return Err(MapError::AnchorNotSeen {
+                    family: t.family,
+                    id: t.id,
+                });
+            }
+        }
+    }
+    let sizes_by_tag = tag_sizes(observations, anchor, config)?;
+    let set = select_keyframes(observations, cameras, odometry, config);
+    if set.observations.is_empty() {
+        return Err(MapError::NothingToMap {
+            reason: format!(
+                "none of the {} frames lies within the odometry ({:.3} s to {:.3} s)",
+                set.frames,
+                odometry.poses.first().map_or(0.0, |p| p.stamp),
+                odometry.poses.last().map_or(0.0, |p| p.stamp)
+            ),
+        });
+    }
+    let sizes: Vec<f64> = set
+        .tags
+        .iter()
+        .map(|k| sizes_by_tag.get(k).copied().unwrap_or(f64::NAN))
+        .collect();
+    let known: Vec<Option<Se3>> = set
+        .tags
+        .iter()
+        .map(|&(f, id)| anchor.and_then(|a| a.get(f, id)).map(|t| t.map_from_tag))
+        .collect();
+    let init = initialize(&set, cameras, &sizes, &known, config.planar);
+    let mut warnings = set.warnings.clone();
+    let unusable = init.candidates.iter().filter(|c| c.is_none()).count();
+    if unusable > 0 {
+        warnings.push(format!(
+            "{unusable} views have corners that cannot be undistorted or are degenerate: left out"
+        ));
+    }
+    let mut rejected: Vec<RejectedTag> = Vec::new();
+    let views_of = |t: usize| set.observations.iter().filter(|o| o.tag == t).count();
+    for (t, pose) in init.map_from_tag.iter().enumerate() {
+        if pose.is_none() {
+            let (family, id) = set
+                .tags
+                .get(t)
+                .copied()
+                .unwrap_or((TagFamilyKind::Tag36h11, 0));
+            rejected.push(RejectedTag {
+                family,
+                id,
+                views: views_of(t),
+                reason: "not connected to the anchor (never seen from a segment of the odometry chain that sees a placed tag)".into(),
+            });
+        }
+    }
+    let mut excluded = vec![false; set.tags.len()];
+    let first = solve_once(cameras, &set, &init, &sizes, &known, &excluded, config)?;
+    let mut iterations = first.stats.iterations;
+    let initial_cost = first.stats.initial_cost;
+    let mut solved = first;
+    let bad: Vec<usize> = solved
+        .tag_rms
+        .iter()
+        .enumerate()
+        .filter(|(t, r)| {
+            r.is_some_and(|r| r > config.max_tag_rms_px)
+                && known.get(*t).is_some_and(|k| k.is_none())
+                && Some(*t) != solved.origin_tag
+        })
+        .map(|(t, _)| t)
+        .collect();
+    if !bad.is_empty() {
+        for &t in &bad {
+            let (family, id) = set
+                .tags
+                .get(t)
+                .copied()
+                .unwrap_or((TagFamilyKind::Tag36h11, 0));
+            rejected.push(RejectedTag {
+                family,
+                id,
+                views: views_of(t),
+                reason: format!(
+                    "its views disagree (moved, or two tags with one id): {:.2} px RMS after the solve, above {:.2} px",
+                    solved.tag_rms.get(t).copied().flatten().unwrap_or(f64::NAN),
+                    config.max_tag_rms_px
+                ),
+            });
+            if let Some(e) = excluded.get_mut(t) {
+                *e = true;
+            }
+        }
+        solved = solve_once(cameras, &set, &init, &sizes, &known, &excluded, config)?;
+        iterations += solved.stats.iterations;
+    }
+    finish(
+        &set,
+        &sizes,
+        solved,
+        rejected,
+        warnings,
+        iterations,
+        initial_cost,
+    )
+}
+
+/// Each tag's size: the observations', else the anchor's, else the default.
+fn tag_sizes(
+    observations: &[TagObservation],
+    anchor: Option<&TagMap>,
+    config: &MapperConfig,
+) -> Result<HashMap<(TagFamilyKind, u32), f64>, MapError> {
+    let mut sizes: HashMap<(TagFamilyKind, u32), f64> = HashMap::new();
+    if let Some(a) = anchor {
+        for t in a.tags() {
+            sizes.insert((t.family, t.id), t.size);
+        }
+    }
+    let given: HashMap<(TagFamilyKind, u32), f64> = sizes.clone();
+    let mut from_obs: HashMap<(TagFamilyKind, u32), f64> = HashMap::new();
+    for o in observations {
+        let key = (o.family, o.id);
+        if let Some(s) = o.size {
+            let first = *from_obs.entry(key).or_insert(s);
+            let anchor_size = given.get(&key).copied().unwrap_or(s);
+            for other in [first, anchor_size] {
+                if (other - s).abs() > 1e-9 * s.max(other) {
+                    return Err(MapError::ConflictingTagSize {
+                        family: o.family,
+                        id: o.id,
+                        first: other,
+                        second: s,
+                    });
+                }
+            }
+            sizes.insert(key, s);
+        } else if let std::collections::hash_map::Entry::Vacant(e) = sizes.entry(key) {
+            let s = config.default_tag_size.ok_or(MapError::MissingTagSize {
+                family: o.family,
+                id: o.id,
+            })?;
+            e.insert(s);
+        }
+    }
+    Ok(sizes)
+}
+
+/// One solve's result.
+struct Solved {
+    tags: Vec<Option<Se3>>,
+    /// Keyframe index and its solved pose.
+    poses: Vec<(usize, Se3)>,
+    stats: crate::solver::SolveStats,
+    /// Per tag: views in the solve, RMS (px).
+    tag_views: Vec<usize>,
+    tag_rms: Vec<Option<f64>>,
+    rms_px: f64,
+    views: usize,
+    covariances: Vec<Option<Matrix6<f64>>>,
+    fixed: Vec<bool>,
+    origin_tag: Option<usize>,
+}
+
+fn solve_once(
+    cameras: &[MapCamera],
+    set: &KeyframeSet,
+    init: &Initial,
+    sizes: &[f64],
+    known: &[Option<Se3>],
+    excluded: &[bool],
+    config: &MapperConfig,
+) -> Result<Solved, MapError> {
+    let placed = |t: usize| {
+        init.map_from_tag.get(t).is_some_and(|p| p.is_some())
+            && !excluded.get(t).copied().unwrap_or(true)
+    };
+    // keyframes of placed segments that keep at least one usable view, and views
+    let mut pose_of_kf: Vec<Option<usize>> = vec![None; set.keyframes.len()];
+    let mut has_view = vec![false; set.keyframes.len()];
+    for (i, o) in set.observations.iter().enumerate() {
+        if placed(o.tag) && init.candidates.get(i).is_some_and(|c| c.is_some()) {
+            if let Some(h) = has_view.get_mut(o.keyframe) {
+                *h = true;
+            }
+        }
+    }
+    let mut poses = Vec::new();
+    let mut stamps = Vec::new();
+    for (k, kf) in set.keyframes.iter().enumerate() {
+        let Some(Some(m)) = init.map_from_odom.get(kf.segment) else {
+            continue;
+        };
+        if !has_view.get(k).copied().unwrap_or(false) {
+            continue;
+        }
+        pose_of_kf[k] = Some(poses.len());
+        poses.push(*m * kf.odom_from_body);
+        stamps.push(k);
+    }
+    let mut views = Vec::new();
+    for (i, o) in set.observations.iter().enumerate() {
+        let Some(Some(pose)) = pose_of_kf.get(o.keyframe) else {
+            continue;
+        };
+        if placed(o.tag) && init.candidates.get(i).is_some_and(|c| c.is_some()) {
+            views.push(ViewFactor {
+                pose: *pose,
+                tag: o.tag,
+                camera: o.camera,
+                key_from_camera: o.key_from_camera,
+                corners: o.corners,
+            });
+        }
+    }
+    let mut odometry = Vec::new();
+    for i in 0..poses.len().saturating_sub(1) {
+        let (Some(&ka), Some(&kb)) = (stamps.get(i), stamps.get(i + 1)) else {
+            continue;
+        };
+        let (Some(a), Some(b)) = (set.keyframes.get(ka), set.keyframes.get(kb)) else {
+            continue;
+        };
+        if a.segment == b.segment {
+            let z = a.odom_from_body.inverse() * b.odom_from_body;
+            odometry.push(OdometryFactor {
+                i,
+                z,
+                w: odometry_weights(&z, config),
+            });
+        }
+    }
+    let origin_tag = init.origin;
+    let fixed: Vec<bool> = (0..set.tags.len())
+        .map(|t| known.get(t).is_some_and(|k| k.is_some()) || Some(t) == origin_tag)
+        .collect();
+    let mut next = 0;
+    let free: Vec<Option<usize>> = (0..set.tags.len())
+        .map(|t| {
+            (placed(t) && !fixed[t]).then(|| {
+                next += 1;
+                next - 1
+            })
+        })
+        .collect();
+    let tags: Vec<Se3> = init
+        .map_from_tag
+        .iter()
+        .map(|t| t.unwrap_or_else(Se3::identity))
+        .collect();
+    let mut problem = Problem {
+        cameras,
+        poses,
+        tags,
+        sizes: sizes.to_vec(),
+        free: free.clone(),
+        views,
+        odometry,
+        planar: if config.planar {
+            init.plane.map(|p| (p.inverse(), config.planar_sigma))
+        } else {
+            None
+        },
+        pixel_sigma: config.pixel_sigma,
+        huber_k: config.huber_k,
+    };
+    let stats = problem.solve(config.max_iterations)?;
+    let cov = problem.tag_covariances()?;
+    // statistics per tag
+    let n = set.tags.len();
+    let mut sq = vec![0.0; n];
+    let mut count = vec![0usize; n];
+    let mut total = 0.0;
+    let mut corners = 0usize;
+    for v in &problem.views {
+        let (Some(b), Some(t), Some(cam), Some(size)) = (
+            problem.poses.get(v.pose),
+            problem.tags.get(v.tag),
+            cameras.get(v.camera),
+            sizes.get(v.tag),
+        ) else {
+            continue;
+        };
+        for (p, z) in tag_corners(*size).iter().zip(&v.corners) {
+            if let Some(e) = corner_error(&cam.model, b, t, &v.key_from_camera, p, z) {
+                if let Some(s) = sq.get_mut(v.tag) {
+                    *s += e.norm_squared();
+                }
+                total += e.norm_squared();
+                corners += 1;
+            }
+        }
+        if let Some(c) = count.get_mut(v.tag) {
+            *c += 1;
+        }
+    }
+    let tag_rms = (0..n)
+        .map(|t| (count[t] > 0).then(|| (sq[t] / (4.0 * count[t] as f64)).sqrt()))
+        .collect();
+    let covariances = (0..n)
+        .map(|t| {
+            let rot = problem.tags.get(t)?.rotation.matrix();
+            let c = cov.get(free.get(t).copied().flatten()?)?;
+            // right perturbation (tag frame) to the map frame: blockdiag(R, R)
+            let mut j = Matrix6::zeros();
+            j.fixed_view_mut::<3, 3>(0, 0).copy_from(&rot);
+            j.fixed_view_mut::<3, 3>(3, 3).copy_from(&rot);
+            Some(j * c * j.transpose())
+        })
+        .collect();
+    let tags_out = (0..n)
+        .map(|t| placed(t).then(|| problem.tags.get(t).copied()).flatten())
+        .collect();
+    let poses_out = stamps
+        .iter()
+        .zip(&problem.poses)
+        .map(|(&k, p)| (k, *p))
+        .collect();
+    Ok(Solved {
+        tags: tags_out,
+        poses: poses_out,
+        stats,
+        tag_views: count,
+        tag_rms,
+        rms_px: if corners > 0 {
+            (total / corners as f64).sqrt()
+        } else {
+            0.0
+        },
+        views: problem.views.len(),
+        covariances,
+        fixed,
+        origin_tag,
+    })
+}
+
+fn finish(
+    set: &KeyframeSet,
+    sizes: &[f64],
+    solved: Solved,
+    rejected: Vec<RejectedTag>,
+    warnings: Vec<String>,
+    iterations: usize,
+    initial_cost: f64,
+) -> Result<MapResult, MapError> {
+    let mut mapped = Vec::new();
+    let mut stats = Vec::new();
+    for (t, &(family, id)) in set.tags.iter().enumerate() {
+        let Some(Some(pose)) = solved.tags.get(t) else {
+            continue;
+        };
+        let size = sizes.get(t).copied().unwrap_or(f64::NAN);
+        let covariance = solved
+            .covariances
+            .get(t)
+            .copied()
+            .flatten()
+            .unwrap_or_else(Matrix6::zeros);
+        let pos: Matrix3<f64> = covariance.fixed_view::<3, 3>(0, 0).into_owned();
+        let position_sigma = (pos.trace().max(0.0) / 3.0).sqrt();
+        let fixed = solved.fixed.get(t).copied().unwrap_or(false);
+        mapped.push(MappedTag {
+            family,
+            id,
+            size,
+            map_from_tag: *pose,
+            position_sigma: (!fixed).then_some(position_sigma),
+        });
+        stats.push(TagStats {
+            family,
+            id,
+            size,
+            views: solved.tag_views.get(t).copied().unwrap_or(0),
+            rms_px: solved.tag_rms.get(t).copied().flatten().unwrap_or(0.0),
+            fixed,
+            position_sigma,
+            covariance,
+        });
+    }
+    let map = TagMap::new(mapped)?;
+    let trajectory = Trajectory::new(
+        solved
+            .poses
+            .iter()
+            .filter_map(|&(k, p)| set.keyframes.get(k).map(|kf| Stamped::new(kf.stamp, p)))
+            .collect(),
+    );
+    Ok(MapResult {
+        map,
+        trajectory,
+        report: MapReport {
+            frames: set.frames,
+            frames_dropped: set.frames_dropped,
+            keyframes: solved.poses.len(),
+            views: solved.views,
+            segments: set.segments,
+            iterations,
+            initial_cost,
+            final_cost: solved.stats.final_cost,
+            rms_px: solved.rms_px,
+            tags: stats,
+            rejected,
+            warnings,
+        },
+    })
+}
