@@ -4,6 +4,7 @@
 //! | --- | --- | --- | --- |
 //! | [`camera`] | ROS `camera_info` / OpenCV calibration YAML | [`load_camera`] | [`camera_yaml`] |
 //! | [`tag_map`] | tag map YAML | [`load_tag_map`] | [`tag_map_yaml`] |
+//! | [`detections_jsonl`] | tag detections, one JSON object a line (`tagnav map`) | [`read_detections_jsonl`] | [`write_detections_jsonl`] |
 //! | [`robot`] | robot description YAML | [`load_robot`] | [`robot_yaml`] |
 //! | [`odometry_csv`] | wheel odometry CSV | [`read_odometry_csv`] | [`odometry_csv()`] |
 //! | [`tum`] | TUM trajectories (evo) | [`read_tum`] | [`write_tum`] |
@@ -26,6 +27,7 @@ pub mod atomic;
 pub mod bag;
 pub mod camera;
 mod csv;
+pub mod detections_jsonl;
 mod error;
 pub mod file;
 pub mod image;
@@ -40,6 +42,10 @@ mod yaml;
 pub use atomic::{create_dir, lock_folder, write_atomic, write_atomic_with, FolderLock};
 pub use bag::{BagMessage, BagReader, BagStop, BagSummary, BagWriter, ChannelInfo};
 pub use camera::{camera_yaml, load_camera, parse_camera};
+pub use detections_jsonl::{
+    detections_jsonl, parse_detections_jsonl, read_detections_jsonl, write_detections_jsonl,
+    DetectionRecord,
+};
 pub use error::IoError;
 pub use file::{open_input, read_text, TextKind};
 pub use image::{load_gray, save_gray_png};
@@ -54,7 +60,7 @@ pub use recording::{
 };
 pub use robot::{load_robot, parse_robot, robot_yaml};
 pub use ros::{from_cdr, to_cdr, RosMessage};
-pub use tag_map::{load_tag_map, parse_tag_map, tag_map_yaml};
+pub use tag_map::{built_tag_map_yaml, load_tag_map, parse_tag_map, tag_map_yaml, TagMapStats};
 pub use tum::{parse_tum, read_tum, write_tum, write_tum_pairs, write_tum_se3};
 
 /// A file of the repository's `examples/config/`, for the tests that load the documented

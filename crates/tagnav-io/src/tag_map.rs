@@ -12,6 +12,8 @@
 //!     position: {x: 0.0, y: 1.0, z: 0.3}
 //!     quaternion: {x: 0.5, y: 0.5, z: 0.5, w: 0.5}   # unit, map_from_tag rotation
 //!     position_sigma: 0.01       # optional: survey accuracy of the position (m)
+//!     views: 412                 # optional (tagnav map): views the pose was built from
+//!     covariance: [...]          # optional (tagnav map): 36 numbers, see below
 //! ```
 //! The pose is `map_from_tag` of tagnav's tag frame (x right, y up, z out of the printed
 //! face; `R = Rz(yaw) Ry(pitch) Rx(roll)`). A tag on a wall facing +x of the map:
@@ -19,6 +21,12 @@
 //! non-unit quaternion (|q| off 1 by more than 1e-3), NaN or infinite numbers, unknown
 //! family, id beyond the family's code list, both or neither of `pose` and
 //! `position` + `quaternion`, unknown fields.
+//!
+//! `tagnav map` writes two more fields per tag: `views`, the number of views (one tag in one
+//! camera frame) its pose comes from, and `covariance`, the 6x6 covariance of
+//! `(x, y, z, rx, ry, rz)` row by row (36 numbers: the position in metres and a small
+//! rotation vector in radians, both in the map frame). Readers check them (a count; 36
+//! finite numbers) and keep the pose; `position_sigma` is the summary the localizers use.
 
 use crate::yaml::{get, join, line_of, read, Ctx, Node, Value};
 use crate::IoError;
@@ -35,7 +43,7 @@ pub fn load_tag_map(path: &Path) -> Result<TagMap, IoError> {
     parse_tag_map(&text, &file)
 }
 
-const TAG_KEYS: [&str; 7] = [
+const TAG_KEYS: [&str; 9] = [
     "id",
     "family",
     "size",
@@ -43,6 +51,8 @@ const TAG_KEYS: [&str; 7] = [
     "position",
     "quaternion",
     "position_sigma",
+    "views",
+    "covariance",
 ];
 
 /// Parses a tag map from YAML text; `file` names it in errors. Every bad entry is reported.
@@ -144,6 +154,12 @@ fn tag_entry(cx: &mut Ctx, e: &Node, path: &str) -> Option<MappedTag> {
         }
     }
     let size = cx.req_positive(m, e, "size", path);
+    if let Some(n) = get(m, "views") {
+        cx.uint(n, &join(path, "views"), u32::MAX as f64);
+    }
+    if let Some(n) = get(m, "covariance") {
+        cx.numbers(n, &join(path, "covariance"), Some(&[36]));
+    }
     let sigma = match get(m, "position_sigma") {
         Some(n) => match cx.num(n, &join(path, "position_sigma")) {
             Some(v) if v >= 0.0 => Some(Some(v)),
@@ -236,6 +252,53 @@ pub fn tag_map_yaml(map: &TagMap) -> String {
         if let Some(sigma) = t.position_sigma {
             s.push_str(&format!("    position_sigma: {sigma:?}\n"));
         }
+    }
+    s
+}
+
+/// What `tagnav map` adds to a tag's entry: its view count and covariance.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TagMapStats {
+    /// Views the pose was built from.
+    pub views: usize,
+    /// Covariance of `(x, y, z, rx, ry, rz)` in the map frame, row-major (module docs).
+    pub covariance: [f64; 36],
+}
+
+/// A built map as YAML: [`tag_map_yaml`]'s fields, plus `views` and `covariance` for each
+/// tag `stats` gives them for.
+pub fn built_tag_map_yaml(
+    map: &TagMap,
+    stats: impl Fn(&MappedTag) -> Option<TagMapStats>,
+) -> String {
+    let mut s = String::from(
+        "# written by tagnav map: map_from_tag of each tag (x right, y up, z out of the face),\n# views and the 6x6 covariance of (x y z rx ry rz) in the map frame, row-major\ntags:\n",
+    );
+    for t in map.tags() {
+        s.push_str(&tag_entry_yaml(t));
+        if let Some(st) = stats(t) {
+            s.push_str(&format!("    views: {}\n    covariance: [", st.views));
+            for (i, v) in st.covariance.iter().enumerate() {
+                if i > 0 {
+                    s.push_str(", ");
+                }
+                s.push_str(&format!("{v:.6e}"));
+            }
+            s.push_str("]\n");
+        }
+    }
+    s
+}
+
+fn tag_entry_yaml(t: &MappedTag) -> String {
+    let p = t.map_from_tag.translation;
+    let q = t.map_from_tag.rotation.quaternion;
+    let mut s = format!(
+        "  - id: {}\n    family: {}\n    size: {:?}\n    position: {{x: {:?}, y: {:?}, z: {:?}}}\n    quaternion: {{x: {:?}, y: {:?}, z: {:?}, w: {:?}}}\n",
+        t.id, t.family, t.size, p.x, p.y, p.z, q.i, q.j, q.k, q.w
+    );
+    if let Some(sigma) = t.position_sigma {
+        s.push_str(&format!("    position_sigma: {sigma:?}\n"));
     }
     s
 }
@@ -355,6 +418,28 @@ mod tests {
             assert!((a.map_from_tag.translation - b.map_from_tag.translation).norm() < 1e-12);
             assert!((a.map_from_tag.rotation.inverse() * b.map_from_tag.rotation).angle() < 1e-9);
         }
+    }
+
+    #[test]
+    fn a_built_map_with_stats_reads_back() {
+        let m = parse_tag_map(MAP, "map.yaml").unwrap();
+        let mut cov = [0.0; 36];
+        cov[0] = 1e-6;
+        cov[35] = 4e-6;
+        let text = built_tag_map_yaml(&m, |t| {
+            (t.id == 1).then_some(TagMapStats {
+                views: 12,
+                covariance: cov,
+            })
+        });
+        assert!(text.contains("views: 12"), "{text}");
+        let back = parse_tag_map(&text, "built.yaml").unwrap();
+        assert_eq!(back.len(), 2);
+        let bad = text.replace("views: 12", "views: -3");
+        assert!(parse_tag_map(&bad, "built.yaml").is_err());
+        let short = text.replace("[1.000000e-6, ", "[");
+        let e = parse_tag_map(&short, "built.yaml").unwrap_err().to_string();
+        assert!(e.contains("covariance"), "{e}");
     }
 
     #[test]
