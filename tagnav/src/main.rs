@@ -34,6 +34,8 @@ enum Command {
     Eval(cli::eval::Args),
     /// Localize a recording (images + odometry) of your own robot.
     Localize(cli::localize::Args),
+    /// Build the tag map from one recorded walk-through (detections or images, and odometry).
+    Map(cli::map::Args),
     /// Obstacle-avoidance experiments: Bug-0/1/2 and DWA in the obstacle course.
     Nav(cli::nav::Args),
     /// Measure the table of current figures (detector vs AprilTag 3, render, pipeline, EKF, DWA) as Markdown.
@@ -52,6 +54,7 @@ fn main() -> ExitCode {
         Command::Sim(a) => cli::sim::run(a),
         Command::Eval(a) => cli::eval::run(a),
         Command::Localize(a) => cli::localize::run(a),
+        Command::Map(a) => cli::map::run(a),
         Command::Nav(a) => cli::nav::run(a),
         Command::Bench(a) => cli::bench::run(a),
     };

@@ -3,9 +3,8 @@
 //! --example map_timing -- 1000 4500 20000`.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
-use tagnav_mapping::synthetic::{
-    aligned_map_errors, best_alignment, generate, map_errors, SyntheticConfig,
-};
+use tagnav_mapping::compare::{aligned_map_errors, best_alignment, map_errors};
+use tagnav_mapping::synthetic::{generate, SyntheticConfig};
 use tagnav_mapping::{build_map, MapperConfig};
 
 fn main() {

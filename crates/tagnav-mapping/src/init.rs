@@ -1,19 +1,26 @@
-//! The initial map: each chain segment's `map_from_odom` and each tag's `map_from_tag`,
-//! grown outward from the anchor (or the first tag seen).
+//! The initial map: each keyframe's `map_from_body` and each tag's `map_from_tag`, by dead
+//! reckoning on the odometry with relocalization on placed tags (so odometry drift does not
+//! accumulate across tag sightings).
 //!
-//! Every observation gives two candidate poses (the planar ambiguity, `single_tag`).
-//! Starting from the tags whose map pose is known (the anchor's; without an anchor the
-//! first tag seen, at the identity), alternately:
-//! - a segment with views of a known tag: each such view (up to `INIT_MAX_VIEWS`, evenly
-//!   spread) and each of its two candidates give a `map_from_odom`; the one that reprojects
-//!   the known tags best over all those views (a capped squared RMS, so one bad view cannot
-//!   dominate) is kept;
-//! - a tag seen from placed segments: each view's two candidates give a `map_from_tag`;
-//!   the one whose corners reproject best over all its views is kept (this picks the
-//!   ambiguity branch the other views agree with);
+//! Every view gives two candidate poses (the planar ambiguity, `single_tag`). The placed
+//! tags are the anchor's (without an anchor: the first tag seen, at the identity).
+//! 1. **Forward pass**, keyframes in time order. The prediction is the previous
+//!    keyframe's pose moved by the odometry between the two (none at a segment's start).
+//!    A keyframe seeing placed tags takes, among the body poses their candidates give, the
+//!    one that reprojects all those views best (capped squared RMS), plus a penalty on its
+//!    distance from the prediction (`PRIOR_POSITION_M`, `PRIOR_ANGLE_RAD` cost as much as
+//!    1 px of RMS): the prediction breaks the ambiguity of a lone small tag. Without placed
+//!    tags in view it takes the prediction. A tag first seen from a placed keyframe is
+//!    placed by its candidate that reprojects better.
+//! 2. **Backward pass** over keyframes left unplaced (before a segment's first placed tag),
+//!    predicting from the next keyframe; tags seen there are placed as in 1.
+//! 3. **Tag check**: each placed free tag takes, among the candidates of its first
+//!    `INIT_MAX_VIEWS` views, the pose that reprojects best over those views (the ambiguity
+//!    branch the other views agree with).
+//! 4. A second forward and backward pass places the keyframes on the checked tags.
 //!
-//! until nothing changes. What stays unplaced is not connected to the anchor. In the planar
-//! mode every `map_from_odom` is projected onto the plane (x, y, yaw of the plane frame).
+//! In the planar mode every body pose is projected onto the plane (the map's floor with an
+//! anchor; else the first placed body's). What stays unplaced is not connected.
 
 use crate::config::INIT_MAX_VIEWS;
 use crate::input::MapCamera;
@@ -21,14 +28,19 @@ use crate::keyframes::KeyframeSet;
 use crate::single_tag::{reprojection_rms, tag_pose_candidates};
 use tagnav_core::Se3;
 
-/// Views reprojecting worse than this (px RMS) count as this in the initialization's
-/// scores: an outlier view cannot outvote the others.
+/// Views reprojecting worse than this (px RMS) count as this in the scores: an outlier
+/// view cannot outvote the others.
 const SCORE_CAP_PX: f64 = 20.0;
+/// A body pose this far (m) from the odometry's prediction costs as much as 1 px RMS.
+const PRIOR_POSITION_M: f64 = 0.2;
+/// A body pose turned this much (rad, 10 degrees) from the prediction costs 1 px RMS.
+const PRIOR_ANGLE_RAD: f64 = 0.1745;
 
 /// The initial estimate.
 #[derive(Debug, Clone)]
 pub(crate) struct Initial {
-    pub map_from_odom: Vec<Option<Se3>>,
+    /// Per keyframe, its body pose (`None`: not connected).
+    pub map_from_body: Vec<Option<Se3>>,
     pub map_from_tag: Vec<Option<Se3>>,
     /// Per observation, its two `camera_from_tag` candidates (`None`: unusable corners).
     pub candidates: Vec<Option<[Se3; 2]>>,
@@ -38,22 +50,203 @@ pub(crate) struct Initial {
     pub origin: Option<usize>,
 }
 
-/// Evenly spread subset of at most `n` items.
-fn spread(items: &[usize], n: usize) -> Vec<usize> {
-    if items.len() <= n {
-        return items.to_vec();
-    }
-    (0..n)
-        .filter_map(|i| items.get(i * items.len() / n).copied())
-        .collect()
-}
-
 fn planar_in(plane: &Se3, m: &Se3) -> Se3 {
     *plane * (plane.inverse() * *m).to_se2().to_se3()
 }
 
-/// Grows the initial map. `known[t]` is the anchor pose of tag `t`, if any; `sizes[t]` its
-/// size.
+struct Ctx<'a> {
+    set: &'a KeyframeSet,
+    cameras: &'a [MapCamera],
+    sizes: &'a [f64],
+    candidates: Vec<Option<[Se3; 2]>>,
+    by_keyframe: Vec<Vec<usize>>,
+    by_tag: Vec<Vec<usize>>,
+    fixed: Vec<bool>,
+    planar: bool,
+}
+
+impl Ctx<'_> {
+    /// Capped RMS of view `i` with the body at `b` and its tag at `t`.
+    fn view_rms(&self, i: usize, b: &Se3, t: &Se3) -> f64 {
+        let Some(o) = self.set.observations.get(i) else {
+            return SCORE_CAP_PX;
+        };
+        let (Some(cam), Some(size)) = (self.cameras.get(o.camera), self.sizes.get(o.tag)) else {
+            return SCORE_CAP_PX;
+        };
+        let camera_from_tag = (*b * o.key_from_camera).inverse() * *t;
+        reprojection_rms(&cam.model, &camera_from_tag, &o.corners, *size)
+            .unwrap_or(SCORE_CAP_PX)
+            .min(SCORE_CAP_PX)
+    }
+
+    /// Places keyframe `k` from its views of placed tags and the prediction.
+    fn place_body(
+        &self,
+        k: usize,
+        predicted: Option<Se3>,
+        tags: &[Option<Se3>],
+        plane: Option<&Se3>,
+    ) -> Option<Se3> {
+        let views: Vec<usize> = self
+            .by_keyframe
+            .get(k)?
+            .iter()
+            .copied()
+            .filter(|&i| {
+                let t = self.set.observations.get(i).map(|o| o.tag);
+                t.and_then(|t| tags.get(t)).is_some_and(|p| p.is_some())
+            })
+            .collect();
+        let mut best: Option<(f64, Se3)> = None;
+        for &i in &views {
+            let (Some(o), Some(Some(c))) = (self.set.observations.get(i), self.candidates.get(i))
+            else {
+                continue;
+            };
+            let Some(Some(t)) = tags.get(o.tag) else {
+                continue;
+            };
+            for cand in c {
+                let mut b = *t * (o.key_from_camera * *cand).inverse();
+                if self.planar {
+                    if let Some(p) = plane {
+                        b = planar_in(p, &b);
+                    }
+                }
+                let mut s: f64 = views
+                    .iter()
+                    .filter_map(|&j| {
+                        let tj = self.set.observations.get(j).and_then(|o| tags.get(o.tag))?;
+                        tj.as_ref().map(|tj| self.view_rms(j, &b, tj).powi(2))
+                    })
+                    .sum();
+                if let Some(p) = &predicted {
+                    let d = p.inverse() * b;
+                    s += (d.translation.norm() / PRIOR_POSITION_M).powi(2)
+                        + (d.rotation.angle() / PRIOR_ANGLE_RAD).powi(2);
+                }
+                if best.is_none_or(|(bs, _)| s < bs) {
+                    best = Some((s, b));
+                }
+            }
+        }
+        best.map(|(_, b)| b).or(predicted)
+    }
+
+    /// Places the unplaced tags keyframe `k` sees from its body pose `b`.
+    fn place_tags(&self, k: usize, b: &Se3, tags: &mut [Option<Se3>]) {
+        for &i in self.by_keyframe.get(k).map_or(&[][..], |v| v.as_slice()) {
+            let (Some(o), Some(Some(c))) = (self.set.observations.get(i), self.candidates.get(i))
+            else {
+                continue;
+            };
+            if tags.get(o.tag).is_none_or(|t| t.is_some()) {
+                continue;
+            }
+            let best = c
+                .iter()
+                .map(|cand| *b * o.key_from_camera * *cand)
+                .map(|t| (self.view_rms(i, b, &t), t))
+                .min_by(|x, y| x.0.total_cmp(&y.0));
+            if let (Some((_, t)), Some(slot)) = (best, tags.get_mut(o.tag)) {
+                *slot = Some(t);
+            }
+        }
+    }
+
+    /// One forward (or backward) pass over the keyframes still unplaced.
+    fn pass(
+        &self,
+        forward: bool,
+        bodies: &mut [Option<Se3>],
+        tags: &mut [Option<Se3>],
+        plane: &mut Option<Se3>,
+        add_tags: bool,
+    ) {
+        let n = bodies.len();
+        let order: Vec<usize> = if forward {
+            (0..n).collect()
+        } else {
+            (0..n).rev().collect()
+        };
+        let mut prev: Option<usize> = None;
+        for k in order {
+            let Some(kf) = self.set.keyframes.get(k) else {
+                continue;
+            };
+            let predicted = prev.and_then(|p| {
+                let pk = self.set.keyframes.get(p)?;
+                if pk.segment != kf.segment {
+                    return None;
+                }
+                let b = bodies.get(p).copied().flatten()?;
+                Some(b * pk.odom_from_body.inverse() * kf.odom_from_body)
+            });
+            if bodies.get(k).is_some_and(|b| b.is_none()) || forward {
+                let placed = self.place_body(k, predicted, tags, plane.as_ref());
+                if let (Some(b), Some(slot)) = (placed, bodies.get_mut(k)) {
+                    if slot.is_none() || forward {
+                        *slot = Some(b);
+                    }
+                }
+            }
+            if let Some(Some(b)) = bodies.get(k).copied() {
+                if self.planar && plane.is_none() {
+                    *plane = Some(b);
+                }
+                if add_tags {
+                    self.place_tags(k, &b, tags);
+                }
+            }
+            prev = Some(k);
+        }
+    }
+
+    /// Step 3: each free tag's candidate that its first views agree with best.
+    fn check_tags(&self, bodies: &[Option<Se3>], tags: &mut [Option<Se3>]) {
+        for t in 0..tags.len() {
+            if self.fixed.get(t).copied().unwrap_or(true) || tags[t].is_none() {
+                continue;
+            }
+            let views: Vec<(usize, Se3)> = self
+                .by_tag
+                .get(t)
+                .map_or(&[][..], |v| v.as_slice())
+                .iter()
+                .filter_map(|&i| {
+                    let o = self.set.observations.get(i)?;
+                    Some((i, bodies.get(o.keyframe).copied().flatten()?))
+                })
+                .take(INIT_MAX_VIEWS)
+                .collect();
+            let mut best: Option<(f64, Se3)> = None;
+            for (i, b) in &views {
+                let (Some(o), Some(Some(c))) =
+                    (self.set.observations.get(*i), self.candidates.get(*i))
+                else {
+                    continue;
+                };
+                for cand in c {
+                    let tag = *b * o.key_from_camera * *cand;
+                    let s: f64 = views
+                        .iter()
+                        .map(|(j, bj)| self.view_rms(*j, bj, &tag).powi(2))
+                        .sum();
+                    if best.is_none_or(|(bs, _)| s < bs) {
+                        best = Some((s, tag));
+                    }
+                }
+            }
+            if let Some((_, tag)) = best {
+                tags[t] = Some(tag);
+            }
+        }
+    }
+}
+
+/// Builds the initial estimate. `known[t]` is the anchor pose of tag `t`, if any;
+/// `sizes[t]` its size.
 pub(crate) fn initialize(
     set: &KeyframeSet,
     cameras: &[MapCamera],
@@ -69,164 +262,55 @@ pub(crate) fn initialize(
             tag_pose_candidates(&cam.model, &o.corners, *sizes.get(o.tag)?)
         })
         .collect();
+    let mut by_keyframe: Vec<Vec<usize>> = vec![Vec::new(); set.keyframes.len()];
     let mut by_tag: Vec<Vec<usize>> = vec![Vec::new(); set.tags.len()];
-    let mut by_segment: Vec<Vec<usize>> = vec![Vec::new(); set.segments];
     for (i, o) in set.observations.iter().enumerate() {
         if candidates.get(i).is_some_and(|c| c.is_some()) {
-            let seg = set.keyframes.get(o.keyframe).map_or(0, |k| k.segment);
-            if let (Some(t), Some(s)) = (by_tag.get_mut(o.tag), by_segment.get_mut(seg)) {
+            if let (Some(k), Some(t)) = (by_keyframe.get_mut(o.keyframe), by_tag.get_mut(o.tag)) {
+                k.push(i);
                 t.push(i);
-                s.push(i);
             }
         }
     }
-    let mut map_from_tag: Vec<Option<Se3>> = known.to_vec();
-    map_from_tag.resize(set.tags.len(), None);
-    let any_known = map_from_tag.iter().any(|t| t.is_some());
+    let mut tags: Vec<Option<Se3>> = known.to_vec();
+    tags.resize(set.tags.len(), None);
+    let any_known = tags.iter().any(|t| t.is_some());
     let mut origin = None;
     if !any_known {
         // the first tag seen (with usable corners) defines the map frame
         let first = (0..candidates.len()).find(|&i| candidates[i].is_some());
         if let Some(t) = first.and_then(|i| set.observations.get(i)).map(|o| o.tag) {
-            if let Some(slot) = map_from_tag.get_mut(t) {
+            if let Some(slot) = tags.get_mut(t) {
                 *slot = Some(Se3::identity());
                 origin = Some(t);
             }
         }
     }
-    let mut plane = (planar && any_known).then(Se3::identity);
-    let mut map_from_odom: Vec<Option<Se3>> = vec![None; set.segments];
-    // the camera pose of observation i in the map, given its segment's map_from_odom
-    let map_from_camera = |i: usize, m: &Se3| -> Option<Se3> {
-        let o = set.observations.get(i)?;
-        let kf = set.keyframes.get(o.keyframe)?;
-        Some(*m * kf.odom_from_body * o.key_from_camera)
-    };
-    let score = |views: &[usize], tags: &[Option<Se3>], odoms: &[Option<Se3>]| -> f64 {
-        let mut s = 0.0;
-        for &i in views {
-            let Some(o) = set.observations.get(i) else {
-                continue;
-            };
-            let seg = set.keyframes.get(o.keyframe).map_or(0, |k| k.segment);
-            let (Some(Some(t)), Some(Some(m)), Some(cam), Some(size)) = (
-                tags.get(o.tag),
-                odoms.get(seg),
-                cameras.get(o.camera),
-                sizes.get(o.tag),
-            ) else {
-                continue;
-            };
-            let rms = map_from_camera(i, m)
-                .and_then(|mc| {
-                    reprojection_rms(&cam.model, &(mc.inverse() * *t), &o.corners, *size)
-                })
-                .unwrap_or(SCORE_CAP_PX)
-                .min(SCORE_CAP_PX);
-            s += rms * rms;
-        }
-        s
-    };
-    loop {
-        let mut changed = false;
-        for seg in 0..set.segments {
-            if map_from_odom[seg].is_some() {
-                continue;
-            }
-            let views: Vec<usize> = by_segment[seg]
-                .iter()
-                .copied()
-                .filter(|&i| {
-                    set.observations
-                        .get(i)
-                        .is_some_and(|o| map_from_tag.get(o.tag).is_some_and(|t| t.is_some()))
-                })
-                .collect();
-            let views = spread(&views, INIT_MAX_VIEWS);
-            let mut best: Option<(f64, Se3)> = None;
-            for &i in &views {
-                let (Some(o), Some(Some(c))) = (set.observations.get(i), candidates.get(i)) else {
-                    continue;
-                };
-                let (Some(Some(t)), Some(kf)) =
-                    (map_from_tag.get(o.tag), set.keyframes.get(o.keyframe))
-                else {
-                    continue;
-                };
-                for cand in c {
-                    let mut m = *t * (kf.odom_from_body * o.key_from_camera * *cand).inverse();
-                    if let Some(p) = &plane {
-                        m = planar_in(p, &m);
-                    }
-                    let mut trial = map_from_odom.clone();
-                    trial[seg] = Some(m);
-                    let s = score(&views, &map_from_tag, &trial);
-                    if best.is_none_or(|(b, _)| s < b) {
-                        best = Some((s, m));
-                    }
-                }
-            }
-            if let Some((_, m)) = best {
-                map_from_odom[seg] = Some(m);
-                if planar && plane.is_none() {
-                    plane = Some(m);
-                }
-                changed = true;
-            }
-        }
-        for t in 0..set.tags.len() {
-            if map_from_tag[t].is_some() {
-                continue;
-            }
-            let views: Vec<usize> = by_tag[t]
-                .iter()
-                .copied()
-                .filter(|&i| {
-                    set.observations.get(i).is_some_and(|o| {
-                        set.keyframes.get(o.keyframe).is_some_and(|k| {
-                            map_from_odom.get(k.segment).is_some_and(|m| m.is_some())
-                        })
-                    })
-                })
-                .collect();
-            let views = spread(&views, INIT_MAX_VIEWS);
-            let mut best: Option<(f64, Se3)> = None;
-            for &i in &views {
-                let (Some(o), Some(Some(c))) = (set.observations.get(i), candidates.get(i)) else {
-                    continue;
-                };
-                let seg = set.keyframes.get(o.keyframe).map_or(0, |k| k.segment);
-                let Some(mc) = map_from_odom
-                    .get(seg)
-                    .copied()
-                    .flatten()
-                    .and_then(|m| map_from_camera(i, &m))
-                else {
-                    continue;
-                };
-                for cand in c {
-                    let tag = mc * *cand;
-                    let mut trial = map_from_tag.clone();
-                    trial[t] = Some(tag);
-                    let s = score(&views, &trial, &map_from_odom);
-                    if best.is_none_or(|(b, _)| s < b) {
-                        best = Some((s, tag));
-                    }
-                }
-            }
-            if let Some((_, tag)) = best {
-                map_from_tag[t] = Some(tag);
-                changed = true;
-            }
-        }
-        if !changed {
-            break;
-        }
-    }
-    Initial {
-        map_from_odom,
-        map_from_tag,
+    let fixed: Vec<bool> = (0..set.tags.len())
+        .map(|t| known.get(t).is_some_and(|k| k.is_some()) || Some(t) == origin)
+        .collect();
+    let ctx = Ctx {
+        set,
+        cameras,
+        sizes,
         candidates,
+        by_keyframe,
+        by_tag,
+        fixed,
+        planar,
+    };
+    let mut plane = (planar && any_known).then(Se3::identity);
+    let mut bodies: Vec<Option<Se3>> = vec![None; set.keyframes.len()];
+    ctx.pass(true, &mut bodies, &mut tags, &mut plane, true);
+    ctx.pass(false, &mut bodies, &mut tags, &mut plane, true);
+    ctx.check_tags(&bodies, &mut tags);
+    let mut bodies2: Vec<Option<Se3>> = vec![None; set.keyframes.len()];
+    ctx.pass(true, &mut bodies2, &mut tags, &mut plane, false);
+    ctx.pass(false, &mut bodies2, &mut tags, &mut plane, false);
+    Initial {
+        map_from_body: bodies2,
+        map_from_tag: tags,
+        candidates: ctx.candidates,
         plane,
         origin,
     }

@@ -24,6 +24,7 @@
 //! gives; each camera's mount is `body_from_camera`.
 #![warn(missing_docs)]
 
+pub mod compare;
 pub mod config;
 pub mod error;
 pub mod factors;
@@ -36,6 +37,7 @@ pub mod single_tag;
 pub mod solver;
 pub mod synthetic;
 
+pub use compare::{compare_maps, MapComparison};
 pub use config::MapperConfig;
 pub use error::MapError;
 pub use input::{MapCamera, OdometryPoses, TagObservation};

@@ -220,15 +220,15 @@ fn solve_once(
     }
     let mut poses = Vec::new();
     let mut stamps = Vec::new();
-    for (k, kf) in set.keyframes.iter().enumerate() {
-        let Some(Some(m)) = init.map_from_odom.get(kf.segment) else {
+    for k in 0..set.keyframes.len() {
+        let Some(Some(b)) = init.map_from_body.get(k) else {
             continue;
         };
         if !has_view.get(k).copied().unwrap_or(false) {
             continue;
         }
         pose_of_kf[k] = Some(poses.len());
-        poses.push(*m * kf.odom_from_body);
+        poses.push(*b);
         stamps.push(k);
     }
     let mut views = Vec::new();

@@ -2,9 +2,8 @@
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
 use tagnav_core::{Se3, TagFamilyKind, TagMap, Trajectory};
-use tagnav_mapping::synthetic::{
-    aligned_map_errors, best_alignment, generate, map_errors, SyntheticConfig,
-};
+use tagnav_mapping::compare::{aligned_map_errors, best_alignment, map_errors};
+use tagnav_mapping::synthetic::{generate, SyntheticConfig};
 use tagnav_mapping::{build_map, MapError, MapperConfig};
 
 fn small() -> SyntheticConfig {

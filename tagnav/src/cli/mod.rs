@@ -7,6 +7,8 @@ pub mod detect;
 pub mod eval;
 pub mod localize;
 pub mod locate;
+pub mod map;
+pub mod map_input;
 pub mod nav;
 pub mod out;
 pub mod pose;

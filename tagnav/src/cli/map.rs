@@ -1,0 +1,222 @@
+//! `tagnav map`: the tag map from one recorded walk-through (detections or images, and
+//! odometry), anchored on known tags or on the first tag seen; the map YAML that
+//! `localize --map` reads, a JSON report and the keyframe trajectory.
+
+use super::map_input::{detect_folder, load_odometry, read_detections, rig_from_camera};
+use super::out::outln;
+use anyhow::Context;
+use std::path::PathBuf;
+use std::process::ExitCode;
+use tagnav_core::TagFamilyKind;
+use tagnav_io::TagMapStats;
+use tagnav_mapping::{build_map, MapperConfig};
+
+/// Arguments of `tagnav map`.
+#[derive(clap::Args, Debug)]
+#[command(after_help = "Examples:
+  tagnav map --detections examples/map/detections.jsonl --cameras examples/map/camera.yaml \\
+             --robot examples/map/robot.yaml --odom examples/map/odom.tum \\
+             --anchor examples/map/anchor.yaml --planar --out out/map.yaml \\
+             --report out/map_report.json --trajectory out/map_traj.tum
+  tagnav map --images rec/images --camera rec/camera.yaml --robot rec/robot.yaml \\
+             --odom rec/odom.csv --anchor anchor.yaml --size 0.16 --planar --out built.yaml
+
+Detections: one JSON object a line, {\"t\": s, \"camera\": \"cam0\", \"family\": \"tag36h11\",
+\"id\": 7, \"corners\": [[x, y] x 4], \"size\": m (optional)}, raw pixels, in time order.
+Odometry: a TUM file of body poses (6-DoF), or the folder CSV forms with --robot.
+Without --anchor the first tag seen is the map's origin. Then: tagnav localize --map built.yaml")]
+pub struct Args {
+    /// Detections, JSON lines (see below).
+    #[arg(long, conflicts_with = "images", required_unless_present = "images")]
+    pub detections: Option<PathBuf>,
+    /// The camera of the detections (ROS camera_info or OpenCV YAML); its mount from --robot.
+    #[arg(long, requires = "detections")]
+    pub cameras: Option<PathBuf>,
+    /// The camera's name in the detections file.
+    #[arg(long, default_value = "cam0")]
+    pub camera_name: String,
+    /// Folder of images (as `localize`): stamps in times.csv or the file names.
+    #[arg(long, requires = "camera")]
+    pub images: Option<PathBuf>,
+    /// The camera of the images (ROS camera_info or OpenCV YAML).
+    #[arg(long)]
+    pub camera: Option<PathBuf>,
+    /// Robot description (YAML): the camera mount base_from_camera, and the wheels for CSV odometry.
+    #[arg(long)]
+    pub robot: Option<PathBuf>,
+    /// Odometry: TUM body poses (.tum/.txt) or CSV (t,left_ticks,right_ticks | t,v,w | t,x,y,yaw).
+    #[arg(long)]
+    pub odom: PathBuf,
+    /// Known tags (a tag map YAML): held at their poses, they fix the map frame.
+    #[arg(long)]
+    pub anchor: Option<PathBuf>,
+    /// Tag size (m) for detections without one and tags not in the anchor.
+    #[arg(long, allow_negative_numbers = true, value_parser = super::values::f64_in(1e-4, 100.0, " m"))]
+    pub size: Option<f64>,
+    /// Ground robot: the body stays on the floor plane (z, roll, pitch fixed).
+    #[arg(long)]
+    pub planar: bool,
+    /// Corner noise (px, 1 sigma).
+    #[arg(long, allow_negative_numbers = true, default_value_t = tagnav_mapping::config::DEFAULT_PIXEL_SIGMA,
+          value_parser = super::values::f64_in(0.01, 100.0, " px"))]
+    pub pixel_sigma: f64,
+    /// Tag families to detect (with --images); default: the anchor's families, else tag36h11.
+    #[arg(long, value_delimiter = ',')]
+    pub family: Vec<String>,
+    /// The built map (YAML).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// The report (JSON): per tag views, residuals, sigma; rejected tags; warnings.
+    #[arg(long)]
+    pub report: Option<PathBuf>,
+    /// The keyframe trajectory map_from_body (TUM).
+    #[arg(long)]
+    pub trajectory: Option<PathBuf>,
+    /// A reference map (a survey, the simulator's truth): print and report the built map's
+    /// errors against it, as mapped and after the best rigid alignment.
+    #[arg(long)]
+    pub compare: Option<PathBuf>,
+}
+
+/// Runs `tagnav map`.
+pub fn run(args: Args) -> anyhow::Result<ExitCode> {
+    let t0 = std::time::Instant::now();
+    let robot = match &args.robot {
+        Some(p) => Some(tagnav_io::load_robot(p)?),
+        None => None,
+    };
+    let reference = match &args.compare {
+        Some(p) => Some(tagnav_io::load_tag_map(p)?),
+        None => None,
+    };
+    let anchor = match &args.anchor {
+        Some(p) => Some(tagnav_io::load_tag_map(p)?),
+        None => None,
+    };
+    let odometry = load_odometry(&args.odom, robot.as_ref())?;
+    let (rig, observations, mut warnings, source) = if let Some(det) = &args.detections {
+        let camera = args
+            .cameras
+            .as_ref()
+            .context("--detections needs --cameras (the camera file of the detections)")?;
+        let rig = rig_from_camera(camera, robot.as_ref(), &args.camera_name)?;
+        let obs = read_detections(det, &rig)?;
+        (rig, obs, Vec::new(), det.clone())
+    } else {
+        let (Some(images), Some(camera)) = (&args.images, &args.camera) else {
+            anyhow::bail!("give --detections FILE --cameras CAM, or --images DIR --camera CAM");
+        };
+        let mut families = Vec::new();
+        for name in &args.family {
+            let kind: TagFamilyKind = name.parse().with_context(|| format!("--family {name}"))?;
+            families.push(kind);
+        }
+        if families.is_empty() {
+            for t in anchor.iter().flat_map(|a| a.tags()) {
+                if !families.contains(&t.family) {
+                    families.push(t.family);
+                }
+            }
+        }
+        if families.is_empty() {
+            families.push(TagFamilyKind::Tag36h11);
+        }
+        let rig = rig_from_camera(camera, robot.as_ref(), &args.camera_name)?;
+        let mut bar = None;
+        let (obs, w) = detect_folder(images, families, |done, total| {
+            let b = bar
+                .get_or_insert_with(|| super::sim::progress_bar(total as f64 / 10.0, "detecting"));
+            if let Some(b) = b {
+                b.set_position(done as u64);
+                b.set_message(format!("{done}/{total} frames"));
+            }
+        })?;
+        if let Some(Some(b)) = bar {
+            b.finish_and_clear();
+        }
+        (rig, obs, w, images.clone())
+    };
+    let config = MapperConfig {
+        planar: args.planar,
+        pixel_sigma: args.pixel_sigma,
+        default_tag_size: args.size,
+        ..MapperConfig::default()
+    };
+    let result = build_map(&rig, &observations, &odometry, anchor.as_ref(), &config)
+        .with_context(|| format!("mapping {} with {}", source.display(), args.odom.display()))?;
+    warnings.extend(result.report.warnings.iter().cloned());
+    let stats = |t: &tagnav_core::MappedTag| {
+        let s = result
+            .report
+            .tags
+            .iter()
+            .find(|s| s.family == t.family && s.id == t.id)?;
+        let mut covariance = [0.0; 36];
+        for (k, v) in covariance.iter_mut().enumerate() {
+            *v = s.covariance[(k / 6, k % 6)];
+        }
+        Some(TagMapStats {
+            views: s.views,
+            covariance,
+        })
+    };
+    // every output is built before the first is written; each is written whole
+    let map_text = tagnav_io::built_tag_map_yaml(&result.map, stats);
+    let wall_s = t0.elapsed().as_secs_f64();
+    let comparison = reference
+        .as_ref()
+        .and_then(|r| tagnav_mapping::compare_maps(&result.map, r));
+    let report_text = serde_json::to_string_pretty(&serde_json::json!({
+        "detections": source.display().to_string(),
+        "odometry": args.odom.display().to_string(),
+        "anchor": args.anchor.as_ref().map(|p| p.display().to_string()),
+        "config": config,
+        "wall_s": wall_s,
+        "comparison": comparison,
+        "result": result.report,
+    }))?;
+    tagnav_io::write_atomic(&args.out, map_text.as_bytes())?;
+    if let Some(p) = &args.report {
+        tagnav_io::write_atomic(p, report_text.as_bytes())?;
+    }
+    if let Some(p) = &args.trajectory {
+        tagnav_io::write_tum_se3(p, &result.trajectory)?;
+    }
+    for w in &warnings {
+        eprintln!("warning: {w}");
+    }
+    let r = &result.report;
+    for t in &r.rejected {
+        eprintln!(
+            "warning: tag {} {} ({} views) not mapped: {}",
+            t.family, t.id, t.views, t.reason
+        );
+    }
+    outln!(
+        "{}: {} tags mapped ({} rejected) from {} frames ({} keyframes, {} views, {} segments), {} iterations, reprojection {:.3} px RMS, {:.2} s",
+        args.out.display(),
+        result.map.len(),
+        r.rejected.len(),
+        r.frames,
+        r.keyframes,
+        r.views,
+        r.segments,
+        r.iterations,
+        r.rms_px,
+        wall_s
+    )?;
+    if let Some(c) = &comparison {
+        outln!(
+            "against {}: {} tags, position error median {:.2} mm, max {:.2} mm, rotation max {:.3} deg, yaw max {:.3} deg; after the best rigid alignment median {:.2} mm, max {:.2} mm",
+            args.compare.as_ref().map_or(String::new(), |p| p.display().to_string()),
+            c.tags,
+            1e3 * c.median_m,
+            1e3 * c.max_m,
+            c.max_rotation_deg,
+            c.max_yaw_deg,
+            1e3 * c.aligned_median_m,
+            1e3 * c.aligned_max_m
+        )?;
+    }
+    Ok(ExitCode::SUCCESS)
+}
