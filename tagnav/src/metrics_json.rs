@@ -22,7 +22,7 @@ pub const MISSING_KEY: &str = "missing";
 
 /// Why a number was removed.
 pub const NOT_FINITE: &str =
-    "not a finite number (NaN or infinite: the values overflowed the arithmetic)";
+    "not a finite number (infinite or undefined: the values overflowed the arithmetic)";
 
 /// `value` as JSON with every `null` (a non-finite number) removed and listed under
 /// [`MISSING_KEY`] of the top-level object (see the module docs); a `null` inside an array
