@@ -31,16 +31,18 @@ pub fn finite_json<T: Serialize>(value: &T) -> Result<Value, serde_json::Error> 
     let mut v = serde_json::to_value(value)?;
     let mut removed: Vec<String> = Vec::new();
     strip_nulls(&mut v, "", &mut removed);
-    if !removed.is_empty() {
-        if let Value::Object(top) = &mut v {
-            let missing = top
-                .entry(MISSING_KEY)
-                .or_insert_with(|| Value::Object(Map::new()));
-            if let Value::Object(m) = missing {
-                for path in removed {
-                    m.insert(path, Value::String(NOT_FINITE.to_string()));
-                }
-            }
+    if removed.is_empty() {
+        return Ok(v);
+    }
+    let Value::Object(top) = &mut v else {
+        return Ok(v);
+    };
+    let missing = top
+        .entry(MISSING_KEY)
+        .or_insert_with(|| Value::Object(Map::new()));
+    if let Value::Object(m) = missing {
+        for path in removed {
+            m.insert(path, Value::String(NOT_FINITE.to_string()));
         }
     }
     Ok(v)

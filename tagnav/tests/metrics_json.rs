@@ -22,7 +22,7 @@ fn head() -> MetricsHead {
 /// A log of two methods with a ground truth every 0.1 s for 1 s.
 fn log_with_truth() -> RunLog {
     let mut log = RunLog::default();
-    log.methods = vec![MethodLog::default(), MethodLog::default()];
+    log.methods.resize_with(2, MethodLog::default);
     for i in 0..=10 {
         log.record_truth(f64::from(i) * 0.1, Se2::new(0.1 * f64::from(i), 0.0, 0.0));
     }
@@ -83,7 +83,7 @@ fn a_run_without_a_fix_or_a_matched_pose_names_each_missing_figure() {
 #[test]
 fn a_run_without_ground_truth_says_so() {
     let mut log = RunLog::default();
-    log.methods = vec![MethodLog::default(), MethodLog::default()];
+    log.methods.resize_with(2, MethodLog::default);
     for i in 0..5 {
         let t = f64::from(i) * 0.1;
         log.methods[1].ekf.push(t, Se2::new(0.0, 0.0, 0.0));
