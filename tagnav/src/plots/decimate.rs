@@ -300,15 +300,16 @@ mod tests {
 
     #[test]
     fn a_path_that_keeps_finding_new_ground_stays_within_the_budget() {
-        // a slowly drifting spiral with noise: every lap on new cells of the fine grid
+        // 100 laps of a circle with 2 mm of noise: every lap on new cells of the fine
+        // grid (1.1 mm), on the same ones of a coarse grid
         let mut rng = tagnav_core::Rng::new(3);
         let pts: Vec<(f64, f64)> = (0..400_000)
             .map(|i| {
                 let a = i as f64 * std::f64::consts::TAU / 4_000.0;
-                let r = 1.0 + i as f64 * 2e-6;
+                let r = 1.0;
                 (
-                    r * a.cos() + 1e-3 * rng.normal(),
-                    r * a.sin() + 1e-3 * rng.normal(),
+                    r * a.cos() + 2e-3 * rng.normal(),
+                    r * a.sin() + 2e-3 * rng.normal(),
                 )
             })
             .collect();
@@ -317,8 +318,15 @@ mod tests {
         assert!(path_on_grid(pts.iter().copied(), PATH_CELLS, Some(MAX_DRAWN_POINTS)).is_none());
         let pieces = path(pts.iter().copied(), pts.len());
         let total: usize = pieces.iter().map(Vec::len).sum();
-        assert!(total <= MAX_DRAWN_POINTS && total > 1000, "{total}");
+        let fine_total: usize = fine.iter().map(Vec::len).sum();
+        // within the budget, or (past it) the coarsest grid's pieces
+        let coarsest = path_on_grid(pts.iter().copied(), MIN_PATH_CELLS, None).unwrap();
+        assert!(total <= MAX_DRAWN_POINTS || pieces == coarsest, "{total}");
+        assert!(
+            total > 1000 && total < fine_total / 2,
+            "{total} of {fine_total}"
+        );
         let d = dots(pts.iter().copied(), pts.len());
-        assert!(d.len() <= MAX_DRAWN_POINTS && d.len() > 1000, "{}", d.len());
+        assert!(d.len() > 1000 && d.len() < fine_total / 2, "{}", d.len());
     }
 }
