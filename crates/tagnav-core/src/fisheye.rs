@@ -110,23 +110,24 @@ impl FisheyeDistortion {
         pi
     }
 
-    /// Whether the model accepts a ray at `theta` off the axis.
+    /// Whether the model accepts a ray at `theta` off the axis (`theta < max_theta`). Cheap
+    /// for the angles real lenses see: when `sum |c_i| theta^2i < 1` for the derivative's
+    /// coefficients `c_i`, `theta_d` increases on `[0, theta]` without a scan.
     #[inline]
     pub fn accepts(&self, theta: f64) -> bool {
-        theta.is_finite() && theta >= 0.0 && theta < self.max_theta()
+        if !(theta.is_finite() && (0.0..std::f64::consts::PI).contains(&theta)) {
+            return false;
+        }
+        let u = theta * theta;
+        let bound = u
+            * (3.0 * self.k1.abs()
+                + u * (5.0 * self.k2.abs() + u * (7.0 * self.k3.abs() + u * 9.0 * self.k4.abs())));
+        bound < 1.0 || theta < self.max_theta()
     }
 
-    /// Solves `theta_d(theta) = td` for `theta` in `[0, max_theta)`; `None` outside the
-    /// model's image or when Newton's method does not converge.
-    pub fn theta_from_theta_d(&self, td: f64) -> Option<f64> {
-        if !(td.is_finite() && td >= 0.0) {
-            return None;
-        }
-        let max = self.max_theta();
-        if td >= self.theta_d(max) {
-            return None;
-        }
-        let mut theta = td.min(max * 0.5);
+    /// Newton's method on `theta_d(theta) = td` from `start`, kept in `[0, hi]`.
+    fn newton(&self, td: f64, start: f64, hi: f64) -> Option<f64> {
+        let mut theta = start;
         for _ in 0..NEWTON_MAX_ITERATIONS {
             let err = self.theta_d(theta) - td;
             if err.abs() < NEWTON_TOLERANCE {
@@ -136,10 +137,30 @@ impl FisheyeDistortion {
             if d.is_nan() || d <= 0.0 {
                 return None;
             }
-            // Stay inside the increasing branch.
-            theta = (theta - err / d).clamp(0.0, max);
+            theta = (theta - err / d).clamp(0.0, hi);
         }
-        ((self.theta_d(theta) - td).abs() < 1e-10 && theta < max).then_some(theta)
+        ((self.theta_d(theta) - td).abs() < 1e-10).then_some(theta)
+    }
+
+    /// Solves `theta_d(theta) = td` for `theta` in `[0, max_theta)`; `None` outside the
+    /// model's image or when Newton's method does not converge. A root `theta` with
+    /// [`FisheyeDistortion::accepts`] is the only one there (`theta_d` increases up to it).
+    pub fn theta_from_theta_d(&self, td: f64) -> Option<f64> {
+        if !(td.is_finite() && td >= 0.0) {
+            return None;
+        }
+        let pi = std::f64::consts::PI;
+        if let Some(theta) = self.newton(td, td.min(pi), pi) {
+            if self.accepts(theta) {
+                return Some(theta);
+            }
+        }
+        // Past a fold: search the increasing branch only.
+        let max = self.max_theta();
+        if td >= self.theta_d(max) {
+            return None;
+        }
+        self.newton(td, td.min(max * 0.5), max).filter(|t| *t < max)
     }
 
     /// Distorts normalized coordinates `(X/Z, Y/Z)` (a point in front of the camera) to
