@@ -205,8 +205,8 @@ impl Ctx<'_> {
 
     /// Step 3: each free tag's candidate that its first views agree with best.
     fn check_tags(&self, bodies: &[Option<Se3>], tags: &mut [Option<Se3>]) {
-        for t in 0..tags.len() {
-            if self.fixed.get(t).copied().unwrap_or(true) || tags[t].is_none() {
+        for (t, slot) in tags.iter_mut().enumerate() {
+            if self.fixed.get(t).copied().unwrap_or(true) || slot.is_none() {
                 continue;
             }
             let views: Vec<(usize, Se3)> = self
@@ -239,7 +239,7 @@ impl Ctx<'_> {
                 }
             }
             if let Some((_, tag)) = best {
-                tags[t] = Some(tag);
+                *slot = Some(tag);
             }
         }
     }

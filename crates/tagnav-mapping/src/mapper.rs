@@ -220,14 +220,14 @@ fn solve_once(
     }
     let mut poses = Vec::new();
     let mut stamps = Vec::new();
-    for k in 0..set.keyframes.len() {
+    for (k, slot) in pose_of_kf.iter_mut().enumerate() {
         let Some(Some(b)) = init.map_from_body.get(k) else {
             continue;
         };
         if !has_view.get(k).copied().unwrap_or(false) {
             continue;
         }
-        pose_of_kf[k] = Some(poses.len());
+        *slot = Some(poses.len());
         poses.push(*b);
         stamps.push(k);
     }
