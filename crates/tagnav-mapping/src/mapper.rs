@@ -6,6 +6,7 @@ use crate::init::{initialize, Initial};
 use crate::input::{check_observations, check_odometry, MapCamera, OdometryPoses, TagObservation};
 use crate::keyframes::{select_keyframes, KeyframeSet};
 use crate::report::{MapReport, MapResult, RejectedTag, TagStats};
+use crate::single_tag::reprojection_rms;
 use crate::solver::{OdometryFactor, Problem, ViewFactor};
 use crate::{MapError, MapperConfig};
 use nalgebra::{Matrix3, Matrix6};
@@ -92,6 +93,16 @@ pub fn build_map(
     let mut iterations = first.stats.iterations;
     let initial_cost = first.stats.initial_cost;
     let mut solved = first;
+    // A tag left on the wrong branch of its planar ambiguity by the initialization can sit
+    // in a local minimum of the solve; its other branch, seen from the solved keyframes,
+    // is tried and kept only when the whole solve ends cheaper.
+    if let Some(flipped) = recheck_branches(cameras, &set, &init, &solved, &sizes) {
+        let again = solve_once(cameras, &set, &flipped, &sizes, &known, &excluded, config)?;
+        iterations += again.stats.iterations;
+        if again.stats.final_cost < solved.stats.final_cost {
+            solved = again;
+        }
+    }
     let bad: Vec<usize> = solved
         .tag_rms
         .iter()
@@ -136,6 +147,123 @@ pub fn build_map(
         iterations,
         initial_cost,
     )
+}
+
+/// Views of a tag whose candidates are tried as its pose in [`recheck_branches`] (spread
+/// over the run): enough to meet both branches, few enough to stay linear in the views.
+const RECHECK_VIEWS: usize = 16;
+/// A candidate must score below this fraction of the tag's solved pose to be tried.
+const RECHECK_GAIN: f64 = 0.9;
+
+/// After a solve: for each free tag, the candidate poses of some of its views (both
+/// ambiguity branches, placed by the solved keyframes), scored by the capped squared
+/// reprojection error over all its views. `Some(initial)` (solved keyframes, tags moved to
+/// their better candidates) when some tag has a candidate clearly better than its pose.
+fn recheck_branches(
+    cameras: &[MapCamera],
+    set: &KeyframeSet,
+    init: &Initial,
+    solved: &Solved,
+    sizes: &[f64],
+) -> Option<Initial> {
+    const CAP_PX: f64 = 20.0;
+    let mut body: Vec<Option<Se3>> = vec![None; set.keyframes.len()];
+    for &(k, p) in &solved.poses {
+        if let Some(b) = body.get_mut(k) {
+            *b = Some(p);
+        }
+    }
+    let mut views_of: Vec<Vec<usize>> = vec![Vec::new(); set.tags.len()];
+    for (i, o) in set.observations.iter().enumerate() {
+        let usable = body.get(o.keyframe).is_some_and(|b| b.is_some())
+            && init.candidates.get(i).is_some_and(|c| c.is_some());
+        if usable {
+            if let Some(v) = views_of.get_mut(o.tag) {
+                v.push(i);
+            }
+        }
+    }
+    let score = |views: &[usize], map_from_tag: &Se3| -> f64 {
+        let mut sum = 0.0;
+        for &i in views {
+            let Some(o) = set.observations.get(i) else {
+                continue;
+            };
+            let (Some(Some(b)), Some(cam), Some(size)) = (
+                body.get(o.keyframe),
+                cameras.get(o.camera),
+                sizes.get(o.tag),
+            ) else {
+                continue;
+            };
+            let camera_from_tag = (*b * o.key_from_camera).inverse() * *map_from_tag;
+            let r = reprojection_rms(&cam.model, &camera_from_tag, &o.corners, *size)
+                .unwrap_or(CAP_PX)
+                .min(CAP_PX);
+            sum += r * r;
+        }
+        sum
+    };
+    // every tag restarts from its solved pose (the initial one where it was not solved)
+    let mut tags: Vec<Option<Se3>> = init
+        .map_from_tag
+        .iter()
+        .enumerate()
+        .map(|(t, i)| solved.tags.get(t).copied().flatten().or(*i))
+        .collect();
+    let mut changed = false;
+    for (t, views) in views_of.iter().enumerate() {
+        let free = !solved.fixed.get(t).copied().unwrap_or(true);
+        let Some(Some(current)) = solved.tags.get(t) else {
+            continue;
+        };
+        if !free || views.is_empty() {
+            continue;
+        }
+        let current_score = score(views, current);
+        let step = (views.len() / RECHECK_VIEWS).max(1);
+        let mut best: Option<(f64, Se3)> = None;
+        for &i in views.iter().step_by(step) {
+            let (Some(o), Some(Some(pair))) = (set.observations.get(i), init.candidates.get(i))
+            else {
+                continue;
+            };
+            let Some(Some(b)) = body.get(o.keyframe) else {
+                continue;
+            };
+            for camera_from_tag in pair {
+                let candidate = *b * o.key_from_camera * *camera_from_tag;
+                let sc = score(views, &candidate);
+                if best.is_none_or(|(s, _)| sc < s) {
+                    best = Some((sc, candidate));
+                }
+            }
+        }
+        if let Some((sc, candidate)) = best {
+            if sc < RECHECK_GAIN * current_score {
+                if let Some(slot) = tags.get_mut(t) {
+                    *slot = Some(candidate);
+                    changed = true;
+                }
+            }
+        }
+    }
+    if !changed {
+        return None;
+    }
+    let mut map_from_body = init.map_from_body.clone();
+    for (k, b) in body.iter().enumerate() {
+        if let (Some(slot), Some(p)) = (map_from_body.get_mut(k), b) {
+            *slot = Some(*p);
+        }
+    }
+    Some(Initial {
+        map_from_body,
+        map_from_tag: tags,
+        candidates: init.candidates.clone(),
+        plane: init.plane,
+        origin: init.origin,
+    })
 }
 
 /// Each tag's size: the observations', else the anchor's, else the default.
