@@ -110,6 +110,9 @@ fn fixture_cdr() -> Result<Vec<(String, Vec<u8>)>, String> {
     Ok(out)
 }
 
+/// Lines of `examples/map/detections.jsonl` in the `detections` seed.
+const DETECTIONS_SEED_LINES: usize = 24;
+
 /// The seeds of `target` (name, bytes).
 pub fn seeds(target: &str) -> Result<Vec<(String, Vec<u8>)>, String> {
     let root = repo_root();
@@ -145,6 +148,17 @@ pub fn seeds(target: &str) -> Result<Vec<(String, Vec<u8>)>, String> {
             "examples/config/camera_opencv.yaml",
         ]),
         "camchain" => files(&["examples/config/camchain.yaml"]),
+        "detections" => {
+            // the first lines of the mapping example: a whole file is too long to mutate well
+            let (_, bytes) = read(root.join("examples/map/detections.jsonl"))?;
+            let head: Vec<u8> = bytes
+                .split_inclusive(|&b| b == b'\n')
+                .take(DETECTIONS_SEED_LINES)
+                .flatten()
+                .copied()
+                .collect();
+            Ok(vec![("valid-map-detections-head.jsonl".into(), head)])
+        }
         "tag_map" => files(&["examples/config/map.yaml"]),
         "robot" => files(&[
             "examples/config/robot.yaml",

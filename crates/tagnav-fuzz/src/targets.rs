@@ -194,6 +194,12 @@ pub const TARGETS: &[Target] = &[
         max_len: 8 << 10,
     },
     Target {
+        name: "detections",
+        run: detections,
+        dictionary: JSON_TOKENS,
+        max_len: 16 << 10,
+    },
+    Target {
         name: "tag_map",
         run: tag_map,
         dictionary: YAML_TOKENS,
@@ -456,6 +462,67 @@ pub fn camchain(bytes: &[u8]) -> Outcome {
             if rig.cameras[..i].iter().any(|o| o.name == c.name) {
                 return Err(violation(format!("camera name {} twice", c.name)));
             }
+        }
+    }
+    Ok(verdict(&r))
+}
+
+/// Tokens of the detections JSON lines.
+const JSON_TOKENS: &[&[u8]] = &[
+    b"{",
+    b"}",
+    b"[",
+    b"]",
+    b",",
+    b":",
+    b"\"t\"",
+    b"\"camera\"",
+    b"\"cam0\"",
+    b"\"cam1\"",
+    b"\"family\"",
+    b"\"tag36h11\"",
+    b"\"id\"",
+    b"\"corners\"",
+    b"\"size\"",
+    b"NaN",
+    b"1e308",
+    b"-0",
+    b"null",
+    b"\n",
+];
+
+/// `parse_detections_jsonl` (cameras `cam0`, `cam1`); a parsed file must have finite
+/// corners and sizes, stamps in order, and parse again from its own text to as many records.
+pub fn detections(bytes: &[u8]) -> Outcome {
+    let cameras = ["cam0", "cam1"];
+    let path = std::path::Path::new("fuzz.jsonl");
+    let r = tagnav_io::parse_detections_jsonl(&text(bytes), path, &cameras);
+    if let Ok(records) = &r {
+        for (i, d) in records.iter().enumerate() {
+            let finite = d.stamp.is_finite()
+                && d.corners.iter().all(|c| c.x.is_finite() && c.y.is_finite())
+                && d.size.is_none_or(|s| s.is_finite() && s > 0.0);
+            if !finite {
+                return Err(violation(format!(
+                    "record {i} parsed with a non-finite value"
+                )));
+            }
+            if i > 0 && records[i - 1].stamp > d.stamp {
+                return Err(violation(format!("record {i} parsed out of time order")));
+            }
+        }
+        let again = tagnav_io::parse_detections_jsonl(
+            &tagnav_io::detections_jsonl(records, &cameras),
+            path,
+            &cameras,
+        )
+        .map_err(|e| violation(format!("detections_jsonl of parsed records refused: {e}")))?;
+        if again.len() != records.len() {
+            return Err(violation(format!(
+                "{} records parsed again as {}",
+                records.len(),
+                again.len()
+            )));
         }
     }
     Ok(verdict(&r))

@@ -68,7 +68,7 @@ fn yaml_readers() {
 
 #[test]
 fn csv_and_tum_readers() {
-    for name in ["tum", "odometry_csv", "times_csv"] {
+    for name in ["tum", "odometry_csv", "times_csv", "detections"] {
         smoke(target(name), SMOKE_CASES);
     }
 }
@@ -92,6 +92,7 @@ fn every_target_is_smoke_tested() {
         "tum",
         "odometry_csv",
         "times_csv",
+        "detections",
         "detector",
     ];
     for t in TARGETS {
