@@ -29,7 +29,8 @@ pub struct Args {
     /// Detections, JSON lines (see below).
     #[arg(long, conflicts_with = "images", required_unless_present = "images")]
     pub detections: Option<PathBuf>,
-    /// The camera of the detections (ROS camera_info or OpenCV YAML); its mount from --robot.
+    /// The cameras of the detections: a Kalibr camchain.yaml (cam0, cam1, ... with their
+    /// mounts), or one camera file (ROS camera_info or OpenCV YAML) mounted by --robot.
     #[arg(long, requires = "detections")]
     pub cameras: Option<PathBuf>,
     /// The camera's name in the detections file.

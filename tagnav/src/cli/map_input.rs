@@ -14,7 +14,8 @@ use tagnav_io::{FolderRecording, RecordingSource, SensorEvent};
 use tagnav_mapping::{MapCamera, OdometryPoses, TagObservation};
 
 /// The rig from one camera file and its mount (`base_from_camera` of the robot file, or
-/// the identity: the body is the camera). The camera is named `name` in detections.
+/// the identity: the body is the camera; the camera is named `name` in detections), or
+/// from a Kalibr `camchain.yaml` (its cameras by name, mounts from `T_cam_imu`/`T_cn_cnm1`).
 ///
 /// The one place a rig is made: a camera chain (several named cameras with their
 /// `body_from_camera`) becomes a `Vec<MapCamera>` here.
@@ -23,7 +24,26 @@ pub fn rig_from_camera(
     robot: Option<&RobotConfig>,
     name: &str,
 ) -> anyhow::Result<Vec<MapCamera>> {
-    let model = tagnav_io::load_camera(camera)?;
+    let model = match tagnav_io::load_camera(camera) {
+        Ok(model) => model,
+        Err(camera_error) => {
+            // not a single camera: a Kalibr camchain (cam0, cam1, ... with their mounts)
+            return match tagnav_io::read_camchain(camera) {
+                Ok(rig) => Ok(rig
+                    .cameras
+                    .into_iter()
+                    .map(|c| MapCamera {
+                        name: c.name,
+                        model: c.model,
+                        body_from_camera: c.body_from_camera,
+                    })
+                    .collect()),
+                Err(chain_error) => Err(anyhow::anyhow!(
+                    "{camera_error}\n(nor is it a Kalibr camchain: {chain_error})"
+                )),
+            };
+        }
+    };
     Ok(vec![MapCamera {
         name: name.to_string(),
         model,
