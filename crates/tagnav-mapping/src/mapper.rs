@@ -72,20 +72,23 @@ pub fn build_map(
         ));
     }
     let mut rejected: Vec<RejectedTag> = Vec::new();
-    let views_of = |t: usize| set.observations.iter().filter(|o| o.tag == t).count();
+    // tag `t` left out of the map, with its views and the reason
+    let reject = |t: usize, reason: String| {
+        let (family, id) = set
+            .tags
+            .get(t)
+            .copied()
+            .unwrap_or((TagFamilyKind::Tag36h11, 0));
+        RejectedTag {
+            family,
+            id,
+            views: set.observations.iter().filter(|o| o.tag == t).count(),
+            reason,
+        }
+    };
     for (t, pose) in init.map_from_tag.iter().enumerate() {
         if pose.is_none() {
-            let (family, id) = set
-                .tags
-                .get(t)
-                .copied()
-                .unwrap_or((TagFamilyKind::Tag36h11, 0));
-            rejected.push(RejectedTag {
-                family,
-                id,
-                views: views_of(t),
-                reason: "not connected to the anchor (never seen from a segment of the odometry chain that sees a placed tag)".into(),
-            });
+            rejected.push(reject(t, "not connected to the anchor (never seen from a segment of the odometry chain that sees a placed tag)".into()));
         }
     }
     let mut excluded = vec![false; set.tags.len()];
@@ -116,21 +119,14 @@ pub fn build_map(
         .collect();
     if !bad.is_empty() {
         for &t in &bad {
-            let (family, id) = set
-                .tags
-                .get(t)
-                .copied()
-                .unwrap_or((TagFamilyKind::Tag36h11, 0));
-            rejected.push(RejectedTag {
-                family,
-                id,
-                views: views_of(t),
-                reason: format!(
+            rejected.push(reject(
+                t,
+                format!(
                     "its views disagree (moved, or two tags with one id): {:.2} px RMS after the solve, above {:.2} px",
                     solved.tag_rms.get(t).copied().flatten().unwrap_or(f64::NAN),
                     config.max_tag_rms_px
                 ),
-            });
+            ));
             if let Some(e) = excluded.get_mut(t) {
                 *e = true;
             }
