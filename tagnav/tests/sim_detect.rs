@@ -34,6 +34,12 @@ fn detector_decodes_every_tag_in_view_with_corners_at_the_projected_truth() {
     };
     let mut sim = Simulator::new(world, cfg).unwrap();
     let mut det = detector(1);
+    let mut plain = Detector::new(DetectorConfig {
+        refine_corners: false,
+        ..DetectorConfig::default()
+    })
+    .unwrap();
+    let (mut errors, mut plain_errors) = (Vec::new(), Vec::new());
     let camera = *sim.camera_model();
     let base_from_camera = sim.robot().config.base_from_camera;
     let (mut frames, mut expected, mut worst) = (0usize, 0usize, 0.0f64);
@@ -45,6 +51,7 @@ fn detector_decodes_every_tag_in_view_with_corners_at_the_projected_truth() {
         frames += 1;
         let image = frame.image.as_ref().unwrap();
         let found: Vec<Detection> = det.detect(image).unwrap();
+        let found_plain: Vec<Detection> = plain.detect(image).unwrap();
         let map_from_camera = frame.truth.to_se3() * base_from_camera;
         for tag in sim.true_tags() {
             let dist = (tag.map_from_tag.translation - map_from_camera.translation).norm();
@@ -63,8 +70,13 @@ fn detector_decodes_every_tag_in_view_with_corners_at_the_projected_truth() {
                     frame.stamp, tag.id
                 )
             });
+            let p = found_plain.iter().find(|p| p.id == tag.id);
             for (k, t) in truth.iter().enumerate() {
                 let e = (d.corners[k] - t).norm();
+                errors.push(e);
+                if let Some(p) = p {
+                    plain_errors.push((p.corners[k] - t).norm());
+                }
                 worst = worst.max(e);
                 assert!(
                     e < MAX_CORNER_ERROR_PX,
@@ -88,4 +100,14 @@ fn detector_decodes_every_tag_in_view_with_corners_at_the_projected_truth() {
         "only {expected} tags in view in {frames} frames"
     );
     println!("{frames} frames, {expected} tags in view decoded; worst corner error {worst:.3} px");
+    let stats = |v: &mut Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        (v[v.len() / 2], v[v.len() * 95 / 100])
+    };
+    let (m, p95) = stats(&mut errors);
+    let (pm, pp95) = stats(&mut plain_errors);
+    println!(
+        "corner error with the corner fit: median {m:.3} p95 {p95:.3} px; \
+         without: median {pm:.3} p95 {pp95:.3} px"
+    );
 }

@@ -61,6 +61,7 @@ fn run() -> Result<(), String> {
             "-b" | "--sigma" => cfg.sigma = parse(&a, &val()?)?,
             "-t" | "--threads" => cfg.threads = parse(&a, &val()?)?,
             "-e" | "--refine-edges" => cfg.refine_edges = val()? != "0",
+            "-c" | "--refine-corners" => cfg.refine_corners = val()? != "0",
             "-s" | "--sharpening" => cfg.sharpening = parse(&a, &val()?)?,
             "-m" | "--max-hamming" => cfg.max_hamming = parse(&a, &val()?)?,
             "-r" | "--repeat" => repeat = parse(&a, &val()?)?,

@@ -11,6 +11,9 @@ pub const DEFAULT_DECIMATE: f32 = 2.0;
 pub const DEFAULT_SIGMA: f32 = 0.0;
 /// Default `refine_edges`: snap quad edges to the full-resolution gradients (AprilTag 3 default).
 pub const DEFAULT_REFINE_EDGES: bool = true;
+/// Default `refine_corners`: fit each decoded tag's border edges photometrically
+/// ([`crate::subpixel`]), which halves the corner error of the gradient refinement alone.
+pub const DEFAULT_REFINE_CORNERS: bool = true;
 /// Default `decode_sharpening`: Laplacian sharpening weight on the sampled bits (AprilTag 3 default).
 pub const DEFAULT_SHARPENING: f64 = 0.25;
 /// Default maximum number of corrected bits (AprilTag 3's `apriltag_detector_add_family` default).
@@ -83,6 +86,10 @@ pub struct DetectorConfig {
     pub sigma: f32,
     /// Refine each quad edge on the full-resolution image.
     pub refine_edges: bool,
+    /// After decoding, fit each tag's four border edges with a blurred-step model
+    /// ([`crate::subpixel`]) for sub-pixel corners and their covariance (tagnav's own step,
+    /// not in AprilTag 3).
+    pub refine_corners: bool,
     /// Weight of the Laplacian sharpening of the sampled bit values.
     pub sharpening: f64,
     /// Maximum number of bit errors corrected (0..=3).
@@ -102,6 +109,7 @@ impl Default for DetectorConfig {
             decimate: DEFAULT_DECIMATE,
             sigma: DEFAULT_SIGMA,
             refine_edges: DEFAULT_REFINE_EDGES,
+            refine_corners: DEFAULT_REFINE_CORNERS,
             sharpening: DEFAULT_SHARPENING,
             max_hamming: DEFAULT_MAX_HAMMING,
             threads: DEFAULT_THREADS,

@@ -159,6 +159,9 @@ pub struct Decoded {
     /// Homography from AprilTag's tag coordinates (y down), rotated to the tag's own
     /// orientation.
     pub h: Matrix3<f64>,
+    /// The rotation `r` in `h = H(quad corners) r`, so that refined corners can give the
+    /// homography again.
+    pub rotation: Matrix3<f64>,
 }
 
 impl FamilyDecoder {
@@ -331,6 +334,7 @@ impl FamilyDecoder {
             hamming,
             decision_margin: margin,
             h: hq * r,
+            rotation: r,
         })
     }
 }

@@ -52,6 +52,7 @@ pub mod dedupe;
 pub mod error;
 pub mod quads;
 pub mod refine;
+pub mod subpixel;
 pub mod threshold;
 
 pub use config::{DetectorConfig, QuadThresholds};
@@ -324,7 +325,21 @@ fn decode_quads(
             if d.family.reversed_border != q.reversed_border {
                 continue;
             }
-            if let Some(dec) = d.decode(&p, full, w, h, cfg.sharpening, s) {
+            if let Some(mut dec) = d.decode(&p, full, w, h, cfg.sharpening, s) {
+                if cfg.refine_corners {
+                    let refined = subpixel::refine_corners(
+                        &p,
+                        full,
+                        w,
+                        h,
+                        d.family.width_at_border,
+                        q.reversed_border,
+                    );
+                    if let Some(hq) = refined.and_then(|r| homography::from_unit_square(&r.corners))
+                    {
+                        dec.h = hq * dec.rotation;
+                    }
+                }
                 if let Some(det) = to_detection(d.family.kind, &dec) {
                     out.push(det);
                 }

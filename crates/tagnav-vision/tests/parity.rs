@@ -34,6 +34,11 @@ const MIN_RECALL: f64 = 0.99;
 const CORNER_MATCH_PX: f64 = 1.0;
 /// Median over all corners of found tags must stay under this (px, issue 2).
 const MAX_MEDIAN_CORNER_PX: f64 = 0.3;
+/// With the corner fit, median corner error on exact truth at most this fraction of
+/// AprilTag 3's on the same frames (issue 23).
+const MAX_MEDIAN_RATIO: f64 = 0.7;
+/// With the corner fit, 95th percentile at most this fraction of AprilTag 3's (issue 23).
+const MAX_P95_RATIO: f64 = 0.8;
 /// Centre distance (px) within which a detection is associated with a reference tag
 /// (the value `compare_detections.py` uses).
 const ASSOCIATION_PX: f64 = 3.0;
@@ -195,6 +200,16 @@ impl Score {
         }
     }
 
+    /// Median and 95th percentile of the corner errors.
+    fn median_p95(&self) -> (f64, f64) {
+        let mut e = self.corner_errors.clone();
+        e.sort_by(f64::total_cmp);
+        if e.is_empty() {
+            return (0.0, 0.0);
+        }
+        (e[e.len() / 2], e[(e.len() * 95 / 100).min(e.len() - 1)])
+    }
+
     fn report_and_check(&self, label: &str) {
         let mut e = self.corner_errors.clone();
         e.sort_by(f64::total_cmp);
@@ -245,7 +260,7 @@ impl Score {
 }
 
 struct Runner {
-    detectors: HashMap<(TagFamilyKind, u32), Detector>,
+    detectors: HashMap<(TagFamilyKind, u32, bool), Detector>,
 }
 
 impl Runner {
@@ -255,15 +270,23 @@ impl Runner {
         }
     }
 
-    /// The reference's settings: library defaults, one family, the given decimation.
-    fn detect(&mut self, family: TagFamilyKind, decimate: f32, image: &GrayImage) -> Vec<Tag> {
+    /// The reference's settings: library defaults, one family, the given decimation; with
+    /// `refine_corners`, tagnav's photometric corner fit after decoding (not in AprilTag 3).
+    fn detect(
+        &mut self,
+        family: TagFamilyKind,
+        decimate: f32,
+        refine_corners: bool,
+        image: &GrayImage,
+    ) -> Vec<Tag> {
         let det = self
             .detectors
-            .entry((family, decimate.to_bits()))
+            .entry((family, decimate.to_bits(), refine_corners))
             .or_insert_with(|| {
                 Detector::new(DetectorConfig {
                     families: vec![family],
                     decimate,
+                    refine_corners,
                     ..DetectorConfig::default()
                 })
                 .unwrap()
@@ -313,18 +336,69 @@ fn check_set(name: &str) {
         let gt = gt.is_file().then(|| read_truth(&gt));
         let mut vs_ref = Score::default();
         let mut vs_gt = Score::default();
+        let mut refined_vs_gt = Score::default();
+        let mut reference_vs_gt = Score::default();
+        let (mut found_plain, mut found_refined) = (0usize, 0usize);
         for (file, family, img) in &images {
-            let found = runner.detect(*family, decimate, img);
-            vs_ref.add(file, reference.get(file).map_or(&[][..], |v| v), &found);
+            let found = runner.detect(*family, decimate, false, img);
+            let refined = runner.detect(*family, decimate, true, img);
+            let truth = reference.get(file).map_or(&[][..], |v| v);
+            vs_ref.add(file, truth, &found);
+            found_plain += associated(truth, &found);
+            found_refined += associated(truth, &refined);
             if let Some(gt) = &gt {
-                vs_gt.add(file, gt.get(file).map_or(&[][..], |v| v), &found);
+                let exact = gt.get(file).map_or(&[][..], |v| v);
+                vs_gt.add(file, exact, &found);
+                refined_vs_gt.add(file, exact, &refined);
+                reference_vs_gt.add(file, exact, truth);
             }
         }
-        vs_ref.report_and_check(&format!("{name} decimate {decimate} vs {ref_name}"));
+        let label = format!("{name} decimate {decimate}");
+        vs_ref.report_and_check(&format!("{label} vs {ref_name}"));
+        // The corner fit changes corners only: every reference tag found without it is
+        // found with it (recall unchanged).
+        println!(
+            "{label}: reference tags found {found_plain}, with the corner fit {found_refined}"
+        );
+        assert_eq!(
+            found_refined, found_plain,
+            "{label}: recall changed by the corner fit"
+        );
         if gt.is_some() {
-            vs_gt.report_and_check(&format!("{name} decimate {decimate} vs gt.jsonl"));
+            vs_gt.report_and_check(&format!("{label} vs gt.jsonl"));
+            refined_vs_gt.report_and_check(&format!("{label} corner fit vs gt.jsonl"));
+            reference_vs_gt.report_and_check(&format!("{label} AprilTag 3 vs gt.jsonl"));
+            let (m, p) = refined_vs_gt.median_p95();
+            let (rm, rp) = reference_vs_gt.median_p95();
+            println!(
+                "{label}: corner fit / AprilTag 3 on exact truth: median {:.2}x, p95 {:.2}x",
+                m / rm,
+                p / rp
+            );
+            assert!(
+                m <= MAX_MEDIAN_RATIO * rm,
+                "{label}: median {m:.3} vs AprilTag 3 {rm:.3} px"
+            );
+            assert!(
+                p <= MAX_P95_RATIO * rp,
+                "{label}: p95 {p:.3} vs AprilTag 3 {rp:.3} px"
+            );
         }
     }
+}
+
+/// Reference tags (counted ones) with a detection of the same family and id near their
+/// centre, whatever its corners.
+fn associated(truth: &[Tag], found: &[Tag]) -> usize {
+    truth
+        .iter()
+        .filter(|r| r.margin >= MIN_COUNTED_MARGIN)
+        .filter(|r| {
+            found.iter().any(|c| {
+                c.family == r.family && c.id == r.id && dist(c.center, r.center) <= ASSOCIATION_PX
+            })
+        })
+        .count()
 }
 
 #[test]

@@ -14,7 +14,9 @@ use super::out::out;
     after_help = "Example (the README's table, with the accuracy rows):\n  \
     cargo run --release -- bench --accuracy --out figures.md\n\
     Quick check that everything runs (numbers not for quoting):\n  \
-    cargo run --release -- bench --quick"
+    cargo run --release -- bench --quick\n\
+    Corner accuracy against exact truth, beside AprilTag 3 on the same frames:\n  \
+    cargo run --release -- bench --corners"
 )]
 pub struct Args {
     /// Short versions of every measurement (seconds instead of minutes; not for quoting).
@@ -23,6 +25,16 @@ pub struct Args {
     /// Also the accuracy rows: EKF position RMSE over seeds 1-5 (several minutes).
     #[arg(long)]
     pub accuracy: bool,
+    /// Instead of the table: the corner-accuracy benchmark (tagnav with and without its
+    /// corner fit, and AprilTag 3 when its tool is found, on frames with exact truth).
+    #[arg(long)]
+    pub corners: bool,
+    /// Frames of the corner benchmark (six tags each; --quick: 12).
+    #[arg(long, value_name = "N", default_value_t = 120, value_parser = clap::value_parser!(u32).range(1..=100_000))]
+    pub corner_frames: u32,
+    /// Seed of the corner benchmark's frames.
+    #[arg(long, value_name = "N", default_value_t = 1)]
+    pub seed: u64,
     /// The AprilTag 3 reference tool (default: $TAGNAV_APRILTAG_REF, else
     /// shared/tools/apriltag-ref/apriltag_ref beside the repository).
     #[arg(long = "apriltag-ref", value_name = "PATH")]
@@ -34,6 +46,9 @@ pub struct Args {
 
 /// Runs `tagnav bench`.
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
+    if args.corners {
+        return corners(&args);
+    }
     let config = FiguresConfig {
         quick: args.quick,
         accuracy: args.accuracy,
@@ -44,6 +59,41 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         eprintln!("bench [{:5.1} s] {what}", started.elapsed().as_secs_f64());
     })?;
     let text = table.markdown();
+    match &args.out {
+        Some(path) => {
+            tagnav_io::write_atomic(path, text.as_bytes())
+                .with_context(|| format!("writing {}", path.display()))?;
+            eprintln!("bench: wrote {}", path.display());
+        }
+        None => out!("{text}")?,
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// `tagnav bench --corners`.
+fn corners(args: &Args) -> anyhow::Result<ExitCode> {
+    let reference = tagnav::figures::reference::locate(args.apriltag_ref.as_deref())?;
+    if reference.is_none() {
+        eprintln!(
+            "bench: AprilTag 3's reference tool not found: tagnav's rows only (build it: \
+             apt-get install -y libapriltag-dev libstb-dev; sh shared/tools/apriltag-ref/build.sh)"
+        );
+    }
+    let config = tagnav::figures::corners::CornerBenchConfig {
+        frames: if args.quick {
+            12
+        } else {
+            args.corner_frames as usize
+        },
+        seed: args.seed,
+        reference,
+    };
+    let started = std::time::Instant::now();
+    let report = tagnav::figures::corners::corner_benchmark(&config, &mut |what| {
+        eprintln!("bench [{:5.1} s] {what}", started.elapsed().as_secs_f64());
+    })?;
+    let machine = tagnav::figures::Machine::current();
+    let text = format!("{}\n\n{}", machine.header(), report.markdown());
     match &args.out {
         Some(path) => {
             tagnav_io::write_atomic(path, text.as_bytes())

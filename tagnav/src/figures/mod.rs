@@ -21,6 +21,7 @@
 //! cell gives the mean over frames of the per-frame median (minimum, maximum), the same
 //! statistic for both tools.
 
+pub mod corners;
 mod fixtures;
 mod machine;
 mod measure;
