@@ -66,4 +66,10 @@ pub enum CoreError {
         /// Number of codes in the family.
         ncodes: usize,
     },
+    /// The two-solution pose of one tag (`ippe`) cannot be computed from these corners.
+    #[error("single-tag pose: {context}")]
+    TagPose {
+        /// The stage that failed (undistortion, homography, IPPE, translation).
+        context: &'static str,
+    },
 }

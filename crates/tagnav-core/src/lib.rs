@@ -40,6 +40,7 @@ pub mod fisheye;
 pub mod geometry;
 pub mod homography;
 pub mod image;
+pub mod ippe;
 pub mod messages;
 pub mod plane;
 pub mod rig;

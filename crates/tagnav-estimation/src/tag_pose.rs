@@ -20,6 +20,7 @@
 //!    `R1 = Rv [[R22, c], [b^T, a]]`, `R2 = Rv [[R22, -c], [-b^T, a]]` (the planar ambiguity).
 //!    The translation of each follows linearly: `(R P_i + t)_x - u_i (R P_i + t)_z = 0`,
 //!    `(R P_i + t)_y - v_i (R P_i + t)_z = 0`, least squares over the four corners.
+//!    Steps 1-3 are `tagnav_core::ippe`, shared with the mapper's initialization.
 //! 4. Each solution is refined by Levenberg-Marquardt on SE(3) over the distorted pixel
 //!    residuals `r_i = pi(T P_i) - z_i`, with the left perturbation `T <- exp(xi) T` and the
 //!    analytic Jacobian `dr/dxi = (d pixel / dP) [I | -[P]x]`
@@ -29,12 +30,8 @@
 //!    `(J^T J)^-1 sigma_px^2` over `xi = (rho, phi)` of the left perturbation (camera frame).
 
 use crate::{EstimationError, Result};
-use nalgebra::{
-    Matrix2, Matrix2x3, Matrix3, Matrix6, Point2, Point3, SMatrix, SVector, Vector2, Vector3,
-    Vector6,
-};
+use nalgebra::{Matrix2x3, Matrix3, Matrix6, Point2, Point3, SMatrix, SVector, Vector3, Vector6};
 use tagnav_core::geometry::skew;
-use tagnav_core::homography;
 use tagnav_core::tag_map::tag_corners;
 use tagnav_core::{CameraModel, Detection, Se3, So3};
 
@@ -171,8 +168,8 @@ pub fn estimate_tag_pose_from_corners(
     })
 }
 
-/// The two IPPE solutions `camera_from_tag` (unrefined), for callers that refine
-/// differently (the localizer's planar solve uses them only as seeds).
+/// The two IPPE solutions `camera_from_tag` (unrefined, `tagnav_core::ippe`), for callers
+/// that refine differently (the localizer's planar solve uses them only as seeds).
 pub(crate) fn ippe_candidates(
     corners: &[Point2<f64>; 4],
     tag_size: f64,
@@ -184,151 +181,18 @@ pub(crate) fn ippe_candidates(
     {
         return Err(EstimationError::NonFinite { what: "tag corner" });
     }
-    let model = tag_corners(tag_size);
-    let mut normalized = [Vector2::zeros(); 4];
-    for (n, c) in normalized.iter_mut().zip(corners) {
-        *n = camera
-            .pixel_to_normalized(c)
-            .ok_or(EstimationError::Numerical {
-                context: "undistorting a tag corner",
-            })?;
-    }
-    let h = homography_from_square(&normalized, tag_size)?;
-    let (r1, r2) = ippe_rotations(&h)?;
-    let t1 = translation_given_rotation(&r1, &model, &normalized)?;
-    let t2 = translation_given_rotation(&r2, &model, &normalized)?;
-    Ok([Se3::from_rt(&r1, &t1), Se3::from_rt(&r2, &t2)])
+    tagnav_core::ippe::ippe_candidates(corners, tag_size, camera).map_err(|e| match e {
+        tagnav_core::CoreError::TagPose { context } => EstimationError::Numerical { context },
+        _ => EstimationError::Numerical {
+            context: "single-tag pose",
+        },
+    })
 }
 
 fn same_pose(a: &Se3, b: &Se3) -> bool {
     let scale = a.translation.norm().max(1e-9);
     (a.rotation.inverse() * b.rotation).angle() < SAME_SOLUTION_TOLERANCE
         && (a.translation - b.translation).norm() < SAME_SOLUTION_TOLERANCE * scale
-}
-
-/// Homography mapping tag-plane points (metres, corners of [`tag_corners`]) to the given
-/// normalized image points, scaled so that `h33 = 1`: solved on the unit square (`+-1`) for
-/// conditioning, then rescaled to metres.
-fn homography_from_square(n: &[Vector2<f64>; 4], tag_size: f64) -> Result<Matrix3<f64>> {
-    let degenerate = EstimationError::Numerical {
-        context: "tag homography (degenerate corners)",
-    };
-    let unit = homography::from_unit_square_lu(&n.map(|p| [p.x, p.y])).ok_or(degenerate.clone())?;
-    let k = 2.0 / tag_size;
-    let mut h = unit;
-    for r in 0..3 {
-        h[(r, 0)] *= k;
-        h[(r, 1)] *= k;
-    }
-    if h.iter().any(|v| !v.is_finite()) {
-        return Err(degenerate);
-    }
-    Ok(h)
-}
-
-/// The two IPPE rotations `camera_from_tag` for a plane-to-normalized-image homography with
-/// `h33 = 1` (tag centre at the plane origin).
-fn ippe_rotations(h: &Matrix3<f64>) -> Result<(Matrix3<f64>, Matrix3<f64>)> {
-    let v = Vector2::new(h[(0, 2)], h[(1, 2)]);
-    // Jacobian of the homography at the origin.
-    let j = Matrix2::new(
-        h[(0, 0)] - h[(2, 0)] * v.x,
-        h[(0, 1)] - h[(2, 1)] * v.x,
-        h[(1, 0)] - h[(2, 0)] * v.y,
-        h[(1, 1)] - h[(2, 1)] * v.y,
-    );
-    // Rv: rotation taking the optical axis onto the ray through v.
-    let t = v.norm();
-    let rv = if t < 1e-12 {
-        Matrix3::identity()
-    } else {
-        let s = (1.0 + t * t).sqrt();
-        let cos_th = 1.0 / s;
-        let sin_th = (1.0 - 1.0 / (s * s)).max(0.0).sqrt();
-        let k = Matrix3::new(0.0, 0.0, v.x, 0.0, 0.0, v.y, -v.x, -v.y, 0.0) / t;
-        Matrix3::identity() + k * sin_th + k * k * (1.0 - cos_th)
-    };
-    let b = Matrix2::new(
-        rv[(0, 0)] - v.x * rv[(2, 0)],
-        rv[(0, 1)] - v.x * rv[(2, 1)],
-        rv[(1, 0)] - v.y * rv[(2, 0)],
-        rv[(1, 1)] - v.y * rv[(2, 1)],
-    );
-    let binv = b.try_inverse().ok_or(EstimationError::Numerical {
-        context: "IPPE (tag plane through the camera centre)",
-    })?;
-    let a = binv * j;
-    let aat = a * a.transpose();
-    let gamma = (0.5
-        * (aat[(0, 0)]
-            + aat[(1, 1)]
-            + ((aat[(0, 0)] - aat[(1, 1)]).powi(2) + 4.0 * aat[(0, 1)].powi(2)).sqrt()))
-    .sqrt();
-    if !(gamma.is_finite() && gamma > 1e-15) {
-        return Err(EstimationError::Numerical {
-            context: "IPPE (degenerate homography Jacobian)",
-        });
-    }
-    let r22 = a / gamma;
-    let hh = Matrix2::identity() - r22.transpose() * r22;
-    let mut bvec = Vector2::new(hh[(0, 0)].max(0.0).sqrt(), hh[(1, 1)].max(0.0).sqrt());
-    if hh[(0, 1)] < 0.0 {
-        bvec.y = -bvec.y;
-    }
-    let d = Vector3::new(r22[(0, 0)], r22[(1, 0)], bvec.x).cross(&Vector3::new(
-        r22[(0, 1)],
-        r22[(1, 1)],
-        bvec.y,
-    ));
-    let (c, a3) = (Vector2::new(d.x, d.y), d.z);
-    let m1 = Matrix3::new(
-        r22[(0, 0)],
-        r22[(0, 1)],
-        c.x,
-        r22[(1, 0)],
-        r22[(1, 1)],
-        c.y,
-        bvec.x,
-        bvec.y,
-        a3,
-    );
-    let m2 = Matrix3::new(
-        r22[(0, 0)],
-        r22[(0, 1)],
-        -c.x,
-        r22[(1, 0)],
-        r22[(1, 1)],
-        -c.y,
-        -bvec.x,
-        -bvec.y,
-        a3,
-    );
-    Ok((rv * m1, rv * m2))
-}
-
-/// Least-squares translation for a known rotation (linear in `t`).
-fn translation_given_rotation(
-    r: &Matrix3<f64>,
-    model: &[Point3<f64>; 4],
-    n: &[Vector2<f64>; 4],
-) -> Result<Vector3<f64>> {
-    let mut ata = Matrix3::zeros();
-    let mut atb = Vector3::zeros();
-    for (p, q) in model.iter().zip(n) {
-        let rp = r * p.coords;
-        for (row, rhs) in [
-            (Vector3::new(1.0, 0.0, -q.x), q.x * rp.z - rp.x),
-            (Vector3::new(0.0, 1.0, -q.y), q.y * rp.z - rp.y),
-        ] {
-            ata += row * row.transpose();
-            atb += row * rhs;
-        }
-    }
-    ata.try_inverse()
-        .map(|inv| inv * atb)
-        .ok_or(EstimationError::Numerical {
-            context: "tag translation",
-        })
 }
 
 /// Projects a camera-frame point to a distorted pixel with the 2x3 Jacobian

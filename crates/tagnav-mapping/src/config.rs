@@ -25,6 +25,18 @@ pub const DEFAULT_KEYFRAME_ANGLE: f64 = 5.0 * std::f64::consts::PI / 180.0;
 pub const DEFAULT_MAX_ODOM_GAP: f64 = 0.5;
 /// Sigma of the planar constraint's height (m) and tilt (rad): a hard constraint in effect.
 pub const DEFAULT_PLANAR_SIGMA: f64 = 1e-4;
+/// Prior sigma of the odometry's distance scale error (5 %: far beyond a calibrated
+/// robot's, so the data decide; it only keeps the solve regular where they cannot).
+pub const DEFAULT_CALIBRATION_SCALE_SIGMA: f64 = 0.05;
+/// Prior sigma of the odometry's heading error per metre (rad/m, about 3 degrees/m).
+pub const DEFAULT_CALIBRATION_YAW_PER_M_SIGMA: f64 = 0.05;
+/// Prior sigma of the odometry's heading error per radian turned (5 %).
+pub const DEFAULT_CALIBRATION_YAW_PER_RAD_SIGMA: f64 = 0.05;
+/// Survey position sigma (m) of a prior map's tags that give none (a tape-measure survey).
+pub const DEFAULT_PRIOR_POSITION_SIGMA: f64 = 0.02;
+/// Survey orientation sigma (rad, 3 degrees) of a prior map's tags (the map format has no
+/// orientation sigma).
+pub const DEFAULT_PRIOR_ANGLE_SIGMA: f64 = 0.05;
 /// Levenberg-Marquardt iteration cap (it converges in 5-15 from the initialization).
 pub const DEFAULT_MAX_ITERATIONS: usize = 50;
 /// Tags whose views reproject worse than this (px RMS) after the solve disagree (moved
@@ -68,6 +80,13 @@ pub struct MapperConfig {
     pub max_tag_rms_px: f64,
     /// Tag size (m) for tags no observation or anchor gives a size for.
     pub default_tag_size: Option<f64>,
+    /// Estimate the odometry's systematic errors (distance scale, heading error per metre
+    /// and per radian turned) with the map (`factors::calibrated`).
+    pub odometry_calibration: bool,
+    /// Survey position sigma (m) of prior-map tags without a `position_sigma`.
+    pub prior_position_sigma: f64,
+    /// Survey orientation sigma (rad) of prior-map tags.
+    pub prior_angle_sigma: f64,
 }
 
 impl Default for MapperConfig {
@@ -88,6 +107,9 @@ impl Default for MapperConfig {
             max_iterations: DEFAULT_MAX_ITERATIONS,
             max_tag_rms_px: DEFAULT_MAX_TAG_RMS_PX,
             default_tag_size: None,
+            odometry_calibration: true,
+            prior_position_sigma: DEFAULT_PRIOR_POSITION_SIGMA,
+            prior_angle_sigma: DEFAULT_PRIOR_ANGLE_SIGMA,
         }
     }
 }
@@ -103,6 +125,8 @@ impl MapperConfig {
             ("max_odom_gap", self.max_odom_gap),
             ("planar_sigma", self.planar_sigma),
             ("max_tag_rms_px", self.max_tag_rms_px),
+            ("prior_position_sigma", self.prior_position_sigma),
+            ("prior_angle_sigma", self.prior_angle_sigma),
         ];
         for (name, value) in positive {
             if !(value.is_finite() && value > 0.0) {

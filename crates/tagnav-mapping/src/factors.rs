@@ -8,24 +8,30 @@
 //!   mounted at `key_from_camera = Q` on keyframe `B`): `y = B^-1 T P` (keyframe body frame),
 //!   `p = Q^-1 y` (camera frame), `r = (pi(p) - z) / sigma_px` with `pi` the camera model's
 //!   projection. `dy/ddb = [-I | [y]x]`, `dy/ddt = R_B^T R_T [I | -[P]x]`,
-//!   `dp/d. = R_Q^T dy/d.`; `dpi/dp` is taken by forward differences of `project`, so any
+//!   `dp/d. = R_Q^T dy/d.`; `dpi/dp` is the camera model's `project_with_jacobian`, so any
 //!   lens model works. Robust loss: Huber on the corner's 2-D residual norm `e = |r|`,
 //!   `rho(e^2) = e^2` for `e <= k`, `2 k e - k^2` beyond; iteratively reweighted with
 //!   `w = min(1, k / e)`.
 //! - **Odometry between-factor** (consecutive keyframes `i`, `j` of one segment, measured
-//!   `Z = odom_from_body_i^-1 odom_from_body_j`): `r = W log(Z^-1 B_i^-1 B_j)` with
+//!   `Z = odom_from_body_i^-1 odom_from_body_j`): `r = W log(Z_c^-1 B_i^-1 B_j)` with
 //!   `W = diag(1/sigma)`, `sigma_trans = floor + k_t |t_Z|`,
-//!   `sigma_rot = floor + k_r |angle_Z| + k_rt |t_Z|`. Jacobians by central differences.
+//!   `sigma_rot = floor + k_r |angle_Z| + k_rt |t_Z|`, and `Z_c` the motion corrected by
+//!   the odometry calibration `c` ([`calibrated`]: distance scale, heading error per metre
+//!   and per radian), one unknown of the solve shared by all factors: a systematic error
+//!   (unequal wheel radii) is not noise, and taken as noise it turns the whole map.
+//!   Jacobians by central differences.
+//! - **Tag prior** (a surveyed map, `--prior`): `r = W log(P^-1 T)`, `W` from the survey's
+//!   position and orientation sigmas.
 //! - **Planar constraint** (ground robot, plane `map_from_plane = P`): with `E = P^-1 B`,
 //!   `r = (E.t_z, (R_E e_z)_x, (R_E e_z)_y) / sigma`: the body's height over the plane and
 //!   its tilt. Jacobians by central differences.
 
-use nalgebra::{Matrix2x3, Matrix3, Matrix3x6, Point2, Point3, SMatrix, Vector2, Vector3, Vector6};
+use nalgebra::{
+    Matrix2x3, Matrix3, Matrix3x6, Matrix6, Point2, Point3, SMatrix, Vector2, Vector3, Vector6,
+};
 use tagnav_core::geometry::skew;
-use tagnav_core::{CameraModel, Se3};
+use tagnav_core::{CameraModel, Se3, So3};
 
-/// Step of the forward differences of the projection (m, relative to the depth).
-const PROJECTION_STEP: f64 = 1e-6;
 /// Step of the central differences on the tangent space.
 const TANGENT_STEP: f64 = 1e-6;
 
@@ -46,21 +52,12 @@ pub(crate) fn huber(e: f64, k: f64) -> (f64, f64) {
     }
 }
 
-/// The projection and its forward-difference Jacobian.
+/// The projection and its Jacobian `d pixel / d point` (the camera model's own, any lens).
 fn project_with_jacobian(
     cam: &CameraModel,
     p: &Point3<f64>,
 ) -> Option<(Point2<f64>, Matrix2x3<f64>)> {
-    let px = cam.project(p)?;
-    let h = PROJECTION_STEP * p.z.abs().max(1e-3);
-    let mut j = Matrix2x3::zeros();
-    for k in 0..3 {
-        let mut q = *p;
-        q[k] += h;
-        let pk = cam.project(&q)?;
-        j.set_column(k, &((pk - px) / h));
-    }
-    Some((px, j))
+    cam.project_with_jacobian(&p.coords)
 }
 
 /// The corner residual's raw error (px) at the current poses; `None` behind the camera.
@@ -119,9 +116,34 @@ pub(crate) fn corner_term(
     })
 }
 
-/// The odometry factor's whitened residual.
-pub(crate) fn odometry_residual(bi: &Se3, bj: &Se3, z: &Se3, w: &Vector6<f64>) -> Vector6<f64> {
-    (z.inverse() * bi.inverse() * *bj).log().component_mul(w)
+/// The odometry calibration applied to a measured relative motion `Z = (R, t)`:
+/// `Z_c = (Rz(-(c1 |t| + c2 yaw(R))) R, (1 - c0) t)` with `c = (c0, c1, c2, ..)` the scale
+/// error of the travelled distance, the heading error per metre and per radian turned
+/// (wheel odometry: unequal wheel radii and a wrong wheel separation; VIO: scale and yaw
+/// drift). `c = 0` is the odometry as measured.
+pub(crate) fn calibrated(z: &Se3, c: &Vector6<f64>) -> Se3 {
+    let dist = z.translation.norm();
+    let yaw = z.rotation.rotate(&Vector3::x());
+    let turned = yaw.y.atan2(yaw.x);
+    let correction = Se3::new(
+        So3::exp(&(Vector3::z() * -(c[1] * dist + c[2] * turned))),
+        Vector3::zeros(),
+    );
+    let r = correction * Se3::new(z.rotation, Vector3::zeros());
+    Se3::new(r.rotation, z.translation * (1.0 - c[0]))
+}
+
+/// The odometry factor's whitened residual `W log(Z_c^-1 B_i^-1 B_j)`.
+pub(crate) fn odometry_residual(
+    bi: &Se3,
+    bj: &Se3,
+    z: &Se3,
+    w: &Vector6<f64>,
+    c: &Vector6<f64>,
+) -> Vector6<f64> {
+    (calibrated(z, c).inverse() * bi.inverse() * *bj)
+        .log()
+        .component_mul(w)
 }
 
 fn perturbed(b: &Se3, k: usize, h: f64) -> Se3 {
@@ -130,26 +152,70 @@ fn perturbed(b: &Se3, k: usize, h: f64) -> Se3 {
     *b * Se3::exp(&d)
 }
 
-/// The odometry factor: residual and Jacobians on both poses (central differences).
+/// The odometry factor's linearization: residual and Jacobians on both poses and on the
+/// calibration (central differences).
+pub(crate) struct OdometryTerm {
+    pub r: Vector6<f64>,
+    pub ji: Matrix6<f64>,
+    pub jj: Matrix6<f64>,
+    pub jc: Matrix6<f64>,
+}
+
+/// The odometry factor: residual and Jacobians (central differences).
 pub(crate) fn odometry_term(
     bi: &Se3,
     bj: &Se3,
     z: &Se3,
     w: &Vector6<f64>,
-) -> (Vector6<f64>, nalgebra::Matrix6<f64>, nalgebra::Matrix6<f64>) {
-    let r = odometry_residual(bi, bj, z, w);
-    let mut ji = nalgebra::Matrix6::zeros();
-    let mut jj = nalgebra::Matrix6::zeros();
+    c: &Vector6<f64>,
+) -> OdometryTerm {
+    let r = odometry_residual(bi, bj, z, w, c);
+    let mut ji = Matrix6::zeros();
+    let mut jj = Matrix6::zeros();
+    let mut jc = Matrix6::zeros();
     let h = TANGENT_STEP;
     for k in 0..6 {
-        let dp = odometry_residual(&perturbed(bi, k, h), bj, z, w);
-        let dm = odometry_residual(&perturbed(bi, k, -h), bj, z, w);
+        let dp = odometry_residual(&perturbed(bi, k, h), bj, z, w, c);
+        let dm = odometry_residual(&perturbed(bi, k, -h), bj, z, w, c);
         ji.set_column(k, &((dp - dm) / (2.0 * h)));
-        let dp = odometry_residual(bi, &perturbed(bj, k, h), z, w);
-        let dm = odometry_residual(bi, &perturbed(bj, k, -h), z, w);
+        let dp = odometry_residual(bi, &perturbed(bj, k, h), z, w, c);
+        let dm = odometry_residual(bi, &perturbed(bj, k, -h), z, w, c);
         jj.set_column(k, &((dp - dm) / (2.0 * h)));
     }
-    (r, ji, jj)
+    for k in 0..CALIBRATION_PARAMETERS {
+        let mut cp = *c;
+        cp[k] += h;
+        let mut cm = *c;
+        cm[k] -= h;
+        let dp = odometry_residual(bi, bj, z, w, &cp);
+        let dm = odometry_residual(bi, bj, z, w, &cm);
+        jc.set_column(k, &((dp - dm) / (2.0 * h)));
+    }
+    OdometryTerm { r, ji, jj, jc }
+}
+
+/// Parameters of the odometry calibration in use (of the six of its block).
+pub(crate) const CALIBRATION_PARAMETERS: usize = 3;
+
+/// A prior on a tag pose (a survey): whitened residual `W log(P^-1 T)`.
+pub(crate) fn tag_prior_residual(t: &Se3, prior: &Se3, w: &Vector6<f64>) -> Vector6<f64> {
+    (prior.inverse() * *t).log().component_mul(w)
+}
+
+/// The tag prior: residual and Jacobian on the tag (central differences).
+pub(crate) fn tag_prior_term(
+    t: &Se3,
+    prior: &Se3,
+    w: &Vector6<f64>,
+) -> (Vector6<f64>, Matrix6<f64>) {
+    let r = tag_prior_residual(t, prior, w);
+    let mut j = Matrix6::zeros();
+    for k in 0..6 {
+        let dp = tag_prior_residual(&perturbed(t, k, TANGENT_STEP), prior, w);
+        let dm = tag_prior_residual(&perturbed(t, k, -TANGENT_STEP), prior, w);
+        j.set_column(k, &((dp - dm) / (2.0 * TANGENT_STEP)));
+    }
+    (r, j)
 }
 
 /// The planar constraint's whitened residual.

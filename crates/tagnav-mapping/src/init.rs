@@ -14,7 +14,7 @@
 //!    placed by its candidate that reprojects better.
 //! 2. **Backward pass** over keyframes left unplaced (before a segment's first placed tag),
 //!    predicting from the next keyframe; tags seen there are placed as in 1.
-//! 3. **Tag check**: each placed free tag takes, among the candidates of its first
+//! 3. **Tag check**: each placed free tag takes, among the candidates of 12 of its first
 //!    `INIT_MAX_VIEWS` views, the pose that reprojects best over those views (the ambiguity
 //!    branch the other views agree with).
 //! 4. A second forward and backward pass places the keyframes on the checked tags.
@@ -35,6 +35,10 @@ const SCORE_CAP_PX: f64 = 20.0;
 const PRIOR_POSITION_M: f64 = 0.2;
 /// A body pose turned this much (rad, 10 degrees) from the prediction costs 1 px RMS.
 const PRIOR_ANGLE_RAD: f64 = 0.1745;
+
+/// A tag's pose candidates in the tag check come from this many of its first views (spread
+/// over them); each is scored over all `INIT_MAX_VIEWS`.
+const TAG_CANDIDATE_VIEWS: usize = 12;
 
 /// The initial estimate.
 #[derive(Debug, Clone)]
@@ -221,7 +225,8 @@ impl Ctx<'_> {
                 .take(INIT_MAX_VIEWS)
                 .collect();
             let mut best: Option<(f64, Se3)> = None;
-            for (i, b) in &views {
+            let step = views.len().div_ceil(TAG_CANDIDATE_VIEWS).max(1);
+            for (i, b) in views.iter().step_by(step) {
                 let (Some(o), Some(Some(c))) =
                     (self.set.observations.get(*i), self.candidates.get(*i))
                 else {
@@ -245,13 +250,14 @@ impl Ctx<'_> {
     }
 }
 
-/// Builds the initial estimate. `known[t]` is the anchor pose of tag `t`, if any;
-/// `sizes[t]` its size.
+/// Builds the initial estimate. `known[t]` is the anchor pose of tag `t`, if any (held
+/// fixed); `starts[t]` a prior map's pose (placed there, free); `sizes[t]` its size.
 pub(crate) fn initialize(
     set: &KeyframeSet,
     cameras: &[MapCamera],
     sizes: &[f64],
     known: &[Option<Se3>],
+    starts: &[Option<Se3>],
     planar: bool,
 ) -> Initial {
     let candidates: Vec<Option<[Se3; 2]>> = set
@@ -272,8 +278,15 @@ pub(crate) fn initialize(
             }
         }
     }
-    let mut tags: Vec<Option<Se3>> = known.to_vec();
-    tags.resize(set.tags.len(), None);
+    let mut tags: Vec<Option<Se3>> = (0..set.tags.len())
+        .map(|t| {
+            known
+                .get(t)
+                .copied()
+                .flatten()
+                .or(starts.get(t).copied().flatten())
+        })
+        .collect();
     let any_known = tags.iter().any(|t| t.is_some());
     let mut origin = None;
     if !any_known {

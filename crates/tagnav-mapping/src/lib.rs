@@ -41,5 +41,5 @@ pub use compare::{compare_maps, MapComparison};
 pub use config::MapperConfig;
 pub use error::MapError;
 pub use input::{MapCamera, OdometryPoses, TagObservation};
-pub use mapper::build_map;
-pub use report::{MapReport, MapResult, RejectedTag, TagStats};
+pub use mapper::{build_map, build_map_with_prior};
+pub use report::{MapReport, MapResult, RejectedTag, StageSeconds, TagStats};

@@ -1,15 +1,19 @@
 //! `build_map`: the stages in order: check, keyframes, initialization, solve, rejection of
 //! tags whose views disagree, solve again, statistics.
 
+use crate::config::{
+    DEFAULT_CALIBRATION_SCALE_SIGMA, DEFAULT_CALIBRATION_YAW_PER_M_SIGMA,
+    DEFAULT_CALIBRATION_YAW_PER_RAD_SIGMA,
+};
 use crate::factors::{corner_error, odometry_weights};
 use crate::init::{initialize, Initial};
 use crate::input::{check_observations, check_odometry, MapCamera, OdometryPoses, TagObservation};
 use crate::keyframes::{select_keyframes, KeyframeSet};
-use crate::report::{MapReport, MapResult, RejectedTag, TagStats};
+use crate::report::{MapReport, MapResult, RejectedTag, StageSeconds, TagStats};
 use crate::single_tag::reprojection_rms;
 use crate::solver::{OdometryFactor, Problem, ViewFactor};
 use crate::{MapError, MapperConfig};
-use nalgebra::{Matrix3, Matrix6};
+use nalgebra::{Matrix3, Matrix6, Vector6};
 use std::collections::HashMap;
 use tagnav_core::tag_map::tag_corners;
 use tagnav_core::{MappedTag, Se3, Stamped, TagFamilyKind, TagMap, Trajectory};
@@ -25,6 +29,33 @@ pub fn build_map(
     anchor: Option<&TagMap>,
     config: &MapperConfig,
 ) -> Result<MapResult, MapError> {
+    build_map_with_prior(cameras, observations, odometry, anchor, None, config)
+}
+
+/// [`build_map`] refining a given (surveyed) map: each tag of `prior` starts at its pose
+/// and is held to it by a prior factor, with its `position_sigma` (else
+/// `config.prior_position_sigma`) and `config.prior_angle_sigma`, so that the solve
+/// corrects the survey where the views disagree with it. The prior map's frame is the
+/// map frame (no tag is made the origin); anchor tags stay fixed. Prior tags never seen
+/// are left out of the result.
+pub fn build_map_with_prior(
+    cameras: &[MapCamera],
+    observations: &[TagObservation],
+    odometry: &OdometryPoses,
+    anchor: Option<&TagMap>,
+    prior: Option<&TagMap>,
+    config: &MapperConfig,
+) -> Result<MapResult, MapError> {
+    let mut seconds = StageSeconds::default();
+    let mut lap = {
+        let mut last = std::time::Instant::now();
+        move || {
+            let now = std::time::Instant::now();
+            let d = now.duration_since(last).as_secs_f64();
+            last = now;
+            d
+        }
+    };
     config.validate()?;
     check_observations(observations, cameras.len())?;
     check_odometry(odometry)?;
@@ -41,7 +72,7 @@ pub fn build_map(
             }
         }
     }
-    let sizes_by_tag = tag_sizes(observations, anchor, config)?;
+    let sizes_by_tag = tag_sizes(observations, anchor, prior, config)?;
     let set = select_keyframes(observations, cameras, odometry, config);
     if set.observations.is_empty() {
         return Err(MapError::NothingToMap {
@@ -63,7 +94,23 @@ pub fn build_map(
         .iter()
         .map(|&(f, id)| anchor.and_then(|a| a.get(f, id)).map(|t| t.map_from_tag))
         .collect();
-    let init = initialize(&set, cameras, &sizes, &known, config.planar);
+    seconds.keyframes = lap();
+    let priors: Vec<Option<(Se3, Vector6<f64>)>> = set
+        .tags
+        .iter()
+        .map(|&(f, id)| {
+            let t = prior.and_then(|p| p.get(f, id))?;
+            let sp = t.position_sigma.unwrap_or(config.prior_position_sigma);
+            let sr = config.prior_angle_sigma;
+            Some((
+                t.map_from_tag,
+                Vector6::new(1.0 / sp, 1.0 / sp, 1.0 / sp, 1.0 / sr, 1.0 / sr, 1.0 / sr),
+            ))
+        })
+        .collect();
+    let starts: Vec<Option<Se3>> = priors.iter().map(|p| p.map(|p| p.0)).collect();
+    let init = initialize(&set, cameras, &sizes, &known, &starts, config.planar);
+    seconds.initialization = lap();
     let mut warnings = set.warnings.clone();
     let unusable = init.candidates.iter().filter(|c| c.is_none()).count();
     if unusable > 0 {
@@ -92,20 +139,45 @@ pub fn build_map(
         }
     }
     let mut excluded = vec![false; set.tags.len()];
-    let first = solve_once(cameras, &set, &init, &sizes, &known, &excluded, config)?;
-    let mut iterations = first.stats.iterations;
+    let coarse = crate::solver::COARSE_COST_TOLERANCE;
+    let tight = crate::solver::COST_TOLERANCE;
+    let first = solve_once(
+        cameras, &set, &init, &sizes, &known, &excluded, &priors, config, coarse,
+    )?;
     let initial_cost = first.stats.initial_cost;
-    let mut solved = first;
+    seconds.solves = lap();
     // A tag left on the wrong branch of its planar ambiguity by the initialization can sit
     // in a local minimum of the solve; its other branch, seen from the solved keyframes,
-    // is tried and kept only when the whole solve ends cheaper.
-    if let Some(flipped) = recheck_branches(cameras, &set, &init, &solved, &sizes) {
-        let again = solve_once(cameras, &set, &flipped, &sizes, &known, &excluded, config)?;
-        iterations += again.stats.iterations;
-        if again.stats.final_cost < solved.stats.final_cost {
-            solved = again;
+    // is tried and kept only when the whole solve ends cheaper. The first solve stops
+    // early (coarse tolerance); the one kept is taken to the tight tolerance.
+    let mut iterations = first.stats.iterations;
+    let mut solved = match recheck_branches(cameras, &set, &init, &first, &sizes) {
+        Some(flipped) => {
+            let again = solve_once(
+                cameras, &set, &flipped, &sizes, &known, &excluded, &priors, config, tight,
+            )?;
+            iterations += again.stats.iterations;
+            if again.stats.final_cost < first.stats.final_cost {
+                again
+            } else {
+                let coarse_iterations = first.stats.iterations;
+                let first = refine(first, config, &sizes)?;
+                iterations += first.stats.iterations - coarse_iterations;
+                if again.stats.final_cost < first.stats.final_cost {
+                    again
+                } else {
+                    first
+                }
+            }
         }
-    }
+        None => {
+            let first_iterations = first.stats.iterations;
+            let refined = refine(first, config, &sizes)?;
+            iterations += refined.stats.iterations - first_iterations;
+            refined
+        }
+    };
+    seconds.recheck = lap();
     let bad: Vec<usize> = solved
         .tag_rms
         .iter()
@@ -131,13 +203,18 @@ pub fn build_map(
                 *e = true;
             }
         }
-        solved = solve_once(cameras, &set, &init, &sizes, &known, &excluded, config)?;
+        let from = resume(&init, &solved, set.keyframes.len());
+        solved = solve_once(
+            cameras, &set, &from, &sizes, &known, &excluded, &priors, config, tight,
+        )?;
         iterations += solved.stats.iterations;
+        seconds.solves += lap();
     }
     finish(
         &set,
         &sizes,
         solved,
+        seconds,
         rejected,
         warnings,
         iterations,
@@ -148,6 +225,9 @@ pub fn build_map(
 /// Views of a tag whose candidates are tried as its pose in [`recheck_branches`] (spread
 /// over the run): enough to meet both branches, few enough to stay linear in the views.
 const RECHECK_VIEWS: usize = 16;
+/// Views a candidate pose is scored over in [`recheck_branches`] (spread over the run):
+/// a wrong branch is off by many pixels in most views, so a sample tells it.
+const RECHECK_SCORE_VIEWS: usize = 64;
 /// A candidate must score below this fraction of the tag's solved pose to be tried.
 const RECHECK_GAIN: f64 = 0.9;
 
@@ -216,7 +296,13 @@ fn recheck_branches(
         if !free || views.is_empty() {
             continue;
         }
-        let current_score = score(views, current);
+        // scored over views spread over the run (all of them up to RECHECK_SCORE_VIEWS)
+        let scored: Vec<usize> = views
+            .iter()
+            .step_by(views.len().div_ceil(RECHECK_SCORE_VIEWS).max(1))
+            .copied()
+            .collect();
+        let current_score = score(&scored, current);
         let step = (views.len() / RECHECK_VIEWS).max(1);
         let mut best: Option<(f64, Se3)> = None;
         for &i in views.iter().step_by(step) {
@@ -229,7 +315,7 @@ fn recheck_branches(
             };
             for camera_from_tag in pair {
                 let candidate = *b * o.key_from_camera * *camera_from_tag;
-                let sc = score(views, &candidate);
+                let sc = score(&scored, &candidate);
                 if best.is_none_or(|(s, _)| sc < s) {
                     best = Some((sc, candidate));
                 }
@@ -247,32 +333,47 @@ fn recheck_branches(
     if !changed {
         return None;
     }
+    let mut from = resume(init, solved, set.keyframes.len());
+    from.map_from_tag = tags;
+    Some(from)
+}
+
+/// A solve's result as the start of another: solved keyframes and tags, the initial ones
+/// where the solve had none.
+fn resume(init: &Initial, solved: &Solved, keyframes: usize) -> Initial {
     let mut map_from_body = init.map_from_body.clone();
-    for (k, b) in body.iter().enumerate() {
-        if let (Some(slot), Some(p)) = (map_from_body.get_mut(k), b) {
-            *slot = Some(*p);
+    map_from_body.resize(keyframes, None);
+    for &(k, p) in &solved.poses {
+        if let Some(slot) = map_from_body.get_mut(k) {
+            *slot = Some(p);
         }
     }
-    Some(Initial {
+    let map_from_tag = init
+        .map_from_tag
+        .iter()
+        .enumerate()
+        .map(|(t, i)| solved.tags.get(t).copied().flatten().or(*i))
+        .collect();
+    Initial {
         map_from_body,
-        map_from_tag: tags,
+        map_from_tag,
         candidates: init.candidates.clone(),
         plane: init.plane,
         origin: init.origin,
-    })
+    }
 }
 
-/// Each tag's size: the observations', else the anchor's, else the default.
+/// Each tag's size: the observations', else the anchor's (or the prior map's), else the
+/// default.
 fn tag_sizes(
     observations: &[TagObservation],
     anchor: Option<&TagMap>,
+    prior: Option<&TagMap>,
     config: &MapperConfig,
 ) -> Result<HashMap<(TagFamilyKind, u32), f64>, MapError> {
     let mut sizes: HashMap<(TagFamilyKind, u32), f64> = HashMap::new();
-    if let Some(a) = anchor {
-        for t in a.tags() {
-            sizes.insert((t.family, t.id), t.size);
-        }
+    for t in prior.iter().chain(anchor.iter()).flat_map(|m| m.tags()) {
+        sizes.insert((t.family, t.id), t.size);
     }
     let given: HashMap<(TagFamilyKind, u32), f64> = sizes.clone();
     let mut from_obs: HashMap<(TagFamilyKind, u32), f64> = HashMap::new();
@@ -304,7 +405,9 @@ fn tag_sizes(
 }
 
 /// One solve's result.
-struct Solved {
+struct Solved<'a> {
+    /// The solved problem (for the covariances, taken once at the end).
+    problem: Problem<'a>,
     tags: Vec<Option<Se3>>,
     /// Keyframe index and its solved pose.
     poses: Vec<(usize, Se3)>,
@@ -314,20 +417,22 @@ struct Solved {
     tag_rms: Vec<Option<f64>>,
     rms_px: f64,
     views: usize,
-    covariances: Vec<Option<Matrix6<f64>>>,
     fixed: Vec<bool>,
     origin_tag: Option<usize>,
 }
 
-fn solve_once(
-    cameras: &[MapCamera],
+#[allow(clippy::too_many_arguments)]
+fn solve_once<'a>(
+    cameras: &'a [MapCamera],
     set: &KeyframeSet,
     init: &Initial,
     sizes: &[f64],
     known: &[Option<Se3>],
     excluded: &[bool],
+    priors: &[Option<(Se3, Vector6<f64>)>],
     config: &MapperConfig,
-) -> Result<Solved, MapError> {
+    cost_tolerance: f64,
+) -> Result<Solved<'a>, MapError> {
     let placed = |t: usize| {
         init.map_from_tag.get(t).is_some_and(|p| p.is_some())
             && !excluded.get(t).copied().unwrap_or(true)
@@ -405,7 +510,23 @@ fn solve_once(
         .iter()
         .map(|t| t.unwrap_or_else(Se3::identity))
         .collect();
+    let calibration_sigma = Vector6::new(
+        DEFAULT_CALIBRATION_SCALE_SIGMA,
+        DEFAULT_CALIBRATION_YAW_PER_M_SIGMA,
+        DEFAULT_CALIBRATION_YAW_PER_RAD_SIGMA,
+        1.0,
+        1.0,
+        1.0,
+    );
     let mut problem = Problem {
+        calibration: (config.odometry_calibration && !odometry.is_empty())
+            .then(|| (Vector6::zeros(), calibration_sigma.map(|s| 1.0 / s))),
+        tag_priors: (0..set.tags.len())
+            .map(|t| {
+                let free = free.get(t).copied().flatten().is_some();
+                priors.get(t).copied().flatten().filter(|_| free)
+            })
+            .collect(),
         cameras,
         poses,
         tags,
@@ -421,10 +542,53 @@ fn solve_once(
         pixel_sigma: config.pixel_sigma,
         huber_k: config.huber_k,
     };
-    let stats = problem.solve(config.max_iterations)?;
-    let cov = problem.tag_covariances()?;
-    // statistics per tag
-    let n = set.tags.len();
+    let stats = problem.solve(config.max_iterations, cost_tolerance)?;
+    let placed: Vec<bool> = (0..set.tags.len()).map(placed).collect();
+    Ok(summarize(
+        problem, stats, stamps, placed, fixed, origin_tag, sizes,
+    ))
+}
+
+/// A solve continued to the tight tolerance (after a coarse one); its iterations add up.
+fn refine<'a>(
+    mut solved: Solved<'a>,
+    config: &MapperConfig,
+    sizes: &[f64],
+) -> Result<Solved<'a>, MapError> {
+    let before = solved.stats;
+    let more = solved
+        .problem
+        .solve(config.max_iterations, crate::solver::COST_TOLERANCE)?;
+    let stats = crate::solver::SolveStats {
+        iterations: before.iterations + more.iterations,
+        initial_cost: before.initial_cost,
+        final_cost: more.final_cost,
+    };
+    let stamps = solved.poses.iter().map(|&(k, _)| k).collect();
+    let placed = solved.tags.iter().map(|t| t.is_some()).collect();
+    Ok(summarize(
+        solved.problem,
+        stats,
+        stamps,
+        placed,
+        solved.fixed,
+        solved.origin_tag,
+        sizes,
+    ))
+}
+
+/// Per-tag statistics of a solved problem.
+fn summarize<'a>(
+    problem: Problem<'a>,
+    stats: crate::solver::SolveStats,
+    stamps: Vec<usize>,
+    placed: Vec<bool>,
+    fixed: Vec<bool>,
+    origin_tag: Option<usize>,
+    sizes: &[f64],
+) -> Solved<'a> {
+    let cameras = problem.cameras;
+    let n = placed.len();
     let mut sq = vec![0.0; n];
     let mut count = vec![0usize; n];
     let mut total = 0.0;
@@ -454,26 +618,22 @@ fn solve_once(
     let tag_rms = (0..n)
         .map(|t| (count[t] > 0).then(|| (sq[t] / (4.0 * count[t] as f64)).sqrt()))
         .collect();
-    let covariances = (0..n)
-        .map(|t| {
-            let rot = problem.tags.get(t)?.rotation.matrix();
-            let c = cov.get(free.get(t).copied().flatten()?)?;
-            // right perturbation (tag frame) to the map frame: blockdiag(R, R)
-            let mut j = Matrix6::zeros();
-            j.fixed_view_mut::<3, 3>(0, 0).copy_from(&rot);
-            j.fixed_view_mut::<3, 3>(3, 3).copy_from(&rot);
-            Some(j * c * j.transpose())
-        })
-        .collect();
     let tags_out = (0..n)
-        .map(|t| placed(t).then(|| problem.tags.get(t).copied()).flatten())
+        .map(|t| {
+            placed
+                .get(t)
+                .copied()
+                .unwrap_or(false)
+                .then(|| problem.tags.get(t).copied())
+                .flatten()
+        })
         .collect();
     let poses_out = stamps
         .iter()
         .zip(&problem.poses)
         .map(|(&k, p)| (k, *p))
         .collect();
-    Ok(Solved {
+    Solved {
         tags: tags_out,
         poses: poses_out,
         stats,
@@ -485,21 +645,44 @@ fn solve_once(
             0.0
         },
         views: problem.views.len(),
-        covariances,
         fixed,
         origin_tag,
-    })
+        problem,
+    }
 }
 
+/// Each tag's marginal covariance in the map frame (`None`: held fixed or not placed).
+fn tag_covariances(solved: &Solved) -> Result<Vec<Option<Matrix6<f64>>>, MapError> {
+    let problem = &solved.problem;
+    let cov = problem.tag_covariances()?;
+    let free = &problem.free;
+    let n = free.len();
+    Ok((0..n)
+        .map(|t| {
+            let rot = problem.tags.get(t)?.rotation.matrix();
+            let c = cov.get(free.get(t).copied().flatten()?)?;
+            // right perturbation (tag frame) to the map frame: blockdiag(R, R)
+            let mut j = Matrix6::zeros();
+            j.fixed_view_mut::<3, 3>(0, 0).copy_from(&rot);
+            j.fixed_view_mut::<3, 3>(3, 3).copy_from(&rot);
+            Some(j * c * j.transpose())
+        })
+        .collect())
+}
+
+#[allow(clippy::too_many_arguments)]
 fn finish(
     set: &KeyframeSet,
     sizes: &[f64],
     solved: Solved,
+    mut seconds: StageSeconds,
     rejected: Vec<RejectedTag>,
     warnings: Vec<String>,
     iterations: usize,
     initial_cost: f64,
 ) -> Result<MapResult, MapError> {
+    let before = std::time::Instant::now();
+    let covariances = tag_covariances(&solved)?;
     let mut mapped = Vec::new();
     let mut stats = Vec::new();
     for (t, &(family, id)) in set.tags.iter().enumerate() {
@@ -507,8 +690,7 @@ fn finish(
             continue;
         };
         let size = sizes.get(t).copied().unwrap_or(f64::NAN);
-        let covariance = solved
-            .covariances
+        let covariance = covariances
             .get(t)
             .copied()
             .flatten()
@@ -558,6 +740,11 @@ fn finish(
             tags: stats,
             rejected,
             warnings,
+            odometry_calibration: solved.problem.calibration.map(|(c, _)| [c[0], c[1], c[2]]),
+            stage_seconds: {
+                seconds.covariances = before.elapsed().as_secs_f64();
+                seconds
+            },
         },
     })
 }

@@ -71,6 +71,27 @@ pub struct MapReport {
     pub rejected: Vec<RejectedTag>,
     /// Warnings (odometry gaps, dropped views).
     pub warnings: Vec<String>,
+    /// The odometry calibration estimated with the map (`MapperConfig::odometry_calibration`):
+    /// distance scale error (fraction), heading error per metre (rad/m) and per radian
+    /// turned (fraction); the odometry's motion is corrected by these.
+    pub odometry_calibration: Option<[f64; 3]>,
+    /// Wall time of each stage (s).
+    pub stage_seconds: StageSeconds,
+}
+
+/// Wall time of the mapper's stages (s), as measured on this run.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+pub struct StageSeconds {
+    /// Input checks and keyframe selection.
+    pub keyframes: f64,
+    /// Single-tag candidates and the initial map.
+    pub initialization: f64,
+    /// The global solves (the first, and the one after rejecting tags).
+    pub solves: f64,
+    /// The other ambiguity branch of each tag tried, and its solve when one is kept.
+    pub recheck: f64,
+    /// Marginal covariances and statistics of the tags.
+    pub covariances: f64,
 }
 
 /// The mapper's result.

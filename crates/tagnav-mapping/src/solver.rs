@@ -12,7 +12,7 @@
 //! Eliminating the poses gives the tags' Schur complement `S = C - B^T A^-1 B`, dense
 //! `6m x 6m` for `m` free tags: `A^-1 B` is taken one tag's six columns at a time (two
 //! sweeps along the band, starting at the tag's first keyframe), then multiplied by the
-//! sparse `B^T`. Then `S dt = -gt + B^T A^-1 gp` (dense Cholesky), and
+//! sparse `B^T` (the blocks on and below the diagonal only: `S` is symmetric). Then `S dt = -gt + B^T A^-1 gp` (dense Cholesky), and
 //! `dp = -A^-1 (gp + B dt)`. The cost is `O(m K)` per iteration plus `O(m^3)`: linear in
 //! the keyframes for a given number of tags. `S^-1` at the solution, without damping, is
 //! the tags' marginal covariance (in the right-perturbation tangent of each tag).
@@ -23,7 +23,7 @@
 
 use crate::factors::{
     corner_error, corner_term, huber, odometry_residual, odometry_term, planar_residual,
-    planar_term,
+    planar_term, tag_prior_residual, tag_prior_term, CALIBRATION_PARAMETERS,
 };
 use crate::input::MapCamera;
 use crate::MapError;
@@ -35,8 +35,13 @@ use tagnav_core::Se3;
 const INITIAL_LAMBDA: f64 = 1e-4;
 /// Damping beyond which the solve gives up on a step.
 const MAX_LAMBDA: f64 = 1e10;
-/// Converged when a step lowers the cost by less than this fraction.
-const COST_TOLERANCE: f64 = 1e-7;
+/// Converged when a step lowers the cost by less than this fraction (the final solve:
+/// far below what moves a tag by a micrometre).
+pub(crate) const COST_TOLERANCE: f64 = 1e-7;
+/// The first solve stops at this fraction: the ambiguity branches are re-checked after it,
+/// and the solve that follows converges tightly; its tail would be wasted on a tag left on
+/// the wrong branch, which creeps toward its local minimum (20-30 iterations of ~1e-4).
+pub(crate) const COARSE_COST_TOLERANCE: f64 = 1e-3;
 /// Converged when a step's largest component is below this (m or rad).
 const STEP_TOLERANCE: f64 = 1e-9;
 /// Added to every diagonal so that an unobserved direction cannot stop a factorization.
@@ -75,6 +80,12 @@ pub(crate) struct Problem<'a> {
     pub planar: Option<(Se3, f64)>,
     pub pixel_sigma: f64,
     pub huber_k: f64,
+    /// The odometry calibration (`factors::calibrated`) when it is estimated: its current
+    /// value and the whitening `1 / sigma` of its prior at zero. It is the last block of the
+    /// tag unknowns (it couples to every keyframe with odometry, as a tag seen from all).
+    pub calibration: Option<(Vector6<f64>, Vector6<f64>)>,
+    /// Per tag, a prior pose (a survey) and its whitening `1 / sigma`.
+    pub tag_priors: Vec<Option<(Se3, Vector6<f64>)>>,
 }
 
 /// The normal equations at one linearization point.
@@ -90,6 +101,8 @@ struct Normal {
 /// The (keyframe, free tag) pairs of `B`, fixed for the problem.
 struct Pairs {
     of_view: Vec<Option<usize>>,
+    /// Per pose, its pair with the calibration block.
+    calibration_pair: Vec<Option<usize>>,
     list: Vec<(usize, usize)>,
     by_tag: Vec<Vec<usize>>,
 }
@@ -107,8 +120,18 @@ impl Problem<'_> {
         self.free.iter().filter(|f| f.is_some()).count()
     }
 
+    /// Blocks of the Schur side: the free tags, then the calibration when estimated.
+    fn blocks(&self) -> usize {
+        self.free_count() + usize::from(self.calibration.is_some())
+    }
+
+    /// The current calibration (zero when not estimated).
+    pub fn calibration_value(&self) -> Vector6<f64> {
+        self.calibration.map_or_else(Vector6::zeros, |c| c.0)
+    }
+
     fn pairs(&self) -> Pairs {
-        let m = self.free_count();
+        let m = self.blocks();
         let mut index = std::collections::HashMap::new();
         let mut list = Vec::new();
         let mut by_tag = vec![Vec::new(); m];
@@ -126,15 +149,33 @@ impl Problem<'_> {
                 }))
             })
             .collect();
+        let mut calibration_pair = vec![None; self.poses.len()];
+        if self.calibration.is_some() {
+            let c = self.free_count();
+            for f in &self.odometry {
+                for pose in [f.i, f.i + 1] {
+                    if let Some(slot) = calibration_pair.get_mut(pose) {
+                        if slot.is_none() {
+                            list.push((pose, c));
+                            *slot = Some(list.len() - 1);
+                            if let Some(t) = by_tag.get_mut(c) {
+                                t.push(list.len() - 1);
+                            }
+                        }
+                    }
+                }
+            }
+        }
         Pairs {
             of_view,
+            calibration_pair,
             list,
             by_tag,
         }
     }
 
-    /// The robust cost at the given poses.
-    pub fn cost(&self, poses: &[Se3], tags: &[Se3]) -> f64 {
+    /// The robust cost at the given poses, tags and calibration.
+    pub fn cost(&self, poses: &[Se3], tags: &[Se3], calibration: &Vector6<f64>) -> f64 {
         let mut cost = 0.0;
         for v in &self.views {
             let (Some(b), Some(t), Some(cam), Some(size)) = (
@@ -153,7 +194,15 @@ impl Problem<'_> {
         }
         for f in &self.odometry {
             if let (Some(bi), Some(bj)) = (poses.get(f.i), poses.get(f.i + 1)) {
-                cost += odometry_residual(bi, bj, &f.z, &f.w).norm_squared();
+                cost += odometry_residual(bi, bj, &f.z, &f.w, calibration).norm_squared();
+            }
+        }
+        if let Some((_, w)) = &self.calibration {
+            cost += calibration.component_mul(w).norm_squared();
+        }
+        for (t, prior) in tags.iter().zip(&self.tag_priors) {
+            if let Some((p, w)) = prior {
+                cost += tag_prior_residual(t, p, w).norm_squared();
             }
         }
         if let Some((plane_inv, sigma)) = &self.planar {
@@ -166,7 +215,7 @@ impl Problem<'_> {
 
     fn linearize(&self, pairs: &Pairs) -> Normal {
         let k = self.poses.len();
-        let m = self.free_count();
+        let m = self.blocks();
         let mut n = Normal {
             d: vec![Matrix6::zeros(); k],
             o: vec![Matrix6::zeros(); k.saturating_sub(1)],
@@ -218,7 +267,24 @@ impl Problem<'_> {
             let (Some(bi), Some(bj)) = (self.poses.get(f.i), self.poses.get(f.i + 1)) else {
                 continue;
             };
-            let (r, ji, jj) = odometry_term(bi, bj, &f.z, &f.w);
+            let calibration = self.calibration_value();
+            let term = odometry_term(bi, bj, &f.z, &f.w, &calibration);
+            let (r, ji, jj) = (term.r, term.ji, term.jj);
+            if self.calibration.is_some() {
+                let c = self.free_count();
+                let jc = term.jc;
+                if let (Some(cc), Some(g)) = (n.c.get_mut(c), n.gt.get_mut(c)) {
+                    *cc += jc.transpose() * jc;
+                    *g += jc.transpose() * r;
+                }
+                for (pose, j) in [(f.i, &ji), (f.i + 1, &jj)] {
+                    if let Some(&p) = pairs.calibration_pair.get(pose).and_then(|p| p.as_ref()) {
+                        if let Some(bb) = n.b.get_mut(p) {
+                            *bb += j.transpose() * jc;
+                        }
+                    }
+                }
+            }
             if let Some(d) = n.d.get_mut(f.i) {
                 *d += ji.transpose() * ji;
             }
@@ -244,13 +310,43 @@ impl Problem<'_> {
                 }
             }
         }
+        if let Some((value, w)) = &self.calibration {
+            let c = self.free_count();
+            if let (Some(cc), Some(g)) = (n.c.get_mut(c), n.gt.get_mut(c)) {
+                for k in 0..6 {
+                    // the unused parameters of the block are pinned at zero
+                    let wk = if k < CALIBRATION_PARAMETERS {
+                        w[k]
+                    } else {
+                        1.0
+                    };
+                    cc[(k, k)] += wk * wk;
+                    g[k] += wk * wk * value[k];
+                }
+            }
+        }
+        for ((t, prior), free) in self.tags.iter().zip(&self.tag_priors).zip(&self.free) {
+            let (Some((p, w)), Some(f)) = (prior, free) else {
+                continue;
+            };
+            let (r, j) = tag_prior_term(t, p, w);
+            if let (Some(c), Some(g)) = (n.c.get_mut(*f), n.gt.get_mut(*f)) {
+                *c += j.transpose() * j;
+                *g += j.transpose() * r;
+            }
+        }
         n
     }
 
-    /// Levenberg-Marquardt to convergence; the poses and tags are updated in place.
-    pub fn solve(&mut self, max_iterations: usize) -> Result<SolveStats, MapError> {
+    /// Levenberg-Marquardt until a step lowers the cost by less than `cost_tolerance`
+    /// (fraction) or moves nothing; the poses and tags are updated in place.
+    pub fn solve(
+        &mut self,
+        max_iterations: usize,
+        cost_tolerance: f64,
+    ) -> Result<SolveStats, MapError> {
         let pairs = self.pairs();
-        let initial_cost = self.cost(&self.poses, &self.tags);
+        let initial_cost = self.cost(&self.poses, &self.tags, &self.calibration_value());
         let mut cost = initial_cost;
         let mut lambda = INITIAL_LAMBDA;
         let mut iterations = 0;
@@ -280,7 +376,10 @@ impl Problem<'_> {
                         None => *t,
                     })
                     .collect();
-                let new_cost = self.cost(&poses, &tags);
+                let free = self.free_count();
+                let calibration =
+                    self.calibration_value() + dt.get(free).copied().unwrap_or_default();
+                let new_cost = self.cost(&poses, &tags, &calibration);
                 if new_cost.is_finite() && new_cost <= cost {
                     let step = dp
                         .iter()
@@ -290,10 +389,13 @@ impl Problem<'_> {
                     let decrease = (cost - new_cost) / cost.max(f64::MIN_POSITIVE);
                     self.poses = poses;
                     self.tags = tags;
+                    if let Some(c) = &mut self.calibration {
+                        c.0 = calibration;
+                    }
                     cost = new_cost;
                     lambda = (lambda / 3.0).max(1e-12);
                     accepted = true;
-                    if decrease < COST_TOLERANCE || step < STEP_TOLERANCE {
+                    if decrease < cost_tolerance || step < STEP_TOLERANCE {
                         return Ok(SolveStats {
                             iterations,
                             initial_cost,
@@ -437,13 +539,23 @@ fn solve_normal(n: &Normal, pairs: &Pairs, lambda: f64, covariance: bool) -> Opt
             *x.get_mut(pose)? = *n.b.get(p)?;
         }
         a.solve::<6>(&mut x, first)?;
-        for (p, &(pose, g)) in pairs.list.iter().enumerate() {
-            let block = n.b.get(p)?.transpose() * x.get(pose)?;
+        // S is symmetric: the blocks (g, f) with g >= f, mirrored below
+        for (g, list_g) in pairs.by_tag.iter().enumerate().skip(f) {
+            let mut block = Matrix6::<f64>::zeros();
+            for &p in list_g {
+                let pose = pairs.list.get(p)?.0;
+                block += n.b.get(p)?.transpose() * x.get(pose)?;
+            }
             let mut sv = s.fixed_view_mut::<6, 6>(6 * g, 6 * f);
             sv -= block;
         }
     }
-    let s = (&s + s.transpose()) * 0.5;
+    for f in 0..m {
+        for g in f + 1..m {
+            let lower = s.fixed_view::<6, 6>(6 * g, 6 * f).transpose();
+            s.fixed_view_mut::<6, 6>(6 * f, 6 * g).copy_from(&lower);
+        }
+    }
     let chol = Cholesky::new(s)?;
     let dt_flat = chol.solve(&rhs);
     let dt: Vec<Vector6<f64>> = (0..m)

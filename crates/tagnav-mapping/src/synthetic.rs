@@ -10,14 +10,15 @@
 //! least 12 px. Corner noise is Gaussian (`pixel_noise` px per coordinate). Odometry poses
 //! at every frame integrate the true increments with relative errors (`odom_noise` of the
 //! distance, per axis, and of the turn, plus `odom_noise / 4` rad per metre of heading
-//! drift): planar, as wheel odometry.
+//! drift), and optionally a systematic heading error per metre (`odom_yaw_per_m`, unequal
+//! wheel radii): planar, as wheel odometry.
 
 use crate::input::{MapCamera, OdometryPoses, TagObservation};
+use crate::MapperConfig;
 use nalgebra::{Matrix3, Point2, Vector3};
 use tagnav_core::tag_map::tag_corners;
 use tagnav_core::{
-    CameraModel, MappedTag, Rng, RobotConfig, Se2, Se3, So3, Stamped, TagFamilyKind, TagMap,
-    Trajectory,
+    CameraModel, MappedTag, Rng, RobotConfig, Se2, Se3, Stamped, TagFamilyKind, TagMap, Trajectory,
 };
 
 /// A synthetic run's settings.
@@ -47,6 +48,8 @@ pub struct SyntheticConfig {
     pub pixel_noise: f64,
     /// Relative odometry error (1 sigma, fraction of each increment).
     pub odom_noise: f64,
+    /// Systematic odometry heading error (rad per metre driven): unequal wheel radii.
+    pub odom_yaw_per_m: f64,
 }
 
 impl Default for SyntheticConfig {
@@ -64,6 +67,7 @@ impl Default for SyntheticConfig {
             tag_size: 0.16,
             pixel_noise: 0.5,
             odom_noise: 0.01,
+            odom_yaw_per_m: 0.0,
         }
     }
 }
@@ -210,6 +214,7 @@ pub fn generate(c: &SyntheticConfig) -> SyntheticRun {
                 d.x + rng.gaussian(0.0, c.odom_noise * dist),
                 d.y + rng.gaussian(0.0, c.odom_noise * dist),
                 d.theta
+                    + c.odom_yaw_per_m * dist
                     + rng.gaussian(
                         0.0,
                         c.odom_noise * d.theta.abs() + c.odom_noise / 4.0 * dist,
@@ -244,7 +249,6 @@ pub fn generate(c: &SyntheticConfig) -> SyntheticRun {
             }
         }
     }
-    let _ = So3::identity();
     SyntheticRun {
         cameras,
         map: TagMap::new(tags).unwrap_or_default(),
@@ -252,4 +256,47 @@ pub fn generate(c: &SyntheticConfig) -> SyntheticRun {
         odometry: Trajectory::new(odometry),
         truth: Trajectory::new(truth),
     }
+}
+
+/// A synthetic run with what mapping it takes: the anchor (the first tag seen, at its true
+/// pose) and the planar mapper settings. The benchmark and the timing example both map
+/// this.
+#[derive(Debug, Clone)]
+pub struct AnchoredRun {
+    /// The run.
+    pub run: SyntheticRun,
+    /// The anchor: the first tag observed, at its true pose.
+    pub anchor: TagMap,
+    /// The mapper's settings: the defaults, planar (the body drives on the floor).
+    pub config: MapperConfig,
+}
+
+/// Generates the run of `config` and anchors it on its first tag seen; `None` when no tag
+/// is seen at all.
+pub fn anchored_run(config: &SyntheticConfig) -> Option<AnchoredRun> {
+    let run = generate(config);
+    let first = run.observations.first()?;
+    let tag = *run
+        .map
+        .tags()
+        .iter()
+        .find(|t| t.family == first.family && t.id == first.id)?;
+    let anchor = TagMap::new(vec![tag]).ok()?;
+    Some(AnchoredRun {
+        run,
+        anchor,
+        config: MapperConfig {
+            planar: true,
+            ..MapperConfig::default()
+        },
+    })
+}
+
+/// The benchmark's walk-through: `frames` frames of the default run (80 tags, two cameras,
+/// 15 Hz, 0.3 m/s around a 12 x 8 m room), anchored on its first tag seen.
+pub fn benchmark_run(frames: usize) -> Option<AnchoredRun> {
+    anchored_run(&SyntheticConfig {
+        frames,
+        ..SyntheticConfig::default()
+    })
 }

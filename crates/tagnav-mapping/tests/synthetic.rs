@@ -287,3 +287,107 @@ fn an_odometry_gap_is_a_warning_and_a_new_segment() {
     let (_, _, aligned) = errors(&out.map, &run.map);
     assert!(max(&aligned) <= 0.015);
 }
+
+/// Wheel odometry whose heading drifts 1.1 degrees a metre (unequal wheel radii): the
+/// mapper estimates the drift with the map (`odometry_calibration`), and the map's shape
+/// stays within millimetres, better than with the drift taken as noise.
+#[test]
+fn a_systematic_heading_drift_is_calibrated() {
+    let bias = 0.02;
+    let run = generate(&SyntheticConfig {
+        odom_yaw_per_m: bias,
+        ..small()
+    });
+    let anchor = anchor_of(&run.map, 0);
+    let mut shape = Vec::new();
+    for calibrate in [true, false] {
+        let config = MapperConfig {
+            planar: true,
+            odometry_calibration: calibrate,
+            ..MapperConfig::default()
+        };
+        let out = build_map(
+            &run.cameras,
+            &run.observations,
+            &run.odometry,
+            Some(&anchor),
+            &config,
+        )
+        .unwrap();
+        let (_, _, aligned) = errors(&out.map, &run.map);
+        eprintln!(
+            "calibrate {calibrate}: {:?}, aligned median {:.4} max {:.4} m",
+            out.report.odometry_calibration,
+            median(aligned.clone()),
+            max(&aligned)
+        );
+        if calibrate {
+            let c = out.report.odometry_calibration.unwrap();
+            assert!((c[1] - bias).abs() < 0.004, "{c:?}");
+            assert!(median(aligned.clone()) <= 0.005 && max(&aligned) <= 0.015);
+        } else {
+            assert!(out.report.odometry_calibration.is_none());
+        }
+        shape.push(median(aligned));
+    }
+    assert!(shape[0] <= shape[1], "{shape:?}");
+}
+
+/// A surveyed map with errors of centimetres (seeded) as the prior, no anchor: the solve
+/// corrects each tag toward the truth (the frame is the survey's, so the errors left are
+/// the survey's mean offset and turn, spread over all tags, plus the mapping's own).
+#[test]
+fn a_prior_map_is_corrected_toward_the_truth() {
+    let run = generate(&small());
+    let mut rng = tagnav_core::Rng::new(11);
+    let survey = TagMap::new(
+        run.map
+            .tags()
+            .iter()
+            .map(|t| {
+                let mut s = *t;
+                let d = Se3::from_xyz_rpy(
+                    rng.gaussian(0.0, 0.03),
+                    rng.gaussian(0.0, 0.03),
+                    rng.gaussian(0.0, 0.03),
+                    rng.gaussian(0.0, 0.03),
+                    rng.gaussian(0.0, 0.03),
+                    rng.gaussian(0.0, 0.03),
+                );
+                s.map_from_tag = s.map_from_tag * d;
+                s.position_sigma = Some(0.05);
+                s
+            })
+            .collect(),
+    )
+    .unwrap();
+    let before: Vec<f64> = map_errors(&survey, &run.map).iter().map(|e| e.1).collect();
+    let config = MapperConfig {
+        planar: true,
+        ..MapperConfig::default()
+    };
+    let out = tagnav_mapping::build_map_with_prior(
+        &run.cameras,
+        &run.observations,
+        &run.odometry,
+        None,
+        Some(&survey),
+        &config,
+    )
+    .unwrap();
+    assert_eq!(out.map.len(), run.map.len(), "{:?}", out.report.rejected);
+    assert!(out.report.tags.iter().all(|t| !t.fixed));
+    let after: Vec<f64> = map_errors(&out.map, &run.map).iter().map(|e| e.1).collect();
+    let (_, _, aligned) = errors(&out.map, &run.map);
+    eprintln!(
+        "survey median {:.4} max {:.4} m; refined median {:.4} max {:.4} m, aligned median {:.4} m",
+        median(before.clone()),
+        max(&before),
+        median(after.clone()),
+        max(&after),
+        median(aligned.clone())
+    );
+    assert!(median(after.clone()) < 0.5 * median(before.clone()));
+    assert!(max(&after) < 0.5 * max(&before));
+    assert!(median(aligned) <= 0.005);
+}

@@ -9,7 +9,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 use tagnav_core::TagFamilyKind;
 use tagnav_io::TagMapStats;
-use tagnav_mapping::{build_map, MapperConfig};
+use tagnav_mapping::{build_map_with_prior, MapperConfig};
 
 /// Arguments of `tagnav map`.
 #[derive(clap::Args, Debug)]
@@ -24,7 +24,8 @@ use tagnav_mapping::{build_map, MapperConfig};
 Detections: one JSON object a line, {\"t\": s, \"camera\": \"cam0\", \"family\": \"tag36h11\",
 \"id\": 7, \"corners\": [[x, y] x 4], \"size\": m (optional)}, raw pixels, in time order.
 Odometry: a TUM file of body poses (6-DoF), or the folder CSV forms with --robot.
-Without --anchor the first tag seen is the map's origin. Then: tagnav localize --map built.yaml")]
+Without --anchor (or --prior) the first tag seen is the map's origin. --prior survey.yaml
+refines a surveyed map (corrects its errors). Then: tagnav localize --map built.yaml")]
 pub struct Args {
     /// Detections, JSON lines (see below).
     #[arg(long, conflicts_with = "images", required_unless_present = "images")]
@@ -51,6 +52,10 @@ pub struct Args {
     /// Known tags (a tag map YAML): held at their poses, they fix the map frame.
     #[arg(long)]
     pub anchor: Option<PathBuf>,
+    /// A surveyed map (tag map YAML) to refine: its tags start at their poses and are held
+    /// to them by their position_sigma (default 2 cm) and 3 degrees; its frame is the map's.
+    #[arg(long)]
+    pub prior: Option<PathBuf>,
     /// Tag size (m) for detections without one and tags not in the anchor.
     #[arg(long, allow_negative_numbers = true, value_parser = super::values::f64_in(1e-4, 100.0, " m"))]
     pub size: Option<f64>,
@@ -94,6 +99,10 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         Some(p) => Some(tagnav_io::load_tag_map(p)?),
         None => None,
     };
+    let prior = match &args.prior {
+        Some(p) => Some(tagnav_io::load_tag_map(p)?),
+        None => None,
+    };
     let odometry = load_odometry(&args.odom, robot.as_ref())?;
     let (rig, observations, mut warnings, source) = if let Some(det) = &args.detections {
         let camera = args
@@ -113,7 +122,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             families.push(kind);
         }
         if families.is_empty() {
-            for t in anchor.iter().flat_map(|a| a.tags()) {
+            for t in anchor.iter().chain(prior.iter()).flat_map(|a| a.tags()) {
                 if !families.contains(&t.family) {
                     families.push(t.family);
                 }
@@ -143,8 +152,15 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         default_tag_size: args.size,
         ..MapperConfig::default()
     };
-    let result = build_map(&rig, &observations, &odometry, anchor.as_ref(), &config)
-        .with_context(|| format!("mapping {} with {}", source.display(), args.odom.display()))?;
+    let result = build_map_with_prior(
+        &rig,
+        &observations,
+        &odometry,
+        anchor.as_ref(),
+        prior.as_ref(),
+        &config,
+    )
+    .with_context(|| format!("mapping {} with {}", source.display(), args.odom.display()))?;
     warnings.extend(result.report.warnings.iter().cloned());
     let stats = |t: &tagnav_core::MappedTag| {
         let s = result
@@ -171,6 +187,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         "detections": source.display().to_string(),
         "odometry": args.odom.display().to_string(),
         "anchor": args.anchor.as_ref().map(|p| p.display().to_string()),
+        "prior": args.prior.as_ref().map(|p| p.display().to_string()),
         "config": config,
         "wall_s": wall_s,
         "comparison": comparison,
