@@ -118,18 +118,21 @@ impl Ctx<'_> {
                         b = planar_in(p, &b);
                     }
                 }
-                let mut s: f64 = views
-                    .iter()
-                    .filter_map(|&j| {
-                        let tj = self.set.observations.get(j).and_then(|o| tags.get(o.tag))?;
-                        tj.as_ref().map(|tj| self.view_rms(j, &b, tj).powi(2))
-                    })
-                    .sum();
+                let mut s = 0.0;
                 if let Some(p) = &predicted {
                     let d = p.inverse() * b;
                     s += (d.translation.norm() / PRIOR_POSITION_M).powi(2)
                         + (d.rotation.angle() / PRIOR_ANGLE_RAD).powi(2);
                 }
+                let bound = best.map_or(f64::INFINITY, |(bs, _)| bs);
+                s = bounded_sum(
+                    s,
+                    views.iter().filter_map(|&j| {
+                        let tj = self.set.observations.get(j).and_then(|o| tags.get(o.tag))?;
+                        tj.as_ref().map(|tj| self.view_rms(j, &b, tj).powi(2))
+                    }),
+                    bound,
+                );
                 if best.is_none_or(|(bs, _)| s < bs) {
                     best = Some((s, b));
                 }
@@ -234,10 +237,14 @@ impl Ctx<'_> {
                 };
                 for cand in c {
                     let tag = *b * o.key_from_camera * *cand;
-                    let s: f64 = views
-                        .iter()
-                        .map(|(j, bj)| self.view_rms(*j, bj, &tag).powi(2))
-                        .sum();
+                    let bound = best.map_or(f64::INFINITY, |(bs, _)| bs);
+                    let s = bounded_sum(
+                        0.0,
+                        views
+                            .iter()
+                            .map(|(j, bj)| self.view_rms(*j, bj, &tag).powi(2)),
+                        bound,
+                    );
                     if best.is_none_or(|(bs, _)| s < bs) {
                         best = Some((s, tag));
                     }
@@ -248,6 +255,19 @@ impl Ctx<'_> {
             }
         }
     }
+}
+
+/// `start` plus the terms (each non-negative), stopping once the sum reaches `bound`: a
+/// candidate scoring `bound` or more loses anyway, so the rest need not be computed.
+pub(crate) fn bounded_sum(start: f64, terms: impl Iterator<Item = f64>, bound: f64) -> f64 {
+    let mut s = start;
+    for t in terms {
+        if s >= bound {
+            break;
+        }
+        s += t;
+    }
+    s
 }
 
 /// Builds the initial estimate. `known[t]` is the anchor pose of tag `t`, if any (held

@@ -259,9 +259,12 @@ fn recheck_branches(
             }
         }
     }
-    let score = |views: &[usize], map_from_tag: &Se3| -> f64 {
+    let score = |views: &[usize], map_from_tag: &Se3, bound: f64| -> f64 {
         let mut sum = 0.0;
         for &i in views {
+            if sum >= bound {
+                break;
+            }
             let Some(o) = set.observations.get(i) else {
                 continue;
             };
@@ -302,7 +305,7 @@ fn recheck_branches(
             .step_by(views.len().div_ceil(RECHECK_SCORE_VIEWS).max(1))
             .copied()
             .collect();
-        let current_score = score(&scored, current);
+        let current_score = score(&scored, current, f64::INFINITY);
         let step = (views.len() / RECHECK_VIEWS).max(1);
         let mut best: Option<(f64, Se3)> = None;
         for &i in views.iter().step_by(step) {
@@ -315,7 +318,10 @@ fn recheck_branches(
             };
             for camera_from_tag in pair {
                 let candidate = *b * o.key_from_camera * *camera_from_tag;
-                let sc = score(&scored, &candidate);
+                let bound = best.map_or(RECHECK_GAIN * current_score, |(s, _)| {
+                    s.min(RECHECK_GAIN * current_score)
+                });
+                let sc = score(&scored, &candidate, bound);
                 if best.is_none_or(|(s, _)| sc < s) {
                     best = Some((sc, candidate));
                 }
