@@ -62,6 +62,10 @@ pub struct Args {
     /// Ground robot: the body stays on the floor plane (z, roll, pitch fixed).
     #[arg(long)]
     pub planar: bool,
+    /// Take the odometry as it is: do not estimate its distance scale and heading drift
+    /// with the map.
+    #[arg(long)]
+    pub no_odometry_calibration: bool,
     /// Corner noise (px, 1 sigma).
     #[arg(long, allow_negative_numbers = true, default_value_t = tagnav_mapping::config::DEFAULT_PIXEL_SIGMA,
           value_parser = super::values::f64_in(0.01, 100.0, " px"))]
@@ -148,6 +152,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     };
     let config = MapperConfig {
         planar: args.planar,
+        odometry_calibration: !args.no_odometry_calibration,
         pixel_sigma: args.pixel_sigma,
         default_tag_size: args.size,
         ..MapperConfig::default()
