@@ -274,3 +274,70 @@ fn the_help_has_an_example() {
         "{text}"
     );
 }
+
+/// `--prior`: the example's true map with centimetres of seeded survey error (each tag
+/// moved along its own face, so the survey stays a plausible wall map) is refined toward
+/// the truth, without an anchor; a prior tag that is never seen is not in the result.
+#[test]
+fn a_prior_survey_is_refined_toward_the_truth() {
+    let ex = example_dir();
+    let out = scratch("prior");
+    let truth = tagnav_io::load_tag_map(&ex.join("truth.yaml")).unwrap();
+    let mut rng = tagnav_core::Rng::new(5);
+    let mut tags: Vec<tagnav_core::MappedTag> = truth
+        .tags()
+        .iter()
+        .map(|t| {
+            let mut s = *t;
+            let d = tagnav_core::Se3::from_xyz_rpy(
+                rng.gaussian(0.0, 0.03),
+                rng.gaussian(0.0, 0.03),
+                0.0,
+                0.0,
+                0.0,
+                rng.gaussian(0.0, 0.03),
+            );
+            s.map_from_tag = s.map_from_tag * d;
+            s.position_sigma = Some(0.05);
+            s
+        })
+        .collect();
+    let mut unseen = tags[0];
+    unseen.id = 400;
+    tags.push(unseen);
+    let survey = tagnav_core::TagMap::new(tags).unwrap();
+    std::fs::write(out.join("survey.yaml"), tagnav_io::tag_map_yaml(&survey)).unwrap();
+    let o = tagnav(&[
+        "map",
+        "--detections",
+        p(&ex.join("detections.jsonl")),
+        "--cameras",
+        p(&ex.join("camera.yaml")),
+        "--robot",
+        p(&ex.join("robot.yaml")),
+        "--odom",
+        p(&ex.join("odom.tum")),
+        "--prior",
+        p(&out.join("survey.yaml")),
+        "--planar",
+        "--out",
+        p(&out.join("map.yaml")),
+    ]);
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{stderr}");
+    assert!(
+        stderr.contains("never seen") && stderr.contains(" 400"),
+        "{stderr}"
+    );
+    let built = tagnav_io::load_tag_map(&out.join("map.yaml")).unwrap();
+    assert_eq!(built.len(), truth.len());
+    let mean = |m: &tagnav_core::TagMap| {
+        let e = map_errors(m, &truth);
+        e.iter().map(|e| e.1).sum::<f64>() / e.len() as f64
+    };
+    let (before, after) = (mean(&survey), mean(&built));
+    assert!(
+        after < 0.6 * before,
+        "survey {before:.4} m, refined {after:.4} m"
+    );
+}

@@ -112,6 +112,19 @@ pub fn build_map_with_prior(
     let init = initialize(&set, cameras, &sizes, &known, &starts, config.planar);
     seconds.initialization = lap();
     let mut warnings = set.warnings.clone();
+    let unseen: Vec<String> = prior
+        .iter()
+        .flat_map(|p| p.tags())
+        .filter(|t| !set.tags.contains(&(t.family, t.id)))
+        .map(|t| format!("{} {}", t.family, t.id))
+        .collect();
+    if !unseen.is_empty() {
+        warnings.push(format!(
+            "{} tags of the prior map are never seen and are left out of the map: {}",
+            unseen.len(),
+            unseen.join(", ")
+        ));
+    }
     let unusable = init.candidates.iter().filter(|c| c.is_none()).count();
     if unusable > 0 {
         warnings.push(format!(
