@@ -288,14 +288,15 @@ fn an_odometry_gap_is_a_warning_and_a_new_segment() {
     assert!(max(&aligned) <= 0.015);
 }
 
-/// Wheel odometry whose heading drifts 1.1 degrees a metre (unequal wheel radii): the
-/// mapper estimates the drift with the map (`odometry_calibration`), and the map's shape
-/// stays within millimetres, better than with the drift taken as noise.
+/// Wheel odometry whose heading drifts 1.7 degrees a metre (unequal wheel radii), eight
+/// tags in the room: the mapper estimates the drift with the map (`odometry_calibration`),
+/// and the map's shape is clearly better than with the drift taken as noise.
 #[test]
 fn a_systematic_heading_drift_is_calibrated() {
-    let bias = 0.02;
+    let bias = 0.03;
     let run = generate(&SyntheticConfig {
         odom_yaw_per_m: bias,
+        tags: 8,
         ..small()
     });
     let anchor = anchor_of(&run.map, 0);
@@ -330,7 +331,7 @@ fn a_systematic_heading_drift_is_calibrated() {
         }
         shape.push(median(aligned));
     }
-    assert!(shape[0] <= shape[1], "{shape:?}");
+    assert!(shape[0] < 0.8 * shape[1], "{shape:?}");
 }
 
 /// A surveyed map with errors of centimetres (seeded) as the prior, no anchor: the solve
