@@ -116,21 +116,18 @@ pub(crate) fn corner_term(
     })
 }
 
-/// The odometry calibration applied to a measured relative motion `Z = (R, t)`:
-/// `Z_c = (Rz(-(c1 |t| + c2 yaw(R))) R, (1 - c0) t)` with `c = (c0, c1, c2, ..)` the scale
-/// error of the travelled distance, the heading error per metre and per radian turned
-/// (wheel odometry: unequal wheel radii and a wrong wheel separation; VIO: scale and yaw
-/// drift). `c = 0` is the odometry as measured.
-pub(crate) fn calibrated(z: &Se3, c: &Vector6<f64>) -> Se3 {
+/// The odometry calibration applied to a measured relative motion `Z = (R, t)` of a
+/// keyframe whose vertical (the odometry frame's z, the gravity axis of a VIO) is `up` in
+/// its body frame: `Z_c = (Rot(up, -(c1 |t| + c2 turned)) R, (1 - c0) t)`, with `turned`
+/// the turn about `up` (`log(R) . up`) and `c = (c0, c1, c2, ..)` the scale error of the
+/// travelled distance, the heading error per metre and per radian turned (wheel odometry:
+/// unequal wheel radii and a wrong wheel separation; VIO: scale and yaw drift). Planar
+/// odometry has `up = z`. `c = 0` is the odometry as measured.
+pub(crate) fn calibrated(z: &Se3, up: &Vector3<f64>, c: &Vector6<f64>) -> Se3 {
     let dist = z.translation.norm();
-    let yaw = z.rotation.rotate(&Vector3::x());
-    let turned = yaw.y.atan2(yaw.x);
-    let correction = Se3::new(
-        So3::exp(&(Vector3::z() * -(c[1] * dist + c[2] * turned))),
-        Vector3::zeros(),
-    );
-    let r = correction * Se3::new(z.rotation, Vector3::zeros());
-    Se3::new(r.rotation, z.translation * (1.0 - c[0]))
+    let turned = z.rotation.log().dot(up);
+    let correction = So3::exp(&(up * -(c[1] * dist + c[2] * turned)));
+    Se3::new(correction * z.rotation, z.translation * (1.0 - c[0]))
 }
 
 /// The odometry factor's whitened residual `W log(Z_c^-1 B_i^-1 B_j)`.
@@ -138,10 +135,11 @@ pub(crate) fn odometry_residual(
     bi: &Se3,
     bj: &Se3,
     z: &Se3,
+    up: &Vector3<f64>,
     w: &Vector6<f64>,
     c: &Vector6<f64>,
 ) -> Vector6<f64> {
-    (calibrated(z, c).inverse() * bi.inverse() * *bj)
+    (calibrated(z, up, c).inverse() * bi.inverse() * *bj)
         .log()
         .component_mul(w)
 }
@@ -166,20 +164,21 @@ pub(crate) fn odometry_term(
     bi: &Se3,
     bj: &Se3,
     z: &Se3,
+    up: &Vector3<f64>,
     w: &Vector6<f64>,
     c: &Vector6<f64>,
 ) -> OdometryTerm {
-    let r = odometry_residual(bi, bj, z, w, c);
+    let r = odometry_residual(bi, bj, z, up, w, c);
     let mut ji = Matrix6::zeros();
     let mut jj = Matrix6::zeros();
     let mut jc = Matrix6::zeros();
     let h = TANGENT_STEP;
     for k in 0..6 {
-        let dp = odometry_residual(&perturbed(bi, k, h), bj, z, w, c);
-        let dm = odometry_residual(&perturbed(bi, k, -h), bj, z, w, c);
+        let dp = odometry_residual(&perturbed(bi, k, h), bj, z, up, w, c);
+        let dm = odometry_residual(&perturbed(bi, k, -h), bj, z, up, w, c);
         ji.set_column(k, &((dp - dm) / (2.0 * h)));
-        let dp = odometry_residual(bi, &perturbed(bj, k, h), z, w, c);
-        let dm = odometry_residual(bi, &perturbed(bj, k, -h), z, w, c);
+        let dp = odometry_residual(bi, &perturbed(bj, k, h), z, up, w, c);
+        let dm = odometry_residual(bi, &perturbed(bj, k, -h), z, up, w, c);
         jj.set_column(k, &((dp - dm) / (2.0 * h)));
     }
     for k in 0..CALIBRATION_PARAMETERS {
@@ -187,8 +186,8 @@ pub(crate) fn odometry_term(
         cp[k] += h;
         let mut cm = *c;
         cm[k] -= h;
-        let dp = odometry_residual(bi, bj, z, w, &cp);
-        let dm = odometry_residual(bi, bj, z, w, &cm);
+        let dp = odometry_residual(bi, bj, z, up, w, &cp);
+        let dm = odometry_residual(bi, bj, z, up, w, &cm);
         jc.set_column(k, &((dp - dm) / (2.0 * h)));
     }
     OdometryTerm { r, ji, jj, jc }

@@ -507,6 +507,11 @@ fn solve_once<'a>(
             odometry.push(OdometryFactor {
                 i,
                 z,
+                up: a
+                    .odom_from_body
+                    .rotation
+                    .inverse()
+                    .rotate(&nalgebra::Vector3::z()),
                 w: odometry_weights(&z, config),
             });
         }

@@ -27,7 +27,7 @@ use crate::factors::{
 };
 use crate::input::MapCamera;
 use crate::MapError;
-use nalgebra::{Cholesky, DMatrix, DVector, Matrix6, Point2, Vector6};
+use nalgebra::{Cholesky, DMatrix, DVector, Matrix6, Point2, Vector3, Vector6};
 use tagnav_core::tag_map::tag_corners;
 use tagnav_core::Se3;
 
@@ -62,6 +62,8 @@ pub(crate) struct ViewFactor {
 pub(crate) struct OdometryFactor {
     pub i: usize,
     pub z: Se3,
+    /// The odometry frame's z (vertical) in the body frame of pose `i`.
+    pub up: Vector3<f64>,
     pub w: Vector6<f64>,
 }
 
@@ -194,7 +196,7 @@ impl Problem<'_> {
         }
         for f in &self.odometry {
             if let (Some(bi), Some(bj)) = (poses.get(f.i), poses.get(f.i + 1)) {
-                cost += odometry_residual(bi, bj, &f.z, &f.w, calibration).norm_squared();
+                cost += odometry_residual(bi, bj, &f.z, &f.up, &f.w, calibration).norm_squared();
             }
         }
         if let Some((_, w)) = &self.calibration {
@@ -268,7 +270,7 @@ impl Problem<'_> {
                 continue;
             };
             let calibration = self.calibration_value();
-            let term = odometry_term(bi, bj, &f.z, &f.w, &calibration);
+            let term = odometry_term(bi, bj, &f.z, &f.up, &f.w, &calibration);
             let (r, ji, jj) = (term.r, term.ji, term.jj);
             if self.calibration.is_some() {
                 let c = self.free_count();
