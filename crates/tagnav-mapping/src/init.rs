@@ -14,7 +14,7 @@
 //!    placed by its candidate that reprojects better.
 //! 2. **Backward pass** over keyframes left unplaced (before a segment's first placed tag),
 //!    predicting from the next keyframe; tags seen there are placed as in 1.
-//! 3. **Tag check**: each placed free tag takes, among the candidates of its first
+//! 3. **Tag check**: each placed free tag takes, among the candidates of 12 of its first
 //!    `INIT_MAX_VIEWS` views, the pose that reprojects best over those views (the ambiguity
 //!    branch the other views agree with).
 //! 4. A second forward and backward pass places the keyframes on the checked tags.
@@ -35,6 +35,10 @@ const SCORE_CAP_PX: f64 = 20.0;
 const PRIOR_POSITION_M: f64 = 0.2;
 /// A body pose turned this much (rad, 10 degrees) from the prediction costs 1 px RMS.
 const PRIOR_ANGLE_RAD: f64 = 0.1745;
+
+/// A tag's pose candidates in the tag check come from this many of its first views (spread
+/// over them); each is scored over all `INIT_MAX_VIEWS`.
+const TAG_CANDIDATE_VIEWS: usize = 12;
 
 /// The initial estimate.
 #[derive(Debug, Clone)]
@@ -114,18 +118,21 @@ impl Ctx<'_> {
                         b = planar_in(p, &b);
                     }
                 }
-                let mut s: f64 = views
-                    .iter()
-                    .filter_map(|&j| {
-                        let tj = self.set.observations.get(j).and_then(|o| tags.get(o.tag))?;
-                        tj.as_ref().map(|tj| self.view_rms(j, &b, tj).powi(2))
-                    })
-                    .sum();
+                let mut s = 0.0;
                 if let Some(p) = &predicted {
                     let d = p.inverse() * b;
                     s += (d.translation.norm() / PRIOR_POSITION_M).powi(2)
                         + (d.rotation.angle() / PRIOR_ANGLE_RAD).powi(2);
                 }
+                let bound = best.map_or(f64::INFINITY, |(bs, _)| bs);
+                s = bounded_sum(
+                    s,
+                    views.iter().filter_map(|&j| {
+                        let tj = self.set.observations.get(j).and_then(|o| tags.get(o.tag))?;
+                        tj.as_ref().map(|tj| self.view_rms(j, &b, tj).powi(2))
+                    }),
+                    bound,
+                );
                 if best.is_none_or(|(bs, _)| s < bs) {
                     best = Some((s, b));
                 }
@@ -221,7 +228,8 @@ impl Ctx<'_> {
                 .take(INIT_MAX_VIEWS)
                 .collect();
             let mut best: Option<(f64, Se3)> = None;
-            for (i, b) in &views {
+            let step = views.len().div_ceil(TAG_CANDIDATE_VIEWS).max(1);
+            for (i, b) in views.iter().step_by(step) {
                 let (Some(o), Some(Some(c))) =
                     (self.set.observations.get(*i), self.candidates.get(*i))
                 else {
@@ -229,10 +237,14 @@ impl Ctx<'_> {
                 };
                 for cand in c {
                     let tag = *b * o.key_from_camera * *cand;
-                    let s: f64 = views
-                        .iter()
-                        .map(|(j, bj)| self.view_rms(*j, bj, &tag).powi(2))
-                        .sum();
+                    let bound = best.map_or(f64::INFINITY, |(bs, _)| bs);
+                    let s = bounded_sum(
+                        0.0,
+                        views
+                            .iter()
+                            .map(|(j, bj)| self.view_rms(*j, bj, &tag).powi(2)),
+                        bound,
+                    );
                     if best.is_none_or(|(bs, _)| s < bs) {
                         best = Some((s, tag));
                     }
@@ -245,13 +257,27 @@ impl Ctx<'_> {
     }
 }
 
-/// Builds the initial estimate. `known[t]` is the anchor pose of tag `t`, if any;
-/// `sizes[t]` its size.
+/// `start` plus the terms (each non-negative), stopping once the sum reaches `bound`: a
+/// candidate scoring `bound` or more loses anyway, so the rest need not be computed.
+pub(crate) fn bounded_sum(start: f64, terms: impl Iterator<Item = f64>, bound: f64) -> f64 {
+    let mut s = start;
+    for t in terms {
+        if s >= bound {
+            break;
+        }
+        s += t;
+    }
+    s
+}
+
+/// Builds the initial estimate. `known[t]` is the anchor pose of tag `t`, if any (held
+/// fixed); `starts[t]` a prior map's pose (placed there, free); `sizes[t]` its size.
 pub(crate) fn initialize(
     set: &KeyframeSet,
     cameras: &[MapCamera],
     sizes: &[f64],
     known: &[Option<Se3>],
+    starts: &[Option<Se3>],
     planar: bool,
 ) -> Initial {
     let candidates: Vec<Option<[Se3; 2]>> = set
@@ -272,8 +298,15 @@ pub(crate) fn initialize(
             }
         }
     }
-    let mut tags: Vec<Option<Se3>> = known.to_vec();
-    tags.resize(set.tags.len(), None);
+    let mut tags: Vec<Option<Se3>> = (0..set.tags.len())
+        .map(|t| {
+            known
+                .get(t)
+                .copied()
+                .flatten()
+                .or(starts.get(t).copied().flatten())
+        })
+        .collect();
     let any_known = tags.iter().any(|t| t.is_some());
     let mut origin = None;
     if !any_known {
