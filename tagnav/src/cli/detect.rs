@@ -63,6 +63,10 @@ pub struct Args {
     /// Refine quad edges on the full-resolution image (1/true/yes/on or 0/false/no/off).
     #[arg(short = 'e', long = "refine-edges", default_value = "1", action = clap::ArgAction::Set, value_parser = values::strict_bool)]
     pub refine_edges: bool,
+    /// Fit each decoded tag's border edges for sub-pixel corners (tagnav's step after
+    /// AprilTag 3's pipeline; 0 gives AprilTag 3's corners).
+    #[arg(short = 'c', long = "refine-corners", default_value = "1", action = clap::ArgAction::Set, value_parser = values::strict_bool)]
+    pub refine_corners: bool,
     /// Decode sharpening weight (decode_sharpening).
     #[arg(short = 's', long, default_value_t = tagnav::vision::config::DEFAULT_SHARPENING,
           allow_negative_numbers = true, value_parser = values::f64_in(0.0, 100.0, ""))]
@@ -106,6 +110,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         decimate: args.decimate,
         sigma: args.sigma,
         refine_edges: args.refine_edges,
+        refine_corners: args.refine_corners,
         sharpening: args.sharpening,
         max_hamming: args.max_hamming,
         threads: args.threads,
