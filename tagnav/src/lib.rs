@@ -22,3 +22,4 @@ pub mod pipeline;
 pub mod plots;
 pub mod replay;
 pub mod scenarios;
+pub mod walkthrough;

@@ -374,6 +374,68 @@ fn transform(cx: &mut Ctx, n: &Node, field: &str, line: Option<usize>) -> Option
     Some(Se3::from_rt(&r, &t))
 }
 
+/// The Kalibr `camchain.yaml` text of a rig (`camchain-imucam` form: every camera with its
+/// `T_cam_imu` = camera_from_body, so the body is the rig's), the inverse of
+/// [`read_camchain`]: principal points shifted back by 0.5 px to Kalibr's convention.
+/// `file` names the output in the error for a radtan camera with a `k3` (Kalibr's radtan
+/// has four coefficients).
+pub fn camchain_yaml(rig: &CameraRig, file: &Path) -> Result<String, IoError> {
+    use std::fmt::Write as _;
+    let mut s = String::from(
+        "# Kalibr camera chain (camchain-imucam form): T_cam_imu = camera_from_body.\n",
+    );
+    for c in &rig.cameras {
+        let m = &c.model;
+        let (model, coeffs) = match m.lens {
+            tagnav_core::Lens::Equidistant(f) => ("equidistant", f.coefficients().to_vec()),
+            tagnav_core::Lens::Pinhole => {
+                let d = m.distortion;
+                if d.k3 != 0.0 {
+                    return Err(IoError::Field {
+                        file: file.to_path_buf(),
+                        line: None,
+                        field: format!("{}.distortion_coeffs", c.name),
+                        message: format!(
+                            "k3 = {} has no place in Kalibr's radtan (k1 k2 p1 p2)",
+                            d.k3
+                        ),
+                    });
+                }
+                if d.is_zero() {
+                    ("none", Vec::new())
+                } else {
+                    ("radtan", vec![d.k1, d.k2, d.p1, d.p2])
+                }
+            }
+        };
+        let list = |v: &[f64]| {
+            v.iter()
+                .map(|x| format!("{x:?}"))
+                .collect::<Vec<_>>()
+                .join(", ")
+        };
+        let camera_from_body = c.body_from_camera.inverse().matrix();
+        let _ = writeln!(s, "{}:", c.name);
+        let _ = writeln!(s, "  camera_model: pinhole");
+        let _ = writeln!(s, "  distortion_model: {model}");
+        let _ = writeln!(s, "  distortion_coeffs: [{}]", list(&coeffs));
+        let _ = writeln!(
+            s,
+            "  intrinsics: [{}]",
+            list(&[m.fx, m.fy, m.cx - 0.5, m.cy - 0.5])
+        );
+        let _ = writeln!(s, "  resolution: [{}, {}]", m.width, m.height);
+        let _ = writeln!(s, "  T_cam_imu:");
+        for r in 0..4 {
+            let row: Vec<f64> = (0..4).map(|k| camera_from_body[(r, k)]).collect();
+            let _ = writeln!(s, "  - [{}]", list(&row));
+        }
+        let _ = writeln!(s, "  rostopic: /{}/image_raw", c.name);
+        let _ = writeln!(s, "  timeshift_cam_imu: 0.0");
+    }
+    Ok(s)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -528,5 +590,29 @@ mod tests {
             Err(IoError::Field { .. })
         ));
         assert!(parse_camchain("cam0: [1, 2", "c.yaml").is_err());
+    }
+    #[test]
+    fn a_written_camchain_reads_back_as_the_same_rig() {
+        let text = std::fs::read_to_string(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../../examples/config/camchain.yaml"
+        ))
+        .unwrap();
+        let rig = parse_camchain(&text, "camchain.yaml").unwrap();
+        let written = camchain_yaml(&rig, Path::new("out.yaml")).unwrap();
+        let back = parse_camchain(&written, "out.yaml").unwrap();
+        assert_eq!(back.cameras.len(), rig.cameras.len());
+        for (a, b) in rig.cameras.iter().zip(&back.cameras) {
+            assert_eq!(a.name, b.name);
+            assert!(
+                (a.model.cx - b.model.cx).abs() < 1e-12 && (a.model.fy - b.model.fy).abs() < 1e-12
+            );
+            assert_eq!(a.model.lens, b.model.lens);
+            let d = a.body_from_camera.inverse() * b.body_from_camera;
+            assert!(
+                d.translation.norm() < 1e-12 && d.rotation.angle() < 1e-9,
+                "{d:?}"
+            );
+        }
     }
 }

@@ -43,7 +43,7 @@ mod yaml;
 
 pub use atomic::{create_dir, lock_folder, write_atomic, write_atomic_with, FolderLock};
 pub use bag::{BagMessage, BagReader, BagStop, BagSummary, BagWriter, ChannelInfo};
-pub use camchain::{parse_camchain, read_camchain};
+pub use camchain::{camchain_yaml, parse_camchain, read_camchain};
 pub use camera::{camera_yaml, load_camera, parse_camera};
 pub use detections_jsonl::{
     detections_jsonl, parse_detections_jsonl, read_detections_jsonl, write_detections_jsonl,

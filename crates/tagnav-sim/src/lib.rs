@@ -32,6 +32,7 @@ pub mod laser;
 pub mod render;
 pub mod robot;
 pub mod sim;
+pub mod walk;
 pub mod world;
 
 pub use config::{

@@ -2,7 +2,7 @@
 //! odometry), anchored on known tags or on the first tag seen; the map YAML that
 //! `localize --map` reads, a JSON report and the keyframe trajectory.
 
-use super::map_input::{detect_folder, load_odometry, read_detections, rig_from_camera};
+use super::map_input::{detect_folder, load_odometry, read_bag, read_detections, rig_from_camera};
 use super::out::outln;
 use anyhow::Context;
 use std::path::PathBuf;
@@ -20,6 +20,7 @@ use tagnav_mapping::{build_map, MapperConfig};
              --report out/map_report.json --trajectory out/map_traj.tum
   tagnav map --images rec/images --camera rec/camera.yaml --robot rec/robot.yaml \\
              --odom rec/odom.csv --anchor anchor.yaml --size 0.16 --planar --out built.yaml
+  tagnav map --bag run.mcap --anchor anchor.yaml --planar --out built.yaml --size 0.16
 
 Detections: one JSON object a line, {\"t\": s, \"camera\": \"cam0\", \"family\": \"tag36h11\",
 \"id\": 7, \"corners\": [[x, y] x 4], \"size\": m (optional)}, raw pixels, in time order.
@@ -27,8 +28,23 @@ Odometry: a TUM file of body poses (6-DoF), or the folder CSV forms with --robot
 Without --anchor the first tag seen is the map's origin. Then: tagnav localize --map built.yaml")]
 pub struct Args {
     /// Detections, JSON lines (see below).
-    #[arg(long, conflicts_with = "images", required_unless_present = "images")]
+    #[arg(long, conflicts_with_all = ["images", "bag"], required_unless_present_any = ["images", "bag"])]
     pub detections: Option<PathBuf>,
+    /// A ROS 2 bag (MCAP), read as `localize --bag` reads it: images (or apriltag
+    /// detection arrays), CameraInfo (else --camera), odometry (JointState with --robot,
+    /// Odometry or TwistStamped), the camera mount from /tf_static (else --robot). Needs
+    /// --anchor (the bag reader takes a tag map).
+    #[arg(long, conflicts_with = "images", requires = "anchor")]
+    pub bag: Option<PathBuf>,
+    /// Bag: the image topic.
+    #[arg(long, requires = "bag")]
+    pub image_topic: Option<String>,
+    /// Bag: the odometry topic.
+    #[arg(long, requires = "bag")]
+    pub odom_topic: Option<String>,
+    /// Bag: apriltag_ros detections (AprilTagDetectionArray) to use instead of images.
+    #[arg(long, requires = "bag")]
+    pub detections_topic: Option<String>,
     /// The cameras of the detections: a Kalibr camchain.yaml (cam0, cam1, ... with their
     /// mounts), or one camera file (ROS camera_info or OpenCV YAML) mounted by --robot.
     #[arg(long, requires = "detections")]
@@ -37,7 +53,7 @@ pub struct Args {
     #[arg(long, default_value = "cam0")]
     pub camera_name: String,
     /// Folder of images (as `localize`): stamps in times.csv or the file names.
-    #[arg(long, requires = "camera")]
+    #[arg(long, requires = "camera", conflicts_with = "bag")]
     pub images: Option<PathBuf>,
     /// The camera of the images (ROS camera_info or OpenCV YAML).
     #[arg(long)]
@@ -45,9 +61,10 @@ pub struct Args {
     /// Robot description (YAML): the camera mount base_from_camera, and the wheels for CSV odometry.
     #[arg(long)]
     pub robot: Option<PathBuf>,
-    /// Odometry: TUM body poses (.tum/.txt) or CSV (t,left_ticks,right_ticks | t,v,w | t,x,y,yaw).
-    #[arg(long)]
-    pub odom: PathBuf,
+    /// Odometry: TUM body poses (.tum/.txt) or CSV (t,left_ticks,right_ticks | t,v,w | t,x,y,yaw);
+    /// with --bag, the bag's unless given.
+    #[arg(long, required_unless_present = "bag")]
+    pub odom: Option<PathBuf>,
     /// Known tags (a tag map YAML): held at their poses, they fix the map frame.
     #[arg(long)]
     pub anchor: Option<PathBuf>,
@@ -77,6 +94,25 @@ pub struct Args {
     /// errors against it, as mapped and after the best rigid alignment.
     #[arg(long)]
     pub compare: Option<PathBuf>,
+    /// The map's plot (tags with 3-sigma ellipses, anchors, trajectory): PLOT.svg and
+    /// PLOT.png; default beside --out (out/map.yaml -> out/map.svg, out/map.png).
+    #[arg(long)]
+    pub plot: Option<PathBuf>,
+    /// No plot.
+    #[arg(long, conflicts_with = "plot")]
+    pub no_plot: bool,
+}
+
+/// A spinner on a terminal while the mapper runs (it reports no progress of its own).
+fn spinner(what: &str) -> Option<indicatif::ProgressBar> {
+    use std::io::IsTerminal;
+    if !std::io::stderr().is_terminal() {
+        return None;
+    }
+    let bar = indicatif::ProgressBar::new_spinner();
+    bar.set_message(what.to_string());
+    bar.enable_steady_tick(std::time::Duration::from_millis(120));
+    Some(bar)
 }
 
 /// Runs `tagnav map`.
@@ -94,19 +130,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         Some(p) => Some(tagnav_io::load_tag_map(p)?),
         None => None,
     };
-    let odometry = load_odometry(&args.odom, robot.as_ref())?;
-    let (rig, observations, mut warnings, source) = if let Some(det) = &args.detections {
-        let camera = args
-            .cameras
-            .as_ref()
-            .context("--detections needs --cameras (the camera file of the detections)")?;
-        let rig = rig_from_camera(camera, robot.as_ref(), &args.camera_name)?;
-        let obs = read_detections(det, &rig)?;
-        (rig, obs, Vec::new(), det.clone())
-    } else {
-        let (Some(images), Some(camera)) = (&args.images, &args.camera) else {
-            anyhow::bail!("give --detections FILE --cameras CAM, or --images DIR --camera CAM");
-        };
+    let families = || -> anyhow::Result<Vec<TagFamilyKind>> {
         let mut families = Vec::new();
         for name in &args.family {
             let kind: TagFamilyKind = name.parse().with_context(|| format!("--family {name}"))?;
@@ -122,20 +146,72 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         if families.is_empty() {
             families.push(TagFamilyKind::Tag36h11);
         }
-        let rig = rig_from_camera(camera, robot.as_ref(), &args.camera_name)?;
-        let mut bar = None;
-        let (obs, w) = detect_folder(images, families, |done, total| {
+        Ok(families)
+    };
+    let frames_bar =
+        |done: usize, total: usize, bar: &mut Option<Option<indicatif::ProgressBar>>| {
             let b = bar
                 .get_or_insert_with(|| super::sim::progress_bar(total as f64 / 10.0, "detecting"));
             if let Some(b) = b {
                 b.set_position(done as u64);
                 b.set_message(format!("{done}/{total} frames"));
             }
-        })?;
-        if let Some(Some(b)) = bar {
-            b.finish_and_clear();
-        }
+        };
+    let mut bar = None;
+    let mut bag_odometry = None;
+    let (rig, observations, mut warnings, source) = if let Some(bag) = &args.bag {
+        let Some(anchor_path) = &args.anchor else {
+            anyhow::bail!("--bag needs --anchor (the bag reader takes a tag map)");
+        };
+        let paths = tagnav_io::BagPaths {
+            bag: bag.clone(),
+            map: anchor_path.clone(),
+            camera: args.camera.clone(),
+            robot: args.robot.clone(),
+            gt: None,
+            topics: tagnav_io::TopicChoice {
+                image: args.image_topic.clone(),
+                camera_info: None,
+                odometry: args.odom_topic.clone(),
+                detections: args.detections_topic.clone(),
+                truth: None,
+            },
+            base_frame: None,
+        };
+        let inputs = read_bag(&paths, families()?, |d, t| frames_bar(d, t, &mut bar))
+            .with_context(|| format!("reading {}", bag.display()))?;
+        bag_odometry = Some(inputs.odometry);
+        (
+            inputs.rig,
+            inputs.observations,
+            inputs.warnings,
+            bag.clone(),
+        )
+    } else if let Some(det) = &args.detections {
+        let camera = args
+            .cameras
+            .as_ref()
+            .context("--detections needs --cameras (the camera file of the detections)")?;
+        let rig = rig_from_camera(camera, robot.as_ref(), &args.camera_name)?;
+        let obs = read_detections(det, &rig)?;
+        (rig, obs, Vec::new(), det.clone())
+    } else {
+        let (Some(images), Some(camera)) = (&args.images, &args.camera) else {
+            anyhow::bail!(
+                "give --detections FILE --cameras CAM, --images DIR --camera CAM, or --bag BAG"
+            );
+        };
+        let rig = rig_from_camera(camera, robot.as_ref(), &args.camera_name)?;
+        let (obs, w) = detect_folder(images, families()?, |d, t| frames_bar(d, t, &mut bar))?;
         (rig, obs, w, images.clone())
+    };
+    if let Some(Some(b)) = bar {
+        b.finish_and_clear();
+    }
+    let (odometry, odom_name) = match (&args.odom, bag_odometry) {
+        (Some(p), _) => (load_odometry(p, robot.as_ref())?, p.display().to_string()),
+        (None, Some(o)) => (o, format!("{} (odometry)", source.display())),
+        (None, None) => anyhow::bail!("give --odom (TUM body poses or the odometry CSV)"),
     };
     let config = MapperConfig {
         planar: args.planar,
@@ -143,8 +219,13 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         default_tag_size: args.size,
         ..MapperConfig::default()
     };
-    let result = build_map(&rig, &observations, &odometry, anchor.as_ref(), &config)
-        .with_context(|| format!("mapping {} with {}", source.display(), args.odom.display()))?;
+    let bar = spinner(&format!("mapping {} views", observations.len()));
+    let result = build_map(&rig, &observations, &odometry, anchor.as_ref(), &config);
+    if let Some(b) = bar {
+        b.finish_and_clear();
+    }
+    let result =
+        result.with_context(|| format!("mapping {} with {odom_name}", source.display()))?;
     warnings.extend(result.report.warnings.iter().cloned());
     let stats = |t: &tagnav_core::MappedTag| {
         let s = result
@@ -169,7 +250,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         .and_then(|r| tagnav_mapping::compare_maps(&result.map, r));
     let report_text = serde_json::to_string_pretty(&serde_json::json!({
         "detections": source.display().to_string(),
-        "odometry": args.odom.display().to_string(),
+        "odometry": odom_name,
         "anchor": args.anchor.as_ref().map(|p| p.display().to_string()),
         "config": config,
         "wall_s": wall_s,
@@ -183,6 +264,23 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     if let Some(p) = &args.trajectory {
         tagnav_io::write_tum_se3(p, &result.trajectory)?;
     }
+    let plot_files = if args.no_plot {
+        None
+    } else {
+        let stem = args
+            .plot
+            .clone()
+            .unwrap_or_else(|| args.out.with_extension(""));
+        let title = format!(
+            "{}: {} tags from {}",
+            args.out.display(),
+            result.map.len(),
+            source.display()
+        );
+        let plot =
+            tagnav::plots::map_plot::MapPlot::from_result(title, &result, reference.as_ref());
+        Some(tagnav::plots::map_plot::write_map_plot(&plot, &stem)?)
+    };
     for w in &warnings {
         eprintln!("warning: {w}");
     }
@@ -206,6 +304,9 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         r.rms_px,
         wall_s
     )?;
+    if let Some([svg, png]) = &plot_files {
+        outln!("plot: {} and {}", svg.display(), png.display())?;
+    }
     if let Some(c) = &comparison {
         outln!(
             "against {}: {} tags, position error median {:.2} mm, max {:.2} mm, rotation max {:.3} deg, yaw max {:.3} deg; after the best rigid alignment median {:.2} mm, max {:.2} mm",

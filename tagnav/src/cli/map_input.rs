@@ -153,12 +153,24 @@ pub fn read_detections(path: &Path, rig: &[MapCamera]) -> anyhow::Result<Vec<Tag
 pub fn detect_folder(
     images: &Path,
     families: Vec<TagFamilyKind>,
-    mut progress: impl FnMut(usize, usize),
+    progress: impl FnMut(usize, usize),
 ) -> anyhow::Result<(Vec<TagObservation>, Vec<String>)> {
     let frames = list_frames(images)?;
-    let total = frames.len();
     let name = images.display().to_string();
     let mut rec = FolderRecording::new(name, frames, Vec::new());
+    let (obs, _, warnings) = detect_recording(&mut rec, families, progress)?;
+    Ok((obs, warnings))
+}
+
+/// A recording's events as the mapper's inputs: every image through the detector (or the
+/// recorded detections), as camera 0's observations in stamp order; the odometry readings;
+/// the warnings (skipped events). `progress(done, total)` after each frame.
+pub fn detect_recording(
+    rec: &mut dyn RecordingSource,
+    families: Vec<TagFamilyKind>,
+    mut progress: impl FnMut(usize, usize),
+) -> anyhow::Result<(Vec<TagObservation>, Vec<Odometry>, Vec<String>)> {
+    let total = rec.describe().frames.unwrap_or(0);
     let config = DetectorConfig {
         families,
         ..DetectorConfig::default()
@@ -166,36 +178,13 @@ pub fn detect_folder(
     let max_pixels = config.max_pixels;
     let mut detector = Detector::new(config).context("detector configuration")?;
     let mut obs = Vec::new();
+    let mut readings = Vec::new();
     let mut warnings = Vec::new();
     let mut done = 0;
-    while let Some(event) = rec.next_event() {
-        let frame = match event {
-            Ok(SensorEvent::Frame(f)) => f,
-            Ok(_) => continue,
-            Err(e) => {
-                warnings.push(format!("skipped a frame: {e}"));
-                continue;
-            }
-        };
-        done += 1;
-        progress(done, total);
-        let image = match frame.image.load(max_pixels) {
-            Ok(i) => i,
-            Err(e) => {
-                warnings.push(format!("skipped a frame: {e}"));
-                continue;
-            }
-        };
-        let dets = match detector.detect(&image) {
-            Ok(d) => d,
-            Err(e) => {
-                warnings.push(format!("frame at {:.3} s: {e}", frame.stamp));
-                continue;
-            }
-        };
+    let push = |obs: &mut Vec<TagObservation>, stamp: f64, dets: Vec<tagnav_core::Detection>| {
         for d in dets {
             obs.push(TagObservation {
-                stamp: frame.stamp,
+                stamp,
                 camera: 0,
                 family: d.family,
                 id: d.id,
@@ -203,8 +192,87 @@ pub fn detect_folder(
                 size: None,
             });
         }
+    };
+    while let Some(event) = rec.next_event() {
+        warnings.extend(rec.take_warnings());
+        let frame = match event {
+            Ok(SensorEvent::Frame(f)) => f,
+            Ok(SensorEvent::Odometry(o)) => {
+                readings.push(o);
+                continue;
+            }
+            Ok(SensorEvent::Detections(d)) => {
+                done += 1;
+                progress(done, total.max(done));
+                push(&mut obs, d.stamp, d.value);
+                continue;
+            }
+            Err(e) => {
+                warnings.push(format!("skipped an event: {e}"));
+                continue;
+            }
+        };
+        done += 1;
+        progress(done, total.max(done));
+        let image = match frame.image.load(max_pixels) {
+            Ok(i) => i,
+            Err(e) => {
+                warnings.push(format!("skipped a frame: {e}"));
+                continue;
+            }
+        };
+        match detector.detect(&image) {
+            Ok(d) => push(&mut obs, frame.stamp, d),
+            Err(e) => warnings.push(format!("frame at {:.3} s: {e}", frame.stamp)),
+        }
     }
+    warnings.extend(rec.take_warnings());
     // frames come in arrival order; the mapper needs stamp order
     obs.sort_by(|a, b| a.stamp.total_cmp(&b.stamp));
-    Ok((obs, warnings))
+    readings.sort_by(|a, b| a.stamp.total_cmp(&b.stamp));
+    Ok((obs, readings, warnings))
+}
+
+/// What `tagnav map --bag` reads from a bag: the camera (its `CameraInfo`, or the file
+/// given) mounted by tf (or the robot file), the detections of its images (or its
+/// apriltag detection arrays), and its odometry dead-reckoned into body poses.
+pub struct BagInputs {
+    /// The rig (one camera, `cam0`).
+    pub rig: Vec<MapCamera>,
+    /// Observations, in stamp order.
+    pub observations: Vec<TagObservation>,
+    /// Body poses from the bag's odometry.
+    pub odometry: OdometryPoses,
+    /// What was skipped.
+    pub warnings: Vec<String>,
+}
+
+/// Reads a ROS 2 bag for the mapper through the bag recording `localize --bag` uses.
+/// `anchor` is the tag map handed to the reader (the bag recording needs one).
+pub fn read_bag(
+    paths: &tagnav_io::BagPaths,
+    families: Vec<TagFamilyKind>,
+    progress: impl FnMut(usize, usize),
+) -> anyhow::Result<BagInputs> {
+    let max_pixels = DetectorConfig::default().max_pixels;
+    let (setup, mut rec) = tagnav_io::BagRecording::open(paths, max_pixels)?;
+    let (observations, readings, warnings) = detect_recording(&mut rec, families, progress)?;
+    if readings.is_empty() {
+        anyhow::bail!(
+            "{}: no odometry readings (JointState with --robot, Odometry or TwistStamped): the mapper needs odometry",
+            paths.bag.display()
+        );
+    }
+    let odometry = integrate_planar(&readings, &setup.robot)
+        .map_err(|e| anyhow::anyhow!("{}: {e}", paths.bag.display()))?;
+    Ok(BagInputs {
+        rig: vec![MapCamera {
+            name: "cam0".into(),
+            model: setup.camera,
+            body_from_camera: setup.robot.base_from_camera,
+        }],
+        observations,
+        odometry,
+        warnings,
+    })
 }

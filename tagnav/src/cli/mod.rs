@@ -16,6 +16,7 @@ pub mod setup;
 pub mod sim;
 pub mod tags;
 pub mod values;
+pub mod walkthrough;
 pub mod world;
 
 /// An error and its causes as one line, `a: b: c`, each cause left out when the message

@@ -33,18 +33,35 @@ fn duration_parser() -> impl Fn(&str) -> Result<f64, String> + Clone + Send + Sy
     )
 }
 
+/// Simulated seconds of a run without `--duration` (a walk-through: its whole route).
+pub const DEFAULT_SIM_SECONDS: f64 = 60.0;
+
 /// Arguments of `tagnav sim`.
 #[derive(clap::Args, Debug)]
+#[command(after_help = "Examples:
+  tagnav sim --world large-arena --driver tour --duration 120 --out out/sim
+  tagnav sim --world small-arena --camera geometric --export-bag out/run.mcap
+  tagnav sim --world hall --walkthrough handheld --export-walkthrough out/walk
+  tagnav map --detections out/walk/detections.jsonl --cameras out/walk/camchain.yaml \\
+             --odom out/walk/odom.tum --anchor out/walk/anchor.yaml --out out/walk/map.yaml \\
+             --compare out/walk/truth.yaml
+
+A walk-through (--walkthrough handheld|planar) drives the route of --driver (default tour)
+once: hand-held, a person at head height with two fisheye cameras and 6-DoF VIO odometry;
+planar, the world's robot with its camera. It writes what `tagnav map` takes (detections,
+Kalibr camchain, TUM odometry, the true map and trajectory, an anchor) and no run outputs.
+Its detections come from the geometric camera unless --camera rendered.")]
 pub struct Args {
     /// World: a built-in name (small-arena, large-arena, obstacle-course) or a world file.
     #[arg(long, default_value = "small-arena")]
     pub world: String,
-    /// Driver: circle, tour, waypoints (parameters after a colon, e.g. circle:0.5,0.2).
-    #[arg(long, default_value = "circle")]
-    pub driver: String,
-    /// Simulated seconds (at most $TAGNAV_MAX_SIM_SECONDS, default 3600).
-    #[arg(long, default_value_t = 60.0, allow_negative_numbers = true, value_parser = duration_parser())]
-    pub duration: f64,
+    /// Driver: circle, tour, waypoints (parameters after a colon, e.g. circle:0.5,0.2);
+    /// default circle, tour for a walk-through.
+    #[arg(long)]
+    pub driver: Option<String>,
+    /// Simulated seconds (default 60, a walk-through's whole route; at most $TAGNAV_MAX_SIM_SECONDS, default 3600).
+    #[arg(long, allow_negative_numbers = true, value_parser = duration_parser())]
+    pub duration: Option<f64>,
     /// Seed of every random source.
     #[arg(long, default_value_t = 1, allow_negative_numbers = true)]
     pub seed: u64,
@@ -54,9 +71,10 @@ pub struct Args {
     /// Fault to switch on (repeatable): moved-tag, false-tags, camera-dropout, wheel-slip, kidnap, blur.
     #[arg(long = "fault")]
     pub faults: Vec<String>,
-    /// Camera: rendered (images through the detector) or geometric (projected corners).
-    #[arg(long, default_value = "rendered")]
-    pub camera: String,
+    /// Camera: rendered (images through the detector) or geometric (projected corners);
+    /// default rendered, geometric for a walk-through.
+    #[arg(long)]
+    pub camera: Option<String>,
     /// Print metrics.json on stdout instead of the table.
     #[arg(long)]
     pub json: bool,
@@ -66,6 +84,15 @@ pub struct Args {
     /// Also write the raw sensor streams as a ROS 2 bag (MCAP: images, or detections with the geometric camera; camera_info, joint states, odometry, tf, laser, ground truth), with the map and robot YAML beside it (NAME.map.yaml, NAME.robot.yaml).
     #[arg(long)]
     pub export_bag: Option<PathBuf>,
+    /// A walk-through for `tagnav map` instead of a run: handheld[:SPEED,HEIGHT,RATE] (two
+    /// fisheyes at head height, 6-DoF VIO odometry; default 1 m/s, 1.6 m, 20 Hz) or
+    /// planar[:RATE] (the world's robot, its camera at 10 Hz); needs --export-walkthrough.
+    #[arg(long, requires = "export_walkthrough")]
+    pub walkthrough: Option<String>,
+    /// The walk-through's folder: detections.jsonl, camchain.yaml, odom.tum, truth.yaml,
+    /// truth.tum, anchor.yaml.
+    #[arg(long, requires = "walkthrough")]
+    pub export_walkthrough: Option<PathBuf>,
     /// Camera frames in the results bag (OUT/tagnav.mcap): auto (runs up to 10 s), on, off.
     #[arg(long, default_value = "auto", value_parser = ["auto", "on", "off"])]
     pub bag_images: String,
@@ -144,11 +171,11 @@ pub fn spec_of(args: &Args) -> anyhow::Result<SimSpec> {
         .iter()
         .map(|f| f.parse::<Fault>().map_err(anyhow::Error::from))
         .collect::<anyhow::Result<Vec<_>>>()?;
-    let camera: CameraKind = args.camera.parse()?;
+    let camera: CameraKind = args.camera.as_deref().unwrap_or("rendered").parse()?;
     Ok(SimSpec {
         world: args.world.clone(),
-        driver: args.driver.clone(),
-        duration_s: args.duration,
+        driver: args.driver.clone().unwrap_or_else(|| "circle".into()),
+        duration_s: args.duration.unwrap_or(DEFAULT_SIM_SECONDS),
         seed: args.seed,
         faults,
         camera,
@@ -213,6 +240,9 @@ pub fn warn_if_ended_early(spec: &SimSpec, simulated_s: f64) {
 
 /// Runs `tagnav sim`.
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
+    if args.walkthrough.is_some() {
+        return super::walkthrough::run(&args);
+    }
     let spec = spec_of(&args)?;
     // Held to the end: a second run into the same folder fails at once.
     let _lock = tagnav_io::lock_folder(&args.out)?;

@@ -30,6 +30,7 @@
 pub mod decimate;
 pub mod figures;
 pub mod legend;
+pub mod map_plot;
 pub mod model;
 pub mod nav_paths;
 pub mod png;

@@ -63,7 +63,7 @@ pub const TAG_FACING_MIN_COS: f64 = 0.7;
 pub const DEFAULT_AMBIENT: f64 = 0.75;
 
 /// The built-in worlds, as shipped under `worlds/`.
-const BUILTIN: [(&str, &str); 3] = [
+const BUILTIN: [(&str, &str); 4] = [
     (
         "small-arena",
         include_str!("../../../../worlds/small-arena.yaml"),
@@ -76,8 +76,9 @@ const BUILTIN: [(&str, &str); 3] = [
         "obstacle-course",
         include_str!("../../../../worlds/obstacle-course.yaml"),
     ),
+    ("hall", include_str!("../../../../worlds/hall.yaml")),
 ];
-const BUILTIN_NAMES: [&str; 3] = ["small-arena", "large-arena", "obstacle-course"];
+const BUILTIN_NAMES: [&str; 4] = ["small-arena", "large-arena", "obstacle-course", "hall"];
 
 /// One vertical face of a wall or an obstacle, from `a` to `b`, `height` tall.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -160,7 +161,7 @@ pub struct World {
 }
 
 impl World {
-    /// A built-in world: "small-arena", "large-arena", "obstacle-course".
+    /// A built-in world: "small-arena", "large-arena", "obstacle-course", "hall".
     pub fn builtin(name: &str) -> Result<World, SimError> {
         let (_, text) = BUILTIN
             .iter()

@@ -1,0 +1,118 @@
+//! `tagnav sim --walkthrough handheld|planar --export-walkthrough DIR`: a simulated
+//! walk-through written as the inputs of `tagnav map` (`tagnav::walkthrough`).
+
+use super::out::outln;
+use super::sim::Args;
+use anyhow::Context;
+use std::process::ExitCode;
+use tagnav::scenarios::SimSpec;
+use tagnav::walkthrough::{simulate_walkthrough, WalkKind, WalkSpec};
+use tagnav_sim::CameraKind;
+
+/// Runs a walk-through export.
+pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
+    let (Some(kind), Some(dir)) = (&args.walkthrough, &args.export_walkthrough) else {
+        anyhow::bail!("--walkthrough needs --export-walkthrough DIR");
+    };
+    if args.export_bag.is_some() || args.export_recording.is_some() || !args.faults.is_empty() {
+        anyhow::bail!(
+            "--walkthrough writes only its folder: leave out --export-bag, --export-recording and --fault"
+        );
+    }
+    let (name, params) = kind.split_once(':').unwrap_or((kind.as_str(), ""));
+    let kind: WalkKind = name.parse()?;
+    let nums = params
+        .split(',')
+        .filter(|p| !p.trim().is_empty())
+        .map(|p| {
+            p.trim()
+                .parse::<f64>()
+                .ok()
+                .filter(|v| v.is_finite() && *v > 0.0)
+                .with_context(|| format!("--walkthrough {kind:?}: `{p}` is not a positive number"))
+        })
+        .collect::<anyhow::Result<Vec<f64>>>()?;
+    let most = if kind == WalkKind::Handheld { 3 } else { 1 };
+    if nums.len() > most {
+        anyhow::bail!("--walkthrough: handheld[:SPEED,HEIGHT,RATE] or planar[:RATE] (m/s, m, Hz)");
+    }
+    let world = SimSpec::new(&args.world, "tour", 1.0)
+        .load_world()
+        .with_context(|| format!("world {}", args.world))?;
+    let driver = args.driver.clone().unwrap_or_else(|| "tour".into());
+    let mut spec = WalkSpec::new(
+        kind,
+        &driver,
+        args.seed,
+        args.duration.unwrap_or(f64::INFINITY),
+    );
+    match (kind, nums.as_slice()) {
+        (WalkKind::Handheld, n) => {
+            if let Some(v) = n.first() {
+                spec.handheld.speed = *v;
+            }
+            if let Some(v) = n.get(1) {
+                spec.handheld.height = *v;
+            }
+            if let Some(v) = n.get(2) {
+                spec.camera_hz = *v;
+            }
+        }
+        (WalkKind::Planar, n) => {
+            if let Some(v) = n.first() {
+                spec.camera_hz = *v;
+            }
+        }
+    }
+    if let Some(c) = &args.camera {
+        spec.camera = c.parse::<CameraKind>()?;
+    }
+    let _lock = tagnav_io::lock_folder(dir)?;
+    let t0 = std::time::Instant::now();
+    let mut bar = None;
+    let walk = simulate_walkthrough(&world, &spec, |done, total| {
+        let b = bar
+            .get_or_insert_with(|| super::sim::progress_bar(total as f64 / 10.0, "walk-through"));
+        if let Some(b) = b {
+            b.set_position(done as u64);
+            b.set_message(format!("{done}/{total} frames"));
+        }
+    })
+    .with_context(|| format!("walk-through of {}", world.name()))?;
+    if let Some(Some(b)) = bar {
+        b.finish_and_clear();
+    }
+    let files = walk.write(dir)?;
+    let duration = walk.truth.poses.last().map_or(0.0, |p| p.stamp);
+    let seen: std::collections::BTreeSet<_> =
+        walk.detections.iter().map(|d| (d.family, d.id)).collect();
+    outln!(
+        "{} walk-through of {} ({} driver, seed {}, {} camera): {:.1} s, {:.1} m, {} cameras x {} frames, {} detections of {} of the {} tags; {:.1} s wall",
+        match kind {
+            WalkKind::Handheld => "hand-held",
+            WalkKind::Planar => "planar",
+        },
+        world.name(),
+        driver,
+        args.seed,
+        match spec.camera {
+            CameraKind::Geometric => "geometric",
+            CameraKind::Rendered => "rendered",
+        },
+        duration,
+        walk.length_m(),
+        walk.rig.cameras.len(),
+        walk.frames,
+        walk.detections.len(),
+        seen.len(),
+        walk.truth_map.len(),
+        t0.elapsed().as_secs_f64()
+    )?;
+    let d = dir.display();
+    outln!("wrote {} files to {d}; map it with:", files.len())?;
+    outln!(
+        "  tagnav map --detections {d}/detections.jsonl --cameras {d}/camchain.yaml --odom {d}/odom.tum --anchor {d}/anchor.yaml{} --out {d}/map.yaml --report {d}/map_report.json --compare {d}/truth.yaml",
+        if kind == WalkKind::Planar { " --planar" } else { "" }
+    )?;
+    Ok(ExitCode::SUCCESS)
+}

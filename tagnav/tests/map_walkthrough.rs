@@ -1,0 +1,138 @@
+//! The simulator's walk-throughs through `tagnav map`: a hand-held walk (two fisheyes at
+//! head height, 6-DoF VIO odometry) around the hall's loop, exported by `tagnav sim
+//! --walkthrough handheld --export-walkthrough` and mapped from the files (detections
+//! JSON lines, Kalibr camchain, TUM odometry, one anchor tag), against the world's tags;
+//! and the map plot beside the map.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+/// Median tag position error bound, anchored on the first tag seen (m; measured 19.7 mm
+/// for seed 1, 20-50 mm over seeds 1-8 but one: the loop's drift is what is left).
+const MAX_MEDIAN_M: f64 = 0.04;
+/// Largest tag position error bound (m; measured 43.8 mm).
+const MAX_MAX_M: f64 = 0.08;
+/// Median error after the best rigid alignment (m; measured 10.4 mm): the map's shape.
+const MAX_ALIGNED_MEDIAN_M: f64 = 0.02;
+/// Largest tag yaw error (deg; measured 0.66).
+const MAX_YAW_DEG: f64 = 1.5;
+
+fn tagnav(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_tagnav"))
+        .args(args)
+        .output()
+        .unwrap()
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("tagnav-walk-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+#[test]
+fn a_hand_held_walk_through_maps_its_tags() {
+    let dir = scratch("handheld");
+    let o = tagnav(&[
+        "sim",
+        "--world",
+        "hall",
+        "--walkthrough",
+        "handheld",
+        "--seed",
+        "1",
+        "--export-walkthrough",
+        s(&dir),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    for f in [
+        "detections.jsonl",
+        "camchain.yaml",
+        "odom.tum",
+        "truth.yaml",
+        "truth.tum",
+        "anchor.yaml",
+    ] {
+        assert!(dir.join(f).is_file(), "{f} missing");
+    }
+    // the rig as written: two equidistant cameras
+    let rig = tagnav_io::read_camchain(&dir.join("camchain.yaml")).unwrap();
+    assert_eq!(rig.cameras.len(), 2);
+    assert!(rig
+        .cameras
+        .iter()
+        .all(|c| matches!(c.model.lens, tagnav_core::Lens::Equidistant(_))));
+    // the odometry is 6-DoF: the rig bobs and tilts
+    let odom = tagnav_io::read_tum(&dir.join("odom.tum")).unwrap();
+    let zs: Vec<f64> = odom.poses.iter().map(|p| p.value.translation.z).collect();
+    let span =
+        zs.iter().copied().fold(f64::MIN, f64::max) - zs.iter().copied().fold(f64::MAX, f64::min);
+    assert!(span > 0.03, "height varies by {span} m only");
+    let o = tagnav(&[
+        "map",
+        "--detections",
+        s(&dir.join("detections.jsonl")),
+        "--cameras",
+        s(&dir.join("camchain.yaml")),
+        "--odom",
+        s(&dir.join("odom.tum")),
+        "--anchor",
+        s(&dir.join("anchor.yaml")),
+        "--pixel-sigma",
+        "0.5",
+        "--out",
+        s(&dir.join("map.yaml")),
+        "--report",
+        s(&dir.join("report.json")),
+        "--compare",
+        s(&dir.join("truth.yaml")),
+    ]);
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    eprintln!("{stdout}");
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("report.json")).unwrap()).unwrap();
+    let c = &report["comparison"];
+    let truth = tagnav_io::load_tag_map(&dir.join("truth.yaml")).unwrap();
+    assert_eq!(
+        c["tags"].as_u64().unwrap() as usize,
+        truth.len(),
+        "every tag mapped"
+    );
+    let f = |k: &str| c[k].as_f64().unwrap();
+    assert!(f("median_m") < MAX_MEDIAN_M, "{c}");
+    assert!(f("max_m") < MAX_MAX_M, "{c}");
+    assert!(f("aligned_median_m") < MAX_ALIGNED_MEDIAN_M, "{c}");
+    assert!(f("max_yaw_deg") < MAX_YAW_DEG, "{c}");
+    // the plot beside the map
+    for f in ["map.svg", "map.png"] {
+        let m = std::fs::metadata(dir.join(f)).unwrap();
+        assert!(m.len() > 1000, "{f}: {} bytes", m.len());
+    }
+    let svg = std::fs::read_to_string(dir.join("map.svg")).unwrap();
+    assert!(svg.contains("(anchor)"), "the anchor is marked");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn a_walk_through_needs_its_folder_and_a_known_kind() {
+    let o = tagnav(&["sim", "--world", "hall", "--walkthrough", "handheld"]);
+    assert!(!o.status.success());
+    let dir = scratch("bad");
+    let o = tagnav(&[
+        "sim",
+        "--walkthrough",
+        "swimming",
+        "--export-walkthrough",
+        s(&dir),
+    ]);
+    assert!(!o.status.success());
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(e.contains("handheld") && e.contains("planar"), "{e}");
+    assert!(!dir.join("detections.jsonl").exists());
+}
