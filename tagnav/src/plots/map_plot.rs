@@ -5,8 +5,9 @@
 //!
 //! **Ellipses**: the 2x2 horizontal block `C` of a tag's position covariance (map frame)
 //! has eigenvalues `l1 >= l2` and eigenvectors `e1, e2`; the ellipse of `k` sigma is
-//! `c + k (sqrt(l1) cos(a) e1 + sqrt(l2) sin(a) e2)`, drawn with `k` = 3 times
-//! the magnification [`ELLIPSE_SCALE`] (stated in the legend).
+//! `c + k (sqrt(l1) cos(a) e1 + sqrt(l2) sin(a) e2)`, drawn with `k` = 3 times a
+//! magnification (at most [`ELLIPSE_SCALE`], less when the largest ellipse would exceed
+//! [`ELLIPSE_MAX_M`]; stated in the legend).
 
 use super::model::{colors, Rgb};
 use super::png::PngBackend;
@@ -16,9 +17,12 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::path::{Path, PathBuf};
 
-/// Magnification of the covariance ellipses: 3 sigma of a few millimetres drawn as a few
-/// centimetres.
+/// Largest magnification of the covariance ellipses: 3 sigma of a few millimetres drawn as
+/// a few centimetres.
 pub const ELLIPSE_SCALE: f64 = 10.0;
+/// The largest ellipse is drawn at most this big (m, semi-axis): the magnification is the
+/// largest of 10, 5, 2, 1, 0.5, ... that keeps it so.
+pub const ELLIPSE_MAX_M: f64 = 0.4;
 /// Sigmas of the ellipses.
 pub const ELLIPSE_SIGMAS: f64 = 3.0;
 /// Size of the map figure (px).
@@ -179,13 +183,26 @@ pub fn draw_map<DB: DrawingBackend>(
                 rgb(colors::TAGNAV_EKF).stroke_width(1),
             )))
             .map_err(err)?
-            .label("trajectory (body, map frame)")
+            .label("trajectory")
             .legend(|(x, y)| {
                 PathElement::new(
                     vec![(x, y), (x + 18, y)],
                     rgb(colors::TAGNAV_EKF).stroke_width(2),
                 )
             });
+    }
+    let largest = plot
+        .tags
+        .iter()
+        .filter_map(|t| t.covariance.as_ref())
+        .map(|c| ELLIPSE_SIGMAS * c.trace().max(0.0).sqrt())
+        .fold(0.0, f64::max);
+    let mut scale = ELLIPSE_SCALE;
+    for step in [5.0, 2.0, 1.0, 0.5, 0.2, 0.1] {
+        if largest * scale <= ELLIPSE_MAX_M {
+            break;
+        }
+        scale = step;
     }
     let tag_colour = rgb(colors::TAG);
     let anchor_colour = rgb(colors::THESIS_EKF);
@@ -214,7 +231,7 @@ pub fn draw_map<DB: DrawingBackend>(
                 .map_err(err)?;
         }
         if let Some(c) = &t.covariance {
-            if let Some(pts) = ellipse(t.center, c, ELLIPSE_SIGMAS * ELLIPSE_SCALE, 48) {
+            if let Some(pts) = ellipse(t.center, c, ELLIPSE_SIGMAS * scale, 48) {
                 let s = chart
                     .draw_series(std::iter::once(PathElement::new(
                         pts,
@@ -252,6 +269,7 @@ pub fn draw_map<DB: DrawingBackend>(
     }
     chart
         .configure_series_labels()
+        .position(SeriesLabelPosition::UpperLeft)
         .background_style(WHITE.mix(0.85))
         .border_style(BLACK)
         .draw()
