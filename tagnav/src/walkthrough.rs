@@ -201,7 +201,7 @@ pub fn simulate_walkthrough(
             )));
         }
     }
-    if !(spec.max_s > 0.0) {
+    if spec.max_s.is_nan() || spec.max_s <= 0.0 {
         return Err(WalkthroughError::Invalid(format!(
             "walk-through max_s = {}: must be positive",
             spec.max_s
