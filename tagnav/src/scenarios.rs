@@ -383,6 +383,17 @@ pub struct SimSetup<'a> {
 pub fn run_sim_with(
     spec: &SimSpec,
     on_start: impl FnOnce(&SimSetup<'_>) -> Result<(), ScenarioError>,
+    on_tick: impl FnMut(&TickView<'_>) -> Result<(), ScenarioError>,
+) -> Result<SimRun, ScenarioError> {
+    run_sim_on(spec, None, on_start, on_tick)
+}
+
+/// [`run_sim_with`], the robot localizing on `map` (a built map) instead of the world's
+/// tags when given; the simulator renders the world's tags either way.
+pub fn run_sim_on(
+    spec: &SimSpec,
+    map: Option<tagnav_core::TagMap>,
+    on_start: impl FnOnce(&SimSetup<'_>) -> Result<(), ScenarioError>,
     mut on_tick: impl FnMut(&TickView<'_>) -> Result<(), ScenarioError>,
 ) -> Result<SimRun, ScenarioError> {
     if !(spec.duration_s.is_finite() && spec.duration_s > 0.0) {
@@ -401,7 +412,10 @@ pub fn run_sim_with(
     };
     let started = Instant::now();
     let sim = Simulator::new(world.clone(), config)?;
-    let mut pipeline = SimPipeline::new(sim)?;
+    let mut pipeline = match map {
+        Some(m) => SimPipeline::with_map(sim, &crate::pipeline::EstimatorConfig::comparison(), m)?,
+        None => SimPipeline::new(sim)?,
+    };
     if let Some(dir) = &spec.spill_dir {
         tagnav_io::create_dir(dir)?;
         pipeline.log.spill_to(dir);

@@ -8,7 +8,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 use tagnav::bags::{ResultsBag, ResultsBagConfig, SensorBag, RESULTS_BAG};
 use tagnav::pipeline::{RunObserver, TickView};
-use tagnav::scenarios::{metrics_table, run_sim_with, write_sim_outputs, SimSetup, SimSpec};
+use tagnav::scenarios::{metrics_table, run_sim_on, write_sim_outputs, SimSetup, SimSpec};
 use tagnav_core::{Odometry, OdometryReading, Trajectory};
 use tagnav_io::RecordingWriter;
 use tagnav_sim::{CameraKind, Fault, SimTick};
@@ -42,6 +42,7 @@ pub const DEFAULT_SIM_SECONDS: f64 = 60.0;
   tagnav sim --world large-arena --driver tour --duration 120 --out out/sim
   tagnav sim --world small-arena --camera geometric --export-bag out/run.mcap
   tagnav sim --world hall --walkthrough handheld --export-walkthrough out/walk
+  tagnav sim --world hall --driver tour --camera geometric --map-from-walkthrough planar --out out/built
   tagnav map --detections out/walk/detections.jsonl --cameras out/walk/camchain.yaml \\
              --odom out/walk/odom.tum --anchor out/walk/anchor.yaml --out out/walk/map.yaml \\
              --compare out/walk/truth.yaml
@@ -93,6 +94,12 @@ pub struct Args {
     /// truth.tum, anchor.yaml.
     #[arg(long, requires = "walkthrough")]
     pub export_walkthrough: Option<PathBuf>,
+    /// Localize on a map built from a first drive instead of the world's tags: a
+    /// walk-through (planar or handheld, seed --seed + 1000) mapped by `tagnav map`'s mapper
+    /// (OUT/built_map.yaml and its plot); the run is then repeated on the true map
+    /// (OUT/true-map/) and both are printed.
+    #[arg(long, conflicts_with = "walkthrough", value_parser = ["planar", "handheld"])]
+    pub map_from_walkthrough: Option<String>,
     /// Camera frames in the results bag (OUT/tagnav.mcap): auto (runs up to 10 s), on, off.
     #[arg(long, default_value = "auto", value_parser = ["auto", "on", "off"])]
     pub bag_images: String,
@@ -246,14 +253,19 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let spec = spec_of(&args)?;
     // Held to the end: a second run into the same folder fails at once.
     let _lock = tagnav_io::lock_folder(&args.out)?;
+    let built = match &args.map_from_walkthrough {
+        Some(kind) => Some(super::walkthrough::map_from_walkthrough(&args, kind)?),
+        None => None,
+    };
     let bar = progress_bar(spec.duration_s, &format!("{} {}", spec.world, spec.driver));
     let mut recorder = match &args.export_recording {
         Some(dir) => Some(start_recording(dir, &spec)?),
         None => None,
     };
     let bags = RefCell::new(Bags::default());
-    let run = run_sim_with(
+    let run = run_sim_on(
         &spec,
+        built.clone(),
         |setup| Ok(bags.borrow_mut().start(&args, &spec, setup)?),
         |view| {
             let tick = view.tick;
@@ -296,6 +308,9 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         r.finish(&run.world.tag_map(), &run.camera, &run.robot, &truth)?;
     }
     warn_if_ended_early(&spec, run.metrics.duration_s);
+    if built.is_some() {
+        return compare_with_true_map(&spec, &run, &args);
+    }
     if args.json {
         outln!("{}", run.metrics.to_json()?)?;
     } else {
@@ -345,6 +360,58 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
                 beside_bag(bag, "robot").display()
             )?;
         }
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// `--map-from-walkthrough`: the same run on the world's true map (in `OUT/true-map/`),
+/// then both tables and the ratio of tagnav's EKF position RMSE.
+fn compare_with_true_map(
+    spec: &SimSpec,
+    built: &tagnav::scenarios::SimRun,
+    args: &Args,
+) -> anyhow::Result<ExitCode> {
+    let dir = args.out.join("true-map");
+    let true_spec = SimSpec {
+        spill_dir: Some(dir.clone()),
+        ..spec.clone()
+    };
+    let bar = progress_bar(spec.duration_s, "same run on the true map");
+    let truth = run_sim_on(
+        &true_spec,
+        None,
+        |_| Ok(()),
+        |view| {
+            if let Some(b) = &bar {
+                b.set_position((view.tick.time * 10.0).round() as u64);
+            }
+            Ok(())
+        },
+    )?;
+    if let Some(b) = bar {
+        b.finish_and_clear();
+    }
+    write_sim_outputs(&truth, &dir).with_context(|| format!("writing {}", dir.display()))?;
+    outln!(
+        "on the built map ({}):",
+        args.out.join("built_map.yaml").display()
+    )?;
+    out!("{}", metrics_table(&built.metrics))?;
+    outln!("on the true map ({}):", dir.display())?;
+    out!("{}", metrics_table(&truth.metrics))?;
+    let rmse = |m: &tagnav::scenarios::Metrics| {
+        m.methods
+            .get("tagnav")
+            .and_then(|x| x.ekf.as_ref())
+            .map(|e| e.rmse_pos_m)
+    };
+    if let (Some(b), Some(t)) = (rmse(&built.metrics), rmse(&truth.metrics)) {
+        outln!(
+            "tagnav ekf position RMSE: {:.2} cm on the built map, {:.2} cm on the true map ({:.2}x)",
+            100.0 * b,
+            100.0 * t,
+            b / t.max(1e-12)
+        )?;
     }
     Ok(ExitCode::SUCCESS)
 }

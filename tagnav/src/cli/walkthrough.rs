@@ -116,3 +116,115 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
     )?;
     Ok(ExitCode::SUCCESS)
 }
+
+/// Seed offset of the first drive of `--map-from-walkthrough` (the second drive, localized
+/// on the built map, uses `--seed` itself, so their noise differs).
+pub const FIRST_DRIVE_SEED_OFFSET: u64 = 1000;
+
+/// `sim --map-from-walkthrough KIND`: a first drive (a walk-through of `kind` with seed
+/// `--seed + 1000`, geometric camera) mapped by `tagnav map`'s mapper, anchored on the first
+/// tag seen at its true pose (so the built map is in the world's frame); the walk-through's
+/// files in `OUT/walkthrough/`, the built map in `OUT/built_map.yaml` with its plot.
+/// Returns the built map.
+pub fn map_from_walkthrough(args: &Args, kind: &str) -> anyhow::Result<tagnav_core::TagMap> {
+    let kind: WalkKind = kind.parse()?;
+    let world = SimSpec::new(&args.world, "tour", 1.0)
+        .load_world()
+        .with_context(|| format!("world {}", args.world))?;
+    let seed = args.seed.wrapping_add(FIRST_DRIVE_SEED_OFFSET);
+    let spec = WalkSpec::new(kind, "tour", seed, f64::INFINITY);
+    let walk = simulate_walkthrough(&world, &spec, |_, _| {})
+        .with_context(|| format!("first drive: walk-through of {}", world.name()))?;
+    walk.write(&args.out.join("walkthrough"))?;
+    let anchor = walk
+        .first_tag()
+        .context("first drive: no tag seen, nothing to map")?;
+    let rig: Vec<tagnav_mapping::MapCamera> = walk
+        .rig
+        .cameras
+        .iter()
+        .map(|c| tagnav_mapping::MapCamera {
+            name: c.name.clone(),
+            model: c.model,
+            body_from_camera: c.body_from_camera,
+        })
+        .collect();
+    let observations: Vec<tagnav_mapping::TagObservation> = walk
+        .detections
+        .iter()
+        .map(|d| tagnav_mapping::TagObservation {
+            stamp: d.stamp,
+            camera: d.camera,
+            family: d.family,
+            id: d.id,
+            corners: d.corners,
+            size: d.size,
+        })
+        .collect();
+    let config = tagnav_mapping::MapperConfig {
+        planar: kind == WalkKind::Planar,
+        pixel_sigma: spec.pixel_sigma,
+        ..tagnav_mapping::MapperConfig::default()
+    };
+    let result =
+        tagnav_mapping::build_map(&rig, &observations, &walk.odometry, Some(&anchor), &config)
+            .context("first drive: mapping")?;
+    let stats = |t: &tagnav_core::MappedTag| {
+        let s = result
+            .report
+            .tags
+            .iter()
+            .find(|s| s.family == t.family && s.id == t.id)?;
+        let mut covariance = [0.0; 36];
+        for (k, v) in covariance.iter_mut().enumerate() {
+            *v = s.covariance[(k / 6, k % 6)];
+        }
+        Some(tagnav_io::TagMapStats {
+            views: s.views,
+            covariance,
+        })
+    };
+    let path = args.out.join("built_map.yaml");
+    tagnav_io::write_atomic(
+        &path,
+        tagnav_io::built_tag_map_yaml(&result.map, stats).as_bytes(),
+    )?;
+    let plot = tagnav::plots::map_plot::MapPlot::from_result(
+        format!(
+            "built from the first drive ({} walk-through)",
+            name_of(kind)
+        ),
+        &result,
+        Some(&walk.truth_map),
+    );
+    tagnav::plots::map_plot::write_map_plot(&plot, &args.out.join("built_map"))?;
+    let c = tagnav_mapping::compare_maps(&result.map, &walk.truth_map);
+    outln!(
+        "first drive ({} walk-through, seed {seed}, {:.0} s): {} of {} tags mapped, {}; {}",
+        name_of(kind),
+        walk.truth.poses.last().map_or(0.0, |p| p.stamp),
+        result.map.len(),
+        walk.truth_map.len(),
+        c.map_or("no tag in common with the world".to_string(), |c| format!(
+            "position error median {:.2} mm, max {:.2} mm, yaw max {:.3} deg",
+            1e3 * c.median_m,
+            1e3 * c.max_m,
+            c.max_yaw_deg
+        )),
+        path.display()
+    )?;
+    for t in &result.report.rejected {
+        eprintln!(
+            "warning: first drive: tag {} {} not mapped: {}",
+            t.family, t.id, t.reason
+        );
+    }
+    Ok(result.map)
+}
+
+fn name_of(kind: WalkKind) -> &'static str {
+    match kind {
+        WalkKind::Handheld => "hand-held",
+        WalkKind::Planar => "planar",
+    }
+}

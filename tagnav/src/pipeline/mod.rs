@@ -45,7 +45,7 @@ pub use series::{Series, SeriesIter, Stamped};
 
 use estimator::detect_frame;
 use std::time::Instant;
-use tagnav_core::{Belief, LaserScan, VelocityCommand};
+use tagnav_core::{Belief, LaserScan, TagMap, VelocityCommand};
 use tagnav_estimation::EstimationError;
 use tagnav_sim::{SimError, SimTick, Simulator};
 use tagnav_vision::{Detector, DetectorConfig, VisionError};
@@ -131,6 +131,16 @@ impl SimPipeline {
         config: &EstimatorConfig,
     ) -> Result<SimPipeline, PipelineError> {
         let map = sim.world().tag_map();
+        SimPipeline::with_map(sim, config, map)
+    }
+
+    /// Wires a simulator to the methods `config` names, localizing on `map` (a built map,
+    /// say) instead of the world's survey; the simulator still renders the world's tags.
+    pub fn with_map(
+        sim: Simulator,
+        config: &EstimatorConfig,
+        map: TagMap,
+    ) -> Result<SimPipeline, PipelineError> {
         let detector = match sim.config().camera {
             tagnav_sim::CameraKind::Rendered => Some(detector_config_for(&map)),
             tagnav_sim::CameraKind::Geometric => None,
