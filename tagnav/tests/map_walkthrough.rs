@@ -136,3 +136,53 @@ fn a_walk_through_needs_its_folder_and_a_known_kind() {
     assert!(e.contains("handheld") && e.contains("planar"), "{e}");
     assert!(!dir.join("detections.jsonl").exists());
 }
+
+/// Bound on tagnav's EKF position RMSE on the map built from the first drive (m; measured
+/// 2.06 cm over the first 40 s of the second drive, 1.02 cm on the true map).
+const MAX_BUILT_MAP_RMSE_M: f64 = 0.05;
+
+#[test]
+fn a_drive_localizes_on_the_map_built_from_a_first_drive() {
+    let dir = scratch("map-from-walkthrough");
+    let o = tagnav(&[
+        "sim",
+        "--world",
+        "hall",
+        "--driver",
+        "tour",
+        "--camera",
+        "geometric",
+        "--duration",
+        "40",
+        "--map-from-walkthrough",
+        "planar",
+        "--out",
+        s(&dir),
+    ]);
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let built = tagnav_io::load_tag_map(&dir.join("built_map.yaml")).unwrap();
+    assert!(built.len() >= 15, "{} tags", built.len());
+    assert!(
+        dir.join("built_map.png").is_file() && dir.join("walkthrough/detections.jsonl").is_file()
+    );
+    let metrics = |p: PathBuf| -> f64 {
+        let m: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap();
+        m["methods"]["tagnav"]["ekf"]["rmse_pos_m"]
+            .as_f64()
+            .unwrap()
+    };
+    let on_built = metrics(dir.join("metrics.json"));
+    let on_true = metrics(dir.join("true-map/metrics.json"));
+    assert!(on_built < MAX_BUILT_MAP_RMSE_M, "{stdout}");
+    assert!(
+        on_true <= on_built,
+        "the true map is the better one: {stdout}"
+    );
+    assert!(
+        stdout.contains("on the built map") && stdout.contains("on the true map"),
+        "{stdout}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
