@@ -357,3 +357,76 @@ pub fn handheld_rig() -> Result<CameraRig, SimError> {
 pub fn robot_rig(robot: &RobotConfig, model: CameraModel) -> CameraRig {
     CameraRig::single("cam0", model, robot.base_from_camera)
 }
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)]
+    use super::*;
+
+    fn hall_route() -> Trajectory<Se2> {
+        route(&World::builtin("hall").unwrap(), "tour", 1, 60.0).unwrap()
+    }
+
+    #[test]
+    fn the_hand_held_path_walks_at_head_height_and_moves_in_six_dof() {
+        let r = hall_route();
+        let c = HandheldConfig::default();
+        let p = handheld_path(&r, &c, 60.0, 1).unwrap();
+        assert!(p.len() > 600);
+        let z: Vec<f64> = p.poses.iter().map(|s| s.value.translation.z).collect();
+        assert!(z.iter().all(|z| (z - c.height).abs() <= c.bob_m + 1e-9));
+        let (mut roll, mut pitch) = (0.0_f64, 0.0_f64);
+        for s in &p.poses {
+            let (r, q, _) = s.value.rotation.to_rpy();
+            roll = roll.max(r.abs());
+            pitch = pitch.max(q.abs());
+        }
+        assert!(
+            roll > 0.5 * c.roll_rad && pitch > 0.5 * c.pitch_rad,
+            "{roll} {pitch}"
+        );
+        // walking speed: path length over time about 1 m/s
+        let len: f64 = p
+            .poses
+            .windows(2)
+            .map(|w| (w[1].value.translation - w[0].value.translation).norm())
+            .sum();
+        let t = p.poses.last().unwrap().stamp;
+        assert!((0.8..1.4).contains(&(len / t)), "{} m/s", len / t);
+    }
+
+    #[test]
+    fn vio_drift_keeps_tilt_bounded_and_lets_yaw_and_position_wander() {
+        let p = handheld_path(&hall_route(), &HandheldConfig::default(), 60.0, 1).unwrap();
+        let drift = VioDrift {
+            yaw_rw: 0.01,
+            pos_rw: 0.02,
+            ..VioDrift::default()
+        };
+        let odom = drift_odometry(&p, &drift, false, 3);
+        assert_eq!(odom.len(), p.len());
+        // the odometry's frame: at the first pose's position and heading
+        let first = odom.poses[0].value;
+        assert!(first.translation.norm() < 1e-12 && first.rotation.to_rpy().2.abs() < 1e-12);
+        // relative motion: tilt error bounded by a few sigma, yaw and position drift
+        let (t0, o0) = (p.poses[0].value, first);
+        let (t1, o1) = (
+            p.poses.last().unwrap().value,
+            odom.poses.last().unwrap().value,
+        );
+        let truth_rel = t0.inverse() * t1;
+        let odom_rel = o0.inverse() * o1;
+        let (tr, tp, ty) = truth_rel.rotation.to_rpy();
+        let (or, op, oy) = odom_rel.rotation.to_rpy();
+        assert!(
+            (tr - or).abs() < 6.0 * drift.tilt_sigma + 0.01
+                && (tp - op).abs() < 6.0 * drift.tilt_sigma + 0.01
+        );
+        let dp = (truth_rel.translation - odom_rel.translation).norm();
+        assert!(dp > 1e-3 || (ty - oy).abs() > 1e-4, "no drift at all");
+        // planar odometry stays on the floor
+        let flat = planar_path(&hall_route(), 50.0);
+        let o = drift_odometry(&flat, &drift, true, 3);
+        assert!(o.poses.iter().all(|s| s.value.translation.z.abs() < 1e-12));
+    }
+}
