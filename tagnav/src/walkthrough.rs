@@ -11,8 +11,8 @@
 //!
 //! The folder: `detections.jsonl`, `camchain.yaml` (Kalibr, `T_cam_imu` = camera_from_body),
 //! `odom.tum` (the drifting odometry, `odom_from_body`), `truth.yaml` (the world's tags),
-//! `truth.tum` (true `map_from_body`), `anchor.yaml` (the first tag seen, at its true pose:
-//! the one tag that fixes the map frame).
+//! `truth.tum` (true `map_from_body`), `anchor.yaml` (the tag seen in the most frames, at its
+//! true pose: the one tag that fixes the map frame).
 
 use tagnav_core::{CameraRig, Se3, TagMap, Trajectory};
 use tagnav_io::DetectionRecord;
@@ -136,10 +136,20 @@ pub struct Walkthrough {
 }
 
 impl Walkthrough {
-    /// The first tag seen, at its true pose (the anchor of a map of this walk-through).
-    pub fn first_tag(&self) -> Option<TagMap> {
-        let d = self.detections.first()?;
-        let t = self.truth_map.get(d.family, d.id)?;
+    /// The anchor of a map of this walk-through: the tag seen in the most frames (the
+    /// first seen of those), at its true pose, as one would survey the tag the walk sees
+    /// best.
+    pub fn anchor_tag(&self) -> Option<TagMap> {
+        let mut views: Vec<((tagnav_core::TagFamilyKind, u32), usize)> = Vec::new();
+        for d in &self.detections {
+            match views.iter_mut().find(|(k, _)| *k == (d.family, d.id)) {
+                Some((_, n)) => *n += 1,
+                None => views.push(((d.family, d.id), 1)),
+            }
+        }
+        // the most views; among equals the first seen (max_by_key keeps the last maximum)
+        let best = views.iter().rev().max_by_key(|(_, n)| *n)?.0;
+        let t = self.truth_map.get(best.0, best.1)?;
         TagMap::new(vec![*t]).ok()
     }
 
@@ -177,7 +187,7 @@ impl Walkthrough {
         put("odom.tum", tagnav_io::tum::tum_text(&self.odometry))?;
         put("truth.tum", tagnav_io::tum::tum_text(&self.truth))?;
         put("truth.yaml", tagnav_io::tag_map_yaml(&self.truth_map))?;
-        if let Some(a) = self.first_tag() {
+        if let Some(a) = self.anchor_tag() {
             put("anchor.yaml", tagnav_io::tag_map_yaml(&a))?;
         }
         Ok(files)

@@ -8,14 +8,15 @@
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-/// Median tag position error bound, anchored on the first tag seen (m; measured 19.7 mm
-/// for seed 1, 20-50 mm over seeds 1-8 but one: the loop's drift is what is left).
-const MAX_MEDIAN_M: f64 = 0.04;
-/// Largest tag position error bound (m; measured 43.8 mm).
-const MAX_MAX_M: f64 = 0.08;
+/// Median tag position error bound, anchored on the tag seen most (m; measured 59.3 mm for
+/// seed 1, 15-59 mm over seeds 1-8: the loop's drift and the anchor's orientation are
+/// what is left).
+const MAX_MEDIAN_M: f64 = 0.08;
+/// Largest tag position error bound (m; measured 99.7 mm).
+const MAX_MAX_M: f64 = 0.15;
 /// Median error after the best rigid alignment (m; measured 10.4 mm): the map's shape.
 const MAX_ALIGNED_MEDIAN_M: f64 = 0.02;
-/// Largest tag yaw error (deg; measured 0.66).
+/// Largest tag yaw error (deg; measured 0.98).
 const MAX_YAW_DEG: f64 = 1.5;
 
 fn tagnav(args: &[&str]) -> std::process::Output {
@@ -138,7 +139,7 @@ fn a_walk_through_needs_its_folder_and_a_known_kind() {
 }
 
 /// Bound on tagnav's EKF position RMSE on the map built from the first drive (m; measured
-/// 2.06 cm over the first 40 s of the second drive, 1.02 cm on the true map).
+/// 3.26 cm over the first 40 s of the second drive, 1.02 cm on the true map).
 const MAX_BUILT_MAP_RMSE_M: f64 = 0.05;
 
 #[test]

@@ -122,8 +122,8 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
 pub const FIRST_DRIVE_SEED_OFFSET: u64 = 1000;
 
 /// `sim --map-from-walkthrough KIND`: a first drive (a walk-through of `kind` with seed
-/// `--seed + 1000`, geometric camera) mapped by `tagnav map`'s mapper, anchored on the first
-/// tag seen at its true pose (so the built map is in the world's frame); the walk-through's
+/// `--seed + 1000`, geometric camera) mapped by `tagnav map`'s mapper, anchored on the tag seen
+/// most, at its true pose (so the built map is in the world's frame); the walk-through's
 /// files in `OUT/walkthrough/`, the built map in `OUT/built_map.yaml` with its plot.
 /// Returns the built map.
 pub fn map_from_walkthrough(args: &Args, kind: &str) -> anyhow::Result<tagnav_core::TagMap> {
@@ -137,7 +137,7 @@ pub fn map_from_walkthrough(args: &Args, kind: &str) -> anyhow::Result<tagnav_co
         .with_context(|| format!("first drive: walk-through of {}", world.name()))?;
     walk.write(&args.out.join("walkthrough"))?;
     let anchor = walk
-        .first_tag()
+        .anchor_tag()
         .context("first drive: no tag seen, nothing to map")?;
     let rig: Vec<tagnav_mapping::MapCamera> = walk
         .rig
