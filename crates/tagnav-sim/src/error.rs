@@ -39,7 +39,7 @@ pub enum SimError {
         message: String,
     },
     /// No built-in world of that name.
-    #[error("unknown world '{0}' (built-in: small-arena, large-arena, obstacle-course)")]
+    #[error("unknown world '{0}' (built-in: small-arena, large-arena, obstacle-course, hall)")]
     UnknownWorld(String),
     /// No robot of that name.
     #[error("unknown robot '{0}' (known: turtlebot2, burger)")]

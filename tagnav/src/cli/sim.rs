@@ -53,7 +53,7 @@ planar, the world's robot with its camera. It writes what `tagnav map` takes (de
 Kalibr camchain, TUM odometry, the true map and trajectory, an anchor) and no run outputs.
 Its detections come from the geometric camera unless --camera rendered.")]
 pub struct Args {
-    /// World: a built-in name (small-arena, large-arena, obstacle-course) or a world file.
+    /// World: a built-in name (small-arena, large-arena, obstacle-course, hall) or a world file.
     #[arg(long, default_value = "small-arena")]
     pub world: String,
     /// Driver: circle, tour, waypoints (parameters after a colon, e.g. circle:0.5,0.2);

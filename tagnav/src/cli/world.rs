@@ -20,7 +20,7 @@ pub enum WorldCommand {
     List,
     /// Print a built-in world (or a world file): its YAML, then a summary on stderr.
     Show {
-        /// A built-in world name (small-arena, large-arena, obstacle-course) or a file.
+        /// A built-in world name (small-arena, large-arena, obstacle-course, hall) or a file.
         name: String,
         /// Print only the summary instead of the YAML.
         #[arg(long)]
