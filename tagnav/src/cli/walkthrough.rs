@@ -29,7 +29,7 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
                 .parse::<f64>()
                 .ok()
                 .filter(|v| v.is_finite() && *v > 0.0)
-                .with_context(|| format!("--walkthrough {kind:?}: `{p}` is not a positive number"))
+                .with_context(|| format!("--walkthrough {name}: `{p}` is not a positive number"))
         })
         .collect::<anyhow::Result<Vec<f64>>>()?;
     let most = if kind == WalkKind::Handheld { 3 } else { 1 };
@@ -83,6 +83,11 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
         b.finish_and_clear();
     }
     let files = walk.write(dir)?;
+    if walk.detections.is_empty() {
+        eprintln!(
+            "warning: no tag was seen on this walk-through (no anchor.yaml): the world's tags are too small, low or far for this rig (the hall world is built for walk-throughs)"
+        );
+    }
     let duration = walk.truth.poses.last().map_or(0.0, |p| p.stamp);
     let seen: std::collections::BTreeSet<_> =
         walk.detections.iter().map(|d| (d.family, d.id)).collect();
