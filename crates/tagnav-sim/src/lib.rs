@@ -33,6 +33,7 @@ pub mod render;
 pub mod robot;
 pub mod sim;
 pub mod tag_frames;
+pub mod walk;
 pub mod world;
 
 pub use config::{

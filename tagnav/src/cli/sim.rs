@@ -8,7 +8,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 use tagnav::bags::{ResultsBag, ResultsBagConfig, SensorBag, RESULTS_BAG};
 use tagnav::pipeline::{RunObserver, TickView};
-use tagnav::scenarios::{metrics_table, run_sim_with, write_sim_outputs, SimSetup, SimSpec};
+use tagnav::scenarios::{metrics_table, run_sim_on, write_sim_outputs, SimSetup, SimSpec};
 use tagnav_core::{Odometry, OdometryReading, Trajectory};
 use tagnav_io::RecordingWriter;
 use tagnav_sim::{CameraKind, Fault, SimTick};
@@ -33,18 +33,36 @@ fn duration_parser() -> impl Fn(&str) -> Result<f64, String> + Clone + Send + Sy
     )
 }
 
+/// Simulated seconds of a run without `--duration` (a walk-through: its whole route).
+pub const DEFAULT_SIM_SECONDS: f64 = 60.0;
+
 /// Arguments of `tagnav sim`.
 #[derive(clap::Args, Debug)]
+#[command(after_help = "Examples:
+  tagnav sim --world large-arena --driver tour --duration 120 --out out/sim
+  tagnav sim --world small-arena --camera geometric --export-bag out/run.mcap
+  tagnav sim --world hall --walkthrough handheld --export-walkthrough out/walk
+  tagnav sim --world hall --driver tour --camera geometric --map-from-walkthrough planar --out out/built
+  tagnav map --detections out/walk/detections.jsonl --cameras out/walk/camchain.yaml \\
+             --odom out/walk/odom.tum --anchor out/walk/anchor.yaml --out out/walk/map.yaml \\
+             --compare out/walk/truth.yaml
+
+A walk-through (--walkthrough handheld|planar) drives the route of --driver (default tour)
+once: hand-held, a person at head height with two fisheye cameras and 6-DoF VIO odometry;
+planar, the world's robot with its camera. It writes what `tagnav map` takes (detections,
+Kalibr camchain, TUM odometry, the true map and trajectory, an anchor) and no run outputs.
+Its detections come from the geometric camera unless --camera rendered.")]
 pub struct Args {
-    /// World: a built-in name (small-arena, large-arena, obstacle-course) or a world file.
+    /// World: a built-in name (small-arena, large-arena, obstacle-course, hall) or a world file.
     #[arg(long, default_value = "small-arena")]
     pub world: String,
-    /// Driver: circle, tour, waypoints (parameters after a colon, e.g. circle:0.5,0.2).
-    #[arg(long, default_value = "circle")]
-    pub driver: String,
-    /// Simulated seconds (at most $TAGNAV_MAX_SIM_SECONDS, default 3600).
-    #[arg(long, default_value_t = 60.0, allow_negative_numbers = true, value_parser = duration_parser())]
-    pub duration: f64,
+    /// Driver: circle, tour, waypoints (parameters after a colon, e.g. circle:0.5,0.2);
+    /// default circle, tour for a walk-through.
+    #[arg(long)]
+    pub driver: Option<String>,
+    /// Simulated seconds (default 60, a walk-through's whole route; at most $TAGNAV_MAX_SIM_SECONDS, default 3600).
+    #[arg(long, allow_negative_numbers = true, value_parser = duration_parser())]
+    pub duration: Option<f64>,
     /// Seed of every random source.
     #[arg(long, default_value_t = 1, allow_negative_numbers = true)]
     pub seed: u64,
@@ -54,9 +72,10 @@ pub struct Args {
     /// Fault to switch on (repeatable): moved-tag, false-tags, camera-dropout, wheel-slip, kidnap, blur.
     #[arg(long = "fault")]
     pub faults: Vec<String>,
-    /// Camera: rendered (images through the detector) or geometric (projected corners).
-    #[arg(long, default_value = "rendered")]
-    pub camera: String,
+    /// Camera: rendered (images through the detector) or geometric (projected corners);
+    /// default rendered, geometric for a walk-through.
+    #[arg(long)]
+    pub camera: Option<String>,
     /// Print metrics.json on stdout instead of the table.
     #[arg(long)]
     pub json: bool,
@@ -66,6 +85,21 @@ pub struct Args {
     /// Also write the raw sensor streams as a ROS 2 bag (MCAP: images, or detections with the geometric camera; camera_info, joint states, odometry, tf, laser, ground truth), with the map and robot YAML beside it (NAME.map.yaml, NAME.robot.yaml).
     #[arg(long)]
     pub export_bag: Option<PathBuf>,
+    /// A walk-through for `tagnav map` instead of a run: handheld[:SPEED,HEIGHT,RATE] (two
+    /// fisheyes at head height, 6-DoF VIO odometry; default 1 m/s, 1.6 m, 20 Hz) or
+    /// planar[:RATE] (the world's robot, its camera at 10 Hz); needs --export-walkthrough.
+    #[arg(long, requires = "export_walkthrough")]
+    pub walkthrough: Option<String>,
+    /// The walk-through's folder: detections.jsonl, camchain.yaml, odom.tum, truth.yaml,
+    /// truth.tum, anchor.yaml.
+    #[arg(long, requires = "walkthrough")]
+    pub export_walkthrough: Option<PathBuf>,
+    /// Localize on a map built from a first drive instead of the world's tags: a
+    /// walk-through (planar or handheld, seed --seed + 1000) mapped by `tagnav map`'s mapper
+    /// (OUT/built_map.yaml and its plot); the run is then repeated on the true map
+    /// (OUT/true-map/) and both are printed.
+    #[arg(long, conflicts_with = "walkthrough", value_parser = ["planar", "handheld"])]
+    pub map_from_walkthrough: Option<String>,
     /// Camera frames in the results bag (OUT/tagnav.mcap): auto (runs up to 10 s), on, off.
     #[arg(long, default_value = "auto", value_parser = ["auto", "on", "off"])]
     pub bag_images: String,
@@ -144,11 +178,11 @@ pub fn spec_of(args: &Args) -> anyhow::Result<SimSpec> {
         .iter()
         .map(|f| f.parse::<Fault>().map_err(anyhow::Error::from))
         .collect::<anyhow::Result<Vec<_>>>()?;
-    let camera: CameraKind = args.camera.parse()?;
+    let camera: CameraKind = args.camera.as_deref().unwrap_or("rendered").parse()?;
     Ok(SimSpec {
         world: args.world.clone(),
-        driver: args.driver.clone(),
-        duration_s: args.duration,
+        driver: args.driver.clone().unwrap_or_else(|| "circle".into()),
+        duration_s: args.duration.unwrap_or(DEFAULT_SIM_SECONDS),
         seed: args.seed,
         faults,
         camera,
@@ -213,17 +247,25 @@ pub fn warn_if_ended_early(spec: &SimSpec, simulated_s: f64) {
 
 /// Runs `tagnav sim`.
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
+    if args.walkthrough.is_some() {
+        return super::walkthrough::run(&args);
+    }
     let spec = spec_of(&args)?;
     // Held to the end: a second run into the same folder fails at once.
     let _lock = tagnav_io::lock_folder(&args.out)?;
+    let built = match &args.map_from_walkthrough {
+        Some(kind) => Some(super::walkthrough::map_from_walkthrough(&args, kind)?),
+        None => None,
+    };
     let bar = progress_bar(spec.duration_s, &format!("{} {}", spec.world, spec.driver));
     let mut recorder = match &args.export_recording {
         Some(dir) => Some(start_recording(dir, &spec)?),
         None => None,
     };
     let bags = RefCell::new(Bags::default());
-    let run = run_sim_with(
+    let run = run_sim_on(
         &spec,
+        built.clone(),
         |setup| Ok(bags.borrow_mut().start(&args, &spec, setup)?),
         |view| {
             let tick = view.tick;
@@ -266,6 +308,9 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         r.finish(&run.world.tag_map(), &run.camera, &run.robot, &truth)?;
     }
     warn_if_ended_early(&spec, run.metrics.duration_s);
+    if built.is_some() {
+        return compare_with_true_map(&spec, &run, &args);
+    }
     if args.json {
         outln!("{}", run.metrics.to_json()?)?;
     } else {
@@ -315,6 +360,58 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
                 beside_bag(bag, "robot").display()
             )?;
         }
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// `--map-from-walkthrough`: the same run on the world's true map (in `OUT/true-map/`),
+/// then both tables and the ratio of tagnav's EKF position RMSE.
+fn compare_with_true_map(
+    spec: &SimSpec,
+    built: &tagnav::scenarios::SimRun,
+    args: &Args,
+) -> anyhow::Result<ExitCode> {
+    let dir = args.out.join("true-map");
+    let true_spec = SimSpec {
+        spill_dir: Some(dir.clone()),
+        ..spec.clone()
+    };
+    let bar = progress_bar(spec.duration_s, "same run on the true map");
+    let truth = run_sim_on(
+        &true_spec,
+        None,
+        |_| Ok(()),
+        |view| {
+            if let Some(b) = &bar {
+                b.set_position((view.tick.time * 10.0).round() as u64);
+            }
+            Ok(())
+        },
+    )?;
+    if let Some(b) = bar {
+        b.finish_and_clear();
+    }
+    write_sim_outputs(&truth, &dir).with_context(|| format!("writing {}", dir.display()))?;
+    outln!(
+        "on the built map ({}):",
+        args.out.join("built_map.yaml").display()
+    )?;
+    out!("{}", metrics_table(&built.metrics))?;
+    outln!("on the true map ({}):", dir.display())?;
+    out!("{}", metrics_table(&truth.metrics))?;
+    let rmse = |m: &tagnav::scenarios::Metrics| {
+        m.methods
+            .get("tagnav")
+            .and_then(|x| x.ekf.as_ref())
+            .map(|e| e.rmse_pos_m)
+    };
+    if let (Some(b), Some(t)) = (rmse(&built.metrics), rmse(&truth.metrics)) {
+        outln!(
+            "tagnav ekf position RMSE: {:.2} cm on the built map, {:.2} cm on the true map ({:.2}x)",
+            100.0 * b,
+            100.0 * t,
+            b / t.max(1e-12)
+        )?;
     }
     Ok(ExitCode::SUCCESS)
 }
