@@ -21,4 +21,6 @@ pub mod nav;
 pub mod pipeline;
 pub mod plots;
 pub mod replay;
+#[cfg(feature = "ros")]
+pub mod ros;
 pub mod scenarios;

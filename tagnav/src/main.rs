@@ -40,6 +40,9 @@ enum Command {
     Nav(cli::nav::Args),
     /// Measure the table of current figures (detector vs AprilTag 3, render, pipeline, EKF, DWA) as Markdown.
     Bench(cli::bench::Args),
+    /// A ROS 2 node (pure Rust, no ROS install): images, CameraInfo, odometry in; /tf map -> odom, pose, detections out.
+    #[cfg(feature = "ros")]
+    Ros(cli::ros::Args),
 }
 
 fn main() -> ExitCode {
@@ -57,6 +60,8 @@ fn main() -> ExitCode {
         Command::Map(a) => cli::map::run(a),
         Command::Nav(a) => cli::nav::run(a),
         Command::Bench(a) => cli::bench::run(a),
+        #[cfg(feature = "ros")]
+        Command::Ros(a) => cli::ros::run_cmd(a),
     };
     match result {
         Ok(code) => code,

@@ -416,6 +416,9 @@ impl Replay<'_> {
         self.log.record_frame(&result);
         if let Some(o) = self.observer.as_mut() {
             o.frame(img.as_deref(), &result)?;
+            if let Some(e) = &self.est {
+                o.fused(&result, e)?;
+            }
         }
         self.span.first_frame.get_or_insert(stamp);
         self.span.last_frame = Some(stamp);

@@ -28,9 +28,9 @@
 //! | `/camera/image/compressed`, `/camera/camera_info` | `sensor_msgs/msg/CompressedImage` (PNG), `sensor_msgs/msg/CameraInfo` | the frames (optional) |
 //! | `/scan` | `sensor_msgs/msg/LaserScan` | the laser (simulation) |
 
-mod channels;
-mod markers;
-mod results;
+pub(crate) mod channels;
+pub(crate) mod markers;
+pub(crate) mod results;
 mod sensors;
 
 pub use channels::Channels;

@@ -12,6 +12,8 @@ pub mod map_input;
 pub mod nav;
 pub mod out;
 pub mod pose;
+#[cfg(feature = "ros")]
+pub mod ros;
 pub mod setup;
 pub mod sim;
 pub mod tags;

@@ -12,4 +12,10 @@ pub trait RunObserver {
     fn frame(&mut self, image: Option<&GrayImage>, result: &FrameResult) -> Result<(), IoError>;
     /// The estimates at `time` (s) were logged: `estimator` is the estimator after it.
     fn step(&mut self, time: f64, estimator: &Estimator) -> Result<(), IoError>;
+    /// The frame just seen by [`RunObserver::frame`] is fused: `estimator` holds the
+    /// filters after it (a live publisher sends the new estimate at once). By default
+    /// nothing.
+    fn fused(&mut self, _result: &FrameResult, _estimator: &Estimator) -> Result<(), IoError> {
+        Ok(())
+    }
 }

@@ -1,0 +1,165 @@
+//! `tagnav ros`: the localizer as a ROS 2 node, next to a robot's own stack (camera
+//! driver, wheel odometry, Nav2), without a ROS install. See `tagnav::ros`.
+
+use super::out::outln;
+use std::path::PathBuf;
+use std::process::ExitCode;
+use tagnav::ros::{run, LiveConfig, LiveTopics};
+use tagnav_ros::{NodeConfig, QosProfile};
+
+/// Arguments of `tagnav ros`.
+#[derive(clap::Args, Debug)]
+#[command(after_help = "Examples:
+  tagnav ros --map map.yaml
+  tagnav ros --map map.yaml --camera cam.yaml --robot robot.yaml --domain 7 --namespace robot1
+  tagnav ros --map map.yaml --image-topic camera/image_raw/compressed --compressed \\
+             --odom-topic joint_states --joint-states --robot robot.yaml
+
+Subscribes (sensor-data QoS: best effort, keep last 5; --reliable for reliable): the images,
+the CameraInfo (unless --camera), the odometry (nav_msgs/Odometry, or JointState with
+--joint-states and the wheels of --robot) and /tf_static (transient local: the mount
+base_link -> camera frame, unless --robot). Publishes /tf map -> odom (REP-105),
+tagnav/pose (PoseWithCovarianceStamped), tagnav/detections (AprilTagDetectionArray),
+tagnav/tag_map (MarkerArray, transient local) and /diagnostics. Relative topic names
+resolve under --namespace. Check with: ros2 topic echo /tagnav/pose")]
+pub struct Args {
+    /// Tag map (YAML).
+    #[arg(long)]
+    pub map: PathBuf,
+    /// Camera calibration (ROS camera_info or OpenCV YAML); else the CameraInfo topic.
+    #[arg(long)]
+    pub camera: Option<PathBuf>,
+    /// Robot description (YAML: camera mount, wheels); else TurtleBot 2's wheels and the mount from /tf_static.
+    #[arg(long)]
+    pub robot: Option<PathBuf>,
+    /// DDS domain (ROS_DOMAIN_ID), 0..=232.
+    #[arg(long, default_value_t = 0, value_parser = clap::value_parser!(u16).range(0..=232))]
+    pub domain: u16,
+    /// Use only this network interface (its address; repeatable), e.g. 127.0.0.1 to stay on this machine.
+    #[arg(long)]
+    pub interface: Vec<std::net::IpAddr>,
+    /// Namespace of the relative topic names.
+    #[arg(long, default_value = "")]
+    pub namespace: String,
+    /// Image topic.
+    #[arg(long, default_value = "camera/image_raw")]
+    pub image_topic: String,
+    /// The image topic carries sensor_msgs/CompressedImage (jpeg, png).
+    #[arg(long)]
+    pub compressed: bool,
+    /// CameraInfo topic.
+    #[arg(long, default_value = "camera/camera_info")]
+    pub camera_info_topic: String,
+    /// Odometry topic (nav_msgs/Odometry; JointState with --joint-states).
+    #[arg(long, default_value = "odom")]
+    pub odom_topic: String,
+    /// The odometry topic is sensor_msgs/JointState (wheel angles; tagnav then publishes odom -> base_link too).
+    #[arg(long)]
+    pub joint_states: bool,
+    /// No odometry: tags alone.
+    #[arg(long, conflicts_with_all = ["joint_states"])]
+    pub no_odom: bool,
+    /// Static transforms topic.
+    #[arg(long, default_value = "/tf_static")]
+    pub tf_static_topic: String,
+    /// Where map -> odom goes.
+    #[arg(long, default_value = "/tf")]
+    pub tf_topic: String,
+    /// The estimate's topic.
+    #[arg(long, default_value = "tagnav/pose")]
+    pub pose_topic: String,
+    /// The map frame.
+    #[arg(long, default_value = "map")]
+    pub map_frame: String,
+    /// The odometry frame.
+    #[arg(long, default_value = "odom")]
+    pub odom_frame: String,
+    /// The robot's base frame (the camera mount is looked up from it).
+    #[arg(long, default_value = tagnav_io::DEFAULT_BASE_FRAME)]
+    pub base_frame: String,
+    /// Subscribe to the sensors reliably (keep last 50) instead of best effort.
+    #[arg(long)]
+    pub reliable: bool,
+    /// Frames that may wait while one is processed (a newer frame pushes the oldest out).
+    #[arg(long, default_value_t = tagnav::ros::MAX_QUEUED_FRAMES, value_parser = super::values::count_in(1, 1000, ""))]
+    pub queue: usize,
+    /// Stop after this many seconds.
+    #[arg(long, value_parser = super::values::f64_in(0.0, 1e9, " s"), allow_negative_numbers = true)]
+    pub duration: Option<f64>,
+    /// Stop after this many seconds without any message (once one came).
+    #[arg(long, value_parser = super::values::f64_in(0.0, 1e9, " s"), allow_negative_numbers = true)]
+    pub idle_exit: Option<f64>,
+    /// Print the summary as JSON.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Runs `tagnav ros`.
+pub fn run_cmd(args: Args) -> anyhow::Result<ExitCode> {
+    let map = tagnav_io::tag_map::load_tag_map(&args.map)?;
+    let camera = args
+        .camera
+        .as_deref()
+        .map(tagnav_io::camera::load_camera)
+        .transpose()?;
+    let robot = args
+        .robot
+        .as_deref()
+        .map(tagnav_io::robot::load_robot)
+        .transpose()?;
+    let config = LiveConfig {
+        node: NodeConfig {
+            domain: args.domain,
+            namespace: args.namespace.clone(),
+            interfaces: args.interface.clone(),
+        },
+        topics: LiveTopics {
+            image: args.image_topic.clone(),
+            compressed: args.compressed,
+            camera_info: args.camera_info_topic.clone(),
+            odometry: (!args.no_odom).then(|| args.odom_topic.clone()),
+            joint_states: args.joint_states,
+            tf_static: args.tf_static_topic.clone(),
+            tf: args.tf_topic.clone(),
+            pose: args.pose_topic.clone(),
+            ..LiveTopics::default()
+        },
+        map,
+        camera,
+        robot,
+        map_frame: args.map_frame.clone(),
+        odom_frame: args.odom_frame.clone(),
+        base_frame: args.base_frame.clone(),
+        sensor_qos: if args.reliable {
+            QosProfile::Reliable { depth: 50 }
+        } else {
+            QosProfile::SensorData
+        },
+        max_queued_frames: args.queue,
+        duration_s: args.duration,
+        idle_exit_s: args.idle_exit,
+    };
+    let summary = run(config)?;
+    if args.json {
+        outln!("{}", serde_json::to_string_pretty(&summary)?)?;
+    } else {
+        let ms = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.1} ms"));
+        outln!(
+            "frames: {} received, {} processed, {} dropped; odometry readings: {}; poses published: {}; restarts: {}; warnings: {}",
+            summary.frames_received,
+            summary.frames_processed,
+            summary.frames_dropped,
+            summary.odometry_readings,
+            summary.poses_published,
+            summary.restarts,
+            summary.warnings
+        )?;
+        outln!(
+            "latency image arrival -> pose published: median {}, p99 {}, max {}",
+            ms(summary.latency_median_ms),
+            ms(summary.latency_p99_ms),
+            ms(summary.latency_max_ms)
+        )?;
+    }
+    Ok(ExitCode::SUCCESS)
+}

@@ -1,0 +1,455 @@
+//! The node: joins the DDS domain, waits for what the filters need (the calibration and
+//! the camera mount, from the topics unless files give them), then runs the replay loop on
+//! the live topics until it is told to stop, starting it again when the clock goes back.
+//!
+//! While it waits, a warning every [`SETUP_WARN_S`] names the topic it waits for; the
+//! newest frames and odometry wait with it ([`MAX_SETUP_BACKLOG`]) and are processed once
+//! the setup is known (older frames are dropped and counted).
+
+use super::inbox::{Inbound, Inbox};
+use super::publish::{LiveFrames, LivePublications, LivePublisher};
+use super::rx::{receive, ImageSub, OdomSub, Subscriptions};
+use super::source::{warn, LiveSource, LiveStats, SourceTopics, StopRule};
+use crate::replay::localize_spilling;
+use crate::scenarios::ScenarioError;
+use serde::Serialize;
+use std::cell::RefCell;
+use std::collections::HashMap;
+use std::rc::Rc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+use tagnav_core::{CameraModel, RobotConfig, Se3, TagMap};
+use tagnav_io::RecordingSetup;
+use tagnav_ros::{Node, NodeConfig, QosProfile};
+
+/// Messages kept while waiting for the calibration or the mount (the newest
+/// `max_queued_frames` frames and the odometry around them), processed once it comes.
+pub const MAX_SETUP_BACKLOG: usize = 1000;
+
+/// While waiting for the calibration or the mount, a warning this often (s).
+pub const SETUP_WARN_S: f64 = 5.0;
+
+/// The topics, as ROS names (relative ones resolve under the namespace).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct LiveTopics {
+    /// Images (`sensor_msgs/msg/Image`, or `CompressedImage` with `compressed`).
+    pub image: String,
+    /// The images are `CompressedImage` (jpeg, png).
+    pub compressed: bool,
+    /// The calibration (`sensor_msgs/msg/CameraInfo`).
+    pub camera_info: String,
+    /// The odometry (`nav_msgs/msg/Odometry`, or `JointState` with `joint_states`);
+    /// `None`: tags alone.
+    pub odometry: Option<String>,
+    /// The odometry topic is `sensor_msgs/msg/JointState` (wheel angles).
+    pub joint_states: bool,
+    /// The camera mount (`tf2_msgs/msg/TFMessage`, transient local).
+    pub tf_static: String,
+    /// Where `map -> odom` goes.
+    pub tf: String,
+    /// The estimate (`geometry_msgs/msg/PoseWithCovarianceStamped`).
+    pub pose: String,
+    /// The detections (`apriltag_msgs/msg/AprilTagDetectionArray`).
+    pub detections: String,
+    /// The tag map (`visualization_msgs/msg/MarkerArray`, transient local).
+    pub tag_map: String,
+    /// The node's health (`diagnostic_msgs/msg/DiagnosticArray`).
+    pub diagnostics: String,
+}
+
+impl Default for LiveTopics {
+    fn default() -> Self {
+        LiveTopics {
+            image: "camera/image_raw".into(),
+            compressed: false,
+            camera_info: "camera/camera_info".into(),
+            odometry: Some("odom".into()),
+            joint_states: false,
+            tf_static: "/tf_static".into(),
+            tf: "/tf".into(),
+            pose: "tagnav/pose".into(),
+            detections: "tagnav/detections".into(),
+            tag_map: "tagnav/tag_map".into(),
+            diagnostics: "/diagnostics".into(),
+        }
+    }
+}
+
+/// Everything `tagnav ros` is given.
+#[derive(Debug, Clone)]
+pub struct LiveConfig {
+    /// Domain and namespace.
+    pub node: NodeConfig,
+    /// Topic names.
+    pub topics: LiveTopics,
+    /// The tag map.
+    pub map: TagMap,
+    /// The calibration; `None`: the first `CameraInfo`.
+    pub camera: Option<CameraModel>,
+    /// The robot; `None`: TurtleBot 2's wheels and the mount from `/tf_static`.
+    pub robot: Option<RobotConfig>,
+    /// Frame names: the map's, the odometry's, the robot base's (REP-105).
+    pub map_frame: String,
+    /// The odometry frame.
+    pub odom_frame: String,
+    /// The robot base frame (the mount is looked up from it).
+    pub base_frame: String,
+    /// QoS of the sensor subscriptions (images, calibration, odometry).
+    pub sensor_qos: QosProfile,
+    /// Frames that may wait for the pipeline ([`super::MAX_QUEUED_FRAMES`] by default).
+    pub max_queued_frames: usize,
+    /// Stop after this many seconds (wall time).
+    pub duration_s: Option<f64>,
+    /// Stop after this many seconds without a message, once one came.
+    pub idle_exit_s: Option<f64>,
+}
+
+/// What a run of the node did.
+#[derive(Debug, Clone, Serialize)]
+pub struct LiveSummary {
+    /// Images taken from the wire.
+    pub frames_received: usize,
+    /// Frames fused.
+    pub frames_processed: usize,
+    /// Frames dropped (pipeline busy, or before the setup was complete).
+    pub frames_dropped: usize,
+    /// Odometry readings used.
+    pub odometry_readings: usize,
+    /// Estimates published.
+    pub poses_published: usize,
+    /// Times the filters restarted (clock back, errors).
+    pub restarts: usize,
+    /// Warnings given.
+    pub warnings: usize,
+    /// Median latency from an image's arrival to its pose's publication (ms).
+    pub latency_median_ms: Option<f64>,
+    /// 99th percentile of that latency (ms).
+    pub latency_p99_ms: Option<f64>,
+    /// Largest latency (ms).
+    pub latency_max_ms: Option<f64>,
+    /// The last estimate: `[stamp, x, y, yaw]`.
+    pub last_pose: Option<[f64; 4]>,
+}
+
+/// Static transforms received, as a tree (child -> parent).
+#[derive(Default)]
+struct TfTree {
+    parent_of: HashMap<String, (String, Se3)>,
+}
+
+impl TfTree {
+    fn to_root(&self, frame: &str) -> (String, Se3) {
+        let mut at = frame.to_string();
+        let mut root_from_at = Se3::identity();
+        for _ in 0..64 {
+            match self.parent_of.get(&at) {
+                Some((parent, parent_from_at)) => {
+                    root_from_at = *parent_from_at * root_from_at;
+                    at = parent.clone();
+                }
+                None => break,
+            }
+        }
+        (at, root_from_at)
+    }
+
+    /// `base_from_camera`, when both hang in one tree.
+    fn lookup(&self, base: &str, camera: &str) -> Option<Se3> {
+        let (rb, root_from_base) = self.to_root(base);
+        let (rc, root_from_camera) = self.to_root(camera);
+        (rb == rc).then(|| root_from_base.inverse() * root_from_camera)
+    }
+}
+
+fn ros_err(e: tagnav_ros::RosError) -> ScenarioError {
+    ScenarioError::Invalid(e.to_string())
+}
+
+/// Runs the node (module docs) until `config`'s stop rule, or for ever.
+pub fn run(config: LiveConfig) -> Result<LiveSummary, ScenarioError> {
+    let started = Instant::now();
+    let node = Node::new(config.node.clone()).map_err(ros_err)?;
+    let t = &config.topics;
+    let q = config.sensor_qos;
+    let subs = Subscriptions {
+        image: if t.compressed {
+            ImageSub::Compressed(node.subscribe(&t.image, q).map_err(ros_err)?)
+        } else {
+            ImageSub::Raw(node.subscribe(&t.image, q).map_err(ros_err)?)
+        },
+        camera_info: node.subscribe(&t.camera_info, q).map_err(ros_err)?,
+        odometry: match &t.odometry {
+            Some(o) if t.joint_states => {
+                Some(OdomSub::Joints(node.subscribe(o, q).map_err(ros_err)?))
+            }
+            Some(o) => Some(OdomSub::Odometry(node.subscribe(o, q).map_err(ros_err)?)),
+            None => None,
+        },
+        tf_static: node
+            .subscribe(&t.tf_static, QosProfile::Latched)
+            .map_err(ros_err)?,
+        max_pixels: tagnav_vision::DetectorConfig::default().max_pixels,
+    };
+    let names = SourceTopics {
+        image: node.resolve(&t.image).map_err(ros_err)?,
+        camera_info: node.resolve(&t.camera_info).map_err(ros_err)?,
+        odometry: t
+            .odometry
+            .as_deref()
+            .map(|o| node.resolve(o))
+            .transpose()
+            .map_err(ros_err)?,
+    };
+    let pubs = LivePublications {
+        pose: node
+            .publish(&t.pose, QosProfile::Default)
+            .map_err(ros_err)?,
+        tf: node
+            .publish(&t.tf, QosProfile::Reliable { depth: 100 })
+            .map_err(ros_err)?,
+        detections: node
+            .publish(&t.detections, QosProfile::Default)
+            .map_err(ros_err)?,
+        tag_map: node
+            .publish(&t.tag_map, QosProfile::Latched)
+            .map_err(ros_err)?,
+    };
+    let diagnostics = node
+        .publish(&t.diagnostics, QosProfile::Default)
+        .map_err(ros_err)?;
+    eprintln!(
+        "tagnav ros: domain {}, listening on {} ({}), {}, {}{}; publishing {}, {}, {}",
+        config.node.domain,
+        names.image,
+        if t.compressed {
+            "CompressedImage"
+        } else {
+            "Image"
+        },
+        names.camera_info,
+        names.odometry.as_deref().unwrap_or("no odometry"),
+        if t.joint_states { " (JointState)" } else { "" },
+        pubs.pose.topic(),
+        pubs.tf.topic(),
+        pubs.detections.topic(),
+    );
+
+    let inbox = Arc::new(Inbox::new(config.max_queued_frames));
+    let stop = Arc::new(AtomicBool::new(false));
+    let rx = {
+        let (inbox, stop) = (inbox.clone(), stop.clone());
+        std::thread::Builder::new()
+            .name("tagnav-ros-rx".into())
+            .spawn(move || receive(subs, inbox, stop))
+            .map_err(|e| {
+                ScenarioError::Invalid(format!("cannot start the receiving thread: {e}"))
+            })?
+    };
+    let stats = Rc::new(RefCell::new(LiveStats::default()));
+    let stop_rule = StopRule {
+        deadline: config
+            .duration_s
+            .map(|s| started + Duration::from_secs_f64(s.max(0.0))),
+        idle: config
+            .idle_exit_s
+            .map(|s| Duration::from_secs_f64(s.max(0.0))),
+    };
+    let result = (|| -> Result<(), ScenarioError> {
+        let Some(setup) = wait_for_setup(&config, &names, &inbox, &stats, stop_rule)? else {
+            return Ok(());
+        };
+        let (setup, camera_frame, backlog) = setup;
+        let frames = LiveFrames {
+            map: config.map_frame.clone(),
+            odom: config.odom_frame.clone(),
+            base: config.base_frame.clone(),
+            camera: camera_frame,
+        };
+        let mut publisher =
+            LivePublisher::new(pubs, frames, stats.clone(), t.joint_states, &setup.map, 0.0)
+                .map_err(ros_err)?;
+        let mut source = LiveSource::new(
+            inbox.clone(),
+            stats.clone(),
+            names.clone(),
+            setup.camera,
+            setup.robot,
+            stop_rule,
+            Some(diagnostics),
+        );
+        source.queue_first(backlog);
+        let spill = std::env::temp_dir().join(format!("tagnav-ros-{}", std::process::id()));
+        eprintln!("tagnav ros: calibration and camera mount known: localizing");
+        loop {
+            let run = localize_spilling(
+                &setup,
+                &mut source,
+                Some(&mut publisher),
+                Some(&spill),
+                |_| {},
+            );
+            if let Err(e) = run {
+                warn(&stats, &format!("the filters stopped: {e}: they restart"));
+            }
+            if source.stopped() {
+                break;
+            }
+            stats.borrow_mut().restarts += 1;
+            source.begin_run();
+        }
+        let _ = std::fs::remove_dir_all(&spill);
+        Ok(())
+    })();
+    stop.store(true, Ordering::Relaxed);
+    inbox.close();
+    match rx.join() {
+        Ok(Err(e)) => warn(&stats, &e.to_string()),
+        Err(_) => warn(&stats, "the receiving thread stopped"),
+        Ok(Ok(())) => {}
+    }
+    result?;
+    let s = stats.borrow();
+    let lat = s.latency_percentiles();
+    Ok(LiveSummary {
+        frames_received: s.frames_received + s.frames_before_setup,
+        frames_processed: s.frames_processed,
+        frames_dropped: inbox.dropped() + s.frames_before_setup,
+        odometry_readings: s.odometry_readings,
+        poses_published: s.poses_published,
+        restarts: s.restarts,
+        warnings: s.warnings,
+        latency_median_ms: lat.map(|l| l.0),
+        latency_p99_ms: lat.map(|l| l.1),
+        latency_max_ms: lat.map(|l| l.2),
+        last_pose: s.last_pose.map(|(t, p)| [t, p.x, p.y, p.theta]),
+    })
+}
+
+/// Waits for the calibration and the mount (module docs): the setup and the camera's frame
+/// id, or `None` if the node was told to stop first.
+fn wait_for_setup(
+    config: &LiveConfig,
+    names: &SourceTopics,
+    inbox: &Inbox,
+    stats: &Rc<RefCell<LiveStats>>,
+    stop: StopRule,
+) -> Result<Option<(RecordingSetup, String, Vec<Inbound>)>, ScenarioError> {
+    let started = Instant::now();
+    let mut backlog: std::collections::VecDeque<Inbound> = std::collections::VecDeque::new();
+    let mut camera = config.camera;
+    let mut camera_frame: Option<String> = None;
+    let mut tree = TfTree::default();
+    let mut last_message: Option<Instant> = None;
+    let mut warned_at = 0.0;
+    let tf_static = config.topics.tf_static.clone();
+    loop {
+        let mount = match &config.robot {
+            Some(r) => Some(*r),
+            None => camera_frame
+                .as_deref()
+                .and_then(|c| tree.lookup(&config.base_frame, c))
+                .map(|base_from_camera| RobotConfig {
+                    base_from_camera,
+                    ..RobotConfig::turtlebot2()
+                }),
+        };
+        if let (Some(camera), Some(robot)) = (camera, mount) {
+            let frame = camera_frame.unwrap_or_else(|| crate::bags::CAMERA_FRAME.to_string());
+            return Ok(Some((
+                RecordingSetup {
+                    map: config.map.clone(),
+                    camera,
+                    robot,
+                    truth: None,
+                },
+                frame,
+                backlog.into(),
+            )));
+        }
+        let now = Instant::now();
+        if stop.deadline.is_some_and(|d| now >= d)
+            || matches!((stop.idle, last_message), (Some(i), Some(l)) if now.duration_since(l) >= i)
+        {
+            if camera.is_none() {
+                warn(stats, &format!("{}: no CameraInfo came: nothing was localized (--camera FILE gives the calibration)", names.camera_info));
+            } else {
+                warn(stats, &format!("{tf_static}: no transform {} -> {} came: nothing was localized (--robot FILE gives the mount)", config.base_frame, camera_frame.as_deref().unwrap_or("(camera frame unknown)")));
+            }
+            return Ok(None);
+        }
+        let waited = started.elapsed().as_secs_f64();
+        if waited - warned_at >= SETUP_WARN_S {
+            warned_at = waited;
+            if camera.is_none() {
+                warn(stats, &format!(
+                    "{}: no CameraInfo after {waited:.0} s: waiting, frames are dropped until it comes (--camera FILE gives the calibration)",
+                    names.camera_info
+                ));
+            } else {
+                warn(stats, &format!(
+                    "{tf_static}: no transform {} -> {} after {waited:.0} s: waiting (--robot FILE gives the mount)",
+                    config.base_frame,
+                    camera_frame.as_deref().unwrap_or("(the camera's frame, not known yet)")
+                ));
+            }
+        }
+        let Some(m) = inbox.pop(Duration::from_millis(50)) else {
+            continue;
+        };
+        last_message = Some(Instant::now());
+        match m {
+            Inbound::CameraInfo {
+                camera: c,
+                frame_id,
+            } => {
+                if camera.is_none() {
+                    camera = Some(c);
+                }
+                if !frame_id.is_empty() {
+                    camera_frame.get_or_insert(frame_id);
+                }
+            }
+            Inbound::TfStatic(transforms) => {
+                for (parent, child, parent_from_child) in transforms {
+                    tree.parent_of.insert(child, (parent, parent_from_child));
+                }
+            }
+            Inbound::Image { ref frame_id, .. } => {
+                if !frame_id.is_empty() {
+                    camera_frame.get_or_insert(frame_id.trim_start_matches('/').to_string());
+                }
+                // the newest frames and odometry wait for the setup
+                let frames = backlog
+                    .iter()
+                    .filter(|b| matches!(b, Inbound::Image { .. }))
+                    .count();
+                if frames >= config.max_queued_frames.max(1) {
+                    if let Some(k) = backlog
+                        .iter()
+                        .position(|b| matches!(b, Inbound::Image { .. }))
+                    {
+                        backlog.remove(k);
+                        stats.borrow_mut().frames_before_setup += 1;
+                    }
+                    // readings older than the oldest frame kept are of no use
+                    while backlog
+                        .front()
+                        .is_some_and(|b| matches!(b, Inbound::Odometry { .. }))
+                        && backlog.len() > MAX_SETUP_BACKLOG
+                    {
+                        backlog.pop_front();
+                    }
+                }
+                backlog.push_back(m);
+            }
+            Inbound::Odometry { .. } => {
+                if backlog.len() >= MAX_SETUP_BACKLOG {
+                    backlog.pop_front();
+                }
+                backlog.push_back(m);
+            }
+            Inbound::Warning(w) => warn(stats, &w),
+        }
+    }
+}
