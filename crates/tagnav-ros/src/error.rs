@@ -51,7 +51,7 @@ pub enum RosError {
         /// The ROS type expected.
         type_name: &'static str,
         /// The codec's error (field and byte offset).
-        source: tagnav_io::IoError,
+        source: Box<tagnav_io::IoError>,
     },
     /// Registering a subscription with a `mio` poll failed.
     #[error("cannot wait on {topic}: {source}")]

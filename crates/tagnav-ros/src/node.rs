@@ -25,7 +25,7 @@ use tagnav_io::ros::{from_cdr, to_cdr, RosMessage};
 pub const MAX_DOMAIN_ID: u16 = 232;
 
 /// Where the node lives on the DDS network.
-#[derive(Debug, Clone, PartialEq, Eq)]
+#[derive(Debug, Clone, PartialEq, Eq, Default)]
 pub struct NodeConfig {
     /// The DDS domain (`ROS_DOMAIN_ID`).
     pub domain: u16,
@@ -34,16 +34,6 @@ pub struct NodeConfig {
     /// The only network interfaces (by address) used for discovery and data; empty: all.
     /// `[127.0.0.1]` keeps the node on this machine.
     pub interfaces: Vec<std::net::IpAddr>,
-}
-
-impl Default for NodeConfig {
-    fn default() -> Self {
-        NodeConfig {
-            domain: 0,
-            namespace: String::new(),
-            interfaces: Vec::new(),
-        }
-    }
 }
 
 /// The payload a sample carries: CDR bytes without the encapsulation header.
@@ -122,6 +112,7 @@ pub struct Node {
 pub struct Publication<M: RosMessage> {
     writer: DataWriter<CdrBody, CdrBodyAdapter>,
     topic: String,
+    matched: std::cell::Cell<usize>,
     _type: PhantomData<M>,
 }
 
@@ -223,6 +214,7 @@ impl Node {
         Ok(Publication {
             writer,
             topic: resolved,
+            matched: std::cell::Cell::new(0),
             _type: PhantomData,
         })
     }
@@ -250,6 +242,19 @@ impl<M: RosMessage> Publication<M> {
     /// The resolved ROS topic.
     pub fn topic(&self) -> &str {
         &self.topic
+    }
+
+    /// How many readers (of any DDS) this publication has matched.
+    /// (From the writer's status events: RustDDS's matched-subscriptions list is a
+    /// placeholder.)
+    pub fn matched(&self) -> usize {
+        use rustdds::StatusEvented;
+        while let Some(status) = self.writer.try_recv_status() {
+            if let rustdds::DataWriterStatus::PublicationMatched { current, .. } = status {
+                self.matched.set(current.count().max(0) as usize);
+            }
+        }
+        self.matched.get()
     }
 
     /// Sends one message.
@@ -296,7 +301,7 @@ impl<M: RosMessage> Subscription<M> {
                 .map_err(|source| RosError::Decode {
                     topic: self.topic.clone(),
                     type_name: M::TYPE_NAME,
-                    source,
+                    source: Box::new(source),
                 }),
         )
     }

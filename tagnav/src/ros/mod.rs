@@ -31,6 +31,7 @@
 
 mod inbox;
 mod node;
+pub mod player;
 mod publish;
 mod rx;
 pub mod source;

@@ -2,7 +2,7 @@
 //! the camera mount, from the topics unless files give them), then runs the replay loop on
 //! the live topics until it is told to stop, starting it again when the clock goes back.
 //!
-//! While it waits, a warning every [`SETUP_WARN_S`] names the topic it waits for; the
+//! While it waits, a warning after [`SETUP_FIRST_WARN_S`], then every [`SETUP_WARN_S`], names the topic it waits for; the
 //! newest frames and odometry wait with it ([`MAX_SETUP_BACKLOG`]) and are processed once
 //! the setup is known (older frames are dropped and counted).
 
@@ -27,7 +27,9 @@ use tagnav_ros::{Node, NodeConfig, QosProfile};
 /// `max_queued_frames` frames and the odometry around them), processed once it comes.
 pub const MAX_SETUP_BACKLOG: usize = 1000;
 
-/// While waiting for the calibration or the mount, a warning this often (s).
+/// While waiting for the calibration or the mount, a first warning after this long (s)...
+pub const SETUP_FIRST_WARN_S: f64 = 1.0;
+/// ... then one this often (s).
 pub const SETUP_WARN_S: f64 = 5.0;
 
 /// The topics, as ROS names (relative ones resolve under the namespace).
@@ -341,7 +343,7 @@ fn wait_for_setup(
     let mut camera_frame: Option<String> = None;
     let mut tree = TfTree::default();
     let mut last_message: Option<Instant> = None;
-    let mut warned_at = 0.0;
+    let mut warned_at = SETUP_FIRST_WARN_S - SETUP_WARN_S;
     let tf_static = config.topics.tf_static.clone();
     loop {
         let mount = match &config.robot {
