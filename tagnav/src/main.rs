@@ -43,6 +43,9 @@ enum Command {
     /// A ROS 2 node (pure Rust, no ROS install): images, CameraInfo, odometry in; /tf map -> odom, pose, detections out.
     #[cfg(feature = "ros")]
     Ros(cli::ros::Args),
+    /// Latency of `tagnav ros` over DDS on this machine: image arrival to pose published (median, p99).
+    #[cfg(feature = "ros")]
+    RosBench(cli::ros::BenchArgs),
 }
 
 fn main() -> ExitCode {
@@ -62,6 +65,8 @@ fn main() -> ExitCode {
         Command::Bench(a) => cli::bench::run(a),
         #[cfg(feature = "ros")]
         Command::Ros(a) => cli::ros::run_cmd(a),
+        #[cfg(feature = "ros")]
+        Command::RosBench(a) => cli::ros::bench(a),
     };
     match result {
         Ok(code) => code,

@@ -163,3 +163,111 @@ pub fn run_cmd(args: Args) -> anyhow::Result<ExitCode> {
     }
     Ok(ExitCode::SUCCESS)
 }
+
+/// Arguments of `tagnav ros-bench`.
+#[derive(clap::Args, Debug)]
+#[command(after_help = "Examples:
+  tagnav ros-bench                 # 20 s of 640x480 frames at 30 Hz
+  tagnav ros-bench --seconds 60 --json
+
+Simulates a run (tagnav sim --export-bag), plays its images, calibration and odometry in
+real time over DDS on 127.0.0.1 (reliable, so that every frame arrives) to a tagnav ros
+node in the same process, and prints the latency from each image's arrival at the node to
+its pose's publication: median, 99th percentile and largest, with the frames dropped.")]
+pub struct BenchArgs {
+    /// Seconds of recording to play (30 frames a second).
+    #[arg(long, default_value_t = 20.0, value_parser = super::values::f64_in(1.0, 600.0, " s"), allow_negative_numbers = true)]
+    pub seconds: f64,
+    /// Simulated world.
+    #[arg(long, default_value = "small-arena")]
+    pub world: String,
+    /// Print the node's summary as JSON.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Runs `tagnav ros-bench`.
+pub fn bench(args: BenchArgs) -> anyhow::Result<ExitCode> {
+    use anyhow::Context;
+    use tagnav::ros::player::{load, BagPlayer};
+    let dir = std::env::temp_dir().join(format!("tagnav-ros-bench-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
+    let bag = dir.join("run.mcap");
+    let exe = std::env::current_exe().context("finding the tagnav binary")?;
+    let sim = std::process::Command::new(exe)
+        .args([
+            "sim",
+            "--world",
+            &args.world,
+            "--driver",
+            "circle",
+            "--seed",
+            "1",
+        ])
+        .arg("--duration")
+        .arg(args.seconds.to_string())
+        .arg("--out")
+        .arg(dir.join("sim"))
+        .arg("--export-bag")
+        .arg(&bag)
+        .output()
+        .context("running tagnav sim")?;
+    anyhow::ensure!(
+        sim.status.success(),
+        "tagnav sim failed: {}",
+        String::from_utf8_lossy(&sim.stderr)
+    );
+    let map = tagnav_io::tag_map::load_tag_map(&dir.join("run.map.yaml"))?;
+    let robot = tagnav_io::robot::load_robot(&dir.join("run.robot.yaml"))?;
+    let messages = load(&bag)?;
+    let domain = 200 + (std::process::id() % 30) as u16;
+    let node = NodeConfig {
+        domain,
+        namespace: String::new(),
+        interfaces: vec![std::net::Ipv4Addr::LOCALHOST.into()],
+    };
+    let config = LiveConfig {
+        node: node.clone(),
+        topics: LiveTopics::default(),
+        map,
+        camera: None,
+        robot: Some(robot),
+        map_frame: "map".into(),
+        odom_frame: "odom".into(),
+        base_frame: tagnav_io::DEFAULT_BASE_FRAME.into(),
+        sensor_qos: QosProfile::Reliable { depth: 50 },
+        max_queued_frames: tagnav::ros::MAX_QUEUED_FRAMES,
+        duration_s: Some(args.seconds + 60.0),
+        idle_exit_s: Some(2.0),
+    };
+    let node_thread = std::thread::spawn(move || run(config));
+    let player = BagPlayer::new(node)?;
+    anyhow::ensure!(
+        player.wait_for_reader(std::time::Duration::from_secs(30)),
+        "the node did not subscribe within 30 s"
+    );
+    player.play(&messages, 1.0)?;
+    let summary = node_thread
+        .join()
+        .map_err(|_| anyhow::anyhow!("the node's thread stopped"))??;
+    let _ = std::fs::remove_dir_all(&dir);
+    if args.json {
+        outln!("{}", serde_json::to_string_pretty(&summary)?)?;
+        return Ok(ExitCode::SUCCESS);
+    }
+    let ms = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.1} ms"));
+    outln!(
+        "{:.0} s at 30 Hz, 640x480 mono8 over DDS (127.0.0.1): {} frames received, {} processed, {} dropped",
+        args.seconds,
+        summary.frames_received,
+        summary.frames_processed,
+        summary.frames_dropped
+    )?;
+    outln!(
+        "latency image arrival -> pose published: median {}, p99 {}, max {} (goal: at most 33 ms)",
+        ms(summary.latency_median_ms),
+        ms(summary.latency_p99_ms),
+        ms(summary.latency_max_ms)
+    )?;
+    Ok(ExitCode::SUCCESS)
+}

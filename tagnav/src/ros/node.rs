@@ -385,7 +385,7 @@ fn wait_for_setup(
             warned_at = waited;
             if camera.is_none() {
                 warn(stats, &format!(
-                    "{}: no CameraInfo after {waited:.0} s: waiting, frames are dropped until it comes (--camera FILE gives the calibration)",
+                    "{}: no CameraInfo after {waited:.0} s: waiting; the newest frames wait with it, older ones are dropped (--camera FILE gives the calibration)",
                     names.camera_info
                 ));
             } else {
