@@ -175,7 +175,8 @@ real time over DDS on 127.0.0.1 (reliable, so that every frame arrives) to a tag
 node in the same process, and prints the latency from each image's arrival at the node to
 its pose's publication: median, 99th percentile and largest, with the frames dropped.")]
 pub struct BenchArgs {
-    /// Seconds of recording to play (30 frames a second).
+    /// Seconds to play (30 frames a second); past 20 s the 20 s recording is played again,
+    /// its stamps shifted so that the clock goes on (each loop's start is an odometry jump).
     #[arg(long, default_value_t = 20.0, value_parser = super::values::f64_in(1.0, 600.0, " s"), allow_negative_numbers = true)]
     pub seconds: f64,
     /// Simulated world.
@@ -205,7 +206,7 @@ pub fn bench(args: BenchArgs) -> anyhow::Result<ExitCode> {
             "1",
         ])
         .arg("--duration")
-        .arg(args.seconds.to_string())
+        .arg(args.seconds.min(BENCH_BAG_S).to_string())
         .arg("--out")
         .arg(dir.join("sim"))
         .arg("--export-bag")
@@ -246,13 +247,29 @@ pub fn bench(args: BenchArgs) -> anyhow::Result<ExitCode> {
         player.wait_for_reader(std::time::Duration::from_secs(30)),
         "the node did not subscribe within 30 s"
     );
-    player.play(&messages, 1.0)?;
+    let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let sampler = {
+        let stop = stop.clone();
+        std::thread::spawn(move || sample_resources(&stop))
+    };
+    let loops = (args.seconds / BENCH_BAG_S).ceil().max(1.0) as usize;
+    let bag_s = args.seconds.min(BENCH_BAG_S);
+    for k in 0..loops {
+        player.play_shifted(&messages, 1.0, k as f64 * bag_s)?;
+    }
     let summary = node_thread
         .join()
         .map_err(|_| anyhow::anyhow!("the node's thread stopped"))??;
+    stop.store(true, std::sync::atomic::Ordering::Relaxed);
+    let resources = sampler.join().unwrap_or_default();
     let _ = std::fs::remove_dir_all(&dir);
     if args.json {
-        outln!("{}", serde_json::to_string_pretty(&summary)?)?;
+        let mut v = serde_json::to_value(&summary)?;
+        v["resources"] = serde_json::json!(resources
+            .iter()
+            .map(|(t, rss, cpu)| serde_json::json!({"t_s": t, "rss_mib": rss, "cpu_percent": cpu}))
+            .collect::<Vec<_>>());
+        outln!("{}", serde_json::to_string_pretty(&v)?)?;
         return Ok(ExitCode::SUCCESS);
     }
     let ms = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.1} ms"));
@@ -269,5 +286,47 @@ pub fn bench(args: BenchArgs) -> anyhow::Result<ExitCode> {
         ms(summary.latency_p99_ms),
         ms(summary.latency_max_ms)
     )?;
+    for (t, rss, cpu) in &resources {
+        outln!("at {t:>5.0} s: resident memory {rss:.1} MiB, CPU {cpu:.0} % of one core over the last {RESOURCE_PERIOD_S:.0} s")?;
+    }
     Ok(ExitCode::SUCCESS)
+}
+
+/// Length of the recording `ros-bench` plays (again and again past it), s.
+const BENCH_BAG_S: f64 = 20.0;
+/// How often `ros-bench` samples the process's memory and CPU (s).
+const RESOURCE_PERIOD_S: f64 = 30.0;
+
+/// `(seconds since start, resident MiB, CPU % of one core since the last sample)` of this
+/// process every [`RESOURCE_PERIOD_S`] until `stop` (Linux `/proc`; nothing elsewhere).
+fn sample_resources(stop: &std::sync::atomic::AtomicBool) -> Vec<(f64, f64, f64)> {
+    let rss = || -> Option<f64> {
+        let s = std::fs::read_to_string("/proc/self/status").ok()?;
+        let line = s.lines().find(|l| l.starts_with("VmRSS:"))?;
+        let kb: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
+        Some(kb / 1024.0)
+    };
+    // utime + stime in clock ticks (fields 14 and 15; USER_HZ is 100 on Linux)
+    let cpu = || -> Option<f64> {
+        let s = std::fs::read_to_string("/proc/self/stat").ok()?;
+        let rest = &s[s.rfind(')')? + 2..];
+        let f: Vec<&str> = rest.split_whitespace().collect();
+        Some((f.get(11)?.parse::<f64>().ok()? + f.get(12)?.parse::<f64>().ok()?) / 100.0)
+    };
+    let start = std::time::Instant::now();
+    let mut out = Vec::new();
+    let mut last = (0.0, cpu().unwrap_or(0.0));
+    let mut next = RESOURCE_PERIOD_S;
+    while !stop.load(std::sync::atomic::Ordering::Relaxed) {
+        std::thread::sleep(std::time::Duration::from_millis(200));
+        let t = start.elapsed().as_secs_f64();
+        if t >= next {
+            next += RESOURCE_PERIOD_S;
+            if let (Some(r), Some(c)) = (rss(), cpu()) {
+                out.push((t, r, 100.0 * (c - last.1) / (t - last.0)));
+                last = (t, c);
+            }
+        }
+    }
+    out
 }

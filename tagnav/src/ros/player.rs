@@ -100,6 +100,18 @@ impl BagPlayer {
 
     /// Sends `messages` paced by their log times at `speed` (1: real time).
     pub fn play(&self, messages: &[(f64, Played)], speed: f64) -> Result<(), ScenarioError> {
+        self.play_shifted(messages, speed, 0.0)
+    }
+
+    /// [`BagPlayer::play`] with every header stamp `shift` seconds later (a recording
+    /// played again after itself keeps the clock going); `/tf_static` only when `shift`
+    /// is 0.
+    pub fn play_shifted(
+        &self,
+        messages: &[(f64, Played)],
+        speed: f64,
+        shift: f64,
+    ) -> Result<(), ScenarioError> {
         let Some(t0) = messages.first().map(|m| m.0) else {
             return Ok(());
         };
@@ -109,7 +121,32 @@ impl BagPlayer {
             if let Some(wait) = due.checked_duration_since(Instant::now()) {
                 std::thread::sleep(wait);
             }
-            self.send(m)?;
+            if shift == 0.0 {
+                self.send(m)?;
+                continue;
+            }
+            let later = |h: &tagnav_io::ros::msg::Header| {
+                let mut h = h.clone();
+                h.stamp = tagnav_io::ros::msg::Time::from_seconds(h.stamp.to_seconds() + shift)
+                    .unwrap_or(h.stamp);
+                h
+            };
+            let m = match m {
+                Played::Image(x) => Played::Image(Image {
+                    header: later(&x.header),
+                    ..x.clone()
+                }),
+                Played::CameraInfo(x) => Played::CameraInfo(Box::new(CameraInfo {
+                    header: later(&x.header),
+                    ..(**x).clone()
+                })),
+                Played::Odometry(x) => Played::Odometry(Box::new(Odometry {
+                    header: later(&x.header),
+                    ..(**x).clone()
+                })),
+                Played::TfStatic(_) => continue,
+            };
+            self.send(&m)?;
         }
         Ok(())
     }

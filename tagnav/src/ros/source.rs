@@ -606,3 +606,67 @@ impl RecordingSource for LiveSource {
             .unwrap_or_else(|| "odometry".into())
     }
 }
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used, clippy::panic)]
+    use super::*;
+
+    fn pose(r: OdometryReading) -> Se2 {
+        match r {
+            OdometryReading::Pose(p) => p,
+            _ => panic!("not a pose"),
+        }
+    }
+
+    #[test]
+    fn an_odometry_reset_is_removed_and_later_motion_kept() {
+        let mut r = Rebase::default();
+        let p = |x: f64| OdometryReading::Pose(Se2::new(x, 0.0, 0.0));
+        assert!(r.apply(0.00, p(1.00), 0.035).1.is_none());
+        assert!(r.apply(0.01, p(1.01), 0.035).1.is_none());
+        // the driver restarts at the origin
+        let (out, jump) = r.apply(0.02, p(0.0), 0.035);
+        assert!(jump.is_some());
+        assert!((pose(out).x - 1.01).abs() < 1e-12);
+        // motion after the reset is forwarded as it is
+        let (out, jump) = r.apply(0.03, p(0.01), 0.035);
+        assert!(jump.is_none());
+        assert!((pose(out).x - 1.02).abs() < 1e-12);
+    }
+
+    #[test]
+    fn fast_but_plausible_motion_is_no_jump() {
+        let mut r = Rebase::default();
+        let w = |a: f64| OdometryReading::WheelAngles { left: a, right: a };
+        r.apply(0.0, w(0.0), 0.035);
+        // 2 m/s for 0.1 s
+        assert!(r.apply(0.1, w(0.2 / 0.035), 0.035).1.is_none());
+        // an encoder reset: 100 rad in 0.01 s
+        let (out, jump) = r.apply(0.11, w(100.0), 0.035);
+        assert!(jump.is_some());
+        match out {
+            OdometryReading::WheelAngles { left, .. } => assert!((left - 0.2 / 0.035).abs() < 1e-9),
+            _ => panic!(),
+        }
+    }
+
+    #[test]
+    fn odometry_poses_interpolate_and_latencies_rank() {
+        let mut s = LiveStats::default();
+        s.odom_poses.push_back((1.0, Se2::new(0.0, 0.0, 0.0)));
+        s.odom_poses.push_back((2.0, Se2::new(1.0, 2.0, 0.5)));
+        let p = s.odom_pose_at(1.5).unwrap();
+        assert!(
+            (p.x - 0.5).abs() < 1e-12
+                && (p.y - 1.0).abs() < 1e-12
+                && (p.theta - 0.25).abs() < 1e-12
+        );
+        assert_eq!(s.odom_pose_at(3.0).unwrap().x, 1.0);
+        assert_eq!(s.odom_pose_at(0.0).unwrap().x, 0.0);
+        for ms in 1..=100 {
+            s.add_latency(ms as f64);
+        }
+        assert_eq!(s.latency_percentiles(), Some((50.0, 99.0, 100.0)));
+    }
+}
