@@ -140,8 +140,9 @@ fn late_calibration_a_silent_camera_an_odometry_jump_and_a_clock_going_back() {
         match &mut m {
             // the calibration comes 1.5 s late
             Played::CameraInfo(_) if at < 1.5 => continue,
-            // the camera stops from 1.8 s to 3.0 s (1.2 s without images)
-            Played::Image(_) if (1.8..3.0).contains(&at) => continue,
+            // the camera stops at 1.6 s and comes back with the second pass (about 1.7 s
+            // without images, the warning comes after 1 s)
+            Played::Image(_) if at >= 1.6 => continue,
             // the odometry is reset to the origin at 2.0 s (a driver restart)
             Played::Odometry(o) if at >= 2.0 => {
                 let first_after = recorded
