@@ -21,5 +21,7 @@ pub mod nav;
 pub mod pipeline;
 pub mod plots;
 pub mod replay;
+#[cfg(feature = "ros")]
+pub mod ros;
 pub mod scenarios;
 pub mod walkthrough;

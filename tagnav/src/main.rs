@@ -40,6 +40,12 @@ enum Command {
     Nav(cli::nav::Args),
     /// Measure the table of current figures (detector vs AprilTag 3, render, pipeline, EKF, DWA) as Markdown.
     Bench(cli::bench::Args),
+    /// A ROS 2 node (pure Rust, no ROS install): images, CameraInfo, odometry in; /tf map -> odom, pose, detections out.
+    #[cfg(feature = "ros")]
+    Ros(cli::ros::Args),
+    /// Latency of `tagnav ros` over DDS on this machine: image arrival to pose published (median, p99).
+    #[cfg(feature = "ros")]
+    RosBench(cli::ros::BenchArgs),
 }
 
 fn main() -> ExitCode {
@@ -57,6 +63,10 @@ fn main() -> ExitCode {
         Command::Map(a) => cli::map::run(a),
         Command::Nav(a) => cli::nav::run(a),
         Command::Bench(a) => cli::bench::run(a),
+        #[cfg(feature = "ros")]
+        Command::Ros(a) => cli::ros::run_cmd(a),
+        #[cfg(feature = "ros")]
+        Command::RosBench(a) => cli::ros::bench(a),
     };
     match result {
         Ok(code) => code,
