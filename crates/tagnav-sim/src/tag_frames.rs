@@ -38,6 +38,12 @@ pub struct PlacedTag {
     pub size_px: f64,
     /// Angle between the tag's normal and the line of sight (rad).
     pub view_angle: f64,
+    /// Rotation of `camera_from_tag` (tag frame: x right, y up, z out of the face; camera
+    /// optical frame: x right, y down, z forward).
+    pub camera_from_tag_rotation: Matrix3<f64>,
+    /// Translation of `camera_from_tag` for a tag whose border edge is 1 m (m); a tag of
+    /// edge `s` sits at `s` times this.
+    pub camera_from_tag_translation_per_m: Vector3<f64>,
 }
 
 /// How a frame is made.
@@ -53,6 +59,10 @@ pub struct FrameSpec {
     pub noise: f64,
     /// Lighting ramp factors at the left and right edges.
     pub light: (f64, f64),
+    /// Motion blur: the length (px) of a straight smear, centred on the frame's instant.
+    pub motion_px: f64,
+    /// Direction of the smear (rad, image x towards image y).
+    pub motion_angle: f64,
 }
 
 /// A tag's pose relative to the camera, as the frame generator takes it.
@@ -78,7 +88,22 @@ const TAG_EDGE_M: f64 = 0.1;
 /// The homography of a tag seen as `view` by the frames' camera centred in a
 /// `width` x `height` frame.
 pub fn homography(view: &TagView, width: usize, height: usize) -> Matrix3<f64> {
-    let dist = FOCAL_PX * TAG_EDGE_M / view.size_px;
+    let (r, t) = camera_from_tag(view, width, height, TAG_EDGE_M);
+    let (cx, cy) = (width as f64 / 2.0, height as f64 / 2.0);
+    let k = Matrix3::new(FOCAL_PX, 0.0, cx, 0.0, FOCAL_PX, cy, 0.0, 0.0, 1.0);
+    let rt = Matrix3::from_columns(&[r.column(0).into_owned(), r.column(1).into_owned(), t]);
+    k * rt * Matrix3::new_nonuniform_scaling(&Vector2::new(TAG_EDGE_M / 2.0, TAG_EDGE_M / 2.0))
+}
+
+/// `camera_from_tag` (rotation, translation) of a tag of border edge `edge_m` seen as
+/// `view` by the frames' camera.
+pub fn camera_from_tag(
+    view: &TagView,
+    width: usize,
+    height: usize,
+    edge_m: f64,
+) -> (Matrix3<f64>, Vector3<f64>) {
+    let dist = FOCAL_PX * edge_m / view.size_px;
     // camera_from_tag: the upright tag faces the camera (tag x -> camera x, tag y (up) ->
     // camera -y, tag z (out of its face) -> camera -z), then tilted and rolled in its frame.
     let facing = Rotation3::from_matrix_unchecked(Matrix3::new(
@@ -94,10 +119,7 @@ pub fn homography(view: &TagView, width: usize, height: usize) -> Matrix3<f64> {
         (view.centre[1] - cy) * dist / FOCAL_PX,
         dist,
     );
-    let k = Matrix3::new(FOCAL_PX, 0.0, cx, 0.0, FOCAL_PX, cy, 0.0, 0.0, 1.0);
-    let m = camera_from_tag.matrix();
-    let rt = Matrix3::from_columns(&[m.column(0).into_owned(), m.column(1).into_owned(), t]);
-    k * rt * Matrix3::new_nonuniform_scaling(&Vector2::new(TAG_EDGE_M / 2.0, TAG_EDGE_M / 2.0))
+    (camera_from_tag.matrix().into_owned(), t)
 }
 
 fn project(h: &Matrix3<f64>, u: f64, v: f64) -> [f64; 2] {
@@ -122,7 +144,10 @@ pub fn render_frame(
             * Rotation3::from_axis_angle(&Vector3::y_axis(), view.tilt_y))
         .matrix()[(2, 2)];
         draw_tag(&mut px, w, h, family, id, &hm)?;
+        let (rotation, t) = camera_from_tag(&view, w, h, 1.0);
         placed.push(PlacedTag {
+            camera_from_tag_rotation: rotation,
+            camera_from_tag_translation_per_m: t,
             family,
             id,
             homography: hm,
@@ -132,6 +157,7 @@ pub fn render_frame(
         });
     }
     blur(&mut px, w, h, spec.blur_px);
+    smear(&mut px, w, h, spec.motion_px, spec.motion_angle);
     for y in 0..h {
         for x in 0..w {
             let g = spec.light.0 + (spec.light.1 - spec.light.0) * x as f64 / (w.max(2) - 1) as f64;
@@ -211,7 +237,7 @@ fn draw_tag(
 
 /// Separable Gaussian blur of sigma `sigma` px, clamped at the border.
 fn blur(px: &mut [f64], w: usize, h: usize, sigma: f64) {
-    if !(sigma > 0.0) || w == 0 || h == 0 {
+    if sigma.is_nan() || sigma <= 0.0 || w == 0 || h == 0 {
         return;
     }
     let r = (3.0 * sigma).ceil() as isize;
@@ -235,6 +261,37 @@ fn blur(px: &mut [f64], w: usize, h: usize, sigma: f64) {
                 .map(|i| k[(i + r) as usize] * tmp[((y + i).clamp(0, hi - 1) * wi + x) as usize])
                 .sum();
             px[(y * wi + x) as usize] = s / ks;
+        }
+    }
+}
+
+/// Straight motion blur: each pixel the mean of the image along a segment of `length` px
+/// through it in direction `angle` (bilinear samples a quarter pixel apart).
+fn smear(px: &mut [f64], w: usize, h: usize, length: f64, angle: f64) {
+    if length.is_nan() || length <= 0.0 || w < 2 || h < 2 {
+        return;
+    }
+    let n = (4.0 * length).ceil() as usize + 1;
+    let (dx, dy) = (angle.cos(), angle.sin());
+    let src = px.to_vec();
+    let sample = |x: f64, y: f64| {
+        let x = x.clamp(0.0, (w - 1) as f64);
+        let y = y.clamp(0.0, (h - 1) as f64);
+        let (x0, y0) = (x.floor() as usize, y.floor() as usize);
+        let (x1, y1) = ((x0 + 1).min(w - 1), (y0 + 1).min(h - 1));
+        let (fx, fy) = (x - x0 as f64, y - y0 as f64);
+        let top = src[y0 * w + x0] * (1.0 - fx) + src[y0 * w + x1] * fx;
+        let bottom = src[y1 * w + x0] * (1.0 - fx) + src[y1 * w + x1] * fx;
+        top * (1.0 - fy) + bottom * fy
+    };
+    for y in 0..h {
+        for x in 0..w {
+            let mut sum = 0.0;
+            for k in 0..n {
+                let s = (k as f64 / (n - 1) as f64 - 0.5) * length;
+                sum += sample(x as f64 + s * dx, y as f64 + s * dy);
+            }
+            px[y * w + x] = sum / n as f64;
         }
     }
 }
@@ -270,6 +327,8 @@ impl FrameSet {
             blur_px: pick(&self.blurs_px, index),
             noise: pick(&self.noises, index / self.blurs_px.len().max(1)),
             light: (rng.range(0.8, 1.0), rng.range(0.9, 1.15)),
+            motion_px: 0.0,
+            motion_angle: 0.0,
         };
         let n = self.per_frame.max(1);
         let cols = (n as f64).sqrt().ceil() as usize;
@@ -351,6 +410,8 @@ mod tests {
             blur_px: 0.0,
             noise: 0.0,
             light: (1.0, 1.0),
+            motion_px: 0.0,
+            motion_angle: 0.0,
         };
         let view = TagView {
             size_px: 80.0,
@@ -378,5 +439,29 @@ mod tests {
             at(59, 100)
         );
         assert!(at(139, 100) < 40 && at(140, 100) > 200);
+    }
+
+    #[test]
+    fn the_pose_projects_onto_the_corners() {
+        let s = set();
+        let (_, tags, _) = s.frame(0).unwrap();
+        for t in &tags {
+            let edge = 0.14;
+            let tvec = t.camera_from_tag_translation_per_m * edge;
+            for (c, (u, v)) in
+                t.corners
+                    .iter()
+                    .zip([(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)])
+            {
+                let p = t.camera_from_tag_rotation
+                    * Vector3::new(u * edge / 2.0, v * edge / 2.0, 0.0)
+                    + tvec;
+                let px = [FOCAL_PX * p.x / p.z + 320.0, FOCAL_PX * p.y / p.z + 240.0];
+                assert!(
+                    (px[0] - c[0]).abs() < 1e-9 && (px[1] - c[1]).abs() < 1e-9,
+                    "{px:?} vs {c:?}"
+                );
+            }
+        }
     }
 }

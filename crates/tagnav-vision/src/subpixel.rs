@@ -134,7 +134,7 @@ pub fn refine_corners(
         let e2 = edges[i]?;
         let (x, cov) = intersect(&e1, &e2)?;
         let moved = (x - Vector2::new(p[i][0], p[i][1])).norm();
-        if !(moved <= 2.0 * MAX_SHIFT_PX) {
+        if moved.is_nan() || moved > 2.0 * MAX_SHIFT_PX {
             return None;
         }
         out.corners[i] = [x.x, x.y];

@@ -16,7 +16,9 @@ use super::out::out;
     Quick check that everything runs (numbers not for quoting):\n  \
     cargo run --release -- bench --quick\n\
     Corner accuracy against exact truth, beside AprilTag 3 on the same frames:\n  \
-    cargo run --release -- bench --corners"
+    cargo run --release -- bench --corners\n\
+    Single-tag pose accuracy at 0.5-4 m, beside AprilTag 3's estimate_tag_pose:\n  \
+    cargo run --release -- bench --tag-pose"
 )]
 pub struct Args {
     /// Short versions of every measurement (seconds instead of minutes; not for quoting).
@@ -29,6 +31,10 @@ pub struct Args {
     /// corner fit, and AprilTag 3 when its tool is found, on frames with exact truth).
     #[arg(long)]
     pub corners: bool,
+    /// Instead of the table: the single-tag pose benchmark (tagnav's pose against AprilTag
+    /// 3's estimate_tag_pose at 0.5-4 m, on frames with exact truth).
+    #[arg(long = "tag-pose")]
+    pub tag_pose: bool,
     /// Frames of the corner benchmark (six tags each; --quick: 12).
     #[arg(long, value_name = "N", default_value_t = 120, value_parser = clap::value_parser!(u32).range(1..=100_000))]
     pub corner_frames: u32,
@@ -48,6 +54,9 @@ pub struct Args {
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     if args.corners {
         return corners(&args);
+    }
+    if args.tag_pose {
+        return tag_pose(&args);
     }
     let config = FiguresConfig {
         quick: args.quick,
@@ -90,6 +99,34 @@ fn corners(args: &Args) -> anyhow::Result<ExitCode> {
     };
     let started = std::time::Instant::now();
     let report = tagnav::figures::corners::corner_benchmark(&config, &mut |what| {
+        eprintln!("bench [{:5.1} s] {what}", started.elapsed().as_secs_f64());
+    })?;
+    let machine = tagnav::figures::Machine::current();
+    let text = format!("{}\n\n{}", machine.header(), report.markdown());
+    match &args.out {
+        Some(path) => {
+            tagnav_io::write_atomic(path, text.as_bytes())
+                .with_context(|| format!("writing {}", path.display()))?;
+            eprintln!("bench: wrote {}", path.display());
+        }
+        None => out!("{text}")?,
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// `tagnav bench --tag-pose`.
+fn tag_pose(args: &Args) -> anyhow::Result<ExitCode> {
+    let reference = tagnav::figures::reference::locate(args.apriltag_ref.as_deref())?;
+    if reference.is_none() {
+        eprintln!("bench: AprilTag 3's reference tool not found: tagnav's columns only");
+    }
+    let config = tagnav::figures::tag_pose::PoseBenchConfig {
+        repeats: if args.quick { 1 } else { 2 },
+        seed: args.seed,
+        reference,
+    };
+    let started = std::time::Instant::now();
+    let report = tagnav::figures::tag_pose::pose_benchmark(&config, &mut |what| {
         eprintln!("bench [{:5.1} s] {what}", started.elapsed().as_secs_f64());
     })?;
     let machine = tagnav::figures::Machine::current();

@@ -252,11 +252,9 @@ impl CornerReport {
         let reference = self.detectors.iter().position(|d| *d == "AprilTag 3");
         let fmt = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.3}"));
         for b in 0..=SIZE_BINS.len() {
-            let label = if b < SIZE_BINS.len() {
-                format!("{:.0}-{:.0} px", SIZE_BINS[b].0, SIZE_BINS[b].1 - 1.0)
-            } else {
-                "all".to_string()
-            };
+            let label = SIZE_BINS.get(b).map_or("all".to_string(), |(lo, hi)| {
+                format!("{lo:.0}-{:.0} px", hi - 1.0)
+            });
             for (d, name) in self.detectors.iter().enumerate() {
                 let st = &self.stats[d][b];
                 let ratio = |f: fn(&CornerStats) -> Option<f64>| match reference {

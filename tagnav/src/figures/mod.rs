@@ -26,6 +26,7 @@ mod fixtures;
 mod machine;
 mod measure;
 pub mod reference;
+pub mod tag_pose;
 pub mod timing;
 
 pub use fixtures::{cluttered_scan, tag_frame, CircleFeed, ODOMETRY_DT_S, TAG_SIZE_M};
