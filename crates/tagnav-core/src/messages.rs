@@ -3,7 +3,7 @@
 
 use crate::geometry::Se2;
 use crate::TagFamilyKind;
-use nalgebra::{Matrix3, Point2};
+use nalgebra::{Matrix2, Matrix3, Point2};
 use serde::{Deserialize, Serialize};
 
 /// One decoded tag in one image.
@@ -25,6 +25,9 @@ pub struct Detection {
     pub center: Point2<f64>,
     /// Homography from tag coordinates (`(-1,-1)` bottom-left .. `(1,1)` top-right) to pixels.
     pub homography: Matrix3<f64>,
+    /// Each corner's 2x2 covariance (px^2), in the order of `corners`, where the detector
+    /// measured it (its sub-pixel corner fit); `None` otherwise.
+    pub corner_covariance: Option<[Matrix2<f64>; 4]>,
 }
 
 /// One wheel-odometry reading, in any of the forms robots give.

@@ -168,6 +168,41 @@ pub fn estimate_tag_pose_from_corners(
     })
 }
 
+/// The covariance of a tag pose fitted to `corners` (unweighted least squares, as
+/// [`estimate_tag_pose`] does) when each corner carries its own 2x2 covariance `S_k` (the
+/// detector's corner fit): the sandwich `A^-1 (sum_k J_k^T S_k J_k) A^-1`, `A = J^T J`,
+/// `J_k` the corner's 2x6 reprojection Jacobian at `camera_from_tag`, over the same
+/// left-perturbation tangent as [`TagPose::covariance`].
+pub fn tag_pose_covariance_from_corners(
+    camera_from_tag: &Se3,
+    corners: &[Point2<f64>; 4],
+    corner_covariance: &[nalgebra::Matrix2<f64>; 4],
+    tag_size: f64,
+    camera: &CameraModel,
+) -> Result<Matrix6<f64>> {
+    let fail = EstimationError::Numerical {
+        context: "tag pose covariance from corner covariances",
+    };
+    let model = tag_corners(tag_size);
+    let (jac, _) = linearize(camera_from_tag, &model, corners, camera).ok_or(fail.clone())?;
+    let a_inv = (jac.transpose() * jac)
+        .cholesky()
+        .ok_or(fail.clone())?
+        .inverse();
+    let mut middle = Matrix6::zeros();
+    for (k, s) in corner_covariance.iter().enumerate() {
+        if !s.iter().all(|v| v.is_finite()) {
+            return Err(EstimationError::NonFinite {
+                what: "corner covariance",
+            });
+        }
+        let jk = jac.fixed_view::<2, 6>(2 * k, 0);
+        middle += jk.transpose() * s * jk;
+    }
+    let cov = a_inv * middle * a_inv;
+    cov.iter().all(|v| v.is_finite()).then_some(cov).ok_or(fail)
+}
+
 /// The two IPPE solutions `camera_from_tag` (unrefined, `tagnav_core::ippe`), for callers
 /// that refine differently (the localizer's planar solve uses them only as seeds).
 pub(crate) fn ippe_candidates(

@@ -34,6 +34,7 @@ fn detection(id: u32, corners: [Point2<f64>; 4]) -> Detection {
         corners,
         center: Point2::new(c.x, c.y),
         homography: Matrix3::identity(),
+        corner_covariance: None,
     }
 }
 

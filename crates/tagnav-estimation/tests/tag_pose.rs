@@ -53,6 +53,7 @@ fn detection(corners: [Point2<f64>; 4]) -> Detection {
         corners,
         center: Point2::origin(),
         homography: Matrix3::identity(),
+        corner_covariance: None,
     }
 }
 

@@ -90,6 +90,7 @@ fn detection(
         corners,
         center: Point2::new(c.x / c.z, c.y / c.z),
         homography: h,
+        corner_covariance: None,
     })
 }
 

@@ -119,6 +119,7 @@ mod tests {
             corners: c.map(|p| Point2::new(p[0], p[1])),
             center: Point2::new(x0 + size / 2.0, size / 2.0),
             homography: Matrix3::identity(),
+            corner_covariance: None,
         }
     }
 

@@ -326,8 +326,9 @@ fn decode_quads(
                 continue;
             }
             if let Some(mut dec) = d.decode(&p, full, w, h, cfg.sharpening, s) {
+                let mut refined = None;
                 if cfg.refine_corners {
-                    let refined = subpixel::refine_corners(
+                    let fit = subpixel::refine_corners(
                         &p,
                         full,
                         w,
@@ -335,12 +336,14 @@ fn decode_quads(
                         d.family.width_at_border,
                         q.reversed_border,
                     );
-                    if let Some(hq) = refined.and_then(|r| homography::from_unit_square(&r.corners))
+                    if let Some((fit, hq)) =
+                        fit.and_then(|r| homography::from_unit_square(&r.corners).map(|hq| (r, hq)))
                     {
                         dec.h = hq * dec.rotation;
+                        refined = Some(fit);
                     }
                 }
-                if let Some(det) = to_detection(d.family.kind, &dec) {
+                if let Some(det) = to_detection(d.family.kind, &dec, refined.as_ref()) {
                     out.push(det);
                 }
             }
@@ -374,7 +377,14 @@ fn decode_quads(
 
 /// Builds the public detection: homography in tag coordinates with y up, corners in the
 /// tag's own order bottom-left, bottom-right, top-right, top-left.
-fn to_detection(family: tagnav_core::TagFamilyKind, d: &decode::Decoded) -> Option<Detection> {
+///
+/// With the corner fit's result `refined`, each corner takes the covariance of the fitted
+/// corner it is (the same point, in the tag's order instead of the quad's).
+fn to_detection(
+    family: tagnav_core::TagFamilyKind,
+    d: &decode::Decoded,
+    refined: Option<&subpixel::RefinedCorners>,
+) -> Option<Detection> {
     let flip = Matrix3::new(1.0, 0.0, 0.0, 0.0, -1.0, 0.0, 0.0, 0.0, 1.0);
     let hm = d.h * flip;
     let s = hm[(2, 2)];
@@ -400,6 +410,19 @@ fn to_detection(family: tagnav_core::TagFamilyKind, d: &decode::Decoded) -> Opti
         corners,
         center,
         homography: hm,
+        corner_covariance: refined.map(|r| {
+            corners.map(|c| {
+                let nearest = (0..4)
+                    .min_by(|&a, &b| {
+                        let da = (r.corners[a][0] - c.x).hypot(r.corners[a][1] - c.y);
+                        let db = (r.corners[b][0] - c.x).hypot(r.corners[b][1] - c.y);
+                        da.total_cmp(&db)
+                    })
+                    .unwrap_or(0);
+                let m = r.covariance[nearest];
+                nalgebra::Matrix2::new(m[0][0], m[0][1], m[1][0], m[1][1])
+            })
+        }),
     })
 }
 

@@ -76,6 +76,7 @@ pub fn tag_frame(ntags: usize, seed: u64) -> Option<(TagMap, Vec<Detection>)> {
             corners,
             center: Point2::origin(),
             homography: Matrix3::identity(),
+            corner_covariance: None,
         });
     }
     if tags.len() < ntags {

@@ -14,11 +14,12 @@
 //! tag frame).
 
 use super::FiguresError;
+use nalgebra::Matrix6;
 use nalgebra::{Matrix3, Vector3};
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 use std::process::Command;
-use tagnav_core::{CameraModel, Distortion, Rng, TagFamilyKind};
+use tagnav_core::{CameraModel, Distortion, Rng, Se3, TagFamilyKind};
 use tagnav_sim::tag_frames::{render_frame, FrameSpec, TagView, FOCAL_PX};
 use tagnav_vision::{Detector, DetectorConfig};
 
@@ -63,6 +64,11 @@ pub struct PoseReport {
     pub rotation_deg: Vec<Vec<Vec<f64>>>,
     /// Cases per distance.
     pub cases_per_distance: usize,
+    /// NEES (6-DoF) of tagnav's pose (corner fit) with the covariance from a fixed
+    /// 0.1 px corner noise, per found tag.
+    pub nees_fixed: Vec<f64>,
+    /// The same with the covariance from the corner fit's own corner covariances.
+    pub nees_fit: Vec<f64>,
 }
 
 /// Runs the benchmark.
@@ -97,6 +103,7 @@ pub fn pose_benchmark(
     let mut rng = Rng::new(config.seed);
     let mut cases = Vec::new();
     let mut ours: [Vec<Errors>; 2] = [Vec::new(), Vec::new()];
+    let (mut nees_fixed, mut nees_fit) = (Vec::new(), Vec::new());
     let mut files: HashMap<u64, Vec<(PathBuf, usize)>> = HashMap::new();
     let conditions = [(0.5, 0.0, 1.0), (0.9, 4.0, 3.0)];
     let total = TAG_SIZES_M.len()
@@ -148,17 +155,34 @@ pub fn pose_benchmark(
                         for (k, det) in [&mut fit, &mut plain].into_iter().enumerate() {
                             let found = det.detect(&image)?;
                             let e = found.iter().find(|d| d.id == id).and_then(|d| {
-                                tagnav_estimation::tag_pose::estimate_tag_pose(
+                                let p = tagnav_estimation::tag_pose::estimate_tag_pose(
                                     d,
                                     size_m,
                                     &camera,
                                     PIXEL_SIGMA,
                                 )
-                                .ok()
-                                .map(|p| {
-                                    let pose = p.best.camera_from_tag;
-                                    errors(&case, &pose.rotation.matrix(), &pose.translation)
-                                })
+                                .ok()?;
+                                let pose = p.best.camera_from_tag;
+                                if k == 0 {
+                                    let truth = Se3::from_rt(&case.rotation, &case.translation);
+                                    let xi = (truth * pose.inverse()).log();
+                                    let nees = |c: &Matrix6<f64>| {
+                                        c.cholesky().map(|c| (xi.transpose() * c.solve(&xi))[0])
+                                    };
+                                    if let Some(n) = nees(&p.covariance) {
+                                        nees_fixed.push(n);
+                                    }
+                                    let from_fit = d.corner_covariance.and_then(|cc| {
+                                        tagnav_estimation::tag_pose::tag_pose_covariance_from_corners(
+                                            &pose, &d.corners, &cc, size_m, &camera,
+                                        )
+                                        .ok()
+                                    });
+                                    if let Some(n) = from_fit.as_ref().and_then(nees) {
+                                        nees_fit.push(n);
+                                    }
+                                }
+                                Some(errors(&case, &pose.rotation.matrix(), &pose.translation))
                             });
                             ours[k].push(e);
                         }
@@ -216,6 +240,8 @@ pub fn pose_benchmark(
         position_cm,
         rotation_deg,
         cases_per_distance: cases.len() / DISTANCES_M.len(),
+        nees_fixed,
+        nees_fit,
     })
 }
 
@@ -350,6 +376,26 @@ impl PoseReport {
             s += &format!(" {} / {} |", fmt(p), fmt(r));
         }
         s += "\n";
+        // Chi-square with 6 degrees of freedom: 95 % of draws below 12.59; the mean of n
+        // draws lies in 6 +- 1.96 sqrt(12 / n) (normal approximation).
+        for (what, v) in [
+            ("a fixed 0.1 px corner noise", &self.nees_fixed),
+            ("the corner fit's corner covariances", &self.nees_fit),
+        ] {
+            if v.is_empty() {
+                continue;
+            }
+            let n = v.len() as f64;
+            let mean = v.iter().sum::<f64>() / n;
+            let inside = v.iter().filter(|x| **x <= 12.59).count() as f64 / n;
+            let band = 1.96 * (12.0 / n).sqrt();
+            s += &format!(
+                "\ntagnav (corner fit) pose covariance from {what}: mean NEES {mean:.1} over {} \
+                 tags (consistent: 6 +- {band:.1}), {:.0} % below the 95 % bound 12.59.\n",
+                v.len(),
+                100.0 * inside
+            );
+        }
         if let Some(r) = self.estimators.iter().position(|e| *e == "AprilTag 3") {
             let (rp, rr) = self.median_over(r, (2.0, 4.0));
             if let (Some((Some(p), Some(q))), Some(rp), Some(rr)) =
