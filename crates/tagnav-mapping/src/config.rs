@@ -13,14 +13,20 @@ pub const DEFAULT_ODOM_TRANS_PER_M: f64 = 0.02;
 pub const DEFAULT_ODOM_ROT_PER_RAD: f64 = 0.02;
 /// Odometry rotation noise per metre travelled (rad/m: heading drift while driving).
 pub const DEFAULT_ODOM_ROT_PER_M: f64 = 0.005;
-/// Floor of the odometry translation sigma (m): even a standing robot's odometry jitters.
+/// Floor of the odometry translation sigma (m) of one step (one frame to the next, ~1 cm
+/// at 0.3 m/s and 30 Hz): even a standing robot's odometry jitters.
 pub const DEFAULT_ODOM_TRANS_FLOOR: f64 = 0.001;
-/// Floor of the odometry rotation sigma (rad).
-pub const DEFAULT_ODOM_ROT_FLOOR: f64 = 0.001;
-/// A new keyframe after this much travel (m).
-pub const DEFAULT_KEYFRAME_DISTANCE: f64 = 0.05;
-/// A new keyframe after this much turn (rad, 5 degrees).
-pub const DEFAULT_KEYFRAME_ANGLE: f64 = 5.0 * std::f64::consts::PI / 180.0;
+/// Floor of the odometry rotation sigma (rad) of one step: the heading random walk of
+/// encoders 0.23 m apart (~18 mrad/sqrt(m)) is ~2 mrad over a 1 cm step; a tighter floor
+/// over-trusts the odometry between frames and bends the keyframe chain.
+pub const DEFAULT_ODOM_ROT_FLOOR: f64 = 0.002;
+/// A new keyframe after this much travel (m): 0, every frame that moved is a pose of the
+/// solve. A view joined to an earlier keyframe through the odometry carries the
+/// odometry's error over that stretch (wheel odometry: ~4 mrad of heading over 5 cm, a
+/// pixel at 2 m), which no pose of the solve can absorb.
+pub const DEFAULT_KEYFRAME_DISTANCE: f64 = 0.0;
+/// A new keyframe after this much turn (rad): 0, as [`DEFAULT_KEYFRAME_DISTANCE`].
+pub const DEFAULT_KEYFRAME_ANGLE: f64 = 0.0;
 /// Odometry poses further apart than this (s) are a gap: no motion is known across it.
 pub const DEFAULT_MAX_ODOM_GAP: f64 = 0.5;
 /// Sigma of the planar constraint's height (m) and tilt (rad): a hard constraint in effect.

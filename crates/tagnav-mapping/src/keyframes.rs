@@ -11,8 +11,10 @@
 //! A frame becomes a keyframe when the body moved more than `keyframe_distance` or turned
 //! more than `keyframe_angle` since the segment's last keyframe, or sees a tag that
 //! keyframe has not seen; otherwise its observations join the last keyframe through the
-//! odometry's relative pose, `key_from_camera = key_from_body * body_from_camera` (the
-//! motion is small, so its odometry error is too).
+//! odometry's relative pose, `key_from_camera = key_from_body * body_from_camera`. The
+//! defaults (0 m, 0 rad) make every frame that moved a keyframe: wheel odometry's random
+//! walk is a few mrad of heading over 5 cm, a pixel at 2 m, which a joined view would
+//! carry into the solve (1.18 px RMS instead of 0.25 px on the simulator's large arena).
 
 use crate::input::{MapCamera, OdometryPoses, TagObservation};
 use crate::MapperConfig;

@@ -11,7 +11,10 @@
 //! at every frame integrate the true increments with relative errors (`odom_noise` of the
 //! distance, per axis, and of the turn, plus `odom_noise / 4` rad per metre of heading
 //! drift), and optionally a systematic heading error per metre (`odom_yaw_per_m`, unequal
-//! wheel radii): planar, as wheel odometry.
+//! wheel radii) and the random walk of wheel encoders (`odom_walk` m/sqrt(m) per wheel,
+//! wheels `ODOM_WALK_WHEEL_SEPARATION` apart: a travel error of `odom_walk / sqrt(2)` and a
+//! heading error of `sqrt(2) odom_walk / separation` rad, times the square root of each
+//! increment's distance, as the simulator's encoders): planar, as wheel odometry.
 
 use crate::input::{MapCamera, OdometryPoses, TagObservation};
 use crate::MapperConfig;
@@ -50,7 +53,12 @@ pub struct SyntheticConfig {
     pub odom_noise: f64,
     /// Systematic odometry heading error (rad per metre driven): unequal wheel radii.
     pub odom_yaw_per_m: f64,
+    /// Random walk of each wheel's distance (m per sqrt(m) travelled); 0: none.
+    pub odom_walk: f64,
 }
+
+/// Wheel separation (m) of the `odom_walk` model (the simulator's robot's).
+pub const ODOM_WALK_WHEEL_SEPARATION: f64 = 0.23;
 
 impl Default for SyntheticConfig {
     fn default() -> Self {
@@ -68,6 +76,7 @@ impl Default for SyntheticConfig {
             pixel_noise: 0.5,
             odom_noise: 0.01,
             odom_yaw_per_m: 0.0,
+            odom_walk: 0.0,
         }
     }
 }
@@ -220,6 +229,18 @@ pub fn generate(c: &SyntheticConfig) -> SyntheticRun {
                         c.odom_noise * d.theta.abs() + c.odom_noise / 4.0 * dist,
                     ),
             );
+            // drawn only when asked for: runs without it keep their random sequence
+            let noisy = if c.odom_walk > 0.0 {
+                let walk = c.odom_walk * dist.sqrt();
+                let along = rng.gaussian(0.0, walk / std::f64::consts::SQRT_2);
+                let turn = rng.gaussian(
+                    0.0,
+                    std::f64::consts::SQRT_2 * walk / ODOM_WALK_WHEEL_SEPARATION,
+                );
+                Se2::new(noisy.x + along, noisy.y, noisy.theta + turn)
+            } else {
+                noisy
+            };
             odom = odom * noisy;
         }
         prev = Some(pose);

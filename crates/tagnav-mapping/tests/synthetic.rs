@@ -392,3 +392,43 @@ fn a_prior_map_is_corrected_toward_the_truth() {
     assert!(max(&after) < 0.5 * max(&before));
     assert!(median(aligned) <= 0.005);
 }
+
+/// Wheel encoders' random walk (3 mm/sqrt(m) per wheel, as the simulator's: ~18 mrad of
+/// heading per sqrt(m), 4 mrad over 5 cm) is large between frames. Views joined to an
+/// earlier keyframe through that odometry reproject a pixel off whatever the solve does;
+/// with every moving frame a pose the residuals are the corner noise (0.1 px per
+/// coordinate: 0.14 px RMS per corner) and the shape is right to millimetres.
+#[test]
+fn encoder_random_walk_leaves_the_residuals_at_the_corner_noise() {
+    let run = generate(&SyntheticConfig {
+        pixel_noise: 0.1,
+        odom_walk: 0.003,
+        cameras: 1,
+        ..small()
+    });
+    let anchor = anchor_of(&run.map, 0);
+    let config = MapperConfig {
+        planar: true,
+        ..MapperConfig::default()
+    };
+    let out = build_map(
+        &run.cameras,
+        &run.observations,
+        &run.odometry,
+        Some(&anchor),
+        &config,
+    )
+    .unwrap();
+    let (_, _, aligned) = errors(&out.map, &run.map);
+    eprintln!(
+        "{} keyframes, {} views, rms {:.3} px, aligned median {:.4} max {:.4} m",
+        out.report.keyframes,
+        out.report.views,
+        out.report.rms_px,
+        median(aligned.clone()),
+        max(&aligned)
+    );
+    assert_eq!(out.map.len(), run.map.len(), "{:?}", out.report.rejected);
+    assert!(out.report.rms_px < 0.2, "{}", out.report.rms_px);
+    assert!(median(aligned.clone()) <= 0.003 && max(&aligned) <= 0.01);
+}
