@@ -73,7 +73,16 @@ pub fn build_map_with_prior(
         }
     }
     let sizes_by_tag = tag_sizes(observations, anchor, prior, config)?;
-    let set = select_keyframes(observations, cameras, odometry, config);
+    // The initialization and the first solves run on coarse keyframes (relocalizing a
+    // keyframe on several frames' views breaks a lone tag's ambiguity); the last solves
+    // on the keyframes asked for (every moving frame by default), started from them.
+    let coarse_config = MapperConfig {
+        keyframe_distance: config.keyframe_distance.max(INIT_KEYFRAME_DISTANCE),
+        keyframe_angle: config.keyframe_angle.max(INIT_KEYFRAME_ANGLE),
+        ..*config
+    };
+    let set = select_keyframes(observations, cameras, odometry, &coarse_config);
+    let fine_set = select_keyframes(observations, cameras, odometry, config);
     if set.observations.is_empty() {
         return Err(MapError::NothingToMap {
             reason: format!(
@@ -191,6 +200,17 @@ pub fn build_map_with_prior(
         }
     };
     seconds.recheck = lap();
+    let (set, init) = if fine_set.keyframes.len() > set.keyframes.len() {
+        let from = on_finer_keyframes(&set, &fine_set, &init, &solved, cameras, &sizes);
+        solved = solve_once(
+            cameras, &fine_set, &from, &sizes, &known, &excluded, &priors, config, tight,
+        )?;
+        iterations += solved.stats.iterations;
+        seconds.solves += lap();
+        (&fine_set, from)
+    } else {
+        (&set, init)
+    };
     let bad: Vec<usize> = solved
         .tag_rms
         .iter()
@@ -233,6 +253,72 @@ pub fn build_map_with_prior(
         iterations,
         initial_cost,
     )
+}
+
+/// Keyframe spacing (m) of the initialization and the first solves.
+const INIT_KEYFRAME_DISTANCE: f64 = 0.05;
+/// Keyframe spacing (rad, 5 degrees) of the initialization and the first solves.
+const INIT_KEYFRAME_ANGLE: f64 = 5.0 * std::f64::consts::PI / 180.0;
+
+/// The start of a solve on `fine` keyframes from a solve on `coarse` ones (the same frames
+/// and tags, so the same tag indices): each fine keyframe is the solved coarse keyframe at
+/// or before it (same segment) moved by the odometry between the two; tags as solved.
+fn on_finer_keyframes(
+    coarse: &KeyframeSet,
+    fine: &KeyframeSet,
+    init: &Initial,
+    solved: &Solved,
+    cameras: &[MapCamera],
+    sizes: &[f64],
+) -> Initial {
+    let mut body: Vec<Option<Se3>> = vec![None; coarse.keyframes.len()];
+    for &(k, p) in &solved.poses {
+        if let Some(b) = body.get_mut(k) {
+            *b = Some(p);
+        }
+    }
+    let mut c = 0usize;
+    let mut last: Option<(usize, Se3)> = None;
+    let map_from_body = fine
+        .keyframes
+        .iter()
+        .map(|kf| {
+            while let Some(ck) = coarse.keyframes.get(c) {
+                if ck.stamp > kf.stamp {
+                    break;
+                }
+                if let Some(Some(b)) = body.get(c) {
+                    last = Some((c, *b));
+                }
+                c += 1;
+            }
+            let (ci, b) = last?;
+            let ck = coarse.keyframes.get(ci)?;
+            (ck.segment == kf.segment)
+                .then(|| b * (ck.odom_from_body.inverse() * kf.odom_from_body))
+        })
+        .collect();
+    let candidates = fine
+        .observations
+        .iter()
+        .map(|o| {
+            let cam = cameras.get(o.camera)?;
+            crate::single_tag::tag_pose_candidates(&cam.model, &o.corners, *sizes.get(o.tag)?)
+        })
+        .collect();
+    let map_from_tag = init
+        .map_from_tag
+        .iter()
+        .enumerate()
+        .map(|(t, i)| solved.tags.get(t).copied().flatten().or(*i))
+        .collect();
+    Initial {
+        map_from_body,
+        map_from_tag,
+        candidates,
+        plane: init.plane,
+        origin: init.origin,
+    }
 }
 
 /// Views of a tag whose candidates are tried as its pose in [`recheck_branches`] (spread
