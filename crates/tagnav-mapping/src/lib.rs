@@ -4,8 +4,10 @@
 //! odometry), so nobody surveys them:
 //!
 //! 1. **Keyframes** ([`keyframes`]): each frame's body pose from the odometry
-//!    (interpolated), chain segments at odometry gaps, a keyframe after 5 cm or 5 degrees
-//!    of motion or a new tag; other frames' views join their keyframe.
+//!    (interpolated), chain segments at odometry gaps; the initialization and the first
+//!    solves use a keyframe after 5 cm or 5 degrees of motion or a new tag (other frames'
+//!    views join their keyframe), the final solve every frame that moved (a joined view
+//!    would carry the odometry's error between the two frames).
 //! 2. **Initialization** ([`init`]): both poses of each single-tag view (the planar
 //!    ambiguity, [`single_tag`]); segments and tags placed outward from the anchor, each
 //!    tag taking the candidate its other views agree with.
