@@ -238,13 +238,13 @@ pub fn build_map_with_prior(
         }
         let from = resume(&init, &solved, set.keyframes.len());
         solved = solve_once(
-            cameras, &set, &from, &sizes, &known, &excluded, &priors, config, tight,
+            cameras, set, &from, &sizes, &known, &excluded, &priors, config, tight,
         )?;
         iterations += solved.stats.iterations;
         seconds.solves += lap();
     }
     finish(
-        &set,
+        set,
         &sizes,
         solved,
         seconds,
