@@ -5,7 +5,7 @@
 //!
 //! The rate of render + detect is measured by `cargo bench -p tagnav --bench pipeline`.
 
-use tagnav_core::{Detection, TagFamilyKind};
+use tagnav_core::Detection;
 use tagnav_sim::{driver_by_name, SimConfig, Simulator, World};
 use tagnav_vision::{Detector, DetectorConfig};
 
@@ -13,15 +13,6 @@ use tagnav_vision::{Detector, DetectorConfig};
 const MAX_RANGE: f64 = 2.0;
 /// Largest corner error (px) against the projected truth.
 const MAX_CORNER_ERROR_PX: f64 = 0.5;
-
-fn detector(threads: usize) -> Detector {
-    Detector::new(DetectorConfig {
-        families: vec![TagFamilyKind::Tag36h11],
-        threads,
-        ..DetectorConfig::default()
-    })
-    .unwrap()
-}
 
 #[test]
 fn detector_decodes_every_tag_in_view_with_corners_at_the_projected_truth() {
@@ -33,7 +24,11 @@ fn detector_decodes_every_tag_in_view_with_corners_at_the_projected_truth() {
         ..SimConfig::default()
     };
     let mut sim = Simulator::new(world, cfg).unwrap();
-    let mut det = detector(1);
+    let mut det = Detector::new(DetectorConfig {
+        refine_corners: true,
+        ..DetectorConfig::default()
+    })
+    .unwrap();
     let mut plain = Detector::new(DetectorConfig {
         refine_corners: false,
         ..DetectorConfig::default()

@@ -11,9 +11,10 @@ pub const DEFAULT_DECIMATE: f32 = 2.0;
 pub const DEFAULT_SIGMA: f32 = 0.0;
 /// Default `refine_edges`: snap quad edges to the full-resolution gradients (AprilTag 3 default).
 pub const DEFAULT_REFINE_EDGES: bool = true;
-/// Default `refine_corners`: fit each decoded tag's border edges photometrically
-/// ([`crate::subpixel`]), which halves the corner error of the gradient refinement alone.
-pub const DEFAULT_REFINE_CORNERS: bool = true;
+/// Default `refine_corners`: off, because the fit ([`crate::subpixel`]), which cuts the
+/// median corner error to about a quarter of AprilTag 3's, still costs 30-70 % more time
+/// per frame than the rest of the detector; switch it on where accuracy matters more.
+pub const DEFAULT_REFINE_CORNERS: bool = false;
 /// Default `decode_sharpening`: Laplacian sharpening weight on the sampled bits (AprilTag 3 default).
 pub const DEFAULT_SHARPENING: f64 = 0.25;
 /// Default maximum number of corrected bits (AprilTag 3's `apriltag_detector_add_family` default).

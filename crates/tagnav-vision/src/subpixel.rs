@@ -344,20 +344,35 @@ fn rotate(n0: Vector2<f64>, theta: f64) -> Vector2<f64> {
     Vector2::new(c * n0.x - s * n0.y, s * n0.x + c * n0.y)
 }
 
+/// The line and blur of parameters `x`, computed once per pass over the samples.
+struct Geometry {
+    normal: Vector2<f64>,
+    dnormal: Vector2<f64>,
+    s: f64,
+}
+
+impl Geometry {
+    fn new(x: &Params, n0: Vector2<f64>) -> Self {
+        let normal = rotate(n0, x[0]);
+        Self {
+            normal,
+            dnormal: Vector2::new(-normal.y, normal.x),
+            s: x[2].exp(),
+        }
+    }
+}
+
 /// The model's value at one sample and its derivatives by the seven parameters.
-fn model(x: &Params, n0: Vector2<f64>, sm: &Sample) -> (f64, Params) {
-    let normal = rotate(n0, x[0]);
-    let dnormal = Vector2::new(-normal.y, normal.x);
-    let s = x[2].exp();
-    let d = normal.dot(&sm.q) - x[1];
-    let z = d / s;
+fn model(x: &Params, g: &Geometry, sm: &Sample) -> (f64, Params) {
+    let d = g.normal.dot(&sm.q) - x[1];
+    let z = d / g.s;
     let cdf = normal_cdf(z);
     let pdf = (-0.5 * z * z).exp() / (2.0 * std::f64::consts::PI).sqrt();
     let step = x[5] + x[6] * sm.u;
     let value = x[3] + x[4] * sm.u + step * cdf;
-    let dd = step * pdf / s; // d value / d d
+    let dd = step * pdf / g.s; // d value / d d
     let grad = Params::from_column_slice(&[
-        dd * dnormal.dot(&sm.q),
+        dd * g.dnormal.dot(&sm.q),
         -dd,
         -step * pdf * z,
         1.0,
@@ -368,11 +383,18 @@ fn model(x: &Params, n0: Vector2<f64>, sm: &Sample) -> (f64, Params) {
     (value, grad)
 }
 
+/// The model's value alone (the cost needs no derivatives).
+fn value(x: &Params, g: &Geometry, sm: &Sample) -> f64 {
+    let cdf = normal_cdf((g.normal.dot(&sm.q) - x[1]) / g.s);
+    x[3] + x[4] * sm.u + (x[5] + x[6] * sm.u) * cdf
+}
+
 fn sum_sq(x: &Params, n0: Vector2<f64>, samples: &[Sample]) -> f64 {
+    let g = Geometry::new(x, n0);
     samples
         .iter()
         .map(|sm| {
-            let r = sm.value - model(x, n0, sm).0;
+            let r = sm.value - value(x, &g, sm);
             r * r
         })
         .sum()
@@ -385,8 +407,9 @@ fn normal_equations(
 ) -> (SMatrix<f64, 7, 7>, Params) {
     let mut jtj = SMatrix::<f64, 7, 7>::zeros();
     let mut jtr = Params::zeros();
+    let geometry = Geometry::new(x, n0);
     for sm in samples {
-        let (v, g) = model(x, n0, sm);
+        let (v, g) = model(x, &geometry, sm);
         let r = sm.value - v;
         jtj += g * g.transpose();
         jtr += g * r;

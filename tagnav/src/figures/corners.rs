@@ -89,7 +89,10 @@ pub fn corner_benchmark(
         noises: vec![1.0, 3.0],
         seed: config.seed,
     };
-    let mut fit = Detector::new(DetectorConfig::default())?;
+    let mut fit = Detector::new(DetectorConfig {
+        refine_corners: true,
+        ..DetectorConfig::default()
+    })?;
     let mut plain = Detector::new(DetectorConfig {
         refine_corners: false,
         ..DetectorConfig::default()

@@ -90,7 +90,10 @@ pub fn pose_benchmark(
         tool: PathBuf::from("camera"),
         message: e.to_string(),
     })?;
-    let mut fit = Detector::new(DetectorConfig::default())?;
+    let mut fit = Detector::new(DetectorConfig {
+        refine_corners: true,
+        ..DetectorConfig::default()
+    })?;
     let mut plain = Detector::new(DetectorConfig {
         refine_corners: false,
         ..DetectorConfig::default()
