@@ -68,15 +68,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         eprintln!("bench [{:5.1} s] {what}", started.elapsed().as_secs_f64());
     })?;
     let text = table.markdown();
-    match &args.out {
-        Some(path) => {
-            tagnav_io::write_atomic(path, text.as_bytes())
-                .with_context(|| format!("writing {}", path.display()))?;
-            eprintln!("bench: wrote {}", path.display());
-        }
-        None => out!("{text}")?,
-    }
-    Ok(ExitCode::SUCCESS)
+    emit(args.out.as_deref(), &text)
 }
 
 /// `tagnav bench --corners`.
@@ -103,15 +95,7 @@ fn corners(args: &Args) -> anyhow::Result<ExitCode> {
     })?;
     let machine = tagnav::figures::Machine::current();
     let text = format!("{}\n\n{}", machine.header(), report.markdown());
-    match &args.out {
-        Some(path) => {
-            tagnav_io::write_atomic(path, text.as_bytes())
-                .with_context(|| format!("writing {}", path.display()))?;
-            eprintln!("bench: wrote {}", path.display());
-        }
-        None => out!("{text}")?,
-    }
-    Ok(ExitCode::SUCCESS)
+    emit(args.out.as_deref(), &text)
 }
 
 /// `tagnav bench --tag-pose`.
@@ -131,7 +115,12 @@ fn tag_pose(args: &Args) -> anyhow::Result<ExitCode> {
     })?;
     let machine = tagnav::figures::Machine::current();
     let text = format!("{}\n\n{}", machine.header(), report.markdown());
-    match &args.out {
+    emit(args.out.as_deref(), &text)
+}
+
+/// Writes `text` to `out` (atomically) or, without it, to stdout.
+fn emit(out: Option<&std::path::Path>, text: &str) -> anyhow::Result<ExitCode> {
+    match out {
         Some(path) => {
             tagnav_io::write_atomic(path, text.as_bytes())
                 .with_context(|| format!("writing {}", path.display()))?;

@@ -14,7 +14,6 @@
 use super::FiguresError;
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
-use std::process::Command;
 use tagnav_sim::tag_frames::{FrameSet, PlacedTag};
 use tagnav_vision::{Detector, DetectorConfig};
 
@@ -191,32 +190,17 @@ fn mean(c: &[[f64; 2]; 4]) -> [f64; 2] {
 
 /// AprilTag 3's detections of `files` (its defaults), per file in order.
 fn reference_detections(tool: &Path, files: &[PathBuf]) -> Result<Vec<Vec<Found>>, FiguresError> {
-    let out = Command::new(tool)
-        .args(["-t", "1"])
-        .args(files)
-        .output()
-        .map_err(|source| FiguresError::Io {
-            path: tool.to_path_buf(),
-            source,
-        })?;
-    let bad = |message: String| FiguresError::Reference {
-        tool: tool.to_path_buf(),
-        message,
-    };
-    if !out.status.success() {
-        return Err(bad(format!(
-            "exited with {}: {}",
-            out.status,
-            String::from_utf8_lossy(&out.stderr).trim()
-        )));
-    }
+    let mut args: Vec<std::ffi::OsString> = vec!["-t".into(), "1".into()];
+    args.extend(files.iter().map(|f| f.as_os_str().to_owned()));
+    let stdout = super::reference::run(tool, args)?;
+    let bad = |message: String| super::reference::bad_output(tool, message);
     let index: HashMap<String, usize> = files
         .iter()
         .enumerate()
         .map(|(i, f)| (f.display().to_string(), i))
         .collect();
     let mut per_file: Vec<Vec<Found>> = files.iter().map(|_| Vec::new()).collect();
-    for line in String::from_utf8_lossy(&out.stdout).lines() {
+    for line in stdout.lines() {
         let v: serde_json::Value = serde_json::from_str(line)
             .map_err(|e| bad(format!("not a JSON line ({e}): {line}")))?;
         if v["type"] != "detection" {

@@ -75,6 +75,41 @@ impl FrameTimes {
     }
 }
 
+/// Runs the reference tool with `args` and returns what it printed; a tool that cannot start
+/// or exits with an error is an error naming it (and its stderr).
+pub fn run<I, S>(tool: &Path, args: I) -> Result<String, FiguresError>
+where
+    I: IntoIterator<Item = S>,
+    S: AsRef<std::ffi::OsStr>,
+{
+    let out = Command::new(tool)
+        .args(args)
+        .output()
+        .map_err(|source| FiguresError::Io {
+            path: tool.to_path_buf(),
+            source,
+        })?;
+    if !out.status.success() {
+        return Err(bad_output(
+            tool,
+            format!(
+                "exited with {}: {}",
+                out.status,
+                String::from_utf8_lossy(&out.stderr).trim()
+            ),
+        ));
+    }
+    Ok(String::from_utf8_lossy(&out.stdout).into_owned())
+}
+
+/// The error for unexpected output of the reference tool.
+pub fn bad_output(tool: &Path, message: String) -> FiguresError {
+    FiguresError::Reference {
+        tool: tool.to_path_buf(),
+        message,
+    }
+}
+
 /// Times the reference tool on `files` (one thread, decimate 2, tag36h11: its defaults),
 /// `repeat` timed runs per image after one untimed one, from its per-image JSON lines.
 pub fn time_files(
@@ -82,37 +117,25 @@ pub fn time_files(
     files: &[PathBuf],
     repeat: usize,
 ) -> Result<FrameTimes, FiguresError> {
-    let out = Command::new(tool)
-        .args([
-            "-t",
-            "1",
-            "-x",
-            "2",
-            "--warmup",
-            "1",
-            "--no-detections",
-            "-r",
-        ])
-        .arg(repeat.max(1).to_string())
-        .args(files)
-        .output()
-        .map_err(|source| FiguresError::Io {
-            path: tool.to_path_buf(),
-            source,
-        })?;
-    let bad = |message: String| FiguresError::Reference {
-        tool: tool.to_path_buf(),
-        message,
-    };
-    if !out.status.success() {
-        return Err(bad(format!(
-            "exited with {}: {}",
-            out.status,
-            String::from_utf8_lossy(&out.stderr).trim()
-        )));
-    }
+    let mut args: Vec<std::ffi::OsString> = [
+        "-t",
+        "1",
+        "-x",
+        "2",
+        "--warmup",
+        "1",
+        "--no-detections",
+        "-r",
+    ]
+    .iter()
+    .map(Into::into)
+    .collect();
+    args.push(repeat.max(1).to_string().into());
+    args.extend(files.iter().map(|f| f.as_os_str().to_owned()));
+    let stdout = run(tool, args)?;
+    let bad = |message: String| bad_output(tool, message);
     let mut times = FrameTimes::default();
-    for line in String::from_utf8_lossy(&out.stdout).lines() {
+    for line in stdout.lines() {
         let v: serde_json::Value = serde_json::from_str(line)
             .map_err(|e| bad(format!("not a JSON line ({e}): {line}")))?;
         if v["type"] != "image" {

@@ -18,7 +18,6 @@ use nalgebra::Matrix6;
 use nalgebra::{Matrix3, Vector3};
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
-use std::process::Command;
 use tagnav_core::{CameraModel, Distortion, Rng, Se3, TagFamilyKind};
 use tagnav_sim::tag_frames::{render_frame, FrameSpec, TagView, FOCAL_PX};
 use tagnav_vision::{Detector, DetectorConfig};
@@ -272,33 +271,21 @@ fn reference_poses(
         w as f64 / 2.0,
         h as f64 / 2.0
     );
-    let out = Command::new(tool)
-        .args(["-t", "1", "--pose", &pose_arg])
-        .args(files.iter().map(|(p, _)| p))
-        .output()
-        .map_err(|source| FiguresError::Io {
-            path: tool.to_path_buf(),
-            source,
-        })?;
-    let bad = |message: String| FiguresError::Reference {
-        tool: tool.to_path_buf(),
-        message,
-    };
-    if !out.status.success() {
-        return Err(bad(format!(
-            "exited with {}: {}",
-            out.status,
-            String::from_utf8_lossy(&out.stderr).trim()
-        )));
-    }
+    let mut args: Vec<std::ffi::OsString> = vec!["-t".into(), "1".into(), "--pose".into()];
+    args.push(pose_arg.into());
+    args.extend(files.iter().map(|(p, _)| p.as_os_str().to_owned()));
+    let stdout = super::reference::run(tool, args)?;
+    let bad = |message: String| super::reference::bad_output(tool, message);
     let index: HashMap<String, usize> = files
         .iter()
         .map(|(p, i)| (p.display().to_string(), *i))
         .collect();
     let mut found: HashMap<usize, Pose> = HashMap::new();
     // AprilTag 3's tag frame is tagnav's turned half a turn about x (y down, z into the tag).
-    let flip = Matrix3::new(1.0, 0.0, 0.0, 0.0, -1.0, 0.0, 0.0, 0.0, -1.0);
-    for line in String::from_utf8_lossy(&out.stdout).lines() {
+    let flip = tagnav_estimation::tag_pose::tagnav_from_apriltag3()
+        .rotation
+        .matrix();
+    for line in stdout.lines() {
         let v: serde_json::Value = serde_json::from_str(line)
             .map_err(|e| bad(format!("not a JSON line ({e}): {line}")))?;
         if v["type"] != "pose" {
