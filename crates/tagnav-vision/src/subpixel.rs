@@ -230,7 +230,6 @@ fn fit_edge(
     solve_levels(&mut x, n0, &samples)?;
     let mut cost = sum_sq(&x, n0, &samples);
     let mut lambda = 1e-3;
-    let mut converged = false;
     for _ in 0..MAX_ITERATIONS {
         let (jtj, jtr) = normal_equations(&x, n0, &samples);
         let mut damped = jtj;
@@ -245,7 +244,6 @@ fn fit_edge(
             cost = trial_cost;
             lambda = (lambda * 0.3).max(1e-9);
             if step[1].abs() < 1e-5 && step[0].abs() < 1e-7 {
-                converged = true;
                 break;
             }
         } else {
@@ -255,9 +253,8 @@ fn fit_edge(
             }
         }
     }
-    // A fit stopped by damping at its minimum is converged too; one stopped far from it is
-    // caught by the checks below.
-    let _ = converged;
+    // The loop ends converged, at the iteration limit or stuck in damping; a fit that ends
+    // far from a usable edge is caught by the checks below.
     let (theta, rho, s) = (x[0], x[1], x[2].exp());
     let contrast = x[5];
     let polarity_ok = if reversed_border {
