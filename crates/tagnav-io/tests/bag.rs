@@ -388,6 +388,44 @@ fn unknown_compression_is_named() {
 }
 
 #[test]
+fn a_chunk_declaring_a_huge_uncompressed_size_is_refused_before_it_is_allocated() {
+    let dir = temp_dir("declared");
+    for name in ["mcap_lz4.mcap", "mcap_zstd.mcap"] {
+        let mut bytes = std::fs::read(fixture(name)).unwrap();
+        let chunks: Vec<_> = records(&bytes)
+            .into_iter()
+            .filter(|r| r.0 == 0x06)
+            .collect();
+        let (_, at, _) = chunks[1];
+        // uncompressed_size, after the two stamps of the chunk's body
+        let field = at + 9 + 16;
+        let declared: u64 = 100 << 20;
+        bytes[field..field + 8].copy_from_slice(&declared.to_le_bytes());
+        let p = write_bytes(&dir, name, &bytes);
+        let mut r = BagReader::open(&p).unwrap();
+        let mut n = 0;
+        let e = loop {
+            match r.next_message() {
+                Some(Ok(_)) => n += 1,
+                Some(Err(e)) => break e,
+                None => panic!("{name}: no error"),
+            }
+        };
+        assert!(
+            n > 0 && n < expected().len(),
+            "{name}: the first chunk's messages come out, not the rest ({n})"
+        );
+        assert!(
+            matches!(&e, IoError::BagCorrupt { offset, message, .. }
+                if *offset == at as u64 && message.contains("declares 104857600 uncompressed bytes")),
+            "{name}: {e}"
+        );
+        assert!(e.to_string().contains(name), "{e}");
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
 fn not_mcap_empty_short_and_absurd_lengths() {
     let dir = temp_dir("bad");
     for (name, bytes) in [

@@ -18,6 +18,13 @@ use std::hash::{BuildHasherDefault, Hasher};
 /// Components smaller than this many pixels make no boundary points (AprilTag 3's 25).
 pub const MIN_COMPONENT_PIXELS: u32 = 25;
 
+/// Point capacity kept across frames is trimmed once it exceeds this many times the last
+/// frame's points ([`Clusters::release_spare_capacity`]): cluster sizes vary a few-fold
+/// between frames, so trimming is rare and the buffers are still reused.
+pub const SPARE_CAPACITY_FACTOR: usize = 4;
+/// ... plus this many points (768 KB), so that small frames never trim.
+pub const SPARE_CAPACITY_POINTS: usize = 1 << 17;
+
 /// Largest side of the (decimated) image whose doubled coordinates fit a [`Point`].
 pub const MAX_SIDE: usize = (u16::MAX as usize - 1) / 2;
 
@@ -122,6 +129,7 @@ impl Clusters {
     }
 
     fn reset(&mut self, w: usize, nlabels: usize) {
+        self.release_spare_capacity();
         self.map.clear();
         for c in &mut self.clusters[..self.count] {
             c.clear();
@@ -133,6 +141,21 @@ impl Clusters {
         self.slot_index.resize(nlabels, 0);
         for l in &mut self.labels {
             l.resize(w + LABEL_ROW_PAD, NO_LABEL);
+        }
+    }
+
+    /// Gives back the point buffers' capacity when it is far above what the last frame
+    /// used. A buffer slot keeps the largest cluster it ever held, and slots are filled in
+    /// a different order each frame, so without this the kept capacity creeps up to "every
+    /// slot as large as the largest cluster" over a long run: memory that grows with the
+    /// run's length, not with the frame (about 10 MB after 600 s of VGA frames).
+    fn release_spare_capacity(&mut self) {
+        let used: usize = self.clusters[..self.count].iter().map(Vec::len).sum();
+        let kept: usize = self.clusters.iter().map(Vec::capacity).sum();
+        if kept > SPARE_CAPACITY_FACTOR * used + SPARE_CAPACITY_POINTS {
+            for c in &mut self.clusters {
+                c.shrink_to(c.len());
+            }
         }
     }
 
@@ -425,5 +448,27 @@ mod tests {
         let n = pts.len();
         cl.build(&t, w, h, &mut comps, None);
         assert_eq!(cl.as_mut_slice()[0].len(), n);
+    }
+
+    #[test]
+    fn capacity_left_by_a_large_frame_is_given_back() {
+        let (w, h) = (20, 20);
+        let (t, mut comps, mut cl) = black_rectangle(w, h, 5..15, 5..15);
+        let n = cl.as_mut_slice()[0].len();
+        // As if earlier frames had filled two slots with a million points each.
+        cl.clusters[0].reserve(1 << 20);
+        cl.clusters.push(Vec::with_capacity(1 << 20));
+        cl.build(&t, w, h, &mut comps, None);
+        let kept: usize = cl.clusters.iter().map(Vec::capacity).sum();
+        assert!(
+            kept <= SPARE_CAPACITY_FACTOR * n + SPARE_CAPACITY_POINTS,
+            "{kept} points of capacity kept for a frame of {n}"
+        );
+        assert_eq!(cl.len(), 1);
+        assert_eq!(cl.as_mut_slice()[0].len(), n);
+        // A frame like the last keeps its buffers (no trimming, no reallocation).
+        let before = cl.clusters[0].as_ptr();
+        cl.build(&t, w, h, &mut comps, None);
+        assert_eq!(cl.clusters[0].as_ptr(), before);
     }
 }

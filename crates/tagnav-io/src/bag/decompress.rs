@@ -25,6 +25,15 @@ enum Codec {
     Lz4,
 }
 
+impl Codec {
+    fn name(self) -> &'static str {
+        match self {
+            Codec::Zstd => "zstd",
+            Codec::Lz4 => "lz4",
+        }
+    }
+}
+
 /// A chunk decompressor of one codec (see the module docs for how it meets the contract).
 pub(crate) struct ChunkDecoder {
     codec: Codec,
@@ -87,38 +96,64 @@ fn read_capped(reader: impl Read, out: &mut Vec<u8>) -> McapResult<()> {
     Ok(())
 }
 
-/// Decodes every zstd frame of `input` (skippable frames skipped).
-fn decode_zstd(mut input: &[u8]) -> McapResult<Vec<u8>> {
-    let mut out = Vec::new();
-    while !input.is_empty() {
-        if let Some(skip) = skippable_len(input) {
-            input = input.get(skip..).unwrap_or(&[]);
-            continue;
-        }
-        let decoder = ruzstd::decoding::StreamingDecoder::new(&mut input)
-            .map_err(|e| decode_error(format!("zstd frame header: {e}")))?;
-        read_capped(decoder, &mut out)?;
-    }
-    Ok(out)
-}
-
-/// Decodes every LZ4 frame of `input` (skippable frames skipped).
-fn decode_lz4(mut input: &[u8]) -> McapResult<Vec<u8>> {
-    let mut out = Vec::new();
+/// Calls `each` with a decoder of every frame of `input` in turn (skippable frames
+/// skipped); each decoder stops at its frame's end, so `input` then starts at the next.
+fn for_each_frame(
+    codec: Codec,
+    mut input: &[u8],
+    mut each: impl FnMut(&mut dyn Read) -> McapResult<()>,
+) -> McapResult<()> {
     while !input.is_empty() {
         if let Some(skip) = skippable_len(input) {
             input = input.get(skip..).unwrap_or(&[]);
             continue;
         }
         let before = input.len();
-        // The decoder stops at the frame's end mark (and checksum), so `input` then starts
-        // at the next frame.
-        read_capped(lz4_flex::frame::FrameDecoder::new(&mut input), &mut out)?;
+        match codec {
+            Codec::Zstd => {
+                let mut d = ruzstd::decoding::StreamingDecoder::new(&mut input)
+                    .map_err(|e| decode_error(format!("zstd frame header: {e}")))?;
+                each(&mut d)?;
+            }
+            Codec::Lz4 => each(&mut lz4_flex::frame::FrameDecoder::new(&mut input))?,
+        }
         if input.len() == before {
-            return Err(decode_error("lz4 frame made no progress"));
+            return Err(decode_error(format!(
+                "{} frame made no progress",
+                codec.name()
+            )));
         }
     }
+    Ok(())
+}
+
+/// Decodes every frame of `input`.
+fn decode(codec: Codec, input: &[u8]) -> McapResult<Vec<u8>> {
+    let mut out = Vec::new();
+    for_each_frame(codec, input, |frame| read_capped(frame, &mut out))?;
     Ok(out)
+}
+
+/// The length `input` (a chunk's records compressed with `compression`) decodes to, found
+/// without keeping the output; `None` for a name that is no codec of this reader. Stops
+/// with an error past `cap` bytes.
+pub(crate) fn decoded_len(compression: &str, input: &[u8], cap: u64) -> McapResult<Option<u64>> {
+    let codec = match compression {
+        "zstd" => Codec::Zstd,
+        "lz4" => Codec::Lz4,
+        _ => return Ok(None),
+    };
+    let mut total = 0u64;
+    for_each_frame(codec, input, |frame| {
+        let room = (cap + 1).saturating_sub(total);
+        total += std::io::copy(&mut frame.take(room), &mut std::io::sink())
+            .map_err(|e| decode_error(format!("corrupt frame: {e}")))?;
+        if total > cap {
+            return Err(decode_error(format!("decodes to more than {cap} bytes")));
+        }
+        Ok(())
+    })?;
+    Ok(Some(total))
 }
 
 impl Decompressor for ChunkDecoder {
@@ -139,10 +174,7 @@ impl Decompressor for ChunkDecoder {
                     wrote: 0,
                 });
             }
-            let decoded = match self.codec {
-                Codec::Zstd => decode_zstd(&self.compressed)?,
-                Codec::Lz4 => decode_lz4(&self.compressed)?,
-            };
+            let decoded = decode(self.codec, &self.compressed)?;
             self.compressed = Vec::new();
             self.decoded = Some(decoded);
         }
@@ -168,10 +200,7 @@ impl Decompressor for ChunkDecoder {
     }
 
     fn name(&self) -> &'static str {
-        match self.codec {
-            Codec::Zstd => "zstd",
-            Codec::Lz4 => "lz4",
-        }
+        self.codec.name()
     }
 }
 

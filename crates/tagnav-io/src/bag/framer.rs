@@ -24,6 +24,51 @@ pub(crate) struct Framer {
     current: Option<RecordAt>,
     /// The last record whose head was complete (for errors after it ended).
     last: Option<RecordAt>,
+    /// The first bytes of the current record's body, when it is a chunk (its header).
+    chunk_head: Vec<u8>,
+    /// The header of the current chunk, once its bytes were fed; taken by the reader.
+    chunk: Option<ChunkHead>,
+    /// Whether the current chunk's header was reported.
+    chunk_reported: bool,
+}
+
+/// Opcode of a Chunk record.
+const CHUNK_OPCODE: u8 = 0x06;
+/// Bytes of a chunk's body captured for its header: the fixed fields (28), the compression
+/// name's length (4) and up to 16 bytes of name, the compressed size (8). A longer name is
+/// no codec the reader knows, and no header is reported.
+const CHUNK_HEAD_CAPTURE: usize = 28 + 4 + 16 + 8;
+
+/// The header of a Chunk record (MCAP spec, "Chunk (op=0x06)": message start and end time,
+/// uncompressed size, uncompressed CRC, compression, compressed size, then the records).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub(crate) struct ChunkHead {
+    /// The chunk record's position.
+    pub(crate) at: RecordAt,
+    /// The size its records take once decompressed, as declared.
+    pub(crate) uncompressed_size: u64,
+    /// `""`, `"lz4"` or `"zstd"` (or an unknown name).
+    pub(crate) compression: String,
+    /// The size of the compressed records, as declared.
+    pub(crate) compressed_size: u64,
+    /// The file offset of the compressed records.
+    pub(crate) data_offset: u64,
+}
+
+impl ChunkHead {
+    /// Parses the captured body prefix `b` of the chunk `at`, once it holds the header.
+    fn parse(at: RecordAt, b: &[u8]) -> Option<ChunkHead> {
+        let u64_at = |i: usize| Some(u64::from_le_bytes(b.get(i..i + 8)?.try_into().ok()?));
+        let name_len = u32::from_le_bytes(b.get(28..32)?.try_into().ok()?) as usize;
+        let name = std::str::from_utf8(b.get(32..32 + name_len)?).ok()?;
+        Some(ChunkHead {
+            at,
+            uncompressed_size: u64_at(16)?,
+            compression: name.to_string(),
+            compressed_size: u64_at(32 + name_len)?,
+            data_offset: at.offset + RECORD_HEAD + 32 + name_len as u64 + 8,
+        })
+    }
 }
 
 impl Framer {
@@ -36,6 +81,19 @@ impl Framer {
             } else if let Some(rec) = self.current {
                 let end = rec.end();
                 let n = end.saturating_sub(self.pos).min(bytes.len() as u64) as usize;
+                if rec.opcode == CHUNK_OPCODE
+                    && !self.chunk_reported
+                    && self.chunk_head.len() < CHUNK_HEAD_CAPTURE
+                {
+                    let take = (CHUNK_HEAD_CAPTURE - self.chunk_head.len()).min(n);
+                    self.chunk_head
+                        .extend_from_slice(bytes.get(..take).unwrap_or(&[]));
+                    // Reported once, as soon as the captured bytes hold the whole header.
+                    if let Some(head) = ChunkHead::parse(rec, &self.chunk_head) {
+                        self.chunk = Some(head);
+                        self.chunk_reported = true;
+                    }
+                }
                 self.advance(&mut bytes, n);
                 if self.pos >= end {
                     self.current = None;
@@ -58,6 +116,8 @@ impl Framer {
                         declared_len: u64::from_le_bytes([l0, l1, l2, l3, l4, l5, l6, l7]),
                     };
                     self.head_len = 0;
+                    self.chunk_head.clear();
+                    self.chunk_reported = false;
                     self.last = Some(rec);
                     self.current = (rec.declared_len > 0).then_some(rec);
                 }
@@ -78,6 +138,12 @@ impl Framer {
     /// The record being read, if the position is inside one (its head complete).
     pub(crate) fn current(&self) -> Option<RecordAt> {
         self.current
+    }
+
+    /// The header of a chunk whose header bytes were just fed, once (then `None` until the
+    /// next chunk's).
+    pub(crate) fn take_chunk_head(&mut self) -> Option<ChunkHead> {
+        self.chunk.take()
     }
 }
 

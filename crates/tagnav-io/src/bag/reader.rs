@@ -1,8 +1,8 @@
 //! [`BagReader`]: an MCAP file's messages in file order, streamed with memory bounded by one
 //! chunk (see the module docs of [`crate::bag`]).
 
-use super::decompress::ChunkDecoder;
-use super::framer::Framer;
+use super::decompress::{decoded_len, ChunkDecoder};
+use super::framer::{ChunkHead, Framer};
 use super::summary::{read_summary, NoSummary, SummaryData};
 use super::{opcode_name, BagMessage, ChannelInfo, MAX_RECORD_BYTES};
 use crate::IoError;
@@ -16,6 +16,10 @@ use std::io::{BufReader, Read};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
+/// Compressed chunks declaring more than this (16 MiB) are decoded once to check that size
+/// before the reader allocates it ([`BagReader::verify_chunk_size`]): writers make chunks of
+/// a few MiB, so only chunks of one very large message pay the second decode.
+pub const VERIFY_CHUNKS_OVER: u64 = 16 << 20;
 /// The largest piece read from the file at once: big requests (a whole uncompressed chunk)
 /// are filled in pieces of this size.
 const READ_PIECE: usize = 1 << 20;
@@ -494,7 +498,56 @@ impl BagReader {
                 self.truncated(Some(rec));
             }
         }
+        if let Some(head) = self.framer.take_chunk_head() {
+            self.verify_chunk_size(&head)?;
+        }
         Ok(())
+    }
+
+    /// Checks a large compressed chunk's declared size against what its data decodes to,
+    /// before the MCAP reader allocates that size: a header field alone (a flipped bit, a
+    /// hostile file) must not cost hundreds of megabytes. Chunks up to
+    /// [`VERIFY_CHUNKS_OVER`] are not checked (their allocation is small), nor chunks the
+    /// file ends inside (the truncation is reported as such).
+    fn verify_chunk_size(&self, head: &ChunkHead) -> Result<(), IoError> {
+        if head.compression.is_empty()
+            || head.uncompressed_size <= VERIFY_CHUNKS_OVER
+            || head.uncompressed_size > MAX_RECORD_BYTES as u64
+            || head.data_offset.saturating_add(head.compressed_size) > self.file_len
+        {
+            return Ok(());
+        }
+        let corrupt = |message: String| IoError::BagCorrupt {
+            file: self.path.clone(),
+            offset: head.at.offset,
+            what: "Chunk record".to_string(),
+            message,
+            source: None,
+        };
+        let read_err = |source| IoError::Read {
+            file: self.path.clone(),
+            source,
+        };
+        use std::io::Seek;
+        let mut file = File::open(&self.path).map_err(read_err)?;
+        file.seek(std::io::SeekFrom::Start(head.data_offset))
+            .map_err(read_err)?;
+        // At most MAX_RECORD_BYTES: the record holding it passed that limit.
+        let mut compressed = vec![0u8; head.compressed_size as usize];
+        let got = read_up_to(&mut file, &mut compressed).map_err(read_err)?;
+        compressed.truncate(got);
+        match decoded_len(&head.compression, &compressed, head.uncompressed_size) {
+            Ok(Some(n)) if n == head.uncompressed_size => Ok(()),
+            Ok(Some(n)) => Err(corrupt(format!(
+                "declares {} uncompressed bytes, its {} data decodes to {n}",
+                head.uncompressed_size, head.compression
+            ))),
+            Ok(None) => Ok(()),
+            Err(e) => Err(corrupt(format!(
+                "declares {} uncompressed bytes, its {} data does not decode to that: {e}",
+                head.uncompressed_size, head.compression
+            ))),
+        }
     }
 
     /// Ends the stream quietly: the file ends inside `inside` (or between records).
