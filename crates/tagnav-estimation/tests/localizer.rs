@@ -7,7 +7,8 @@ use nalgebra::{Matrix3, Point2, Point3, Vector3};
 use std::f64::consts::PI;
 use tagnav_core::geometry::wrap_angle;
 use tagnav_core::{
-    CameraModel, Detection, MappedTag, Rng, RobotConfig, Se2, Se3, So3, TagFamilyKind, TagMap,
+    Belief, CameraModel, Detection, LocalizationStatus, MappedTag, PoseMeasurement, Rng,
+    RobotConfig, Se2, Se3, So3, TagFamilyKind, TagMap,
 };
 use tagnav_estimation::localizer::{Localizer, LocalizerConfig, LocalizerMethod, PixelNoise};
 use tagnav_estimation::tag_pose::estimate_tag_pose;
@@ -562,4 +563,69 @@ fn pixel_noise_is_estimated_from_the_residuals() {
         PixelNoise::new(1.0, 13.0, 0.5),
         Err(EstimationError::InvalidConfig { .. })
     ));
+}
+
+/// Far, head-on lone tags (2.5-4 m, 0-10 degrees), where the planar ambiguity sometimes
+/// leaves the tags' better minimum on the wrong side. A filter belief near the truth
+/// (drawn about it with its own covariance) makes the localizer take the minimum within its
+/// gate; a belief metres away (a kidnapped robot) agrees with no minimum and changes nothing.
+#[test]
+fn a_prior_picks_between_minima_the_tags_cannot_tell_apart() {
+    let cam = CameraModel::d435_640x480();
+    let robot = RobotConfig::turtlebot2();
+    let mut rng = Rng::new(78);
+    let (sd_xy, sd_yaw) = (0.03, 2f64.to_radians());
+    let covariance =
+        Matrix3::from_diagonal(&Vector3::new(sd_xy * sd_xy, sd_xy * sd_xy, sd_yaw * sd_yaw));
+    let (mut plain_sq, mut near_sq) = (0.0, 0.0);
+    let (mut fixed, mut broken) = (0, 0);
+    for _ in 0..1500 {
+        let s = scene(&mut rng, &cam, &robot, 1, (2.5, 4.0), (0.0, 10.0));
+        let loc = localizer(s.map.clone(), LocalizerMethod::Tagnav);
+        let plain = loc.localize(0.0, &s.detections).unwrap();
+        let belief = |x: f64, y: f64, theta: f64| Belief {
+            stamp: 0.0,
+            map_from_base: Se2::new(x, y, theta),
+            covariance,
+            status: LocalizationStatus::Localized,
+        };
+        let t = s.truth;
+        let prior = belief(
+            t.x + rng.gaussian(0.0, sd_xy),
+            t.y + rng.gaussian(0.0, sd_xy),
+            t.theta + rng.gaussian(0.0, sd_yaw),
+        );
+        let near = loc.localize_near(0.0, &s.detections, Some(&prior)).unwrap();
+        let kidnapped = loc
+            .localize_near(
+                0.0,
+                &s.detections,
+                Some(&belief(t.x + 3.0, t.y - 2.0, t.theta + 1.5)),
+            )
+            .unwrap();
+        assert_eq!(kidnapped.map_from_base, plain.map_from_base);
+        let unlocalized = Belief {
+            status: LocalizationStatus::Unlocalized,
+            ..prior
+        };
+        let ignored = loc
+            .localize_near(0.0, &s.detections, Some(&unlocalized))
+            .unwrap();
+        assert_eq!(ignored.map_from_base, plain.map_from_base);
+        let err = |m: &PoseMeasurement| (m.map_from_base.x - t.x).hypot(m.map_from_base.y - t.y);
+        let (e0, e1) = (err(&plain), err(&near));
+        plain_sq += e0 * e0;
+        near_sq += e1 * e1;
+        fixed += usize::from(e0 > 0.2 && e1 < 0.05);
+        broken += usize::from(e0 < 0.05 && e1 > 0.2);
+    }
+    println!(
+        "far head-on lone tags: position RMS {:.1} cm alone, {:.1} cm with the prior; \
+         {fixed} mirror poses set right, {broken} right ones made wrong",
+        100.0 * (plain_sq / 1500.0).sqrt(),
+        100.0 * (near_sq / 1500.0).sqrt()
+    );
+    assert!(fixed > 0, "no frame of the set had the mirror pose");
+    assert_eq!(broken, 0);
+    assert!(near_sq < plain_sq);
 }

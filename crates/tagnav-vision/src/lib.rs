@@ -426,6 +426,38 @@ fn to_detection(
     })
 }
 
+/// The corner fit ([`subpixel`]) on a tag found without it (`refine_corners: false`): the
+/// same detection with the fitted corners, their covariances, and the homography and
+/// centre through them, as the detector gives with `refine_corners: true`. So one
+/// detection pass can serve both a consumer of AprilTag 3's corners and one of the fitted
+/// corners. `None` when no edge of the tag fits (keep the detection as it is), e.g. in an
+/// image other than the one it was found in.
+pub fn fit_detection_corners(detection: &Detection, image: &GrayImage) -> Option<Detection> {
+    let family = detection.family.family();
+    let p = detection.corners.map(|c| [c.x, c.y]);
+    let fit = subpixel::refine_corners(
+        &p,
+        image.data(),
+        image.width(),
+        image.height(),
+        family.width_at_border,
+        family.reversed_border,
+    )?;
+    let hm = homography::from_unit_square(&fit.corners)?;
+    let [cx, cy] = homography::project(&hm, 0.0, 0.0);
+    let center = Point2::new(cx, cy);
+    (center.x.is_finite() && center.y.is_finite()).then(|| Detection {
+        corners: fit.corners.map(|c| Point2::new(c[0], c[1])),
+        center,
+        homography: hm,
+        corner_covariance: Some(
+            fit.covariance
+                .map(|m| nalgebra::Matrix2::new(m[0][0], m[0][1], m[1][0], m[1][1])),
+        ),
+        ..detection.clone()
+    })
+}
+
 /// Refuses zero-size images and images past `max_pixels`, before any allocation.
 fn check_size(width: usize, height: usize, max_pixels: usize) -> Result<()> {
     if width == 0 || height == 0 {
@@ -498,6 +530,49 @@ mod tests {
             img,
             [to_img(o, e), to_img(e, e), to_img(e, o), to_img(o, o)],
         )
+    }
+
+    #[test]
+    fn the_corner_fit_after_detection_gives_what_the_detector_gives_with_it() {
+        let (img, truth) = render(
+            TagFamilyKind::Tag36h11,
+            5,
+            6.0,
+            (81.3, 72.4),
+            0.4,
+            (170, 150),
+        );
+        let config = |refine_corners| DetectorConfig {
+            families: vec![TagFamilyKind::Tag36h11],
+            refine_corners,
+            ..DetectorConfig::default()
+        };
+        let plain = Detector::new(config(false)).unwrap().detect(&img).unwrap();
+        let with = Detector::new(config(true)).unwrap().detect(&img).unwrap();
+        assert_eq!((plain.len(), with.len()), (1, 1));
+        assert!(plain[0].corner_covariance.is_none());
+        let after = fit_detection_corners(&plain[0], &img).unwrap();
+        let cov = after.corner_covariance.unwrap();
+        let error = |d: &Detection| -> f64 {
+            (0..4)
+                .map(|k| (d.corners[k].x - truth[k][0]).hypot(d.corners[k].y - truth[k][1]))
+                .sum::<f64>()
+        };
+        for k in 0..4 {
+            assert!(
+                (after.corners[k] - with[0].corners[k]).norm() < 1e-9,
+                "corner {k}"
+            );
+            assert!((cov[k] - with[0].corner_covariance.unwrap()[k]).norm() < 1e-12);
+        }
+        assert!((after.homography - with[0].homography).norm() < 1e-9);
+        assert!(
+            error(&after) < error(&plain[0]),
+            "the fit moves the corners to the truth"
+        );
+        // On an image without the tag nothing fits: the detection is kept as it was.
+        let blank = GrayImage::filled(170, 150, 170).unwrap();
+        assert!(fit_detection_corners(&plain[0], &blank).is_none());
     }
 
     fn check(kind: TagFamilyKind, id: u32, theta_deg: f64, decimate: f32) {

@@ -32,6 +32,7 @@ fn estimator_config(localization: Localization) -> EstimatorConfig {
                 localizer: LocalizerConfig::default(),
                 ekf: EkfConfig::default(),
                 adapt_pixel_noise: false,
+                corner_fit: false,
             }],
             odometry_only: false,
         },

@@ -27,6 +27,9 @@ pub struct MethodSpec {
     /// recent frames ([`PixelNoise`], started at the localizer's `pixel_sigma`) instead of
     /// the fixed `pixel_sigma`.
     pub adapt_pixel_noise: bool,
+    /// Localize on the corner fit's corners ([`tagnav_vision::fit_detection_corners`])
+    /// instead of the detector's (AprilTag 3's line-fit corners).
+    pub corner_fit: bool,
 }
 
 impl MethodSpec {
@@ -41,17 +44,20 @@ impl MethodSpec {
             },
             ekf: EkfConfig::thesis(),
             adapt_pixel_noise: false,
+            corner_fit: false,
         }
     }
 
     /// `tagnav`: the joint robust solve with the default filter (measurement covariances,
-    /// chi-square gating, kidnap recovery), weighting corners with the adapted pixel noise.
+    /// chi-square gating, kidnap recovery), on the corner fit's corners, weighted with the
+    /// adapted pixel noise.
     pub fn tagnav() -> MethodSpec {
         MethodSpec {
             name: METHODS[1],
             localizer: LocalizerConfig::default(),
             ekf: EkfConfig::default(),
             adapt_pixel_noise: true,
+            corner_fit: true,
         }
     }
 }
@@ -90,6 +96,18 @@ struct Method {
     localizer: Localizer,
     ekf: Ekf,
     pixel_noise: Option<PixelNoise>,
+    corner_fit: bool,
+}
+
+/// One frame's tags: as the detector found them (with the injected ones), and, when a
+/// method localizes on fitted corners, the same tags after the corner fit.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct FrameTags {
+    /// The detector's detections, then the injected ones.
+    pub found: Vec<Detection>,
+    /// `found` with each detected tag's corners fitted (a tag whose fit fails, and an
+    /// injected one, as found); `None` when no method asked for it.
+    pub fitted: Option<Vec<Detection>>,
 }
 
 /// What one camera frame gave one method.
@@ -126,6 +144,8 @@ pub struct StageTimes {
 /// Vision + estimation for the configured methods, fed with odometry and camera frames.
 pub struct Estimator {
     pub(super) detector: Option<Detector>,
+    /// Whether a method localizes on fitted corners (the frame's tags are then fitted).
+    pub(super) fit_corners: bool,
     methods: Vec<Method>,
     odometry_only: Option<Ekf>,
     /// Wall time spent so far in detection and in estimation (s).
@@ -198,6 +218,7 @@ impl Estimator {
                         .adapt_pixel_noise
                         .then(|| PixelNoise::for_config(&m.localizer))
                         .transpose()?,
+                    corner_fit: m.corner_fit,
                 })
             })
             .collect::<Result<Vec<_>, _>>()?;
@@ -209,8 +230,10 @@ impl Estimator {
             None
         };
         let detector = detector.map(Detector::new).transpose()?;
+        let fit_corners = methods.iter().any(|m| m.corner_fit);
         Ok(Estimator {
             detector,
+            fit_corners,
             methods,
             odometry_only,
             times: StageTimes::default(),
@@ -255,18 +278,18 @@ impl Estimator {
     ) -> Result<FrameResult, PipelineError> {
         // vision
         let started = Instant::now();
-        let detections = detect_frame(self.detector.as_mut(), image, injected)?;
+        let tags = detect_frame(self.detector.as_mut(), image, injected, self.fit_corners)?;
         self.times.detect_s += started.elapsed().as_secs_f64();
         // estimation
-        self.fuse(stamp, detections)
+        self.fuse(stamp, tags)
     }
 
-    /// Estimation for one frame's detections: every method localizes on the same
-    /// detections and fuses.
+    /// Estimation for one frame's tags: every method localizes on the same detections
+    /// (the fitted ones for a method with `corner_fit`) and fuses.
     pub(super) fn fuse(
         &mut self,
         stamp: f64,
-        detections: Vec<Detection>,
+        tags: FrameTags,
     ) -> Result<FrameResult, PipelineError> {
         let detected = Instant::now();
         let mut out = Vec::with_capacity(self.methods.len());
@@ -274,7 +297,12 @@ impl Estimator {
             if let Some(noise) = &m.pixel_noise {
                 m.localizer.set_pixel_sigma(noise.sigma())?;
             }
-            let measurement = m.localizer.localize(stamp, &detections);
+            let detections = match (&tags.fitted, m.corner_fit) {
+                (Some(fitted), true) => fitted,
+                _ => &tags.found,
+            };
+            let prior = m.ekf.belief();
+            let measurement = m.localizer.localize_near(stamp, detections, Some(&prior));
             let mut outcome = None;
             if let Some(z) = &measurement {
                 if let Some(noise) = &mut m.pixel_noise {
@@ -290,7 +318,7 @@ impl Estimator {
         self.times.estimate_s += detected.elapsed().as_secs_f64();
         Ok(FrameResult {
             stamp,
-            detections,
+            detections: tags.found,
             methods: out,
         })
     }
@@ -324,16 +352,39 @@ impl Estimator {
 }
 
 /// Vision: the tags the detector finds in `image` (none without a detector or an image),
-/// then the `injected` ones (a geometric camera's, or the false-tags fault's).
+/// then the `injected` ones (a geometric camera's, or the false-tags fault's); with `fit`,
+/// also the detected tags after the corner fit (the fit runs only on found tags, so its
+/// cost scales with tags, not pixels; injected ones have no image to be fitted to).
 pub(super) fn detect_frame(
     detector: Option<&mut Detector>,
     image: Option<&GrayImage>,
     injected: Option<&[Detection]>,
-) -> Result<Vec<Detection>, VisionError> {
-    let mut detections = match (image, detector) {
+    fit: bool,
+) -> Result<FrameTags, VisionError> {
+    let mut found = match (image, detector) {
         (Some(img), Some(det)) => det.detect(img)?,
         _ => Vec::new(),
     };
-    detections.extend(injected.unwrap_or_default().iter().cloned());
-    Ok(detections)
+    let fitted = match image {
+        Some(img) if fit => Some(
+            found
+                .iter()
+                .map(|d| match d.corner_covariance {
+                    // already fitted by the detector (`refine_corners: true`)
+                    Some(_) => d.clone(),
+                    None => {
+                        tagnav_vision::fit_detection_corners(d, img).unwrap_or_else(|| d.clone())
+                    }
+                })
+                .collect::<Vec<_>>(),
+        ),
+        _ => None,
+    };
+    let injected = injected.unwrap_or_default();
+    found.extend(injected.iter().cloned());
+    let fitted = fitted.map(|mut f| {
+        f.extend(injected.iter().cloned());
+        f
+    });
+    Ok(FrameTags { found, fitted })
 }

@@ -245,6 +245,7 @@ impl SimPipeline {
                         &mut self.command,
                         self.estimator.detector.as_mut(),
                     );
+                    let fit = self.estimator.fit_corners;
                     let (detected, stepped) = rayon::join(
                         || {
                             let started = Instant::now();
@@ -252,6 +253,7 @@ impl SimPipeline {
                                 detector,
                                 frame.image.as_ref(),
                                 frame.detections.as_deref(),
+                                fit,
                             )
                             .map(|d| (d, started.elapsed().as_secs_f64()))
                         },

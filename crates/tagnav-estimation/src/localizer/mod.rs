@@ -72,7 +72,10 @@ pub use pixel_noise::*;
 use crate::tag_pose::{estimate_tag_pose, ippe_candidates};
 use crate::{EstimationError, Result};
 use nalgebra::{Matrix3, Point2, Point3, Vector3};
-use tagnav_core::{CameraModel, Detection, PoseMeasurement, RobotConfig, Se2, Se3, TagMap};
+use tagnav_core::{
+    Belief, CameraModel, Detection, LocalizationStatus, PoseMeasurement, RobotConfig, Se2, Se3,
+    TagMap,
+};
 
 /// Default corner noise (px, per axis): AprilTag 3's edge-refined corners are good to about
 /// half a pixel in sharp images; one pixel leaves room for mild blur and rolling shutter.
@@ -275,6 +278,24 @@ impl Localizer {
 
     /// The robot pose from one frame's detections; `None` when no mapped tag gives a pose.
     pub fn localize(&self, stamp: f64, detections: &[Detection]) -> Option<PoseMeasurement> {
+        self.localize_near(stamp, detections, None)
+    }
+
+    /// [`Localizer::localize`] with the filter's belief `prior` (ignored while
+    /// `Unlocalized`) choosing between hypotheses the tags alone cannot tell apart: among
+    /// the single-tag minima with the most agreeing tags, those within the chi-square(3,
+    /// 99.9 %) gate of the prior, `d^T (P_prior + C) d`, come first (the planar ambiguity
+    /// of a lone far tag picks the mirror pose in about one frame in six otherwise). The pose
+    /// and covariance are still the tags' own: the prior only ranks their minima, never
+    /// enters the solve, and a prior no minimum agrees with (a kidnapped robot) changes
+    /// nothing. The thesis method ignores it.
+    pub fn localize_near(
+        &self,
+        stamp: f64,
+        detections: &[Detection],
+        prior: Option<&Belief>,
+    ) -> Option<PoseMeasurement> {
+        let prior = prior.filter(|b| b.status != LocalizationStatus::Unlocalized);
         let mut unknown = 0usize;
         let mut rejected = Vec::new();
         let mut obs = Vec::with_capacity(detections.len());
@@ -342,7 +363,7 @@ impl Localizer {
         }
         match self.config.method {
             LocalizerMethod::Thesis => Some(self.thesis(stamp, &obs, rejected, unknown)),
-            LocalizerMethod::Tagnav => self.tagnav(stamp, &obs, rejected, unknown),
+            LocalizerMethod::Tagnav => self.tagnav(stamp, &obs, rejected, unknown, prior),
         }
     }
 

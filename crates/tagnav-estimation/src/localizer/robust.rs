@@ -6,7 +6,7 @@ use super::planar::PlanarFit;
 use super::seeds::{fused_start, mahalanobis2, pose_difference, SingleFit};
 use super::{Localizer, TagObs, MAX_HYPOTHESES, SEED_AGREEMENT_CHI2};
 use nalgebra::{Matrix3, Vector3};
-use tagnav_core::{PoseMeasurement, Se2};
+use tagnav_core::{Belief, PoseMeasurement, Se2};
 
 /// Moment-matched covariance about `mean` of the mode at `mean` (covariance `cov`, residual
 /// `chi2`) and the other single-tag minima, weighted by their likelihood `exp(-chi2/2)`.
@@ -73,6 +73,7 @@ impl Localizer {
         obs: &[TagObs],
         mut rejected: Vec<u32>,
         unknown: usize,
+        prior: Option<&Belief>,
     ) -> Option<PoseMeasurement> {
         let sigma = self.config.pixel_sigma;
         let thr = self.config.tag_chi2_threshold;
@@ -85,6 +86,16 @@ impl Localizer {
             fj.iter()
                 .map(|b| mahalanobis2(a, b))
                 .fold(f64::INFINITY, f64::min)
+        };
+        // With the filter's belief, a minimum within its gate outranks one outside it
+        // among hypotheses of equal agreement (see `Localizer::localize_near`).
+        let near_prior = |a: &SingleFit| -> bool {
+            prior.is_none_or(|b| {
+                let d = pose_difference(&a.pose, &b.map_from_base);
+                (b.covariance + a.cov)
+                    .cholesky()
+                    .is_some_and(|c| d.dot(&c.solve(&d)) < SEED_AGREEMENT_CHI2)
+            })
         };
         let mut ranked: Vec<(&SingleFit, Vec<bool>, usize, f64)> = Vec::new();
         for fi in &fits {
@@ -104,7 +115,15 @@ impl Localizer {
                 ranked.push((a, set, agree, cost));
             }
         }
-        ranked.sort_by(|a, b| b.2.cmp(&a.2).then(a.3.total_cmp(&b.3)));
+        let near: Vec<bool> = ranked.iter().map(|r| near_prior(r.0)).collect();
+        let mut order: Vec<usize> = (0..ranked.len()).collect();
+        order.sort_by(|&i, &j| {
+            let (a, b) = (&ranked[i], &ranked[j]);
+            b.2.cmp(&a.2)
+                .then(near[j].cmp(&near[i]))
+                .then(a.3.total_cmp(&b.3))
+        });
+        let ranked: Vec<_> = order.into_iter().map(|i| ranked[i].clone()).collect();
         // 3. Solve from the best hypothesis; if it rejects tags, also try the next few
         //    hypotheses with other agreement sets and keep the one using most tags.
         let mut tried: Vec<Vec<bool>> = Vec::new();
