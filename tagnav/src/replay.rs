@@ -4,7 +4,8 @@
 //! the order the source gives:
 //! - an odometry reading propagates the filters and opens a step at its stamp `t_k`;
 //! - a frame's image is read, the tags detected, both methods localize and fuse;
-//! - detections made elsewhere skip the detector.
+//! - detections made elsewhere skip the detector;
+//! - a prior (a live node's `/initialpose`) sets every method's filter at that pose.
 //!
 //! A step is logged (the estimates at `t_k`) once everything that arrived by `t_k` is
 //! processed: at the next reading, or before the first frame that arrived after `t_k`.
@@ -215,6 +216,7 @@ pub fn localize_spilling<'a>(
             Ok(SensorEvent::Odometry(o)) => r.reading(o)?,
             Ok(SensorEvent::Frame(f)) => r.frame(f.stamp, f.arrival, Some(&f.image), None)?,
             Ok(SensorEvent::Detections(d)) => r.frame(d.stamp, d.stamp, None, Some(&d.value))?,
+            Ok(SensorEvent::Prior(p)) => r.prior(&p)?,
         }
         if r.frames + r.skipped_frames() > seen {
             seen = r.frames + r.skipped_frames();
@@ -301,6 +303,17 @@ impl Replay<'_> {
             return Ok(());
         }
         self.feed(o)
+    }
+
+    /// A pose given from outside (a user's "2D Pose Estimate"): every method's filter is
+    /// set there ([`Estimator::set_pose`]); the next step logs it.
+    fn prior(&mut self, p: &tagnav_io::PosePrior) -> Result<(), ScenarioError> {
+        self.estimator()?
+            .set_pose(p.stamp, p.map_from_base, p.covariance)?;
+        if let (Some(o), Some(e)) = (self.observer.as_mut(), &self.est) {
+            o.prior(p, e)?;
+        }
+        Ok(())
     }
 
     /// Steps the filters with a reading.

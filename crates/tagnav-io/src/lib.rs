@@ -58,8 +58,8 @@ pub use odometry_csv::{
 };
 pub use recording::{
     ArrivalOrder, BagPaths, BagRecording, CameraFrame, FolderPaths, FolderRecording, ImageSource,
-    RecordingInfo, RecordingSetup, RecordingSource, RecordingWriter, SensorEvent, TopicChoice,
-    DEFAULT_BASE_FRAME,
+    PosePrior, RecordingInfo, RecordingSetup, RecordingSource, RecordingWriter, SensorEvent,
+    TopicChoice, DEFAULT_BASE_FRAME,
 };
 pub use robot::{load_robot, parse_robot, robot_yaml};
 pub use ros::{from_cdr, to_cdr, RosMessage};

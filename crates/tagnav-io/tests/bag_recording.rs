@@ -246,7 +246,7 @@ fn faults_inside_a_bag_are_warnings_naming_topic_and_time() {
         match e.unwrap() {
             SensorEvent::Frame(_) => frames += 1,
             SensorEvent::Odometry(_) => readings += 1,
-            SensorEvent::Detections(_) => {}
+            SensorEvent::Detections(_) | SensorEvent::Prior(_) => {}
         }
     }
     assert_eq!((frames, readings), (1, 3));

@@ -85,6 +85,7 @@ fn written_recording_reads_back_as_the_same_events() {
                 seen.push(format!("f{}@{}", f.stamp, f.arrival));
             }
             SensorEvent::Detections(_) => panic!("a folder has no detections"),
+            SensorEvent::Prior(_) => panic!("a folder has no priors"),
         }
     }
     // the frame that arrived at 0.1 follows the reading at 0.1; the one at 0.21 comes last

@@ -207,6 +207,8 @@ pub fn detect_recording(
                 push(&mut obs, d.stamp, d.value);
                 continue;
             }
+            // a mapping run has no filter to set
+            Ok(SensorEvent::Prior(_)) => continue,
             Err(e) => {
                 warnings.push(format!("skipped an event: {e}"));
                 continue;

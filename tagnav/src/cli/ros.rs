@@ -12,16 +12,22 @@ use tagnav_ros::{NodeConfig, QosProfile};
 #[command(after_help = "Examples:
   tagnav ros --map map.yaml
   tagnav ros --map map.yaml --camera cam.yaml --robot robot.yaml --domain 7 --namespace robot1
+  tagnav ros --map map.yaml --namespace robot2 --frame-prefix robot2/ --tf-topic /tf --tf-static-topic /tf_static
   tagnav ros --map map.yaml --image-topic camera/image_raw/compressed --compressed \\
              --odom-topic joint_states --joint-states --robot robot.yaml
 
 Subscribes (sensor-data QoS: best effort, keep last 5; --reliable for reliable): the images,
 the CameraInfo (unless --camera), the odometry (nav_msgs/Odometry, or JointState with
 --joint-states and the wheels of --robot) and /tf_static (transient local: the mount
-base_link -> camera frame, unless --robot). Publishes /tf map -> odom (REP-105),
-tagnav/pose (PoseWithCovarianceStamped), tagnav/detections (AprilTagDetectionArray),
-tagnav/tag_map (MarkerArray, transient local) and /diagnostics. Relative topic names
-resolve under --namespace. Check with: ros2 topic echo /tagnav/pose")]
+base_link -> camera frame, unless --robot), and initialpose (PoseWithCovarianceStamped in the
+map frame, RViz's 2D Pose Estimate: the filters are set to that pose and covariance).
+Publishes tf map -> odom (REP-105), tagnav/pose (PoseWithCovarianceStamped),
+tagnav/detections (AprilTagDetectionArray), tagnav/tag_map (MarkerArray, transient local)
+and diagnostics. Every topic name is relative by default and resolves under --namespace
+(/robot1/tf, /robot1/odom, ...: one robot per namespace, as Nav2's multi-robot launch does);
+robots sharing one /tf tree give --tf-topic /tf --tf-static-topic /tf_static and a
+--frame-prefix (robot1/odom, robot1/base_link; map stays shared unless --map-frame).
+Check with: ros2 topic echo /tagnav/pose")]
 pub struct Args {
     /// Tag map (YAML).
     #[arg(long)]
@@ -59,24 +65,33 @@ pub struct Args {
     /// No odometry: tags alone.
     #[arg(long, conflicts_with_all = ["joint_states"])]
     pub no_odom: bool,
-    /// Static transforms topic.
-    #[arg(long, default_value = "/tf_static")]
+    /// Static transforms topic (relative: under the namespace; /tf_static to share the tree).
+    #[arg(long, default_value = "tf_static")]
     pub tf_static_topic: String,
-    /// Where map -> odom goes.
-    #[arg(long, default_value = "/tf")]
+    /// Where map -> odom goes (relative: under the namespace; /tf to share the tree).
+    #[arg(long, default_value = "tf")]
     pub tf_topic: String,
+    /// Poses that (re)start the filters (PoseWithCovarianceStamped in the map frame: RViz's "2D Pose Estimate").
+    #[arg(long, default_value = "initialpose")]
+    pub initial_pose_topic: String,
     /// The estimate's topic.
     #[arg(long, default_value = "tagnav/pose")]
     pub pose_topic: String,
-    /// The map frame.
+    /// The node's health (diagnostic_msgs/DiagnosticArray).
+    #[arg(long, default_value = "diagnostics")]
+    pub diagnostics_topic: String,
+    /// The map frame (shared by the robots: no prefix).
     #[arg(long, default_value = "map")]
     pub map_frame: String,
-    /// The odometry frame.
+    /// The odometry frame (after --frame-prefix).
     #[arg(long, default_value = "odom")]
     pub odom_frame: String,
-    /// The robot's base frame (the camera mount is looked up from it).
+    /// The robot's base frame (after --frame-prefix; the camera mount is looked up from it).
     #[arg(long, default_value = tagnav_io::DEFAULT_BASE_FRAME)]
     pub base_frame: String,
+    /// Put before the odometry and base frames (and the camera's, when no message names it): robot1/ gives robot1/odom, robot1/base_link.
+    #[arg(long, default_value = "")]
+    pub frame_prefix: String,
     /// Subscribe to the sensors reliably (keep last 50) instead of best effort.
     #[arg(long)]
     pub reliable: bool,
@@ -120,8 +135,10 @@ pub fn run_cmd(args: Args) -> anyhow::Result<ExitCode> {
             odometry: (!args.no_odom).then(|| args.odom_topic.clone()),
             joint_states: args.joint_states,
             tf_static: args.tf_static_topic.clone(),
+            initial_pose: args.initial_pose_topic.clone(),
             tf: args.tf_topic.clone(),
             pose: args.pose_topic.clone(),
+            diagnostics: args.diagnostics_topic.clone(),
             ..LiveTopics::default()
         },
         map,
@@ -130,6 +147,7 @@ pub fn run_cmd(args: Args) -> anyhow::Result<ExitCode> {
         map_frame: args.map_frame.clone(),
         odom_frame: args.odom_frame.clone(),
         base_frame: args.base_frame.clone(),
+        frame_prefix: args.frame_prefix.clone(),
         sensor_qos: if args.reliable {
             QosProfile::Reliable { depth: 50 }
         } else {
@@ -236,6 +254,7 @@ pub fn bench(args: BenchArgs) -> anyhow::Result<ExitCode> {
         map_frame: "map".into(),
         odom_frame: "odom".into(),
         base_frame: tagnav_io::DEFAULT_BASE_FRAME.into(),
+        frame_prefix: String::new(),
         sensor_qos: QosProfile::Reliable { depth: 50 },
         max_queued_frames: tagnav::ros::MAX_QUEUED_FRAMES,
         duration_s: Some(args.seconds + 60.0),

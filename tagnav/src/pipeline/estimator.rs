@@ -230,6 +230,21 @@ impl Estimator {
         Ok(())
     }
 
+    /// A known pose (a user's "2D Pose Estimate"): every method's filter is set there with
+    /// `covariance` ([`Ekf::set_pose`]: localized, history dropped, odometry going on from
+    /// its last reading); the odometry-only trajectory is not moved.
+    pub fn set_pose(
+        &mut self,
+        stamp: f64,
+        map_from_base: Se2,
+        covariance: nalgebra::Matrix3<f64>,
+    ) -> Result<(), PipelineError> {
+        for m in &mut self.methods {
+            m.ekf.set_pose(stamp, map_from_base, covariance)?;
+        }
+        Ok(())
+    }
+
     /// A gap in the odometry, from `stamp` on: every method's filter restarts
     /// ([`Ekf::restart`]: unlocalized, re-initialised from the next measurement that may
     /// start it, its next reading only a reference) and the odometry-only trajectory holds

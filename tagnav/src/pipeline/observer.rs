@@ -18,4 +18,13 @@ pub trait RunObserver {
     fn fused(&mut self, _result: &FrameResult, _estimator: &Estimator) -> Result<(), IoError> {
         Ok(())
     }
+    /// The filters were set to a given pose (a live node's `/initialpose`): `estimator`
+    /// holds them after it. By default nothing.
+    fn prior(
+        &mut self,
+        _prior: &tagnav_io::PosePrior,
+        _estimator: &Estimator,
+    ) -> Result<(), IoError> {
+        Ok(())
+    }
 }

@@ -28,6 +28,14 @@ pub(crate) enum Inbound {
         stamp: f64,
         reading: OdometryReading,
     },
+    /// A pose to set the filters to (`/initialpose`, RViz's "2D Pose Estimate"): its
+    /// header's stamp and frame, `map_from_base`, the `(x, y, yaw)` covariance.
+    InitialPose {
+        stamp: f64,
+        frame_id: String,
+        map_from_base: tagnav_core::Se2,
+        covariance: nalgebra::Matrix3<f64>,
+    },
     /// Static transforms: (parent, child, parent_from_child).
     TfStatic(Vec<(String, String, Se3)>),
     /// Something that could not be used (a sample that does not decode), for the user.

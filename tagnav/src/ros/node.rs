@@ -32,7 +32,11 @@ pub const SETUP_FIRST_WARN_S: f64 = 1.0;
 /// ... then one this often (s).
 pub const SETUP_WARN_S: f64 = 5.0;
 
-/// The topics, as ROS names (relative ones resolve under the namespace).
+/// The topics, as ROS names (relative ones resolve under the namespace). Every default is
+/// relative, so that a namespace puts the whole node under it (`/robot1/tf`, as Nav2's
+/// multi-robot launch remaps `/tf`); without one they are the usual `/tf`, `/tf_static`,
+/// `/initialpose`, `/diagnostics`. A robot sharing one `/tf` tree with others gives
+/// absolute names and a frame prefix instead.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct LiveTopics {
     /// Images (`sensor_msgs/msg/Image`, or `CompressedImage` with `compressed`).
@@ -48,6 +52,9 @@ pub struct LiveTopics {
     pub joint_states: bool,
     /// The camera mount (`tf2_msgs/msg/TFMessage`, transient local).
     pub tf_static: String,
+    /// Poses to (re)start the filters from (`geometry_msgs/msg/PoseWithCovarianceStamped`,
+    /// RViz's "2D Pose Estimate").
+    pub initial_pose: String,
     /// Where `map -> odom` goes.
     pub tf: String,
     /// The estimate (`geometry_msgs/msg/PoseWithCovarianceStamped`).
@@ -68,12 +75,13 @@ impl Default for LiveTopics {
             camera_info: "camera/camera_info".into(),
             odometry: Some("odom".into()),
             joint_states: false,
-            tf_static: "/tf_static".into(),
-            tf: "/tf".into(),
+            tf_static: "tf_static".into(),
+            initial_pose: "initialpose".into(),
+            tf: "tf".into(),
             pose: "tagnav/pose".into(),
             detections: "tagnav/detections".into(),
             tag_map: "tagnav/tag_map".into(),
-            diagnostics: "/diagnostics".into(),
+            diagnostics: "diagnostics".into(),
         }
     }
 }
@@ -91,12 +99,16 @@ pub struct LiveConfig {
     pub camera: Option<CameraModel>,
     /// The robot; `None`: TurtleBot 2's wheels and the mount from `/tf_static`.
     pub robot: Option<RobotConfig>,
-    /// Frame names: the map's, the odometry's, the robot base's (REP-105).
+    /// Frame names: the map's, the odometry's, the robot base's (REP-105). The map frame
+    /// is taken as it is (robots share it).
     pub map_frame: String,
-    /// The odometry frame.
+    /// The odometry frame (under `frame_prefix`).
     pub odom_frame: String,
-    /// The robot base frame (the mount is looked up from it).
+    /// The robot base frame (under `frame_prefix`; the mount is looked up from it).
     pub base_frame: String,
+    /// Put before the odometry, base and (when no message names it) camera frames:
+    /// `robot1/` gives `robot1/odom`, `robot1/base_link`, for robots sharing one `/tf`.
+    pub frame_prefix: String,
     /// QoS of the sensor subscriptions (images, calibration, odometry).
     pub sensor_qos: QosProfile,
     /// Frames that may wait for the pipeline ([`super::MAX_QUEUED_FRAMES`] by default).
@@ -105,6 +117,18 @@ pub struct LiveConfig {
     pub duration_s: Option<f64>,
     /// Stop after this many seconds without a message, once one came.
     pub idle_exit_s: Option<f64>,
+}
+
+impl LiveConfig {
+    /// The odometry frame with the prefix.
+    pub fn odom_frame(&self) -> String {
+        format!("{}{}", self.frame_prefix, self.odom_frame)
+    }
+
+    /// The base frame with the prefix.
+    pub fn base_frame(&self) -> String {
+        format!("{}{}", self.frame_prefix, self.base_frame)
+    }
 }
 
 /// What a run of the node did.
@@ -122,6 +146,8 @@ pub struct LiveSummary {
     pub poses_published: usize,
     /// Times the filters restarted (clock back, errors).
     pub restarts: usize,
+    /// Initial poses taken from the `initialpose` topic.
+    pub initial_poses: usize,
     /// Warnings given.
     pub warnings: usize,
     /// Median latency from an image's arrival to its pose's publication (ms).
@@ -191,6 +217,9 @@ pub fn run(config: LiveConfig) -> Result<LiveSummary, ScenarioError> {
         tf_static: node
             .subscribe(&t.tf_static, QosProfile::Latched)
             .map_err(ros_err)?,
+        initial_pose: node
+            .subscribe(&t.initial_pose, QosProfile::Default)
+            .map_err(ros_err)?,
         max_pixels: tagnav_vision::DetectorConfig::default().max_pixels,
     };
     let names = SourceTopics {
@@ -202,6 +231,9 @@ pub fn run(config: LiveConfig) -> Result<LiveSummary, ScenarioError> {
             .map(|o| node.resolve(o))
             .transpose()
             .map_err(ros_err)?,
+        initial_pose: node.resolve(&t.initial_pose).map_err(ros_err)?,
+        tf_static: node.resolve(&t.tf_static).map_err(ros_err)?,
+        map_frame: config.map_frame.clone(),
     };
     let pubs = LivePublications {
         pose: node
@@ -264,8 +296,8 @@ pub fn run(config: LiveConfig) -> Result<LiveSummary, ScenarioError> {
         let (setup, camera_frame, backlog) = setup;
         let frames = LiveFrames {
             map: config.map_frame.clone(),
-            odom: config.odom_frame.clone(),
-            base: config.base_frame.clone(),
+            odom: config.odom_frame(),
+            base: config.base_frame(),
             camera: camera_frame,
         };
         let mut publisher =
@@ -320,6 +352,7 @@ pub fn run(config: LiveConfig) -> Result<LiveSummary, ScenarioError> {
         odometry_readings: s.odometry_readings,
         poses_published: s.poses_published,
         restarts: s.restarts,
+        initial_poses: s.initial_poses,
         warnings: s.warnings,
         latency_median_ms: lat.map(|l| l.0),
         latency_p99_ms: lat.map(|l| l.1),
@@ -344,20 +377,21 @@ fn wait_for_setup(
     let mut tree = TfTree::default();
     let mut last_message: Option<Instant> = None;
     let mut warned_at = SETUP_FIRST_WARN_S - SETUP_WARN_S;
-    let tf_static = config.topics.tf_static.clone();
+    let tf_static = names.tf_static.clone();
     loop {
         let mount = match &config.robot {
             Some(r) => Some(*r),
             None => camera_frame
                 .as_deref()
-                .and_then(|c| tree.lookup(&config.base_frame, c))
+                .and_then(|c| tree.lookup(&config.base_frame(), c))
                 .map(|base_from_camera| RobotConfig {
                     base_from_camera,
                     ..RobotConfig::turtlebot2()
                 }),
         };
         if let (Some(camera), Some(robot)) = (camera, mount) {
-            let frame = camera_frame.unwrap_or_else(|| crate::bags::CAMERA_FRAME.to_string());
+            let frame = camera_frame
+                .unwrap_or_else(|| format!("{}{}", config.frame_prefix, crate::bags::CAMERA_FRAME));
             return Ok(Some((
                 RecordingSetup {
                     map: config.map.clone(),
@@ -376,7 +410,7 @@ fn wait_for_setup(
             if camera.is_none() {
                 warn(stats, &format!("{}: no CameraInfo came: nothing was localized (--camera FILE gives the calibration)", names.camera_info));
             } else {
-                warn(stats, &format!("{tf_static}: no transform {} -> {} came: nothing was localized (--robot FILE gives the mount)", config.base_frame, camera_frame.as_deref().unwrap_or("(camera frame unknown)")));
+                warn(stats, &format!("{tf_static}: no transform {} -> {} came: nothing was localized (--robot FILE gives the mount)", config.base_frame(), camera_frame.as_deref().unwrap_or("(camera frame unknown)")));
             }
             return Ok(None);
         }
@@ -391,7 +425,7 @@ fn wait_for_setup(
             } else {
                 warn(stats, &format!(
                     "{tf_static}: no transform {} -> {} after {waited:.0} s: waiting (--robot FILE gives the mount)",
-                    config.base_frame,
+                    config.base_frame(),
                     camera_frame.as_deref().unwrap_or("(the camera's frame, not known yet)")
                 ));
             }
@@ -445,7 +479,7 @@ fn wait_for_setup(
                 }
                 backlog.push_back(m);
             }
-            Inbound::Odometry { .. } => {
+            Inbound::Odometry { .. } | Inbound::InitialPose { .. } => {
                 if backlog.len() >= MAX_SETUP_BACKLOG {
                     backlog.pop_front();
                 }

@@ -63,11 +63,11 @@ impl BagPlayer {
         let node = Node::new(config).map_err(ros_err)?;
         let q = QosProfile::Reliable { depth: 50 };
         Ok(BagPlayer {
-            image: node.publish("/camera/image_raw", q).map_err(ros_err)?,
-            camera_info: node.publish("/camera/camera_info", q).map_err(ros_err)?,
-            odometry: node.publish("/odom", q).map_err(ros_err)?,
+            image: node.publish("camera/image_raw", q).map_err(ros_err)?,
+            camera_info: node.publish("camera/camera_info", q).map_err(ros_err)?,
+            odometry: node.publish("odom", q).map_err(ros_err)?,
             tf_static: node
-                .publish("/tf_static", QosProfile::Latched)
+                .publish("tf_static", QosProfile::Latched)
                 .map_err(ros_err)?,
             _node: node,
         })

@@ -5,6 +5,7 @@
 //! | each frame | `tagnav/detections` | `apriltag_msgs/msg/AprilTagDetectionArray` | the tags seen, in the camera's frame |
 //! | each frame fused | `tagnav/pose` | `geometry_msgs/msg/PoseWithCovarianceStamped` | the filter's `map_from_base`, its 3x3 (x, y, yaw) covariance in the 6x6 (z, roll, pitch fixed at 1e-9) |
 //! | each frame fused, each odometry step | `/tf` | `tf2_msgs/msg/TFMessage` | `map -> odom` (and `odom -> base_link` when tagnav integrates the wheels) |
+//! | an `initialpose` taken | `tagnav/pose`, `/tf` | as above | the filter set to that pose |
 //! | at the start | `tagnav/tag_map` | `visualization_msgs/msg/MarkerArray` (transient local) | the tags of the map |
 //!
 //! The estimate is the `tagnav` method's (the comparison's second method; the thesis's
@@ -25,7 +26,7 @@ use tagnav_io::ros::msg::{
     AprilTagDetectionArray, MarkerArray, PoseWithCovariance, PoseWithCovarianceStamped, TFMessage,
     TransformStamped,
 };
-use tagnav_io::IoError;
+use tagnav_io::{IoError, PosePrior};
 use tagnav_ros::{Publication, RosError};
 
 /// The frame names the node publishes in.
@@ -116,6 +117,20 @@ impl LivePublisher {
         self.pubs.tf.send(&TFMessage { transforms })
     }
 
+    /// The estimate on the pose topic.
+    fn send_pose(&self, b: &Belief) {
+        let msg = PoseWithCovarianceStamped {
+            header: header(b.stamp, &self.frames.map),
+            pose: PoseWithCovariance {
+                pose: se2_to_pose(&b.map_from_base),
+                covariance: planar_covariance(&b.covariance),
+            },
+        };
+        if let Err(e) = self.pubs.pose.send(&msg) {
+            warn(&self.stats, &e.to_string());
+        }
+    }
+
     fn belief(estimator: &Estimator) -> Option<Belief> {
         estimator
             .belief(published_method(estimator))
@@ -150,16 +165,7 @@ impl RunObserver for LivePublisher {
                 )
             });
         if let Some(b) = Self::belief(estimator) {
-            let msg = PoseWithCovarianceStamped {
-                header: header(b.stamp, &self.frames.map),
-                pose: PoseWithCovariance {
-                    pose: se2_to_pose(&b.map_from_base),
-                    covariance: planar_covariance(&b.covariance),
-                },
-            };
-            if let Err(e) = self.pubs.pose.send(&msg) {
-                warn(&self.stats, &e.to_string());
-            }
+            self.send_pose(&b);
             if let Err(e) = self.send_tf(b.stamp, &b.map_from_base, estimator) {
                 warn(&self.stats, &e.to_string());
             }
@@ -176,6 +182,19 @@ impl RunObserver for LivePublisher {
         }
         if let Some(taken) = s.taken.remove(&stamp_key(result.stamp)) {
             s.add_latency(now.duration_since(taken).as_secs_f64() * 1e3);
+        }
+        Ok(())
+    }
+
+    fn prior(&mut self, prior: &PosePrior, estimator: &Estimator) -> Result<(), IoError> {
+        if let Some(b) = Self::belief(estimator) {
+            self.send_pose(&b);
+            if let Err(e) = self.send_tf(prior.stamp.max(b.stamp), &b.map_from_base, estimator) {
+                warn(&self.stats, &e.to_string());
+            }
+            let mut s = self.stats.borrow_mut();
+            s.poses_published += 1;
+            s.last_pose = Some((b.stamp, b.map_from_base));
         }
         Ok(())
     }

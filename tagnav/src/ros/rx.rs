@@ -35,6 +35,7 @@ pub(crate) struct Subscriptions {
     pub camera_info: Subscription<msg::CameraInfo>,
     pub odometry: Option<OdomSub>,
     pub tf_static: Subscription<msg::TFMessage>,
+    pub initial_pose: Subscription<msg::PoseWithCovarianceStamped>,
     /// Pixel limit for compressed images.
     pub max_pixels: usize,
 }
@@ -66,6 +67,13 @@ fn wheel_angles(js: &msg::JointState) -> Result<(f64, f64), String> {
     Ok((find("left")?, find("right")?))
 }
 
+/// The `(x, y, yaw)` block of a ROS 6x6 pose covariance (row-major, the axes x, y, z,
+/// roll, pitch, yaw: rows and columns 0, 1 and 5; geometry_msgs/PoseWithCovariance).
+pub(crate) fn planar_block(c: &[f64; 36]) -> nalgebra::Matrix3<f64> {
+    const AT: [usize; 3] = [0, 1, 5];
+    nalgebra::Matrix3::from_fn(|i, j| c[AT[i] * 6 + AT[j]])
+}
+
 impl Subscriptions {
     fn register(&mut self, poll: &Poll) -> Result<(), RosError> {
         let r = poll.registry();
@@ -79,7 +87,8 @@ impl Subscriptions {
             Some(OdomSub::Joints(s)) => s.register(r, Token(2))?,
             None => {}
         }
-        self.tf_static.register(r, Token(3))
+        self.tf_static.register(r, Token(3))?;
+        self.initial_pose.register(r, Token(4))
     }
 
     /// Takes every waiting sample, images first (a camera logs a frame before the
@@ -206,6 +215,27 @@ impl Subscriptions {
                             }
                         }
                         inbox.push(Inbound::TfStatic(out));
+                    }
+                    Err(e) => warn(e),
+                }
+            }
+            if let Some(p) = self.initial_pose.take() {
+                any = true;
+                match p {
+                    Ok(r) => {
+                        let m = &r.message;
+                        match convert::pose_to_se2(&m.pose.pose) {
+                            Ok(map_from_base) => inbox.push(Inbound::InitialPose {
+                                stamp: seconds(&m.header.stamp),
+                                frame_id: m.header.frame_id.trim_start_matches('/').to_string(),
+                                map_from_base,
+                                covariance: planar_block(&m.pose.covariance),
+                            }),
+                            Err(e) => inbox.push(Inbound::Warning(format!(
+                                "{}: pose refused: {e}",
+                                self.initial_pose.topic()
+                            ))),
+                        }
                     }
                     Err(e) => warn(e),
                 }

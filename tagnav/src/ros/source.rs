@@ -30,7 +30,8 @@ use tagnav_core::geometry::wrap_angle;
 use tagnav_core::{CameraModel, Odometry, OdometryReading, RobotConfig, Se2};
 use tagnav_io::ros::msg::{Header, Time};
 use tagnav_io::{
-    ArrivalOrder, CameraFrame, ImageSource, IoError, RecordingInfo, RecordingSource, SensorEvent,
+    ArrivalOrder, CameraFrame, ImageSource, IoError, PosePrior, RecordingInfo, RecordingSource,
+    SensorEvent,
 };
 use tagnav_ros::diagnostics::{DiagnosticArray, DiagnosticStatus, KeyValue, OK, WARN};
 use tagnav_ros::Publication;
@@ -73,6 +74,8 @@ pub struct LiveStats {
     pub warnings: usize,
     /// Poses published.
     pub poses_published: usize,
+    /// Initial poses taken (`/initialpose`).
+    pub initial_poses: usize,
     /// The last estimate published: stamp and `map_from_base`.
     pub last_pose: Option<(f64, Se2)>,
     /// When the last measurement was fused (wall time).
@@ -154,6 +157,12 @@ pub struct SourceTopics {
     pub camera_info: String,
     /// Odometry, if any.
     pub odometry: Option<String>,
+    /// Poses to start from (`/initialpose`).
+    pub initial_pose: String,
+    /// Static transforms.
+    pub tf_static: String,
+    /// The frame those poses must be in (the map's).
+    pub map_frame: String,
 }
 
 /// When the node stops by itself.
@@ -436,6 +445,59 @@ impl LiveSource {
         }
     }
 
+    /// A pose to set the filters to (module docs): in the map frame (or no frame), with a
+    /// positive-definite covariance; it takes effect at the newest sensor stamp received
+    /// (the robot is there now; a user's click carries the wall clock, which the sensors'
+    /// clock need not share), in the processing order.
+    fn initial_pose(
+        &mut self,
+        stamp: f64,
+        frame_id: &str,
+        map_from_base: Se2,
+        covariance: nalgebra::Matrix3<f64>,
+    ) {
+        let topic = self.topics.initial_pose.clone();
+        if !frame_id.is_empty() && frame_id != self.topics.map_frame {
+            self.warn(&format!(
+                "{topic}: pose in frame {frame_id:?}, not the map frame {:?}: ignored",
+                self.topics.map_frame
+            ));
+            return;
+        }
+        let cov = covariance.symmetric_part();
+        if !cov.iter().all(|v| v.is_finite()) || cov.cholesky().is_none() {
+            self.warn(&format!(
+                "{topic}: the (x, y, yaw) covariance is not positive definite (diagonal {:.3e}, {:.3e}, {:.3e}): pose ignored",
+                cov[(0, 0)],
+                cov[(1, 1)],
+                cov[(2, 2)]
+            ));
+            return;
+        }
+        let at = self.last_odometry.or(self.last_frame).unwrap_or(stamp);
+        eprintln!(
+            "tagnav ros: {topic}: filters set to x {:.3} m, y {:.3} m, yaw {:.1} deg (sd {:.3} m, {:.3} m, {:.1} deg) at {at:.3} s",
+            map_from_base.x,
+            map_from_base.y,
+            map_from_base.theta.to_degrees(),
+            cov[(0, 0)].sqrt(),
+            cov[(1, 1)].sqrt(),
+            cov[(2, 2)].sqrt().to_degrees()
+        );
+        if let Ok(mut s) = self.stats.try_borrow_mut() {
+            s.initial_poses += 1;
+        }
+        let arrival = self.last_odometry.map_or(at, |t| at.max(t + 1e-9));
+        self.order.push_frame(
+            SensorEvent::Prior(PosePrior {
+                stamp: at,
+                map_from_base,
+                covariance: cov,
+            }),
+            arrival,
+        );
+    }
+
     /// Handles one message; `false` when the run must end (the clock went back).
     fn take(&mut self, m: Inbound) -> bool {
         let now = Instant::now();
@@ -554,6 +616,12 @@ impl LiveSource {
                     ));
                 }
             }
+            Inbound::InitialPose {
+                stamp,
+                frame_id,
+                map_from_base,
+                covariance,
+            } => self.initial_pose(stamp, &frame_id, map_from_base, covariance),
             Inbound::TfStatic(_) => {}
             Inbound::Warning(w) => self.warn(&w),
         }

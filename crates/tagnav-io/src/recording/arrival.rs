@@ -118,6 +118,7 @@ mod tests {
             SensorEvent::Odometry(o) => ("o", o.stamp),
             SensorEvent::Frame(f) => ("f", f.stamp),
             SensorEvent::Detections(d) => ("d", d.stamp),
+            SensorEvent::Prior(p) => ("p", p.stamp),
         }
     }
 

@@ -210,6 +210,7 @@ mod tests {
                 SensorEvent::Odometry(o) => out.push(("o", o.stamp)),
                 SensorEvent::Frame(f) => out.push(("f", f.stamp)),
                 SensorEvent::Detections(d) => out.push(("d", d.stamp)),
+                SensorEvent::Prior(p) => out.push(("p", p.stamp)),
             }
         }
         out

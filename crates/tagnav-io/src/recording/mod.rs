@@ -42,7 +42,7 @@ use crate::IoError;
 use std::borrow::Cow;
 use std::path::PathBuf;
 use tagnav_core::{
-    CameraModel, Detection, GrayImage, Odometry, RobotConfig, Stamped, TagMap, Trajectory,
+    CameraModel, Detection, GrayImage, Odometry, RobotConfig, Se2, Stamped, TagMap, Trajectory,
 };
 
 /// One event of a recording.
@@ -54,6 +54,20 @@ pub enum SensorEvent {
     Frame(CameraFrame),
     /// Tag detections made elsewhere (a recorded detector's output), at the frame's stamp.
     Detections(Stamped<Vec<Detection>>),
+    /// A pose the filters are to be set to (a user's "2D Pose Estimate": ROS's
+    /// `/initialpose`); recordings on disk have none.
+    Prior(PosePrior),
+}
+
+/// A known pose with its uncertainty, given by a user or another system.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PosePrior {
+    /// When the robot was there (s, the odometry's clock).
+    pub stamp: f64,
+    /// The pose.
+    pub map_from_base: Se2,
+    /// Covariance of `(x, y, yaw)`.
+    pub covariance: nalgebra::Matrix3<f64>,
 }
 
 /// A camera frame of a recording.
