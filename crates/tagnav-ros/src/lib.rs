@@ -31,6 +31,7 @@
 //! `7400 + 250 * domain + 10 + 2 * participant`), so two processes on one machine find
 //! each other even where the loopback interface has no multicast.
 
+pub mod clock;
 pub mod diagnostics;
 mod error;
 pub mod names;

@@ -31,7 +31,7 @@
 pub(crate) mod channels;
 pub(crate) mod markers;
 pub(crate) mod results;
-mod sensors;
+pub(crate) mod sensors;
 
 pub use channels::Channels;
 pub use results::{ResultsBag, ResultsBagConfig, RESULTS_BAG};

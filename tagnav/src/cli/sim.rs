@@ -43,6 +43,7 @@ pub const DEFAULT_SIM_SECONDS: f64 = 60.0;
   tagnav sim --world small-arena --camera geometric --export-bag out/run.mcap
   tagnav sim --world hall --walkthrough handheld --export-walkthrough out/walk
   tagnav sim --world hall --driver tour --camera geometric --map-from-walkthrough planar --out out/built
+  tagnav sim --ros --world small-arena --duration 600 --out out/live   # then: tagnav ros --map out/live/map.yaml
   tagnav map --detections out/walk/detections.jsonl --cameras out/walk/camchain.yaml \\
              --odom out/walk/odom.tum --anchor out/walk/anchor.yaml --out out/walk/map.yaml \\
              --compare out/walk/truth.yaml
@@ -51,7 +52,13 @@ A walk-through (--walkthrough handheld|planar) drives the route of --driver (def
 once: hand-held, a person at head height with two fisheye cameras and 6-DoF VIO odometry;
 planar, the world's robot with its camera. It writes what `tagnav map` takes (detections,
 Kalibr camchain, TUM odometry, the true map and trajectory, an anchor) and no run outputs.
-Its detections come from the geometric camera unless --camera rendered.")]
+Its detections come from the geometric camera unless --camera rendered.
+
+With --ros the simulator runs in real time as a ROS 2 robot: it publishes its camera
+(Image, CameraInfo), odometry (Odometry, JointState, tf odom -> base_link), the camera
+mount (tf_static), the true pose (ground_truth, PoseStamped in map) and /clock (sim time),
+and takes geometry_msgs/Twist on cmd_vel: the first command takes over from --driver, each
+one drives for 0.5 s. Steer it with: ros2 run teleop_twist_keyboard teleop_twist_keyboard")]
 pub struct Args {
     /// World: a built-in name (small-arena, large-arena, obstacle-course, hall) or a world file.
     #[arg(long, default_value = "small-arena")]
@@ -103,6 +110,81 @@ pub struct Args {
     /// Camera frames in the results bag (OUT/tagnav.mcap): auto (runs up to 10 s), on, off.
     #[arg(long, default_value = "auto", value_parser = ["auto", "on", "off"])]
     pub bag_images: String,
+    /// Run live on ROS 2 instead (real time): publish the sensors on the topics `tagnav ros`
+    /// reads (camera/image_raw, camera/camera_info, odom, joint_states, tf, tf_static,
+    /// ground_truth, /clock) and drive by cmd_vel once one comes; writes only OUT/map.yaml
+    /// and OUT/robot.yaml.
+    #[cfg(feature = "ros")]
+    #[arg(long, conflicts_with_all = ["walkthrough", "map_from_walkthrough", "export_bag", "export_recording"])]
+    pub ros: bool,
+    /// With --ros: the DDS domain (ROS_DOMAIN_ID), 0..=232.
+    #[cfg(feature = "ros")]
+    #[arg(long, default_value_t = 0, requires = "ros", value_parser = clap::value_parser!(u16).range(0..=232))]
+    pub domain: u16,
+    /// With --ros: the namespace of every topic but /clock.
+    #[cfg(feature = "ros")]
+    #[arg(long, default_value = "", requires = "ros")]
+    pub namespace: String,
+    /// With --ros: use only this network interface (its address; repeatable), e.g. 127.0.0.1.
+    #[cfg(feature = "ros")]
+    #[arg(long, requires = "ros")]
+    pub interface: Vec<std::net::IpAddr>,
+    /// With --ros: the velocity commands' topic (geometry_msgs/Twist).
+    #[cfg(feature = "ros")]
+    #[arg(long, default_value = "cmd_vel", requires = "ros")]
+    pub cmd_vel_topic: String,
+}
+
+/// `tagnav sim --ros` (see `tagnav::ros::sim`).
+#[cfg(feature = "ros")]
+fn run_ros(args: &Args) -> anyhow::Result<ExitCode> {
+    let mut spec = spec_of(args)?;
+    spec.spill_dir = None;
+    tagnav_io::create_dir(&args.out)?;
+    let config = tagnav::ros::sim::SimRosConfig {
+        node: tagnav_ros::NodeConfig {
+            domain: args.domain,
+            namespace: args.namespace.clone(),
+            interfaces: args.interface.clone(),
+        },
+        cmd_vel: args.cmd_vel_topic.clone(),
+        speed: 1.0,
+    };
+    let (map, robot) = (args.out.join("map.yaml"), args.out.join("robot.yaml"));
+    let summary = tagnav::ros::sim::run(&spec, &config, |setup| {
+        tagnav_io::write_atomic(
+            &map,
+            tagnav_io::tag_map_yaml(&setup.world.tag_map()).as_bytes(),
+        )?;
+        tagnav_io::write_atomic(&robot, tagnav_io::robot_yaml(setup.robot).as_bytes())?;
+        eprintln!(
+            "tagnav sim --ros: localize it with: tagnav ros --map {} --domain {}{}",
+            map.display(),
+            args.domain,
+            if args.namespace.is_empty() {
+                String::new()
+            } else {
+                format!(" --namespace {}", args.namespace)
+            }
+        );
+        Ok(())
+    })?;
+    if args.json {
+        outln!("{}", serde_json::to_string_pretty(&summary)?)?;
+    } else {
+        outln!(
+            "{:.1} s simulated: {} steps, {} frames published; {} cmd_vel received ({} steps driven by them); the robot ends at x {:.3} m, y {:.3} m, yaw {:.1} deg",
+            summary.simulated_s,
+            summary.steps,
+            summary.frames,
+            summary.cmd_vel_received,
+            summary.cmd_vel_steps,
+            summary.final_truth[0],
+            summary.final_truth[1],
+            summary.final_truth[2].to_degrees()
+        )?;
+    }
+    Ok(ExitCode::SUCCESS)
 }
 
 /// Simulated seconds up to which `--bag-images auto` puts the frames in the results bag.
@@ -249,6 +331,10 @@ pub fn warn_if_ended_early(spec: &SimSpec, simulated_s: f64) {
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     if args.walkthrough.is_some() {
         return super::walkthrough::run(&args);
+    }
+    #[cfg(feature = "ros")]
+    if args.ros {
+        return run_ros(&args);
     }
     let spec = spec_of(&args)?;
     // Held to the end: a second run into the same folder fails at once.

@@ -34,6 +34,7 @@ mod node;
 pub mod player;
 mod publish;
 mod rx;
+pub mod sim;
 pub mod source;
 
 pub use node::{run, LiveConfig, LiveSummary, LiveTopics};
