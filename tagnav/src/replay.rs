@@ -214,8 +214,10 @@ pub fn localize_spilling<'a>(
                 continue;
             }
             Ok(SensorEvent::Odometry(o)) => r.reading(o)?,
-            Ok(SensorEvent::Frame(f)) => r.frame(f.stamp, f.arrival, Some(&f.image), None)?,
-            Ok(SensorEvent::Detections(d)) => r.frame(d.stamp, d.stamp, None, Some(&d.value))?,
+            Ok(SensorEvent::Frame(f)) => {
+                r.frame(f.camera, f.stamp, f.arrival, Some(&f.image), None)?
+            }
+            Ok(SensorEvent::Detections(d)) => r.frame(0, d.stamp, d.stamp, None, Some(&d.value))?,
             Ok(SensorEvent::Prior(p)) => r.prior(&p)?,
         }
         if r.frames + r.skipped_frames() > seen {
@@ -234,13 +236,23 @@ impl Replay<'_> {
     /// Builds the estimator at the first event (from the first reading's true pose).
     fn ensure_estimator(&mut self, first_odometry: Option<f64>) -> Result<(), ScenarioError> {
         if self.est.is_none() {
-            self.est = Some(Estimator::new(
+            let mut est = Estimator::new(
                 self.setup.map.clone(),
                 self.setup.camera,
                 self.setup.robot,
                 self.detector.take(),
                 start_pose(self.setup.truth.as_ref(), first_odometry),
-            )?);
+            )?;
+            for (camera, base_from_camera) in &self.setup.more_cameras {
+                est.add_camera(
+                    *camera,
+                    tagnav_core::RobotConfig {
+                        base_from_camera: *base_from_camera,
+                        ..self.setup.robot
+                    },
+                )?;
+            }
+            self.est = Some(est);
         }
         Ok(())
     }
@@ -363,6 +375,7 @@ impl Replay<'_> {
     /// A camera frame (an image to detect in, or detections made elsewhere).
     fn frame(
         &mut self,
+        camera_index: usize,
         stamp: f64,
         arrival: f64,
         image: Option<&ImageSource>,
@@ -399,7 +412,18 @@ impl Replay<'_> {
                 return Ok(());
             }
         };
-        let camera = self.setup.camera;
+        let Some(camera) = camera_index
+            .checked_sub(1)
+            .map_or(Some(self.setup.camera), |k| {
+                self.setup.more_cameras.get(k).map(|c| c.0)
+            })
+        else {
+            self.skip(
+                SKIP_EVENT,
+                format!("skipped a frame at {stamp:.3} s of camera {camera_index}, which the setup does not have"),
+            );
+            return Ok(());
+        };
         if let Some(i) = img.as_deref() {
             if i.width() != camera.width as usize || i.height() != camera.height as usize {
                 let name = match image {
@@ -425,7 +449,7 @@ impl Replay<'_> {
             // Tags alone: no filter carries anything over the gap to this frame.
             e.odometry_gap(stamp)?;
         }
-        let result = e.frame(stamp, img.as_deref(), detections)?;
+        let result = e.frame_from(camera_index, stamp, img.as_deref(), detections)?;
         self.log.record_frame(&result);
         if let Some(o) = self.observer.as_mut() {
             o.frame(img.as_deref(), &result)?;

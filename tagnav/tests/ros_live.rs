@@ -14,7 +14,7 @@ use tagnav::ros::{run, LiveConfig, LiveSummary, LiveTopics};
 use tagnav_core::Se2;
 use tagnav_io::ros::convert::{pose_to_se2, se2_to_pose};
 use tagnav_io::ros::msg::{
-    Header, Odometry, PoseWithCovariance, PoseWithCovarianceStamped, TFMessage, Time,
+    Header, Odometry, PoseStamped, PoseWithCovariance, PoseWithCovarianceStamped, TFMessage, Time,
 };
 use tagnav_ros::{Node, NodeConfig, QosProfile, Subscription};
 
@@ -69,6 +69,7 @@ fn live(domain: u16, namespace: &str, map: &Path, robot: &Path, duration: f64) -
         topics: LiveTopics::default(),
         map: tagnav_io::tag_map::load_tag_map(map).unwrap(),
         camera: None,
+        rig: Vec::new(),
         robot: Some(tagnav_io::robot::load_robot(robot).unwrap()),
         map_frame: "map".into(),
         odom_frame: "odom".into(),
@@ -361,4 +362,222 @@ fn two_robots_in_two_namespaces_share_a_domain_and_not_their_topics() {
         tfs[2].len(),
         poses[2].len()
     );
+}
+
+/// The recording's true poses (`/ground_truth`), in time order.
+fn ground_truth(bag: &Path) -> Vec<(f64, Se2)> {
+    let mut r = tagnav_io::bag::BagReader::open(bag).unwrap();
+    let mut out = Vec::new();
+    while let Some(m) = r.next_message() {
+        let m = m.unwrap();
+        if &*m.topic == "/ground_truth" {
+            let p: PoseStamped = tagnav_io::from_cdr(&m.data).unwrap();
+            out.push((p.header.stamp.to_seconds(), pose_to_se2(&p.pose).unwrap()));
+        }
+    }
+    out.sort_by(|a, b| a.0.total_cmp(&b.0));
+    out
+}
+
+fn truth_at(truth: &[(f64, Se2)], t: f64) -> Se2 {
+    let k = truth
+        .partition_point(|(s, _)| *s < t)
+        .clamp(1, truth.len() - 1);
+    let ((t0, p0), (t1, p1)) = (truth[k - 1], truth[k]);
+    p0.interpolate(&p1, ((t - t0) / (t1 - t0).max(1e-9)).clamp(0.0, 1.0))
+}
+
+#[test]
+fn two_cameras_of_one_robot_are_fused_into_one_filter() {
+    let (bag, map, robot_file) = recording("two-cameras");
+    let robot = tagnav_io::robot::load_robot(&robot_file).unwrap();
+    let recorded = load(&bag).unwrap();
+    let truth = ground_truth(&bag);
+    let info = recorded
+        .iter()
+        .find_map(|(_, m)| match m {
+            Played::CameraInfo(c) => Some((**c).clone()),
+            _ => None,
+        })
+        .unwrap();
+    let camera = tagnav_io::ros::convert::camera_info_to_model(&info).unwrap();
+    // A rear camera: the front one's mount turned half a turn about the base's z axis,
+    // its frames rendered from the true poses by the simulator's renderer.
+    let turn = tagnav_core::Se3::from_xyz_rpy(0.0, 0.0, 0.0, 0.0, 0.0, std::f64::consts::PI);
+    let rear_mount = turn * robot.base_from_camera;
+    let world = tagnav_sim::World::builtin("small-arena").unwrap();
+    let sensor = tagnav_sim::SimConfig::default().sensor;
+    let renderer =
+        tagnav_sim::render::Renderer::new(&world, world.tags(), camera, sensor, 7).unwrap();
+    let exposure = tagnav_sim::render::ExposureState::new(&sensor);
+    let front_stop = recorded[0].0 + 1.5;
+    let mut plan: Vec<(f64, &str, Played)> = Vec::new();
+    let (mut front_frames, mut rear_frames) = (0, 0);
+    for (t, m) in &recorded {
+        match m {
+            Played::Image(img) => {
+                let stamp = img.header.stamp.to_seconds();
+                // the front camera stops at 1.5 s, the rear one sees the whole run
+                if *t < front_stop {
+                    let mut f = img.clone();
+                    f.header.frame_id = "front_optical".into();
+                    plan.push((*t, "front/image_raw", Played::Image(f)));
+                    front_frames += 1;
+                }
+                let cam = truth_at(&truth, stamp).to_se3() * rear_mount;
+                let (gray, _) = renderer
+                    .render(
+                        &[cam, cam, cam],
+                        exposure.gain(),
+                        exposure.exposure(),
+                        k_seed(stamp),
+                    )
+                    .unwrap();
+                let h = Header::new(img.header.stamp, "rear_optical");
+                plan.push((
+                    *t,
+                    "rear/image_raw",
+                    Played::Image(tagnav_io::ros::convert::gray_to_image(&gray, h)),
+                ));
+                rear_frames += 1;
+            }
+            Played::CameraInfo(c) => {
+                for (topic, frame) in [
+                    ("front/camera_info", "front_optical"),
+                    ("rear/camera_info", "rear_optical"),
+                ] {
+                    let mut c = (**c).clone();
+                    c.header.frame_id = frame.into();
+                    plan.push((*t, topic, Played::CameraInfo(Box::new(c))));
+                }
+            }
+            Played::Odometry(_) => plan.push((*t, "odom", m.clone())),
+            Played::TfStatic(_) => {}
+        }
+    }
+
+    let d = domain(2);
+    let mut config = live(d, "", &map, &robot_file, 40.0);
+    config.topics.image = "front/image_raw".into();
+    config.topics.camera_info = "front/camera_info".into();
+    config.topics.more_cameras = vec![("rear/image_raw".into(), "rear/camera_info".into())];
+    config.rig = vec![(camera, robot.base_from_camera), (camera, rear_mount)];
+    let node = spawn(config);
+    let test = Node::new(node_config(d, "")).unwrap();
+    let q = QosProfile::Reliable { depth: 50 };
+    let images: Vec<tagnav_ros::Publication<tagnav_io::ros::msg::Image>> =
+        ["front/image_raw", "rear/image_raw"]
+            .iter()
+            .map(|t| test.publish(t, q).unwrap())
+            .collect();
+    let infos: Vec<tagnav_ros::Publication<tagnav_io::ros::msg::CameraInfo>> =
+        ["front/camera_info", "rear/camera_info"]
+            .iter()
+            .map(|t| test.publish(t, q).unwrap())
+            .collect();
+    let odom = test.publish::<Odometry>("odom", q).unwrap();
+    let mut pose_sub = test
+        .subscribe::<PoseWithCovarianceStamped>("tagnav/pose", QosProfile::Reliable { depth: 1000 })
+        .unwrap();
+    let mut det_sub = test
+        .subscribe::<tagnav_io::ros::msg::AprilTagDetectionArray>(
+            "tagnav/detections",
+            QosProfile::Reliable { depth: 1000 },
+        )
+        .unwrap();
+    let deadline = Instant::now() + Duration::from_secs(20);
+    while (images.iter().any(|p| p.matched() == 0) || odom.matched() == 0)
+        && Instant::now() < deadline
+    {
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    assert!(
+        images.iter().all(|p| p.matched() > 0),
+        "the node did not match"
+    );
+    std::thread::sleep(Duration::from_millis(500));
+    let (mut poses, mut dets) = (Vec::new(), Vec::new());
+    let start = Instant::now();
+    let t0 = plan[0].0;
+    for (t, topic, m) in &plan {
+        let due = start + Duration::from_secs_f64(t - t0);
+        if let Some(w) = due.checked_duration_since(Instant::now()) {
+            std::thread::sleep(w);
+        }
+        let k = usize::from(topic.starts_with("rear"));
+        match m {
+            Played::Image(x) => images[k].send(x).unwrap(),
+            Played::CameraInfo(x) => infos[k].send(x).unwrap(),
+            Played::Odometry(x) => odom.send(x).unwrap(),
+            Played::TfStatic(_) => {}
+        }
+        drain(&mut pose_sub, &mut poses);
+        drain(&mut det_sub, &mut dets);
+    }
+    let linger = Instant::now() + Duration::from_millis(1500);
+    while Instant::now() < linger {
+        drain(&mut pose_sub, &mut poses);
+        drain(&mut det_sub, &mut dets);
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let summary = node.join().unwrap();
+    eprintln!("summary: {summary:?}");
+    // every frame of both cameras went through the one filter
+    assert_eq!(
+        summary.frames_processed,
+        front_frames + rear_frames,
+        "{summary:?}"
+    );
+    let seen = |frame: &str| {
+        dets.iter()
+            .filter(|d: &&tagnav_io::ros::msg::AprilTagDetectionArray| {
+                d.header.frame_id == frame && !d.detections.is_empty()
+            })
+            .count()
+    };
+    let (front_seen, rear_seen) = (seen("front_optical"), seen("rear_optical"));
+    eprintln!(
+        "frames with tags: front {front_seen} of {front_frames}, rear {rear_seen} of {rear_frames} ({} detection messages, frames {:?}; {} poses)",
+        dets.len(),
+        dets.iter().map(|d| d.header.frame_id.clone()).collect::<std::collections::BTreeSet<_>>(),
+        poses.len()
+    );
+    assert!(
+        front_seen > 10 && rear_seen > 20,
+        "front {front_seen}, rear {rear_seen}"
+    );
+    // after the front camera stopped, the rear camera alone keeps the estimate on the
+    // truth (its own mount), and the covariance small
+    let after: Vec<f64> = poses
+        .iter()
+        .filter(|p| p.header.stamp.to_seconds() > front_stop + 0.2)
+        .map(|p| {
+            let e = pose_to_se2(&p.pose.pose).unwrap();
+            let g = truth_at(&truth, p.header.stamp.to_seconds());
+            (e.x - g.x).hypot(e.y - g.y)
+        })
+        .collect();
+    assert!(
+        after.len() > 20,
+        "{} poses after the front camera stopped",
+        after.len()
+    );
+    let worst = after.iter().cloned().fold(0.0, f64::max);
+    let last = poses.last().unwrap();
+    eprintln!(
+        "rear camera alone: {} poses, largest error {:.1} mm, last sd x {:.1} mm",
+        after.len(),
+        1e3 * worst,
+        1e3 * last.pose.covariance[0].sqrt()
+    );
+    assert!(
+        worst < 0.03,
+        "largest error {worst} m with the rear camera alone"
+    );
+    assert!(last.pose.covariance[0] < 0.02f64.powi(2));
+}
+
+/// A frame's noise seed from its stamp.
+fn k_seed(stamp: f64) -> u64 {
+    (stamp * 1e6).round() as u64
 }

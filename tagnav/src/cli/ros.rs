@@ -13,6 +13,7 @@ use tagnav_ros::{NodeConfig, QosProfile};
   tagnav ros --map map.yaml
   tagnav ros --map map.yaml --camera cam.yaml --robot robot.yaml --domain 7 --namespace robot1
   tagnav ros --map map.yaml --namespace robot2 --frame-prefix robot2/ --tf-topic /tf --tf-static-topic /tf_static
+  tagnav ros --map map.yaml --camera-topic front_camera --camera-topic rear_camera --rig camchain.yaml
   tagnav ros --map map.yaml --image-topic camera/image_raw/compressed --compressed \\
              --odom-topic joint_states --joint-states --robot robot.yaml
 
@@ -50,6 +51,12 @@ pub struct Args {
     /// Image topic.
     #[arg(long, default_value = "camera/image_raw")]
     pub image_topic: String,
+    /// A camera of the robot by its namespace (repeatable: a multi-camera rig, every camera's frames fused into the one filter): NAME/image_raw (NAME/image_raw/compressed with --compressed) and NAME/camera_info; replaces --image-topic and --camera-info-topic.
+    #[arg(long, conflicts_with_all = ["image_topic", "camera_info_topic"])]
+    pub camera_topic: Vec<String>,
+    /// The cameras' calibrations and mounts on the base (a Kalibr camchain.yaml, cam0, cam1, ... in the order of --camera-topic; T_cam_imu is camera_from_base); else each camera's CameraInfo and /tf_static.
+    #[arg(long, conflicts_with = "camera")]
+    pub rig: Option<PathBuf>,
     /// The image topic carries sensor_msgs/CompressedImage (jpeg, png).
     #[arg(long)]
     pub compressed: bool,
@@ -122,16 +129,52 @@ pub fn run_cmd(args: Args) -> anyhow::Result<ExitCode> {
         .as_deref()
         .map(tagnav_io::robot::load_robot)
         .transpose()?;
+    let rig = match &args.rig {
+        Some(path) => tagnav_io::read_camchain(path)?
+            .cameras
+            .into_iter()
+            .map(|c| (c.model, c.body_from_camera))
+            .collect(),
+        None => Vec::new(),
+    };
+    let mut cameras: Vec<(String, String)> = args
+        .camera_topic
+        .iter()
+        .map(|name| {
+            let name = name.trim_end_matches('/');
+            let image = if args.compressed {
+                format!("{name}/image_raw/compressed")
+            } else {
+                format!("{name}/image_raw")
+            };
+            (image, format!("{name}/camera_info"))
+        })
+        .collect();
+    if cameras.is_empty() {
+        cameras.push((args.image_topic.clone(), args.camera_info_topic.clone()));
+    }
+    if !rig.is_empty() && rig.len() != cameras.len() {
+        anyhow::bail!(
+            "{}: {} cameras, but {} camera topics (--camera-topic)",
+            args.rig
+                .as_deref()
+                .map_or(String::new(), |p| p.display().to_string()),
+            rig.len(),
+            cameras.len()
+        );
+    }
     let config = LiveConfig {
+        rig,
         node: NodeConfig {
             domain: args.domain,
             namespace: args.namespace.clone(),
             interfaces: args.interface.clone(),
         },
         topics: LiveTopics {
-            image: args.image_topic.clone(),
+            image: cameras[0].0.clone(),
+            more_cameras: cameras[1..].to_vec(),
             compressed: args.compressed,
-            camera_info: args.camera_info_topic.clone(),
+            camera_info: cameras[0].1.clone(),
             odometry: (!args.no_odom).then(|| args.odom_topic.clone()),
             joint_states: args.joint_states,
             tf_static: args.tf_static_topic.clone(),
@@ -250,6 +293,7 @@ pub fn bench(args: BenchArgs) -> anyhow::Result<ExitCode> {
         topics: LiveTopics::default(),
         map,
         camera: None,
+        rig: Vec::new(),
         robot: Some(robot),
         map_frame: "map".into(),
         odom_frame: "odom".into(),

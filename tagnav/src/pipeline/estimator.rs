@@ -88,6 +88,8 @@ impl EstimatorConfig {
 /// corner-noise estimate the localizer weights with.
 struct Method {
     localizer: Localizer,
+    /// The localizers of the further cameras ([`Estimator::add_camera`]), in order.
+    more_localizers: Vec<Localizer>,
     ekf: Ekf,
     pixel_noise: Option<PixelNoise>,
 }
@@ -110,6 +112,9 @@ pub struct FrameResult {
     pub detections: Vec<Detection>,
     /// Per method, in the configured order.
     pub methods: Vec<MethodFrame>,
+    /// The camera that took the frame (0: the estimator's; `k`: the `k`-th added with
+    /// [`Estimator::add_camera`]).
+    pub camera: usize,
 }
 
 /// Wall time spent per stage (s).
@@ -193,6 +198,7 @@ impl Estimator {
             .map(|m| -> Result<Method, PipelineError> {
                 Ok(Method {
                     localizer: Localizer::new(map.clone(), camera, robot, m.localizer)?,
+                    more_localizers: Vec::new(),
                     ekf: Ekf::new(m.ekf, robot)?,
                     pixel_noise: m
                         .adapt_pixel_noise
@@ -283,13 +289,30 @@ impl Estimator {
         stamp: f64,
         detections: Vec<Detection>,
     ) -> Result<FrameResult, PipelineError> {
+        self.fuse_from(0, stamp, detections)
+    }
+
+    /// [`Estimator::fuse`] for camera `camera`'s frame (its calibration and mount).
+    fn fuse_from(
+        &mut self,
+        camera: usize,
+        stamp: f64,
+        detections: Vec<Detection>,
+    ) -> Result<FrameResult, PipelineError> {
         let detected = Instant::now();
         let mut out = Vec::with_capacity(self.methods.len());
         for m in &mut self.methods {
+            let localizer = match camera.checked_sub(1) {
+                None => &mut m.localizer,
+                Some(k) => m
+                    .more_localizers
+                    .get_mut(k)
+                    .ok_or(PipelineError::NoSuchCamera { camera })?,
+            };
             if let Some(noise) = &m.pixel_noise {
-                m.localizer.set_pixel_sigma(noise.sigma())?;
+                localizer.set_pixel_sigma(noise.sigma())?;
             }
-            let measurement = m.localizer.localize(stamp, &detections);
+            let measurement = localizer.localize(stamp, &detections);
             let mut outcome = None;
             if let Some(z) = &measurement {
                 if let Some(noise) = &mut m.pixel_noise {
@@ -307,7 +330,44 @@ impl Estimator {
             stamp,
             detections,
             methods: out,
+            camera,
         })
+    }
+
+    /// Adds a camera of the same robot (a multi-camera rig): its calibration and the
+    /// robot with its mount (`base_from_camera`); its frames ([`Estimator::frame_from`])
+    /// are localized with them and fused into the same filters. Returns its index (1 for
+    /// the first added).
+    pub fn add_camera(
+        &mut self,
+        camera: CameraModel,
+        robot: RobotConfig,
+    ) -> Result<usize, PipelineError> {
+        for m in &mut self.methods {
+            let l = Localizer::new(
+                m.localizer.map().clone(),
+                camera,
+                robot,
+                *m.localizer.config(),
+            )?;
+            m.more_localizers.push(l);
+        }
+        Ok(self.methods.first().map_or(0, |m| m.more_localizers.len()))
+    }
+
+    /// [`Estimator::frame`] for a frame of camera `camera` (0: the estimator's own; `k`:
+    /// the `k`-th [`Estimator::add_camera`]).
+    pub fn frame_from(
+        &mut self,
+        camera: usize,
+        stamp: f64,
+        image: Option<&GrayImage>,
+        injected: Option<&[Detection]>,
+    ) -> Result<FrameResult, PipelineError> {
+        let started = Instant::now();
+        let detections = detect_frame(self.detector.as_mut(), image, injected)?;
+        self.times.detect_s += started.elapsed().as_secs_f64();
+        self.fuse_from(camera, stamp, detections)
     }
 
     /// How many methods run.

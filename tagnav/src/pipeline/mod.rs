@@ -66,6 +66,12 @@ pub enum PipelineError {
     /// Localizer or filter failed.
     #[error("estimation: {0}")]
     Estimation(#[from] EstimationError),
+    /// A frame of a camera the estimator was not given.
+    #[error("a frame of camera {camera}, which the estimator does not have")]
+    NoSuchCamera {
+        /// The camera's index.
+        camera: usize,
+    },
 }
 
 /// What a [`Controller`] sees after a tick: the tick itself, what its camera frame gave

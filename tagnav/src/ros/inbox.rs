@@ -16,11 +16,15 @@ pub(crate) enum Inbound {
         frame_id: String,
         image: GrayImage,
         taken: Instant,
+        /// Which camera (index of its topic).
+        camera: usize,
     },
     /// A calibration.
     CameraInfo {
         camera: CameraModel,
         frame_id: String,
+        /// Which camera (index of its topic).
+        index: usize,
     },
     /// An odometry reading as the robot gave it; `pose` is the `Odometry` message's
     /// `odom_from_base` (x, y, yaw), if that is the form.
@@ -132,6 +136,7 @@ mod tests {
             frame_id: "cam".into(),
             image: GrayImage::new(2, 2).unwrap(),
             taken: Instant::now(),
+            camera: 0,
         }
     }
 

@@ -41,6 +41,9 @@ pub const SETUP_WARN_S: f64 = 5.0;
 pub struct LiveTopics {
     /// Images (`sensor_msgs/msg/Image`, or `CompressedImage` with `compressed`).
     pub image: String,
+    /// The robot's further cameras (a multi-camera rig): each one's image and calibration
+    /// topics; their frames are fused into the same filter.
+    pub more_cameras: Vec<(String, String)>,
     /// The images are `CompressedImage` (jpeg, png).
     pub compressed: bool,
     /// The calibration (`sensor_msgs/msg/CameraInfo`).
@@ -71,6 +74,7 @@ impl Default for LiveTopics {
     fn default() -> Self {
         LiveTopics {
             image: "camera/image_raw".into(),
+            more_cameras: Vec::new(),
             compressed: false,
             camera_info: "camera/camera_info".into(),
             odometry: Some("odom".into()),
@@ -97,6 +101,9 @@ pub struct LiveConfig {
     pub map: TagMap,
     /// The calibration; `None`: the first `CameraInfo`.
     pub camera: Option<CameraModel>,
+    /// Every camera's calibration and `base_from_camera` (a Kalibr camchain), in the
+    /// topics' order; empty: from `camera`/`robot` and the topics.
+    pub rig: Vec<(CameraModel, Se3)>,
     /// The robot; `None`: TurtleBot 2's wheels and the mount from `/tf_static`.
     pub robot: Option<RobotConfig>,
     /// Frame names: the map's, the odometry's, the robot base's (REP-105). The map frame
@@ -117,6 +124,15 @@ pub struct LiveConfig {
     pub duration_s: Option<f64>,
     /// Stop after this many seconds without a message, once one came.
     pub idle_exit_s: Option<f64>,
+}
+
+impl LiveTopics {
+    /// Every camera's image and calibration topics, the first camera first.
+    pub fn cameras(&self) -> Vec<(String, String)> {
+        std::iter::once((self.image.clone(), self.camera_info.clone()))
+            .chain(self.more_cameras.iter().cloned())
+            .collect()
+    }
 }
 
 impl LiveConfig {
@@ -200,13 +216,27 @@ pub fn run(config: LiveConfig) -> Result<LiveSummary, ScenarioError> {
     let node = Node::new(config.node.clone()).map_err(ros_err)?;
     let t = &config.topics;
     let q = config.sensor_qos;
-    let subs = Subscriptions {
-        image: if t.compressed {
-            ImageSub::Compressed(node.subscribe(&t.image, q).map_err(ros_err)?)
+    let cameras = t.cameras();
+    if !config.rig.is_empty() && config.rig.len() != cameras.len() {
+        return Err(ScenarioError::Invalid(format!(
+            "the rig has {} cameras, the topics {}",
+            config.rig.len(),
+            cameras.len()
+        )));
+    }
+    let mut image_subs = Vec::new();
+    let mut info_subs = Vec::new();
+    for (image, info) in &cameras {
+        image_subs.push(if t.compressed {
+            ImageSub::Compressed(node.subscribe(image, q).map_err(ros_err)?)
         } else {
-            ImageSub::Raw(node.subscribe(&t.image, q).map_err(ros_err)?)
-        },
-        camera_info: node.subscribe(&t.camera_info, q).map_err(ros_err)?,
+            ImageSub::Raw(node.subscribe(image, q).map_err(ros_err)?)
+        });
+        info_subs.push(node.subscribe(info, q).map_err(ros_err)?);
+    }
+    let subs = Subscriptions {
+        image: image_subs,
+        camera_info: info_subs,
         odometry: match &t.odometry {
             Some(o) if t.joint_states => {
                 Some(OdomSub::Joints(node.subscribe(o, q).map_err(ros_err)?))
@@ -223,8 +253,16 @@ pub fn run(config: LiveConfig) -> Result<LiveSummary, ScenarioError> {
         max_pixels: tagnav_vision::DetectorConfig::default().max_pixels,
     };
     let names = SourceTopics {
-        image: node.resolve(&t.image).map_err(ros_err)?,
-        camera_info: node.resolve(&t.camera_info).map_err(ros_err)?,
+        image: cameras
+            .iter()
+            .map(|c| node.resolve(&c.0))
+            .collect::<Result<_, _>>()
+            .map_err(ros_err)?,
+        camera_info: cameras
+            .iter()
+            .map(|c| node.resolve(&c.1))
+            .collect::<Result<_, _>>()
+            .map_err(ros_err)?,
         odometry: t
             .odometry
             .as_deref()
@@ -255,13 +293,13 @@ pub fn run(config: LiveConfig) -> Result<LiveSummary, ScenarioError> {
     eprintln!(
         "tagnav ros: domain {}, listening on {} ({}), {}, {}{}; publishing {}, {}, {}",
         config.node.domain,
-        names.image,
+        names.image.join(", "),
         if t.compressed {
             "CompressedImage"
         } else {
             "Image"
         },
-        names.camera_info,
+        names.camera_info.join(", "),
         names.odometry.as_deref().unwrap_or("no odometry"),
         if t.joint_states { " (JointState)" } else { "" },
         pubs.pose.topic(),
@@ -293,12 +331,13 @@ pub fn run(config: LiveConfig) -> Result<LiveSummary, ScenarioError> {
         let Some(setup) = wait_for_setup(&config, &names, &inbox, &stats, stop_rule)? else {
             return Ok(());
         };
-        let (setup, camera_frame, backlog) = setup;
+        let (setup, camera_frames, backlog) = setup;
+        stats.borrow_mut().camera_frames = camera_frames.clone();
         let frames = LiveFrames {
             map: config.map_frame.clone(),
             odom: config.odom_frame(),
             base: config.base_frame(),
-            camera: camera_frame,
+            cameras: camera_frames,
         };
         let mut publisher =
             LivePublisher::new(pubs, frames, stats.clone(), t.joint_states, &setup.map, 0.0)
@@ -307,7 +346,9 @@ pub fn run(config: LiveConfig) -> Result<LiveSummary, ScenarioError> {
             inbox.clone(),
             stats.clone(),
             names.clone(),
-            setup.camera,
+            std::iter::once(setup.camera)
+                .chain(setup.more_cameras.iter().map(|c| c.0))
+                .collect(),
             setup.robot,
             stop_rule,
             Some(diagnostics),
@@ -361,74 +402,161 @@ pub fn run(config: LiveConfig) -> Result<LiveSummary, ScenarioError> {
     })
 }
 
-/// Waits for the calibration and the mount (module docs): the setup and the camera's frame
-/// id, or `None` if the node was told to stop first.
+/// The setup once known: the recording setup, each camera's frame id, the messages that
+/// came meanwhile.
+type Setup = (RecordingSetup, Vec<String>, Vec<Inbound>);
+
+/// What is known of one camera while the node waits.
+#[derive(Default, Clone)]
+struct CameraState {
+    calibration: Option<CameraModel>,
+    frame: Option<String>,
+}
+
+/// Waits for every camera's calibration and mount (module docs): the setup and the
+/// cameras' frame ids, or `None` if the node was told to stop first.
 fn wait_for_setup(
     config: &LiveConfig,
     names: &SourceTopics,
     inbox: &Inbox,
     stats: &Rc<RefCell<LiveStats>>,
     stop: StopRule,
-) -> Result<Option<(RecordingSetup, String, Vec<Inbound>)>, ScenarioError> {
+) -> Result<Option<Setup>, ScenarioError> {
     let started = Instant::now();
+    let n = names.image.len();
     let mut backlog: std::collections::VecDeque<Inbound> = std::collections::VecDeque::new();
-    let mut camera = config.camera;
-    let mut camera_frame: Option<String> = None;
+    let mut cams = vec![CameraState::default(); n];
+    if let Some(c) = config.camera {
+        cams[0].calibration = Some(c);
+    }
+    for (k, (c, _)) in config.rig.iter().enumerate() {
+        if let Some(s) = cams.get_mut(k) {
+            s.calibration = Some(*c);
+        }
+    }
     let mut tree = TfTree::default();
     let mut last_message: Option<Instant> = None;
     let mut warned_at = SETUP_FIRST_WARN_S - SETUP_WARN_S;
     let tf_static = names.tf_static.clone();
+    let base = config.base_frame();
     loop {
-        let mount = match &config.robot {
-            Some(r) => Some(*r),
-            None => camera_frame
-                .as_deref()
-                .and_then(|c| tree.lookup(&config.base_frame(), c))
-                .map(|base_from_camera| RobotConfig {
-                    base_from_camera,
-                    ..RobotConfig::turtlebot2()
-                }),
+        // camera k's mount: the rig's, the robot file's (the first camera), else /tf_static
+        let mount = |k: usize, s: &CameraState| -> Option<Se3> {
+            if let Some((_, m)) = config.rig.get(k) {
+                return Some(*m);
+            }
+            if let (0, Some(r)) = (k, &config.robot) {
+                return Some(r.base_from_camera);
+            }
+            s.frame.as_deref().and_then(|c| tree.lookup(&base, c))
         };
-        if let (Some(camera), Some(robot)) = (camera, mount) {
-            let frame = camera_frame
-                .unwrap_or_else(|| format!("{}{}", config.frame_prefix, crate::bags::CAMERA_FRAME));
+        let missing = cams
+            .iter()
+            .enumerate()
+            .find(|(k, s)| s.calibration.is_none() || mount(*k, s).is_none())
+            .map(|(k, _)| k);
+        let Some(missing) = missing else {
+            let frame_of = |k: usize, s: &CameraState| {
+                s.frame.clone().unwrap_or_else(|| {
+                    let suffix = if k == 0 {
+                        String::new()
+                    } else {
+                        format!("_{k}")
+                    };
+                    format!(
+                        "{}{}{suffix}",
+                        config.frame_prefix,
+                        crate::bags::CAMERA_FRAME
+                    )
+                })
+            };
+            let mut mounts = Vec::new();
+            let mut calibrations = Vec::new();
+            for (k, s) in cams.iter().enumerate() {
+                if let (Some(c), Some(m)) = (s.calibration, mount(k, s)) {
+                    calibrations.push(c);
+                    mounts.push(m);
+                }
+            }
+            let (Some(camera), Some(mount0)) = (calibrations.first(), mounts.first()) else {
+                return Ok(None);
+            };
+            let robot = RobotConfig {
+                base_from_camera: *mount0,
+                ..config.robot.unwrap_or_else(RobotConfig::turtlebot2)
+            };
+            let frames = cams
+                .iter()
+                .enumerate()
+                .map(|(k, s)| frame_of(k, s))
+                .collect();
             return Ok(Some((
                 RecordingSetup {
                     map: config.map.clone(),
-                    camera,
+                    camera: *camera,
                     robot,
                     truth: None,
+                    more_cameras: calibrations
+                        .iter()
+                        .zip(&mounts)
+                        .skip(1)
+                        .map(|(c, m)| (*c, *m))
+                        .collect(),
                 },
-                frame,
+                frames,
                 backlog.into(),
             )));
-        }
+        };
+        let what = |k: usize| -> String {
+            let s = &cams[k];
+            if s.calibration.is_none() {
+                format!("{}: no CameraInfo", names.camera_info[k])
+            } else {
+                format!(
+                    "{tf_static}: no transform {base} -> {}",
+                    s.frame
+                        .as_deref()
+                        .unwrap_or("(the camera's frame, not known yet)")
+                )
+            }
+        };
+        let hint = |k: usize| {
+            if cams[k].calibration.is_none() {
+                "--camera FILE or --rig FILE gives the calibration"
+            } else {
+                "--robot FILE or --rig FILE gives the mount"
+            }
+        };
         let now = Instant::now();
         if stop.deadline.is_some_and(|d| now >= d)
             || matches!((stop.idle, last_message), (Some(i), Some(l)) if now.duration_since(l) >= i)
         {
-            if camera.is_none() {
-                warn(stats, &format!("{}: no CameraInfo came: nothing was localized (--camera FILE gives the calibration)", names.camera_info));
-            } else {
-                warn(stats, &format!("{tf_static}: no transform {} -> {} came: nothing was localized (--robot FILE gives the mount)", config.base_frame(), camera_frame.as_deref().unwrap_or("(camera frame unknown)")));
-            }
+            warn(
+                stats,
+                &format!(
+                    "{} came: nothing was localized ({})",
+                    what(missing),
+                    hint(missing)
+                ),
+            );
             return Ok(None);
         }
         let waited = started.elapsed().as_secs_f64();
         if waited - warned_at >= SETUP_WARN_S {
             warned_at = waited;
-            if camera.is_none() {
-                warn(stats, &format!(
-                    "{}: no CameraInfo after {waited:.0} s: waiting; the newest frames wait with it, older ones are dropped (--camera FILE gives the calibration)",
-                    names.camera_info
-                ));
+            let extra = if cams[missing].calibration.is_none() {
+                "; the newest frames wait with it, older ones are dropped"
             } else {
-                warn(stats, &format!(
-                    "{tf_static}: no transform {} -> {} after {waited:.0} s: waiting (--robot FILE gives the mount)",
-                    config.base_frame(),
-                    camera_frame.as_deref().unwrap_or("(the camera's frame, not known yet)")
-                ));
-            }
+                ""
+            };
+            warn(
+                stats,
+                &format!(
+                    "{} after {waited:.0} s: waiting{extra} ({})",
+                    what(missing),
+                    hint(missing)
+                ),
+            );
         }
         let Some(m) = inbox.pop(Duration::from_millis(50)) else {
             continue;
@@ -438,12 +566,13 @@ fn wait_for_setup(
             Inbound::CameraInfo {
                 camera: c,
                 frame_id,
+                index,
             } => {
-                if camera.is_none() {
-                    camera = Some(c);
-                }
-                if !frame_id.is_empty() {
-                    camera_frame.get_or_insert(frame_id);
+                if let Some(s) = cams.get_mut(index) {
+                    s.calibration.get_or_insert(c);
+                    if !frame_id.is_empty() {
+                        s.frame.get_or_insert(frame_id);
+                    }
                 }
             }
             Inbound::TfStatic(transforms) => {
@@ -451,16 +580,21 @@ fn wait_for_setup(
                     tree.parent_of.insert(child, (parent, parent_from_child));
                 }
             }
-            Inbound::Image { ref frame_id, .. } => {
-                if !frame_id.is_empty() {
-                    camera_frame.get_or_insert(frame_id.trim_start_matches('/').to_string());
+            Inbound::Image {
+                ref frame_id,
+                camera,
+                ..
+            } => {
+                if let (false, Some(s)) = (frame_id.is_empty(), cams.get_mut(camera)) {
+                    s.frame
+                        .get_or_insert(frame_id.trim_start_matches('/').to_string());
                 }
                 // the newest frames and odometry wait for the setup
                 let frames = backlog
                     .iter()
                     .filter(|b| matches!(b, Inbound::Image { .. }))
                     .count();
-                if frames >= config.max_queued_frames.max(1) {
+                if frames >= config.max_queued_frames.max(1) * n {
                     if let Some(k) = backlog
                         .iter()
                         .position(|b| matches!(b, Inbound::Image { .. }))

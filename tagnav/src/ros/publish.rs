@@ -38,8 +38,8 @@ pub struct LiveFrames {
     pub odom: String,
     /// The robot's base (`base_link`).
     pub base: String,
-    /// The camera's optical frame (from the calibration's header).
-    pub camera: String,
+    /// Each camera's optical frame (from its calibration's header), in the topics' order.
+    pub cameras: Vec<String>,
 }
 
 /// The node's writers.
@@ -117,6 +117,15 @@ impl LivePublisher {
         self.pubs.tf.send(&TFMessage { transforms })
     }
 
+    /// Camera `k`'s frame: as its messages name it, else as the setup had it.
+    fn camera_frame(&self, k: usize) -> String {
+        let named = self.stats.borrow().camera_frames.get(k).cloned();
+        named
+            .filter(|f| !f.is_empty())
+            .or_else(|| self.frames.cameras.get(k).cloned())
+            .unwrap_or_default()
+    }
+
     /// The estimate on the pose topic.
     fn send_pose(&self, b: &Belief) {
         let msg = PoseWithCovarianceStamped {
@@ -141,7 +150,7 @@ impl LivePublisher {
 impl RunObserver for LivePublisher {
     fn frame(&mut self, _image: Option<&GrayImage>, result: &FrameResult) -> Result<(), IoError> {
         let msg = AprilTagDetectionArray {
-            header: header(result.stamp, &self.frames.camera),
+            header: header(result.stamp, &self.camera_frame(result.camera)),
             detections: result.detections.iter().map(detection_to_ros).collect(),
         };
         if let Err(e) = self.pubs.detections.send(&msg) {

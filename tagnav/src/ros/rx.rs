@@ -31,8 +31,10 @@ pub(crate) enum OdomSub {
 
 /// The subscriptions the thread owns.
 pub(crate) struct Subscriptions {
-    pub image: ImageSub,
-    pub camera_info: Subscription<msg::CameraInfo>,
+    /// One per camera, in the cameras' order.
+    pub image: Vec<ImageSub>,
+    /// One per camera, in the cameras' order.
+    pub camera_info: Vec<Subscription<msg::CameraInfo>>,
     pub odometry: Option<OdomSub>,
     pub tf_static: Subscription<msg::TFMessage>,
     pub initial_pose: Subscription<msg::PoseWithCovarianceStamped>,
@@ -77,11 +79,15 @@ pub(crate) fn planar_block(c: &[f64; 36]) -> nalgebra::Matrix3<f64> {
 impl Subscriptions {
     fn register(&mut self, poll: &Poll) -> Result<(), RosError> {
         let r = poll.registry();
-        match &mut self.image {
-            ImageSub::Raw(s) => s.register(r, Token(0))?,
-            ImageSub::Compressed(s) => s.register(r, Token(0))?,
+        for (k, image) in self.image.iter_mut().enumerate() {
+            match image {
+                ImageSub::Raw(s) => s.register(r, Token(100 + k))?,
+                ImageSub::Compressed(s) => s.register(r, Token(100 + k))?,
+            }
         }
-        self.camera_info.register(r, Token(1))?;
+        for (k, info) in self.camera_info.iter_mut().enumerate() {
+            info.register(r, Token(1000 + k))?;
+        }
         match &mut self.odometry {
             Some(OdomSub::Odometry(s)) => s.register(r, Token(2))?,
             Some(OdomSub::Joints(s)) => s.register(r, Token(2))?,
@@ -100,68 +106,74 @@ impl Subscriptions {
             let mut any = false;
             // one sample per topic per round keeps the topics' relative order close to
             // the order of arrival
-            let image = match &mut self.image {
-                ImageSub::Raw(s) => s.take().map(|r| {
-                    r.map(|r| {
-                        let stamp = seconds(&r.message.header.stamp);
-                        let topic = s.topic().to_string();
-                        let frame_id = r.message.header.frame_id.clone();
-                        (
+            for (camera, sub) in self.image.iter_mut().enumerate() {
+                let image = match sub {
+                    ImageSub::Raw(s) => s.take().map(|r| {
+                        r.map(|r| {
+                            let stamp = seconds(&r.message.header.stamp);
+                            let topic = s.topic().to_string();
+                            let frame_id = r.message.header.frame_id.clone();
+                            (
+                                stamp,
+                                frame_id,
+                                convert::image_into_gray(r.message),
+                                r.taken,
+                                topic,
+                            )
+                        })
+                    }),
+                    ImageSub::Compressed(s) => s.take().map(|r| {
+                        r.map(|r| {
+                            let stamp = seconds(&r.message.header.stamp);
+                            (
+                                stamp,
+                                r.message.header.frame_id.clone(),
+                                convert::compressed_to_gray(&r.message, max_pixels),
+                                r.taken,
+                                s.topic().to_string(),
+                            )
+                        })
+                    }),
+                };
+                if let Some(image) = image {
+                    any = true;
+                    match image {
+                        Ok((stamp, frame_id, Ok(image), taken, _)) => inbox.push(Inbound::Image {
                             stamp,
                             frame_id,
-                            convert::image_into_gray(r.message),
-                            r.taken,
-                            topic,
-                        )
-                    })
-                }),
-                ImageSub::Compressed(s) => s.take().map(|r| {
-                    r.map(|r| {
-                        let stamp = seconds(&r.message.header.stamp);
-                        (
-                            stamp,
-                            r.message.header.frame_id.clone(),
-                            convert::compressed_to_gray(&r.message, max_pixels),
-                            r.taken,
-                            s.topic().to_string(),
-                        )
-                    })
-                }),
-            };
-            if let Some(image) = image {
-                any = true;
-                match image {
-                    Ok((stamp, frame_id, Ok(image), taken, _)) => inbox.push(Inbound::Image {
-                        stamp,
-                        frame_id,
-                        image,
-                        taken,
-                    }),
-                    Ok((stamp, _, Err(e), _, topic)) => inbox.push(Inbound::Warning(format!(
-                        "{topic}: image at {stamp:.3} s skipped: {e}"
-                    ))),
-                    Err(e) => warn(e),
+                            image,
+                            taken,
+                            camera,
+                        }),
+                        Ok((stamp, _, Err(e), _, topic)) => inbox.push(Inbound::Warning(format!(
+                            "{topic}: image at {stamp:.3} s skipped: {e}"
+                        ))),
+                        Err(e) => warn(e),
+                    }
                 }
             }
-            if let Some(info) = self.camera_info.take() {
-                any = true;
-                match info {
-                    Ok(r) => match convert::camera_info_to_model(&r.message) {
-                        Ok(camera) => inbox.push(Inbound::CameraInfo {
-                            camera,
-                            frame_id: r
-                                .message
-                                .header
-                                .frame_id
-                                .trim_start_matches('/')
-                                .to_string(),
-                        }),
-                        Err(e) => inbox.push(Inbound::Warning(format!(
-                            "{}: calibration refused: {e}",
-                            self.camera_info.topic()
-                        ))),
-                    },
-                    Err(e) => warn(e),
+            for (index, sub) in self.camera_info.iter_mut().enumerate() {
+                if let Some(info) = sub.take() {
+                    any = true;
+                    match info {
+                        Ok(r) => match convert::camera_info_to_model(&r.message) {
+                            Ok(camera) => inbox.push(Inbound::CameraInfo {
+                                camera,
+                                frame_id: r
+                                    .message
+                                    .header
+                                    .frame_id
+                                    .trim_start_matches('/')
+                                    .to_string(),
+                                index,
+                            }),
+                            Err(e) => inbox.push(Inbound::Warning(format!(
+                                "{}: calibration refused: {e}",
+                                sub.topic()
+                            ))),
+                        },
+                        Err(e) => warn(e),
+                    }
                 }
             }
             let odom = match &mut self.odometry {

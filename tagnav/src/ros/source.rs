@@ -82,6 +82,8 @@ pub struct LiveStats {
     pub last_fix: Option<Instant>,
     /// Arrival-to-publication latencies of the last frames (ms).
     pub latencies_ms: VecDeque<f64>,
+    /// Each camera's frame id (the latest its images or calibration named).
+    pub(crate) camera_frames: Vec<String>,
     /// When each waiting frame was taken from the wire, by stamp (ns).
     pub(crate) taken: HashMap<i64, Instant>,
     /// The robot's own `odom_from_base`, by stamp (Odometry input).
@@ -151,10 +153,10 @@ pub(crate) fn stamp_key(t: f64) -> i64 {
 /// The topic names warnings use.
 #[derive(Debug, Clone)]
 pub struct SourceTopics {
-    /// Images.
-    pub image: String,
+    /// Images, one topic per camera.
+    pub image: Vec<String>,
     /// Calibration.
-    pub camera_info: String,
+    pub camera_info: Vec<String>,
     /// Odometry, if any.
     pub odometry: Option<String>,
     /// Poses to start from (`/initialpose`).
@@ -260,7 +262,8 @@ pub struct LiveSource {
     inbox: Arc<Inbox>,
     stats: Rc<RefCell<LiveStats>>,
     topics: SourceTopics,
-    camera: CameraModel,
+    /// Every camera's calibration, in the topics' order.
+    cameras: Vec<CameraModel>,
     robot: RobotConfig,
     stop: StopRule,
     diagnostics: Option<Publication<DiagnosticArray>>,
@@ -289,7 +292,7 @@ impl LiveSource {
         inbox: Arc<Inbox>,
         stats: Rc<RefCell<LiveStats>>,
         topics: SourceTopics,
-        camera: CameraModel,
+        cameras: Vec<CameraModel>,
         robot: RobotConfig,
         stop: StopRule,
         diagnostics: Option<Publication<DiagnosticArray>>,
@@ -298,7 +301,7 @@ impl LiveSource {
             inbox,
             stats,
             topics,
-            camera,
+            cameras,
             robot,
             stop,
             diagnostics,
@@ -364,7 +367,7 @@ impl LiveSource {
             self.image_silent = true;
             self.warn(&format!(
                 "{}: no image for {SILENCE_S} s (last stamped {:.3} s): dead reckoning on odometry until images come again",
-                self.topics.image,
+                self.topics.image.join(", "),
                 self.last_frame.unwrap_or(f64::NAN)
             ));
         }
@@ -398,7 +401,9 @@ impl LiveSource {
         let (level, message) = match fix_age {
             None => (WARN, "no fix yet".to_string()),
             Some(a) if a > 5.0 => (WARN, format!("no fix for {a:.1} s")),
-            Some(_) if self.image_silent => (WARN, format!("{}: no images", self.topics.image)),
+            Some(_) if self.image_silent => {
+                (WARN, format!("{}: no images", self.topics.image.join(", ")))
+            }
             Some(_) => (OK, "localized".to_string()),
         };
         let kv = |key: &str, value: String| KeyValue {
@@ -498,6 +503,21 @@ impl LiveSource {
         );
     }
 
+    /// Camera `k`'s frame id, as its messages name it (for the detections' header).
+    fn name_frame(&self, k: usize, frame_id: &str) {
+        let frame_id = frame_id.trim_start_matches('/');
+        if frame_id.is_empty() {
+            return;
+        }
+        if let Ok(mut s) = self.stats.try_borrow_mut() {
+            if let Some(f) = s.camera_frames.get_mut(k) {
+                if f != frame_id {
+                    *f = frame_id.to_string();
+                }
+            }
+        }
+    }
+
     /// Handles one message; `false` when the run must end (the clock went back).
     fn take(&mut self, m: Inbound) -> bool {
         let now = Instant::now();
@@ -507,14 +527,16 @@ impl LiveSource {
                 stamp,
                 image,
                 taken,
-                ..
+                camera,
+                frame_id,
             } => {
+                self.name_frame(camera, &frame_id);
                 if self.topics.odometry.is_none()
                     && self.last_frame.is_some_and(|t| stamp < t - CLOCK_BACK_S)
                 {
                     self.warn(&format!(
                         "{}: clock went back from {:.3} s to {stamp:.3} s: the filters restart",
-                        self.topics.image,
+                        self.topics.image.get(camera).map_or("", |s| s.as_str()),
                         self.last_frame.unwrap_or(stamp)
                     ));
                     self.held = Some(Inbound::Image {
@@ -522,6 +544,7 @@ impl LiveSource {
                         frame_id: String::new(),
                         image,
                         taken,
+                        camera,
                     });
                     return false;
                 }
@@ -532,7 +555,7 @@ impl LiveSource {
                         .map_or(0.0, |t| now.duration_since(t).as_secs_f64());
                     self.warn(&format!(
                         "{}: images again after {gap:.1} s",
-                        self.topics.image
+                        self.topics.image.get(camera).map_or("", |s| s.as_str())
                     ));
                 }
                 self.last_image = Some(now);
@@ -552,6 +575,7 @@ impl LiveSource {
                         stamp,
                         arrival,
                         image: ImageSource::Gray(image),
+                        camera,
                     }),
                     arrival,
                 );
@@ -605,14 +629,22 @@ impl LiveSource {
                     stamp,
                 );
             }
-            Inbound::CameraInfo { camera, .. } => {
-                if (camera.width, camera.height) != (self.camera.width, self.camera.height)
+            Inbound::CameraInfo {
+                camera,
+                index,
+                frame_id,
+            } => {
+                self.name_frame(index, &frame_id);
+                let Some(known) = self.cameras.get(index).copied() else {
+                    return true;
+                };
+                if (camera.width, camera.height) != (known.width, known.height)
                     && !self.calibration_warned
                 {
                     self.calibration_warned = true;
                     self.warn(&format!(
                         "{}: calibration for {}x{} images, the node runs with {}x{}: ignored (restart the node to change cameras)",
-                        self.topics.camera_info, camera.width, camera.height, self.camera.width, self.camera.height
+                        self.topics.camera_info.get(index).map_or("", |s| s.as_str()), camera.width, camera.height, known.width, known.height
                     ));
                 }
             }

@@ -110,6 +110,7 @@ mod tests {
             stamp,
             arrival: stamp,
             image: ImageSource::File(PathBuf::from(format!("{stamp}.png"))),
+            camera: 0,
         })
     }
 

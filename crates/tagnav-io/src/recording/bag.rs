@@ -236,6 +236,7 @@ impl BagRecording {
             camera,
             robot,
             truth,
+            more_cameras: Vec::new(),
         };
         let rec = BagRecording {
             file: paths.bag.clone(),
@@ -327,6 +328,7 @@ impl BagRecording {
                 stamp,
                 arrival,
                 image: ImageSource::Gray(image),
+                camera: 0,
             })
         };
         Ok(match self.topics.frames.1 {

@@ -99,6 +99,7 @@ impl FolderRecording {
             camera,
             robot,
             truth,
+            more_cameras: Vec::new(),
         };
         let mut rec = FolderRecording::new(name, frames, Vec::new());
         if let (Some(p), Some((n, stream))) = (&paths.odom, odometry) {
@@ -132,6 +133,7 @@ impl FolderRecording {
             stamp: f.stamp,
             arrival: f.arrival,
             image: ImageSource::File(f.path.clone()),
+            camera: 0,
         }))
     }
 }

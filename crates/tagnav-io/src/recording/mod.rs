@@ -79,6 +79,9 @@ pub struct CameraFrame {
     pub arrival: f64,
     /// The pixels, or where to read them.
     pub image: ImageSource,
+    /// Which camera took it: 0 the setup's [`RecordingSetup::camera`], `k` its
+    /// `more_cameras[k - 1]`.
+    pub camera: usize,
 }
 
 /// Where a frame's pixels are.
@@ -152,4 +155,7 @@ pub struct RecordingSetup {
     pub robot: RobotConfig,
     /// Ground truth `map_from_base`, if the recording has one.
     pub truth: Option<Trajectory>,
+    /// The robot's further cameras (a multi-camera rig, live): each one's calibration and
+    /// `base_from_camera`; their frames are fused into the same filters.
+    pub more_cameras: Vec<(CameraModel, tagnav_core::Se3)>,
 }
