@@ -270,3 +270,145 @@ fn cyclone_dds_plays_a_recording_and_gets_localizes_poses_back() {
         summary["latency_p99_ms"]
     );
 }
+
+/// What Cyclone DDS reports of the node, as `ros2 node list` would read it.
+fn discovery_seen_by_cyclone(
+    py: &str,
+    gid_bytes: &str,
+    distro: &str,
+    domain: u16,
+) -> serde_json::Value {
+    let root = common::scratch("ros", &format!("discovery-{distro}"));
+    let map = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../examples/config/map.yaml");
+    let mut node = Command::new(env!("CARGO_BIN_EXE_tagnav"))
+        .args(["ros", "--map", s(&map), "--domain", &domain.to_string()])
+        .args([
+            "--interface",
+            "127.0.0.1",
+            "--namespace",
+            "robot1",
+            "--node-name",
+        ])
+        .args([
+            "localizer",
+            "--ros-distro",
+            distro,
+            "--duration",
+            "8",
+            "--json",
+        ])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let got_path = root.join("discovery.json");
+    let script = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../tools/ros_discovery.py");
+    let listen = Command::new(py)
+        .arg(&script)
+        .args(["--out", s(&got_path), "--domain", &domain.to_string()])
+        .args(["--seconds", "5", "--gid-bytes", gid_bytes])
+        .output()
+        .unwrap();
+    let deadline = Instant::now() + Duration::from_secs(20);
+    while node.try_wait().unwrap().is_none() && Instant::now() < deadline {
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    if node.try_wait().unwrap().is_none() {
+        node.kill().unwrap();
+    }
+    let out = node.wait_with_output().unwrap();
+    assert!(
+        listen.status.success(),
+        "ros_discovery.py failed:\n{}",
+        String::from_utf8_lossy(&listen.stderr)
+    );
+    assert!(
+        out.status.success(),
+        "node failed:\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&std::fs::read(&got_path).unwrap()).unwrap()
+}
+
+#[test]
+fn cyclone_dds_lists_the_node_as_ros2_node_list_would() {
+    let Some(py) = python() else {
+        return;
+    };
+    let base = 60 + (std::process::id() % 15) as u16 * 2;
+    // both layouts at once, on two domains
+    let runs: Vec<(&str, serde_json::Value)> = std::thread::scope(|scope| {
+        let handles: Vec<_> = [("jazzy", "16", base), ("humble", "24", base + 1)]
+            .into_iter()
+            .map(|(distro, bytes, domain)| {
+                let py = py.clone();
+                scope.spawn(move || {
+                    (
+                        distro,
+                        discovery_seen_by_cyclone(&py, bytes, distro, domain),
+                    )
+                })
+            })
+            .collect();
+        handles.into_iter().map(|h| h.join().unwrap()).collect()
+    });
+    for (distro, got) in runs {
+        let nodes = got["nodes"].as_array().unwrap();
+        assert_eq!(nodes.len(), 1, "{distro}: {got}");
+        let n = &nodes[0];
+        assert_eq!(n["name"], "localizer");
+        assert_eq!(n["namespace"], "/robot1");
+        // the gid is a participant Cyclone discovered (Humble pads it with zeros)
+        let participants: Vec<&str> = got["participants"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|p| p.as_str().unwrap())
+            .collect();
+        assert!(
+            participants.contains(&n["gid"].as_str().unwrap()),
+            "{distro}: gid {} not among {participants:?}",
+            n["gid"]
+        );
+        assert!(n["padding"].as_array().unwrap().iter().all(|b| b == 0));
+        // its writers and readers are the endpoints of its topics
+        let endpoint = |kind: &str, topic: &str| -> String {
+            got[kind]
+                .as_array()
+                .unwrap()
+                .iter()
+                .find(|e| e[1] == topic)
+                .unwrap_or_else(|| panic!("{distro}: no {kind} on {topic}: {got}"))[0]
+                .as_str()
+                .unwrap()
+                .to_string()
+        };
+        let has = |list: &str, gid: &str| n[list].as_array().unwrap().iter().any(|g| g == gid);
+        for topic in [
+            "rt/robot1/tagnav/pose",
+            "rt/robot1/tf",
+            "rt/robot1/diagnostics",
+        ] {
+            assert!(
+                has("writers", &endpoint("publications", topic)),
+                "{distro}: {topic}"
+            );
+        }
+        for topic in [
+            "rt/robot1/camera/image_raw",
+            "rt/robot1/odom",
+            "rt/robot1/initialpose",
+        ] {
+            assert!(
+                has("readers", &endpoint("subscriptions", topic)),
+                "{distro}: {topic}"
+            );
+        }
+        eprintln!(
+            "{distro}: node /robot1/localizer, {} readers, {} writers, gid {}",
+            n["readers"].as_array().unwrap().len(),
+            n["writers"].as_array().unwrap().len(),
+            n["gid"]
+        );
+    }
+}

@@ -70,6 +70,8 @@ fn live(domain: u16, namespace: &str, map: &Path, robot: &Path, duration: f64) -
         map: tagnav_io::tag_map::load_tag_map(map).unwrap(),
         camera: None,
         rig: Vec::new(),
+        node_name: "tagnav".into(),
+        distro: tagnav_ros::discovery::GidSize::Jazzy,
         robot: Some(tagnav_io::robot::load_robot(robot).unwrap()),
         map_frame: "map".into(),
         odom_frame: "odom".into(),

@@ -33,6 +33,7 @@
 
 pub mod clock;
 pub mod diagnostics;
+pub mod discovery;
 mod error;
 pub mod names;
 mod node;

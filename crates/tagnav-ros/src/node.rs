@@ -6,6 +6,9 @@
 //! `to_cdr(m)[4..]` with identifier `CDR_LE`; reading, the identifier tells the byte order
 //! and the codec gets the header back (`00 01 00 00` or `00 00 00 00`).
 
+use crate::discovery::{
+    Gid, GidSize, NodeEntitiesInfo, ParticipantEntitiesInfo, DISCOVERY_TOPIC, DISCOVERY_TYPE,
+};
 use crate::names::{dds_topic_name, dds_type_name, resolve_name};
 use crate::qos::QosProfile;
 use crate::RosError;
@@ -13,8 +16,8 @@ use rustdds::no_key::{
     DataReader, DataWriter, DefaultDecoder, DeserializerAdapter, SerializerAdapter,
 };
 use rustdds::{
-    DomainParticipant, DomainParticipantBuilder, Publisher, RepresentationIdentifier, Subscriber,
-    TopicKind,
+    DomainParticipant, DomainParticipantBuilder, Publisher, RTPSEntity, RepresentationIdentifier,
+    Subscriber, TopicKind,
 };
 use std::marker::PhantomData;
 use std::time::Instant;
@@ -106,6 +109,11 @@ pub struct Node {
     publisher: Publisher,
     subscriber: Subscriber,
     config: NodeConfig,
+    /// The gids of the readers and writers made so far (for [`Node::announce`]).
+    readers: std::cell::RefCell<Vec<Gid>>,
+    writers: std::cell::RefCell<Vec<Gid>>,
+    /// The `ros_discovery_info` writer, once announced.
+    discovery: Option<DataWriter<CdrBody, CdrBodyAdapter>>,
 }
 
 /// A topic tagnav publishes, typed by its message.
@@ -168,6 +176,9 @@ impl Node {
             publisher,
             subscriber,
             config,
+            readers: Default::default(),
+            writers: Default::default(),
+            discovery: None,
         })
     }
 
@@ -211,6 +222,9 @@ impl Node {
             .publisher
             .create_datawriter_no_key::<CdrBody, CdrBodyAdapter>(&topic, Some(qos.policies()))
             .map_err(create_err(format!("writer of {resolved}")))?;
+        self.writers
+            .borrow_mut()
+            .push(Gid(RTPSEntity::guid(&writer).to_bytes()));
         Ok(Publication {
             writer,
             topic: resolved,
@@ -230,11 +244,67 @@ impl Node {
             .subscriber
             .create_datareader_no_key::<CdrBody, CdrBodyAdapter>(&topic, Some(qos.policies()))
             .map_err(create_err(format!("reader of {resolved}")))?;
+        self.readers
+            .borrow_mut()
+            .push(Gid(RTPSEntity::guid(&reader).to_bytes()));
         Ok(Subscription {
             reader,
             topic: resolved,
             _type: PhantomData,
         })
+    }
+}
+
+impl Node {
+    /// Announces the node on `ros_discovery_info` ([`crate::discovery`]) as `name` in the
+    /// node's namespace, with every reader and writer made so far, so that `ros2 node
+    /// list` shows it; called again after more endpoints, it replaces the announcement.
+    pub fn announce(&mut self, name: &str, size: GidSize) -> Result<(), RosError> {
+        if self.discovery.is_none() {
+            let qos = QosProfile::Latched.policies();
+            let topic = self
+                .participant
+                .create_topic(
+                    DISCOVERY_TOPIC.to_string(),
+                    DISCOVERY_TYPE.to_string(),
+                    &qos,
+                    TopicKind::NoKey,
+                )
+                .map_err(create_err(format!("topic {DISCOVERY_TOPIC}")))?;
+            let writer = self
+                .publisher
+                .create_datawriter_no_key::<CdrBody, CdrBodyAdapter>(&topic, Some(qos))
+                .map_err(create_err(format!("writer of {DISCOVERY_TOPIC}")))?;
+            self.discovery = Some(writer);
+        }
+        let ns = self.config.namespace.trim_matches('/');
+        let info = ParticipantEntitiesInfo {
+            size,
+            gid: Gid(RTPSEntity::guid(&self.participant).to_bytes()),
+            node_entities_info_seq: vec![NodeEntitiesInfo {
+                node_namespace: format!("/{ns}"),
+                node_name: name.to_string(),
+                reader_gid_seq: self.readers.borrow().clone(),
+                writer_gid_seq: self.writers.borrow().clone(),
+            }],
+        };
+        let cdr = info.to_cdr();
+        let body = CdrBody {
+            bytes: cdr.get(4..).unwrap_or_default().to_vec(),
+            big_endian: false,
+        };
+        match &self.discovery {
+            Some(w) => w.write(body, None).map_err(|e| RosError::Write {
+                topic: DISCOVERY_TOPIC.to_string(),
+                reason: format!("{e:?}"),
+            }),
+            None => Ok(()),
+        }
+    }
+
+    /// The participant's GUID, as a gid.
+    pub fn gid(&self) -> Gid {
+        Gid(RTPSEntity::guid(&self.participant).to_bytes())
     }
 }
 

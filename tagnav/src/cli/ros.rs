@@ -111,9 +111,23 @@ pub struct Args {
     /// Stop after this many seconds without any message (once one came).
     #[arg(long, value_parser = super::values::f64_in(0.0, 1e9, " s"), allow_negative_numbers = true)]
     pub idle_exit: Option<f64>,
+    /// The node's name in `ros2 node list`.
+    #[arg(long, default_value = "tagnav")]
+    pub node_name: String,
+    /// The ROS 2 distribution whose ros_discovery_info layout to announce the node in (humble: 24-byte gids; jazzy: 16, also Iron, Kilted, Rolling).
+    #[arg(long, default_value = "jazzy", value_parser = ["jazzy", "humble"])]
+    pub ros_distro: String,
     /// Print the summary as JSON.
     #[arg(long)]
     pub json: bool,
+}
+
+/// The gid layout of a `--ros-distro` name.
+pub fn distro(name: &str) -> tagnav_ros::discovery::GidSize {
+    match name {
+        "humble" => tagnav_ros::discovery::GidSize::Humble,
+        _ => tagnav_ros::discovery::GidSize::Jazzy,
+    }
 }
 
 /// Runs `tagnav ros`.
@@ -165,6 +179,8 @@ pub fn run_cmd(args: Args) -> anyhow::Result<ExitCode> {
     }
     let config = LiveConfig {
         rig,
+        node_name: args.node_name.clone(),
+        distro: distro(&args.ros_distro),
         node: NodeConfig {
             domain: args.domain,
             namespace: args.namespace.clone(),
@@ -294,6 +310,8 @@ pub fn bench(args: BenchArgs) -> anyhow::Result<ExitCode> {
         map,
         camera: None,
         rig: Vec::new(),
+        node_name: "tagnav".into(),
+        distro: tagnav_ros::discovery::GidSize::default(),
         robot: Some(robot),
         map_frame: "map".into(),
         odom_frame: "odom".into(),

@@ -133,6 +133,10 @@ pub struct Args {
     #[cfg(feature = "ros")]
     #[arg(long, default_value = "cmd_vel", requires = "ros")]
     pub cmd_vel_topic: String,
+    /// With --ros: the ROS 2 distribution whose ros_discovery_info layout to announce the node (tagnav_sim) in.
+    #[cfg(feature = "ros")]
+    #[arg(long, default_value = "jazzy", value_parser = ["jazzy", "humble"], requires = "ros")]
+    pub ros_distro: String,
 }
 
 /// `tagnav sim --ros` (see `tagnav::ros::sim`).
@@ -149,6 +153,7 @@ fn run_ros(args: &Args) -> anyhow::Result<ExitCode> {
         },
         cmd_vel: args.cmd_vel_topic.clone(),
         speed: 1.0,
+        distro: super::ros::distro(&args.ros_distro),
     };
     let (map, robot) = (args.out.join("map.yaml"), args.out.join("robot.yaml"));
     let summary = tagnav::ros::sim::run(&spec, &config, |setup| {

@@ -21,6 +21,7 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 use tagnav_core::{CameraModel, RobotConfig, Se3, TagMap};
 use tagnav_io::RecordingSetup;
+use tagnav_ros::discovery::GidSize;
 use tagnav_ros::{Node, NodeConfig, QosProfile};
 
 /// Messages kept while waiting for the calibration or the mount (the newest
@@ -95,6 +96,10 @@ impl Default for LiveTopics {
 pub struct LiveConfig {
     /// Domain and namespace.
     pub node: NodeConfig,
+    /// The node's name in `ros2 node list` (announced on `ros_discovery_info`).
+    pub node_name: String,
+    /// The ROS 2 distribution the announcement is laid out for.
+    pub distro: GidSize,
     /// Topic names.
     pub topics: LiveTopics,
     /// The tag map.
@@ -213,7 +218,7 @@ fn ros_err(e: tagnav_ros::RosError) -> ScenarioError {
 /// Runs the node (module docs) until `config`'s stop rule, or for ever.
 pub fn run(config: LiveConfig) -> Result<LiveSummary, ScenarioError> {
     let started = Instant::now();
-    let node = Node::new(config.node.clone()).map_err(ros_err)?;
+    let mut node = Node::new(config.node.clone()).map_err(ros_err)?;
     let t = &config.topics;
     let q = config.sensor_qos;
     let cameras = t.cameras();
@@ -289,6 +294,8 @@ pub fn run(config: LiveConfig) -> Result<LiveSummary, ScenarioError> {
     };
     let diagnostics = node
         .publish(&t.diagnostics, QosProfile::Default)
+        .map_err(ros_err)?;
+    node.announce(&config.node_name, config.distro)
         .map_err(ros_err)?;
     eprintln!(
         "tagnav ros: domain {}, listening on {} ({}), {}, {}{}; publishing {}, {}, {}",

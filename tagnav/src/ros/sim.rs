@@ -51,6 +51,9 @@ pub struct SimRosConfig {
     pub cmd_vel: String,
     /// Simulated seconds per wall second (1: real time).
     pub speed: f64,
+    /// The ROS 2 distribution `ros_discovery_info` is laid out for (the node is
+    /// `tagnav_sim` in `ros2 node list`).
+    pub distro: tagnav_ros::discovery::GidSize,
 }
 
 /// What a `sim --ros` run did.
@@ -114,7 +117,7 @@ pub fn run(
         camera: &camera,
         robot: &robot,
     })?;
-    let node = Node::new(config.node.clone()).map_err(ros_err)?;
+    let mut node = Node::new(config.node.clone()).map_err(ros_err)?;
     let reliable = QosProfile::Default;
     let w = Writers {
         image: node
@@ -147,6 +150,8 @@ pub fn run(
         .map_err(ros_err)?;
     let mut cmd_vel: Subscription<Twist> = node
         .subscribe(&config.cmd_vel, QosProfile::Default)
+        .map_err(ros_err)?;
+    node.announce("tagnav_sim", config.distro)
         .map_err(ros_err)?;
     eprintln!(
         "tagnav sim --ros: domain {}, {} / {}: publishing {}, {}, {}, {}, {}, {} and /clock; driven by {} once it speaks",
