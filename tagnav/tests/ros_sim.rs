@@ -224,8 +224,19 @@ fn sim_ros_and_tagnav_ros_close_the_loop_and_cmd_vel_drives_the_robot() {
         .iter()
         .map(|&k| wrap(truth[k].1.theta - truth[k - 1].1.theta))
         .sum();
-    eprintln!("turned {turned:.3} rad in place over {turn_s:.2} s");
-    assert!((1.5..=2.6).contains(&turn_s), "{turn_s} s turning in place");
+    // the steps the simulator says cmd_vel drove (2 s of commands, fewer simulated seconds
+    // if the machine is too busy for real time), turning in place at W
+    let driven = sim_summary["cmd_vel_steps"].as_u64().unwrap() as f64;
+    eprintln!(
+        "turned {turned:.3} rad in place over {turn_s:.2} s ({driven} steps driven by cmd_vel)"
+    );
+    assert!(turn_s >= 0.5, "{turn_s} s turning in place");
+    // (the first steps of each command ramp up to the rate: the robot's acceleration limit)
+    assert!(
+        turning.len() as f64 >= 0.7 * driven && turning.len() as f64 <= driven + 5.0,
+        "{} steps turning in place, {driven} driven by cmd_vel",
+        turning.len()
+    );
     assert!(
         (turned - W * turn_s).abs() < 0.05,
         "{turned} rad in {turn_s} s"
