@@ -19,7 +19,7 @@ use tagnav_ros::{NodeConfig, QosProfile};
 
 Subscribes (sensor-data QoS: best effort, keep last 5; --reliable for reliable): the images,
 the CameraInfo (unless --camera), the odometry (nav_msgs/Odometry, or JointState with
---joint-states and the wheels of --robot) and /tf_static (transient local: the mount
+--joint-states and the wheels of --robot) and tf_static (transient local: the mount
 base_link -> camera frame, unless --robot), and initialpose (PoseWithCovarianceStamped in the
 map frame, RViz's 2D Pose Estimate: the filters are set to that pose and covariance).
 Publishes tf map -> odom (REP-105), tagnav/pose (PoseWithCovarianceStamped),
@@ -28,6 +28,9 @@ and diagnostics. Every topic name is relative by default and resolves under --na
 (/robot1/tf, /robot1/odom, ...: one robot per namespace, as Nav2's multi-robot launch does);
 robots sharing one /tf tree give --tf-topic /tf --tf-static-topic /tf_static and a
 --frame-prefix (robot1/odom, robot1/base_link; map stays shared unless --map-frame).
+Several cameras of one robot: --camera-topic NAME repeated (NAME/image_raw, NAME/camera_info;
+mounts from tf_static, or every calibration and mount from --rig camchain.yaml), each frame
+fused into the one filter. The node shows in ros2 node list (--node-name, --ros-distro).
 Check with: ros2 topic echo /tagnav/pose")]
 pub struct Args {
     /// Tag map (YAML).
