@@ -189,7 +189,7 @@ impl RunObserver for LivePublisher {
         if fixed {
             s.last_fix = Some(now);
         }
-        if let Some(taken) = s.taken.remove(&stamp_key(result.stamp)) {
+        if let Some(taken) = s.taken.remove(&(result.camera, stamp_key(result.stamp))) {
             s.add_latency(now.duration_since(taken).as_secs_f64() * 1e3);
         }
         Ok(())

@@ -84,8 +84,8 @@ pub struct LiveStats {
     pub latencies_ms: VecDeque<f64>,
     /// Each camera's frame id (the latest its images or calibration named).
     pub(crate) camera_frames: Vec<String>,
-    /// When each waiting frame was taken from the wire, by stamp (ns).
-    pub(crate) taken: HashMap<i64, Instant>,
+    /// When each waiting frame was taken from the wire, by camera and stamp (ns).
+    pub(crate) taken: HashMap<(usize, i64), Instant>,
     /// The robot's own `odom_from_base`, by stamp (Odometry input).
     pub(crate) odom_poses: VecDeque<(f64, Se2)>,
 }
@@ -562,7 +562,7 @@ impl LiveSource {
                 self.last_frame = Some(stamp);
                 if let Ok(mut s) = self.stats.try_borrow_mut() {
                     s.frames_received += 1;
-                    s.taken.insert(stamp_key(stamp), taken);
+                    s.taken.insert((camera, stamp_key(stamp)), taken);
                     if s.taken.len() > 64 {
                         s.taken
                             .retain(|_, t| now.duration_since(*t).as_secs_f64() < 5.0);
