@@ -4,7 +4,8 @@
 //! the order the source gives:
 //! - an odometry reading propagates the filters and opens a step at its stamp `t_k`;
 //! - a frame's image is read, the tags detected, both methods localize and fuse;
-//! - detections made elsewhere skip the detector.
+//! - detections made elsewhere skip the detector;
+//! - a prior (a live node's `/initialpose`) sets every method's filter at that pose.
 //!
 //! A step is logged (the estimates at `t_k`) once everything that arrived by `t_k` is
 //! processed: at the next reading, or before the first frame that arrived after `t_k`.
@@ -213,8 +214,11 @@ pub fn localize_spilling<'a>(
                 continue;
             }
             Ok(SensorEvent::Odometry(o)) => r.reading(o)?,
-            Ok(SensorEvent::Frame(f)) => r.frame(f.stamp, f.arrival, Some(&f.image), None)?,
-            Ok(SensorEvent::Detections(d)) => r.frame(d.stamp, d.stamp, None, Some(&d.value))?,
+            Ok(SensorEvent::Frame(f)) => {
+                r.frame(f.camera, f.stamp, f.arrival, Some(&f.image), None)?
+            }
+            Ok(SensorEvent::Detections(d)) => r.frame(0, d.stamp, d.stamp, None, Some(&d.value))?,
+            Ok(SensorEvent::Prior(p)) => r.prior(&p)?,
         }
         if r.frames + r.skipped_frames() > seen {
             seen = r.frames + r.skipped_frames();
@@ -232,13 +236,23 @@ impl Replay<'_> {
     /// Builds the estimator at the first event (from the first reading's true pose).
     fn ensure_estimator(&mut self, first_odometry: Option<f64>) -> Result<(), ScenarioError> {
         if self.est.is_none() {
-            self.est = Some(Estimator::new(
+            let mut est = Estimator::new(
                 self.setup.map.clone(),
                 self.setup.camera,
                 self.setup.robot,
                 self.detector.take(),
                 start_pose(self.setup.truth.as_ref(), first_odometry),
-            )?);
+            )?;
+            for (camera, base_from_camera) in &self.setup.more_cameras {
+                est.add_camera(
+                    *camera,
+                    tagnav_core::RobotConfig {
+                        base_from_camera: *base_from_camera,
+                        ..self.setup.robot
+                    },
+                )?;
+            }
+            self.est = Some(est);
         }
         Ok(())
     }
@@ -303,6 +317,17 @@ impl Replay<'_> {
         self.feed(o)
     }
 
+    /// A pose given from outside (a user's "2D Pose Estimate"): every method's filter is
+    /// set there ([`Estimator::set_pose`]); the next step logs it.
+    fn prior(&mut self, p: &tagnav_io::PosePrior) -> Result<(), ScenarioError> {
+        self.estimator()?
+            .set_pose(p.stamp, p.map_from_base, p.covariance)?;
+        if let (Some(o), Some(e)) = (self.observer.as_mut(), &self.est) {
+            o.prior(p, e)?;
+        }
+        Ok(())
+    }
+
     /// Steps the filters with a reading.
     fn feed(&mut self, o: Odometry) -> Result<(), ScenarioError> {
         self.ensure_estimator(Some(o.stamp))?;
@@ -350,6 +375,7 @@ impl Replay<'_> {
     /// A camera frame (an image to detect in, or detections made elsewhere).
     fn frame(
         &mut self,
+        camera_index: usize,
         stamp: f64,
         arrival: f64,
         image: Option<&ImageSource>,
@@ -386,7 +412,18 @@ impl Replay<'_> {
                 return Ok(());
             }
         };
-        let camera = self.setup.camera;
+        let Some(camera) = camera_index
+            .checked_sub(1)
+            .map_or(Some(self.setup.camera), |k| {
+                self.setup.more_cameras.get(k).map(|c| c.0)
+            })
+        else {
+            self.skip(
+                SKIP_EVENT,
+                format!("skipped a frame at {stamp:.3} s of camera {camera_index}, which the setup does not have"),
+            );
+            return Ok(());
+        };
         if let Some(i) = img.as_deref() {
             if i.width() != camera.width as usize || i.height() != camera.height as usize {
                 let name = match image {
@@ -412,7 +449,7 @@ impl Replay<'_> {
             // Tags alone: no filter carries anything over the gap to this frame.
             e.odometry_gap(stamp)?;
         }
-        let result = e.frame(stamp, img.as_deref(), detections)?;
+        let result = e.frame_from(camera_index, stamp, img.as_deref(), detections)?;
         self.log.record_frame(&result);
         if let Some(o) = self.observer.as_mut() {
             o.frame(img.as_deref(), &result)?;

@@ -31,7 +31,9 @@
 //! `7400 + 250 * domain + 10 + 2 * participant`), so two processes on one machine find
 //! each other even where the loopback interface has no multicast.
 
+pub mod clock;
 pub mod diagnostics;
+pub mod discovery;
 mod error;
 pub mod names;
 mod node;

@@ -12,16 +12,26 @@ use tagnav_ros::{NodeConfig, QosProfile};
 #[command(after_help = "Examples:
   tagnav ros --map map.yaml
   tagnav ros --map map.yaml --camera cam.yaml --robot robot.yaml --domain 7 --namespace robot1
+  tagnav ros --map map.yaml --namespace robot2 --frame-prefix robot2/ --tf-topic /tf --tf-static-topic /tf_static
+  tagnav ros --map map.yaml --camera-topic front_camera --camera-topic rear_camera --rig camchain.yaml
   tagnav ros --map map.yaml --image-topic camera/image_raw/compressed --compressed \\
              --odom-topic joint_states --joint-states --robot robot.yaml
 
 Subscribes (sensor-data QoS: best effort, keep last 5; --reliable for reliable): the images,
 the CameraInfo (unless --camera), the odometry (nav_msgs/Odometry, or JointState with
---joint-states and the wheels of --robot) and /tf_static (transient local: the mount
-base_link -> camera frame, unless --robot). Publishes /tf map -> odom (REP-105),
-tagnav/pose (PoseWithCovarianceStamped), tagnav/detections (AprilTagDetectionArray),
-tagnav/tag_map (MarkerArray, transient local) and /diagnostics. Relative topic names
-resolve under --namespace. Check with: ros2 topic echo /tagnav/pose")]
+--joint-states and the wheels of --robot) and tf_static (transient local: the mount
+base_link -> camera frame, unless --robot), and initialpose (PoseWithCovarianceStamped in the
+map frame, RViz's 2D Pose Estimate: the filters are set to that pose and covariance).
+Publishes tf map -> odom (REP-105), tagnav/pose (PoseWithCovarianceStamped),
+tagnav/detections (AprilTagDetectionArray), tagnav/tag_map (MarkerArray, transient local)
+and diagnostics. Every topic name is relative by default and resolves under --namespace
+(/robot1/tf, /robot1/odom, ...: one robot per namespace, as Nav2's multi-robot launch does);
+robots sharing one /tf tree give --tf-topic /tf --tf-static-topic /tf_static and a
+--frame-prefix (robot1/odom, robot1/base_link; map stays shared unless --map-frame).
+Several cameras of one robot: --camera-topic NAME repeated (NAME/image_raw, NAME/camera_info;
+mounts from tf_static, or every calibration and mount from --rig camchain.yaml), each frame
+fused into the one filter. The node shows in ros2 node list (--node-name, --ros-distro).
+Check with: ros2 topic echo /tagnav/pose")]
 pub struct Args {
     /// Tag map (YAML).
     #[arg(long)]
@@ -44,6 +54,12 @@ pub struct Args {
     /// Image topic.
     #[arg(long, default_value = "camera/image_raw")]
     pub image_topic: String,
+    /// A camera of the robot by its namespace (repeatable: a multi-camera rig, every camera's frames fused into the one filter): NAME/image_raw (NAME/image_raw/compressed with --compressed) and NAME/camera_info; replaces --image-topic and --camera-info-topic.
+    #[arg(long, conflicts_with_all = ["image_topic", "camera_info_topic"])]
+    pub camera_topic: Vec<String>,
+    /// The cameras' calibrations and mounts on the base (a Kalibr camchain.yaml, cam0, cam1, ... in the order of --camera-topic; T_cam_imu is camera_from_base); else each camera's CameraInfo and /tf_static.
+    #[arg(long, conflicts_with = "camera")]
+    pub rig: Option<PathBuf>,
     /// The image topic carries sensor_msgs/CompressedImage (jpeg, png).
     #[arg(long)]
     pub compressed: bool,
@@ -59,24 +75,33 @@ pub struct Args {
     /// No odometry: tags alone.
     #[arg(long, conflicts_with_all = ["joint_states"])]
     pub no_odom: bool,
-    /// Static transforms topic.
-    #[arg(long, default_value = "/tf_static")]
+    /// Static transforms topic (relative: under the namespace; /tf_static to share the tree).
+    #[arg(long, default_value = "tf_static")]
     pub tf_static_topic: String,
-    /// Where map -> odom goes.
-    #[arg(long, default_value = "/tf")]
+    /// Where map -> odom goes (relative: under the namespace; /tf to share the tree).
+    #[arg(long, default_value = "tf")]
     pub tf_topic: String,
+    /// Poses that (re)start the filters (PoseWithCovarianceStamped in the map frame: RViz's "2D Pose Estimate").
+    #[arg(long, default_value = "initialpose")]
+    pub initial_pose_topic: String,
     /// The estimate's topic.
     #[arg(long, default_value = "tagnav/pose")]
     pub pose_topic: String,
-    /// The map frame.
+    /// The node's health (diagnostic_msgs/DiagnosticArray).
+    #[arg(long, default_value = "diagnostics")]
+    pub diagnostics_topic: String,
+    /// The map frame (shared by the robots: no prefix).
     #[arg(long, default_value = "map")]
     pub map_frame: String,
-    /// The odometry frame.
+    /// The odometry frame (after --frame-prefix).
     #[arg(long, default_value = "odom")]
     pub odom_frame: String,
-    /// The robot's base frame (the camera mount is looked up from it).
+    /// The robot's base frame (after --frame-prefix; the camera mount is looked up from it).
     #[arg(long, default_value = tagnav_io::DEFAULT_BASE_FRAME)]
     pub base_frame: String,
+    /// Put before the odometry and base frames (and the camera's, when no message names it): robot1/ gives robot1/odom, robot1/base_link.
+    #[arg(long, default_value = "")]
+    pub frame_prefix: String,
     /// Subscribe to the sensors reliably (keep last 50) instead of best effort.
     #[arg(long)]
     pub reliable: bool,
@@ -89,9 +114,23 @@ pub struct Args {
     /// Stop after this many seconds without any message (once one came).
     #[arg(long, value_parser = super::values::f64_in(0.0, 1e9, " s"), allow_negative_numbers = true)]
     pub idle_exit: Option<f64>,
+    /// The node's name in `ros2 node list`.
+    #[arg(long, default_value = "tagnav")]
+    pub node_name: String,
+    /// The ROS 2 distribution whose ros_discovery_info layout to announce the node in (humble: 24-byte gids; jazzy: 16, also Iron, Kilted, Rolling).
+    #[arg(long, default_value = "jazzy", value_parser = ["jazzy", "humble"])]
+    pub ros_distro: String,
     /// Print the summary as JSON.
     #[arg(long)]
     pub json: bool,
+}
+
+/// The gid layout of a `--ros-distro` name.
+pub fn distro(name: &str) -> tagnav_ros::discovery::GidSize {
+    match name {
+        "humble" => tagnav_ros::discovery::GidSize::Humble,
+        _ => tagnav_ros::discovery::GidSize::Jazzy,
+    }
 }
 
 /// Runs `tagnav ros`.
@@ -107,21 +146,61 @@ pub fn run_cmd(args: Args) -> anyhow::Result<ExitCode> {
         .as_deref()
         .map(tagnav_io::robot::load_robot)
         .transpose()?;
+    let rig = match &args.rig {
+        Some(path) => tagnav_io::read_camchain(path)?
+            .cameras
+            .into_iter()
+            .map(|c| (c.model, c.body_from_camera))
+            .collect(),
+        None => Vec::new(),
+    };
+    let mut cameras: Vec<(String, String)> = args
+        .camera_topic
+        .iter()
+        .map(|name| {
+            let name = name.trim_end_matches('/');
+            let image = if args.compressed {
+                format!("{name}/image_raw/compressed")
+            } else {
+                format!("{name}/image_raw")
+            };
+            (image, format!("{name}/camera_info"))
+        })
+        .collect();
+    if cameras.is_empty() {
+        cameras.push((args.image_topic.clone(), args.camera_info_topic.clone()));
+    }
+    if !rig.is_empty() && rig.len() != cameras.len() {
+        anyhow::bail!(
+            "{}: {} cameras, but {} camera topics (--camera-topic)",
+            args.rig
+                .as_deref()
+                .map_or(String::new(), |p| p.display().to_string()),
+            rig.len(),
+            cameras.len()
+        );
+    }
     let config = LiveConfig {
+        rig,
+        node_name: args.node_name.clone(),
+        distro: distro(&args.ros_distro),
         node: NodeConfig {
             domain: args.domain,
             namespace: args.namespace.clone(),
             interfaces: args.interface.clone(),
         },
         topics: LiveTopics {
-            image: args.image_topic.clone(),
+            image: cameras[0].0.clone(),
+            more_cameras: cameras[1..].to_vec(),
             compressed: args.compressed,
-            camera_info: args.camera_info_topic.clone(),
+            camera_info: cameras[0].1.clone(),
             odometry: (!args.no_odom).then(|| args.odom_topic.clone()),
             joint_states: args.joint_states,
             tf_static: args.tf_static_topic.clone(),
+            initial_pose: args.initial_pose_topic.clone(),
             tf: args.tf_topic.clone(),
             pose: args.pose_topic.clone(),
+            diagnostics: args.diagnostics_topic.clone(),
             ..LiveTopics::default()
         },
         map,
@@ -130,6 +209,7 @@ pub fn run_cmd(args: Args) -> anyhow::Result<ExitCode> {
         map_frame: args.map_frame.clone(),
         odom_frame: args.odom_frame.clone(),
         base_frame: args.base_frame.clone(),
+        frame_prefix: args.frame_prefix.clone(),
         sensor_qos: if args.reliable {
             QosProfile::Reliable { depth: 50 }
         } else {
@@ -232,10 +312,14 @@ pub fn bench(args: BenchArgs) -> anyhow::Result<ExitCode> {
         topics: LiveTopics::default(),
         map,
         camera: None,
+        rig: Vec::new(),
+        node_name: "tagnav".into(),
+        distro: tagnav_ros::discovery::GidSize::default(),
         robot: Some(robot),
         map_frame: "map".into(),
         odom_frame: "odom".into(),
         base_frame: tagnav_io::DEFAULT_BASE_FRAME.into(),
+        frame_prefix: String::new(),
         sensor_qos: QosProfile::Reliable { depth: 50 },
         max_queued_frames: tagnav::ros::MAX_QUEUED_FRAMES,
         duration_s: Some(args.seconds + 60.0),

@@ -94,6 +94,8 @@ impl EstimatorConfig {
 /// corner-noise estimate the localizer weights with.
 struct Method {
     localizer: Localizer,
+    /// The localizers of the further cameras ([`Estimator::add_camera`]), in order.
+    more_localizers: Vec<Localizer>,
     ekf: Ekf,
     pixel_noise: Option<PixelNoise>,
     corner_fit: bool,
@@ -128,6 +130,9 @@ pub struct FrameResult {
     pub detections: Vec<Detection>,
     /// Per method, in the configured order.
     pub methods: Vec<MethodFrame>,
+    /// The camera that took the frame (0: the estimator's; `k`: the `k`-th added with
+    /// [`Estimator::add_camera`]).
+    pub camera: usize,
 }
 
 /// Wall time spent per stage (s).
@@ -213,6 +218,7 @@ impl Estimator {
             .map(|m| -> Result<Method, PipelineError> {
                 Ok(Method {
                     localizer: Localizer::new(map.clone(), camera, robot, m.localizer)?,
+                    more_localizers: Vec::new(),
                     ekf: Ekf::new(m.ekf, robot)?,
                     pixel_noise: m
                         .adapt_pixel_noise
@@ -250,6 +256,21 @@ impl Estimator {
             ekf.predict(odometry)?;
         }
         self.times.estimate_s += started.elapsed().as_secs_f64();
+        Ok(())
+    }
+
+    /// A known pose (a user's "2D Pose Estimate"): every method's filter is set there with
+    /// `covariance` ([`Ekf::set_pose`]: localized, history dropped, odometry going on from
+    /// its last reading); the odometry-only trajectory is not moved.
+    pub fn set_pose(
+        &mut self,
+        stamp: f64,
+        map_from_base: Se2,
+        covariance: nalgebra::Matrix3<f64>,
+    ) -> Result<(), PipelineError> {
+        for m in &mut self.methods {
+            m.ekf.set_pose(stamp, map_from_base, covariance)?;
+        }
         Ok(())
     }
 
@@ -291,18 +312,35 @@ impl Estimator {
         stamp: f64,
         tags: FrameTags,
     ) -> Result<FrameResult, PipelineError> {
+        self.fuse_from(0, stamp, tags)
+    }
+
+    /// [`Estimator::fuse`] for camera `camera`'s frame (its calibration and mount).
+    fn fuse_from(
+        &mut self,
+        camera: usize,
+        stamp: f64,
+        tags: FrameTags,
+    ) -> Result<FrameResult, PipelineError> {
         let detected = Instant::now();
         let mut out = Vec::with_capacity(self.methods.len());
         for m in &mut self.methods {
+            let localizer = match camera.checked_sub(1) {
+                None => &mut m.localizer,
+                Some(k) => m
+                    .more_localizers
+                    .get_mut(k)
+                    .ok_or(PipelineError::NoSuchCamera { camera })?,
+            };
             if let Some(noise) = &m.pixel_noise {
-                m.localizer.set_pixel_sigma(noise.sigma())?;
+                localizer.set_pixel_sigma(noise.sigma())?;
             }
             let detections = match (&tags.fitted, m.corner_fit) {
                 (Some(fitted), true) => fitted,
                 _ => &tags.found,
             };
             let prior = m.ekf.belief();
-            let measurement = m.localizer.localize_near(stamp, detections, Some(&prior));
+            let measurement = localizer.localize_near(stamp, detections, Some(&prior));
             let mut outcome = None;
             if let Some(z) = &measurement {
                 if let Some(noise) = &mut m.pixel_noise {
@@ -320,7 +358,44 @@ impl Estimator {
             stamp,
             detections: tags.found,
             methods: out,
+            camera,
         })
+    }
+
+    /// Adds a camera of the same robot (a multi-camera rig): its calibration and the
+    /// robot with its mount (`base_from_camera`); its frames ([`Estimator::frame_from`])
+    /// are localized with them and fused into the same filters. Returns its index (1 for
+    /// the first added).
+    pub fn add_camera(
+        &mut self,
+        camera: CameraModel,
+        robot: RobotConfig,
+    ) -> Result<usize, PipelineError> {
+        for m in &mut self.methods {
+            let l = Localizer::new(
+                m.localizer.map().clone(),
+                camera,
+                robot,
+                *m.localizer.config(),
+            )?;
+            m.more_localizers.push(l);
+        }
+        Ok(self.methods.first().map_or(0, |m| m.more_localizers.len()))
+    }
+
+    /// [`Estimator::frame`] for a frame of camera `camera` (0: the estimator's own; `k`:
+    /// the `k`-th [`Estimator::add_camera`]).
+    pub fn frame_from(
+        &mut self,
+        camera: usize,
+        stamp: f64,
+        image: Option<&GrayImage>,
+        injected: Option<&[Detection]>,
+    ) -> Result<FrameResult, PipelineError> {
+        let started = Instant::now();
+        let tags = detect_frame(self.detector.as_mut(), image, injected, self.fit_corners)?;
+        self.times.detect_s += started.elapsed().as_secs_f64();
+        self.fuse_from(camera, stamp, tags)
     }
 
     /// How many methods run.

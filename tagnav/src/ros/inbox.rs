@@ -16,17 +16,29 @@ pub(crate) enum Inbound {
         frame_id: String,
         image: GrayImage,
         taken: Instant,
+        /// Which camera (index of its topic).
+        camera: usize,
     },
     /// A calibration.
     CameraInfo {
         camera: CameraModel,
         frame_id: String,
+        /// Which camera (index of its topic).
+        index: usize,
     },
     /// An odometry reading as the robot gave it; `pose` is the `Odometry` message's
     /// `odom_from_base` (x, y, yaw), if that is the form.
     Odometry {
         stamp: f64,
         reading: OdometryReading,
+    },
+    /// A pose to set the filters to (`/initialpose`, RViz's "2D Pose Estimate"): its
+    /// header's stamp and frame, `map_from_base`, the `(x, y, yaw)` covariance.
+    InitialPose {
+        stamp: f64,
+        frame_id: String,
+        map_from_base: tagnav_core::Se2,
+        covariance: nalgebra::Matrix3<f64>,
     },
     /// Static transforms: (parent, child, parent_from_child).
     TfStatic(Vec<(String, String, Se3)>),
@@ -124,6 +136,7 @@ mod tests {
             frame_id: "cam".into(),
             image: GrayImage::new(2, 2).unwrap(),
             taken: Instant::now(),
+            camera: 0,
         }
     }
 

@@ -30,7 +30,8 @@ use tagnav_core::geometry::wrap_angle;
 use tagnav_core::{CameraModel, Odometry, OdometryReading, RobotConfig, Se2};
 use tagnav_io::ros::msg::{Header, Time};
 use tagnav_io::{
-    ArrivalOrder, CameraFrame, ImageSource, IoError, RecordingInfo, RecordingSource, SensorEvent,
+    ArrivalOrder, CameraFrame, ImageSource, IoError, PosePrior, RecordingInfo, RecordingSource,
+    SensorEvent,
 };
 use tagnav_ros::diagnostics::{DiagnosticArray, DiagnosticStatus, KeyValue, OK, WARN};
 use tagnav_ros::Publication;
@@ -73,14 +74,18 @@ pub struct LiveStats {
     pub warnings: usize,
     /// Poses published.
     pub poses_published: usize,
+    /// Initial poses taken (`/initialpose`).
+    pub initial_poses: usize,
     /// The last estimate published: stamp and `map_from_base`.
     pub last_pose: Option<(f64, Se2)>,
     /// When the last measurement was fused (wall time).
     pub last_fix: Option<Instant>,
     /// Arrival-to-publication latencies of the last frames (ms).
     pub latencies_ms: VecDeque<f64>,
-    /// When each waiting frame was taken from the wire, by stamp (ns).
-    pub(crate) taken: HashMap<i64, Instant>,
+    /// Each camera's frame id (the latest its images or calibration named).
+    pub(crate) camera_frames: Vec<String>,
+    /// When each waiting frame was taken from the wire, by camera and stamp (ns).
+    pub(crate) taken: HashMap<(usize, i64), Instant>,
     /// The robot's own `odom_from_base`, by stamp (Odometry input).
     pub(crate) odom_poses: VecDeque<(f64, Se2)>,
 }
@@ -148,12 +153,18 @@ pub(crate) fn stamp_key(t: f64) -> i64 {
 /// The topic names warnings use.
 #[derive(Debug, Clone)]
 pub struct SourceTopics {
-    /// Images.
-    pub image: String,
+    /// Images, one topic per camera.
+    pub image: Vec<String>,
     /// Calibration.
-    pub camera_info: String,
+    pub camera_info: Vec<String>,
     /// Odometry, if any.
     pub odometry: Option<String>,
+    /// Poses to start from (`/initialpose`).
+    pub initial_pose: String,
+    /// Static transforms.
+    pub tf_static: String,
+    /// The frame those poses must be in (the map's).
+    pub map_frame: String,
 }
 
 /// When the node stops by itself.
@@ -251,7 +262,8 @@ pub struct LiveSource {
     inbox: Arc<Inbox>,
     stats: Rc<RefCell<LiveStats>>,
     topics: SourceTopics,
-    camera: CameraModel,
+    /// Every camera's calibration, in the topics' order.
+    cameras: Vec<CameraModel>,
     robot: RobotConfig,
     stop: StopRule,
     diagnostics: Option<Publication<DiagnosticArray>>,
@@ -280,7 +292,7 @@ impl LiveSource {
         inbox: Arc<Inbox>,
         stats: Rc<RefCell<LiveStats>>,
         topics: SourceTopics,
-        camera: CameraModel,
+        cameras: Vec<CameraModel>,
         robot: RobotConfig,
         stop: StopRule,
         diagnostics: Option<Publication<DiagnosticArray>>,
@@ -289,7 +301,7 @@ impl LiveSource {
             inbox,
             stats,
             topics,
-            camera,
+            cameras,
             robot,
             stop,
             diagnostics,
@@ -355,7 +367,7 @@ impl LiveSource {
             self.image_silent = true;
             self.warn(&format!(
                 "{}: no image for {SILENCE_S} s (last stamped {:.3} s): dead reckoning on odometry until images come again",
-                self.topics.image,
+                self.topics.image.join(", "),
                 self.last_frame.unwrap_or(f64::NAN)
             ));
         }
@@ -389,7 +401,9 @@ impl LiveSource {
         let (level, message) = match fix_age {
             None => (WARN, "no fix yet".to_string()),
             Some(a) if a > 5.0 => (WARN, format!("no fix for {a:.1} s")),
-            Some(_) if self.image_silent => (WARN, format!("{}: no images", self.topics.image)),
+            Some(_) if self.image_silent => {
+                (WARN, format!("{}: no images", self.topics.image.join(", ")))
+            }
             Some(_) => (OK, "localized".to_string()),
         };
         let kv = |key: &str, value: String| KeyValue {
@@ -436,6 +450,74 @@ impl LiveSource {
         }
     }
 
+    /// A pose to set the filters to (module docs): in the map frame (or no frame), with a
+    /// positive-definite covariance; it takes effect at the newest sensor stamp received
+    /// (the robot is there now; a user's click carries the wall clock, which the sensors'
+    /// clock need not share), in the processing order.
+    fn initial_pose(
+        &mut self,
+        stamp: f64,
+        frame_id: &str,
+        map_from_base: Se2,
+        covariance: nalgebra::Matrix3<f64>,
+    ) {
+        let topic = self.topics.initial_pose.clone();
+        if !frame_id.is_empty() && frame_id != self.topics.map_frame {
+            self.warn(&format!(
+                "{topic}: pose in frame {frame_id:?}, not the map frame {:?}: ignored",
+                self.topics.map_frame
+            ));
+            return;
+        }
+        let cov = covariance.symmetric_part();
+        if !cov.iter().all(|v| v.is_finite()) || cov.cholesky().is_none() {
+            self.warn(&format!(
+                "{topic}: the (x, y, yaw) covariance is not positive definite (diagonal {:.3e}, {:.3e}, {:.3e}): pose ignored",
+                cov[(0, 0)],
+                cov[(1, 1)],
+                cov[(2, 2)]
+            ));
+            return;
+        }
+        let at = self.last_odometry.or(self.last_frame).unwrap_or(stamp);
+        eprintln!(
+            "tagnav ros: {topic}: filters set to x {:.3} m, y {:.3} m, yaw {:.1} deg (sd {:.3} m, {:.3} m, {:.1} deg) at {at:.3} s",
+            map_from_base.x,
+            map_from_base.y,
+            map_from_base.theta.to_degrees(),
+            cov[(0, 0)].sqrt(),
+            cov[(1, 1)].sqrt(),
+            cov[(2, 2)].sqrt().to_degrees()
+        );
+        if let Ok(mut s) = self.stats.try_borrow_mut() {
+            s.initial_poses += 1;
+        }
+        let arrival = self.last_odometry.map_or(at, |t| at.max(t + 1e-9));
+        self.order.push_frame(
+            SensorEvent::Prior(PosePrior {
+                stamp: at,
+                map_from_base,
+                covariance: cov,
+            }),
+            arrival,
+        );
+    }
+
+    /// Camera `k`'s frame id, as its messages name it (for the detections' header).
+    fn name_frame(&self, k: usize, frame_id: &str) {
+        let frame_id = frame_id.trim_start_matches('/');
+        if frame_id.is_empty() {
+            return;
+        }
+        if let Ok(mut s) = self.stats.try_borrow_mut() {
+            if let Some(f) = s.camera_frames.get_mut(k) {
+                if f != frame_id {
+                    *f = frame_id.to_string();
+                }
+            }
+        }
+    }
+
     /// Handles one message; `false` when the run must end (the clock went back).
     fn take(&mut self, m: Inbound) -> bool {
         let now = Instant::now();
@@ -445,14 +527,16 @@ impl LiveSource {
                 stamp,
                 image,
                 taken,
-                ..
+                camera,
+                frame_id,
             } => {
+                self.name_frame(camera, &frame_id);
                 if self.topics.odometry.is_none()
                     && self.last_frame.is_some_and(|t| stamp < t - CLOCK_BACK_S)
                 {
                     self.warn(&format!(
                         "{}: clock went back from {:.3} s to {stamp:.3} s: the filters restart",
-                        self.topics.image,
+                        self.topics.image.get(camera).map_or("", |s| s.as_str()),
                         self.last_frame.unwrap_or(stamp)
                     ));
                     self.held = Some(Inbound::Image {
@@ -460,6 +544,7 @@ impl LiveSource {
                         frame_id: String::new(),
                         image,
                         taken,
+                        camera,
                     });
                     return false;
                 }
@@ -470,14 +555,14 @@ impl LiveSource {
                         .map_or(0.0, |t| now.duration_since(t).as_secs_f64());
                     self.warn(&format!(
                         "{}: images again after {gap:.1} s",
-                        self.topics.image
+                        self.topics.image.get(camera).map_or("", |s| s.as_str())
                     ));
                 }
                 self.last_image = Some(now);
                 self.last_frame = Some(stamp);
                 if let Ok(mut s) = self.stats.try_borrow_mut() {
                     s.frames_received += 1;
-                    s.taken.insert(stamp_key(stamp), taken);
+                    s.taken.insert((camera, stamp_key(stamp)), taken);
                     if s.taken.len() > 64 {
                         s.taken
                             .retain(|_, t| now.duration_since(*t).as_secs_f64() < 5.0);
@@ -490,6 +575,7 @@ impl LiveSource {
                         stamp,
                         arrival,
                         image: ImageSource::Gray(image),
+                        camera,
                     }),
                     arrival,
                 );
@@ -543,17 +629,31 @@ impl LiveSource {
                     stamp,
                 );
             }
-            Inbound::CameraInfo { camera, .. } => {
-                if (camera.width, camera.height) != (self.camera.width, self.camera.height)
+            Inbound::CameraInfo {
+                camera,
+                index,
+                frame_id,
+            } => {
+                self.name_frame(index, &frame_id);
+                let Some(known) = self.cameras.get(index).copied() else {
+                    return true;
+                };
+                if (camera.width, camera.height) != (known.width, known.height)
                     && !self.calibration_warned
                 {
                     self.calibration_warned = true;
                     self.warn(&format!(
                         "{}: calibration for {}x{} images, the node runs with {}x{}: ignored (restart the node to change cameras)",
-                        self.topics.camera_info, camera.width, camera.height, self.camera.width, self.camera.height
+                        self.topics.camera_info.get(index).map_or("", |s| s.as_str()), camera.width, camera.height, known.width, known.height
                     ));
                 }
             }
+            Inbound::InitialPose {
+                stamp,
+                frame_id,
+                map_from_base,
+                covariance,
+            } => self.initial_pose(stamp, &frame_id, map_from_base, covariance),
             Inbound::TfStatic(_) => {}
             Inbound::Warning(w) => self.warn(&w),
         }

@@ -110,6 +110,7 @@ mod tests {
             stamp,
             arrival: stamp,
             image: ImageSource::File(PathBuf::from(format!("{stamp}.png"))),
+            camera: 0,
         })
     }
 
@@ -118,6 +119,7 @@ mod tests {
             SensorEvent::Odometry(o) => ("o", o.stamp),
             SensorEvent::Frame(f) => ("f", f.stamp),
             SensorEvent::Detections(d) => ("d", d.stamp),
+            SensorEvent::Prior(p) => ("p", p.stamp),
         }
     }
 

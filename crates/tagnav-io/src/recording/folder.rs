@@ -99,6 +99,7 @@ impl FolderRecording {
             camera,
             robot,
             truth,
+            more_cameras: Vec::new(),
         };
         let mut rec = FolderRecording::new(name, frames, Vec::new());
         if let (Some(p), Some((n, stream))) = (&paths.odom, odometry) {
@@ -132,6 +133,7 @@ impl FolderRecording {
             stamp: f.stamp,
             arrival: f.arrival,
             image: ImageSource::File(f.path.clone()),
+            camera: 0,
         }))
     }
 }
@@ -210,6 +212,7 @@ mod tests {
                 SensorEvent::Odometry(o) => out.push(("o", o.stamp)),
                 SensorEvent::Frame(f) => out.push(("f", f.stamp)),
                 SensorEvent::Detections(d) => out.push(("d", d.stamp)),
+                SensorEvent::Prior(p) => out.push(("p", p.stamp)),
             }
         }
         out
