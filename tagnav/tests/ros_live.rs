@@ -320,18 +320,25 @@ fn two_robots_in_two_namespaces_share_a_domain_and_not_their_topics() {
     for (k, msgs) in [(0, &recorded), (1, &short)] {
         let s = &summaries[k];
         eprintln!("robot{}: {s:?}", k + 1);
-        // each node took exactly its own robot's messages
-        assert_eq!(
-            s.frames_received,
+        // each node took its own robot's messages and none of the other's (the other robot
+        // plays 3x more or less of each); on a loaded machine the last few of a best-effort
+        // stream may be lost before the node stops
+        let within = |got: usize, sent: usize| got <= sent && got + 3 >= sent;
+        let (frames, odometry) = (
             count(msgs, |m| matches!(m, Played::Image(_))),
-            "robot{}",
-            k + 1
-        );
-        assert_eq!(
-            s.odometry_readings,
             count(msgs, |m| matches!(m, Played::Odometry(_))),
-            "robot{}",
-            k + 1
+        );
+        assert!(
+            within(s.frames_received, frames),
+            "robot{}: {} frames received, {frames} sent",
+            k + 1,
+            s.frames_received
+        );
+        assert!(
+            within(s.odometry_readings, odometry),
+            "robot{}: {} odometry readings received, {odometry} sent",
+            k + 1,
+            s.odometry_readings
         );
         // the test's reader sees its robot's poses (those sent before it matched excepted)
         assert!(

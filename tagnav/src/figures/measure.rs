@@ -484,8 +484,9 @@ fn dwa_row(sizes: &Sizes) -> Result<Row, FiguresError> {
     })
 }
 
-/// EKF position RMSE (cm) of tagnav (reference: the thesis's method on the same frames),
-/// small-arena circle and large-arena tour, mean (min-max) over the seeds.
+/// EKF position RMSE (cm), and the tag-only pose's position (cm) and yaw (deg) RMSE, of
+/// tagnav (reference: the thesis's method on the same frames), small-arena circle and
+/// large-arena tour, mean (min-max) over the seeds.
 fn accuracy_rows(sizes: &Sizes, progress: &mut dyn FnMut(&str)) -> Result<Vec<Row>, FiguresError> {
     let mut rows = Vec::new();
     for (world, driver, seconds) in [
@@ -493,6 +494,8 @@ fn accuracy_rows(sizes: &Sizes, progress: &mut dyn FnMut(&str)) -> Result<Vec<Ro
         ("large-arena", "tour", sizes.accuracy_s.1),
     ] {
         let (mut ours, mut theirs) = (Vec::new(), Vec::new());
+        // tag-only (position cm, yaw deg) per seed: tagnav, thesis
+        let (mut ours_tag, mut theirs_tag) = (Vec::new(), Vec::new());
         for seed in 1..=sizes.seeds {
             progress(&format!(
                 "accuracy: {world} {driver} {seconds} s, seed {seed}"
@@ -513,6 +516,19 @@ fn accuracy_rows(sizes: &Sizes, progress: &mut dyn FnMut(&str)) -> Result<Vec<Ro
             };
             ours.push(rmse("tagnav")?);
             theirs.push(rmse("thesis")?);
+            let tag_only = |name: &str| {
+                run.metrics
+                    .methods
+                    .get(name)
+                    .and_then(|m| m.tag_only)
+                    .map(|e| (100.0 * e.rmse_pos_m, e.rmse_yaw_deg))
+                    .ok_or(FiguresError::NoFigure {
+                        what: "accuracy",
+                        why: "no frame gave a tag-only pose",
+                    })
+            };
+            ours_tag.push(tag_only("tagnav")?);
+            theirs_tag.push(tag_only("thesis")?);
         }
         let cell = |v: &[f64]| {
             let mean = v.iter().sum::<f64>() / v.len() as f64;
@@ -535,6 +551,42 @@ fn accuracy_rows(sizes: &Sizes, progress: &mut dyn FnMut(&str)) -> Result<Vec<Ro
                 sizes.seeds
             ),
         });
+        let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len().max(1) as f64;
+        for (what, unit, pick) in [("position", "cm", 0usize), ("yaw", "deg", 1usize)] {
+            let get = |v: &[(f64, f64)]| -> Vec<f64> {
+                v.iter()
+                    .map(|p| if pick == 0 { p.0 } else { p.1 })
+                    .collect()
+            };
+            let (o, t) = (get(&ours_tag), get(&theirs_tag));
+            let ratio = mean(&o) / mean(&t).max(1e-12);
+            let cell = |v: &[f64]| {
+                Summary::of(v)
+                    .map(|s| {
+                        Summary {
+                            median: mean(v),
+                            ..s
+                        }
+                        .cell(unit, 2)
+                    })
+                    .ok_or(FiguresError::NoFigure {
+                        what: "accuracy",
+                        why: "no runs",
+                    })
+            };
+            rows.push(Row {
+                what: format!(
+                    "tag-only {what} RMSE (every frame's pose from its tags alone), {world} {driver} {seconds} s, mean (min-max) of seeds 1 to {}; reference: the thesis's method on the same frames; tagnav / thesis {ratio:.2}x",
+                    sizes.seeds
+                ),
+                tagnav: cell(&o)?,
+                reference: cell(&t)?,
+                command: format!(
+                    "`tagnav sim --world {world} --driver {driver} --duration {seconds} --seed S --json`, S = 1 to {}",
+                    sizes.seeds
+                ),
+            });
+        }
     }
     Ok(rows)
 }

@@ -32,7 +32,12 @@ fn estimator_config(localization: Localization) -> EstimatorConfig {
                 localizer: LocalizerConfig::default(),
                 ekf: EkfConfig::default(),
                 adapt_pixel_noise: false,
+                // The planner experiments keep the localizer they were measured with: the
+                // corner fit and the belief's ranking of ambiguous minima change the EKF
+                // estimate slightly, and Bug-2 seed 60 to C (a run that already takes
+                // 108.6 of its 120 s circling the U) then misses C.
                 corner_fit: false,
+                prior_ranking: false,
             }],
             odometry_only: false,
         },

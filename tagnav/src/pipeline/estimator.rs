@@ -30,6 +30,9 @@ pub struct MethodSpec {
     /// Localize on the corner fit's corners ([`tagnav_vision::fit_detection_corners`])
     /// instead of the detector's (AprilTag 3's line-fit corners).
     pub corner_fit: bool,
+    /// Let the filter's belief rank the tags' planar minima
+    /// ([`Localizer::localize_near`]).
+    pub prior_ranking: bool,
 }
 
 impl MethodSpec {
@@ -45,6 +48,7 @@ impl MethodSpec {
             ekf: EkfConfig::thesis(),
             adapt_pixel_noise: false,
             corner_fit: false,
+            prior_ranking: false,
         }
     }
 
@@ -58,6 +62,7 @@ impl MethodSpec {
             ekf: EkfConfig::default(),
             adapt_pixel_noise: true,
             corner_fit: true,
+            prior_ranking: true,
         }
     }
 }
@@ -99,6 +104,7 @@ struct Method {
     ekf: Ekf,
     pixel_noise: Option<PixelNoise>,
     corner_fit: bool,
+    prior_ranking: bool,
 }
 
 /// One frame's tags: as the detector found them (with the injected ones), and, when a
@@ -225,6 +231,7 @@ impl Estimator {
                         .then(|| PixelNoise::for_config(&m.localizer))
                         .transpose()?,
                     corner_fit: m.corner_fit,
+                    prior_ranking: m.prior_ranking,
                 })
             })
             .collect::<Result<Vec<_>, _>>()?;
@@ -340,7 +347,8 @@ impl Estimator {
                 _ => &tags.found,
             };
             let prior = m.ekf.belief();
-            let measurement = localizer.localize_near(stamp, detections, Some(&prior));
+            let prior = m.prior_ranking.then_some(&prior);
+            let measurement = localizer.localize_near(stamp, detections, prior);
             let mut outcome = None;
             if let Some(z) = &measurement {
                 if let Some(noise) = &mut m.pixel_noise {
