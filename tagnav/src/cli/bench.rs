@@ -24,7 +24,7 @@ pub struct Args {
     /// Short versions of every measurement (seconds instead of minutes; not for quoting).
     #[arg(long)]
     pub quick: bool,
-    /// Also the accuracy rows: EKF position RMSE over seeds 1-5 (several minutes).
+    /// Also the accuracy rows: EKF and tag-only RMSE of both methods over seeds 1-5 (several minutes).
     #[arg(long)]
     pub accuracy: bool,
     /// Instead of the table: the corner-accuracy benchmark (tagnav with and without its
