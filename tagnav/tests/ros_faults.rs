@@ -20,29 +20,8 @@ fn s(p: &Path) -> &str {
 
 /// A 3 s simulated bag, its map and robot.
 fn recording(name: &str) -> (PathBuf, PathBuf, PathBuf) {
-    let root = common::scratch("ros-faults", name);
-    let bag = root.join("run.mcap");
-    let out = tagnav(&[
-        "sim",
-        "--world",
-        "small-arena",
-        "--driver",
-        "circle",
-        "--duration",
-        "3",
-        "--seed",
-        "2",
-        "--out",
-        s(&root.join("sim")),
-        "--export-bag",
-        s(&bag),
-    ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    (bag, root.join("run.map.yaml"), root.join("run.robot.yaml"))
+    let b = common::sim_bag(&common::scratch("ros-faults", name));
+    (b.bag, b.map, b.robot)
 }
 
 fn node(map: &Path, robot: &Path, domain: u16) -> Child {

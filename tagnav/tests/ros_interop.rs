@@ -74,29 +74,9 @@ fn cyclone_dds_plays_a_recording_and_gets_localizes_poses_back() {
         return;
     };
     let root = common::scratch("ros", "interop");
-    let bag = root.join("run.mcap");
-    let sim = tagnav(&[
-        "sim",
-        "--world",
-        "small-arena",
-        "--driver",
-        "circle",
-        "--duration",
-        "3",
-        "--seed",
-        "2",
-        "--out",
-        s(&root.join("sim")),
-        "--export-bag",
-        s(&bag),
-        "--json",
-    ]);
-    assert!(
-        sim.status.success(),
-        "{}",
-        String::from_utf8_lossy(&sim.stderr)
-    );
-    let (map, robot) = (root.join("run.map.yaml"), root.join("run.robot.yaml"));
+    let common::SimBag {
+        bag, map, robot, ..
+    } = common::sim_bag(&root);
     // the reference: localize on the same bag, with the Odometry topic the node reads
     let loc = tagnav(&[
         "localize",

@@ -6,7 +6,6 @@
 //! at a deadline), each recording is 3 s.
 
 mod common;
-use common::run as tagnav;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 use tagnav::ros::player::{load, BagPlayer, Played};
@@ -18,35 +17,10 @@ use tagnav_io::ros::msg::{
 };
 use tagnav_ros::{Node, NodeConfig, QosProfile, Subscription};
 
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
-}
-
 /// A 3 s simulated bag, its map and robot.
 fn recording(name: &str) -> (PathBuf, PathBuf, PathBuf) {
-    let root = common::scratch("ros-live", name);
-    let bag = root.join("run.mcap");
-    let out = tagnav(&[
-        "sim",
-        "--world",
-        "small-arena",
-        "--driver",
-        "circle",
-        "--duration",
-        "3",
-        "--seed",
-        "2",
-        "--out",
-        s(&root.join("sim")),
-        "--export-bag",
-        s(&bag),
-    ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    (bag, root.join("run.map.yaml"), root.join("run.robot.yaml"))
+    let b = common::sim_bag(&common::scratch("ros-live", name));
+    (b.bag, b.map, b.robot)
 }
 
 fn domain(k: u32) -> u16 {

@@ -530,10 +530,17 @@ fn accuracy_rows(sizes: &Sizes, progress: &mut dyn FnMut(&str)) -> Result<Vec<Ro
             ours_tag.push(tag_only("tagnav")?);
             theirs_tag.push(tag_only("thesis")?);
         }
-        let cell = |v: &[f64]| {
-            let mean = v.iter().sum::<f64>() / v.len() as f64;
+        // mean (min-max) over the seeds
+        let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len().max(1) as f64;
+        let cell = |v: &[f64], unit: &str| {
             Summary::of(v)
-                .map(|s| Summary { median: mean, ..s }.cell("cm", 2))
+                .map(|s| {
+                    Summary {
+                        median: mean(v),
+                        ..s
+                    }
+                    .cell(unit, 2)
+                })
                 .ok_or(FiguresError::NoFigure {
                     what: "accuracy",
                     why: "no runs",
@@ -544,43 +551,26 @@ fn accuracy_rows(sizes: &Sizes, progress: &mut dyn FnMut(&str)) -> Result<Vec<Ro
                 "EKF position RMSE, {world} {driver} {seconds} s, mean (min-max) of seeds 1 to {}; reference: the thesis's method on the same frames",
                 sizes.seeds
             ),
-            tagnav: cell(&ours)?,
-            reference: cell(&theirs)?,
+            tagnav: cell(&ours, "cm")?,
+            reference: cell(&theirs, "cm")?,
             command: format!(
                 "`tagnav sim --world {world} --driver {driver} --duration {seconds} --seed S --json`, S = 1 to {}",
                 sizes.seeds
             ),
         });
-        let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len().max(1) as f64;
-        for (what, unit, pick) in [("position", "cm", 0usize), ("yaw", "deg", 1usize)] {
-            let get = |v: &[(f64, f64)]| -> Vec<f64> {
-                v.iter()
-                    .map(|p| if pick == 0 { p.0 } else { p.1 })
-                    .collect()
-            };
-            let (o, t) = (get(&ours_tag), get(&theirs_tag));
+        let position: fn(&(f64, f64)) -> f64 = |p| p.0;
+        let yaw: fn(&(f64, f64)) -> f64 = |p| p.1;
+        for (what, unit, pick) in [("position", "cm", position), ("yaw", "deg", yaw)] {
+            let o: Vec<f64> = ours_tag.iter().map(pick).collect();
+            let t: Vec<f64> = theirs_tag.iter().map(pick).collect();
             let ratio = mean(&o) / mean(&t).max(1e-12);
-            let cell = |v: &[f64]| {
-                Summary::of(v)
-                    .map(|s| {
-                        Summary {
-                            median: mean(v),
-                            ..s
-                        }
-                        .cell(unit, 2)
-                    })
-                    .ok_or(FiguresError::NoFigure {
-                        what: "accuracy",
-                        why: "no runs",
-                    })
-            };
             rows.push(Row {
                 what: format!(
                     "tag-only {what} RMSE (every frame's pose from its tags alone), {world} {driver} {seconds} s, mean (min-max) of seeds 1 to {}; reference: the thesis's method on the same frames; tagnav / thesis {ratio:.2}x",
                     sizes.seeds
                 ),
-                tagnav: cell(&o)?,
-                reference: cell(&t)?,
+                tagnav: cell(&o, unit)?,
+                reference: cell(&t, unit)?,
                 command: format!(
                     "`tagnav sim --world {world} --driver {driver} --duration {seconds} --seed S --json`, S = 1 to {}",
                     sizes.seeds

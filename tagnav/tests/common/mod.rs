@@ -55,6 +55,46 @@ pub fn run_json(out: &std::process::Output) -> serde_json::Value {
     serde_json::from_slice(&out.stdout).unwrap()
 }
 
+/// A 3 s simulated small-arena circle (seed 2) exported as a bag into `root`, and what
+/// `sim --json` printed: the ROS tests replay it.
+pub struct SimBag {
+    /// `root/run.mcap`.
+    pub bag: PathBuf,
+    /// The world's map beside it.
+    pub map: PathBuf,
+    /// The robot beside it.
+    pub robot: PathBuf,
+    /// `sim --json`'s figures of the run.
+    pub figures: Value,
+}
+
+/// Writes the [`SimBag`] into `root` (the run's outputs in `root/sim`).
+pub fn sim_bag(root: &std::path::Path) -> SimBag {
+    let bag = root.join("run.mcap");
+    let out = run(&[
+        "sim",
+        "--world",
+        "small-arena",
+        "--driver",
+        "circle",
+        "--duration",
+        "3",
+        "--seed",
+        "2",
+        "--out",
+        root.join("sim").to_str().unwrap(),
+        "--export-bag",
+        bag.to_str().unwrap(),
+        "--json",
+    ]);
+    SimBag {
+        figures: run_json(&out),
+        bag,
+        map: root.join("run.map.yaml"),
+        robot: root.join("run.robot.yaml"),
+    }
+}
+
 /// `sim --json` and `localize --json` of the same run agree: frame counts, and every
 /// method's and the odometry's figures within 1e-6 m (or deg).
 pub fn assert_same_figures(sim: &serde_json::Value, loc: &serde_json::Value) {
