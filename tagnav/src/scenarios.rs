@@ -14,7 +14,10 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 use tagnav_core::LocalizationStatus;
-use tagnav_sim::{driver_by_name, CameraKind, Fault, SimConfig, SimError, Simulator, World};
+use tagnav_sim::{
+    driver_by_name, CalibrationTruth, CameraKind, ErrorProfile, Fault, SimConfig, SimError,
+    Simulator, World,
+};
 use thiserror::Error;
 
 /// The thesis's total average error (mean of the x and y mean absolute errors), small real
@@ -58,6 +61,9 @@ pub struct SimSpec {
     pub faults: Vec<Fault>,
     /// Camera kind.
     pub camera: CameraKind,
+    /// How the simulated world deviates from what the robot is told, and the profile's
+    /// name (`ideal`, `thesis-lab`, `home-made`, or the `--errors-file`).
+    pub errors: (String, ErrorProfile),
     /// Where the run's log spills to disk as it goes (temporary files, removed at the end:
     /// the output folder), so that memory does not grow with the run's length; `None`:
     /// the log is held in memory.
@@ -74,6 +80,7 @@ impl SimSpec {
             seed: 1,
             faults: Vec::new(),
             camera: CameraKind::Rendered,
+            errors: ("ideal".to_string(), ErrorProfile::ideal()),
             spill_dir: None,
         }
     }
@@ -146,6 +153,10 @@ pub struct Metrics {
     pub camera: String,
     /// Faults switched on.
     pub faults: Vec<String>,
+    /// The simulator's error profile and the true values it drew (absent in the ideal world
+    /// and for recordings).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub errors: Option<ErrorsTruth>,
     /// Per method (`thesis`, `tagnav`).
     pub methods: BTreeMap<String, MethodMetrics>,
     /// Wheel odometry alone from the known start.
@@ -187,6 +198,38 @@ fn missing_reason(truth: &Series, estimate: &Series, empty: &str) -> String {
             "none of its {} poses lies within {EVO_MAX_DIFF_S} s of a ground-truth pose",
             estimate.len()
         )
+    }
+}
+
+/// A simulated run's error profile and the calibration values it drew: what a
+/// self-calibrating estimator should find.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ErrorsTruth {
+    /// The profile's name (`thesis-lab`, `home-made`, or the errors file).
+    pub profile: String,
+    /// Mean camera stamp minus true mid-exposure time (s).
+    pub camera_time_offset_s: f64,
+    /// The true mount's yaw against the nominal one (degrees).
+    pub mount_yaw_deg: f64,
+    /// True wheel radius over nominal (both wheels).
+    pub wheel_radius_scale: f64,
+    /// True wheel separation over nominal.
+    pub wheel_separation_scale: f64,
+    /// Per wheel (left, right): true travel over what the encoders report.
+    pub wheel_travel_scale: [f64; 2],
+}
+
+impl ErrorsTruth {
+    /// The report of profile `profile`'s draw.
+    pub fn new(profile: &str, c: &CalibrationTruth) -> ErrorsTruth {
+        ErrorsTruth {
+            profile: profile.to_string(),
+            camera_time_offset_s: c.camera_time_offset_s,
+            mount_yaw_deg: c.mount_yaw_rad.to_degrees(),
+            wheel_radius_scale: c.wheel_radius_scale,
+            wheel_separation_scale: c.wheel_separation_scale,
+            wheel_travel_scale: c.wheel_travel_scale,
+        }
     }
 }
 
@@ -312,6 +355,7 @@ pub fn metrics_of(log: &RunLog, head: MetricsHead) -> Metrics {
         frames_with_tags: log.frames_with_tags,
         camera: head.camera,
         faults: head.faults,
+        errors: None,
         methods,
         odometry,
         robustness: robust,
@@ -408,6 +452,7 @@ pub fn run_sim_on(
         seed: spec.seed,
         camera: spec.camera,
         faults: spec.faults.clone(),
+        errors: spec.errors.1,
         ..SimConfig::default()
     };
     let started = Instant::now();
@@ -430,8 +475,10 @@ pub fn run_sim_on(
     let camera = *pipeline.sim.camera_model();
     let robot = pipeline.sim.robot().config;
     let timing = pipeline.estimator.times;
+    let errors = (!spec.errors.1.is_ideal())
+        .then(|| ErrorsTruth::new(&spec.errors.0, &pipeline.sim.calibration_truth()));
     let log = pipeline.log;
-    let metrics = metrics_of(
+    let mut metrics = metrics_of(
         &log,
         MetricsHead {
             world: world.name().to_string(),
@@ -444,6 +491,7 @@ pub fn run_sim_on(
             timing,
         },
     );
+    metrics.errors = errors;
     Ok(SimRun {
         spec: spec.clone(),
         log,

@@ -148,6 +148,10 @@ fn scene_with_noise(
     }
 }
 
+/// A localizer for the scenes here, whose cameras are exactly level: the tilt is held at
+/// the mount's (`tilt_sigma: None`). With the default tilt prior the pose covariance
+/// marginalises a tilt these scenes do not have, and the mean NEES falls to 2.7 (see
+/// `a_tilted_camera_is_estimated` for the tilt).
 fn localizer(map: TagMap, method: LocalizerMethod) -> Localizer {
     Localizer::new(
         map,
@@ -156,6 +160,7 @@ fn localizer(map: TagMap, method: LocalizerMethod) -> Localizer {
         LocalizerConfig {
             method,
             pixel_sigma: NOISE_PX,
+            tilt_sigma: None,
             ..LocalizerConfig::default()
         },
     )
@@ -628,4 +633,52 @@ fn a_prior_picks_between_minima_the_tags_cannot_tell_apart() {
     assert!(fixed > 0, "no frame of the set had the mirror pose");
     assert_eq!(broken, 0);
     assert!(near_sq < plain_sq);
+}
+
+/// A camera tilted by a few tenths of a degree (an uneven floor, a bouncing suspension)
+/// moves far tags by pixels. With the tilt held at the mount's, the planar solve must
+/// explain that with the pose; with the tilt estimated under its prior it is absorbed.
+#[test]
+fn a_tilted_camera_is_estimated() {
+    let cam = CameraModel::d435_640x480();
+    let robot = RobotConfig::turtlebot2();
+    let mut rng = Rng::new(91);
+    let (mut fixed, mut free) = (Vec::new(), Vec::new());
+    for _ in 0..300 {
+        // The frames are taken by a camera tilted 0.4 degrees in pitch and roll each.
+        let (pitch, roll) = (
+            rng.gaussian(0.0, 0.4f64.to_radians()),
+            rng.gaussian(0.0, 0.4f64.to_radians()),
+        );
+        let tilt = tagnav_core::Se3::from_xyz_rpy(0.0, 0.0, 0.0, roll, pitch, 0.0);
+        let tilted = RobotConfig {
+            base_from_camera: tilt * robot.base_from_camera,
+            ..robot
+        };
+        let s = scene(&mut rng, &cam, &tilted, 2, (1.5, 3.5), (0.0, 50.0));
+        let make = |tilt_sigma| {
+            Localizer::new(
+                s.map.clone(),
+                cam,
+                robot,
+                LocalizerConfig {
+                    pixel_sigma: NOISE_PX,
+                    tilt_sigma,
+                    ..LocalizerConfig::default()
+                },
+            )
+            .unwrap()
+        };
+        let err = |loc: &Localizer| {
+            loc.localize(0.0, &s.detections)
+                .map_or(f64::INFINITY, |m| m.map_from_base.distance(&s.truth))
+        };
+        fixed.push(err(&make(None)));
+        free.push(err(&make(Some(
+            tagnav_estimation::localizer::DEFAULT_TILT_SIGMA,
+        ))));
+    }
+    let (mf, mt) = (median(&mut fixed), median(&mut free));
+    println!("median position error, tilt fixed {mf:.4} m, tilt estimated {mt:.4} m");
+    assert!(mt <= 0.5 * mf, "tilt estimated {mt} vs fixed {mf}");
 }

@@ -1,6 +1,6 @@
 //! Simulator configuration: seed, camera, sensor rates and noise, faults.
 
-use crate::SimError;
+use crate::{ErrorProfile, SimError};
 use std::fmt;
 use std::str::FromStr;
 use tagnav_core::{CameraModel, Se2};
@@ -294,6 +294,9 @@ pub struct SimConfig {
     pub fault_params: FaultParams,
     /// Robot override; `None` = the world's robot.
     pub robot: Option<String>,
+    /// How the simulated world deviates from what the robot is told (map, camera, mount,
+    /// clock, wheels, floor); [`ErrorProfile::ideal`] = not at all.
+    pub errors: ErrorProfile,
 }
 
 impl Default for SimConfig {
@@ -313,6 +316,7 @@ impl Default for SimConfig {
             geometric_pixel_sigma: 0.3,
             fault_params: FaultParams::default(),
             robot: None,
+            errors: ErrorProfile::ideal(),
         }
     }
 }
@@ -333,6 +337,7 @@ impl SimConfig {
             })
         };
         self.camera_model.validate()?;
+        self.errors.validate()?;
         if !(self.physics_hz.is_finite() && (10.0..=10_000.0).contains(&self.physics_hz)) {
             return bad("physics_hz", self.physics_hz, "must be within 10..10000 Hz");
         }

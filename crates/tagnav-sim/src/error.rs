@@ -57,6 +57,9 @@ pub enum SimError {
     /// `Clone + PartialEq`, `IoError` is not).
     #[error("{0}")]
     Read(String),
+    /// No built-in error profile of that name.
+    #[error("unknown error profile '{0}' (built-in: ideal, thesis-lab, home-made)")]
+    UnknownErrorProfile(String),
     /// No camera of that name.
     #[error("unknown camera '{0}' (known: rendered, geometric)")]
     UnknownCamera(String),

@@ -26,6 +26,7 @@
 pub mod config;
 pub mod drivers;
 pub mod error;
+pub mod errors;
 pub mod geom;
 pub mod geometric;
 pub mod laser;
@@ -41,6 +42,7 @@ pub use config::{
 };
 pub use drivers::{driver_by_name, CircleDriver, Driver, TourDriver, WaypointDriver};
 pub use error::SimError;
+pub use errors::{CalibrationTruth, ErrorDraw, ErrorProfile};
 pub use robot::RobotSpec;
 pub use sim::{footprint_collides, CameraFrame, SimTick, Simulator};
 pub use world::World;

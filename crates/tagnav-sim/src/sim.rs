@@ -13,11 +13,21 @@
 //! scaled, perturbed and quantized to cumulative ticks.
 //!
 //! ## Frames
-//! A frame is exposed over `[t - exposure, t]` where `t` is the step it is emitted on; its
-//! `stamp` and `truth` are the middle of the exposure (where its tags' corners are, the
-//! blur being symmetric about it).
+//! A frame is exposed over `[t - exposure, t]` where `t` is the step it is taken on; its
+//! `true_time` and `truth` are the middle of the exposure (where its tags' corners are, the
+//! blur being symmetric about it). Its `stamp` is `true_time` in the ideal world; an error
+//! profile ([`crate::errors`]) offsets and jitters it, drops frames and delivers some late
+//! (a later step's tick carries them, at most one frame per tick, oldest first).
+//!
+//! ## Error profiles
+//! [`SimConfig::errors`] draws the true world once ([`ErrorDraw`]): the renderer and the
+//! geometric camera use the true camera model, mount and tags (the base lifted onto the
+//! floor's height field), the encoders the true wheel radius and separation with slip;
+//! [`Simulator::camera_model`], [`Simulator::robot`] and the world's map stay nominal,
+//! what the robot is told.
 
 use crate::config::{CameraKind, Fault, SimConfig};
+use crate::errors::ErrorDraw;
 use crate::geom::{point_in_polygon, point_segment_distance, segments_intersect};
 use crate::render::{ExposureState, Renderer};
 use crate::robot::RobotSpec;
@@ -32,9 +42,12 @@ use tagnav_core::{
 /// One camera frame.
 #[derive(Debug, Clone, PartialEq)]
 pub struct CameraFrame {
-    /// Middle of the exposure (s).
+    /// The frame's stamp as the robot's clock reads it (s): `true_time`, plus the error
+    /// profile's clock offset and jitter.
     pub stamp: f64,
-    /// True `map_from_base` at `stamp`.
+    /// Middle of the exposure (s, true time).
+    pub true_time: f64,
+    /// True `map_from_base` at `true_time`.
     pub truth: Se2,
     /// The rendered image (`CameraKind::Rendered`), else `None`.
     pub image: Option<GrayImage>,
@@ -91,6 +104,12 @@ pub struct Simulator {
     exposure: ExposureState,
     kidnap_done: bool,
     collisions: u64,
+    /// The true world of the error profile.
+    draw: ErrorDraw,
+    /// Per-frame error draws (jitter, drops, late frames, vibration).
+    rng_frames: Rng,
+    /// Frames taken, waiting for their delivery time, oldest due first.
+    pending: VecDeque<(f64, CameraFrame)>,
 }
 
 impl Simulator {
@@ -127,7 +146,17 @@ impl Simulator {
         let rng_faults = root.fork(4);
         let s = config.odometry_noise.scale_sigma;
         let wheel_scale = [rng_odometry.gaussian(0.0, s), rng_odometry.gaussian(0.0, s)];
-        let mut true_tags = world.tags().to_vec();
+        let mut rng_errors = root.fork(5);
+        let rng_frames = root.fork(6);
+        let draw = ErrorDraw::draw(
+            &config.errors,
+            &mut rng_errors,
+            &config.camera_model,
+            &robot.config.base_from_camera,
+            world.tags(),
+            wheel_scale,
+        )?;
+        let mut true_tags = draw.tags.clone();
         if config.has(Fault::MovedTag) && !true_tags.is_empty() {
             let i = config.fault_params.moved_tag_index.min(true_tags.len() - 1);
             let t = &mut true_tags[i];
@@ -140,7 +169,7 @@ impl Simulator {
             CameraKind::Rendered => Some(Renderer::new(
                 &world,
                 &true_tags,
-                config.camera_model,
+                draw.camera,
                 config.sensor,
                 config.seed,
             )?),
@@ -173,6 +202,9 @@ impl Simulator {
             kidnap_done: false,
             collisions: 0,
             config,
+            draw,
+            rng_frames,
+            pending: VecDeque::new(),
         })
     }
 
@@ -186,6 +218,7 @@ impl Simulator {
         }
         let dt = self.dt;
         let lim = self.robot.limits;
+        let v_before = self.v;
         let tv = command.v.clamp(-lim.max_v, lim.max_v);
         let tw = command.w.clamp(-lim.max_w, lim.max_w);
         self.v += (tv - self.v).clamp(-lim.max_acc_v * dt, lim.max_acc_v * dt);
@@ -204,16 +237,29 @@ impl Simulator {
         };
         self.steps += 1;
         let time = self.time();
-        // Encoders.
-        let half_b = 0.5 * self.robot.config.wheel_separation;
+        // Encoders: the wheels' travel at the true separation (turning more than the body
+        // when they skid), read through the true radius.
+        let errors = self.config.errors.odometry;
+        let cal = self.draw.calibration;
+        let mut half_b = 0.5 * self.robot.config.wheel_separation;
+        if errors.wheel_separation_sigma > 0.0 || errors.turn_slip > 0.0 {
+            half_b *= cal.wheel_separation_scale * (1.0 + errors.turn_slip);
+        }
         let travel = [(v - w * half_b) * dt, (v + w * half_b) * dt];
         let p = self.config.fault_params;
         let slipping = self.config.has(Fault::WheelSlip) && time >= p.slip.0 && time < p.slip.1;
+        let speed_change = (self.v - v_before).abs();
         for (k, &dd) in travel.iter().enumerate() {
             let mut meas = dd * (1.0 + self.wheel_scale[k])
                 + self.config.odometry_noise.walk * dd.abs().sqrt() * self.rng_odometry.normal();
             if slipping && k == 0 {
                 meas += p.slip_fraction * dd;
+            }
+            if errors.accel_slip_s > 0.0 && dd != 0.0 {
+                meas += errors.accel_slip_s * speed_change * dd.signum();
+            }
+            if errors.wheel_radius_sigma > 0.0 {
+                meas /= 1.0 + self.draw.wheel_radius_error();
             }
             self.wheel_distance[k] += meas;
             let cfg = &self.robot.config;
@@ -248,11 +294,12 @@ impl Simulator {
                 right: self.ticks[1],
             },
         };
-        let frame = if self.steps.is_multiple_of(self.camera_every) {
+        let taken = if self.steps.is_multiple_of(self.camera_every) {
             self.make_frame(time)?
         } else {
             None
         };
+        let frame = self.deliver(time, taken);
         let scan = if self.config.laser && self.steps.is_multiple_of(self.laser_every) {
             Some(laser::scan(
                 &self.world,
@@ -314,8 +361,12 @@ impl Simulator {
         if self.config.has(Fault::CameraDropout) && time >= p.dropout.0 && time < p.dropout.1 {
             return Ok(None);
         }
+        let timing = self.config.errors.timing;
+        if timing.drop_rate > 0.0 && self.rng_frames.chance(timing.drop_rate) {
+            return Ok(None);
+        }
         let blur_fault = self.config.has(Fault::Blur);
-        let base_from_camera = self.robot.config.base_from_camera;
+        let base_from_camera = self.camera_mount();
         let mut exposure = self.exposure.exposure();
         if blur_fault {
             exposure = exposure.max(p.blur_exposure);
@@ -325,7 +376,7 @@ impl Simulator {
         let poses = [t0, mid, time].map(|t| self.history_pose(t));
         let (image, exposure, mid_time) = match &mut self.renderer {
             Some(renderer) => {
-                let mut cams = poses.map(|b| b.to_se3() * base_from_camera);
+                let mut cams = poses.map(|b| self.draw.map_from_base3(&b) * base_from_camera);
                 if blur_fault {
                     // Camera shake: extra rotation over the exposure, about the mid pose.
                     let s = p.blur_shake * exposure;
@@ -348,8 +399,8 @@ impl Simulator {
             CameraKind::Geometric => Some(crate::geometric::detections(
                 &self.world,
                 &self.true_tags,
-                &self.config.camera_model,
-                &(truth.to_se3() * base_from_camera),
+                &self.draw.camera,
+                &(self.draw.map_from_base3(&truth) * base_from_camera),
                 self.config.geometric_pixel_sigma,
                 &mut self.rng_camera,
             )),
@@ -365,8 +416,14 @@ impl Simulator {
                 detections.get_or_insert_with(Vec::new).push(f);
             }
         }
+        let mut stamp = mid_time;
+        if timing != crate::errors::TimingErrors::default() {
+            stamp += self.draw.calibration.camera_time_offset_s
+                + timing.jitter_s * self.rng_frames.normal();
+        }
         Ok(Some(CameraFrame {
-            stamp: mid_time,
+            stamp,
+            true_time: mid_time,
             truth,
             image,
             detections,
@@ -376,6 +433,45 @@ impl Simulator {
 
     fn history_pose(&self, t: f64) -> Se2 {
         self.pose_at(t)
+    }
+
+    /// The true camera mount for the next frame: the drawn mount, tilted by this frame's
+    /// vibration.
+    fn camera_mount(&mut self) -> Se3 {
+        let mount = self.draw.base_from_camera;
+        let s = self.config.errors.camera.vibration_sigma_rad;
+        if s == 0.0 {
+            return mount;
+        }
+        let roll = s * self.rng_frames.normal();
+        let pitch = s * self.rng_frames.normal();
+        // About the base's axes at the camera's origin, as the mount error.
+        let r = tagnav_core::So3::from_rpy(roll, pitch, 0.0);
+        Se3::new(r * mount.rotation, mount.translation)
+    }
+
+    /// The frame this tick delivers: the oldest taken frame whose delivery time has come
+    /// (a frame is due when taken, or `late_s` after its exposure when the profile makes it
+    /// late).
+    fn deliver(&mut self, time: f64, taken: Option<CameraFrame>) -> Option<CameraFrame> {
+        if let Some(frame) = taken {
+            let timing = self.config.errors.timing;
+            let due = if timing.late_rate > 0.0 && self.rng_frames.chance(timing.late_rate) {
+                frame.true_time + timing.late_s
+            } else {
+                time
+            };
+            let at = self
+                .pending
+                .iter()
+                .position(|(d, _)| *d > due)
+                .unwrap_or(self.pending.len());
+            self.pending.insert(at, (due, frame));
+        }
+        match self.pending.front() {
+            Some((due, _)) if *due <= time + 1e-9 => self.pending.pop_front().map(|(_, f)| f),
+            _ => None,
+        }
     }
 
     /// Physics step (s).
@@ -394,9 +490,10 @@ impl Simulator {
     pub fn robot(&self) -> &RobotSpec {
         &self.robot
     }
-    /// The camera model.
+    /// The camera model the robot is told: `SimConfig::camera_model`, with the error
+    /// profile's distortion residual (the renderer uses [`ErrorDraw::camera`]).
     pub fn camera_model(&self) -> &CameraModel {
-        &self.config.camera_model
+        &self.draw.told_camera
     }
     /// The world.
     pub fn world(&self) -> &World {
@@ -406,9 +503,18 @@ impl Simulator {
     pub fn config(&self) -> &SimConfig {
         &self.config
     }
-    /// The tags as they really are (differs from `world().tag_map()` under `moved-tag`).
+    /// The tags as they really are (differs from `world().tag_map()` under `moved-tag`
+    /// and with a map error).
     pub fn true_tags(&self) -> &[MappedTag] {
         &self.true_tags
+    }
+    /// The true world the error profile drew (camera, mount, tags, calibration).
+    pub fn error_draw(&self) -> &ErrorDraw {
+        &self.draw
+    }
+    /// The calibration values the error profile set: what an estimator should find.
+    pub fn calibration_truth(&self) -> crate::CalibrationTruth {
+        self.draw.calibration
     }
     /// Steps so far that ended in a collision.
     pub fn collisions(&self) -> u64 {

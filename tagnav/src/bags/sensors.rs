@@ -152,7 +152,7 @@ impl SensorBag {
             }
             let info = model_to_camera_info(&self.camera, header(frame.stamp, CAMERA_FRAME));
             self.bag.publish("/camera/camera_info", t, &info)?;
-            self.truth(frame.stamp, t, &frame.truth)?;
+            self.truth(frame.true_time, t, &frame.truth)?;
         }
         if let OdometryReading::Ticks { left, right } = tick.odometry.reading {
             self.odometry(tick.odometry.stamp, left, right)?;

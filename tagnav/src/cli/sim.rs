@@ -41,12 +41,23 @@ pub const DEFAULT_SIM_SECONDS: f64 = 60.0;
 #[command(after_help = "Examples:
   tagnav sim --world large-arena --driver tour --duration 120 --out out/sim
   tagnav sim --world small-arena --camera geometric --export-bag out/run.mcap
+  tagnav sim --world small-arena --errors thesis-lab --seed 2 --out out/lab
+  tagnav sim --world large-arena --driver tour --errors-file examples/errors/home-made.yaml
   tagnav sim --world hall --walkthrough handheld --export-walkthrough out/walk
   tagnav sim --world hall --driver tour --camera geometric --map-from-walkthrough planar --out out/built
   tagnav sim --ros --world small-arena --duration 600 --out out/live   # then: tagnav ros --map out/live/map.yaml
   tagnav map --detections out/walk/detections.jsonl --cameras out/walk/camchain.yaml \\
              --odom out/walk/odom.tum --anchor out/walk/anchor.yaml --out out/walk/map.yaml \\
              --compare out/walk/truth.yaml
+
+--errors makes the simulated world differ from what the robot is told, as a real one does:
+the tags are not where the map says, the camera calibration and mount are a little off,
+the camera's clock lags the odometry's and drops or delays frames, the wheels are not the
+size of the data sheet and slip, the floor is not flat. ideal (the default) has none of it;
+thesis-lab models the thesis's lab (Vicon survey, D435 factory calibration, TurtleBot 2);
+home-made a tape-measured map and a printed-checkerboard calibration. --errors-file takes a
+YAML of the same parameters (examples/errors/*.yaml, docs in ARCHITECTURE.md). Ground truth
+stays exact; the \"errors\" section of metrics.json gives the true calibration values drawn.
 
 A walk-through (--walkthrough handheld|planar) drives the route of --driver (default tour)
 once: hand-held, a person at head height with two fisheye cameras and 6-DoF VIO odometry;
@@ -79,6 +90,12 @@ pub struct Args {
     /// Fault to switch on (repeatable): moved-tag, false-tags, camera-dropout, wheel-slip, kidnap, blur.
     #[arg(long = "fault")]
     pub faults: Vec<String>,
+    /// Error profile of the simulated world: ideal (none), thesis-lab, home-made.
+    #[arg(long, default_value = "ideal", value_parser = tagnav_sim::errors::PROFILE_NAMES, conflicts_with = "errors_file")]
+    pub errors: String,
+    /// Error profile from a YAML file (the fields of examples/errors/thesis-lab.yaml; missing ones zero).
+    #[arg(long)]
+    pub errors_file: Option<PathBuf>,
     /// Camera: rendered (images through the detector) or geometric (projected corners);
     /// default rendered, geometric for a walk-through.
     #[arg(long)]
@@ -234,7 +251,7 @@ impl Bags {
         if let Some(b) = self.results.as_mut() {
             if let (Some(result), Some(frame)) = (view.frame, &tick.frame) {
                 b.frame(frame.image.as_ref(), result)?;
-                b.truth(frame.stamp, &frame.truth)?;
+                b.truth(frame.true_time, &frame.truth)?;
             }
             b.step(tick.time, view.estimator)?;
             b.truth(tick.time, &tick.truth)?;
@@ -266,6 +283,7 @@ pub fn spec_of(args: &Args) -> anyhow::Result<SimSpec> {
         .map(|f| f.parse::<Fault>().map_err(anyhow::Error::from))
         .collect::<anyhow::Result<Vec<_>>>()?;
     let camera: CameraKind = args.camera.as_deref().unwrap_or("rendered").parse()?;
+    let errors = errors_of(&args.errors, args.errors_file.as_deref())?;
     Ok(SimSpec {
         world: args.world.clone(),
         driver: args.driver.clone().unwrap_or_else(|| "circle".into()),
@@ -273,9 +291,25 @@ pub fn spec_of(args: &Args) -> anyhow::Result<SimSpec> {
         seed: args.seed,
         faults,
         camera,
+        errors,
         // The run's log streams into the output folder as it goes (removed at the end).
         spill_dir: Some(args.out.clone()),
     })
+}
+
+/// The error profile of `--errors NAME` or `--errors-file FILE`, with its name.
+pub fn errors_of(
+    name: &str,
+    file: Option<&std::path::Path>,
+) -> anyhow::Result<(String, tagnav_sim::ErrorProfile)> {
+    match file {
+        Some(path) => {
+            let text = tagnav_io::read_text(path, tagnav_io::TextKind::Config)?;
+            let profile = tagnav_sim::ErrorProfile::from_yaml(&text, &path.display().to_string())?;
+            Ok((path.display().to_string(), profile))
+        }
+        None => Ok((name.to_string(), tagnav_sim::ErrorProfile::by_name(name)?)),
+    }
 }
 
 /// A progress bar on a terminal, nothing otherwise.
@@ -417,6 +451,16 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             m.frames,
             m.frames_with_tags
         )?;
+        if let Some(e) = &m.errors {
+            outln!(
+                "errors {}: camera clock {:+.1} ms, mount yaw {:+.2} deg, wheel radius x{:.4}, separation x{:.4} (true values drawn)",
+                e.profile,
+                1e3 * e.camera_time_offset_s,
+                e.mount_yaw_deg,
+                e.wheel_radius_scale,
+                e.wheel_separation_scale
+            )?;
+        }
         out!("{}", metrics_table(m))?;
         outln!(
             "wall time: sim (physics + rendering) {:.1} s, detection {:.1} s, localizers + filters {:.2} s",

@@ -296,7 +296,7 @@ impl SimPipeline {
     fn record_frame(&mut self, tick: &SimTick, result: &FrameResult) {
         self.log.record_frame(result);
         if let Some(frame) = &tick.frame {
-            self.log.record_truth(frame.stamp, frame.truth);
+            self.log.record_truth(frame.true_time, frame.truth);
         }
     }
 

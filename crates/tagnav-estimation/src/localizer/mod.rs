@@ -101,6 +101,9 @@ const PLANAR_STEP_TOLERANCE: f64 = 1e-9;
 const PLANAR_COST_TOLERANCE: f64 = 1e-9;
 /// Hypotheses (distinct agreement sets) tried when the first one rejects tags.
 const MAX_HYPOTHESES: usize = 4;
+/// Default prior of the camera's tilt (rad, 0.5 degree): floor slopes, suspension bounce
+/// and a mount's bracket tilt the camera by tenths of a degree, which moves a tag by pixels.
+pub const DEFAULT_TILT_SIGMA: f64 = 0.5 * std::f64::consts::PI / 180.0;
 /// Thesis baseline's fixed position standard deviation (m): the thesis's overall mean
 /// absolute error in the small real arena, 5.34 cm (REFERENCE.md).
 pub const THESIS_SIGMA_XY: f64 = 0.0534;
@@ -149,6 +152,10 @@ pub struct LocalizerConfig {
     pub thesis_sigma_xy: f64,
     /// Fixed yaw standard deviation reported by the Thesis method (rad).
     pub thesis_sigma_yaw: f64,
+    /// Prior standard deviation of the camera's tilt (pitch and roll, rad) about the
+    /// mount's nominal one, estimated in the planar solve (Tagnav; see `planar`); `None`
+    /// holds the camera's tilt at the mount's.
+    pub tilt_sigma: Option<f64>,
 }
 
 impl Default for LocalizerConfig {
@@ -161,6 +168,7 @@ impl Default for LocalizerConfig {
             max_iterations: DEFAULT_MAX_ITERATIONS,
             thesis_sigma_xy: THESIS_SIGMA_XY,
             thesis_sigma_yaw: THESIS_SIGMA_YAW,
+            tilt_sigma: Some(DEFAULT_TILT_SIGMA),
         }
     }
 }
@@ -192,6 +200,9 @@ impl LocalizerConfig {
         positive("tag_chi2_threshold", self.tag_chi2_threshold)?;
         positive("thesis_sigma_xy", self.thesis_sigma_xy)?;
         positive("thesis_sigma_yaw", self.thesis_sigma_yaw)?;
+        if let Some(t) = self.tilt_sigma {
+            positive("tilt_sigma", t)?;
+        }
         if self.max_iterations == 0 {
             return Err(EstimationError::InvalidConfig {
                 name: "max_iterations",

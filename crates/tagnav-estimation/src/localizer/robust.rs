@@ -2,7 +2,7 @@
 //! hypotheses, the joint robust solve with tag rejection and re-admission, and the
 //! covariance corrections of lone tags (mixture of minima, yaw profile, radial arc term).
 
-use super::planar::PlanarFit;
+use super::planar::{PlanarFit, LEVEL};
 use super::seeds::{fused_start, mahalanobis2, pose_difference, SingleFit};
 use super::{Localizer, TagObs, MAX_HYPOTHESES, SEED_AGREEMENT_CHI2};
 use nalgebra::{Matrix3, Vector3};
@@ -145,7 +145,7 @@ impl Localizer {
             let n_used = active.iter().filter(|a| **a).count();
             let chi2: f64 = (0..obs.len())
                 .filter(|k| active[*k])
-                .map(|k| self.tag_chi2(&fit.pose, &obs[k], sigma))
+                .map(|k| self.tag_chi2(&fit.pose, &fit.tilt, &obs[k], sigma))
                 .sum();
             let all_used = n_used == obs.len();
             let better = match &best {
@@ -172,7 +172,7 @@ impl Localizer {
                 &fit.pose,
                 &cov,
                 &fits[k],
-                self.tag_chi2(&fit.pose, &obs[k], sigma),
+                self.tag_chi2(&fit.pose, &fit.tilt, &obs[k], sigma),
             );
         }
         let mut used = Vec::new();
@@ -213,9 +213,9 @@ impl Localizer {
             let next: Vec<bool> = (0..obs.len())
                 .map(|k| {
                     if active[k] {
-                        self.tag_chi2(&pose, &obs[k], sigma) < thr
+                        self.tag_chi2(&pose, &fit.tilt, &obs[k], sigma) < thr
                     } else {
-                        self.innovation_chi2(&pose, &p, &obs[k]) < thr
+                        self.innovation_chi2(&pose, &fit.tilt, &p, &obs[k]) < thr
                     }
                 })
                 .collect();
@@ -228,7 +228,7 @@ impl Localizer {
                 pose = fit.pose;
                 let worst = (0..obs.len())
                     .filter(|k| active[*k])
-                    .map(|k| (k, self.tag_chi2(&pose, &obs[k], sigma)))
+                    .map(|k| (k, self.tag_chi2(&pose, &fit.tilt, &obs[k], sigma)))
                     .max_by(|a, b| a.1.total_cmp(&b.1));
                 let n_active = active.iter().filter(|a| **a).count();
                 match worst {
@@ -238,7 +238,7 @@ impl Localizer {
             };
             let p = fit.info.cholesky()?.inverse();
             let stable = (0..obs.len())
-                .all(|k| active[k] || self.innovation_chi2(&pose, &p, &obs[k]) >= thr);
+                .all(|k| active[k] || self.innovation_chi2(&pose, &fit.tilt, &p, &obs[k]) >= thr);
             last = Some(fit);
             if stable {
                 break;
@@ -262,11 +262,11 @@ impl Localizer {
         let Some(base) = self.pose_given_yaw(o, pose.theta) else {
             return *cov;
         };
-        let c0 = self.tag_chi2(&base, o, sigma);
+        let c0 = self.tag_chi2(&base, &LEVEL, o, sigma);
         let mut rise = f64::INFINITY;
         for d in [2.0 * sd, -2.0 * sd] {
             if let Some(p) = self.pose_given_yaw(o, pose.theta + d) {
-                rise = rise.min(self.tag_chi2(&p, o, sigma) - c0);
+                rise = rise.min(self.tag_chi2(&p, &LEVEL, o, sigma) - c0);
             }
         }
         if rise.is_finite() && rise < 4.0 {

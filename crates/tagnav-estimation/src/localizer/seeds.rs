@@ -82,7 +82,7 @@ impl Localizer {
             else {
                 return;
             };
-            let chi2 = self.tag_chi2(&fit.pose, o, sigma);
+            let chi2 = self.tag_chi2(&fit.pose, &fit.tilt, o, sigma);
             let Some(cov) = fit.info.cholesky().map(|c| c.inverse()) else {
                 return;
             };
@@ -105,7 +105,7 @@ impl Localizer {
             for i in 0..SEED_YAW_GRID {
                 let yaw = i as f64 * std::f64::consts::TAU / SEED_YAW_GRID as f64;
                 if let Some(p) = self.pose_given_yaw(o, yaw) {
-                    let c = self.tag_chi2(&p, o, sigma);
+                    let c = self.tag_chi2(&p, &super::planar::LEVEL, o, sigma);
                     if grid_best.is_none_or(|b| c < b.1) {
                         grid_best = Some((p, c));
                     }
