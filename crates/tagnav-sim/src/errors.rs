@@ -711,3 +711,62 @@ mod tests {
         ));
     }
 }
+
+#[cfg(test)]
+mod example_files {
+    use super::*;
+
+    /// Every number of two profiles, in one order (the YAML's).
+    fn numbers(p: &ErrorProfile) -> Vec<f64> {
+        let (m, c, t, o, f) = (&p.map, &p.camera, &p.timing, &p.odometry, &p.floor);
+        vec![
+            m.position_sigma_m,
+            m.rotation_sigma_rad,
+            m.tilt_sigma_rad,
+            c.focal_sigma,
+            c.principal_sigma_px,
+            c.distortion_sigma,
+            c.mount_position_sigma_m,
+            c.mount_yaw_sigma_rad,
+            c.mount_tilt_sigma_rad,
+            c.vibration_sigma_rad,
+            t.camera_offset_s,
+            t.camera_offset_sigma_s,
+            t.jitter_s,
+            t.late_rate,
+            t.late_s,
+            t.drop_rate,
+            o.wheel_radius_sigma,
+            o.wheel_separation_sigma,
+            o.turn_slip,
+            o.accel_slip_s,
+            f.tilt_sigma_rad,
+            f.wavelength_m,
+        ]
+    }
+
+    /// The example files under `examples/errors/` say what the built-in profiles are (to
+    /// the 6 digits the files give angles in).
+    #[test]
+    fn the_example_files_are_the_built_in_profiles() {
+        for (name, text) in [
+            (
+                "thesis-lab",
+                include_str!("../../../examples/errors/thesis-lab.yaml"),
+            ),
+            (
+                "home-made",
+                include_str!("../../../examples/errors/home-made.yaml"),
+            ),
+        ] {
+            let file = ErrorProfile::from_yaml(text, name).unwrap();
+            let builtin = ErrorProfile::by_name(name).unwrap();
+            for (a, b) in numbers(&file).iter().zip(numbers(&builtin)) {
+                assert!(
+                    (a - b).abs() <= 1e-5 * b.abs().max(1e-3),
+                    "{name}: {a} vs {b}"
+                );
+            }
+        }
+    }
+}

@@ -18,7 +18,9 @@ use super::out::out;
     Corner accuracy against exact truth, beside AprilTag 3 on the same frames:\n  \
     cargo run --release -- bench --corners\n\
     Single-tag pose accuracy at 0.5-4 m, beside AprilTag 3's estimate_tag_pose:\n  \
-    cargo run --release -- bench --tag-pose"
+    cargo run --release -- bench --tag-pose\n\
+    The error budget of the thesis-lab profile (each error source alone, seeds 1-5):\n  \
+    cargo run --release -- bench --error-budget --errors thesis-lab"
 )]
 pub struct Args {
     /// Short versions of every measurement (seconds instead of minutes; not for quoting).
@@ -35,6 +37,23 @@ pub struct Args {
     /// 3's estimate_tag_pose at 0.5-4 m, on frames with exact truth).
     #[arg(long = "tag-pose")]
     pub tag_pose: bool,
+    /// Instead of the table: the error budget of a simulator error profile (`--errors`),
+    /// each of its sources switched on alone, both methods' EKF error on both thesis
+    /// experiments over seeds 1 to `--seeds`.
+    #[arg(long = "error-budget")]
+    pub error_budget: bool,
+    /// The error budget's profile: thesis-lab, home-made.
+    #[arg(long, default_value = "thesis-lab", value_parser = tagnav_sim::errors::PROFILE_NAMES, conflicts_with = "errors_file")]
+    pub errors: String,
+    /// The error budget's profile from a YAML file (examples/errors/*.yaml).
+    #[arg(long, value_name = "FILE")]
+    pub errors_file: Option<PathBuf>,
+    /// The error budget's camera: rendered or geometric (fast).
+    #[arg(long, default_value = "rendered", value_parser = ["rendered", "geometric"])]
+    pub camera: String,
+    /// The error budget's seeds: 1 to N.
+    #[arg(long, value_name = "N", default_value_t = 5, value_parser = clap::value_parser!(u64).range(1..=1000))]
+    pub seeds: u64,
     /// Frames of the corner benchmark (six tags each; --quick: 12).
     #[arg(long, value_name = "N", default_value_t = 120, value_parser = clap::value_parser!(u32).range(1..=100_000))]
     pub corner_frames: u32,
@@ -57,6 +76,9 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     }
     if args.tag_pose {
         return tag_pose(&args);
+    }
+    if args.error_budget {
+        return error_budget(&args);
     }
     let config = FiguresConfig {
         quick: args.quick,
@@ -115,6 +137,31 @@ fn tag_pose(args: &Args) -> anyhow::Result<ExitCode> {
     })?;
     let machine = tagnav::figures::Machine::current();
     let text = format!("{}\n\n{}", machine.header(), report.markdown());
+    emit(args.out.as_deref(), &text)
+}
+
+/// `tagnav bench --error-budget`.
+fn error_budget(args: &Args) -> anyhow::Result<ExitCode> {
+    let config = tagnav::figures::error_budget::ErrorBudgetConfig {
+        profile: super::sim::errors_of(&args.errors, args.errors_file.as_deref())?,
+        camera: args.camera.parse()?,
+        seeds: (1..=args.seeds).collect(),
+        quick: args.quick,
+    };
+    let started = std::time::Instant::now();
+    let budget = tagnav::figures::error_budget::error_budget(&config, &mut |what| {
+        eprintln!("bench [{:6.1} s] {what}", started.elapsed().as_secs_f64());
+    })?;
+    let machine = tagnav::figures::Machine::current();
+    let text = format!(
+        "Printed by `tagnav bench --error-budget --errors {} --camera {} --seeds {}`{}:\n\n{}\n\n{}",
+        config.profile.0,
+        args.camera,
+        args.seeds,
+        if args.quick { " --quick" } else { "" },
+        machine.header(),
+        budget.markdown()
+    );
     emit(args.out.as_deref(), &text)
 }
 

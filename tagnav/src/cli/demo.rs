@@ -1,5 +1,7 @@
 //! `tagnav demo`: the thesis's two experiments end to end (small-arena circle, large-arena
-//! tour), both methods on the same frames, side by side with the thesis's figures.
+//! tour), both methods on the same frames, side by side with the thesis's figures; each
+//! in the ideal world and under an error profile (`thesis-lab` by default: the world as
+//! the thesis's real lab got it wrong).
 
 use anyhow::Context;
 use std::path::PathBuf;
@@ -10,6 +12,10 @@ use super::out::{out, outln};
 
 /// Arguments of `tagnav demo`.
 #[derive(clap::Args, Debug)]
+#[command(after_help = "Examples:
+  tagnav demo                      # 60 s small arena, 120 s large arena; ideal and thesis-lab
+  tagnav demo --quick --out out/q  # 10 s and 20 s runs
+  tagnav demo --errors home-made --seed 3")]
 pub struct Args {
     /// Output directory (one folder per experiment).
     #[arg(long, default_value = "out/demo")]
@@ -20,6 +26,10 @@ pub struct Args {
     /// Seed.
     #[arg(long, default_value_t = 1, allow_negative_numbers = true)]
     pub seed: u64,
+    /// Error profile run beside the ideal world: thesis-lab, home-made, or ideal (the ideal
+    /// world only).
+    #[arg(long, default_value = "thesis-lab", value_parser = tagnav_sim::errors::PROFILE_NAMES)]
+    pub errors: String,
 }
 
 fn cm(v: Option<f64>) -> String {
@@ -31,11 +41,29 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     // Held to the end: a second run into the same folder fails at once.
     let _lock = tagnav_io::lock_folder(&args.out)?;
     let mut rows = Vec::new();
-    for (mut spec, label, thesis_figure) in demo_specs(args.quick) {
+    let mut profiles = vec![("ideal".to_string(), tagnav_sim::ErrorProfile::ideal())];
+    if args.errors != "ideal" {
+        profiles.push(super::sim::errors_of(&args.errors, None)?);
+    }
+    let runs = demo_specs(args.quick)
+        .into_iter()
+        .flat_map(|(spec, label, figure)| {
+            profiles
+                .iter()
+                .map(move |p| (spec.clone(), label, figure, p.clone()))
+        });
+    for (mut spec, base_label, thesis_figure, errors) in runs {
         spec.seed = args.seed;
-        let dir = args
+        let ideal = errors.0 == "ideal";
+        let label = format!("{base_label}, {}", errors.0);
+        let label = label.as_str();
+        spec.errors = errors;
+        let mut dir = args
             .out
             .join(format!("{}-{}", spec.world, spec.driver.replace(':', "_")));
+        if !ideal {
+            dir.as_mut_os_string().push(format!("-{}", spec.errors.0));
+        }
         let bar = super::sim::progress_bar(spec.duration_s, label);
         let run = run_sim(&spec, |view| {
             let tick = view.tick;
@@ -60,14 +88,24 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             m.frames_with_tags,
             m.camera
         )?;
+        if let Some(e) = &m.errors {
+            outln!(
+                "errors {}: camera clock {:+.1} ms, mount yaw {:+.2} deg, wheel radius x{:.4}, separation x{:.4} (true values drawn)",
+                e.profile,
+                1e3 * e.camera_time_offset_s,
+                e.mount_yaw_deg,
+                e.wheel_radius_scale,
+                e.wheel_separation_scale
+            )?;
+        }
         out!("{}", metrics_table(m))?;
         outln!("plots and trajectories: {}\n", dir.display())?;
-        rows.push((label, thesis_figure, run.metrics, dir));
+        rows.push((label.to_string(), thesis_figure, run.metrics, dir));
     }
 
     outln!("Total average error (mean of the x and y mean absolute errors, cm), as the thesis reports it:")?;
     outln!(
-        "{:<22} {:>14} {:>14} {:>14} {:>16} {:>16}",
+        "{:<34} {:>14} {:>14} {:>14} {:>16} {:>16}",
         "experiment",
         "thesis (paper)",
         "thesis ekf",
@@ -78,7 +116,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     for (label, figure, m, _) in &rows {
         let get = |name: &str| m.methods.get(name).and_then(|x| x.ekf);
         outln!(
-            "{:<22} {:>14} {:>14} {:>14} {:>16} {:>16}",
+            "{:<34} {:>14} {:>14} {:>14} {:>16} {:>16}",
             label,
             format!("{:.2}", 100.0 * figure),
             cm(get("thesis").map(|e| e.mae_xy_mean_m)),
@@ -89,7 +127,8 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     }
     outln!(
         "\n\"thesis (paper)\" is the real-robot figure of the thesis (sec. 3.2.5); \"thesis ekf\" is the thesis's\n\
-         method (per-tag poses averaged, first tag's yaw, fixed-noise EKF) re-run here on the same simulated frames."
+         method (per-tag poses averaged, first tag's yaw, fixed-noise EKF) re-run here on the same simulated frames;\n\
+         \"ideal\" is a world exactly as the robot is told, the error profile one that is not (tagnav sim --help)."
     )?;
     for (label, _, _, dir) in &rows {
         outln!(

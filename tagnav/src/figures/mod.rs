@@ -22,6 +22,7 @@
 //! statistic for both tools.
 
 pub mod corners;
+pub mod error_budget;
 mod fixtures;
 mod machine;
 mod measure;
