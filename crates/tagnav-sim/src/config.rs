@@ -179,6 +179,17 @@ impl Default for OdometryNoise {
     }
 }
 
+/// Largest lens blur (px) accepted: a wider Gaussian is no longer a lens's softness.
+pub const MAX_DEFOCUS_SIGMA_PX: f64 = 8.0;
+/// Rolling-shutter readout (s): off, a global shutter (today's frames; profiles set it).
+pub const DEFAULT_READOUT_S: f64 = 0.0;
+/// Lens blur (px): off, a sharp lens (today's frames; profiles set it).
+pub const DEFAULT_DEFOCUS_SIGMA_PX: f64 = 0.0;
+/// Vignetting at the corner: off (today's frames; profiles set it).
+pub const DEFAULT_VIGNETTING: f64 = 0.0;
+/// Lighting variation across the arena: off, uniform light (today's frames).
+pub const DEFAULT_LIGHT_VARIATION: f64 = 0.0;
+
 /// The rendered camera's sensor and exposure.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct CameraSensor {
@@ -208,6 +219,42 @@ pub struct CameraSensor {
     pub half_rate_shading: bool,
     /// Worker threads for rendering (0 = rayon's global pool, 1 = this thread only).
     pub threads: usize,
+    /// Rolling shutter: time (s) from the middle of the first row's exposure to the middle
+    /// of the last row's; row `j` of `H` is exposed centred at
+    /// `mid + (j / (H - 1) - 1/2) readout_s`. 0 = a global shutter (the default, today's
+    /// frames). The D435's colour sensor (OmniVision OV2740, Intel D400 data sheet) is
+    /// rolling-shutter and its skew follows the frame period, not the exposure
+    /// (librealsense issue #3554); consumer 30 Hz rolling-shutter sensors measure 30-32 ms
+    /// (Forssén and Ringaby, CVPR 2010, LED-panel measurements). At 640 x 480 and 30 Hz a
+    /// realistic figure is 0.025 s; the renderer shifts each row by the image velocity
+    /// times its time offset (`render::Readout`), the geometric camera projects each
+    /// corner at its row's time.
+    pub readout_s: f64,
+    /// Lens softness: standard deviation (px) of a Gaussian blur of the optics, applied to
+    /// the image before noise. 0 = sharp (the default). The D435 colour module has a small
+    /// fixed-focus lens; its 640 x 480 stream is scaled down from the OV2740's 1920 x 1080
+    /// 1.4 um pixels. A fixed-focus M12 lens of MTF50 about 0.25 cycles per sensor pixel is
+    /// a Gaussian of 0.75 sensor px; the down-scaling filter and defocus away from the
+    /// focus distance bring it to about 0.5-1.0 px of the 640 x 480 image: 0.7 px is a
+    /// typical figure (an estimate from those numbers, not a data-sheet figure).
+    pub defocus_sigma_px: f64,
+    /// Vignetting: relative fall-off (0..1) of light at the image corner, with the
+    /// `cos^4` profile of the field angle `theta` scaled to reach it there: a pixel gets
+    /// `1 - vignetting (1 - cos^4 theta) / (1 - cos^4 theta_corner)` of its light.
+    /// 0 = none (the default). A bare `cos^4` at the D435 colour camera's corner (33 deg
+    /// off the axis) is a 51 % fall-off; lens designs recover part of it, and the relative
+    /// illumination curves of small wide-angle M12 lenses show 20-40 % at the corner: 0.3
+    /// is typical.
+    pub vignetting: f64,
+    /// Lighting across the arena: relative amplitude of a smooth, seeded variation of the
+    /// illumination over the floor plan (walls, floor and tags lit by
+    /// `1 + light_variation f(x, y)`, `f` in `[-1, 1]` a sum of three plane waves of 3-6 m
+    /// wavelength with seeded directions and phases), so tags in one part of the room are
+    /// darker than in another. 0 = uniform (the default). Indoor lighting standards ask a
+    /// uniformity `E_min / E_mean` of at least 0.4-0.7 over a room (EN 12464-1); a lab
+    /// under ceiling lights measures about 0.7-0.8, i.e. an amplitude of 0.2-0.3: 0.25 is
+    /// typical. The camera's auto-exposure follows the mean level, as on the robot.
+    pub light_variation: f64,
 }
 
 impl Default for CameraSensor {
@@ -222,6 +269,10 @@ impl Default for CameraSensor {
             edge_supersampling: 3,
             half_rate_shading: true,
             threads: 0,
+            readout_s: DEFAULT_READOUT_S,
+            defocus_sigma_px: DEFAULT_DEFOCUS_SIGMA_PX,
+            vignetting: DEFAULT_VIGNETTING,
+            light_variation: DEFAULT_LIGHT_VARIATION,
         }
     }
 }
@@ -392,6 +443,26 @@ impl SimConfig {
                 s.exposure,
                 "must be positive and at most max_exposure (< 1 s)",
             );
+        }
+        if !(s.readout_s.is_finite() && (0.0..1.0).contains(&s.readout_s)) {
+            return bad("sensor.readout_s", s.readout_s, "must be within 0..1 s");
+        }
+        if !(s.defocus_sigma_px.is_finite()
+            && (0.0..=MAX_DEFOCUS_SIGMA_PX).contains(&s.defocus_sigma_px))
+        {
+            return bad(
+                "sensor.defocus_sigma_px",
+                s.defocus_sigma_px,
+                "must be within 0..8 px",
+            );
+        }
+        for (name, v) in [
+            ("sensor.vignetting", s.vignetting),
+            ("sensor.light_variation", s.light_variation),
+        ] {
+            if !(v.is_finite() && (0.0..1.0).contains(&v)) {
+                return bad(name, v, "must be within 0..1 (a fraction, below 1)");
+            }
         }
         if !(1..=16).contains(&s.edge_supersampling) {
             return bad(

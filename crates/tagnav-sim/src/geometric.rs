@@ -5,8 +5,15 @@
 //! image, its face turns toward the camera (cosine above [`MIN_FACING_COS`]), its border
 //! square spans at least [`MIN_SIDE_PX`] pixels, and no face lies between the camera and
 //! the tag's centre.
+//!
+//! With a rolling shutter ([`detections_rolling`]) each corner is projected at its own
+//! row's time: from the poses at mid-exposure and at the first and last rows' exposure
+//! centres, `p = p_mid + tau(p_y) (p_last - p_first)` with `tau(y)` its row's offset in
+//! readouts, solved for its own row ([`crate::render::rolling_projection`], the
+//! renderer's model); visibility is decided at the mid pose.
 
 use crate::geom::ray_segment;
+use crate::render::{rolling_projection, Readout};
 use crate::World;
 use nalgebra::{Matrix3, Point2, Vector2, Vector3};
 use tagnav_core::homography;
@@ -103,9 +110,51 @@ pub fn detections(
     pixel_sigma: f64,
     rng: &mut Rng,
 ) -> Vec<Detection> {
+    detections_rolling(world, tags, camera, map_from_camera, None, pixel_sigma, rng)
+}
+
+/// The true corners of a visible tag (seen from `map_from_camera`, the mid-exposure) under
+/// a rolling shutter with the readout poses `readout`: each corner where its own row's
+/// camera sees it (see the module docs); the mid-pose corners without a readout.
+pub fn rolling_corners(
+    world: &World,
+    tag: &MappedTag,
+    camera: &CameraModel,
+    map_from_camera: &Se3,
+    readout: Option<&Readout>,
+) -> Option<[Point2<f64>; 4]> {
+    let mid = visible_corners(world, tag, camera, map_from_camera)?;
+    let Some(r) = readout else {
+        return Some(mid);
+    };
+    let cams = [
+        map_from_camera.inverse(),
+        r.map_from_camera_first.inverse(),
+        r.map_from_camera_last.inverse(),
+    ];
+    let corners = tag.corners_in_map();
+    let mut px = mid;
+    for (p, c) in px.iter_mut().zip(corners.iter()) {
+        *p = rolling_projection(camera, c, &cams)?;
+    }
+    Some(px)
+}
+
+/// [`detections`] under a rolling shutter: `readout` holds `map_from_camera` at the middle
+/// of the first and of the last row's exposure (`None`: a global shutter, the same
+/// detections and random draws as [`detections`]).
+pub fn detections_rolling(
+    world: &World,
+    tags: &[MappedTag],
+    camera: &CameraModel,
+    map_from_camera: &Se3,
+    readout: Option<&Readout>,
+    pixel_sigma: f64,
+    rng: &mut Rng,
+) -> Vec<Detection> {
     tags.iter()
         .filter_map(|t| {
-            let c = visible_corners(world, t, camera, map_from_camera)?;
+            let c = rolling_corners(world, t, camera, map_from_camera, readout)?;
             let noisy = c.map(|p| {
                 Point2::new(
                     p.x + rng.gaussian(0.0, pixel_sigma),

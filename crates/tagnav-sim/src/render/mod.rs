@@ -26,7 +26,10 @@ mod centre;
 mod fast_math;
 mod half_rate;
 mod level;
+mod lighting;
 mod motion_blur;
+mod optics;
+mod rolling_shutter;
 mod sensor;
 mod shade;
 mod supersample;
@@ -35,6 +38,7 @@ mod tag;
 mod texture;
 mod view;
 
+pub use rolling_shutter::{rolling_projection, Readout};
 pub use sensor::ExposureState;
 pub use tag::{TAG_BLACK, TAG_WHITE};
 
@@ -43,6 +47,7 @@ use crate::world::{Face, Light};
 use crate::{SimError, World};
 use centre::CentrePass;
 use level::{Columns, LevelTables};
+use lighting::LightField;
 use motion_blur::Motion;
 use nalgebra::{Point2, Vector2};
 use std::sync::Mutex;
@@ -81,6 +86,12 @@ pub struct Renderer {
     scratch: Mutex<Vec<Scratch>>,
     /// Whether one-thread frames may take the x86-64-v3 build ([`Renderer::set_fast_path`]).
     fast_path: bool,
+    /// The light across the arena (`CameraSensor::light_variation`), baked in.
+    light_field: Option<LightField>,
+    /// Per-pixel vignetting gains (`CameraSensor::vignetting`), `w x h`.
+    vignette: Option<Vec<f32>>,
+    /// The defocus kernel's taps (`CameraSensor::defocus_sigma_px`; `[1]` for none).
+    defocus: Vec<f32>,
 }
 
 /// The widest angle off the optical axis (rad, 85 degrees) at which a fisheye's pixels are
@@ -109,6 +120,8 @@ struct Scratch {
     prefix: Vec<f64>,
     /// The column tables of a level camera.
     level: LevelTables,
+    /// The lens and rolling-shutter passes' images (`sensor::expose_effects`).
+    effects: [Vec<f32>; 2],
 }
 
 impl Renderer {
@@ -141,10 +154,16 @@ impl Renderer {
             }
         }
         let light = world.light().clone();
-        let rtags = tags
+        let light_field = LightField::new(sensor.light_variation, seed);
+        let mut rtags = tags
             .iter()
             .map(|t| RTag::new(t, &light))
             .collect::<Result<Vec<_>, _>>()?;
+        if let Some(f) = &light_field {
+            for t in &mut rtags {
+                t.irradiance *= f.factor(t.origin.x, t.origin.y);
+            }
+        }
         let (lo, hi) = world.bounds();
         let mut this = Self {
             undistorted: camera.is_ideal_pinhole(),
@@ -165,7 +184,11 @@ impl Renderer {
             directions: world.faces().iter().map(Face::direction).collect(),
             scratch: Mutex::new(Vec::new()),
             fast_path: true,
+            light_field,
+            vignette: None,
+            defocus: optics::gaussian_taps(sensor.defocus_sigma_px),
         };
+        this.vignette = this.vignetting_table();
         this.bake_textures(lo, hi);
         Ok(this)
     }
@@ -221,7 +244,10 @@ impl Renderer {
 
     /// Renders one frame exposed from `map_from_camera[0]` to `[2]` (middle `[1]`) with
     /// the given gain and exposure time (s); `seed` seeds the sensor noise. Returns the
-    /// image and its mean level.
+    /// image and its mean level. With a rolling shutter (`CameraSensor::readout_s > 0`)
+    /// the readout's motion is taken as the exposure's at constant velocity
+    /// ([`Readout::from_exposure`]); [`Renderer::render_rolling`] takes it from the
+    /// trajectory.
     pub fn render(
         &self,
         map_from_camera: &[Se3; 3],
@@ -229,14 +255,34 @@ impl Renderer {
         exposure: f64,
         seed: u64,
     ) -> Result<(GrayImage, f64), SimError> {
+        let readout = (self.sensor.readout_s > 0.0)
+            .then(|| Readout::from_exposure(map_from_camera, exposure, self.sensor.readout_s))
+            .flatten();
+        self.render_rolling(map_from_camera, readout.as_ref(), gain, exposure, seed)
+    }
+
+    /// [`Renderer::render`] with the rolling shutter's readout poses: `readout` holds
+    /// `map_from_camera` at the middle of the first and of the last row's exposure
+    /// (`CameraSensor::readout_s` apart, `map_from_camera[1]` halfway); `None`, or a
+    /// `readout_s` of 0, is a global shutter. `map_from_camera` is the exposure of the
+    /// middle row.
+    pub fn render_rolling(
+        &self,
+        map_from_camera: &[Se3; 3],
+        readout: Option<&Readout>,
+        gain: f64,
+        exposure: f64,
+        seed: u64,
+    ) -> Result<(GrayImage, f64), SimError> {
+        let readout = readout.filter(|_| self.sensor.readout_s > 0.0);
         #[cfg(target_arch = "x86_64")]
         if self.fast_path && self.sensor.threads == 1 && tagnav_core::simd::has_x86_64_v3() {
             // SAFETY: `render_v3` needs the x86-64-v3 features, which this CPU has (checked
             // above).
             #[allow(unsafe_code)]
-            return unsafe { self.render_v3(map_from_camera, gain, exposure, seed) };
+            return unsafe { self.render_v3(map_from_camera, readout, gain, exposure, seed) };
         }
-        self.render_with::<true>(map_from_camera, gain, exposure, seed)
+        self.render_with::<true>(map_from_camera, readout, gain, exposure, seed)
     }
 
     tagnav_core::x86_64_v3! {
@@ -247,11 +293,12 @@ impl Renderer {
         unsafe fn render_v3(
             &self,
             map_from_camera: &[Se3; 3],
+            readout: Option<&Readout>,
             gain: f64,
             exposure: f64,
             seed: u64,
         ) -> Result<(GrayImage, f64), SimError> {
-            self.render_with::<false>(map_from_camera, gain, exposure, seed)
+            self.render_with::<false>(map_from_camera, readout, gain, exposure, seed)
         }
     }
 
@@ -262,6 +309,7 @@ impl Renderer {
     fn render_with<const POOL: bool>(
         &self,
         map_from_camera: &[Se3; 3],
+        readout: Option<&Readout>,
         gain: f64,
         exposure: f64,
         seed: u64,
@@ -310,14 +358,29 @@ impl Renderer {
         // Pass 3: motion blur, noise, quantization.
         let mut out = vec![0u8; w * h];
         let motion = Motion::new(map_from_camera, self.camera.fx, self.camera.fy);
-        self.expose::<POOL>(
-            &motion,
-            moving,
-            (&radiance, &depth, &prefix),
-            gain,
-            seed,
-            &mut out,
-        );
+        let images = (&radiance[..], &depth[..], &prefix[..]);
+        if readout.is_some() || self.vignette.is_some() || self.defocus.len() > 1 {
+            // The lens and the rolling shutter: whole-image passes before the noise.
+            let rows = readout.map(|r| {
+                let poses = [
+                    r.map_from_camera_first,
+                    map_from_camera[1],
+                    r.map_from_camera_last,
+                ];
+                Motion::new(&poses, self.camera.fx, self.camera.fy)
+            });
+            self.expose_effects::<POOL>(
+                (&motion, rows.as_ref()),
+                moving,
+                images,
+                gain,
+                seed,
+                &mut scratch.effects,
+                &mut out,
+            );
+        } else {
+            self.expose::<POOL>(&motion, moving, images, gain, seed, &mut out);
+        }
         let mean = out.iter().map(|&v| v as u64).sum::<u64>() as f64 / out.len() as f64;
         self.put_scratch(Scratch {
             radiance,
@@ -325,6 +388,7 @@ impl Renderer {
             depth,
             prefix,
             level,
+            effects: scratch.effects,
         });
         Ok((GrayImage::from_vec(w, h, out)?, mean))
     }

@@ -68,6 +68,20 @@ impl Motion {
     }
 }
 
+impl Motion {
+    /// A mid-camera point `q` seen from the start and the end camera.
+    #[inline(always)]
+    pub(super) fn start_end(&self, q: &Vector3<f32>) -> (Vector3<f32>, Vector3<f32>) {
+        (self.r0 * q + self.t0, self.r2 * q + self.t2)
+    }
+
+    /// The focal lengths `(fx, fy)` (px).
+    #[inline(always)]
+    pub(super) fn focal(&self) -> (f32, f32) {
+        (self.fx, self.fy)
+    }
+}
+
 impl Renderer {
     /// The streak of pixel `(i, j)` whose hit lies at depth `depth`: its hit point seen
     /// from the start and end cameras.

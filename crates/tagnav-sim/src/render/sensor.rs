@@ -9,7 +9,7 @@
 //! and rounded to nearest (ties to even).
 
 use super::motion_blur::Motion;
-use super::Renderer;
+use super::{optics, Renderer};
 use crate::config::CameraSensor;
 use rayon::prelude::*;
 
@@ -50,6 +50,22 @@ impl ExposureState {
     }
 }
 
+/// Runs `f(j, row)` over the rows (`w` long) of `buf`, on this thread or rayon's pool.
+fn rows_mut<T: Send>(
+    buf: &mut [T],
+    w: usize,
+    one_thread: bool,
+    f: impl Fn(usize, &mut [T]) + Sync,
+) {
+    if one_thread {
+        for (j, r) in buf.chunks_mut(w).enumerate() {
+            f(j, r);
+        }
+    } else {
+        buf.par_chunks_mut(w).enumerate().for_each(|(j, r)| f(j, r));
+    }
+}
+
 /// A table of [`NOISE_TABLE`] standard normals (seeded by `seed`), followed by its first
 /// `w` entries again, so that a row's entries `offset..offset + w` (indices mod the table
 /// size) are one slice.
@@ -80,27 +96,114 @@ impl Renderer {
         let read2 = (self.sensor.read_noise * gain).powi(2) as f32;
         let shot = (self.sensor.shot_noise * gain) as f32;
         let finish = |blurred: &mut Vec<f32>, (j, ro): (usize, &mut [u8])| {
-            let mut rng =
-                tagnav_core::Rng::new(seed ^ (j as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15));
-            let offset = rng.below(NOISE_TABLE as u64) as usize;
             blurred.resize(w, 0.0);
             self.blur_row::<POOL>(motion, moving, images, j, blurred);
-            // Sensor noise and quantization, a loop the compiler vectorizes.
-            let noise = &self.noise[offset..offset + w];
-            for ((o, &val), &z) in ro.iter_mut().zip(blurred.iter()).zip(noise) {
-                let sigma = (read2 + shot * val.max(0.0)).sqrt();
-                let val = val + sigma * z;
-                // Round to nearest: in `[2^23, 2^23 + 255]` an f32's unit is 1, so the
-                // sum's low mantissa byte is the rounded level (ties to even), in
-                // three vector instructions where `as u8` needs a saturating sequence.
-                *o = (val.clamp(0.0, 255.0) + 8_388_608.0).to_bits() as u8;
-            }
+            self.noise_row(blurred, (read2, shot), seed, j, ro);
         };
         if !POOL || self.sensor.threads == 1 {
             let mut blurred = Vec::new();
             out.chunks_mut(w)
                 .enumerate()
                 .for_each(|r| finish(&mut blurred, r));
+        } else {
+            out.par_chunks_mut(w)
+                .enumerate()
+                .for_each_init(Vec::new, finish);
+        }
+    }
+    /// Sensor noise (variances `read2 + shot * level`) and quantization of row `j`'s
+    /// levels `vals` into `ro`; the row's noise offset is seeded by `seed` and `j`.
+    #[inline(always)]
+    fn noise_row(
+        &self,
+        vals: &[f32],
+        (read2, shot): (f32, f32),
+        seed: u64,
+        j: usize,
+        ro: &mut [u8],
+    ) {
+        let w = self.camera.width as usize;
+        let mut rng = tagnav_core::Rng::new(seed ^ (j as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15));
+        let offset = rng.below(NOISE_TABLE as u64) as usize;
+        // Sensor noise and quantization, a loop the compiler vectorizes.
+        let noise = &self.noise[offset..offset + w];
+        for ((o, &val), &z) in ro.iter_mut().zip(vals.iter()).zip(noise) {
+            let sigma = (read2 + shot * val.max(0.0)).sqrt();
+            let val = val + sigma * z;
+            // Round to nearest: in `[2^23, 2^23 + 255]` an f32's unit is 1, so the
+            // sum's low mantissa byte is the rounded level (ties to even), in
+            // three vector instructions where `as u8` needs a saturating sequence.
+            *o = (val.clamp(0.0, 255.0) + 8_388_608.0).to_bits() as u8;
+        }
+    }
+
+    /// Pass 3 with the lens and the rolling shutter, in whole-image passes: motion blur
+    /// (as [`Renderer::expose`]), the rolling shutter's row shifts where `motions.1` (the
+    /// readout's motion) is given, the defocus Gaussian, vignetting, then noise and
+    /// quantization. `buffers`: two `w x h` images, refilled.
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    pub(super) fn expose_effects<const POOL: bool>(
+        &self,
+        (motion, readout): (&Motion, Option<&Motion>),
+        moving: bool,
+        images: (&[f32], &[f32], &[f64]),
+        gain: f64,
+        seed: u64,
+        buffers: &mut [Vec<f32>; 2],
+        out: &mut [u8],
+    ) {
+        let (w, h) = (self.camera.width as usize, self.camera.height as usize);
+        let one_thread = !POOL || self.sensor.threads == 1;
+        let [a, b] = buffers;
+        a.resize(w * h, 0.0);
+        b.resize(w * h, 0.0);
+        // `cur` holds the image so far, `spare` takes the next pass.
+        let (mut cur, mut spare) = (a, b);
+        rows_mut(cur, w, one_thread, |j, row| {
+            self.blur_row::<POOL>(motion, moving, images, j, row);
+        });
+        if let Some(rs) = readout {
+            let (src, dep) = (&cur[..], images.1);
+            rows_mut(spare, w, one_thread, |j, row| {
+                self.rolling_row(rs, src, dep, j, row);
+            });
+            std::mem::swap(&mut cur, &mut spare);
+        }
+        if self.defocus.len() > 1 {
+            let k = &self.defocus[..];
+            {
+                let src = &cur[..];
+                rows_mut(spare, w, one_thread, |j, row| {
+                    optics::blur_line(&src[j * w..(j + 1) * w], k, row);
+                });
+            }
+            let src = &spare[..];
+            rows_mut(cur, w, one_thread, |j, row| {
+                optics::blur_column_row(src, w, h, k, j, row);
+            });
+        }
+        let read2 = (self.sensor.read_noise * gain).powi(2) as f32;
+        let shot = (self.sensor.shot_noise * gain) as f32;
+        let img = &cur[..];
+        let vig = self.vignette.as_deref();
+        let finish = |vals: &mut Vec<f32>, (j, ro): (usize, &mut [u8])| {
+            let row = &img[j * w..(j + 1) * w];
+            let row = match vig {
+                Some(g) => {
+                    vals.clear();
+                    vals.extend(row.iter().zip(&g[j * w..(j + 1) * w]).map(|(&v, &g)| v * g));
+                    &vals[..]
+                }
+                None => row,
+            };
+            self.noise_row(row, (read2, shot), seed, j, ro);
+        };
+        if one_thread {
+            let mut vals = Vec::new();
+            out.chunks_mut(w)
+                .enumerate()
+                .for_each(|r| finish(&mut vals, r));
         } else {
             out.par_chunks_mut(w)
                 .enumerate()

@@ -162,7 +162,7 @@ impl Renderer {
         let fh = ((hi.y - lo.y) / FLOOR_TEXEL).ceil() as usize;
         self.floor = Texture::bake(fw, fh, FLOOR_TEXEL, |x, y, foot| {
             let p = Point3::new(lo.x + x, lo.y + y, 0.0);
-            self.floor_albedo(p.x, p.y, foot) * self.light.irradiance(&p, &Vector3::z())
+            self.floor_albedo(p.x, p.y, foot) * self.irradiance(&p, &Vector3::z())
         });
         let walls: Vec<Texture> = self
             .faces
@@ -174,8 +174,7 @@ impl Renderer {
                 Texture::bake(tw, th, WALL_TEXEL, |s, z, foot| {
                     let q = f.a + f.direction() * s;
                     let p = Point3::new(q.x, q.y, z);
-                    self.wall_albedo(f, f.perimeter_offset + s, z, foot)
-                        * self.light.irradiance(&p, &n3)
+                    self.wall_albedo(f, f.perimeter_offset + s, z, foot) * self.irradiance(&p, &n3)
                 })
             })
             .collect();
@@ -185,6 +184,16 @@ impl Renderer {
         self.sky = Texture::bake(sw, sh, SKY_TEXEL, |x, y, _| {
             self.background_exact(x - std::f64::consts::PI, y - SKY_SLOPE_MAX)
         });
+    }
+
+    /// The irradiance at `p` on a surface of normal `n`: the world's light, times the
+    /// light field across the arena where there is one (`lighting`).
+    pub(super) fn irradiance(&self, p: &Point3<f64>, n: &Vector3<f64>) -> f64 {
+        let e = self.light.irradiance(p, n);
+        match &self.light_field {
+            Some(f) => e * f.factor(p.x, p.y),
+            None => e,
+        }
     }
 
     /// The background seen along direction `d`.
