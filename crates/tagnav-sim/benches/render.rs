@@ -2,6 +2,10 @@
 //! Rendering speed: one 640x480 small-arena frame with motion blur (one thread and the
 //! rayon pool). A whole 60 s circle through the simulator (render time per frame) and the
 //! detector is timed by `cargo bench -p tagnav --bench pipeline`.
+//!
+//! `TAGNAV_RENDER_EFFECTS=40 cargo bench -p tagnav-sim --bench render` prints the cost of
+//! each camera effect (rolling shutter, lens blur, vignetting, light variation) against
+//! none, alternated frame by frame.
 
 use criterion::{black_box, Criterion};
 use tagnav_core::{RobotConfig, Se2};
@@ -88,9 +92,111 @@ fn dump_frames(half_rate_shading: bool) -> Vec<u8> {
     bytes
 }
 
+/// With `TAGNAV_RENDER_EFFECTS=rounds`, times one-thread frames with each camera effect
+/// on alone, all of them, and none, alternating the configurations frame by frame (so
+/// that other load on the machine spreads over all of them), and prints each one's
+/// median and its cost against none.
+fn effects(rounds: usize) {
+    use std::time::Instant;
+    let world = World::builtin("small-arena").unwrap();
+    let camera = tagnav_core::CameraModel::d435_640x480();
+    let base_from_camera = RobotConfig::turtlebot2().base_from_camera;
+    let off = tagnav_sim::CameraSensor {
+        threads: 1,
+        ..Default::default()
+    };
+    let configs = [
+        ("off", off),
+        (
+            "readout_s 0.025",
+            tagnav_sim::CameraSensor {
+                readout_s: 0.025,
+                ..off
+            },
+        ),
+        (
+            "defocus_sigma_px 0.7",
+            tagnav_sim::CameraSensor {
+                defocus_sigma_px: 0.7,
+                ..off
+            },
+        ),
+        (
+            "vignetting 0.3",
+            tagnav_sim::CameraSensor {
+                vignetting: 0.3,
+                ..off
+            },
+        ),
+        (
+            "light_variation 0.25",
+            tagnav_sim::CameraSensor {
+                light_variation: 0.25,
+                ..off
+            },
+        ),
+        (
+            "all four",
+            tagnav_sim::CameraSensor {
+                readout_s: 0.025,
+                defocus_sigma_px: 0.7,
+                vignetting: 0.3,
+                light_variation: 0.25,
+                ..off
+            },
+        ),
+    ];
+    let renderers: Vec<Renderer> = configs
+        .iter()
+        .map(|(_, s)| Renderer::new(&world, world.tags(), camera, *s, 1).unwrap())
+        .collect();
+    // The views of `dump`, turning at 0.67 rad/s over a 16 ms exposure.
+    let views: Vec<[tagnav_core::Se3; 3]> = [
+        Se2::new(1.0, 0.7, 0.0),
+        Se2::new(0.6, 1.2, 2.0),
+        Se2::new(1.4, 1.4, -2.5),
+        Se2::new(0.3, 0.3, 0.8),
+    ]
+    .iter()
+    .map(|mid| {
+        [-0.008, 0.0, 0.008].map(|dt| {
+            Se2::new(mid.x + 0.2 * dt, mid.y, mid.theta + 0.67 * dt).to_se3() * base_from_camera
+        })
+    })
+    .collect();
+    let mut times = vec![Vec::new(); configs.len()];
+    for round in 0..rounds + 1 {
+        for (k, r) in renderers.iter().enumerate() {
+            let v = &views[round % views.len()];
+            let t = Instant::now();
+            black_box(r.render(v, 1.0, 0.016, 7).unwrap());
+            // (Round 0 warms the buffers and caches.)
+            if round > 0 {
+                times[k].push(t.elapsed().as_secs_f64() * 1e3);
+            }
+        }
+    }
+    let median = |v: &mut Vec<f64>| {
+        v.sort_by(|a, b| a.total_cmp(b));
+        v[v.len() / 2]
+    };
+    let base = median(&mut times[0].clone());
+    for ((name, _), t) in configs.iter().zip(&mut times) {
+        let m = median(t);
+        println!(
+            "{name:<22} {m:7.2} ms/frame (median of {rounds}, one thread)  {:+6.2} ms vs off",
+            m - base
+        );
+    }
+}
+
 fn main() {
     if let Ok(path) = std::env::var("TAGNAV_RENDER_DUMP") {
         dump(&path);
+        return;
+    }
+    if let Ok(rounds) = std::env::var("TAGNAV_RENDER_EFFECTS") {
+        effects(rounds.parse().unwrap_or(40));
         return;
     }
     let mut c = Criterion::default().sample_size(20).configure_from_args();

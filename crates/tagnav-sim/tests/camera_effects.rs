@@ -274,3 +274,54 @@ fn light_varies_smoothly_across_the_arena_within_its_amplitude() {
         "the seed does not change the light"
     );
 }
+
+/// With every effect on, a frame is the same bytes on one thread, on rayon's pool and on
+/// the portable build (the x86-64-v3 build is the one-thread default where the CPU has it).
+#[test]
+fn effect_frames_do_not_depend_on_threads_or_the_build() {
+    let world = World::builtin("small-arena").unwrap();
+    let base_from_camera = RobotConfig::turtlebot2().base_from_camera;
+    let sensor = CameraSensor {
+        readout_s: 0.025,
+        defocus_sigma_px: 0.7,
+        vignetting: 0.3,
+        light_variation: 0.25,
+        ..Default::default()
+    };
+    let poses = [-0.008, 0.0, 0.008]
+        .map(|dt| Se2::new(1.0 + 0.2 * dt, 0.7, 0.67 * dt).to_se3() * base_from_camera);
+    let frame = |threads: usize, fast: bool| {
+        let mut r = Renderer::new(
+            &world,
+            world.tags(),
+            CameraModel::d435_640x480(),
+            CameraSensor { threads, ..sensor },
+            1,
+        )
+        .unwrap();
+        r.set_fast_path(fast);
+        r.render(&poses, 1.0, 0.016, 7).unwrap().0
+    };
+    let one = frame(1, true);
+    assert!(
+        one.data() == frame(0, true).data(),
+        "the pool's frame differs"
+    );
+    assert!(
+        one.data() == frame(1, false).data(),
+        "the portable build's frame differs"
+    );
+    // And the effects changed it.
+    let plain = Renderer::new(
+        &world,
+        world.tags(),
+        CameraModel::d435_640x480(),
+        CameraSensor::default(),
+        1,
+    )
+    .unwrap()
+    .render(&poses, 1.0, 0.016, 7)
+    .unwrap()
+    .0;
+    assert!(one.data() != plain.data());
+}

@@ -33,10 +33,10 @@ impl LightField {
     /// The field of relative amplitude `amplitude` seeded by `seed`; `None` for no
     /// variation.
     pub(super) fn new(amplitude: f64, seed: u64) -> Option<Self> {
-        if !(amplitude > 0.0) {
+        if amplitude.is_nan() || amplitude <= 0.0 {
             return None;
         }
-        let mut rng = tagnav_core::Rng::new(0x6c69_6768_74 ^ seed);
+        let mut rng = tagnav_core::Rng::new(0x006c_6967_6874 ^ seed);
         let mut waves = [(0.0, 0.0, 0.0, 0.0); WAVES];
         let mut total = 0.0;
         for w in &mut waves {

@@ -17,18 +17,41 @@ use super::Renderer;
 /// Defocus kernel half-width in standard deviations.
 const KERNEL_SIGMAS: f64 = 3.0;
 
-/// The normalized Gaussian taps `k[0..=r]` (`k[d]` the weight at offset `+-d`) of standard
-/// deviation `sigma` (px), `r = ceil(3 sigma)`.
+/// The normalized Gaussian taps `k[0..=r]` (`k[d]` the weight at offset `+-d`) of
+/// standard deviation `sigma` (px), `r = ceil(3 sigma)`: a sampled Gaussian whose width is
+/// set (by bisection) so that the taps' own variance is `sigma^2` (a Gaussian sampled at
+/// its nominal width has less below a pixel: 0.46^2 for 0.5 px).
 pub(super) fn gaussian_taps(sigma: f64) -> Vec<f32> {
-    if !(sigma > 0.0) {
+    if sigma.is_nan() || sigma <= 0.0 {
         return vec![1.0];
     }
     let r = (KERNEL_SIGMAS * sigma).ceil() as usize;
-    let raw: Vec<f64> = (0..=r)
-        .map(|d| (-0.5 * (d as f64 / sigma).powi(2)).exp())
-        .collect();
-    let total = raw[0] + 2.0 * raw[1..].iter().sum::<f64>();
-    raw.iter().map(|&v| (v / total) as f32).collect()
+    let taps = |s: f64| -> Vec<f64> {
+        let raw: Vec<f64> = (0..=r)
+            .map(|d| (-0.5 * (d as f64 / s).powi(2)).exp())
+            .collect();
+        let total = raw[0] + 2.0 * raw[1..].iter().sum::<f64>();
+        raw.iter().map(|&v| v / total).collect()
+    };
+    let var = |k: &[f64]| {
+        2.0 * k
+            .iter()
+            .enumerate()
+            .map(|(d, &v)| (d * d) as f64 * v)
+            .sum::<f64>()
+    };
+    // The taps' variance grows with the width, from 0 to the flat kernel's r (r + 1) / 3,
+    // which exceeds sigma^2 for r >= 3 sigma.
+    let (mut lo, mut hi) = (1e-3, 4.0 * sigma + 1.0);
+    for _ in 0..60 {
+        let mid = 0.5 * (lo + hi);
+        if var(&taps(mid)) < sigma * sigma {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    taps(0.5 * (lo + hi)).iter().map(|&v| v as f32).collect()
 }
 
 /// Convolves row `src` with the symmetric taps `k` into `dst` (both `w` long), extending
@@ -78,7 +101,7 @@ impl Renderer {
     /// The vignetting gains of every pixel (`w x h`), or `None` when there is none.
     pub(super) fn vignetting_table(&self) -> Option<Vec<f32>> {
         let v = self.sensor.vignetting;
-        if !(v > 0.0) {
+        if v.is_nan() || v <= 0.0 {
             return None;
         }
         let (w, h) = (self.camera.width as usize, self.camera.height as usize);
@@ -107,7 +130,7 @@ mod tests {
 
     #[test]
     fn gaussian_taps_sum_to_one_and_have_the_asked_variance() {
-        for sigma in [0.5, 0.7, 1.0, 2.5] {
+        for sigma in [0.3, 0.5, 0.7, 1.0, 2.5] {
             let k = gaussian_taps(sigma);
             let sum = k[0] as f64 + 2.0 * k[1..].iter().map(|&v| v as f64).sum::<f64>();
             let var = 2.0
@@ -152,9 +175,9 @@ mod tests {
         let (cw, ch) = (3, 64);
         let img: Vec<f32> = (0..cw * ch).map(|p| src[p / cw]).collect();
         let mut row = vec![0.0; cw];
-        for j in 0..ch {
+        for (j, &want) in dst.iter().enumerate() {
             blur_column_row(&img, cw, ch, &gaussian_taps(sigma), j, &mut row);
-            assert!(row.iter().all(|&v| (v - dst[j]).abs() < 1e-4), "row {j}");
+            assert!(row.iter().all(|&v| (v - want).abs() < 1e-4), "row {j}");
         }
     }
 }

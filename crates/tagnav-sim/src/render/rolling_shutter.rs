@@ -164,8 +164,11 @@ mod tests {
 
     #[test]
     fn constant_velocity_readout_spans_the_readout_about_the_mid_pose() {
-        // Yaw at 1 rad/s and 0.5 m/s forward; 8 ms exposure, 25 ms readout.
-        let at = |t: f64| Se3::from_xyz_rpy(0.5 * t, 0.0, 0.0, 0.0, 0.0, t);
+        // A constant twist (0.5 m/s forward, 1 rad/s of yaw and some pitch) from a pose;
+        // 8 ms exposure, 25 ms readout.
+        let start = Se3::from_xyz_rpy(1.0, 2.0, 0.3, 0.1, 0.0, 0.5);
+        let xi = Vector6::new(0.0, 0.0, 0.5, 0.2, 1.0, 0.0);
+        let at = |t: f64| start * Se3::exp(&(xi * t));
         let e = 0.008;
         let poses = [at(-e / 2.0), at(0.0), at(e / 2.0)];
         let r = Readout::from_exposure(&poses, e, 0.025).unwrap();
