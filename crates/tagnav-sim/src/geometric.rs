@@ -134,8 +134,13 @@ pub fn rolling_corners(
     ];
     let corners = tag.corners_in_map();
     let mut px = mid;
+    let (w, h) = (camera.width as f64, camera.height as f64);
     for (p, c) in px.iter_mut().zip(corners.iter()) {
         *p = rolling_projection(camera, c, &cams)?;
+        // In the image, as `visible_corners` asks of the mid-pose corners.
+        if !(p.x >= 1.0 && p.y >= 1.0 && p.x <= w - 1.0 && p.y <= h - 1.0) {
+            return None;
+        }
     }
     Some(px)
 }

@@ -325,3 +325,80 @@ fn effect_frames_do_not_depend_on_threads_or_the_build() {
     .0;
     assert!(one.data() != plain.data());
 }
+
+/// The geometric camera's rolling-shutter corners and the rendered rolling-shutter frame
+/// agree: the tag's left border edge in the rendered rows lies on the line through the
+/// geometric camera's left corners (and not on the mid pose's).
+#[test]
+fn geometric_rolling_corners_match_the_rendered_rolling_frame() {
+    let world = World::builtin("small-arena").unwrap();
+    let tag = &world.tags()[0];
+    let camera = CameraModel::d435_640x480();
+    let centre = facing(tag, 0.6);
+    // Panning at 3 rad/s about the camera's vertical (its y) axis: 0.12 px per row.
+    let at = |t: f64| {
+        centre
+            * Se3::new(
+                tagnav_core::So3::exp(&Vector3::new(0.0, 3.0 * t, 0.0)),
+                Vector3::zeros(),
+            )
+    };
+    let (readout, e) = (0.03, 1e-4);
+    let rows = Readout {
+        map_from_camera_first: at(-readout / 2.0),
+        map_from_camera_last: at(readout / 2.0),
+    };
+    let r = renderer(
+        &world,
+        CameraSensor {
+            readout_s: readout,
+            ..Default::default()
+        },
+        1,
+    );
+    let poses = [at(-e / 2.0), at(0.0), at(e / 2.0)];
+    let img = r
+        .render_rolling(&poses, Some(&rows), 0.008 / e, e, 7)
+        .unwrap()
+        .0;
+    let rolled =
+        tagnav_sim::geometric::rolling_corners(&world, tag, &camera, &centre, Some(&rows)).unwrap();
+    let mid = tagnav_sim::geometric::rolling_corners(&world, tag, &camera, &centre, None).unwrap();
+    // Left edge: bottom-left corner 0, top-left corner 3.
+    let x_on = |c: &[Point2<f64>; 4], y: f64| {
+        let (a, b) = (c[3], c[0]);
+        a.x + (b.x - a.x) * (y - a.y) / (b.y - a.y)
+    };
+    let mut worst: f64 = 0.0;
+    let mut mid_off: f64 = 0.0;
+    for f in [0.2, 0.35, 0.65, 0.8] {
+        let y = rolled[3].y + f * (rolled[0].y - rolled[3].y);
+        let j = y as usize;
+        let yc = j as f64 + 0.5;
+        let x_exp = x_on(&rolled, yc);
+        // The 50 % crossing (white margin to black border) along row j.
+        let lo = x_exp as usize - 10;
+        let prof: Vec<f64> = (lo..lo + 21)
+            .map(|i| img.data()[j * 640 + i] as f64)
+            .collect();
+        let (white, black) = (prof[0], prof[20]);
+        let half = 0.5 * (white + black);
+        let k = prof.iter().position(|&v| v < half).unwrap();
+        let x = lo as f64 + (k - 1) as f64 + 0.5 + (prof[k - 1] - half) / (prof[k - 1] - prof[k]);
+        let err = (x - x_exp).abs();
+        println!(
+            "row {j}: edge at {x:.2}, geometric {x_exp:.2}, mid pose {:.2}",
+            x_on(&mid, yc)
+        );
+        worst = worst.max(err);
+        mid_off = mid_off.max((x - x_on(&mid, yc)).abs());
+    }
+    assert!(
+        worst < 0.5,
+        "rendered edge {worst} px from the geometric camera's"
+    );
+    assert!(
+        mid_off > 3.0,
+        "the rolling shutter moved the edge by only {mid_off} px"
+    );
+}
