@@ -38,10 +38,10 @@ pub(super) const LONG_BLOCK_MAX_STREAK: f64 = 8.0;
 /// The exposure's start and end cameras seen from its middle one: a mid-camera point
 /// `t (x_n, y_n, 1)` moves to `r q + t` in the start / end camera.
 pub(super) struct Motion {
-    r0: Matrix3<f32>,
-    t0: Vector3<f32>,
-    r2: Matrix3<f32>,
-    t2: Vector3<f32>,
+    pub(super) r0: Matrix3<f32>,
+    pub(super) t0: Vector3<f32>,
+    pub(super) r2: Matrix3<f32>,
+    pub(super) t2: Vector3<f32>,
     fx: f32,
     fy: f32,
 }

@@ -56,6 +56,7 @@ pub(super) fn gaussian_taps(sigma: f64) -> Vec<f32> {
 
 /// Convolves row `src` with the symmetric taps `k` into `dst` (both `w` long), extending
 /// the row by its end pixels.
+#[inline(always)]
 pub(super) fn blur_line(src: &[f32], k: &[f32], dst: &mut [f32]) {
     let w = src.len();
     let r = k.len() - 1;
@@ -77,6 +78,7 @@ pub(super) fn blur_line(src: &[f32], k: &[f32], dst: &mut [f32]) {
 
 /// Row `j` of the column pass: `img` (`w x h`) convolved down its columns with taps `k`
 /// into `dst` (`w` long), extended by the top and bottom rows.
+#[inline(always)]
 pub(super) fn blur_column_row(
     img: &[f32],
     w: usize,

@@ -127,6 +127,7 @@ impl Renderer {
     /// Row `j` of the rolling-shutter image into `out` (`w` long): the blurred image
     /// `blurred` (`w x h`) at `p - tau_j m(p)`, bilinear, extended at the borders; `dep` the
     /// sharp image's depths, `rs` the readout's motion.
+    #[inline(always)]
     pub(super) fn rolling_row(
         &self,
         rs: &Motion,
@@ -138,8 +139,10 @@ impl Renderer {
         let (w, h) = (self.camera.width as usize, self.camera.height as usize);
         let tau = row_offset(j, h);
         let (wm, hm) = ((w - 1) as f32, (h - 1) as f32);
-        for (i, o) in out.iter_mut().enumerate().take(w) {
-            let (mx, my) = self.readout_motion(rs, (i, j), dep[j * w + i]);
+        let (Some(out), Some(dep)) = (out.get_mut(..w), dep.get(j * w..(j + 1) * w)) else {
+            return;
+        };
+        let sample = |i: usize, (mx, my): (f32, f32)| {
             // Source position in pixel-centre coordinates (pixel k's centre at k).
             let x = (i as f32 - tau * mx).clamp(0.0, wm);
             let y = (j as f32 - tau * my).clamp(0.0, hm);
@@ -152,7 +155,35 @@ impl Renderer {
             );
             let a = r0[x0] + (r0[x1] - r0[x0]) * fx;
             let b = r1[x0] + (r1[x1] - r1[x0]) * fx;
-            *o = a + (b - a) * fy;
+            a + (b - a) * fy
+        };
+        if !self.undistorted {
+            for (i, (o, &d)) in out.iter_mut().zip(dep).enumerate() {
+                *o = sample(i, self.readout_motion(rs, (i, j), d));
+            }
+            return;
+        }
+        // An undistorted camera: the ray of pixel i is `(x_n, y_n, 1)` with y_n fixed
+        // along the row, so `R q / t = x_n R e_x + (y_n R e_y + R e_z)` is linear in x_n.
+        let (fx, fy) = rs.focal();
+        let yn = ((j as f64 + 0.5 - self.camera.cy) * self.inv_f.y) as f32;
+        let xn0 = ((0.5 - self.camera.cx) * self.inv_f.x) as f32;
+        let dxn = self.inv_f.x as f32;
+        let (ca, cb) = (rs.r0.column(0).into_owned(), rs.r2.column(0).into_owned());
+        let base_a = rs.r0.column(1) * yn + rs.r0.column(2);
+        let base_b = rs.r2.column(1) * yn + rs.r2.column(2);
+        for (i, (o, &d)) in out.iter_mut().zip(dep).enumerate() {
+            let xn = xn0 + i as f32 * dxn;
+            // (`min` also takes the background's infinite depth, and a NaN, to 50 m.)
+            let t = d.min(50.0);
+            let a = (base_a + ca * xn) * t + rs.t0;
+            let b = (base_b + cb * xn) * t + rs.t2;
+            let m = if a.z > 1e-3 && b.z > 1e-3 {
+                (fx * (b.x / b.z - a.x / a.z), fy * (b.y / b.z - a.y / a.z))
+            } else {
+                (0.0, 0.0)
+            };
+            *o = sample(i, m);
         }
     }
 }

@@ -50,20 +50,21 @@ impl ExposureState {
     }
 }
 
-/// Runs `f(j, row)` over the rows (`w` long) of `buf`, on this thread or rayon's pool.
-fn rows_mut<T: Send>(
-    buf: &mut [T],
-    w: usize,
-    one_thread: bool,
-    f: impl Fn(usize, &mut [T]) + Sync,
-) {
-    if one_thread {
-        for (j, r) in buf.chunks_mut(w).enumerate() {
-            f(j, r);
+/// Runs `$body` for each row `($j, $row)` (`$w` long) of `$buf`: on this thread a plain
+/// loop (inlined into the renderer's x86-64-v3 build, where a closure would be compiled
+/// apart, without its features), else on rayon's pool.
+macro_rules! for_rows {
+    ($buf:expr, $w:expr, $one_thread:expr, |$j:ident, $row:ident| $body:expr) => {
+        if $one_thread {
+            for ($j, $row) in $buf.chunks_mut($w).enumerate() {
+                $body;
+            }
+        } else {
+            $buf.par_chunks_mut($w)
+                .enumerate()
+                .for_each(|($j, $row)| $body);
         }
-    } else {
-        buf.par_chunks_mut(w).enumerate().for_each(|(j, r)| f(j, r));
-    }
+    };
 }
 
 /// A table of [`NOISE_TABLE`] standard normals (seeded by `seed`), followed by its first
@@ -160,13 +161,13 @@ impl Renderer {
         b.resize(w * h, 0.0);
         // `cur` holds the image so far, `spare` takes the next pass.
         let (mut cur, mut spare) = (a, b);
-        rows_mut(cur, w, one_thread, |j, row| {
-            self.blur_row::<POOL>(motion, moving, images, j, row);
+        for_rows!(cur, w, one_thread, |j, row| {
+            self.blur_row::<POOL>(motion, moving, images, j, row)
         });
         if let Some(rs) = readout {
             let (src, dep) = (&cur[..], images.1);
-            rows_mut(spare, w, one_thread, |j, row| {
-                self.rolling_row(rs, src, dep, j, row);
+            for_rows!(spare, w, one_thread, |j, row| {
+                self.rolling_row(rs, src, dep, j, row)
             });
             std::mem::swap(&mut cur, &mut spare);
         }
@@ -174,40 +175,56 @@ impl Renderer {
             let k = &self.defocus[..];
             {
                 let src = &cur[..];
-                rows_mut(spare, w, one_thread, |j, row| {
-                    optics::blur_line(&src[j * w..(j + 1) * w], k, row);
+                for_rows!(spare, w, one_thread, |j, row| {
+                    optics::blur_line(&src[j * w..(j + 1) * w], k, row)
                 });
             }
             let src = &spare[..];
-            rows_mut(cur, w, one_thread, |j, row| {
-                optics::blur_column_row(src, w, h, k, j, row);
+            for_rows!(cur, w, one_thread, |j, row| {
+                optics::blur_column_row(src, w, h, k, j, row)
             });
         }
         let read2 = (self.sensor.read_noise * gain).powi(2) as f32;
         let shot = (self.sensor.shot_noise * gain) as f32;
         let img = &cur[..];
         let vig = self.vignette.as_deref();
-        let finish = |vals: &mut Vec<f32>, (j, ro): (usize, &mut [u8])| {
-            let row = &img[j * w..(j + 1) * w];
-            let row = match vig {
-                Some(g) => {
-                    vals.clear();
-                    vals.extend(row.iter().zip(&g[j * w..(j + 1) * w]).map(|(&v, &g)| v * g));
-                    &vals[..]
-                }
-                None => row,
-            };
-            self.noise_row(row, (read2, shot), seed, j, ro);
-        };
+        let mut vals = Vec::new();
         if one_thread {
-            let mut vals = Vec::new();
-            out.chunks_mut(w)
-                .enumerate()
-                .for_each(|r| finish(&mut vals, r));
+            for (j, ro) in out.chunks_mut(w).enumerate() {
+                self.vignetted_noise_row(img, vig, &mut vals, (read2, shot), seed, j, ro);
+            }
         } else {
             out.par_chunks_mut(w)
                 .enumerate()
-                .for_each_init(Vec::new, finish);
+                .for_each_init(Vec::new, |vals, (j, ro)| {
+                    self.vignetted_noise_row(img, vig, vals, (read2, shot), seed, j, ro)
+                });
+        }
+    }
+
+    /// Row `j` of `img` times its vignetting gains `vig` (through the scratch row `vals`),
+    /// then noise and quantization into `ro`.
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    fn vignetted_noise_row(
+        &self,
+        img: &[f32],
+        vig: Option<&[f32]>,
+        vals: &mut Vec<f32>,
+        noise: (f32, f32),
+        seed: u64,
+        j: usize,
+        ro: &mut [u8],
+    ) {
+        let w = self.camera.width as usize;
+        let row = &img[j * w..(j + 1) * w];
+        match vig {
+            Some(g) => {
+                vals.clear();
+                vals.extend(row.iter().zip(&g[j * w..(j + 1) * w]).map(|(&v, &g)| v * g));
+                self.noise_row(vals, noise, seed, j, ro);
+            }
+            None => self.noise_row(row, noise, seed, j, ro),
         }
     }
 }
