@@ -61,8 +61,9 @@ fn each_row_of_a_rolling_shutter_frame_is_the_global_frame_at_that_rows_pose() {
     let world = World::builtin("small-arena").unwrap();
     let base_from_camera = RobotConfig::turtlebot2().base_from_camera;
     let readout = 0.03;
-    // Turning on the spot at 2 rad/s: about 18 px of shift at the top and bottom rows.
-    let at = |t: f64| Se2::new(1.0, 0.7, 2.0 * t).to_se3() * base_from_camera;
+    // Turning at 2 rad/s (about 18 px of shift at the top and bottom rows) while driving
+    // at 0.8 m/s (parallax: the floor's shift grows toward the image's bottom corners).
+    let at = |t: f64| Se2::new(1.0 + 0.8 * t, 0.7, 2.0 * t).to_se3() * base_from_camera;
     // A short exposure (0.1 ms, blur well under a pixel): the skew comes from the readout.
     let e = 1e-4;
     let poses = [at(-e / 2.0), at(0.0), at(e / 2.0)];

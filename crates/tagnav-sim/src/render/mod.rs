@@ -50,6 +50,7 @@ use level::{Columns, LevelTables};
 use lighting::LightField;
 use motion_blur::Motion;
 use nalgebra::{Point2, Vector2};
+use rolling_shutter::ReadoutMotion;
 use std::sync::Mutex;
 use surface::SurfaceId;
 use tag::RTag;
@@ -362,12 +363,7 @@ impl Renderer {
         if readout.is_some() || self.vignette.is_some() || self.defocus.len() > 1 {
             // The lens and the rolling shutter: whole-image passes before the noise.
             let rows = readout.map(|r| {
-                let poses = [
-                    r.map_from_camera_first,
-                    map_from_camera[1],
-                    r.map_from_camera_last,
-                ];
-                Motion::new(&poses, self.camera.fx, self.camera.fy)
+                ReadoutMotion::new(r, &map_from_camera[1], self.camera.fx, self.camera.fy)
             });
             self.expose_effects::<POOL>(
                 (&motion, rows.as_ref()),

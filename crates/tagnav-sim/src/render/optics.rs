@@ -55,24 +55,32 @@ pub(super) fn gaussian_taps(sigma: f64) -> Vec<f32> {
 }
 
 /// Convolves row `src` with the symmetric taps `k` into `dst` (both `w` long), extending
-/// the row by its end pixels.
+/// the row by its end pixels. The interior is summed tap by tap over the whole row (loops
+/// the compiler vectorizes), the `r` pixels at each end with clamped indices.
 #[inline(always)]
 pub(super) fn blur_line(src: &[f32], k: &[f32], dst: &mut [f32]) {
-    let w = src.len();
+    let w = src.len().min(dst.len());
     let r = k.len() - 1;
-    for (i, d) in dst.iter_mut().enumerate().take(w) {
-        let mut acc = k[0] * src[i];
-        if i >= r && i + r < w {
-            for (t, &kt) in k.iter().enumerate().skip(1) {
-                acc += kt * (src[i - t] + src[i + t]);
-            }
-        } else {
-            for (t, &kt) in k.iter().enumerate().skip(1) {
-                let (a, b) = (i.saturating_sub(t), (i + t).min(w - 1));
-                acc += kt * (src[a] + src[b]);
+    let (src, dst) = (&src[..w], &mut dst[..w]);
+    if w > 2 * r {
+        let n = w - 2 * r;
+        let inner = &mut dst[r..r + n];
+        for (d, &v) in inner.iter_mut().zip(&src[r..r + n]) {
+            *d = k[0] * v;
+        }
+        for (t, &kt) in k.iter().enumerate().skip(1) {
+            let (left, right) = (&src[r - t..r - t + n], &src[r + t..r + t + n]);
+            for ((d, &a), &b) in inner.iter_mut().zip(left).zip(right) {
+                *d += kt * (a + b);
             }
         }
-        *d = acc;
+    }
+    for i in (0..w).filter(|&i| i < r || i + r >= w) {
+        let mut acc = k[0] * src[i];
+        for (t, &kt) in k.iter().enumerate().skip(1) {
+            acc += kt * (src[i.saturating_sub(t)] + src[(i + t).min(w - 1)]);
+        }
+        dst[i] = acc;
     }
 }
 

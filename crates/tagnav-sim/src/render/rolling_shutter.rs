@@ -58,6 +58,34 @@ impl Readout {
     }
 }
 
+/// The camera's motion over the readout, for the renderer: the first and last rows'
+/// cameras seen from the mid one (the image motion through the lens model, for distorted
+/// and fisheye cameras), and the body twist `(rho, phi)` from the first to the last (for
+/// an undistorted camera's flow field, see [`Renderer::rolling_row`]).
+pub(super) struct ReadoutMotion {
+    cameras: Motion,
+    rho: Vector3<f32>,
+    phi: Vector3<f32>,
+}
+
+impl ReadoutMotion {
+    /// The motion over `readout` about the mid camera `map_from_camera_mid` of focal
+    /// lengths `fx`, `fy` (px).
+    pub(super) fn new(readout: &Readout, map_from_camera_mid: &Se3, fx: f64, fy: f64) -> Self {
+        let poses = [
+            readout.map_from_camera_first,
+            *map_from_camera_mid,
+            readout.map_from_camera_last,
+        ];
+        let xi = (readout.map_from_camera_first.inverse() * readout.map_from_camera_last).log();
+        Self {
+            cameras: Motion::new(&poses, fx, fy),
+            rho: Vector3::new(xi[0], xi[1], xi[2]).cast::<f32>(),
+            phi: Vector3::new(xi[3], xi[4], xi[5]).cast::<f32>(),
+        }
+    }
+}
+
 /// Row `j`'s time offset from the mid-exposure, in readouts: `j / (H - 1) - 1/2`.
 #[inline]
 pub(super) fn row_offset(j: usize, h: usize) -> f32 {
@@ -97,7 +125,8 @@ impl Renderer {
     /// The image motion over the readout `m(p)` (px) of pixel `(i, j)` whose hit lies at
     /// `depth` (see the module docs); zero where it has no image in both cameras.
     #[inline(always)]
-    fn readout_motion(&self, rs: &Motion, (i, j): (usize, usize), depth: f32) -> (f32, f32) {
+    fn readout_motion(&self, rs: &ReadoutMotion, (i, j): (usize, usize), depth: f32) -> (f32, f32) {
+        let rs = &rs.cameras;
         let n = self.normalized(i as f64 + 0.5, j as f64 + 0.5);
         let t = if depth.is_finite() {
             depth.min(50.0)
@@ -130,7 +159,7 @@ impl Renderer {
     #[inline(always)]
     pub(super) fn rolling_row(
         &self,
-        rs: &Motion,
+        rs: &ReadoutMotion,
         blurred: &[f32],
         dep: &[f32],
         j: usize,
@@ -142,20 +171,24 @@ impl Renderer {
         let (Some(out), Some(dep)) = (out.get_mut(..w), dep.get(j * w..(j + 1) * w)) else {
             return;
         };
+        // Clamped just inside the last pixel centre, so that `x0 + 1` and `y0 + 1` are
+        // pixels of the image (the weight of the one beyond is then under 1e-3).
+        let (wm, hm) = (wm - 1e-3, hm - 1e-3);
         let sample = |i: usize, (mx, my): (f32, f32)| {
             // Source position in pixel-centre coordinates (pixel k's centre at k).
             let x = (i as f32 - tau * mx).clamp(0.0, wm);
             let y = (j as f32 - tau * my).clamp(0.0, hm);
             let (x0, y0) = (x as usize, y as usize);
-            let (x1, y1) = ((x0 + 1).min(w - 1), (y0 + 1).min(h - 1));
             let (fx, fy) = (x - x0 as f32, y - y0 as f32);
-            let (r0, r1) = (
-                &blurred[y0 * w..(y0 + 1) * w],
-                &blurred[y1 * w..(y1 + 1) * w],
-            );
-            let a = r0[x0] + (r0[x1] - r0[x0]) * fx;
-            let b = r1[x0] + (r1[x1] - r1[x0]) * fx;
-            a + (b - a) * fy
+            let k = y0 * w + x0;
+            match (blurred.get(k..k + 2), blurred.get(k + w..k + w + 2)) {
+                (Some(r0), Some(r1)) => {
+                    let a = r0[0] + (r0[1] - r0[0]) * fx;
+                    let b = r1[0] + (r1[1] - r1[0]) * fx;
+                    a + (b - a) * fy
+                }
+                _ => 0.0,
+            }
         };
         if !self.undistorted {
             for (i, (o, &d)) in out.iter_mut().zip(dep).enumerate() {
@@ -163,27 +196,28 @@ impl Renderer {
             }
             return;
         }
-        // An undistorted camera: the ray of pixel i is `(x_n, y_n, 1)` with y_n fixed
-        // along the row, so `R q / t = x_n R e_x + (y_n R e_y + R e_z)` is linear in x_n.
-        let (fx, fy) = rs.focal();
-        let yn = ((j as f64 + 0.5 - self.camera.cy) * self.inv_f.y) as f32;
-        let xn0 = ((0.5 - self.camera.cx) * self.inv_f.x) as f32;
-        let dxn = self.inv_f.x as f32;
-        let (ca, cb) = (rs.r0.column(0).into_owned(), rs.r2.column(0).into_owned());
-        let base_a = rs.r0.column(1) * yn + rs.r0.column(2);
-        let base_b = rs.r2.column(1) * yn + rs.r2.column(2);
+        // An undistorted camera: the image motion is the flow field of the body twist
+        // `(rho, phi)` over the readout. A static point `q = t (x, y, 1)` moves in the
+        // camera as `dq = -(phi x q + rho)`, so (Longuet-Higgins and Prazdny)
+        //   dx = -(phi_y - phi_z y) + x c - (rho_x - x rho_z) / t,
+        //   dy = -(phi_z x - phi_x) + y c - (rho_y - y rho_z) / t,  c = phi_x y - phi_y x,
+        // times the focal lengths. The twist from the first to the last row is their
+        // central difference, so this equals the projections' difference to third order
+        // in the motion.
+        let (fx, fy) = (self.camera.fx as f32, self.camera.fy as f32);
+        let (rho, phi) = (rs.rho, rs.phi);
+        let y = ((j as f64 + 0.5 - self.camera.cy) * self.inv_f.y) as f32;
+        let x0 = ((0.5 - self.camera.cx) * self.inv_f.x) as f32;
+        let dx = self.inv_f.x as f32;
+        let (ax, ay) = (-(phi.y - phi.z * y), phi.x);
         for (i, (o, &d)) in out.iter_mut().zip(dep).enumerate() {
-            let xn = xn0 + i as f32 * dxn;
+            let x = x0 + i as f32 * dx;
             // (`min` also takes the background's infinite depth, and a NaN, to 50 m.)
-            let t = d.min(50.0);
-            let a = (base_a + ca * xn) * t + rs.t0;
-            let b = (base_b + cb * xn) * t + rs.t2;
-            let m = if a.z > 1e-3 && b.z > 1e-3 {
-                (fx * (b.x / b.z - a.x / a.z), fy * (b.y / b.z - a.y / a.z))
-            } else {
-                (0.0, 0.0)
-            };
-            *o = sample(i, m);
+            let inv_t = 1.0 / d.min(50.0);
+            let c = phi.x * y - phi.y * x;
+            let mx = ax + x * c - (rho.x - x * rho.z) * inv_t;
+            let my = ay - phi.z * x + y * c - (rho.y - y * rho.z) * inv_t;
+            *o = sample(i, (fx * mx, fy * my));
         }
     }
 }

@@ -9,6 +9,7 @@
 //! and rounded to nearest (ties to even).
 
 use super::motion_blur::Motion;
+use super::rolling_shutter::ReadoutMotion;
 use super::{optics, Renderer};
 use crate::config::CameraSensor;
 use rayon::prelude::*;
@@ -146,7 +147,7 @@ impl Renderer {
     #[inline(always)]
     pub(super) fn expose_effects<const POOL: bool>(
         &self,
-        (motion, readout): (&Motion, Option<&Motion>),
+        (motion, readout): (&Motion, Option<&ReadoutMotion>),
         moving: bool,
         images: (&[f32], &[f32], &[f64]),
         gain: f64,
