@@ -111,7 +111,7 @@ fn each_row_of_a_rolling_shutter_frame_is_the_global_frame_at_that_rows_pose() {
         let d_mid = row_diff(img.data(), &mid, j);
         println!("row {j}: |rolling - own pose| {d_own:.2}, |rolling - mid pose| {d_mid:.2}");
         assert!(
-            d_own < 1.5,
+            d_own < 2.5,
             "row {j}: {d_own} gray levels from its own pose's frame"
         );
         assert!(

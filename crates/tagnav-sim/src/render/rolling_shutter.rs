@@ -10,7 +10,10 @@
 //! is the image motion over the readout of the point `q` the mid camera sees at `p` (at
 //! its depth, at most 50 m), `T_first` and `T_last` the cameras at the middle of the first
 //! and the last row's exposure seen from the mid one ([`Readout`]), `pi` the pinhole (or
-//! the lens model of a fisheye). So the shift is the image velocity times the row's time
+//! the lens model of a fisheye). For an undistorted camera `m(p)` is evaluated as the
+//! flow field of the body twist from the first to the last row's camera (one division a
+//! pixel; the twist is the two poses' central difference, so the two agree to third order
+//! in the motion). So the shift is the image velocity times the row's time
 //! offset, to first order in the motion, whatever the exposure time: a global-shutter
 //! frame taken at row `j`'s pose matches row `j` (a test holds this). The depth is the
 //! output pixel's, so at a depth step the shift of the nearer surface applies to both
@@ -83,6 +86,25 @@ impl ReadoutMotion {
             rho: Vector3::new(xi[0], xi[1], xi[2]).cast::<f32>(),
             phi: Vector3::new(xi[3], xi[4], xi[5]).cast::<f32>(),
         }
+    }
+}
+
+/// The image `img` (rows of `w`) at `(x, y)` (pixel-centre coordinates: pixel `k`'s centre
+/// at `k`), bilinear, the position clamped to `[0, bounds.0] x [0, bounds.1]` (just inside
+/// the last centres, so that the pixel right of and below the sample's exist).
+#[inline(always)]
+fn bilinear(img: &[f32], w: usize, bounds: (f32, f32), (x, y): (f32, f32)) -> f32 {
+    let (x, y) = (x.clamp(0.0, bounds.0), y.clamp(0.0, bounds.1));
+    let (x0, y0) = (x as usize, y as usize);
+    let (fx, fy) = (x - x0 as f32, y - y0 as f32);
+    let k = y0 * w + x0;
+    match (img.get(k..k + 2), img.get(k + w..k + w + 2)) {
+        (Some(r0), Some(r1)) => {
+            let a = r0[0] + (r0[1] - r0[0]) * fx;
+            let b = r1[0] + (r1[1] - r1[0]) * fx;
+            a + (b - a) * fy
+        }
+        _ => 0.0,
     }
 }
 
@@ -173,26 +195,12 @@ impl Renderer {
         };
         // Clamped just inside the last pixel centre, so that `x0 + 1` and `y0 + 1` are
         // pixels of the image (the weight of the one beyond is then under 1e-3).
-        let (wm, hm) = (wm - 1e-3, hm - 1e-3);
-        let sample = |i: usize, (mx, my): (f32, f32)| {
-            // Source position in pixel-centre coordinates (pixel k's centre at k).
-            let x = (i as f32 - tau * mx).clamp(0.0, wm);
-            let y = (j as f32 - tau * my).clamp(0.0, hm);
-            let (x0, y0) = (x as usize, y as usize);
-            let (fx, fy) = (x - x0 as f32, y - y0 as f32);
-            let k = y0 * w + x0;
-            match (blurred.get(k..k + 2), blurred.get(k + w..k + w + 2)) {
-                (Some(r0), Some(r1)) => {
-                    let a = r0[0] + (r0[1] - r0[0]) * fx;
-                    let b = r1[0] + (r1[1] - r1[0]) * fx;
-                    a + (b - a) * fy
-                }
-                _ => 0.0,
-            }
-        };
+        let bounds = (wm - 1e-3, hm - 1e-3);
+        let jc = j as f32;
         if !self.undistorted {
             for (i, (o, &d)) in out.iter_mut().zip(dep).enumerate() {
-                *o = sample(i, self.readout_motion(rs, (i, j), d));
+                let (mx, my) = self.readout_motion(rs, (i, j), d);
+                *o = bilinear(blurred, w, bounds, (i as f32 - tau * mx, jc - tau * my));
             }
             return;
         }
@@ -217,7 +225,8 @@ impl Renderer {
             let c = phi.x * y - phi.y * x;
             let mx = ax + x * c - (rho.x - x * rho.z) * inv_t;
             let my = ay - phi.z * x + y * c - (rho.y - y * rho.z) * inv_t;
-            *o = sample(i, (fx * mx, fy * my));
+            let (sx, sy) = (i as f32 - tau * fx * mx, jc - tau * fy * my);
+            *o = bilinear(blurred, w, bounds, (sx, sy));
         }
     }
 }
