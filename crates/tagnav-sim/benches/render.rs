@@ -95,7 +95,7 @@ fn dump_frames(half_rate_shading: bool) -> Vec<u8> {
 /// With `TAGNAV_RENDER_EFFECTS=rounds`, times one-thread frames with each camera effect
 /// on alone, all of them, and none, alternating the configurations frame by frame (so
 /// that other load on the machine spreads over all of them), and prints each one's
-/// median and its cost against none.
+/// median and its cost against the first (none).
 fn effects(rounds: usize) {
     use std::time::Instant;
     let world = World::builtin("small-arena").unwrap();
@@ -146,6 +146,12 @@ fn effects(rounds: usize) {
             },
         ),
     ];
+    // `TAGNAV_RENDER_EFFECTS_ONLY=off` (a name's start) times only the matching ones.
+    let only = std::env::var("TAGNAV_RENDER_EFFECTS_ONLY").unwrap_or_default();
+    let configs: Vec<_> = configs
+        .into_iter()
+        .filter(|(name, _)| name.starts_with(only.as_str()))
+        .collect();
     let renderers: Vec<Renderer> = configs
         .iter()
         .map(|(_, s)| Renderer::new(&world, world.tags(), camera, *s, 1).unwrap())

@@ -218,15 +218,27 @@ impl Renderer {
         let x0 = ((0.5 - self.camera.cx) * self.inv_f.x) as f32;
         let dx = self.inv_f.x as f32;
         let (ax, ay) = (-(phi.y - phi.z * y), phi.x);
-        for (i, (o, &d)) in out.iter_mut().zip(dep).enumerate() {
-            let x = x0 + i as f32 * dx;
-            // (`min` also takes the background's infinite depth, and a NaN, to 50 m.)
-            let inv_t = 1.0 / d.min(50.0);
-            let c = phi.x * y - phi.y * x;
-            let mx = ax + x * c - (rho.x - x * rho.z) * inv_t;
-            let my = ay - phi.z * x + y * c - (rho.y - y * rho.z) * inv_t;
-            let (sx, sy) = (i as f32 - tau * fx * mx, jc - tau * fy * my);
-            *o = bilinear(blurred, w, bounds, (sx, sy));
+        // In chunks: the source positions first (a loop the compiler vectorizes), then
+        // the bilinear samples (gathers).
+        const CHUNK: usize = 64;
+        let (kx, ky) = (tau * fx, tau * fy);
+        let (mut sx, mut sy) = ([0.0f32; CHUNK], [0.0f32; CHUNK]);
+        for (c, (oc, dc)) in out.chunks_mut(CHUNK).zip(dep.chunks(CHUNK)).enumerate() {
+            let i0 = c * CHUNK;
+            for (q, ((px, py), &d)) in sx.iter_mut().zip(sy.iter_mut()).zip(dc).enumerate() {
+                let i = (i0 + q) as f32;
+                let x = x0 + i * dx;
+                // (`min` also takes the background's infinite depth, and a NaN, to 50 m.)
+                let inv_t = 1.0 / d.min(50.0);
+                let c = phi.x * y - phi.y * x;
+                let mx = ax + x * c - (rho.x - x * rho.z) * inv_t;
+                let my = ay - phi.z * x + y * c - (rho.y - y * rho.z) * inv_t;
+                *px = i - kx * mx;
+                *py = jc - ky * my;
+            }
+            for ((o, &px), &py) in oc.iter_mut().zip(&sx).zip(&sy) {
+                *o = bilinear(blurred, w, bounds, (px, py));
+            }
         }
     }
 }
