@@ -30,3 +30,8 @@ odometry:
 floor:
   tilt_sigma_rad: 0.0087266       # 0.5 deg
   wavelength_m: 1.0
+optics:
+  readout_s: 0.025
+  defocus_sigma_px: 0.7
+  vignetting: 0.3
+  light_variation: 0.35

@@ -30,3 +30,8 @@ odometry:                         # Kobuki wheels
 floor:
   tilt_sigma_rad: 0.0052360       # 0.3 deg RMS slope per axis
   wavelength_m: 1.0
+optics:                           # image formation of the rendered camera
+  readout_s: 0.025                # rolling shutter, first row to last
+  defocus_sigma_px: 0.7           # lens blur
+  vignetting: 0.3                 # light lost at the corner
+  light_variation: 0.25           # across the room

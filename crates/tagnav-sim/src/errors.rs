@@ -125,6 +125,39 @@ pub struct OdometryErrors {
     pub accel_slip_s: f64,
 }
 
+/// The camera's image formation: what the renderer makes of the light (see
+/// `CameraSensor`'s fields of the same names, which these set).
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct OpticsErrors {
+    /// Rolling-shutter readout, first row to last (s).
+    pub readout_s: f64,
+    /// Lens blur (px, Gaussian standard deviation).
+    pub defocus_sigma_px: f64,
+    /// Light lost at the image corner (fraction).
+    pub vignetting: f64,
+    /// Relative amplitude of the illumination's variation across the room.
+    pub light_variation: f64,
+}
+
+impl OpticsErrors {
+    /// Sets the sensor's fields that this section switches on (others stay as they are).
+    pub fn apply(&self, sensor: &mut crate::CameraSensor) {
+        if self.readout_s > 0.0 {
+            sensor.readout_s = self.readout_s;
+        }
+        if self.defocus_sigma_px > 0.0 {
+            sensor.defocus_sigma_px = self.defocus_sigma_px;
+        }
+        if self.vignetting > 0.0 {
+            sensor.vignetting = self.vignetting;
+        }
+        if self.light_variation > 0.0 {
+            sensor.light_variation = self.light_variation;
+        }
+    }
+}
+
 /// An uneven floor.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -162,6 +195,8 @@ pub struct ErrorProfile {
     pub odometry: OdometryErrors,
     /// Floor.
     pub floor: FloorErrors,
+    /// Image formation (rendered camera; the geometric camera takes the rolling shutter).
+    pub optics: OpticsErrors,
 }
 
 /// The built-in profiles' names, in the order `--help` lists them.
@@ -227,6 +262,17 @@ impl ErrorProfile {
                 tilt_sigma_rad: 0.3 * DEG,
                 wavelength_m: DEFAULT_FLOOR_WAVELENGTH_M,
             },
+            optics: OpticsErrors {
+                // The D435 colour sensor (OV2740) is rolling-shutter; a 30 Hz consumer
+                // sensor reads out in 25-32 ms (Forssen and Ringaby, CVPR 2010).
+                readout_s: 0.025,
+                // An M12 lens at MTF50 ~0.25 cycles/px, scaled to 640x480 (an estimate).
+                defocus_sigma_px: 0.7,
+                // Small wide-angle lenses lose 20-40 % at the corner.
+                vignetting: 0.3,
+                // Ceiling lights: EN 12464-1 uniformity 0.7-0.8.
+                light_variation: 0.25,
+            },
         }
     }
 
@@ -262,6 +308,11 @@ impl ErrorProfile {
             floor: FloorErrors {
                 tilt_sigma_rad: 0.5 * DEG,
                 wavelength_m: DEFAULT_FLOOR_WAVELENGTH_M,
+            },
+            // The same camera; home lighting varies more (window, lamps).
+            optics: OpticsErrors {
+                light_variation: 0.35,
+                ..lab.optics
             },
         }
     }
@@ -317,6 +368,7 @@ impl ErrorProfile {
             && self.timing == TimingErrors::default()
             && self.odometry == OdometryErrors::default()
             && self.floor == floor
+            && self.optics == OpticsErrors::default()
     }
 
     /// Checks every magnitude once: finite, non-negative, probabilities within 0..1, and
@@ -329,7 +381,8 @@ impl ErrorProfile {
             &self.odometry,
             &self.floor,
         );
-        let checks: [(&'static str, f64, f64); 21] = [
+        let op = &self.optics;
+        let checks: [(&'static str, f64, f64); 25] = [
             ("map.position_sigma_m", m.position_sigma_m, 1.0),
             ("map.rotation_sigma_rad", m.rotation_sigma_rad, 0.5),
             ("map.tilt_sigma_rad", m.tilt_sigma_rad, 0.5),
@@ -359,6 +412,10 @@ impl ErrorProfile {
             ("odometry.turn_slip", o.turn_slip, 0.5),
             ("odometry.accel_slip_s", o.accel_slip_s, 0.5),
             ("floor.tilt_sigma_rad", f.tilt_sigma_rad, 0.2),
+            ("optics.readout_s", op.readout_s, 1.0),
+            ("optics.defocus_sigma_px", op.defocus_sigma_px, 8.0),
+            ("optics.vignetting", op.vignetting, 1.0),
+            ("optics.light_variation", op.light_variation, 1.0),
         ];
         for (name, value, max) in checks {
             if !(value.is_finite() && (0.0..=max).contains(&value)) {
@@ -742,6 +799,10 @@ mod example_files {
             o.accel_slip_s,
             f.tilt_sigma_rad,
             f.wavelength_m,
+            p.optics.readout_s,
+            p.optics.defocus_sigma_px,
+            p.optics.vignetting,
+            p.optics.light_variation,
         ]
     }
 

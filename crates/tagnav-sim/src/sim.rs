@@ -114,7 +114,10 @@ pub struct Simulator {
 
 impl Simulator {
     /// A simulator of `world`, the robot at `config.start` (or the world's start).
-    pub fn new(world: World, config: SimConfig) -> Result<Simulator, SimError> {
+    pub fn new(world: World, mut config: SimConfig) -> Result<Simulator, SimError> {
+        config.validate()?;
+        // The profile's image formation acts through the sensor's settings.
+        config.errors.optics.apply(&mut config.sensor);
         config.validate()?;
         let robot_name = config
             .robot
@@ -371,11 +374,21 @@ impl Simulator {
         if blur_fault {
             exposure = exposure.max(p.blur_exposure);
         }
-        let t0 = (time - exposure).max(0.0);
-        let mid = 0.5 * (t0 + time);
-        let poses = [t0, mid, time].map(|t| self.history_pose(t));
-        let (image, exposure, mid_time) = match &mut self.renderer {
-            Some(renderer) => {
+        // A rolling shutter's last row ends its exposure at the emit time; the frame's
+        // time is its middle row's.
+        let readout_s = self.config.sensor.readout_s;
+        let (t0, mid, t1) = if readout_s > 0.0 {
+            let mid = (time - 0.5 * (exposure + readout_s)).max(0.0);
+            ((mid - 0.5 * exposure).max(0.0), mid, mid + 0.5 * exposure)
+        } else {
+            let t0 = (time - exposure).max(0.0);
+            (t0, 0.5 * (t0 + time), time)
+        };
+        let poses = [t0, mid, t1].map(|t| self.history_pose(t));
+        let camera_at =
+            |sim: &Self, t: f64| sim.draw.map_from_base3(&sim.history_pose(t)) * base_from_camera;
+        let (image, exposure, mid_time) = match self.renderer.is_some() {
+            true => {
                 let mut cams = poses.map(|b| self.draw.map_from_base3(&b) * base_from_camera);
                 if blur_fault {
                     // Camera shake: extra rotation over the exposure, about the mid pose.
@@ -387,23 +400,49 @@ impl Simulator {
                     cams[2] = cams[1] * half;
                 }
                 let frame_seed = self.rng_camera.next_u64();
-                let (img, mean) =
-                    renderer.render(&cams, self.exposure.gain(), exposure, frame_seed)?;
+                let readout = (readout_s > 0.0).then(|| {
+                    if blur_fault {
+                        crate::render::Readout::from_exposure(&cams, exposure, readout_s)
+                    } else {
+                        Some(crate::render::Readout {
+                            map_from_camera_first: camera_at(self, mid - 0.5 * readout_s),
+                            map_from_camera_last: camera_at(self, mid + 0.5 * readout_s),
+                        })
+                    }
+                });
+                let Some(renderer) = self.renderer.as_ref() else {
+                    return Ok(None);
+                };
+                let (img, mean) = renderer.render_rolling(
+                    &cams,
+                    readout.flatten().as_ref(),
+                    self.exposure.gain(),
+                    exposure,
+                    frame_seed,
+                )?;
                 self.exposure.update(mean, &self.config.sensor);
                 (Some(img), exposure, mid)
             }
-            None => (None, 0.0, time),
+            false if readout_s > 0.0 => (None, 0.0, (time - 0.5 * readout_s).max(0.0)),
+            false => (None, 0.0, time),
         };
         let truth = self.history_pose(mid_time);
         let mut detections = match self.config.camera {
-            CameraKind::Geometric => Some(crate::geometric::detections(
-                &self.world,
-                &self.true_tags,
-                &self.draw.camera,
-                &(self.draw.map_from_base3(&truth) * base_from_camera),
-                self.config.geometric_pixel_sigma,
-                &mut self.rng_camera,
-            )),
+            CameraKind::Geometric => {
+                let readout = (readout_s > 0.0).then(|| crate::render::Readout {
+                    map_from_camera_first: camera_at(self, mid_time - 0.5 * readout_s),
+                    map_from_camera_last: camera_at(self, mid_time + 0.5 * readout_s),
+                });
+                Some(crate::geometric::detections_rolling(
+                    &self.world,
+                    &self.true_tags,
+                    &self.draw.camera,
+                    &(self.draw.map_from_base3(&truth) * base_from_camera),
+                    readout.as_ref(),
+                    self.config.geometric_pixel_sigma,
+                    &mut self.rng_camera,
+                ))
+            }
             CameraKind::Rendered => None,
         };
         if self.config.has(Fault::FalseTags) && self.rng_faults.chance(p.false_tag_rate) {
