@@ -272,6 +272,8 @@ pub fn simulate_walkthrough(
             }
             let detector = Detector::new(DetectorConfig {
                 families,
+                // the corner fit, as `tagnav map --images` detects
+                refine_corners: true,
                 ..DetectorConfig::default()
             })?;
             Some((renderers, detector))

@@ -10,7 +10,11 @@
 //!    one that reprojects all those views best (capped squared RMS), plus a penalty on its
 //!    distance from the prediction (`PRIOR_POSITION_M`, `PRIOR_ANGLE_RAD` cost as much as
 //!    1 px of RMS): the prediction breaks the ambiguity of a lone small tag. Without placed
-//!    tags in view it takes the prediction. A tag first seen from a placed keyframe is
+//!    tags in view it takes the prediction. A keyframe without a prediction (the first of
+//!    its segment to see a placed tag) takes the candidate that the keyframes of the next
+//!    metre of odometry agree with (each candidate carried along the odometry and scored
+//!    over their views of placed tags): one far view cannot tell the branches apart, and
+//!    a wrong first branch turns the whole chain about that tag. A tag first seen from a placed keyframe is
 //!    placed by its candidate that reprojects better.
 //! 2. **Backward pass** over keyframes left unplaced (before a segment's first placed tag),
 //!    predicting from the next keyframe; tags seen there are placed as in 1.
@@ -36,6 +40,18 @@ const PRIOR_POSITION_M: f64 = 0.2;
 /// A body pose turned this much (rad, 10 degrees) from the prediction costs 1 px RMS.
 const PRIOR_ANGLE_RAD: f64 = 0.1745;
 
+/// Travel (m) along the odometry over which the keyframes after the first placed one of a
+/// segment score its candidates ([`Ctx::place_first`]): far enough to see the placed tags
+/// from other places, near enough for the odometry's drift to stay well under a view's
+/// disagreement between the two ambiguity branches.
+const LOOKAHEAD_M: f64 = 1.0;
+/// Two candidate body poses this far apart in rotation (rad, 10 degrees) are two branches
+/// of the ambiguity (the branches of a view differ by twice its obliqueness).
+const BRANCH_APART_RAD: f64 = 0.1745;
+/// The first placement is ambiguous when its other branch scores below this multiple of
+/// the best: the mapper then also solves from the other branch and keeps the cheaper.
+const AMBIGUOUS_RATIO: f64 = 2.0;
+
 /// A tag's pose candidates in the tag check come from this many of its first views (spread
 /// over them); each is scored over all `INIT_MAX_VIEWS`.
 const TAG_CANDIDATE_VIEWS: usize = 12;
@@ -52,6 +68,9 @@ pub(crate) struct Initial {
     pub plane: Option<Se3>,
     /// The tag defining the map frame when there is no anchor.
     pub origin: Option<usize>,
+    /// The first keyframe placed without a prediction had two branches scoring alike
+    /// ([`AMBIGUOUS_RATIO`]): the other one is worth a solve of its own.
+    pub ambiguous_start: bool,
 }
 
 fn planar_in(plane: &Se3, m: &Se3) -> Se3 {
@@ -67,6 +86,12 @@ struct Ctx<'a> {
     by_tag: Vec<Vec<usize>>,
     fixed: Vec<bool>,
     planar: bool,
+    /// Place the first keyframe without a prediction on its other ambiguity branch
+    /// (when that branch scores within [`AMBIGUOUS_RATIO`] of the best).
+    alternative: bool,
+    /// Set by the first [`Ctx::place_first`]: whether its other branch scored within
+    /// [`AMBIGUOUS_RATIO`] of the best.
+    first: std::cell::Cell<Option<bool>>,
 }
 
 impl Ctx<'_> {
@@ -141,6 +166,108 @@ impl Ctx<'_> {
         best.map(|(_, b)| b).or(predicted)
     }
 
+    /// Places keyframe `k`, which has no prediction (the first of its segment to see a
+    /// placed tag), by the candidate of its views that the following keyframes agree with:
+    /// each candidate body pose is carried along the odometry to the keyframes of the next
+    /// [`LOOKAHEAD_M`] of travel and scored over their views of placed tags. One view of
+    /// a small or far tag reprojects almost as well on either ambiguity branch; the views
+    /// that follow, seen from elsewhere along the path, tell the branches apart (a wrong
+    /// first branch turns the whole chain, and with it the map, about that tag).
+    fn place_first(&self, k: usize, tags: &[Option<Se3>], plane: Option<&Se3>) -> Option<Se3> {
+        let kf = self.set.keyframes.get(k)?;
+        let sees_placed = |kk: usize| -> Vec<usize> {
+            self.by_keyframe.get(kk).map_or(Vec::new(), |v| {
+                v.iter()
+                    .copied()
+                    .filter(|&i| {
+                        let t = self.set.observations.get(i).map(|o| o.tag);
+                        t.and_then(|t| tags.get(t)).is_some_and(|p| p.is_some())
+                    })
+                    .collect()
+            })
+        };
+        let own = sees_placed(k);
+        if own.is_empty() {
+            return None;
+        }
+        // the keyframes ahead (same segment, within LOOKAHEAD_M of odometry travel) with
+        // views of placed tags, each with its motion from `k`
+        let mut ahead: Vec<(Se3, Vec<usize>)> = vec![(Se3::identity(), own.clone())];
+        let mut travelled = 0.0;
+        let mut last = kf.odom_from_body;
+        for kk in k + 1..self.set.keyframes.len() {
+            let Some(next) = self.set.keyframes.get(kk) else {
+                break;
+            };
+            if next.segment != kf.segment {
+                break;
+            }
+            travelled += (next.odom_from_body.translation - last.translation).norm();
+            last = next.odom_from_body;
+            if travelled > LOOKAHEAD_M {
+                break;
+            }
+            let views = sees_placed(kk);
+            if !views.is_empty() {
+                ahead.push((kf.odom_from_body.inverse() * next.odom_from_body, views));
+            }
+        }
+        // every candidate with its score (an exact score only for the best so far)
+        let mut scored: Vec<(f64, Se3)> = Vec::new();
+        for &i in &own {
+            let (Some(o), Some(Some(c))) = (self.set.observations.get(i), self.candidates.get(i))
+            else {
+                continue;
+            };
+            let Some(Some(t)) = tags.get(o.tag) else {
+                continue;
+            };
+            for cand in c {
+                let mut b = *t * (o.key_from_camera * *cand).inverse();
+                if self.planar {
+                    if let Some(p) = plane {
+                        b = planar_in(p, &b);
+                    }
+                }
+                // candidates above twice the best need no exact score
+                let bound =
+                    scored.iter().map(|x| x.0).fold(f64::INFINITY, f64::min) * AMBIGUOUS_RATIO;
+                let terms = ahead.iter().flat_map(|(motion, views)| {
+                    let mut bk = b * *motion;
+                    if self.planar {
+                        if let Some(p) = plane {
+                            bk = planar_in(p, &bk);
+                        }
+                    }
+                    views.iter().filter_map(move |&j| {
+                        let tj = self.set.observations.get(j).and_then(|o| tags.get(o.tag))?;
+                        tj.as_ref().map(|tj| self.view_rms(j, &bk, tj).powi(2))
+                    })
+                });
+                let s = bounded_sum(0.0, terms, bound);
+                scored.push((s, b));
+            }
+        }
+        scored.sort_by(|x, y| x.0.total_cmp(&y.0));
+        let (best_score, best) = *scored.first()?;
+        // the best candidate of the other branch: turned clearly away from the best
+        let other = scored
+            .iter()
+            .find(|(_, b)| (best.inverse() * *b).rotation.angle() > BRANCH_APART_RAD)
+            .copied();
+        let first = self.first.get();
+        if first.is_none() {
+            let ambiguous = other.filter(|(s, _)| *s < AMBIGUOUS_RATIO * best_score.max(1e-9));
+            self.first.set(Some(ambiguous.is_some()));
+            if self.alternative {
+                if let Some((_, b)) = ambiguous {
+                    return Some(b);
+                }
+            }
+        }
+        Some(best)
+    }
+
     /// Places the unplaced tags keyframe `k` sees from its body pose `b`.
     fn place_tags(&self, k: usize, b: &Se3, tags: &mut [Option<Se3>]) {
         for &i in self.by_keyframe.get(k).map_or(&[][..], |v| v.as_slice()) {
@@ -191,7 +318,10 @@ impl Ctx<'_> {
                 Some(b * pk.odom_from_body.inverse() * kf.odom_from_body)
             });
             if bodies.get(k).is_some_and(|b| b.is_none()) || forward {
-                let placed = self.place_body(k, predicted, tags, plane.as_ref());
+                let placed = match predicted {
+                    Some(_) => self.place_body(k, predicted, tags, plane.as_ref()),
+                    None => self.place_first(k, tags, plane.as_ref()),
+                };
                 if let (Some(b), Some(slot)) = (placed, bodies.get_mut(k)) {
                     if slot.is_none() || forward {
                         *slot = Some(b);
@@ -279,6 +409,7 @@ pub(crate) fn initialize(
     known: &[Option<Se3>],
     starts: &[Option<Se3>],
     planar: bool,
+    alternative: bool,
 ) -> Initial {
     let candidates: Vec<Option<[Se3; 2]>> = set
         .observations
@@ -331,6 +462,8 @@ pub(crate) fn initialize(
         by_tag,
         fixed,
         planar,
+        alternative,
+        first: std::cell::Cell::new(None),
     };
     let mut plane = (planar && any_known).then(Se3::identity);
     let mut bodies: Vec<Option<Se3>> = vec![None; set.keyframes.len()];
@@ -343,8 +476,9 @@ pub(crate) fn initialize(
     Initial {
         map_from_body: bodies2,
         map_from_tag: tags,
-        candidates: ctx.candidates,
         plane,
         origin,
+        ambiguous_start: ctx.first.get().unwrap_or(false),
+        candidates: ctx.candidates,
     }
 }

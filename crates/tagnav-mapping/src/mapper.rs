@@ -118,7 +118,7 @@ pub fn build_map_with_prior(
         })
         .collect();
     let starts: Vec<Option<Se3>> = priors.iter().map(|p| p.map(|p| p.0)).collect();
-    let init = initialize(&set, cameras, &sizes, &known, &starts, config.planar);
+    let init = initialize(&set, cameras, &sizes, &known, &starts, config.planar, false);
     seconds.initialization = lap();
     let mut warnings = set.warnings.clone();
     let unseen: Vec<String> = prior
@@ -163,9 +163,24 @@ pub fn build_map_with_prior(
     let mut excluded = vec![false; set.tags.len()];
     let coarse = crate::solver::COARSE_COST_TOLERANCE;
     let tight = crate::solver::COST_TOLERANCE;
-    let first = solve_once(
+    let mut first = solve_once(
         cameras, &set, &init, &sizes, &known, &excluded, &priors, config, coarse,
     )?;
+    // The chain's first placement on the placed tags (a far, small view of the anchor)
+    // could not tell the two ambiguity branches apart: a wrong one turns the whole map
+    // about the anchor (by twice the view's obliqueness, tens of degrees). Its other
+    // branch is solved too and the cheaper solve kept.
+    let mut init = init;
+    if init.ambiguous_start {
+        let other = initialize(&set, cameras, &sizes, &known, &starts, config.planar, true);
+        let again = solve_once(
+            cameras, &set, &other, &sizes, &known, &excluded, &priors, config, coarse,
+        )?;
+        if again.stats.final_cost < first.stats.final_cost {
+            first = again;
+            init = other;
+        }
+    }
     let initial_cost = first.stats.initial_cost;
     seconds.solves = lap();
     // A tag left on the wrong branch of its planar ambiguity by the initialization can sit
@@ -318,6 +333,7 @@ fn on_finer_keyframes(
         candidates,
         plane: init.plane,
         origin: init.origin,
+        ambiguous_start: init.ambiguous_start,
     }
 }
 
@@ -465,6 +481,7 @@ fn resume(init: &Initial, solved: &Solved, keyframes: usize) -> Initial {
         candidates: init.candidates.clone(),
         plane: init.plane,
         origin: init.origin,
+        ambiguous_start: init.ambiguous_start,
     }
 }
 

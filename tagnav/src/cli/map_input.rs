@@ -173,6 +173,9 @@ pub fn detect_recording(
     let total = rec.describe().frames.unwrap_or(0);
     let config = DetectorConfig {
         families,
+        // the corner fit: a quarter of AprilTag 3's corner error, and the mapper's
+        // single-anchor heading is only as good as the anchor's corners
+        refine_corners: true,
         ..DetectorConfig::default()
     };
     let max_pixels = config.max_pixels;
