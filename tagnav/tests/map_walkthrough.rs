@@ -187,3 +187,69 @@ fn a_drive_localizes_on_the_map_built_from_a_first_drive() {
     );
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// Obstacle-course planar walk-through (waypoints driver), anchored on the tag seen most
+/// (tag 15): median tag position error bound (m; measured 4.0 mm for seed 3, 13.8 mm for
+/// seed 4). The chain's first view of the anchor is far (about 4.5 m, ~20 px): both
+/// ambiguity branches reproject alike there, and the wrong one turned the whole map by
+/// about 55 degrees about the anchor (3.0 m median error, 1.17 px RMS on both seeds).
+const OBSTACLE_MAX_MEDIAN_M: f64 = 0.02;
+/// Largest tag position error bound there (m; measured 6.9 and 17.4 mm).
+const OBSTACLE_MAX_MAX_M: f64 = 0.03;
+/// Reprojection RMS bound (px; measured 0.67 with 0.5 px corner noise, 1.17 on the
+/// wrong branch).
+const OBSTACLE_MAX_RMS_PX: f64 = 0.8;
+
+#[test]
+fn a_far_first_view_of_the_anchor_does_not_turn_the_map() {
+    for seed in ["3", "4"] {
+        let dir = scratch(&format!("obstacle-{seed}"));
+        let o = tagnav(&[
+            "sim",
+            "--world",
+            "obstacle-course",
+            "--driver",
+            "waypoints",
+            "--walkthrough",
+            "planar",
+            "--seed",
+            seed,
+            "--export-walkthrough",
+            s(&dir),
+        ]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let o = tagnav(&[
+            "map",
+            "--detections",
+            s(&dir.join("detections.jsonl")),
+            "--cameras",
+            s(&dir.join("camchain.yaml")),
+            "--odom",
+            s(&dir.join("odom.tum")),
+            "--anchor",
+            s(&dir.join("anchor.yaml")),
+            "--planar",
+            "--pixel-sigma",
+            "0.5",
+            "--no-plot",
+            "--out",
+            s(&dir.join("map.yaml")),
+            "--report",
+            s(&dir.join("report.json")),
+            "--compare",
+            s(&dir.join("truth.yaml")),
+        ]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let report: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(dir.join("report.json")).unwrap())
+                .unwrap();
+        let c = &report["comparison"];
+        let f = |k: &str| c[k].as_f64().unwrap();
+        assert!(c["tags"].as_u64().unwrap() >= 8, "seed {seed}: {c}");
+        assert!(f("median_m") < OBSTACLE_MAX_MEDIAN_M, "seed {seed}: {c}");
+        assert!(f("max_m") < OBSTACLE_MAX_MAX_M, "seed {seed}: {c}");
+        let rms = report["result"]["rms_px"].as_f64().unwrap();
+        assert!(rms < OBSTACLE_MAX_RMS_PX, "seed {seed}: {rms} px RMS");
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+}
