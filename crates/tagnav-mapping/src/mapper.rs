@@ -173,12 +173,29 @@ pub fn build_map_with_prior(
     let mut init = init;
     if init.ambiguous_start {
         let other = initialize(&set, cameras, &sizes, &known, &starts, config.planar, true);
+        // its cost at the start first: a start that puts a view behind its camera is
+        // not worth a solve
+        let start_only = MapperConfig {
+            max_iterations: 0,
+            ..*config
+        };
         let again = solve_once(
-            cameras, &set, &other, &sizes, &known, &excluded, &priors, config, coarse,
+            cameras,
+            &set,
+            &other,
+            &sizes,
+            &known,
+            &excluded,
+            &priors,
+            &start_only,
+            coarse,
         )?;
-        if again.stats.final_cost < first.stats.final_cost {
-            first = again;
-            init = other;
+        if again.stats.initial_cost.is_finite() {
+            let again = refine_to(again, config, &sizes, coarse)?;
+            if again.stats.final_cost < first.stats.final_cost {
+                first = again;
+                init = other;
+            }
         }
     }
     let initial_cost = first.stats.initial_cost;
@@ -678,14 +695,24 @@ fn solve_once<'a>(
 
 /// A solve continued to the tight tolerance (after a coarse one); its iterations add up.
 fn refine<'a>(
+    solved: Solved<'a>,
+    config: &MapperConfig,
+    sizes: &[f64],
+) -> Result<Solved<'a>, MapError> {
+    refine_to(solved, config, sizes, crate::solver::COST_TOLERANCE)
+}
+
+/// A solve continued to `cost_tolerance`; its iterations add up.
+fn refine_to<'a>(
     mut solved: Solved<'a>,
     config: &MapperConfig,
     sizes: &[f64],
+    cost_tolerance: f64,
 ) -> Result<Solved<'a>, MapError> {
     let before = solved.stats;
     let more = solved
         .problem
-        .solve(config.max_iterations, crate::solver::COST_TOLERANCE)?;
+        .solve(config.max_iterations, cost_tolerance)?;
     let stats = crate::solver::SolveStats {
         iterations: before.iterations + more.iterations,
         initial_cost: before.initial_cost,
