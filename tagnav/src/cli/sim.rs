@@ -102,7 +102,8 @@ pub struct Args {
     #[arg(long, requires = "walkthrough")]
     pub export_walkthrough: Option<PathBuf>,
     /// Localize on a map built from a first drive instead of the world's tags: a
-    /// walk-through (planar or handheld, seed --seed + 1000) mapped by `tagnav map`'s mapper
+    /// walk-through (planar or handheld, along --driver's route, else the world's tour; seed
+    /// --seed + 1000) mapped by `tagnav map`'s mapper
     /// (OUT/built_map.yaml and its plot); the run is then repeated on the true map
     /// (OUT/true-map/) and both are printed.
     #[arg(long, conflicts_with = "walkthrough", value_parser = ["planar", "handheld"])]

@@ -126,18 +126,20 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
 /// on the built map, uses `--seed` itself, so their noise differs).
 pub const FIRST_DRIVE_SEED_OFFSET: u64 = 1000;
 
-/// `sim --map-from-walkthrough KIND`: a first drive (a walk-through of `kind` with seed
-/// `--seed + 1000`, geometric camera) mapped by `tagnav map`'s mapper, anchored on the tag seen
+/// `sim --map-from-walkthrough KIND`: a first drive (a walk-through of `kind` along
+/// `--driver`'s route, else the world's tour, with seed `--seed + 1000`, geometric camera) mapped by `tagnav map`'s mapper, anchored on the tag seen
 /// most, at its true pose (so the built map is in the world's frame); the walk-through's
 /// files in `OUT/walkthrough/`, the built map in `OUT/built_map.yaml` with its plot.
 /// Returns the built map.
 pub fn map_from_walkthrough(args: &Args, kind: &str) -> anyhow::Result<tagnav_core::TagMap> {
     let kind: WalkKind = kind.parse()?;
-    let world = SimSpec::new(&args.world, "tour", 1.0)
+    // the first drive follows the run's route (--driver, else the world's tour)
+    let driver = args.driver.as_deref().unwrap_or("tour");
+    let world = SimSpec::new(&args.world, driver, 1.0)
         .load_world()
         .with_context(|| format!("world {}", args.world))?;
     let seed = args.seed.wrapping_add(FIRST_DRIVE_SEED_OFFSET);
-    let spec = WalkSpec::new(kind, "tour", seed, f64::INFINITY);
+    let spec = WalkSpec::new(kind, driver, seed, f64::INFINITY);
     let walk = simulate_walkthrough(&world, &spec, |_, _| {})
         .with_context(|| format!("first drive: walk-through of {}", world.name()))?;
     walk.write(&args.out.join("walkthrough"))?;
