@@ -163,8 +163,25 @@ pub fn build_map_with_prior(
     let mut excluded = vec![false; set.tags.len()];
     let coarse = crate::solver::COARSE_COST_TOLERANCE;
     let tight = crate::solver::COST_TOLERANCE;
+    // The first solves and the branch re-check weight the corners as at least
+    // COARSE_PIXEL_SIGMA: with the views weighted far above the odometry from the start, a
+    // tag initialized on its wrong branch bends the keyframes that see it toward itself,
+    // and the re-check then finds no better branch from them (the large-arena recording
+    // at --pixel-sigma 0.3: one tag 125 degrees off). The last solves use the sigma asked.
+    let coarse_config = MapperConfig {
+        pixel_sigma: config.pixel_sigma.max(COARSE_PIXEL_SIGMA),
+        ..*config
+    };
     let mut first = solve_once(
-        cameras, &set, &init, &sizes, &known, &excluded, &priors, config, coarse,
+        cameras,
+        &set,
+        &init,
+        &sizes,
+        &known,
+        &excluded,
+        &priors,
+        &coarse_config,
+        coarse,
     )?;
     // The chain's first placement on the placed tags (a far, small view of the anchor)
     // could not tell the two ambiguity branches apart: a wrong one turns the whole map
@@ -177,7 +194,7 @@ pub fn build_map_with_prior(
         // not worth a solve
         let start_only = MapperConfig {
             max_iterations: 0,
-            ..*config
+            ..coarse_config
         };
         let again = solve_once(
             cameras,
@@ -191,7 +208,7 @@ pub fn build_map_with_prior(
             coarse,
         )?;
         if again.stats.initial_cost.is_finite() {
-            let again = refine_to(again, config, &sizes, coarse)?;
+            let again = refine_to(again, &coarse_config, &sizes, coarse)?;
             if again.stats.final_cost < first.stats.final_cost {
                 first = again;
                 init = other;
@@ -208,14 +225,22 @@ pub fn build_map_with_prior(
     let mut solved = match recheck_branches(cameras, &set, &init, &first, &sizes) {
         Some(flipped) => {
             let again = solve_once(
-                cameras, &set, &flipped, &sizes, &known, &excluded, &priors, config, tight,
+                cameras,
+                &set,
+                &flipped,
+                &sizes,
+                &known,
+                &excluded,
+                &priors,
+                &coarse_config,
+                tight,
             )?;
             iterations += again.stats.iterations;
             if again.stats.final_cost < first.stats.final_cost {
                 again
             } else {
                 let coarse_iterations = first.stats.iterations;
-                let first = refine(first, config, &sizes)?;
+                let first = refine(first, &coarse_config, &sizes)?;
                 iterations += first.stats.iterations - coarse_iterations;
                 if again.stats.final_cost < first.stats.final_cost {
                     again
@@ -226,7 +251,7 @@ pub fn build_map_with_prior(
         }
         None => {
             let first_iterations = first.stats.iterations;
-            let refined = refine(first, config, &sizes)?;
+            let refined = refine(first, &coarse_config, &sizes)?;
             iterations += refined.stats.iterations - first_iterations;
             refined
         }
@@ -241,6 +266,13 @@ pub fn build_map_with_prior(
         seconds.solves += lap();
         (&fine_set, from)
     } else {
+        if coarse_config.pixel_sigma != config.pixel_sigma {
+            solved.problem.pixel_sigma = config.pixel_sigma;
+            let before = solved.stats.iterations;
+            solved = refine(solved, config, &sizes)?;
+            iterations += solved.stats.iterations - before;
+            seconds.solves += lap();
+        }
         (&set, init)
     };
     let bad: Vec<usize> = solved
@@ -287,6 +319,9 @@ pub fn build_map_with_prior(
     )
 }
 
+/// Corner sigma floor (px) of the first solves and the branch re-check (the default
+/// sigma): see `build_map_with_prior`.
+const COARSE_PIXEL_SIGMA: f64 = crate::config::DEFAULT_PIXEL_SIGMA;
 /// Keyframe spacing (m) of the initialization and the first solves.
 const INIT_KEYFRAME_DISTANCE: f64 = 0.05;
 /// Keyframe spacing (rad, 5 degrees) of the initialization and the first solves.
