@@ -118,7 +118,7 @@ pub fn build_map_with_prior(
         })
         .collect();
     let starts: Vec<Option<Se3>> = priors.iter().map(|p| p.map(|p| p.0)).collect();
-    let init = initialize(&set, cameras, &sizes, &known, &starts, config.planar);
+    let init = initialize(&set, cameras, &sizes, &known, &starts, config.planar, false);
     seconds.initialization = lap();
     let mut warnings = set.warnings.clone();
     let unseen: Vec<String> = prior
@@ -163,9 +163,58 @@ pub fn build_map_with_prior(
     let mut excluded = vec![false; set.tags.len()];
     let coarse = crate::solver::COARSE_COST_TOLERANCE;
     let tight = crate::solver::COST_TOLERANCE;
-    let first = solve_once(
-        cameras, &set, &init, &sizes, &known, &excluded, &priors, config, coarse,
+    // The first solves and the branch re-check weight the corners as at least
+    // COARSE_PIXEL_SIGMA: with the views weighted far above the odometry from the start, a
+    // tag initialized on its wrong branch bends the keyframes that see it toward itself,
+    // and the re-check then finds no better branch from them (the large-arena recording
+    // at --pixel-sigma 0.3: one tag 125 degrees off). The last solves use the sigma asked.
+    let coarse_config = MapperConfig {
+        pixel_sigma: config.pixel_sigma.max(COARSE_PIXEL_SIGMA),
+        ..*config
+    };
+    let mut first = solve_once(
+        cameras,
+        &set,
+        &init,
+        &sizes,
+        &known,
+        &excluded,
+        &priors,
+        &coarse_config,
+        coarse,
     )?;
+    // The chain's first placement on the placed tags (a far, small view of the anchor)
+    // could not tell the two ambiguity branches apart: a wrong one turns the whole map
+    // about the anchor (by twice the view's obliqueness, tens of degrees). Its other
+    // branch is solved too and the cheaper solve kept.
+    let mut init = init;
+    if init.ambiguous_start {
+        let other = initialize(&set, cameras, &sizes, &known, &starts, config.planar, true);
+        // its cost at the start first: a start that puts a view behind its camera is
+        // not worth a solve
+        let start_only = MapperConfig {
+            max_iterations: 0,
+            ..coarse_config
+        };
+        let again = solve_once(
+            cameras,
+            &set,
+            &other,
+            &sizes,
+            &known,
+            &excluded,
+            &priors,
+            &start_only,
+            coarse,
+        )?;
+        if again.stats.initial_cost.is_finite() {
+            let again = refine_to(again, &coarse_config, &sizes, coarse)?;
+            if again.stats.final_cost < first.stats.final_cost {
+                first = again;
+                init = other;
+            }
+        }
+    }
     let initial_cost = first.stats.initial_cost;
     seconds.solves = lap();
     // A tag left on the wrong branch of its planar ambiguity by the initialization can sit
@@ -176,14 +225,22 @@ pub fn build_map_with_prior(
     let mut solved = match recheck_branches(cameras, &set, &init, &first, &sizes) {
         Some(flipped) => {
             let again = solve_once(
-                cameras, &set, &flipped, &sizes, &known, &excluded, &priors, config, tight,
+                cameras,
+                &set,
+                &flipped,
+                &sizes,
+                &known,
+                &excluded,
+                &priors,
+                &coarse_config,
+                tight,
             )?;
             iterations += again.stats.iterations;
             if again.stats.final_cost < first.stats.final_cost {
                 again
             } else {
                 let coarse_iterations = first.stats.iterations;
-                let first = refine(first, config, &sizes)?;
+                let first = refine(first, &coarse_config, &sizes)?;
                 iterations += first.stats.iterations - coarse_iterations;
                 if again.stats.final_cost < first.stats.final_cost {
                     again
@@ -194,7 +251,7 @@ pub fn build_map_with_prior(
         }
         None => {
             let first_iterations = first.stats.iterations;
-            let refined = refine(first, config, &sizes)?;
+            let refined = refine(first, &coarse_config, &sizes)?;
             iterations += refined.stats.iterations - first_iterations;
             refined
         }
@@ -209,6 +266,13 @@ pub fn build_map_with_prior(
         seconds.solves += lap();
         (&fine_set, from)
     } else {
+        if coarse_config.pixel_sigma != config.pixel_sigma {
+            solved.problem.pixel_sigma = config.pixel_sigma;
+            let before = solved.stats.iterations;
+            solved = refine(solved, config, &sizes)?;
+            iterations += solved.stats.iterations - before;
+            seconds.solves += lap();
+        }
         (&set, init)
     };
     let bad: Vec<usize> = solved
@@ -255,6 +319,9 @@ pub fn build_map_with_prior(
     )
 }
 
+/// Corner sigma floor (px) of the first solves and the branch re-check (the default
+/// sigma): see `build_map_with_prior`.
+const COARSE_PIXEL_SIGMA: f64 = crate::config::DEFAULT_PIXEL_SIGMA;
 /// Keyframe spacing (m) of the initialization and the first solves.
 const INIT_KEYFRAME_DISTANCE: f64 = 0.05;
 /// Keyframe spacing (rad, 5 degrees) of the initialization and the first solves.
@@ -318,6 +385,7 @@ fn on_finer_keyframes(
         candidates,
         plane: init.plane,
         origin: init.origin,
+        ambiguous_start: init.ambiguous_start,
     }
 }
 
@@ -465,6 +533,7 @@ fn resume(init: &Initial, solved: &Solved, keyframes: usize) -> Initial {
         candidates: init.candidates.clone(),
         plane: init.plane,
         origin: init.origin,
+        ambiguous_start: init.ambiguous_start,
     }
 }
 
@@ -661,14 +730,24 @@ fn solve_once<'a>(
 
 /// A solve continued to the tight tolerance (after a coarse one); its iterations add up.
 fn refine<'a>(
+    solved: Solved<'a>,
+    config: &MapperConfig,
+    sizes: &[f64],
+) -> Result<Solved<'a>, MapError> {
+    refine_to(solved, config, sizes, crate::solver::COST_TOLERANCE)
+}
+
+/// A solve continued to `cost_tolerance`; its iterations add up.
+fn refine_to<'a>(
     mut solved: Solved<'a>,
     config: &MapperConfig,
     sizes: &[f64],
+    cost_tolerance: f64,
 ) -> Result<Solved<'a>, MapError> {
     let before = solved.stats;
     let more = solved
         .problem
-        .solve(config.max_iterations, crate::solver::COST_TOLERANCE)?;
+        .solve(config.max_iterations, cost_tolerance)?;
     let stats = crate::solver::SolveStats {
         iterations: before.iterations + more.iterations,
         initial_cost: before.initial_cost,
