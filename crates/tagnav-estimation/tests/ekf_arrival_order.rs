@@ -86,7 +86,13 @@ fn make_case(seed: u64, n_odom: usize, n_meas: usize, form: u8) -> Case {
 /// Delivers each measurement at `stamp + delay` (before the first odometry stamped later),
 /// the rest at the end.
 fn deliver(case: &Case, delays: &[f64]) -> Ekf {
-    let mut ekf = Ekf::new(EkfConfig::default(), RobotConfig::turtlebot2()).unwrap();
+    // without the time offset state, whose estimate at a frame's arrival sets its fusion
+    // time (tests/ekf/late.rs bounds what that changes)
+    let config = EkfConfig {
+        time_offset_sigma: None,
+        ..EkfConfig::default()
+    };
+    let mut ekf = Ekf::new(config, RobotConfig::turtlebot2()).unwrap();
     let mut order: Vec<usize> = (0..case.measurements.len()).collect();
     let at = |i: usize| case.measurements[i].stamp + delays[i];
     order.sort_by(|&a, &b| at(a).total_cmp(&at(b)).then(a.cmp(&b)));

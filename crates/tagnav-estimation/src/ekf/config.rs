@@ -24,6 +24,14 @@ pub const DEFAULT_KIDNAP_AFTER: usize = 4;
 /// multi-tag frame and every near tag.
 pub const DEFAULT_INIT_MAX_POSITION_SIGMA: f64 = 0.2;
 
+/// Odometry the base's velocity is taken over for the time offset's Jacobian (s, back from
+/// the interval covering a frame): one encoder interval's tick quantization is a few per
+/// cent of its travel (at 100-150 Hz), and a velocity that jitters with it would read as
+/// accelerations that make the offset look observable when it is not; 0.1 s divides the
+/// quantization by ten and lags the velocity by 50 ms, which the offset term multiplies
+/// only by the offset's remaining error.
+pub const VELOCITY_WINDOW_SECONDS: f64 = 0.1;
+
 /// Default history: 1.5 s holds camera frames delivered up to a second late at any
 /// odometry rate, a few hundred events at 100 Hz.
 pub const DEFAULT_HISTORY_SECONDS: f64 = 1.5;
@@ -53,6 +61,18 @@ pub const DEFAULT_WHEEL_SCALE_SIGMA: f64 = 0.01;
 /// of load or floor is followed within tens of metres.
 pub const DEFAULT_WHEEL_SCALE_WALK: f64 = 1e-6;
 
+/// Default prior standard deviation of the wheel separation's scale error: 1 %, 2 mm on a
+/// TurtleBot 2's 230 mm (the contact patch of a 20 mm wide tyre moves by more under load).
+pub const DEFAULT_SEPARATION_SCALE_SIGMA: f64 = 0.01;
+
+/// Default prior standard deviation of the camera-odometry time offset: 50 ms, a frame and
+/// a half at 30 Hz (USB cameras stamp on arrival, after exposure, readout and transfer).
+pub const DEFAULT_TIME_OFFSET_SIGMA: f64 = 0.05;
+
+/// Default prior standard deviation of the camera mount's yaw error: 1 degree, a bracket
+/// set square to the base by eye.
+pub const DEFAULT_MOUNT_YAW_SIGMA: f64 = 0.017_453_292_519_943_295;
+
 /// Default doubt of the re-initialisation hypothesis about the wheels: half of each wheel's
 /// travel (a wheel spinning on a slippery patch counts half as much again as it rolls).
 pub const DEFAULT_KIDNAP_ODOMETRY_DOUBT: f64 = 0.5;
@@ -73,6 +93,15 @@ pub const THESIS_MEASUREMENT_SIGMA: [f64; 3] = [0.05, 0.05, 0.05];
 /// The thesis filter's fixed process noise rates (body frame, per second): 5 cm/sqrt(s),
 /// 0.05 rad/sqrt(s), independent of the motion.
 pub const THESIS_PER_SECOND: [f64; 3] = [0.0025, 0.0025, 0.0025];
+
+/// Largest prior standard deviation of the time offset (s): past it the offset is not a
+/// calibration but clocks that disagree, and the linear model (the base's velocity times
+/// the offset) no longer holds over the turns of a run.
+pub const MAX_TIME_OFFSET_SIGMA: f64 = 1.0;
+
+/// Largest prior standard deviation of the mount yaw error (rad, about 11 degrees): the
+/// measurement model is linearised in it.
+pub const MAX_MOUNT_YAW_SIGMA: f64 = 0.2;
 
 /// Where the measurement covariance comes from.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -111,6 +140,19 @@ pub struct EkfConfig {
     pub wheel_scale_sigma: Option<f64>,
     /// Random walk of the scale states: variance per metre the wheel rolls (1/m).
     pub wheel_scale_walk: f64,
+    /// Estimate the wheel separation's scale error `eps_b` (true separation = nominal *
+    /// (1 + eps_b); module docs, "Calibration"): its prior standard deviation; `None` takes
+    /// the separation as given. Walks as the wheel scales do, per metre of the two wheels'
+    /// mean travel.
+    pub separation_scale_sigma: Option<f64>,
+    /// Estimate the camera-odometry time offset `tau` (s; a frame stamped `t` was taken at
+    /// `t - tau`, and is fused there): its prior standard deviation; `None` fuses frames at
+    /// their stamps.
+    pub time_offset_sigma: Option<f64>,
+    /// Estimate the camera mount's yaw error `delta` (rad; the camera turned by `delta`
+    /// about its own vertical axis from the mount the robot description gives): its prior
+    /// standard deviation; `None` takes the mount as given.
+    pub mount_yaw_sigma: Option<f64>,
     /// Inflate the measurement covariance by what the last this-many normalised innovations
     /// show: `R <- R max(1, median(NIS) / 2.366)` over the window's normalised innovations
     /// `e^T (P + R)^-1 e` (covariance matching; measurements too vague to start the filter
@@ -141,6 +183,9 @@ impl Default for EkfConfig {
             init_max_position_sigma: Some(DEFAULT_INIT_MAX_POSITION_SIGMA),
             wheel_scale_sigma: Some(DEFAULT_WHEEL_SCALE_SIGMA),
             wheel_scale_walk: DEFAULT_WHEEL_SCALE_WALK,
+            separation_scale_sigma: Some(DEFAULT_SEPARATION_SCALE_SIGMA),
+            time_offset_sigma: Some(DEFAULT_TIME_OFFSET_SIGMA),
+            mount_yaw_sigma: Some(DEFAULT_MOUNT_YAW_SIGMA),
             kidnap_odometry_doubt: DEFAULT_KIDNAP_ODOMETRY_DOUBT,
             measurement_noise_window: Some(DEFAULT_MEASUREMENT_NOISE_WINDOW),
         }
@@ -173,14 +218,37 @@ impl EkfConfig {
             init_max_position_sigma: None,
             wheel_scale_sigma: None,
             wheel_scale_walk: 0.0,
+            separation_scale_sigma: None,
+            time_offset_sigma: None,
+            mount_yaw_sigma: None,
             kidnap_odometry_doubt: 0.0,
             measurement_noise_window: None,
         }
     }
 
-    /// Prior variance of the scale states (0 when not estimated).
-    pub(super) fn scale_variance(&self) -> f64 {
-        self.wheel_scale_sigma.map_or(0.0, |s| s * s)
+    /// Prior variances of the calibration states `(eps_l, eps_r, eps_b, tau, delta)` (0 for
+    /// one not estimated).
+    pub(super) fn calib_variances(&self) -> [f64; super::state::NC] {
+        let v = |s: Option<f64>| s.map_or(0.0, |s| s * s);
+        let w = v(self.wheel_scale_sigma);
+        [
+            w,
+            w,
+            v(self.separation_scale_sigma),
+            v(self.time_offset_sigma),
+            v(self.mount_yaw_sigma),
+        ]
+    }
+
+    /// Whether the wheel odometry is corrected by estimated scales (either the wheels' or
+    /// the separation's).
+    pub(super) fn scales_odometry(&self) -> bool {
+        self.wheel_scale_sigma.is_some() || self.separation_scale_sigma.is_some()
+    }
+
+    /// Whether a measurement's model involves the time offset or the mount yaw.
+    pub(super) fn calibrates_camera(&self) -> bool {
+        self.time_offset_sigma.is_some() || self.mount_yaw_sigma.is_some()
     }
 
     pub(super) fn validate(&self) -> Result<(), EstimationError> {
@@ -245,6 +313,29 @@ impl EkfConfig {
         if let Some(s) = self.wheel_scale_sigma {
             if !(s.is_finite() && s > 0.0 && s < 0.5) {
                 return bad("wheel_scale_sigma", s, "must be finite, > 0 and < 0.5");
+            }
+        }
+        if let Some(s) = self.separation_scale_sigma {
+            if !(s.is_finite() && s > 0.0 && s < 0.5) {
+                return bad("separation_scale_sigma", s, "must be finite, > 0 and < 0.5");
+            }
+        }
+        if let Some(s) = self.time_offset_sigma {
+            if !(s.is_finite() && s > 0.0 && s <= MAX_TIME_OFFSET_SIGMA) {
+                return bad(
+                    "time_offset_sigma",
+                    s,
+                    "must be finite, > 0 and <= MAX_TIME_OFFSET_SIGMA (1 s)",
+                );
+            }
+        }
+        if let Some(s) = self.mount_yaw_sigma {
+            if !(s.is_finite() && s > 0.0 && s <= MAX_MOUNT_YAW_SIGMA) {
+                return bad(
+                    "mount_yaw_sigma",
+                    s,
+                    "must be finite, > 0 and <= MAX_MOUNT_YAW_SIGMA (0.2 rad)",
+                );
             }
         }
         if let Some(n) = self.measurement_noise_window {

@@ -93,6 +93,7 @@
 //! # Ok::<(), tagnav_estimation::EstimationError>(())
 //! ```
 
+mod calibration;
 mod config;
 mod linalg;
 mod motion;
@@ -100,6 +101,7 @@ mod predict;
 mod state;
 mod update;
 
+pub use calibration::{Calibration, Estimate};
 pub use config::*;
 pub use motion::{MotionModel, ProcessNoise};
 pub use state::MAX_MEASUREMENT_NOISE_WINDOW;
@@ -113,8 +115,8 @@ use tagnav_core::{Belief, LocalizationStatus, Odometry, PoseMeasurement, RobotCo
 use crate::EstimationError;
 use linalg::spd_inverse;
 use motion::OdometryTracker;
-use predict::apply_motion;
-use state::{Core, Event, EventKind, Measurement};
+use predict::{apply_motion, velocity};
+use state::{Core, Event, EventKind, Measurement, DELTA, EPS_B, EPS_L, EPS_R, NC, TAU};
 use update::apply_measurement;
 
 /// What became of one measurement.
@@ -193,7 +195,7 @@ impl Ekf {
             config,
             robot,
             tracker: OdometryTracker::default(),
-            base: Core::start(config.scale_variance()),
+            base: Core::start(config.calib_variances()),
             base_stamp: f64::NEG_INFINITY,
             events: VecDeque::new(),
             predictions: 0,
@@ -257,11 +259,11 @@ impl Ekf {
             });
         }
         let current = *self.current();
-        let mut core = Core::start(self.config.scale_variance());
-        core.scale = current.scale;
+        let mut core = Core::start(self.config.calib_variances());
+        core.calib = current.calib;
         core.cov
-            .fixed_view_mut::<2, 2>(3, 3)
-            .copy_from(&current.cov.fixed_view::<2, 2>(3, 3));
+            .fixed_view_mut::<NC, NC>(3, 3)
+            .copy_from(&current.calib_cov());
         core.counts = current.counts;
         core.time = stamp;
         core.stamp = stamp;
@@ -285,7 +287,7 @@ impl Ekf {
         let event = Event {
             stamp: inc.t_end,
             kind: EventKind::Motion(inc),
-            after: Core::start(0.0),
+            after: Core::start([0.0; NC]),
         };
         // Motion goes after every event stamped at or before its end that is a motion, and
         // after measurements stamped strictly before its end; before later measurements.
@@ -317,17 +319,43 @@ impl Ekf {
         }
     }
 
-    /// Fuses one pose measurement at its own stamp (replaying later odometry if it is late).
+    /// Fuses one pose measurement of the robot's camera (the one of its `RobotConfig`) at
+    /// its own time, `stamp - tau` with the time offset estimated so far (replaying later
+    /// odometry if it is late), through the mount and time calibration states.
     pub fn update(
         &mut self,
         measurement: &PoseMeasurement,
     ) -> Result<UpdateOutcome, EstimationError> {
-        let stamp = measurement.stamp;
-        if !stamp.is_finite() {
+        self.update_from(measurement, true)
+    }
+
+    /// Fuses one pose measurement of a further camera (another mount, maybe another
+    /// clock): at its stamp, as given, without the mount and time calibration states
+    /// (which describe the robot's own camera).
+    pub fn update_other_camera(
+        &mut self,
+        measurement: &PoseMeasurement,
+    ) -> Result<UpdateOutcome, EstimationError> {
+        self.update_from(measurement, false)
+    }
+
+    fn update_from(
+        &mut self,
+        measurement: &PoseMeasurement,
+        own_camera: bool,
+    ) -> Result<UpdateOutcome, EstimationError> {
+        if !measurement.stamp.is_finite() {
             return Err(EstimationError::NonFinite {
                 what: "measurement stamp",
             });
         }
+        let calibrated = own_camera && self.config.calibrates_camera();
+        let tau0 = if calibrated && self.config.time_offset_sigma.is_some() {
+            self.current().calib_at(TAU)
+        } else {
+            0.0
+        };
+        let stamp = measurement.stamp - tau0;
         let z = checked_pose(&measurement.map_from_base, "measurement pose")?;
         let r = match self.config.measurement {
             MeasurementNoise::FromMeasurement { scale } => {
@@ -361,7 +389,13 @@ impl Ekf {
         // After everything stamped earlier, after motion stamped at the same time, and among
         // measurements of the same stamp in the order of their values, so that the order
         // (which matters to the gate) never depends on the order of arrival.
-        let m = Measurement { stamp, z, r };
+        let m = Measurement {
+            stamp,
+            tau0,
+            calibrated,
+            z,
+            r,
+        };
         let pos = self
             .events
             .iter()
@@ -382,7 +416,7 @@ impl Ekf {
             Event {
                 stamp,
                 kind: EventKind::Measurement(m),
-                after: Core::start(0.0),
+                after: Core::start([0.0; NC]),
             },
         );
         match self.replay(pos) {
@@ -424,7 +458,44 @@ impl Ekf {
     pub fn wheel_scale(&self) -> Option<(Vector2<f64>, nalgebra::Matrix2<f64>)> {
         self.config.wheel_scale_sigma?;
         let c = self.current();
-        Some((c.scale, c.cov.fixed_view::<2, 2>(3, 3).into_owned()))
+        Some((
+            Vector2::new(c.calib_at(EPS_L), c.calib_at(EPS_R)),
+            c.cov.fixed_view::<2, 2>(EPS_L, EPS_L).into_owned(),
+        ))
+    }
+
+    /// The calibration estimated so far, each parameter with its standard deviation; a
+    /// parameter the configuration does not estimate is `None`.
+    pub fn calibration(&self) -> Calibration {
+        let c = self.current();
+        let est = |on: bool, k: usize| {
+            on.then(|| Estimate {
+                value: c.calib_at(k),
+                sigma: c.cov[(k, k)].max(0.0).sqrt(),
+            })
+        };
+        let wheels = self.config.wheel_scale_sigma.is_some();
+        Calibration {
+            wheel_scale_left: est(wheels, EPS_L),
+            wheel_scale_right: est(wheels, EPS_R),
+            separation_scale: est(self.config.separation_scale_sigma.is_some(), EPS_B),
+            time_offset_s: est(self.config.time_offset_sigma.is_some(), TAU),
+            mount_yaw_rad: est(self.config.mount_yaw_sigma.is_some(), DELTA),
+            correlation: {
+                let mut r = [[0.0; NC]; NC];
+                for (i, row) in r.iter_mut().enumerate() {
+                    for (j, v) in row.iter_mut().enumerate() {
+                        let d = c.cov[(3 + i, 3 + i)] * c.cov[(3 + j, 3 + j)];
+                        *v = if d > 0.0 {
+                            c.cov[(3 + i, 3 + j)] / d.sqrt()
+                        } else {
+                            0.0
+                        };
+                    }
+                }
+                r
+            },
+        }
     }
 
     /// Counters.
@@ -455,6 +526,7 @@ impl Ekf {
             self.events[from - 1].after
         };
         let mut first = None;
+        let pivot = self.pivot();
         for i in from..self.events.len() {
             match self.events[i].kind {
                 EventKind::Motion(ref inc) => {
@@ -485,8 +557,19 @@ impl Ekf {
                             )?;
                         }
                     }
-                    let outcome =
-                        apply_measurement(&self.config, self.robot.wheel_separation, &mut core, m)?;
+                    let velocity = if m.calibrated && self.config.time_offset_sigma.is_some() {
+                        self.velocity_at(i, next_motion, &core)
+                    } else {
+                        Vector3::zeros()
+                    };
+                    let outcome = apply_measurement(
+                        &self.config,
+                        self.robot.wheel_separation,
+                        &mut core,
+                        m,
+                        &velocity,
+                        &pivot,
+                    )?;
                     core.stamp = core.stamp.max(m.stamp);
                     if i == from {
                         first = Some(outcome);
@@ -496,6 +579,39 @@ impl Ekf {
             self.events[i].after = core;
         }
         Ok(first)
+    }
+
+    /// The base's velocity (base frame) for the measurement at `events[i]`: the corrected
+    /// odometry over the interval covering it (`next`, when known) and the intervals before
+    /// it, back over [`VELOCITY_WINDOW_SECONDS`] (module docs, "Calibration").
+    fn velocity_at(&self, i: usize, next: Option<&motion::Increment>, core: &Core) -> Vector3<f64> {
+        let mut sum = Vector3::zeros();
+        let mut duration = 0.0;
+        let d = self.robot.wheel_separation;
+        if let Some(inc) = next {
+            sum += velocity(&self.config, inc, core, d) * (inc.t_end - inc.t_start);
+            duration += inc.t_end - inc.t_start;
+        }
+        for e in self.events.range(..i).rev() {
+            if duration >= VELOCITY_WINDOW_SECONDS {
+                break;
+            }
+            if let EventKind::Motion(ref inc) = e.kind {
+                sum += velocity(&self.config, inc, core, d) * (inc.t_end - inc.t_start);
+                duration += inc.t_end - inc.t_start;
+            }
+        }
+        if duration > 0.0 {
+            sum / duration
+        } else {
+            Vector3::zeros()
+        }
+    }
+
+    /// The camera's planar position in the base frame: the pivot of the mount yaw error.
+    fn pivot(&self) -> Vector2<f64> {
+        let t = self.robot.base_from_camera.translation;
+        Vector2::new(t[0], t[1])
     }
 
     /// After a failed replay from `from` and the removal of the inserted event: recomputes

@@ -2,12 +2,12 @@
 //! `x <- x * delta`, `P <- F P F^T + V M V^T + G Q_t G^T`, extended by the wheel scale
 //! states, applied to a fraction of an odometry interval when a measurement falls inside it.
 
-use nalgebra::{Matrix3x2, Matrix5, Vector2, Vector3};
+use nalgebra::{Matrix3, Vector3};
 use tagnav_core::{LocalizationStatus, Se2};
 
 use super::linalg::{all_finite, sandwich};
 use super::motion::{self, compose, motion_noise, Increment};
-use super::state::{Core, Hypothesis};
+use super::state::{Core, Hypothesis, StateCov, EPS_B, EPS_L, EPS_R};
 use super::EkfConfig;
 use crate::EstimationError;
 
@@ -35,25 +35,30 @@ pub(super) fn apply_motion(
     }
     let dt_part = duration.max(0.0) * fraction;
     let sc = core.mean[2].sin_cos();
-    let (part, b) = if config.wheel_scale_sigma.is_some() {
-        scaled_part(inc, fraction, &core.scale, core.mean[2], separation)
+    let (part, b) = if config.scales_odometry() {
+        scaled_part(inc, fraction, &core.scales(), core.mean[2], separation)
     } else {
-        (inc.delta(fraction), Matrix3x2::zeros())
+        (inc.delta(fraction), Matrix3::zeros())
     };
     let (mean, f) = compose(&core.mean, &part, sc);
     let q = motion_noise(&config.process, inc, fraction, dt_part, sc);
-    let mut f5 = Matrix5::identity();
-    f5.fixed_view_mut::<3, 3>(0, 0).copy_from(&f);
-    f5.fixed_view_mut::<3, 2>(0, 3).copy_from(&b);
-    let mut cov = f5 * core.cov * f5.transpose();
+    let mut fx = StateCov::identity();
+    fx.fixed_view_mut::<3, 3>(0, 0).copy_from(&f);
+    fx.fixed_view_mut::<3, 3>(0, EPS_L).copy_from(&b);
+    let mut cov = fx * core.cov * fx.transpose();
     {
         let mut pose = cov.fixed_view_mut::<3, 3>(0, 0);
         pose += q;
     }
-    if config.wheel_scale_sigma.is_some() && config.wheel_scale_walk > 0.0 {
+    if config.wheel_scale_walk > 0.0 {
         let (dl, dr) = wheel_travel(inc, fraction, separation);
-        cov[(3, 3)] += config.wheel_scale_walk * dl.abs();
-        cov[(4, 4)] += config.wheel_scale_walk * dr.abs();
+        if config.wheel_scale_sigma.is_some() {
+            cov[(EPS_L, EPS_L)] += config.wheel_scale_walk * dl.abs();
+            cov[(EPS_R, EPS_R)] += config.wheel_scale_walk * dr.abs();
+        }
+        if config.separation_scale_sigma.is_some() {
+            cov[(EPS_B, EPS_B)] += config.wheel_scale_walk * 0.5 * (dl.abs() + dr.abs());
+        }
     }
     let cov = cov.symmetric_part();
     let hypothesis = match core.hypothesis {
@@ -91,24 +96,63 @@ pub(super) fn wheel_travel(inc: &Increment, fraction: f64, separation: f64) -> (
 }
 
 /// The motion of the fraction `fraction` of `inc` with the wheel travel corrected by the
-/// scale states, and its Jacobian (world frame) with respect to `(eps_l, eps_r)` at
-/// heading `theta` (first order: the chord along the mid heading).
+/// scale states `(eps_l, eps_r, eps_b)`, and its Jacobian (world frame) with respect to
+/// them at heading `theta` (first order: the chord along the mid heading).
 pub(super) fn scaled_part(
     inc: &Increment,
     fraction: f64,
-    scale: &Vector2<f64>,
+    scale: &Vector3<f64>,
     theta: f64,
     separation: f64,
-) -> (Se2, Matrix3x2<f64>) {
+) -> (Se2, Matrix3<f64>) {
+    let (ds, dth) = scaled_twist(inc, fraction, scale, separation);
     let (dl, dr) = wheel_travel(inc, fraction, separation);
-    let (cl, cr) = (dl * (1.0 + scale[0]), dr * (1.0 + scale[1]));
-    let ds = 0.5 * (cl + cr);
-    let dth = (cr - cl) / separation;
     let xi = Vector3::new(ds, inc.xi[1] * fraction, dth);
     let part = motion::exp_unwrapped(&xi);
     // d(x, y, theta) / d(ds, dth) along the mid heading, times d(ds, dth) / d(eps)
     let (sp, cp) = (theta + 0.5 * dth).sin_cos();
     let g = nalgebra::Matrix3x2::new(cp, -0.5 * ds * sp, sp, 0.5 * ds * cp, 0.0, 1.0);
-    let d = nalgebra::Matrix2::new(0.5 * dl, 0.5 * dr, -dl / separation, dr / separation);
+    let b = separation * (1.0 + scale[2]);
+    let d = nalgebra::Matrix2x3::new(
+        0.5 * dl,
+        0.5 * dr,
+        0.0,
+        -dl / b,
+        dr / b,
+        -dth / (1.0 + scale[2]),
+    );
     (part, g * d)
+}
+
+/// The corrected `(ds, dth)` of the fraction `fraction` of `inc`: each wheel's measured
+/// travel times `1 + eps`, the turn over the separation times `1 + eps_b`.
+pub(super) fn scaled_twist(
+    inc: &Increment,
+    fraction: f64,
+    scale: &Vector3<f64>,
+    separation: f64,
+) -> (f64, f64) {
+    let (dl, dr) = wheel_travel(inc, fraction, separation);
+    let (cl, cr) = (dl * (1.0 + scale[0]), dr * (1.0 + scale[1]));
+    (0.5 * (cl + cr), (cr - cl) / (separation * (1.0 + scale[2])))
+}
+
+/// The base's velocity `(vx, vy, omega)` in the base frame over the odometry interval
+/// `inc` (corrected by the scale states); zero for an interval of no duration.
+pub(super) fn velocity(
+    config: &EkfConfig,
+    inc: &Increment,
+    core: &Core,
+    separation: f64,
+) -> Vector3<f64> {
+    let duration = inc.t_end - inc.t_start;
+    if duration.is_nan() || duration <= 0.0 {
+        return Vector3::zeros();
+    }
+    let (ds, dth) = if config.scales_odometry() {
+        scaled_twist(inc, 1.0, &core.scales(), separation)
+    } else {
+        (inc.xi[0], inc.xi[2])
+    };
+    Vector3::new(ds, inc.xi[1], dth) / duration
 }

@@ -2,10 +2,30 @@
 //! [`Hypothesis`], the window of normalised innovations and the time-ordered events of the
 //! history (module docs of [`super`], "Late measurements").
 
-use nalgebra::{Matrix3, Matrix5, Vector2, Vector3};
+use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
 use tagnav_core::LocalizationStatus;
 
 use super::motion::Increment;
+
+/// Size of the filter state: the pose `(x, y, theta)`, then the calibration states.
+pub(super) const N: usize = 8;
+/// Number of calibration states.
+pub(super) const NC: usize = N - 3;
+/// Index of `eps_l`, the left wheel's scale error (true travel = measured * (1 + eps_l)).
+pub(super) const EPS_L: usize = 3;
+/// Index of `eps_r`, the right wheel's scale error.
+pub(super) const EPS_R: usize = 4;
+/// Index of `eps_b`, the wheel separation's scale error (true = nominal * (1 + eps_b)).
+pub(super) const EPS_B: usize = 5;
+/// Index of `tau`, the camera's time offset (s): a frame stamped `t` was taken at `t - tau`.
+pub(super) const TAU: usize = 6;
+/// Index of `delta`, the camera mount's yaw error (rad).
+pub(super) const DELTA: usize = 7;
+
+/// The full state covariance.
+pub(super) type StateCov = SMatrix<f64, N, N>;
+/// The calibration states `(eps_l, eps_r, eps_b, tau, delta)`.
+pub(super) type Calib = SVector<f64, NC>;
 
 /// Counters that are part of the replayed state.
 #[derive(Debug, Clone, Copy, Default)]
@@ -38,10 +58,12 @@ pub(super) struct Core {
     pub(super) stamp: f64,
     /// The pose `(x, y, theta)`.
     pub(super) mean: Vector3<f64>,
-    /// Wheel scale corrections `(eps_l, eps_r)`: true travel = measured * (1 + eps).
-    pub(super) scale: Vector2<f64>,
-    /// Covariance of `(x, y, theta, eps_l, eps_r)`.
-    pub(super) cov: Matrix5<f64>,
+    /// The calibration states `(eps_l, eps_r, eps_b, tau, delta)` (module docs of
+    /// [`super`], "Calibration"); index `k - 3` for the state index `k`.
+    pub(super) calib: Calib,
+    /// Covariance of `(x, y, theta, eps_l, eps_r, eps_b, tau, delta)`; a state not
+    /// estimated has variance 0 and stays at 0.
+    pub(super) cov: StateCov,
     pub(super) status: LocalizationStatus,
     pub(super) hypothesis: Option<Hypothesis>,
     pub(super) counts: FusionCounts,
@@ -107,20 +129,21 @@ impl NisWindow {
 }
 
 impl Core {
-    /// Unlocalized; the scale states at their prior (variance `scale_var`, 0 = not
-    /// estimated).
-    pub(super) fn start(scale_var: f64) -> Self {
-        let mut cov = Matrix5::zeros();
+    /// Unlocalized; the calibration states at 0 with the prior variances `calib_var`
+    /// (0 = not estimated).
+    pub(super) fn start(calib_var: [f64; NC]) -> Self {
+        let mut cov = StateCov::zeros();
         for i in 0..3 {
             cov[(i, i)] = UNLOCALIZED_VARIANCE;
         }
-        cov[(3, 3)] = scale_var;
-        cov[(4, 4)] = scale_var;
+        for (i, v) in calib_var.iter().enumerate() {
+            cov[(3 + i, 3 + i)] = *v;
+        }
         Self {
             time: f64::NEG_INFINITY,
             stamp: 0.0,
             mean: Vector3::zeros(),
-            scale: Vector2::zeros(),
+            calib: Calib::zeros(),
             cov,
             status: LocalizationStatus::Unlocalized,
             hypothesis: None,
@@ -134,13 +157,34 @@ impl Core {
         self.cov.fixed_view::<3, 3>(0, 0).into_owned()
     }
 
-    /// Sets the pose and its covariance, uncorrelated with the scale states (kept).
+    /// Sets the pose and its covariance, uncorrelated with the calibration states (kept).
     pub(super) fn set_pose(&mut self, mean: Vector3<f64>, cov: &Matrix3<f64>) {
         self.mean = mean;
-        let keep = self.cov.fixed_view::<2, 2>(3, 3).into_owned();
-        self.cov = Matrix5::zeros();
+        let keep = self.calib_cov();
+        self.cov = StateCov::zeros();
         self.cov.fixed_view_mut::<3, 3>(0, 0).copy_from(cov);
-        self.cov.fixed_view_mut::<2, 2>(3, 3).copy_from(&keep);
+        self.cov.fixed_view_mut::<NC, NC>(3, 3).copy_from(&keep);
+    }
+
+    /// The calibration block of the covariance.
+    pub(super) fn calib_cov(&self) -> SMatrix<f64, NC, NC> {
+        self.cov.fixed_view::<NC, NC>(3, 3).into_owned()
+    }
+
+    /// The odometry scale states `(eps_l, eps_r, eps_b)`.
+    #[inline]
+    pub(super) fn scales(&self) -> Vector3<f64> {
+        Vector3::new(
+            self.calib[EPS_L - 3],
+            self.calib[EPS_R - 3],
+            self.calib[EPS_B - 3],
+        )
+    }
+
+    /// The current value of state `k` (3..N).
+    #[inline]
+    pub(super) fn calib_at(&self, k: usize) -> f64 {
+        self.calib[k - 3]
     }
 }
 
@@ -149,7 +193,14 @@ pub(super) const UNLOCALIZED_VARIANCE: f64 = 1e6;
 
 #[derive(Debug, Clone, Copy)]
 pub(super) struct Measurement {
+    /// When it is fused: the frame's stamp minus the time offset estimated when it came
+    /// (`stamp - tau0`; the stamp itself when the offset is not estimated).
     pub(super) stamp: f64,
+    /// The time offset the fusion time was computed with (s).
+    pub(super) tau0: f64,
+    /// Whether the mount and time calibration states apply (a frame of the robot's own
+    /// camera); a further camera's frames are fused as given.
+    pub(super) calibrated: bool,
     pub(super) z: Vector3<f64>,
     pub(super) r: Matrix3<f64>,
 }

@@ -2,56 +2,148 @@
 //! `S = P + R`, `K = P S^-1`, `x <- x + K e`, Joseph-form covariance, with the gate, the
 //! innovation-matched noise scale, initialisation and the kidnap hypothesis.
 
-use nalgebra::{Matrix3, Matrix5, Vector2, Vector3};
+use nalgebra::{Matrix3, SMatrix, Vector2, Vector3};
 use tagnav_core::LocalizationStatus;
 
 use super::linalg::all_finite;
 use super::linalg::spd_inverse;
 use super::motion::wrap;
-use super::state::{Core, Hypothesis, Measurement};
+use super::state::{Calib, Core, Hypothesis, Measurement, StateCov, DELTA, N, NC, TAU};
 use super::{EkfConfig, UpdateOutcome};
 use crate::EstimationError;
 
-/// Kalman update of the full state with the pose measurement `z ~ N(., r)`,
-/// `H = [I_3 0]`, Joseph form. Returns the posterior pose, scale, covariance and the
-/// squared Mahalanobis distance of the innovation.
+/// The measurement model at the state (module docs of [`super`], "Calibration"): the
+/// predicted measurement `h` and its Jacobian `H` (3 x N).
+#[derive(Debug, Clone, Copy)]
+pub(super) struct MeasurementModel {
+    pub(super) h: Vector3<f64>,
+    pub(super) jac: SMatrix<f64, 3, N>,
+}
+
+impl MeasurementModel {
+    /// `h(x, tau, delta) = x (+) (p - R(delta) p, delta) - v (tau - tau0)` for a frame of
+    /// the robot's own camera (`m.calibrated`), `h = x` otherwise, at the pose `pose` and
+    /// the calibration of `core`; `velocity` is the base's velocity `(vx, vy, omega)` in the
+    /// base frame at the fusion time (`v` above is it in the map frame), `pivot` the planar
+    /// position of the camera in the base frame (the pivot of the yaw error).
+    pub(super) fn at(
+        core: &Core,
+        pose: &Vector3<f64>,
+        m: &Measurement,
+        velocity: &Vector3<f64>,
+        pivot: &Vector2<f64>,
+    ) -> Self {
+        let mut jac = SMatrix::<f64, 3, N>::zeros();
+        jac.fixed_view_mut::<3, 3>(0, 0)
+            .copy_from(&Matrix3::identity());
+        let mut h = *pose;
+        if !m.calibrated {
+            return Self { h, jac };
+        }
+        let (st, ct) = pose[2].sin_cos();
+        let rot = |v: Vector2<f64>| Vector2::new(ct * v[0] - st * v[1], st * v[0] + ct * v[1]);
+        let delta = core.calib_at(DELTA);
+        if delta != 0.0 || core.cov[(DELTA, DELTA)] > 0.0 {
+            let (sd, cd) = delta.sin_cos();
+            // a = p - R(delta) p, the camera's planar shift in the base frame
+            let rp = Vector2::new(cd * pivot[0] - sd * pivot[1], sd * pivot[0] + cd * pivot[1]);
+            let ra = rot(pivot - rp);
+            h[0] += ra[0];
+            h[1] += ra[1];
+            h[2] += delta;
+            // d R(theta) a / d theta = (-(R a)_y, (R a)_x)
+            jac[(0, 2)] -= ra[1];
+            jac[(1, 2)] += ra[0];
+            // d a / d delta = -R'(delta) p = (rp_y, -rp_x), rotated into the map frame
+            let da = rot(Vector2::new(rp[1], -rp[0]));
+            jac[(0, DELTA)] = da[0];
+            jac[(1, DELTA)] = da[1];
+            jac[(2, DELTA)] = 1.0;
+        }
+        let dtau = core.calib_at(TAU) - m.tau0;
+        if dtau != 0.0 || core.cov[(TAU, TAU)] > 0.0 {
+            let rv = rot(Vector2::new(velocity[0], velocity[1]));
+            h[0] -= rv[0] * dtau;
+            h[1] -= rv[1] * dtau;
+            h[2] -= velocity[2] * dtau;
+            jac[(0, 2)] += rv[1] * dtau;
+            jac[(1, 2)] -= rv[0] * dtau;
+            jac[(0, TAU)] = -rv[0];
+            jac[(1, TAU)] = -rv[1];
+            jac[(2, TAU)] = -velocity[2];
+        }
+        h[2] = wrap(h[2]);
+        Self { h, jac }
+    }
+
+    /// The pose whose prediction is `m.z` at the current calibration (the model inverted
+    /// by Gauss-Newton from `z` itself, a few steps), with the Jacobians of that pose with
+    /// respect to `z` (`Hx^-1`) and to the calibration (`-Hx^-1 Hc`); `None` when `Hx` is
+    /// singular (never, for a yaw error below the configured bound).
+    #[allow(clippy::type_complexity)]
+    pub(super) fn invert(
+        core: &Core,
+        m: &Measurement,
+        velocity: &Vector3<f64>,
+        pivot: &Vector2<f64>,
+    ) -> Option<(Vector3<f64>, Matrix3<f64>, SMatrix<f64, 3, NC>)> {
+        let mut pose = m.z;
+        let mut model = Self::at(core, &pose, m, velocity, pivot);
+        for _ in 0..3 {
+            let mut e = m.z - model.h;
+            e[2] = wrap(e[2]);
+            let hx = model.jac.fixed_view::<3, 3>(0, 0).into_owned();
+            pose += hx.try_inverse()? * e;
+            pose[2] = wrap(pose[2]);
+            model = Self::at(core, &pose, m, velocity, pivot);
+        }
+        let hx_inv = model
+            .jac
+            .fixed_view::<3, 3>(0, 0)
+            .into_owned()
+            .try_inverse()?;
+        let hc = model.jac.fixed_view::<3, NC>(0, 3).into_owned();
+        Some((pose, hx_inv, -hx_inv * hc))
+    }
+}
+
+/// Kalman update of the full state with the pose measurement `z ~ N(h, r)` through the
+/// model's Jacobian `H`, Joseph form. Returns the posterior pose, calibration, covariance
+/// and the squared Mahalanobis distance of the innovation.
 #[allow(clippy::type_complexity)]
 pub(super) fn kalman_full(
     core: &Core,
+    model: &MeasurementModel,
     z: &Vector3<f64>,
     r: &Matrix3<f64>,
-) -> Result<(Vector3<f64>, Vector2<f64>, Matrix5<f64>, f64), EstimationError> {
-    let mut e = z - core.mean;
+) -> Result<(Vector3<f64>, Calib, StateCov, f64), EstimationError> {
+    let mut e = z - model.h;
     e[2] = wrap(e[2]);
     let p = &core.cov;
-    let s = core.pose_cov() + r;
+    let pht = p * model.jac.transpose();
+    let s = (model.jac * pht + r).symmetric_part();
     let s_inv = spd_inverse(&s).ok_or(EstimationError::Numerical {
-        context: "EKF innovation covariance S = P + R is not positive definite",
+        context: "EKF innovation covariance S = H P H^T + R is not positive definite",
     })?;
     let d2 = e.dot(&(s_inv * e));
-    // K = P H^T S^-1 (5x3)
-    let pht = p.fixed_view::<5, 3>(0, 0).into_owned();
+    // K = P H^T S^-1 (N x 3)
     let k = pht * s_inv;
     let dx = k * e;
     let mut mean = core.mean + dx.fixed_rows::<3>(0);
     mean[2] = wrap(mean[2]);
-    let scale = core.scale + dx.fixed_rows::<2>(3);
-    let mut ikh = Matrix5::identity();
-    {
-        let mut left = ikh.fixed_view_mut::<5, 3>(0, 0);
-        left -= k;
-    }
+    let calib = core.calib + dx.fixed_rows::<NC>(3);
+    let ikh = StateCov::identity() - k * model.jac;
     let cov = (ikh * p * ikh.transpose() + k * r * k.transpose()).symmetric_part();
     if !(d2.is_finite()
         && all_finite(mean.as_slice())
-        && all_finite(scale.as_slice())
+        && all_finite(calib.as_slice())
         && all_finite(cov.as_slice()))
     {
         return Err(EstimationError::Numerical {
             context: "EKF update gave a non-finite state",
         });
     }
-    Ok((mean, scale, cov, d2))
+    Ok((mean, calib, cov, d2))
 }
 
 /// Kalman update of `(mean, cov)` with `z ~ N(., r)`, `H = I`, Joseph form. Returns the
@@ -125,11 +217,47 @@ fn restart(
     Ok(())
 }
 
+/// Starts the pose from the measurement through the calibration states: `x = g(z, c)`
+/// inverts `z = h(x, c)`, so `P_xx = Gz R Gz^T + Gc P_cc Gc^T` and `P_xc = Gc P_cc` (the
+/// pose is as uncertain as the camera's time and mount, and correlated with them).
+fn start_through_calibration(
+    core: &mut Core,
+    m: &Measurement,
+    velocity: &Vector3<f64>,
+    pivot: &Vector2<f64>,
+) -> Result<(), EstimationError> {
+    let Some((pose, gz, gc)) = MeasurementModel::invert(core, m, velocity, pivot) else {
+        return Err(EstimationError::Numerical {
+            context: "the measurement model cannot be inverted at the initial measurement",
+        });
+    };
+    let pcc = core.calib_cov();
+    let pxx = (gz * m.r * gz.transpose() + gc * pcc * gc.transpose()).symmetric_part();
+    let pxc = gc * pcc;
+    if !(all_finite(pose.as_slice()) && all_finite(pxx.as_slice()) && all_finite(pxc.as_slice())) {
+        return Err(EstimationError::Numerical {
+            context: "EKF initialisation gave a non-finite state",
+        });
+    }
+    core.mean = pose;
+    core.cov.fixed_view_mut::<3, 3>(0, 0).copy_from(&pxx);
+    core.cov.fixed_view_mut::<3, NC>(0, 3).copy_from(&pxc);
+    core.cov
+        .fixed_view_mut::<NC, 3>(3, 0)
+        .copy_from(&pxc.transpose());
+    Ok(())
+}
+
+/// Fuses `m` into `core`: initialisation, gate, kidnap hypothesis, Kalman update.
+/// `velocity` is the base's velocity at the fusion time (map frame, for the time offset),
+/// `pivot` the camera's planar position in the base frame (for the mount yaw).
 pub(super) fn apply_measurement(
     config: &EkfConfig,
     separation: f64,
     core: &mut Core,
     m: &Measurement,
+    velocity: &Vector3<f64>,
+    pivot: &Vector2<f64>,
 ) -> Result<UpdateOutcome, EstimationError> {
     let too_uncertain = config
         .init_max_position_sigma
@@ -148,6 +276,9 @@ pub(super) fn apply_measurement(
             LocalizationStatus::Localized,
             "initial measurement covariance is not positive definite",
         )?;
+        if m.calibrated {
+            start_through_calibration(core, m, velocity, pivot)?;
+        }
         core.counts.initializations += 1;
         core.counts.accepted += 1;
         return Ok(UpdateOutcome::Initialized);
@@ -156,16 +287,18 @@ pub(super) fn apply_measurement(
     // measurement says): the median NIS of the window over chi-square(3)'s median.
     let lambda = core.nis.scale();
     let r = m.r * lambda;
+    let model = MeasurementModel::at(core, &core.mean, m, velocity, pivot);
     if config.measurement_noise_window.is_some() && too_uncertain.is_none() {
-        if let Some(s_inv) = spd_inverse(&(core.pose_cov() + m.r)) {
-            let mut e = m.z - core.mean;
+        let hph = model.jac * core.cov * model.jac.transpose();
+        if let Some(s_inv) = spd_inverse(&(hph.symmetric_part() + m.r)) {
+            let mut e = m.z - model.h;
             e[2] = wrap(e[2]);
             core.nis
                 .push(e.dot(&(s_inv * e)), config.measurement_noise_window);
         }
     }
     let m = &Measurement { r, ..*m };
-    let (mean, scale, cov, d2) = kalman_full(core, &m.z, &m.r)?;
+    let (mean, calib, cov, d2) = kalman_full(core, &model, &m.z, &m.r)?;
     match config.gate_chi2 {
         Some(gate) if d2 > gate => {
             core.counts.rejected += 1;
@@ -213,7 +346,7 @@ pub(super) fn apply_measurement(
         }
         _ => {
             core.mean = mean;
-            core.scale = scale;
+            core.calib = calib;
             core.cov = cov;
             core.status = LocalizationStatus::Localized;
             core.hypothesis = None;

@@ -23,7 +23,9 @@ fn nees_is_consistent_over_100_monte_carlo_runs() {
         let run = simulate(&Scenario::new(1000 + seed, duration, path), &robot);
         let mut ekf = Ekf::new(EkfConfig::default(), robot).unwrap();
         let (beliefs, _) = run_in_order(&mut ekf, &run);
-        for k in (every..steps).step_by(every) {
+        // from 0.5 s on: the camera's time offset (drawn from the filter's prior, 50 ms)
+        // may hold the first frame back by a tenth of a second
+        for k in (5 * every..steps).step_by(every) {
             let b = &beliefs[k];
             assert_ne!(b.status, LocalizationStatus::Unlocalized);
             let p = b.covariance;

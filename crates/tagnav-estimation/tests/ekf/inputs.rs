@@ -140,7 +140,12 @@ fn bad_input_is_an_error_and_leaves_the_filter_unchanged() {
 #[test]
 fn yaw_innovation_is_wrapped() {
     let robot = RobotConfig::turtlebot2();
-    let mut ekf = Ekf::new(EkfConfig::default(), robot).unwrap();
+    // without the mount yaw state, which would take a share of the yaw innovation
+    let config = EkfConfig {
+        mount_yaw_sigma: None,
+        ..EkfConfig::default()
+    };
+    let mut ekf = Ekf::new(config, robot).unwrap();
     let cov = Matrix3::from_diagonal(&Vector3::new(0.01, 0.01, 0.01));
     ekf.set_pose(0.0, Se2::new(0.0, 0.0, 3.1), cov).unwrap();
     let m = PoseMeasurement {

@@ -12,18 +12,38 @@ fn late_versus_in_order(
     phase: f64,
     max_delay: f64,
 ) -> (f64, EkfStats, EkfStats, usize, usize) {
+    late_versus_in_order_with(seed, phase, max_delay, exact_order_config())
+}
+
+/// The default filter without the time offset state: with it, a frame is fused at its stamp
+/// minus the offset estimated when it arrives, which depends on what arrived before.
+fn exact_order_config() -> EkfConfig {
+    EkfConfig {
+        time_offset_sigma: None,
+        ..EkfConfig::default()
+    }
+}
+
+fn late_versus_in_order_with(
+    seed: u64,
+    phase: f64,
+    max_delay: f64,
+    config: EkfConfig,
+) -> (f64, EkfStats, EkfStats, usize, usize) {
     let robot = RobotConfig::turtlebot2();
     let mut sc = Scenario::new(seed, 20.0, Path::FigureEight);
     sc.phase = phase;
-    sc.outlier_rate = 0.1;
-    sc.kidnap_at = Some(10.0);
-    sc.kidnap_by = (0.0, 2.0);
+    if config.time_offset_sigma.is_none() {
+        sc.outlier_rate = 0.1;
+        sc.kidnap_at = Some(10.0);
+        sc.kidnap_by = (0.0, 2.0);
+    }
     let run = simulate(&sc, &robot);
     let lag = max_delay + 0.1;
     let lag_steps = (lag * ODOM_HZ) as usize;
 
     // in order
-    let mut a = Ekf::new(EkfConfig::default(), robot).unwrap();
+    let mut a = Ekf::new(config, robot).unwrap();
     let mut traj_a = Vec::new();
     let mut j = 0;
     for (k, o) in run.odometry.iter().enumerate() {
@@ -52,7 +72,7 @@ fn late_versus_in_order(
         .collect();
     deliveries.sort_by(|x, y| x.0.total_cmp(&y.0));
     let out_of_order = deliveries.windows(2).filter(|w| w[1].1 < w[0].1).count();
-    let mut b = Ekf::new(EkfConfig::default(), robot).unwrap();
+    let mut b = Ekf::new(config, robot).unwrap();
     let mut traj_b = Vec::new();
     let mut d = 0;
     for (k, o) in run.odometry.iter().enumerate() {
@@ -71,22 +91,33 @@ fn late_versus_in_order(
         d += 1;
     }
     let mut worst = 0.0f64;
+    let mut diffs = Vec::new();
     for (x, y) in traj_a.iter().zip(&traj_b) {
-        assert_eq!(x.stamp, y.stamp);
-        assert_eq!(x.status, y.status);
-        let dm = (x.map_from_base.to_vector() - y.map_from_base.to_vector())
-            .abs()
-            .max();
+        if config.time_offset_sigma.is_none() {
+            assert_eq!(x.stamp, y.stamp);
+            assert_eq!(x.status, y.status);
+        } else {
+            // the belief's stamp is the latest fusion time, which moves with the offset
+            assert!((x.stamp - y.stamp).abs() < 1e-3);
+        }
+        let dm = pose_difference(&x.map_from_base, &y.map_from_base);
+        if config.time_offset_sigma.is_some() {
+            // a frame's fusion time moves with the offset estimated when it came, so a
+            // belief asked for within that shift of it may be the one before the frame
+            // or the one after: the 95th percentile of the differences is returned
+            diffs.push(dm);
+            continue;
+        }
         let dp = (x.covariance - y.covariance).abs().max();
         worst = worst.max(dm).max(dp);
     }
+    if !diffs.is_empty() {
+        diffs.sort_by(|p, q| p.total_cmp(q));
+        worst = diffs[diffs.len() * 95 / 100];
+    }
     let (fa, fb) = (a.belief(), b.belief());
     worst = worst
-        .max(
-            (fa.map_from_base.to_vector() - fb.map_from_base.to_vector())
-                .abs()
-                .max(),
-        )
+        .max(pose_difference(&fa.map_from_base, &fb.map_from_base))
         .max((fa.covariance - fb.covariance).abs().max());
     (
         worst,
@@ -95,6 +126,33 @@ fn late_versus_in_order(
         out_of_order,
         run.measurements.len(),
     )
+}
+
+/// The largest coordinate difference of two poses, the yaw's wrapped.
+fn pose_difference(a: &Se2, b: &Se2) -> f64 {
+    let d = a.to_vector() - b.to_vector();
+    d[0].abs()
+        .max(d[1].abs())
+        .max(tagnav_core::geometry::wrap_angle(d[2]).abs())
+}
+
+#[test]
+fn with_the_time_offset_estimated_late_frames_stay_within_half_a_millimetre_of_in_order() {
+    // The fusion time is the stamp minus the offset estimated when the frame came: late
+    // delivery shifts it by the difference of two estimates of the offset (the model's
+    // velocity term carries the rest), a second-order effect. Without outliers and
+    // kidnapping, whose gate decisions would turn a micron into a different outcome.
+    let (worst, sa, sb, _, n) =
+        late_versus_in_order_with(31, MEAS_PHASE, 0.2, EkfConfig::default());
+    println!(
+        "time offset estimated: 95th percentile of the differences from in-order (and the \
+         final belief's) {worst:.2e} over {n} frames"
+    );
+    assert!(worst <= 1e-3, "{worst}");
+    assert_eq!(
+        (sa.accepted, sa.rejected, sa.reinitializations),
+        (sb.accepted, sb.rejected, sb.reinitializations)
+    );
 }
 
 #[test]
@@ -136,7 +194,7 @@ fn late_frames_on_the_odometry_grid_and_up_to_a_second_late() {
 fn measurements_older_than_the_history_are_refused_and_counted() {
     let robot = RobotConfig::turtlebot2();
     let run = simulate(&Scenario::new(3, 5.0, Path::Circle), &robot);
-    let mut ekf = Ekf::new(EkfConfig::default(), robot).unwrap();
+    let mut ekf = Ekf::new(exact_order_config(), robot).unwrap();
     run_in_order(&mut ekf, &run);
     let before = ekf.belief();
     let mut old = run.measurements[10].clone(); // stamped about 4.5 s ago

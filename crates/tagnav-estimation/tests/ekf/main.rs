@@ -10,6 +10,7 @@
 //! time-proportional floor, i.e. the noise the filter claims to model. Measurements
 //! are the true pose plus Gaussian noise of a covariance drawn per frame.
 
+mod calibration;
 mod consistency;
 mod inputs;
 mod late;

@@ -35,6 +35,17 @@ pub(crate) struct Scenario {
     pub(crate) process: ProcessNoise,
     /// Standard deviation of each wheel's scale error, drawn once per run.
     pub(crate) wheel_scale_sigma: f64,
+    /// Standard deviation of the wheel separation's scale error (true / nominal - 1),
+    /// drawn once per run.
+    pub(crate) separation_scale_sigma: f64,
+    /// Standard deviation of the camera's time offset (s; stamp = true time + offset),
+    /// drawn once per run.
+    pub(crate) time_offset_sigma: f64,
+    /// Standard deviation of the camera mount's yaw error (rad, about the camera), drawn
+    /// once per run.
+    pub(crate) mount_yaw_sigma: f64,
+    /// The calibration errors to use instead of drawing them.
+    pub(crate) calibration: Option<Calib>,
     pub(crate) outlier_rate: f64,
     /// At this time the truth jumps by `kidnap_by` (map frame), unseen by odometry.
     pub(crate) kidnap_at: Option<f64>,
@@ -56,6 +67,10 @@ impl Scenario {
             start: Se2::new(0.5, -0.2, 0.3),
             process: EkfConfig::default().process,
             wheel_scale_sigma: EkfConfig::default().wheel_scale_sigma.unwrap_or(0.0),
+            separation_scale_sigma: EkfConfig::default().separation_scale_sigma.unwrap_or(0.0),
+            time_offset_sigma: EkfConfig::default().time_offset_sigma.unwrap_or(0.0),
+            mount_yaw_sigma: EkfConfig::default().mount_yaw_sigma.unwrap_or(0.0),
+            calibration: None,
             outlier_rate: 0.0,
             kidnap_at: None,
             kidnap_by: (0.0, 0.0),
@@ -73,6 +88,21 @@ pub(crate) struct Run {
     pub(crate) outlier: Vec<bool>,
     /// The run's wheel scale errors (true travel = measured * (1 + eps)).
     pub(crate) scale: (f64, f64),
+    /// The run's calibration errors (`scale` repeated in it).
+    pub(crate) calib: Calib,
+}
+
+/// A run's calibration errors, as the filter's states define them.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct Calib {
+    pub(crate) eps_l: f64,
+    pub(crate) eps_r: f64,
+    /// True separation / nominal - 1.
+    pub(crate) eps_b: f64,
+    /// Camera stamp - true time (s).
+    pub(crate) tau: f64,
+    /// The camera turned about its own vertical axis (rad).
+    pub(crate) delta: f64,
 }
 
 /// Probabilistic Robotics' decomposition, signed translation for backwards motion.
@@ -114,6 +144,13 @@ pub(crate) fn simulate(s: &Scenario, robot: &RobotConfig) -> Run {
         measurements: Vec::new(),
         outlier: Vec::new(),
         scale: (0.0, 0.0),
+        calib: Calib {
+            eps_l: 0.0,
+            eps_r: 0.0,
+            eps_b: 0.0,
+            tau: 0.0,
+            delta: 0.0,
+        },
     };
     let [a1, a2, a3, a4] = s.process.alpha;
     let ps = s.process.per_second;
@@ -122,7 +159,31 @@ pub(crate) fn simulate(s: &Scenario, robot: &RobotConfig) -> Run {
         motion_rng.gaussian(0.0, s.wheel_scale_sigma),
         motion_rng.gaussian(0.0, s.wheel_scale_sigma),
     );
+    // the other calibration errors, from their own stream (the runs' odometry and
+    // measurement noise stay those drawn without them)
+    let mut calib_rng = rng.fork(4);
+    let mut calib = Calib {
+        eps_l: scale.0,
+        eps_r: scale.1,
+        eps_b: calib_rng.gaussian(0.0, s.separation_scale_sigma),
+        tau: calib_rng.gaussian(0.0, s.time_offset_sigma),
+        delta: calib_rng.gaussian(0.0, s.mount_yaw_sigma),
+    };
+    if let Some(c) = s.calibration {
+        calib = c;
+    }
+    let scale = (calib.eps_l, calib.eps_r);
     run.scale = scale;
+    run.calib = calib;
+    let true_d = d * (1.0 + calib.eps_b);
+    // the camera's planar position in the base frame, and its shift by the mount's yaw
+    let c = robot.base_from_camera.translation;
+    let (sd, cd) = calib.delta.sin_cos();
+    let mount = Se2::new(
+        c[0] - (cd * c[0] - sd * c[1]),
+        c[1] - (sd * c[0] + cd * c[1]),
+        calib.delta,
+    );
     let mut kidnapped = false;
     for k in 1..=n {
         let t = k as f64 * dt;
@@ -141,7 +202,7 @@ pub(crate) fn simulate(s: &Scenario, robot: &RobotConfig) -> Run {
         let dl = dl + motion_rng.gaussian(0.0, (k * dl.abs()).sqrt());
         let dr = dr + motion_rng.gaussian(0.0, (k * dr.abs()).sqrt());
         // that motion (exact arc), then the true motion sampled around it
-        let odo = Se2::exp(&Vector3::new(0.5 * (dl + dr), 0.0, (dr - dl) / d));
+        let odo = Se2::exp(&Vector3::new(0.5 * (dl + dr), 0.0, (dr - dl) / true_d));
         let (r1, tr, r2) = rot_trans_rot(&odo);
         let r1n = r1 + motion_rng.gaussian(0.0, (a1 * r1 * r1 + a2 * tr * tr).sqrt());
         let trn = tr + motion_rng.gaussian(0.0, (a3 * tr * tr + a4 * (r1 * r1 + r2 * r2)).sqrt());
@@ -177,6 +238,7 @@ pub(crate) fn simulate(s: &Scenario, robot: &RobotConfig) -> Run {
         truth = next;
         loop {
             let j = run.measurements.len();
+            // taken at `tm`, stamped `tm + tau`
             let tm = s.measurements_from + j as f64 / MEAS_HZ + s.phase;
             if tm > t || tm > s.measurements_until {
                 break;
@@ -187,6 +249,8 @@ pub(crate) fn simulate(s: &Scenario, robot: &RobotConfig) -> Run {
             } else {
                 prev.interpolate(&truth, f)
             };
+            // what the localizer makes of the camera's pose with the nominal mount
+            let at = at * mount;
             let sx = meas_rng.range(0.02, 0.06);
             let sy = meas_rng.range(0.02, 0.06);
             let st = meas_rng.range(0.01, 0.04);
@@ -212,7 +276,7 @@ pub(crate) fn simulate(s: &Scenario, robot: &RobotConfig) -> Run {
                 z = Se2::new(z.x + dist * dir.cos(), z.y + dist * dir.sin(), z.theta);
             }
             run.measurements.push(PoseMeasurement {
-                stamp: tm,
+                stamp: tm + calib.tau,
                 map_from_base: z,
                 covariance: cov,
                 tags_used: vec![0],
