@@ -14,6 +14,7 @@ pub use tagnav_planning as planning;
 pub use tagnav_sim as sim;
 pub use tagnav_vision as vision;
 pub mod bags;
+pub mod calibration;
 pub mod eval;
 pub mod figures;
 pub mod metrics_json;

@@ -498,6 +498,9 @@ impl Replay<'_> {
             self.record_step(t)?;
         }
         let timing = self.estimator()?.times;
+        let calibration = self
+            .estimator()?
+            .calibration_reports(&crate::calibration::CalibrationTruth::default());
         if self.readings == 0 {
             self.log.odometry.clear();
         }
@@ -522,6 +525,7 @@ impl Replay<'_> {
             },
         );
         metrics.gaps = self.gaps;
+        metrics.calibration = calibration;
         metrics.skipped_frames = self.skipped;
         if self.warnings_dropped > 0 {
             self.warnings.push(format!(

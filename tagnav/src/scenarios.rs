@@ -164,6 +164,11 @@ pub struct Metrics {
     pub odometry: Option<PlanarMetrics>,
     /// Per method: how the filter coped (gating, recoveries, worst error spells).
     pub robustness: BTreeMap<String, Robustness>,
+    /// Per method: the calibration its filter estimated by the end of the run, with the
+    /// simulator's true values (absent for a method that estimates none; see
+    /// [`crate::calibration`]).
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub calibration: BTreeMap<String, crate::calibration::CalibrationReport>,
     /// Wall time per stage (s).
     pub timing: StageTimes,
     /// Gaps in a recording's odometry, bridged with tags alone (`tagnav localize`; absent
@@ -359,6 +364,7 @@ pub fn metrics_of(log: &RunLog, head: MetricsHead) -> Metrics {
         methods,
         odometry,
         robustness: robust,
+        calibration: BTreeMap::new(),
         timing: head.timing,
         gaps: Vec::new(),
         skipped_frames: BTreeMap::new(),
@@ -477,6 +483,9 @@ pub fn run_sim_on(
     let timing = pipeline.estimator.times;
     let errors = (!spec.errors.1.is_ideal())
         .then(|| ErrorsTruth::new(&spec.errors.0, &pipeline.sim.calibration_truth()));
+    let calibration = pipeline
+        .estimator
+        .calibration_reports(&crate::calibration::sim_truth(&pipeline.sim));
     let log = pipeline.log;
     let mut metrics = metrics_of(
         &log,
@@ -492,6 +501,7 @@ pub fn run_sim_on(
         },
     );
     metrics.errors = errors;
+    metrics.calibration = calibration;
     Ok(SimRun {
         spec: spec.clone(),
         log,
@@ -624,7 +634,8 @@ pub fn write_sim_outputs(run: &SimRun, dir: &Path) -> Result<Vec<PathBuf>, Scena
     )
 }
 
-/// The run's figures as the table `tagnav sim` prints (cm, deg).
+/// The run's figures as the table `tagnav sim` prints (cm, deg), then the calibration the
+/// filters estimated (with its 2-sigma and, simulated, the truth).
 pub fn metrics_table(m: &Metrics) -> String {
     let mut s = String::new();
     s.push_str(&format!(
@@ -665,5 +676,6 @@ pub fn metrics_table(m: &Metrics) -> String {
         }
     }
     row("odometry", &m.odometry);
+    s.push_str(&crate::calibration::calibration_table(&m.calibration));
     s
 }

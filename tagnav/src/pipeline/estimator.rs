@@ -8,7 +8,9 @@ use tagnav_core::{
     Belief, CameraModel, Detection, GrayImage, Odometry, PoseMeasurement, RobotConfig, Se2,
     TagFamilyKind, TagMap,
 };
-use tagnav_estimation::ekf::{Ekf, EkfConfig, EkfStats, UpdateOutcome};
+use tagnav_estimation::ekf::{Calibration, Ekf, EkfConfig, EkfStats, UpdateOutcome};
+
+use crate::calibration::{CalibrationReport, CalibrationTruth};
 use tagnav_estimation::localizer::{Localizer, LocalizerConfig, LocalizerMethod, PixelNoise};
 use tagnav_vision::{Detector, DetectorConfig, VisionError};
 
@@ -98,6 +100,7 @@ impl EstimatorConfig {
 /// One method at work: a localizer and its filter, and (if adapted) the running
 /// corner-noise estimate the localizer weights with.
 struct Method {
+    name: &'static str,
     localizer: Localizer,
     /// The localizers of the further cameras ([`Estimator::add_camera`]), in order.
     more_localizers: Vec<Localizer>,
@@ -223,6 +226,7 @@ impl Estimator {
             .iter()
             .map(|m| -> Result<Method, PipelineError> {
                 Ok(Method {
+                    name: m.name,
                     localizer: Localizer::new(map.clone(), camera, robot, m.localizer)?,
                     more_localizers: Vec::new(),
                     ekf: Ekf::new(m.ekf, robot)?,
@@ -354,7 +358,12 @@ impl Estimator {
                 if let Some(noise) = &mut m.pixel_noise {
                     noise.add(z);
                 }
-                outcome = Some(m.ekf.update(z)?);
+                // the filter's mount and time states are the robot's own camera's
+                outcome = Some(if camera == 0 {
+                    m.ekf.update(z)?
+                } else {
+                    m.ekf.update_other_camera(z)?
+                });
             }
             out.push(MethodFrame {
                 measurement,
@@ -426,6 +435,25 @@ impl Estimator {
         self.odometry_only
             .as_ref()
             .map(|e| e.belief().map_from_base)
+    }
+
+    /// Method `k`'s estimated calibration (configured order), `None` past the last method.
+    pub fn calibration(&self, k: usize) -> Option<Calibration> {
+        self.methods.get(k).map(|m| m.ekf.calibration())
+    }
+
+    /// Per method name, the calibration its filter estimated so far with the true values
+    /// beside it (methods that estimate none left out).
+    pub fn calibration_reports(
+        &self,
+        truth: &CalibrationTruth,
+    ) -> std::collections::BTreeMap<String, CalibrationReport> {
+        self.methods
+            .iter()
+            .filter_map(|m| {
+                CalibrationReport::new(&m.ekf.calibration(), truth).map(|r| (m.name.to_string(), r))
+            })
+            .collect()
     }
 
     /// The filters' counters, in the configured order.
