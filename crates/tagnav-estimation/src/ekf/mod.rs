@@ -350,11 +350,10 @@ impl Ekf {
             });
         }
         let calibrated = own_camera && self.config.calibrates_camera();
-        let tau0 = if calibrated && self.config.time_offset_sigma.is_some() {
-            self.current().calib_at(TAU)
-        } else {
-            0.0
-        };
+        // Fused at its stamp, the offset entering through the model's velocity term (module
+        // docs, "Calibration": fusing at `stamp - tau` as estimated on arrival biased the
+        // offset by tens of milliseconds on millimetre-precise fixes).
+        let tau0 = 0.0;
         let stamp = measurement.stamp - tau0;
         let z = checked_pose(&measurement.map_from_base, "measurement pose")?;
         let r = match self.config.measurement {

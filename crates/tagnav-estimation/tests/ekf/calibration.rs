@@ -3,7 +3,18 @@
 
 use super::sim::*;
 use tagnav_core::RobotConfig;
-use tagnav_estimation::ekf::{Ekf, EkfConfig, Estimate};
+use tagnav_estimation::ekf::{
+    Ekf, EkfConfig, Estimate, DEFAULT_SEPARATION_SCALE_SIGMA, DEFAULT_TIME_OFFSET_SIGMA,
+};
+
+/// The default filter with every calibration state on.
+fn every_state() -> EkfConfig {
+    EkfConfig {
+        separation_scale_sigma: Some(DEFAULT_SEPARATION_SCALE_SIGMA),
+        time_offset_sigma: Some(DEFAULT_TIME_OFFSET_SIGMA),
+        ..EkfConfig::default()
+    }
+}
 
 /// The five calibration estimates of a filter, in the order of [`Calib`]'s fields.
 fn estimates(ekf: &Ekf) -> [Estimate; 5] {
@@ -42,7 +53,7 @@ fn known_calibration_errors_are_found_within_two_sigma() {
         truth.tau,
         truth.delta,
     ];
-    let config = EkfConfig::default();
+    let config = every_state();
     let prior = [
         config.wheel_scale_sigma.unwrap(),
         config.wheel_scale_sigma.unwrap(),
@@ -118,7 +129,7 @@ fn without_the_calibration_states_the_same_errors_cost_accuracy() {
         let mut sc = Scenario::new(9300 + seed, 40.0, Path::FigureEight);
         sc.calibration = Some(truth);
         let run = simulate(&sc, &robot);
-        let mut a = Ekf::new(EkfConfig::default(), robot).unwrap();
+        let mut a = Ekf::new(every_state(), robot).unwrap();
         let (ba, _) = run_in_order(&mut a, &run);
         let mut b = Ekf::new(plain, robot).unwrap();
         let (bb, _) = run_in_order(&mut b, &run);

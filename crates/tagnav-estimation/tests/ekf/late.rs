@@ -142,8 +142,11 @@ fn with_the_time_offset_estimated_late_frames_stay_within_half_a_millimetre_of_i
     // delivery shifts it by the difference of two estimates of the offset (the model's
     // velocity term carries the rest), a second-order effect. Without outliers and
     // kidnapping, whose gate decisions would turn a micron into a different outcome.
-    let (worst, sa, sb, _, n) =
-        late_versus_in_order_with(31, MEAS_PHASE, 0.2, EkfConfig::default());
+    let config = EkfConfig {
+        time_offset_sigma: Some(tagnav_estimation::ekf::DEFAULT_TIME_OFFSET_SIGMA),
+        ..EkfConfig::default()
+    };
+    let (worst, sa, sb, _, n) = late_versus_in_order_with(31, MEAS_PHASE, 0.2, config);
     println!(
         "time offset estimated: 95th percentile of the differences from in-order (and the \
          final belief's) {worst:.2e} over {n} frames"

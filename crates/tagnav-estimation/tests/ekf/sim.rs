@@ -46,6 +46,8 @@ pub(crate) struct Scenario {
     pub(crate) mount_yaw_sigma: f64,
     /// The calibration errors to use instead of drawing them.
     pub(crate) calibration: Option<Calib>,
+    /// Factor on the measurement noise's standard deviations (1: 2-6 cm, 1-4 cm rad).
+    pub(crate) meas_scale: f64,
     pub(crate) outlier_rate: f64,
     /// At this time the truth jumps by `kidnap_by` (map frame), unseen by odometry.
     pub(crate) kidnap_at: Option<f64>,
@@ -71,6 +73,7 @@ impl Scenario {
             time_offset_sigma: EkfConfig::default().time_offset_sigma.unwrap_or(0.0),
             mount_yaw_sigma: EkfConfig::default().mount_yaw_sigma.unwrap_or(0.0),
             calibration: None,
+            meas_scale: 1.0,
             outlier_rate: 0.0,
             kidnap_at: None,
             kidnap_by: (0.0, 0.0),
@@ -251,9 +254,9 @@ pub(crate) fn simulate(s: &Scenario, robot: &RobotConfig) -> Run {
             };
             // what the localizer makes of the camera's pose with the nominal mount
             let at = at * mount;
-            let sx = meas_rng.range(0.02, 0.06);
-            let sy = meas_rng.range(0.02, 0.06);
-            let st = meas_rng.range(0.01, 0.04);
+            let sx = meas_rng.range(0.02, 0.06) * s.meas_scale;
+            let sy = meas_rng.range(0.02, 0.06) * s.meas_scale;
+            let st = meas_rng.range(0.01, 0.04) * s.meas_scale;
             let rho = meas_rng.range(-0.5, 0.5);
             let cov = Matrix3::new(
                 sx * sx,
