@@ -4,20 +4,20 @@
 //! 22's test, over 20 seeds).
 //!
 //! The simulator (geometric camera, so each run is a fraction of a second) draws the true
-//! robot from an error profile of the sources the method estimates by default (the mount's
-//! yaw and the wheel radius, with the per-wheel encoder scales it always draws); the
-//! estimator is told the nominal robot. The truth is `Simulator::calibration_truth`. The
-//! separation scale and the time offset, off by default, are not tested here: on the
-//! circle they are not observable (ARCHITECTURE.md, "Self-calibration").
+//! robot from an error profile of the sources the filter estimates (the mount's yaw and the
+//! wheel radius, with the per-wheel encoder scales it always draws); the estimator is told
+//! the nominal robot. The truth is `Simulator::calibration_truth`. The filter is the tagnav
+//! method's with its mount yaw state on (off by default: it costs the ideal world a
+//! little). The separation scale and the time offset are not tested here: on the circle
+//! they are not observable, and they do not pass (ARCHITECTURE.md, "Self-calibration").
 
 use tagnav::calibration::sim_truth;
-use tagnav::estimation::ekf::{EkfConfig, Estimate};
+use tagnav::estimation::ekf::{EkfConfig, Estimate, DEFAULT_MOUNT_YAW_SIGMA};
 use tagnav::pipeline::{Estimator, EstimatorConfig, MethodSpec};
 use tagnav_sim::errors::{CameraErrors, OdometryErrors};
 use tagnav_sim::{driver_by_name, CameraKind, ErrorProfile, SimConfig, Simulator, World};
 
-/// The calibration sources the tagnav method estimates by default, at the sizes issue 22
-/// names: the mount turned by tenths of a degree (0.5 degree), the wheel radius off by half
+/// The calibration sources the test's filter estimates, at the sizes issue 22 names: the mount turned by tenths of a degree (0.5 degree), the wheel radius off by half
 /// a per cent (with the per-wheel encoder scales the simulator always draws, 0.5 %).
 fn default_states_profile() -> ErrorProfile {
     ErrorProfile {
@@ -147,13 +147,12 @@ fn coverage(world_name: &str, driver: &str, seconds: f64, ekf: EkfConfig, profil
 }
 
 #[test]
-fn tagnav_calibration_converges_within_two_sigma_small_arena_circle() {
-    // measured: wheel scales 19 and 20 of 20, mount yaw 19 of 20
-    coverage(
-        "small-arena",
-        "circle",
-        20.0,
-        MethodSpec::tagnav().ekf,
-        default_states_profile(),
-    );
+fn wheel_scales_and_mount_yaw_converge_within_two_sigma_small_arena_circle() {
+    // the tagnav method with the mount yaw state switched on; measured: wheel scales 19
+    // and 20 of 20, mount yaw 19 of 20
+    let ekf = EkfConfig {
+        mount_yaw_sigma: Some(DEFAULT_MOUNT_YAW_SIGMA),
+        ..MethodSpec::tagnav().ekf
+    };
+    coverage("small-arena", "circle", 20.0, ekf, default_states_profile());
 }

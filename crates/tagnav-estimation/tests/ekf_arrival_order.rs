@@ -86,10 +86,11 @@ fn make_case(seed: u64, n_odom: usize, n_meas: usize, form: u8) -> Case {
 /// Delivers each measurement at `stamp + delay` (before the first odometry stamped later),
 /// the rest at the end.
 fn deliver(case: &Case, delays: &[f64]) -> Ekf {
-    // without the time offset state, whose estimate at a frame's arrival sets its fusion
-    // time (tests/ekf/late.rs bounds what that changes)
+    // with every calibration state on
     let config = EkfConfig {
-        time_offset_sigma: None,
+        separation_scale_sigma: Some(tagnav_estimation::ekf::DEFAULT_SEPARATION_SCALE_SIGMA),
+        time_offset_sigma: Some(tagnav_estimation::ekf::DEFAULT_TIME_OFFSET_SIGMA),
+        mount_yaw_sigma: Some(tagnav_estimation::ekf::DEFAULT_MOUNT_YAW_SIGMA),
         ..EkfConfig::default()
     };
     let mut ekf = Ekf::new(config, RobotConfig::turtlebot2()).unwrap();

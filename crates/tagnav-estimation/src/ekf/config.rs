@@ -167,8 +167,8 @@ pub struct EkfConfig {
 
 impl Default for EkfConfig {
     /// tagnav's filter: measurement covariances as given, motion-proportional noise, gate
-    /// on, kidnap recovery on, 1.5 s of history, the wheel scales and the camera mount's yaw
-    /// estimated (the separation scale and the time offset available, off).
+    /// on, kidnap recovery on, 1.5 s of history, the wheel scales estimated (the separation
+    /// scale, the time offset and the mount yaw available, off).
     fn default() -> Self {
         Self {
             motion: MotionModel::ExactArc,
@@ -184,15 +184,14 @@ impl Default for EkfConfig {
             init_max_position_sigma: Some(DEFAULT_INIT_MAX_POSITION_SIGMA),
             wheel_scale_sigma: Some(DEFAULT_WHEEL_SCALE_SIGMA),
             wheel_scale_walk: DEFAULT_WHEEL_SCALE_WALK,
-            // Off by default: on a constant-twist path (the small-arena circle) both sit on
-            // a direction the measurements do not see (a time shift of a circle is a
-            // circle; the wheels' and separation's scales have one combination a fixed
-            // curvature does not show), and the filter, linearised at its current estimate,
-            // gains information along it that is not there and drifts (module docs,
-            // "Calibration").
+            // Off by default (module docs, "Calibration", for the figures): the separation
+            // scale and the time offset drift on the small-arena circle, where a direction
+            // of each is not observable (a time shift of a circle is a circle; a fixed
+            // curvature shows two of the three odometry scales); the mount yaw converges
+            // but costs the ideal world a little (large-arena tour 12.65 -> 13.04 mm).
             separation_scale_sigma: None,
             time_offset_sigma: None,
-            mount_yaw_sigma: Some(DEFAULT_MOUNT_YAW_SIGMA),
+            mount_yaw_sigma: None,
             kidnap_odometry_doubt: DEFAULT_KIDNAP_ODOMETRY_DOUBT,
             measurement_noise_window: Some(DEFAULT_MEASUREMENT_NOISE_WINDOW),
         }

@@ -1,7 +1,8 @@
 //! # The odometry / tag-pose extended Kalman filter
 //!
-//! State: the planar pose `map_from_base = (x, y, theta)` with its 3x3 covariance, and by
-//! default the two wheels' scale errors (see "Wheel calibration" below).
+//! State: the planar pose `map_from_base = (x, y, theta)` with its 3x3 covariance, by
+//! default the two wheels' scale errors (see "Wheel calibration" below), and on request the
+//! wheel separation's scale, the camera's time offset and its mount's yaw ("Calibration").
 //! Velocities are not in the state: every odometry form tagnav takes (ticks, wheel speeds,
 //! twists, poses) is used as the *input* of the motion model, which already says how the base
 //! moved over each interval; a velocity state would only be needed to extrapolate between
@@ -50,6 +51,46 @@
 //! per metre rolled. The pose measurement `H = [I_3 0]` makes `eps` observable as soon as the
 //! robot turns and drives between fixes; the belief reports the pose block.
 //!
+//! ## Calibration (`separation_scale_sigma`, `time_offset_sigma`, `mount_yaw_sigma`)
+//! The state extends to `(x, y, theta, eps_l, eps_r, eps_b, tau, delta)` (a state not
+//! configured keeps variance 0 and never moves; [`Ekf::calibration`] reports each estimated
+//! one with its standard deviation). Each starts at 0 with its prior variance.
+//! - **Separation scale** `eps_b`: the true separation is `d (1 + eps_b)`, so the corrected
+//!   turn is `dth = (dr (1 + eps_r) - dl (1 + eps_l)) / (d (1 + eps_b))`; `B` gains the
+//!   column `G (0, -dth / (1 + eps_b))`. It walks by `wheel_scale_walk` per metre of the
+//!   wheels' mean travel. A fixed curvature (a circle) shows two combinations of the three
+//!   scales (`ds` and `dth` per metre), so `eps_b` needs turns of both signs or changing
+//!   curvature.
+//! - **Time offset** `tau` (s): a frame stamped `t` was taken at `t - tau` (the camera's
+//!   stamp minus the true mid-exposure time). It is fused at its stamp with
+//!   `h = x(t) - v tau` (first order in `tau`), `v = (R(theta) (vx, vy), omega)` the base's
+//!   velocity from the odometry corrected by the scales, averaged over the interval covering
+//!   the frame and [`VELOCITY_WINDOW_SECONDS`] before it (one interval's tick quantization
+//!   would read as accelerations); `H_tau = -v`, and `dh/dtheta` gains
+//!   `tau (R v)_y, -tau (R v)_x`. Fusing at `stamp - tau` as estimated on arrival (the
+//!   model then `h = x(t - tau0) - v (tau - tau0)`) was tried: on millimetre-precise fixes it
+//!   biased `tau` (+13 ms, z^2 5.9 over 20 figure-eight runs of the test simulator with
+//!   1 mm fixes), and it made the
+//!   result depend on arrival order. The linear model costs `a tau^2 / 2` under an
+//!   acceleration `a` (0.4 mm at 0.8 m/s^2 and 30 ms). A time shift of a constant-twist
+//!   path is the same path, so `tau` is observable only where the twist changes.
+//! - **Mount yaw** `delta` (rad): the true camera is turned by `delta` about the base's
+//!   vertical at the camera's origin, `base_from_camera_true = (R_z(delta), c - R_z(delta) c)
+//!   base_from_camera` with `c` the camera's planar position in the base frame (the
+//!   simulator's error profile uses the same convention). The localizer, using the nominal
+//!   mount, measures `map_from_camera base_from_camera^-1 = x (+) (c - R(delta) c, delta)`:
+//!   `h = (p + R(theta) a, theta + delta)`, `a = c - R(delta) c`, with
+//!   `dh/dtheta = (-(R a)_y, (R a)_x, 1)` and `dh/ddelta = (R(theta) (Rc_y, -Rc_x), 1)`
+//!   (`Rc = R(delta) c`). A differential drive moves along its heading, so `delta` shows as
+//!   the angle between the measured heading and the measured direction of travel.
+//! - **Initialisation** through the model: the first pose inverts `z = h(x, c)` at the
+//!   calibration's current value (Gauss-Newton from `z`), with `P_xx = Gz R Gz^T +
+//!   Gc P_cc Gc^T`, `P_xc = Gc P_cc` (`Gz = Hx^-1`, `Gc = -Hx^-1 Hc`), so the pose is as
+//!   uncertain as the camera's time and mount and correlated with them.
+//! - The update is the Kalman update with this `H` (`S = H P H^T + R`, Joseph form with
+//!   `I - K H`). Frames of further cameras ([`Ekf::update_other_camera`]) are fused with
+//!   `h = x`: the mount and time states are the robot's own camera's.
+//!
 //! ## Beyond the thesis
 //! - **Outlier gating**: a measurement with `e^T S^-1 e > gate` (default 11.345, the 99 %
 //!   point of chi-square with 3 dof) is rejected and counted.
@@ -66,7 +107,9 @@
 //!   stamp: the odometry interval around it is split (a fraction of the twist before, the
 //!   rest after), and every later event is re-applied. A measurement newer than all odometry
 //!   is fused at once against the latest state and re-fused at its stamp when the odometry
-//!   covering it arrives. The result does not depend on arrival order. Measurements older
+//!   covering it arrives. The result does not depend on arrival order (with the
+//!   calibration states too: the time offset's velocity comes from the odometry before the
+//!   frame and the interval covering it). Measurements older
 //!   than the history are refused ([`UpdateOutcome::TooOld`]) and counted; measurements
 //!   stamped more than the history ahead of the latest odometry are an error
 //!   ([`EstimationError::MeasurementAhead`]: the clocks disagree).
@@ -352,9 +395,8 @@ impl Ekf {
         let calibrated = own_camera && self.config.calibrates_camera();
         // Fused at its stamp, the offset entering through the model's velocity term (module
         // docs, "Calibration": fusing at `stamp - tau` as estimated on arrival biased the
-        // offset by tens of milliseconds on millimetre-precise fixes).
-        let tau0 = 0.0;
-        let stamp = measurement.stamp - tau0;
+        // offset on millimetre-precise fixes and made the result depend on arrival order).
+        let stamp = measurement.stamp;
         let z = checked_pose(&measurement.map_from_base, "measurement pose")?;
         let r = match self.config.measurement {
             MeasurementNoise::FromMeasurement { scale } => {
@@ -390,7 +432,6 @@ impl Ekf {
         // (which matters to the gate) never depends on the order of arrival.
         let m = Measurement {
             stamp,
-            tau0,
             calibrated,
             z,
             r,

@@ -193,11 +193,8 @@ pub(super) const UNLOCALIZED_VARIANCE: f64 = 1e6;
 
 #[derive(Debug, Clone, Copy)]
 pub(super) struct Measurement {
-    /// When it is fused: the frame's stamp minus the time offset estimated when it came
-    /// (`stamp - tau0`; the stamp itself when the offset is not estimated).
+    /// The frame's stamp, where it is fused (the time offset enters the model).
     pub(super) stamp: f64,
-    /// The time offset the fusion time was computed with (s).
-    pub(super) tau0: f64,
     /// Whether the mount and time calibration states apply (a frame of the robot's own
     /// camera); a further camera's frames are fused as given.
     pub(super) calibrated: bool,

@@ -21,7 +21,7 @@ pub(super) struct MeasurementModel {
 }
 
 impl MeasurementModel {
-    /// `h(x, tau, delta) = x (+) (p - R(delta) p, delta) - v (tau - tau0)` for a frame of
+    /// `h(x, tau, delta) = x (+) (p - R(delta) p, delta) - v tau` for a frame of
     /// the robot's own camera (`m.calibrated`), `h = x` otherwise, at the pose `pose` and
     /// the calibration of `core`; `velocity` is the base's velocity `(vx, vy, omega)` in the
     /// base frame at the fusion time (`v` above is it in the map frame), `pivot` the planar
@@ -60,7 +60,7 @@ impl MeasurementModel {
             jac[(1, DELTA)] = da[1];
             jac[(2, DELTA)] = 1.0;
         }
-        let dtau = core.calib_at(TAU) - m.tau0;
+        let dtau = core.calib_at(TAU);
         if dtau != 0.0 || core.cov[(TAU, TAU)] > 0.0 {
             let rv = rot(Vector2::new(velocity[0], velocity[1]));
             h[0] -= rv[0] * dtau;

@@ -4,7 +4,8 @@
 use super::sim::*;
 use tagnav_core::RobotConfig;
 use tagnav_estimation::ekf::{
-    Ekf, EkfConfig, Estimate, DEFAULT_SEPARATION_SCALE_SIGMA, DEFAULT_TIME_OFFSET_SIGMA,
+    Ekf, EkfConfig, Estimate, DEFAULT_MOUNT_YAW_SIGMA, DEFAULT_SEPARATION_SCALE_SIGMA,
+    DEFAULT_TIME_OFFSET_SIGMA,
 };
 
 /// The default filter with every calibration state on.
@@ -12,6 +13,7 @@ fn every_state() -> EkfConfig {
     EkfConfig {
         separation_scale_sigma: Some(DEFAULT_SEPARATION_SCALE_SIGMA),
         time_offset_sigma: Some(DEFAULT_TIME_OFFSET_SIGMA),
+        mount_yaw_sigma: Some(DEFAULT_MOUNT_YAW_SIGMA),
         ..EkfConfig::default()
     }
 }

@@ -15,13 +15,9 @@ fn late_versus_in_order(
     late_versus_in_order_with(seed, phase, max_delay, exact_order_config())
 }
 
-/// The default filter without the time offset state: with it, a frame is fused at its stamp
-/// minus the offset estimated when it arrives, which depends on what arrived before.
+/// The default filter.
 fn exact_order_config() -> EkfConfig {
-    EkfConfig {
-        time_offset_sigma: None,
-        ..EkfConfig::default()
-    }
+    EkfConfig::default()
 }
 
 fn late_versus_in_order_with(
@@ -33,11 +29,9 @@ fn late_versus_in_order_with(
     let robot = RobotConfig::turtlebot2();
     let mut sc = Scenario::new(seed, 20.0, Path::FigureEight);
     sc.phase = phase;
-    if config.time_offset_sigma.is_none() {
-        sc.outlier_rate = 0.1;
-        sc.kidnap_at = Some(10.0);
-        sc.kidnap_by = (0.0, 2.0);
-    }
+    sc.outlier_rate = 0.1;
+    sc.kidnap_at = Some(10.0);
+    sc.kidnap_by = (0.0, 2.0);
     let run = simulate(&sc, &robot);
     let lag = max_delay + 0.1;
     let lag_steps = (lag * ODOM_HZ) as usize;
@@ -91,29 +85,12 @@ fn late_versus_in_order_with(
         d += 1;
     }
     let mut worst = 0.0f64;
-    let mut diffs = Vec::new();
     for (x, y) in traj_a.iter().zip(&traj_b) {
-        if config.time_offset_sigma.is_none() {
-            assert_eq!(x.stamp, y.stamp);
-            assert_eq!(x.status, y.status);
-        } else {
-            // the belief's stamp is the latest fusion time, which moves with the offset
-            assert!((x.stamp - y.stamp).abs() < 1e-3);
-        }
+        assert_eq!(x.stamp, y.stamp);
+        assert_eq!(x.status, y.status);
         let dm = pose_difference(&x.map_from_base, &y.map_from_base);
-        if config.time_offset_sigma.is_some() {
-            // a frame's fusion time moves with the offset estimated when it came, so a
-            // belief asked for within that shift of it may be the one before the frame
-            // or the one after: the 95th percentile of the differences is returned
-            diffs.push(dm);
-            continue;
-        }
         let dp = (x.covariance - y.covariance).abs().max();
         worst = worst.max(dm).max(dp);
-    }
-    if !diffs.is_empty() {
-        diffs.sort_by(|p, q| p.total_cmp(q));
-        worst = diffs[diffs.len() * 95 / 100];
     }
     let (fa, fb) = (a.belief(), b.belief());
     worst = worst
@@ -137,21 +114,19 @@ fn pose_difference(a: &Se2, b: &Se2) -> f64 {
 }
 
 #[test]
-fn with_the_time_offset_estimated_late_frames_stay_within_half_a_millimetre_of_in_order() {
-    // The fusion time is the stamp minus the offset estimated when the frame came: late
-    // delivery shifts it by the difference of two estimates of the offset (the model's
-    // velocity term carries the rest), a second-order effect. Without outliers and
-    // kidnapping, whose gate decisions would turn a micron into a different outcome.
+fn with_the_calibration_states_late_frames_give_the_in_order_trajectory() {
+    // The time offset enters the model through the odometry's velocity before the frame
+    // and over the interval covering it, which late delivery sees as in-order delivery does
+    // once that interval has come.
     let config = EkfConfig {
+        separation_scale_sigma: Some(tagnav_estimation::ekf::DEFAULT_SEPARATION_SCALE_SIGMA),
         time_offset_sigma: Some(tagnav_estimation::ekf::DEFAULT_TIME_OFFSET_SIGMA),
+        mount_yaw_sigma: Some(tagnav_estimation::ekf::DEFAULT_MOUNT_YAW_SIGMA),
         ..EkfConfig::default()
     };
     let (worst, sa, sb, _, n) = late_versus_in_order_with(31, MEAS_PHASE, 0.2, config);
-    println!(
-        "time offset estimated: 95th percentile of the differences from in-order (and the \
-         final belief's) {worst:.2e} over {n} frames"
-    );
-    assert!(worst <= 1e-3, "{worst}");
+    println!("calibration states on: largest difference from in-order {worst:.2e} over {n} frames");
+    assert!(worst <= 1e-9, "{worst}");
     assert_eq!(
         (sa.accepted, sa.rejected, sa.reinitializations),
         (sb.accepted, sb.rejected, sb.reinitializations)
