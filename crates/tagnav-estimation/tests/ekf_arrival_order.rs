@@ -86,7 +86,14 @@ fn make_case(seed: u64, n_odom: usize, n_meas: usize, form: u8) -> Case {
 /// Delivers each measurement at `stamp + delay` (before the first odometry stamped later),
 /// the rest at the end.
 fn deliver(case: &Case, delays: &[f64]) -> Ekf {
-    let mut ekf = Ekf::new(EkfConfig::default(), RobotConfig::turtlebot2()).unwrap();
+    // with every calibration state on
+    let config = EkfConfig {
+        separation_scale_sigma: Some(tagnav_estimation::ekf::DEFAULT_SEPARATION_SCALE_SIGMA),
+        time_offset_sigma: Some(tagnav_estimation::ekf::DEFAULT_TIME_OFFSET_SIGMA),
+        mount_yaw_sigma: Some(tagnav_estimation::ekf::DEFAULT_MOUNT_YAW_SIGMA),
+        ..EkfConfig::default()
+    };
+    let mut ekf = Ekf::new(config, RobotConfig::turtlebot2()).unwrap();
     let mut order: Vec<usize> = (0..case.measurements.len()).collect();
     let at = |i: usize| case.measurements[i].stamp + delays[i];
     order.sort_by(|&a, &b| at(a).total_cmp(&at(b)).then(a.cmp(&b)));

@@ -1,7 +1,8 @@
 //! # The odometry / tag-pose extended Kalman filter
 //!
-//! State: the planar pose `map_from_base = (x, y, theta)` with its 3x3 covariance, and by
-//! default the two wheels' scale errors (see "Wheel calibration" below).
+//! State: the planar pose `map_from_base = (x, y, theta)` with its 3x3 covariance, by
+//! default the two wheels' scale errors (see "Wheel calibration" below), and on request the
+//! wheel separation's scale, the camera's time offset and its mount's yaw ("Calibration").
 //! Velocities are not in the state: every odometry form tagnav takes (ticks, wheel speeds,
 //! twists, poses) is used as the *input* of the motion model, which already says how the base
 //! moved over each interval; a velocity state would only be needed to extrapolate between
@@ -50,6 +51,46 @@
 //! per metre rolled. The pose measurement `H = [I_3 0]` makes `eps` observable as soon as the
 //! robot turns and drives between fixes; the belief reports the pose block.
 //!
+//! ## Calibration (`separation_scale_sigma`, `time_offset_sigma`, `mount_yaw_sigma`)
+//! The state extends to `(x, y, theta, eps_l, eps_r, eps_b, tau, delta)` (a state not
+//! configured keeps variance 0 and never moves; [`Ekf::calibration`] reports each estimated
+//! one with its standard deviation). Each starts at 0 with its prior variance.
+//! - **Separation scale** `eps_b`: the true separation is `d (1 + eps_b)`, so the corrected
+//!   turn is `dth = (dr (1 + eps_r) - dl (1 + eps_l)) / (d (1 + eps_b))`; `B` gains the
+//!   column `G (0, -dth / (1 + eps_b))`. It walks by `wheel_scale_walk` per metre of the
+//!   wheels' mean travel. A fixed curvature (a circle) shows two combinations of the three
+//!   scales (`ds` and `dth` per metre), so `eps_b` needs turns of both signs or changing
+//!   curvature.
+//! - **Time offset** `tau` (s): a frame stamped `t` was taken at `t - tau` (the camera's
+//!   stamp minus the true mid-exposure time). It is fused at its stamp with
+//!   `h = x(t) - v tau` (first order in `tau`), `v = (R(theta) (vx, vy), omega)` the base's
+//!   velocity from the odometry corrected by the scales, averaged over the interval covering
+//!   the frame and [`VELOCITY_WINDOW_SECONDS`] before it (one interval's tick quantization
+//!   would read as accelerations); `H_tau = -v`, and `dh/dtheta` gains
+//!   `tau (R v)_y, -tau (R v)_x`. Fusing at `stamp - tau` as estimated on arrival (the
+//!   model then `h = x(t - tau0) - v (tau - tau0)`) was tried: on millimetre-precise fixes it
+//!   biased `tau` (+13 ms, z^2 5.9 over 20 figure-eight runs of the test simulator with
+//!   1 mm fixes), and it made the
+//!   result depend on arrival order. The linear model costs `a tau^2 / 2` under an
+//!   acceleration `a` (0.4 mm at 0.8 m/s^2 and 30 ms). A time shift of a constant-twist
+//!   path is the same path, so `tau` is observable only where the twist changes.
+//! - **Mount yaw** `delta` (rad): the true camera is turned by `delta` about the base's
+//!   vertical at the camera's origin, `base_from_camera_true = (R_z(delta), c - R_z(delta) c)
+//!   base_from_camera` with `c` the camera's planar position in the base frame (the
+//!   simulator's error profile uses the same convention). The localizer, using the nominal
+//!   mount, measures `map_from_camera base_from_camera^-1 = x (+) (c - R(delta) c, delta)`:
+//!   `h = (p + R(theta) a, theta + delta)`, `a = c - R(delta) c`, with
+//!   `dh/dtheta = (-(R a)_y, (R a)_x, 1)` and `dh/ddelta = (R(theta) (Rc_y, -Rc_x), 1)`
+//!   (`Rc = R(delta) c`). A differential drive moves along its heading, so `delta` shows as
+//!   the angle between the measured heading and the measured direction of travel.
+//! - **Initialisation** through the model: the first pose inverts `z = h(x, c)` at the
+//!   calibration's current value (Gauss-Newton from `z`), with `P_xx = Gz R Gz^T +
+//!   Gc P_cc Gc^T`, `P_xc = Gc P_cc` (`Gz = Hx^-1`, `Gc = -Hx^-1 Hc`), so the pose is as
+//!   uncertain as the camera's time and mount and correlated with them.
+//! - The update is the Kalman update with this `H` (`S = H P H^T + R`, Joseph form with
+//!   `I - K H`). Frames of further cameras ([`Ekf::update_other_camera`]) are fused with
+//!   `h = x`: the mount and time states are the robot's own camera's.
+//!
 //! ## Beyond the thesis
 //! - **Outlier gating**: a measurement with `e^T S^-1 e > gate` (default 11.345, the 99 %
 //!   point of chi-square with 3 dof) is rejected and counted.
@@ -66,7 +107,9 @@
 //!   stamp: the odometry interval around it is split (a fraction of the twist before, the
 //!   rest after), and every later event is re-applied. A measurement newer than all odometry
 //!   is fused at once against the latest state and re-fused at its stamp when the odometry
-//!   covering it arrives. The result does not depend on arrival order. Measurements older
+//!   covering it arrives. The result does not depend on arrival order (with the
+//!   calibration states too: the time offset's velocity comes from the odometry before the
+//!   frame and the interval covering it). Measurements older
 //!   than the history are refused ([`UpdateOutcome::TooOld`]) and counted; measurements
 //!   stamped more than the history ahead of the latest odometry are an error
 //!   ([`EstimationError::MeasurementAhead`]: the clocks disagree).
@@ -93,6 +136,7 @@
 //! # Ok::<(), tagnav_estimation::EstimationError>(())
 //! ```
 
+mod calibration;
 mod config;
 mod linalg;
 mod motion;
@@ -100,6 +144,7 @@ mod predict;
 mod state;
 mod update;
 
+pub use calibration::{Calibration, Estimate};
 pub use config::*;
 pub use motion::{MotionModel, ProcessNoise};
 pub use state::MAX_MEASUREMENT_NOISE_WINDOW;
@@ -113,8 +158,8 @@ use tagnav_core::{Belief, LocalizationStatus, Odometry, PoseMeasurement, RobotCo
 use crate::EstimationError;
 use linalg::spd_inverse;
 use motion::OdometryTracker;
-use predict::apply_motion;
-use state::{Core, Event, EventKind, Measurement};
+use predict::{apply_motion, velocity};
+use state::{Core, Event, EventKind, Measurement, DELTA, EPS_B, EPS_L, EPS_R, NC, TAU};
 use update::apply_measurement;
 
 /// What became of one measurement.
@@ -193,7 +238,7 @@ impl Ekf {
             config,
             robot,
             tracker: OdometryTracker::default(),
-            base: Core::start(config.scale_variance()),
+            base: Core::start(config.calib_variances()),
             base_stamp: f64::NEG_INFINITY,
             events: VecDeque::new(),
             predictions: 0,
@@ -257,11 +302,11 @@ impl Ekf {
             });
         }
         let current = *self.current();
-        let mut core = Core::start(self.config.scale_variance());
-        core.scale = current.scale;
+        let mut core = Core::start(self.config.calib_variances());
+        core.calib = current.calib;
         core.cov
-            .fixed_view_mut::<2, 2>(3, 3)
-            .copy_from(&current.cov.fixed_view::<2, 2>(3, 3));
+            .fixed_view_mut::<NC, NC>(3, 3)
+            .copy_from(&current.calib_cov());
         core.counts = current.counts;
         core.time = stamp;
         core.stamp = stamp;
@@ -285,7 +330,7 @@ impl Ekf {
         let event = Event {
             stamp: inc.t_end,
             kind: EventKind::Motion(inc),
-            after: Core::start(0.0),
+            after: Core::start([0.0; NC]),
         };
         // Motion goes after every event stamped at or before its end that is a motion, and
         // after measurements stamped strictly before its end; before later measurements.
@@ -317,17 +362,41 @@ impl Ekf {
         }
     }
 
-    /// Fuses one pose measurement at its own stamp (replaying later odometry if it is late).
+    /// Fuses one pose measurement of the robot's camera (the one of its `RobotConfig`) at
+    /// its own time, `stamp - tau` with the time offset estimated so far (replaying later
+    /// odometry if it is late), through the mount and time calibration states.
     pub fn update(
         &mut self,
         measurement: &PoseMeasurement,
     ) -> Result<UpdateOutcome, EstimationError> {
-        let stamp = measurement.stamp;
-        if !stamp.is_finite() {
+        self.update_from(measurement, true)
+    }
+
+    /// Fuses one pose measurement of a further camera (another mount, maybe another
+    /// clock): at its stamp, as given, without the mount and time calibration states
+    /// (which describe the robot's own camera).
+    pub fn update_other_camera(
+        &mut self,
+        measurement: &PoseMeasurement,
+    ) -> Result<UpdateOutcome, EstimationError> {
+        self.update_from(measurement, false)
+    }
+
+    fn update_from(
+        &mut self,
+        measurement: &PoseMeasurement,
+        own_camera: bool,
+    ) -> Result<UpdateOutcome, EstimationError> {
+        if !measurement.stamp.is_finite() {
             return Err(EstimationError::NonFinite {
                 what: "measurement stamp",
             });
         }
+        let calibrated = own_camera && self.config.calibrates_camera();
+        // Fused at its stamp, the offset entering through the model's velocity term (module
+        // docs, "Calibration": fusing at `stamp - tau` as estimated on arrival biased the
+        // offset on millimetre-precise fixes and made the result depend on arrival order).
+        let stamp = measurement.stamp;
         let z = checked_pose(&measurement.map_from_base, "measurement pose")?;
         let r = match self.config.measurement {
             MeasurementNoise::FromMeasurement { scale } => {
@@ -361,7 +430,12 @@ impl Ekf {
         // After everything stamped earlier, after motion stamped at the same time, and among
         // measurements of the same stamp in the order of their values, so that the order
         // (which matters to the gate) never depends on the order of arrival.
-        let m = Measurement { stamp, z, r };
+        let m = Measurement {
+            stamp,
+            calibrated,
+            z,
+            r,
+        };
         let pos = self
             .events
             .iter()
@@ -382,7 +456,7 @@ impl Ekf {
             Event {
                 stamp,
                 kind: EventKind::Measurement(m),
-                after: Core::start(0.0),
+                after: Core::start([0.0; NC]),
             },
         );
         match self.replay(pos) {
@@ -424,7 +498,44 @@ impl Ekf {
     pub fn wheel_scale(&self) -> Option<(Vector2<f64>, nalgebra::Matrix2<f64>)> {
         self.config.wheel_scale_sigma?;
         let c = self.current();
-        Some((c.scale, c.cov.fixed_view::<2, 2>(3, 3).into_owned()))
+        Some((
+            Vector2::new(c.calib_at(EPS_L), c.calib_at(EPS_R)),
+            c.cov.fixed_view::<2, 2>(EPS_L, EPS_L).into_owned(),
+        ))
+    }
+
+    /// The calibration estimated so far, each parameter with its standard deviation; a
+    /// parameter the configuration does not estimate is `None`.
+    pub fn calibration(&self) -> Calibration {
+        let c = self.current();
+        let est = |on: bool, k: usize| {
+            on.then(|| Estimate {
+                value: c.calib_at(k),
+                sigma: c.cov[(k, k)].max(0.0).sqrt(),
+            })
+        };
+        let wheels = self.config.wheel_scale_sigma.is_some();
+        Calibration {
+            wheel_scale_left: est(wheels, EPS_L),
+            wheel_scale_right: est(wheels, EPS_R),
+            separation_scale: est(self.config.separation_scale_sigma.is_some(), EPS_B),
+            time_offset_s: est(self.config.time_offset_sigma.is_some(), TAU),
+            mount_yaw_rad: est(self.config.mount_yaw_sigma.is_some(), DELTA),
+            correlation: {
+                let mut r = [[0.0; NC]; NC];
+                for (i, row) in r.iter_mut().enumerate() {
+                    for (j, v) in row.iter_mut().enumerate() {
+                        let d = c.cov[(3 + i, 3 + i)] * c.cov[(3 + j, 3 + j)];
+                        *v = if d > 0.0 {
+                            c.cov[(3 + i, 3 + j)] / d.sqrt()
+                        } else {
+                            0.0
+                        };
+                    }
+                }
+                r
+            },
+        }
     }
 
     /// Counters.
@@ -455,6 +566,7 @@ impl Ekf {
             self.events[from - 1].after
         };
         let mut first = None;
+        let pivot = self.pivot();
         for i in from..self.events.len() {
             match self.events[i].kind {
                 EventKind::Motion(ref inc) => {
@@ -485,8 +597,19 @@ impl Ekf {
                             )?;
                         }
                     }
-                    let outcome =
-                        apply_measurement(&self.config, self.robot.wheel_separation, &mut core, m)?;
+                    let velocity = if m.calibrated && self.config.time_offset_sigma.is_some() {
+                        self.velocity_at(i, next_motion, &core)
+                    } else {
+                        Vector3::zeros()
+                    };
+                    let outcome = apply_measurement(
+                        &self.config,
+                        self.robot.wheel_separation,
+                        &mut core,
+                        m,
+                        &velocity,
+                        &pivot,
+                    )?;
                     core.stamp = core.stamp.max(m.stamp);
                     if i == from {
                         first = Some(outcome);
@@ -496,6 +619,39 @@ impl Ekf {
             self.events[i].after = core;
         }
         Ok(first)
+    }
+
+    /// The base's velocity (base frame) for the measurement at `events[i]`: the corrected
+    /// odometry over the interval covering it (`next`, when known) and the intervals before
+    /// it, back over [`VELOCITY_WINDOW_SECONDS`] (module docs, "Calibration").
+    fn velocity_at(&self, i: usize, next: Option<&motion::Increment>, core: &Core) -> Vector3<f64> {
+        let mut sum = Vector3::zeros();
+        let mut duration = 0.0;
+        let d = self.robot.wheel_separation;
+        if let Some(inc) = next {
+            sum += velocity(&self.config, inc, core, d) * (inc.t_end - inc.t_start);
+            duration += inc.t_end - inc.t_start;
+        }
+        for e in self.events.range(..i).rev() {
+            if duration >= VELOCITY_WINDOW_SECONDS {
+                break;
+            }
+            if let EventKind::Motion(ref inc) = e.kind {
+                sum += velocity(&self.config, inc, core, d) * (inc.t_end - inc.t_start);
+                duration += inc.t_end - inc.t_start;
+            }
+        }
+        if duration > 0.0 {
+            sum / duration
+        } else {
+            Vector3::zeros()
+        }
+    }
+
+    /// The camera's planar position in the base frame: the pivot of the mount yaw error.
+    fn pivot(&self) -> Vector2<f64> {
+        let t = self.robot.base_from_camera.translation;
+        Vector2::new(t[0], t[1])
     }
 
     /// After a failed replay from `from` and the removal of the inserted event: recomputes

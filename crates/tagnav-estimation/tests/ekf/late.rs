@@ -12,6 +12,20 @@ fn late_versus_in_order(
     phase: f64,
     max_delay: f64,
 ) -> (f64, EkfStats, EkfStats, usize, usize) {
+    late_versus_in_order_with(seed, phase, max_delay, exact_order_config())
+}
+
+/// The default filter.
+fn exact_order_config() -> EkfConfig {
+    EkfConfig::default()
+}
+
+fn late_versus_in_order_with(
+    seed: u64,
+    phase: f64,
+    max_delay: f64,
+    config: EkfConfig,
+) -> (f64, EkfStats, EkfStats, usize, usize) {
     let robot = RobotConfig::turtlebot2();
     let mut sc = Scenario::new(seed, 20.0, Path::FigureEight);
     sc.phase = phase;
@@ -23,7 +37,7 @@ fn late_versus_in_order(
     let lag_steps = (lag * ODOM_HZ) as usize;
 
     // in order
-    let mut a = Ekf::new(EkfConfig::default(), robot).unwrap();
+    let mut a = Ekf::new(config, robot).unwrap();
     let mut traj_a = Vec::new();
     let mut j = 0;
     for (k, o) in run.odometry.iter().enumerate() {
@@ -52,7 +66,7 @@ fn late_versus_in_order(
         .collect();
     deliveries.sort_by(|x, y| x.0.total_cmp(&y.0));
     let out_of_order = deliveries.windows(2).filter(|w| w[1].1 < w[0].1).count();
-    let mut b = Ekf::new(EkfConfig::default(), robot).unwrap();
+    let mut b = Ekf::new(config, robot).unwrap();
     let mut traj_b = Vec::new();
     let mut d = 0;
     for (k, o) in run.odometry.iter().enumerate() {
@@ -74,19 +88,13 @@ fn late_versus_in_order(
     for (x, y) in traj_a.iter().zip(&traj_b) {
         assert_eq!(x.stamp, y.stamp);
         assert_eq!(x.status, y.status);
-        let dm = (x.map_from_base.to_vector() - y.map_from_base.to_vector())
-            .abs()
-            .max();
+        let dm = pose_difference(&x.map_from_base, &y.map_from_base);
         let dp = (x.covariance - y.covariance).abs().max();
         worst = worst.max(dm).max(dp);
     }
     let (fa, fb) = (a.belief(), b.belief());
     worst = worst
-        .max(
-            (fa.map_from_base.to_vector() - fb.map_from_base.to_vector())
-                .abs()
-                .max(),
-        )
+        .max(pose_difference(&fa.map_from_base, &fb.map_from_base))
         .max((fa.covariance - fb.covariance).abs().max());
     (
         worst,
@@ -95,6 +103,34 @@ fn late_versus_in_order(
         out_of_order,
         run.measurements.len(),
     )
+}
+
+/// The largest coordinate difference of two poses, the yaw's wrapped.
+fn pose_difference(a: &Se2, b: &Se2) -> f64 {
+    let d = a.to_vector() - b.to_vector();
+    d[0].abs()
+        .max(d[1].abs())
+        .max(tagnav_core::geometry::wrap_angle(d[2]).abs())
+}
+
+#[test]
+fn with_the_calibration_states_late_frames_give_the_in_order_trajectory() {
+    // The time offset enters the model through the odometry's velocity before the frame
+    // and over the interval covering it, which late delivery sees as in-order delivery does
+    // once that interval has come.
+    let config = EkfConfig {
+        separation_scale_sigma: Some(tagnav_estimation::ekf::DEFAULT_SEPARATION_SCALE_SIGMA),
+        time_offset_sigma: Some(tagnav_estimation::ekf::DEFAULT_TIME_OFFSET_SIGMA),
+        mount_yaw_sigma: Some(tagnav_estimation::ekf::DEFAULT_MOUNT_YAW_SIGMA),
+        ..EkfConfig::default()
+    };
+    let (worst, sa, sb, _, n) = late_versus_in_order_with(31, MEAS_PHASE, 0.2, config);
+    println!("calibration states on: largest difference from in-order {worst:.2e} over {n} frames");
+    assert!(worst <= 1e-9, "{worst}");
+    assert_eq!(
+        (sa.accepted, sa.rejected, sa.reinitializations),
+        (sb.accepted, sb.rejected, sb.reinitializations)
+    );
 }
 
 #[test]
@@ -136,7 +172,7 @@ fn late_frames_on_the_odometry_grid_and_up_to_a_second_late() {
 fn measurements_older_than_the_history_are_refused_and_counted() {
     let robot = RobotConfig::turtlebot2();
     let run = simulate(&Scenario::new(3, 5.0, Path::Circle), &robot);
-    let mut ekf = Ekf::new(EkfConfig::default(), robot).unwrap();
+    let mut ekf = Ekf::new(exact_order_config(), robot).unwrap();
     run_in_order(&mut ekf, &run);
     let before = ekf.belief();
     let mut old = run.measurements[10].clone(); // stamped about 4.5 s ago
