@@ -16,8 +16,8 @@ camera:
   mount_tilt_sigma_rad: 0.0174533 # 1 deg
   vibration_sigma_rad: 0.0052360  # 0.3 deg
 timing:
-  camera_offset_s: 0.04
-  camera_offset_sigma_s: 0.01
+  camera_offset_s: 0.08
+  camera_offset_sigma_s: 0.02
   jitter_s: 0.003
   late_rate: 0.02
   late_s: 0.15

@@ -7,17 +7,17 @@ map:                              # the survey of the tag map (Vicon)
   position_sigma_m: 0.003         # per in-plane axis; out of the wall one-sided
   rotation_sigma_rad: 0.0087266   # 0.5 deg about the tag's normal
   tilt_sigma_rad: 0.0087266       # 0.5 deg about each in-plane axis
-camera:                           # D435 colour, factory calibration; mount from the URDF
-  focal_sigma: 0.005              # relative
-  principal_sigma_px: 2.0
+camera:                           # D435 colour, data-sheet intrinsics; mount from the URDF
+  focal_sigma: 0.015              # relative (data-sheet intrinsics)
+  principal_sigma_px: 4.0
   distortion_sigma: 0.02          # error of k1 in the calibration the robot is told
-  mount_position_sigma_m: 0.005
-  mount_yaw_sigma_rad: 0.0174533  # 1 deg
+  mount_position_sigma_m: 0.01
+  mount_yaw_sigma_rad: 0.0261799  # 1.5 deg
   mount_tilt_sigma_rad: 0.0087266 # 0.5 deg, roll and pitch
   vibration_sigma_rad: 0.0052360  # 0.3 deg per frame, roll and pitch
 timing:                           # frames stamped on arrival
-  camera_offset_s: 0.04           # mean stamp lag behind mid-exposure
-  camera_offset_sigma_s: 0.01     # run to run
+  camera_offset_s: 0.08           # mean stamp lag behind mid-exposure
+  camera_offset_sigma_s: 0.02     # run to run
   jitter_s: 0.003
   late_rate: 0.02
   late_s: 0.15

@@ -222,28 +222,29 @@ impl ErrorProfile {
                 tilt_sigma_rad: 0.5 * DEG,
             },
             camera: CameraErrors {
-                // D435 colour factory intrinsics: about 0.5 % focal and 2 px principal
-                // point against a checkerboard re-calibration (Intel's self-calibration
-                // white paper quotes the factory's health check at a 0.5-1 % level);
-                // the colour stream's distortion is reported as zero, the lens has a
-                // small barrel residual.
-                focal_sigma: 0.005,
-                principal_sigma_px: 2.0,
+                // The data-sheet intrinsics (fx = fy = 615, principal point at the centre:
+                // the model REFERENCE.md gives the thesis's camera) against a unit's own:
+                // D435 colour units at 640x480 report fx of about 605-620 and a principal
+                // point several pixels off the centre, so 1.5 % and 4 px. The colour
+                // stream's distortion is reported as zero; the lens has a small residual.
+                focal_sigma: 0.015,
+                principal_sigma_px: 4.0,
                 distortion_sigma: 0.02,
-                // The mount from the robot's URDF, measured with a ruler: ~5 mm, 1 degree
-                // of yaw, half a degree of tilt on the bracket.
-                mount_position_sigma_m: 0.005,
-                mount_yaw_sigma_rad: 1.0 * DEG,
+                // The mount from the robot's URDF, measured with a ruler: ~1 cm, 1.5
+                // degrees of yaw, half a degree of tilt on the bracket.
+                mount_position_sigma_m: 0.01,
+                mount_yaw_sigma_rad: 1.5 * DEG,
                 mount_tilt_sigma_rad: 0.5 * DEG,
                 // Kobuki's suspension on a lab floor: the thesis names vibration and bumps
                 // as the cause of its noisy tag poses (thesis 3.3.2).
                 vibration_sigma_rad: 0.3 * DEG,
             },
             timing: TimingErrors {
-                // A UVC camera stamped on arrival: exposure readout and USB transfer make
-                // frames 30-60 ms old (realsense-ros without global time).
-                camera_offset_s: 0.040,
-                camera_offset_sigma_s: 0.010,
+                // Frames stamped on arrival at the host: the D435's exposure, readout,
+                // on-board processing and USB transfer make colour frames 60-100 ms old
+                // (realsense-ros without the device's global time).
+                camera_offset_s: 0.080,
+                camera_offset_sigma_s: 0.020,
                 jitter_s: 0.003,
                 late_rate: 0.02,
                 late_s: 0.15,

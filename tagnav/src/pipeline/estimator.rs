@@ -60,7 +60,11 @@ impl MethodSpec {
     pub fn tagnav() -> MethodSpec {
         MethodSpec {
             name: METHODS[1],
-            localizer: LocalizerConfig::default(),
+            localizer: LocalizerConfig {
+                // A real robot's calibration is never exact (see `CalibrationDoubt`).
+                calibration_doubt: Some(tagnav_estimation::localizer::DEFAULT_CALIBRATION_DOUBT),
+                ..LocalizerConfig::default()
+            },
             ekf: EkfConfig::default(),
             adapt_pixel_noise: true,
             corner_fit: true,

@@ -111,6 +111,29 @@ pub const THESIS_SIGMA_XY: f64 = 0.0534;
 /// reports no yaw accuracy for the real robot; this is a round, generous figure).
 pub const THESIS_SIGMA_YAW: f64 = 0.1;
 
+/// How far the robot's own calibration may be off, as it shows in a fix: the mount's
+/// position (and the map's survey), its yaw, and a range error proportional to distance
+/// (the focal length's). These errors are systematic, but a filter that is told a fix is
+/// good to a millimetre rejects every fix whose bias changes with the tags in view; added
+/// to the measurement's covariance they keep the gate sane (module docs).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CalibrationDoubt {
+    /// Position standard deviation (m).
+    pub position_m: f64,
+    /// Yaw standard deviation (rad).
+    pub yaw_rad: f64,
+    /// Range error per metre of distance to the nearest tag (fraction).
+    pub range_fraction: f64,
+}
+
+/// Default calibration doubt: a mount measured to 5 mm and 0.5 degree, a focal length to
+/// 0.5 % (a good factory or checkerboard calibration).
+pub const DEFAULT_CALIBRATION_DOUBT: CalibrationDoubt = CalibrationDoubt {
+    position_m: 0.005,
+    yaw_rad: 0.5 * std::f64::consts::PI / 180.0,
+    range_fraction: 0.005,
+};
+
 /// Which estimator [`Localizer::localize`] runs.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum LocalizerMethod {
@@ -156,6 +179,9 @@ pub struct LocalizerConfig {
     /// mount's nominal one, estimated in the planar solve (Tagnav; see `planar`); `None`
     /// holds the camera's tilt at the mount's.
     pub tilt_sigma: Option<f64>,
+    /// What the calibration's errors add to each fix's covariance (Tagnav); `None`: the
+    /// fix's covariance is its corners' alone.
+    pub calibration_doubt: Option<CalibrationDoubt>,
 }
 
 impl Default for LocalizerConfig {
@@ -169,6 +195,7 @@ impl Default for LocalizerConfig {
             thesis_sigma_xy: THESIS_SIGMA_XY,
             thesis_sigma_yaw: THESIS_SIGMA_YAW,
             tilt_sigma: Some(DEFAULT_TILT_SIGMA),
+            calibration_doubt: None,
         }
     }
 }
@@ -374,8 +401,35 @@ impl Localizer {
         }
         match self.config.method {
             LocalizerMethod::Thesis => Some(self.thesis(stamp, &obs, rejected, unknown)),
-            LocalizerMethod::Tagnav => self.tagnav(stamp, &obs, rejected, unknown, prior),
+            LocalizerMethod::Tagnav => self
+                .tagnav(stamp, &obs, rejected, unknown, prior)
+                .map(|m| self.with_calibration_doubt(m)),
         }
+    }
+
+    /// The measurement's covariance plus what the calibration's own errors add (see
+    /// [`CalibrationDoubt`]): `diag(s_p^2 + (f d)^2, s_p^2 + (f d)^2, s_yaw^2)` with `d`
+    /// the distance to the nearest tag used.
+    fn with_calibration_doubt(&self, mut m: PoseMeasurement) -> PoseMeasurement {
+        let Some(doubt) = self.config.calibration_doubt else {
+            return m;
+        };
+        let base = m.map_from_base;
+        let d = m
+            .tags_used
+            .iter()
+            .filter_map(|id| self.map.tags().iter().find(|t| t.id == *id))
+            .map(|t| {
+                let p = t.map_from_tag.translation;
+                (p.x - base.x).hypot(p.y - base.y)
+            })
+            .fold(f64::INFINITY, f64::min);
+        let d = if d.is_finite() { d } else { 0.0 };
+        let sp2 = doubt.position_m.powi(2) + (doubt.range_fraction * d).powi(2);
+        m.covariance[(0, 0)] += sp2;
+        m.covariance[(1, 1)] += sp2;
+        m.covariance[(2, 2)] += doubt.yaw_rad.powi(2);
+        m
     }
 
     fn thesis(
