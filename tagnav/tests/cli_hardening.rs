@@ -507,3 +507,62 @@ fn a_tour_shorter_than_the_duration_says_so() {
     assert!(m["duration_s"].as_f64().unwrap() < 300.0);
     std::fs::remove_dir_all(&d).unwrap();
 }
+
+/// `sim --errors-file`: a bad profile names the file and the field, an unknown profile
+/// name is refused by the parser; a good one runs and reports the true calibration it drew.
+#[test]
+fn error_profiles_are_checked_and_reported() {
+    let d = scratch("hardening", "errors");
+    std::fs::create_dir_all(&d).unwrap();
+    let sim = |extra: &[&str]| {
+        let mut c = tagnav();
+        c.args([
+            "sim",
+            "--camera",
+            "geometric",
+            "--duration",
+            "2",
+            "--json",
+            "--out",
+        ])
+        .arg(d.join("out"))
+        .args(extra);
+        run(&mut c)
+    };
+    for (text, needles) in [
+        (
+            "timing:\n  drop_rate: 1.5\n",
+            vec!["bad.yaml", "timing.drop_rate"],
+        ),
+        ("camera:\n  focal: 0.01\n", vec!["bad.yaml", "focal"]),
+        ("map: [1, 2\n", vec!["bad.yaml"]),
+        (
+            "odometry:\n  turn_slip: .nan\n",
+            vec!["bad.yaml", "odometry.turn_slip"],
+        ),
+    ] {
+        let f = d.join("bad.yaml");
+        std::fs::write(&f, text).unwrap();
+        assert_fails_with(&sim(&["--errors-file", f.to_str().unwrap()]), &needles);
+    }
+    assert_fails_with(&sim(&["--errors", "lab"]), &["lab"]);
+    assert_fails_with(
+        &sim(&["--errors-file", d.join("missing.yaml").to_str().unwrap()]),
+        &["missing.yaml"],
+    );
+    let good = repo().join("examples/errors/thesis-lab.yaml");
+    let o = sim(&["--errors-file", good.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let m: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let e = &m["errors"];
+    assert!(
+        e["profile"].as_str().unwrap().ends_with("thesis-lab.yaml"),
+        "{e}"
+    );
+    assert!(e["camera_time_offset_s"].as_f64().unwrap() > 0.0, "{e}");
+    // The ideal world reports no errors section.
+    let o = sim(&[]);
+    let m: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert!(m.get("errors").is_none(), "{m}");
+    std::fs::remove_dir_all(&d).unwrap();
+}
