@@ -224,6 +224,21 @@ pub struct ErrorsTruth {
     pub wheel_travel_scale: [f64; 2],
 }
 
+impl std::fmt::Display for ErrorsTruth {
+    /// The console's line: the profile and the true values it drew.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "errors {}: camera clock {:+.1} ms, mount yaw {:+.2} deg, wheel radius x{:.4}, separation x{:.4} (true values drawn)",
+            self.profile,
+            1e3 * self.camera_time_offset_s,
+            self.mount_yaw_deg,
+            self.wheel_radius_scale,
+            self.wheel_separation_scale
+        )
+    }
+}
+
 impl ErrorsTruth {
     /// The report of profile `profile`'s draw.
     pub fn new(profile: &str, c: &CalibrationTruth) -> ErrorsTruth {

@@ -534,10 +534,14 @@ impl ErrorDraw {
             g(rng, c.mount_position_sigma_m),
             g(rng, c.mount_position_sigma_m),
         );
+        let turned = c.mount_yaw_sigma_rad > 0.0 || c.mount_tilt_sigma_rad > 0.0;
+        let r_delta = tagnav_core::So3::from_rpy(roll, pitch, yaw);
         let mut true_mount = *base_from_camera;
-        if c.mount_yaw_sigma_rad > 0.0 || c.mount_tilt_sigma_rad > 0.0 {
-            let r = tagnav_core::So3::from_rpy(roll, pitch, yaw);
-            true_mount = Se3::new(r * base_from_camera.rotation, base_from_camera.translation);
+        if turned {
+            true_mount = Se3::new(
+                r_delta * base_from_camera.rotation,
+                base_from_camera.translation,
+            );
         }
         if c.mount_position_sigma_m > 0.0 {
             true_mount = Se3::new(true_mount.rotation, true_mount.translation + dt);
@@ -575,10 +579,9 @@ impl ErrorDraw {
         }
         let calibration = CalibrationTruth {
             camera_time_offset_s: offset,
-            mount_yaw_rad: if c.mount_yaw_sigma_rad > 0.0 || c.mount_tilt_sigma_rad > 0.0 {
+            mount_yaw_rad: if turned {
                 // The yaw part of `R_delta` as seen in the plane.
-                let r = tagnav_core::So3::from_rpy(roll, pitch, yaw);
-                let m = r.matrix();
+                let m = r_delta.matrix();
                 m[(1, 0)].atan2(m[(0, 0)])
             } else {
                 0.0

@@ -387,8 +387,8 @@ impl Simulator {
         let poses = [t0, mid, t1].map(|t| self.history_pose(t));
         let camera_at =
             |sim: &Self, t: f64| sim.draw.map_from_base3(&sim.history_pose(t)) * base_from_camera;
-        let (image, exposure, mid_time) = match self.renderer.is_some() {
-            true => {
+        let (image, exposure, mid_time) = match self.renderer.as_ref() {
+            Some(renderer) => {
                 let mut cams = poses.map(|b| self.draw.map_from_base3(&b) * base_from_camera);
                 if blur_fault {
                     // Camera shake: extra rotation over the exposure, about the mid pose.
@@ -410,9 +410,6 @@ impl Simulator {
                         })
                     }
                 });
-                let Some(renderer) = self.renderer.as_ref() else {
-                    return Ok(None);
-                };
                 let (img, mean) = renderer.render_rolling(
                     &cams,
                     readout.flatten().as_ref(),
@@ -423,8 +420,8 @@ impl Simulator {
                 self.exposure.update(mean, &self.config.sensor);
                 (Some(img), exposure, mid)
             }
-            false if readout_s > 0.0 => (None, 0.0, (time - 0.5 * readout_s).max(0.0)),
-            false => (None, 0.0, time),
+            None if readout_s > 0.0 => (None, 0.0, (time - 0.5 * readout_s).max(0.0)),
+            None => (None, 0.0, time),
         };
         let truth = self.history_pose(mid_time);
         let mut detections = match self.config.camera {

@@ -89,14 +89,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             m.camera
         )?;
         if let Some(e) = &m.errors {
-            outln!(
-                "errors {}: camera clock {:+.1} ms, mount yaw {:+.2} deg, wheel radius x{:.4}, separation x{:.4} (true values drawn)",
-                e.profile,
-                1e3 * e.camera_time_offset_s,
-                e.mount_yaw_deg,
-                e.wheel_radius_scale,
-                e.wheel_separation_scale
-            )?;
+            outln!("{e}")?;
         }
         out!("{}", metrics_table(m))?;
         outln!("plots and trajectories: {}\n", dir.display())?;
