@@ -15,6 +15,7 @@ camera:
   mount_yaw_sigma_rad: 0.0349066  # 2 deg
   mount_tilt_sigma_rad: 0.0174533 # 1 deg
   vibration_sigma_rad: 0.0052360  # 0.3 deg
+  vibration_hz: 6.0
 timing:
   camera_offset_s: 0.08
   camera_offset_sigma_s: 0.02

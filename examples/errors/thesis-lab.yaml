@@ -15,6 +15,7 @@ camera:                           # D435 colour, data-sheet intrinsics; mount fr
   mount_yaw_sigma_rad: 0.0261799  # 1.5 deg
   mount_tilt_sigma_rad: 0.0087266 # 0.5 deg, roll and pitch
   vibration_sigma_rad: 0.0052360  # 0.3 deg per frame, roll and pitch
+  vibration_hz: 6.0               # the sway's frequency: the camera turns during exposure
 timing:                           # frames stamped on arrival
   camera_offset_s: 0.08           # mean stamp lag behind mid-exposure
   camera_offset_sigma_s: 0.02     # run to run

@@ -35,7 +35,12 @@
 //!   `map_from_base (R_delta, c - R_delta c)` (`c` the camera's position in the base), so the
 //!   mount's yaw error `delta` moves a planar fix by `c - R(delta) c` and turns it by `delta`.
 //! - **Vibration**: each frame the camera is tilted by `N(0, vibration_sigma^2)` in roll
-//!   and pitch about its own origin (suspension bounce on a rough floor).
+//!   and pitch about its own origin (suspension bounce on a rough floor). With
+//!   `vibration_hz = f > 0` the tilt is a sway at that frequency, caught at a random phase:
+//!   it also turns at a rate `N(0, (2 pi f vibration_sigma)^2)` per axis (the rate of a
+//!   sinusoid of RMS `vibration_sigma`), so the camera moves during the exposure (blur) and
+//!   the readout (a rolling shutter's skew): the camera at `mid + dt` is tilted by
+//!   `tilt + rate dt`.
 //! - **Timing**: a frame's stamp is its true mid-exposure time plus `offset` (drawn per
 //!   run, `N(camera_offset_s, camera_offset_sigma_s^2)`: frames stamped on arrival, after
 //!   the USB transfer) plus jitter `N(0, jitter_s^2)`; a frame is dropped with probability
@@ -91,6 +96,8 @@ pub struct CameraErrors {
     pub mount_tilt_sigma_rad: f64,
     /// Per-frame camera tilt from vibration, roll and pitch (rad, standard deviation).
     pub vibration_sigma_rad: f64,
+    /// Frequency of the vibration's sway (Hz); 0 = a tilt that holds still over a frame.
+    pub vibration_hz: f64,
 }
 
 /// Clock errors between the camera and the odometry.
@@ -238,6 +245,11 @@ impl ErrorProfile {
                 // Kobuki's suspension on a lab floor: the thesis names vibration and bumps
                 // as the cause of its noisy tag poses (thesis 3.3.2).
                 vibration_sigma_rad: 0.3 * DEG,
+                // The thesis: "vibrations in the camera frame caused by the bumps on the
+                // surface or sudden acceleration and deceleration lead to blur in the camera
+                // output image". A camera on the TurtleBot 2's stacked plates sways in its
+                // first bending mode, a few hertz (an estimate, not a measured figure).
+                vibration_hz: 6.0,
             },
             timing: TimingErrors {
                 // Frames stamped on arrival at the host: the D435's exposure, readout,
@@ -298,6 +310,7 @@ impl ErrorProfile {
                 mount_yaw_sigma_rad: 2.0 * DEG,
                 mount_tilt_sigma_rad: 1.0 * DEG,
                 vibration_sigma_rad: 0.3 * DEG,
+                vibration_hz: lab.camera.vibration_hz,
             },
             timing: lab.timing,
             odometry: OdometryErrors {
@@ -383,7 +396,7 @@ impl ErrorProfile {
             &self.floor,
         );
         let op = &self.optics;
-        let checks: [(&'static str, f64, f64); 25] = [
+        let checks: [(&'static str, f64, f64); 26] = [
             ("map.position_sigma_m", m.position_sigma_m, 1.0),
             ("map.rotation_sigma_rad", m.rotation_sigma_rad, 0.5),
             ("map.tilt_sigma_rad", m.tilt_sigma_rad, 0.5),
@@ -398,6 +411,7 @@ impl ErrorProfile {
             ("camera.mount_yaw_sigma_rad", c.mount_yaw_sigma_rad, 0.5),
             ("camera.mount_tilt_sigma_rad", c.mount_tilt_sigma_rad, 0.5),
             ("camera.vibration_sigma_rad", c.vibration_sigma_rad, 0.2),
+            ("camera.vibration_hz", c.vibration_hz, 100.0),
             ("timing.camera_offset_s", t.camera_offset_s.abs(), 1.0),
             ("timing.camera_offset_sigma_s", t.camera_offset_sigma_s, 1.0),
             ("timing.jitter_s", t.jitter_s, 0.1),
@@ -791,6 +805,7 @@ mod example_files {
             c.mount_yaw_sigma_rad,
             c.mount_tilt_sigma_rad,
             c.vibration_sigma_rad,
+            c.vibration_hz,
             t.camera_offset_s,
             t.camera_offset_sigma_s,
             t.jitter_s,

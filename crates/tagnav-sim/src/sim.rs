@@ -369,7 +369,8 @@ impl Simulator {
             return Ok(None);
         }
         let blur_fault = self.config.has(Fault::Blur);
-        let base_from_camera = self.camera_mount();
+        let vibration = self.camera_vibration();
+        let mount = self.draw.base_from_camera;
         let mut exposure = self.exposure.exposure();
         if blur_fault {
             exposure = exposure.max(p.blur_exposure);
@@ -384,12 +385,13 @@ impl Simulator {
             let t0 = (time - exposure).max(0.0);
             (t0, 0.5 * (t0 + time), time)
         };
-        let poses = [t0, mid, t1].map(|t| self.history_pose(t));
-        let camera_at =
-            |sim: &Self, t: f64| sim.draw.map_from_base3(&sim.history_pose(t)) * base_from_camera;
+        // The camera at time t, its sway referred to the frame's middle.
+        let camera_at = |sim: &Self, t: f64, mid: f64| {
+            sim.draw.map_from_base3(&sim.history_pose(t)) * vibration.mount_at(&mount, t - mid)
+        };
         let (image, exposure, mid_time) = match self.renderer.as_ref() {
             Some(renderer) => {
-                let mut cams = poses.map(|b| self.draw.map_from_base3(&b) * base_from_camera);
+                let mut cams = [t0, mid, t1].map(|t| camera_at(self, t, mid));
                 if blur_fault {
                     // Camera shake: extra rotation over the exposure, about the mid pose.
                     let s = p.blur_shake * exposure;
@@ -405,8 +407,8 @@ impl Simulator {
                         crate::render::Readout::from_exposure(&cams, exposure, readout_s)
                     } else {
                         Some(crate::render::Readout {
-                            map_from_camera_first: camera_at(self, mid - 0.5 * readout_s),
-                            map_from_camera_last: camera_at(self, mid + 0.5 * readout_s),
+                            map_from_camera_first: camera_at(self, mid - 0.5 * readout_s, mid),
+                            map_from_camera_last: camera_at(self, mid + 0.5 * readout_s, mid),
                         })
                     }
                 });
@@ -427,14 +429,14 @@ impl Simulator {
         let mut detections = match self.config.camera {
             CameraKind::Geometric => {
                 let readout = (readout_s > 0.0).then(|| crate::render::Readout {
-                    map_from_camera_first: camera_at(self, mid_time - 0.5 * readout_s),
-                    map_from_camera_last: camera_at(self, mid_time + 0.5 * readout_s),
+                    map_from_camera_first: camera_at(self, mid_time - 0.5 * readout_s, mid_time),
+                    map_from_camera_last: camera_at(self, mid_time + 0.5 * readout_s, mid_time),
                 });
                 Some(crate::geometric::detections_rolling(
                     &self.world,
                     &self.true_tags,
                     &self.draw.camera,
-                    &(self.draw.map_from_base3(&truth) * base_from_camera),
+                    &camera_at(self, mid_time, mid_time),
                     readout.as_ref(),
                     self.config.geometric_pixel_sigma,
                     &mut self.rng_camera,
@@ -471,19 +473,22 @@ impl Simulator {
         self.pose_at(t)
     }
 
-    /// The true camera mount for the next frame: the drawn mount, tilted by this frame's
-    /// vibration.
-    fn camera_mount(&mut self) -> Se3 {
-        let mount = self.draw.base_from_camera;
-        let s = self.config.errors.camera.vibration_sigma_rad;
+    /// This frame's vibration of the true camera mount: a tilt, and with a sway frequency
+    /// its rate (see the error model).
+    fn camera_vibration(&mut self) -> Vibration {
+        let c = self.config.errors.camera;
+        let s = c.vibration_sigma_rad;
         if s == 0.0 {
-            return mount;
+            return Vibration::default();
         }
-        let roll = s * self.rng_frames.normal();
-        let pitch = s * self.rng_frames.normal();
-        // About the base's axes at the camera's origin, as the mount error.
-        let r = tagnav_core::So3::from_rpy(roll, pitch, 0.0);
-        Se3::new(r * mount.rotation, mount.translation)
+        let tilt = [s * self.rng_frames.normal(), s * self.rng_frames.normal()];
+        let rate = if c.vibration_hz > 0.0 {
+            let r = std::f64::consts::TAU * c.vibration_hz * s;
+            [r * self.rng_frames.normal(), r * self.rng_frames.normal()]
+        } else {
+            [0.0; 2]
+        };
+        Vibration { tilt, rate }
     }
 
     /// The frame this tick delivers: the oldest taken frame whose delivery time has come
@@ -596,5 +601,65 @@ pub fn footprint_collides(world: &World, footprint: &Footprint, pose: &Se2) -> b
                 .iter()
                 .any(|o| o.first().is_some_and(|p| point_in_polygon(p, &corners)))
         }
+    }
+}
+
+/// One frame's camera vibration: a roll and pitch tilt about the base's axes at the
+/// camera's origin (rad), and their rates (rad/s) when the profile gives the sway a
+/// frequency.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+struct Vibration {
+    tilt: [f64; 2],
+    rate: [f64; 2],
+}
+
+impl Vibration {
+    /// The true mount `dt` seconds after the frame's middle: `R(tilt + rate dt) R_mount`.
+    fn mount_at(&self, mount: &Se3, dt: f64) -> Se3 {
+        if *self == Self::default() {
+            return *mount;
+        }
+        let [roll, pitch] = [0, 1].map(|i| self.tilt[i] + self.rate[i] * dt);
+        let r = tagnav_core::So3::from_rpy(roll, pitch, 0.0);
+        Se3::new(r * mount.rotation, mount.translation)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)]
+    use super::*;
+
+    #[test]
+    fn a_swaying_camera_turns_over_the_exposure_and_a_still_one_does_not() {
+        // A camera looking along the base's x axis (its optical axis across the pitch axis).
+        let q = std::f64::consts::FRAC_PI_2;
+        let mount = Se3::from_xyz_rpy(0.1, 0.0, 0.3, -q, 0.0, -q);
+        assert_eq!(Vibration::default().mount_at(&mount, 0.01), mount);
+        let tilt_only = Vibration {
+            tilt: [0.004, -0.003],
+            rate: [0.0; 2],
+        };
+        assert_eq!(
+            tilt_only.mount_at(&mount, -0.01),
+            tilt_only.mount_at(&mount, 0.01)
+        );
+        // 0.2 rad/s of pitch over a 20 ms exposure: the optical axis sweeps 4 mrad.
+        let sway = Vibration {
+            tilt: [0.0, 0.002],
+            rate: [0.0, 0.2],
+        };
+        let axis = |m: Se3| m.rotation.rotate(&nalgebra::Vector3::z());
+        let (a, b) = (
+            axis(sway.mount_at(&mount, -0.01)),
+            axis(sway.mount_at(&mount, 0.01)),
+        );
+        assert!((a.angle(&b) - 0.004).abs() < 1e-9, "{}", a.angle(&b));
+        // At the frame's middle the camera holds the frame's tilt.
+        let still = Vibration {
+            rate: [0.0; 2],
+            ..sway
+        };
+        assert_eq!(sway.mount_at(&mount, 0.0), still.mount_at(&mount, 0.0));
     }
 }

@@ -94,6 +94,7 @@ pub fn sources(p: &ErrorProfile) -> Vec<(&'static str, ErrorProfile)> {
             "vibration",
             camera(CameraErrors {
                 vibration_sigma_rad: c.vibration_sigma_rad,
+                vibration_hz: c.vibration_hz,
                 ..none
             }),
         ),
