@@ -3,12 +3,14 @@
 use super::fixtures::{cluttered_scan, tag_frame, CircleFeed, ODOMETRY_DT_S};
 use super::reference::{self, FrameTimes};
 use super::timing::{seconds_per_call, Summary};
-use super::{FiguresConfig, FiguresError, Row, Table};
+use super::{range, FiguresConfig, FiguresError, Row, Table};
 use crate::scenarios::{run_sim, SimSpec};
 use nalgebra::Point2;
 use std::path::PathBuf;
 use std::time::Instant;
-use tagnav_core::{CameraModel, GrayImage, RobotConfig, Se2, TagFamilyKind, VelocityCommand};
+use tagnav_core::{
+    CameraModel, GrayImage, PoseMeasurement, RobotConfig, Se2, TagFamilyKind, VelocityCommand,
+};
 use tagnav_estimation::ekf::{Ekf, EkfConfig};
 use tagnav_estimation::localizer::{Localizer, LocalizerConfig, LocalizerMethod};
 use tagnav_estimation::tag_pose::estimate_tag_pose;
@@ -100,7 +102,8 @@ pub(super) fn all(
     table.rows.extend(estimator_rows(&sizes)?);
     table.rows.push(dwa_row(&sizes)?);
     if config.accuracy {
-        table.rows.extend(accuracy_rows(&sizes, progress)?);
+        let rows = accuracy_rows(&sizes, &mut table.notes, progress)?;
+        table.rows.extend(rows);
     }
     Ok(())
 }
@@ -487,7 +490,11 @@ fn dwa_row(sizes: &Sizes) -> Result<Row, FiguresError> {
 /// EKF position RMSE (cm), and the tag-only pose's position (cm) and yaw (deg) RMSE, of
 /// tagnav (reference: the thesis's method on the same frames), small-arena circle and
 /// large-arena tour, mean (min-max) over the seeds.
-fn accuracy_rows(sizes: &Sizes, progress: &mut dyn FnMut(&str)) -> Result<Vec<Row>, FiguresError> {
+fn accuracy_rows(
+    sizes: &Sizes,
+    notes: &mut Vec<String>,
+    progress: &mut dyn FnMut(&str),
+) -> Result<Vec<Row>, FiguresError> {
     let mut rows = Vec::new();
     for (world, driver, seconds) in [
         ("small-arena", "circle", sizes.accuracy_s.0),
@@ -496,13 +503,34 @@ fn accuracy_rows(sizes: &Sizes, progress: &mut dyn FnMut(&str)) -> Result<Vec<Ro
         let (mut ours, mut theirs) = (Vec::new(), Vec::new());
         // tag-only (position cm, yaw deg) per seed: tagnav, thesis
         let (mut ours_tag, mut theirs_tag) = (Vec::new(), Vec::new());
+        // tag-only error against range, every frame of every seed: tagnav, thesis
+        let mut by_range: [Vec<range::RangeSample>; 2] = [Vec::new(), Vec::new()];
         for seed in 1..=sizes.seeds {
             progress(&format!(
                 "accuracy: {world} {driver} {seconds} s, seed {seed}"
             ));
             let mut spec = SimSpec::new(world, driver, seconds);
             spec.seed = seed;
-            let run = run_sim(&spec, |_| Ok(()))?;
+            // Each method's fixes beside the true pose at their frame.
+            let mut fixes: [Vec<(Se2, PoseMeasurement)>; 2] = [Vec::new(), Vec::new()];
+            let run = run_sim(&spec, |view| {
+                if let (Some(frame), Some(result)) = (&view.tick.frame, view.frame) {
+                    for (name, list) in ["tagnav", "thesis"].iter().zip(fixes.iter_mut()) {
+                        let k = crate::pipeline::METHODS.iter().position(|m| m == name);
+                        if let Some(z) = k.and_then(|k| result.methods.get(k)?.measurement.as_ref())
+                        {
+                            list.push((frame.truth, z.clone()));
+                        }
+                    }
+                }
+                Ok(())
+            })?;
+            let map = run.world.tag_map();
+            for (list, out) in fixes.iter().zip(by_range.iter_mut()) {
+                out.extend(list.iter().filter_map(|(truth, z)| {
+                    range::sample(&map, &run.robot.base_from_camera, truth, z)
+                }));
+            }
             let rmse = |name: &str| {
                 run.metrics
                     .methods
@@ -577,6 +605,27 @@ fn accuracy_rows(sizes: &Sizes, progress: &mut dyn FnMut(&str)) -> Result<Vec<Ro
                 ),
             });
         }
+        let [ours_bins, theirs_bins] = [0, 1].map(|k| range::bins(&by_range[k]));
+        let reach = |b: &[range::RangeBin]| {
+            range::useful_range_m(b).map_or("none".to_string(), |r| format!("{r:.1} m"))
+        };
+        rows.push(Row {
+            what: format!(
+                "useful range: the tag-only pose within {:.0} cm in {:.0} % of the frames, out to (bins of {:.1} m by the distance from the true camera to the nearest used tag), {world} {driver} {seconds} s, seeds 1 to {}; reference: the thesis's method",
+                100.0 * range::USEFUL_ERROR_M,
+                100.0 * range::USEFUL_SHARE,
+                range::BIN_M,
+                sizes.seeds
+            ),
+            tagnav: reach(&ours_bins),
+            reference: reach(&theirs_bins),
+            command: "`tagnav bench --accuracy` (the bins are printed under the table)".into(),
+        });
+        notes.push(format!(
+            "Tag-only position error by range, {world} {driver} {seconds} s, seeds 1 to {} (`tagnav bench --accuracy`):\n\n{}",
+            sizes.seeds,
+            range::markdown(&ours_bins, &theirs_bins)
+        ));
     }
     Ok(rows)
 }

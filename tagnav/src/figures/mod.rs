@@ -26,6 +26,7 @@ pub mod error_budget;
 mod fixtures;
 mod machine;
 mod measure;
+pub mod range;
 pub mod reference;
 pub mod tag_pose;
 pub mod timing;
