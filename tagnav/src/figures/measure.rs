@@ -607,11 +607,18 @@ fn accuracy_rows(
         }
         let [ours_bins, theirs_bins] = [0, 1].map(|k| range::bins(&by_range[k]));
         let reach = |b: &[range::RangeBin]| {
-            range::useful_range_m(b).map_or("none".to_string(), |r| format!("{r:.1} m"))
+            let at = |share| {
+                range::useful_range_m(b, share).map_or("none".to_string(), |r| format!("{r:.1} m"))
+            };
+            format!(
+                "{} (median fix: {})",
+                at(range::USEFUL_SHARE),
+                at(range::MEDIAN_SHARE)
+            )
         };
         rows.push(Row {
             what: format!(
-                "useful range: the tag-only pose within {:.0} cm in {:.0} % of the frames, out to (bins of {:.1} m by the distance from the true camera to the nearest used tag), {world} {driver} {seconds} s, seeds 1 to {}; reference: the thesis's method",
+                "useful range: the tag-only pose within {:.0} cm in {:.0} % of the frames (in brackets: the median frame within it) out to (bins of {:.1} m by the distance from the true camera to the nearest used tag), {world} {driver} {seconds} s, seeds 1 to {}; reference: the thesis's method",
                 100.0 * range::USEFUL_ERROR_M,
                 100.0 * range::USEFUL_SHARE,
                 range::BIN_M,

@@ -22,6 +22,8 @@ pub const BIN_M: f64 = 0.5;
 pub const USEFUL_ERROR_M: f64 = 0.05;
 /// Share of a bin's fixes that must be within [`USEFUL_ERROR_M`].
 pub const USEFUL_SHARE: f64 = 0.9;
+/// The looser reading, also reported: the median fix within [`USEFUL_ERROR_M`].
+pub const MEDIAN_SHARE: f64 = 0.5;
 /// Fewest samples for a bin to count.
 pub const MIN_SAMPLES: usize = 20;
 
@@ -97,12 +99,13 @@ pub fn bins(samples: &[RangeSample]) -> Vec<RangeBin> {
         .collect()
 }
 
-/// The useful range (m) of binned samples (see the module docs); `None` when the nearest
-/// counted bin is already not useful, or no bin counts.
-pub fn useful_range_m(bins: &[RangeBin]) -> Option<f64> {
+/// The useful range (m) of binned samples (see the module docs) when a useful bin has
+/// `share` of its fixes within [`USEFUL_ERROR_M`] ([`USEFUL_SHARE`], or [`MEDIAN_SHARE`]);
+/// `None` when the nearest counted bin is already not useful, or no bin counts.
+pub fn useful_range_m(bins: &[RangeBin], share: f64) -> Option<f64> {
     let mut reach = None;
     for b in bins.iter().filter(|b| b.n >= MIN_SAMPLES) {
-        if b.within < USEFUL_SHARE {
+        if b.within < share {
             break;
         }
         reach = Some(b.from_m + BIN_M);
@@ -167,7 +170,8 @@ mod tests {
         assert_eq!(b.len(), 5);
         assert_eq!(b[2].from_m, 1.0);
         assert!((b[2].within - 0.95).abs() < 1e-12);
-        assert_eq!(useful_range_m(&b), Some(1.5));
+        assert_eq!(useful_range_m(&b, USEFUL_SHARE), Some(1.5));
+        assert_eq!(useful_range_m(&b, MEDIAN_SHARE), Some(2.5));
     }
 
     #[test]
@@ -176,9 +180,9 @@ mod tests {
         s.extend((0..5).map(|_| at(0.8, 1.0))); // a thin bad bin
         s.extend((0..50).map(|_| at(1.3, 0.01)));
         s.extend((0..5).map(|_| at(1.8, 0.01))); // a thin good bin
-        assert_eq!(useful_range_m(&bins(&s)), Some(1.5));
+        assert_eq!(useful_range_m(&bins(&s), USEFUL_SHARE), Some(1.5));
         let bad_first: Vec<RangeSample> = (0..50).map(|_| at(0.3, 0.2)).collect();
-        assert_eq!(useful_range_m(&bins(&bad_first)), None);
+        assert_eq!(useful_range_m(&bins(&bad_first), USEFUL_SHARE), None);
     }
 
     #[test]
