@@ -18,6 +18,33 @@ pub const DEFAULT_GATE_CHI2: f64 = CHI2_3DOF_99;
 /// each other) do not move the filter, short enough to recover within 5 measurements.
 pub const DEFAULT_KIDNAP_AFTER: usize = 4;
 
+/// Default fast re-initialisation: 2 agreeing rejected measurements suffice when their
+/// hypothesis is known to 3 cm and each lay at least 1000 (a squared Mahalanobis distance,
+/// about 32 sigma) from the filter's state. Two precise fixes that agree with each other and
+/// lie that far from the state are a moved robot, not two outliers. The repeated outliers,
+/// a far lone tag's mirror pose in consecutive frames, claimed 1.3-1.9 cm and lay 18-145
+/// from the state in the large-arena tour of seed 2 (re-initialising on them after 2 cost
+/// that run 1.25 -> 3.00 cm EKF RMSE); the 56 cm jump of the 40 s small-arena kidnap
+/// (seed 1) lay 42,000 from it with fixes of 7-10 mm.
+pub const DEFAULT_KIDNAP_PRECISE: PreciseKidnap = PreciseKidnap {
+    after: 2,
+    position_sigma: 0.03,
+    mahalanobis2: 1000.0,
+};
+
+/// Re-initialise sooner when the rejected measurements are precise.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PreciseKidnap {
+    /// Agreeing rejected measurements in a row that re-initialise (at most `kidnap_after`).
+    pub after: usize,
+    /// Largest position standard deviation (m, larger eigenvalue of the x-y block) of the
+    /// hypothesis for `after` to apply.
+    pub position_sigma: f64,
+    /// Smallest squared Mahalanobis distance from the filter's state each of the
+    /// hypothesis' measurements must have had for `after` to apply.
+    pub mahalanobis2: f64,
+}
+
 /// Default bound on the position standard deviation (m) of a measurement that may start (or
 /// restart) the filter: a lone far tag whose planar ambiguity survives spans metres between
 /// its two branches, and starting on the wrong one costs seconds of error; 0.2 m admits every
@@ -129,6 +156,9 @@ pub struct EkfConfig {
     /// Re-initialise after this many rejected measurements in a row that agree with each
     /// other; `None` never does (needs `gate_chi2`).
     pub kidnap_after: Option<usize>,
+    /// Re-initialise after fewer agreeing measurements when their hypothesis is precise;
+    /// `None`: always `kidnap_after`.
+    pub kidnap_precise: Option<PreciseKidnap>,
     /// How far back (s, behind the newest event) late measurements can still be fused.
     pub history_seconds: f64,
     /// Only a measurement whose position standard deviation (m, the square root of the
@@ -180,6 +210,7 @@ impl Default for EkfConfig {
             measurement: MeasurementNoise::FromMeasurement { scale: 1.0 },
             gate_chi2: Some(DEFAULT_GATE_CHI2),
             kidnap_after: Some(DEFAULT_KIDNAP_AFTER),
+            kidnap_precise: Some(DEFAULT_KIDNAP_PRECISE),
             history_seconds: DEFAULT_HISTORY_SECONDS,
             init_max_position_sigma: Some(DEFAULT_INIT_MAX_POSITION_SIGMA),
             wheel_scale_sigma: Some(DEFAULT_WHEEL_SCALE_SIGMA),
@@ -220,6 +251,7 @@ impl EkfConfig {
             ))),
             gate_chi2: None,
             kidnap_after: None,
+            kidnap_precise: None,
             history_seconds: DEFAULT_HISTORY_SECONDS,
             init_max_position_sigma: None,
             wheel_scale_sigma: None,
@@ -310,6 +342,29 @@ impl EkfConfig {
                     "kidnap_after",
                     n as f64,
                     "needs gate_chi2 (without a gate nothing is rejected)",
+                );
+            }
+        }
+        if let Some(k) = self.kidnap_precise {
+            if k.after == 0 || self.kidnap_after.is_some_and(|n| k.after > n) {
+                return bad(
+                    "kidnap_precise.after",
+                    k.after as f64,
+                    "must be >= 1 and at most kidnap_after",
+                );
+            }
+            if !(k.mahalanobis2.is_finite() && k.mahalanobis2 >= 0.0) {
+                return bad(
+                    "kidnap_precise.mahalanobis2",
+                    k.mahalanobis2,
+                    "must be finite and >= 0",
+                );
+            }
+            if !(k.position_sigma.is_finite() && k.position_sigma >= 0.0) {
+                return bad(
+                    "kidnap_precise.position_sigma",
+                    k.position_sigma,
+                    "must be finite and >= 0",
                 );
             }
         }

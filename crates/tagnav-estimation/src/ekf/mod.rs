@@ -100,7 +100,8 @@
 //!   filter started at the first rejected measurement, predicted by the same odometry). When
 //!   `kidnap_after` rejected measurements in a row agree with that hypothesis (each inside
 //!   the same gate), the state is re-initialised from it (the latest measurement fused with
-//!   the earlier ones of the run) and the status becomes
+//!   the earlier ones of the run; `kidnap_precise.after` of them suffice when the
+//!   hypothesis' position is known to `kidnap_precise.position_sigma`) and the status becomes
 //!   [`LocalizationStatus::Relocalized`] until the next accepted measurement.
 //! - **Late measurements**: odometry and measurements are kept in a time-ordered history of
 //!   `history_seconds`, each with the filter state after it. A measurement is fused at its own

@@ -73,6 +73,7 @@ pub(super) fn apply_motion(
                 count: h.count,
                 travel: (h.travel.0 + dl.abs(), h.travel.1 + dr.abs()),
                 missed: h.missed,
+                least_mahalanobis2: h.least_mahalanobis2,
             })
         }
         None => None,

@@ -47,6 +47,9 @@ pub(super) struct Hypothesis {
     /// Whether the last rejected measurement disagreed with it (one is let pass: an
     /// outlier among the measurements of a moved robot must not restart the count).
     pub(super) missed: bool,
+    /// The smallest squared Mahalanobis distance from the filter's state of the rejected
+    /// measurements it holds.
+    pub(super) least_mahalanobis2: f64,
 }
 
 /// The filter state after one event (everything replay needs).

@@ -315,6 +315,7 @@ pub(super) fn apply_measurement(
                 count: 1,
                 travel: (0.0, 0.0),
                 missed: false,
+                least_mahalanobis2: d2,
             };
             let h = match core.hypothesis {
                 Some(h) => match kalman(&h.mean, &doubted(config, separation, &h), &m.z, &m.r) {
@@ -324,13 +325,26 @@ pub(super) fn apply_measurement(
                         count: h.count + 1,
                         travel: (0.0, 0.0),
                         missed: false,
+                        least_mahalanobis2: h.least_mahalanobis2.min(d2),
                     },
                     _ if h.count >= 2 && !h.missed => Hypothesis { missed: true, ..h },
                     _ => fresh,
                 },
                 None => fresh,
             };
-            if h.count >= n {
+            // Fewer agreeing measurements suffice when they pin the robot down far from
+            // where the filter has it.
+            let needed = match config.kidnap_precise {
+                Some(k)
+                    if !h.missed
+                        && position_sigma(&h.cov) <= k.position_sigma
+                        && h.least_mahalanobis2 >= k.mahalanobis2 =>
+                {
+                    k.after.min(n)
+                }
+                _ => n,
+            };
+            if h.count >= needed {
                 restart(
                     core,
                     h.mean,

@@ -163,6 +163,44 @@ fn kidnapped_robot_is_relocalized_within_5_measurements() {
     assert_eq!(ekf.belief().status, LocalizationStatus::Localized);
 }
 
+/// The measurement after the jump at which a kidnapped filter re-initialises.
+fn relocalized_after_kidnap(meas_scale: f64) -> Option<usize> {
+    let robot = RobotConfig::turtlebot2();
+    let mut sc = Scenario::new(5, 20.0, Path::Circle);
+    sc.kidnap_at = Some(10.0);
+    sc.kidnap_by = (2.0, 0.0);
+    sc.meas_scale = meas_scale;
+    let run = simulate(&sc, &robot);
+    let mut ekf = Ekf::new(EkfConfig::default(), robot).unwrap();
+    let (mut j, mut after) = (0, 0);
+    for o in &run.odometry {
+        while j < run.measurements.len() && run.measurements[j].stamp < o.stamp {
+            let m = &run.measurements[j];
+            let out = ekf.update(m).unwrap();
+            if m.stamp >= 10.0 {
+                after += 1;
+                if out == UpdateOutcome::Reinitialized {
+                    return Some(after);
+                }
+            }
+            j += 1;
+        }
+        ekf.predict(o).unwrap();
+    }
+    None
+}
+
+#[test]
+fn precise_measurements_relocalize_a_kidnapped_robot_sooner() {
+    // Fixes good to 2-6 mm (the pipeline's near tags): two agreeing ones are a kidnap.
+    let precise = relocalized_after_kidnap(0.1);
+    // Fixes of 4-12 cm (far lone tags, whose mirror poses repeat): the full count of 4.
+    let vague = relocalized_after_kidnap(2.0);
+    println!("re-initialised at measurement {precise:?} (precise), {vague:?} (vague)");
+    assert_eq!(precise, Some(2));
+    assert!(vague.is_some_and(|n| (4..=6).contains(&n)), "{vague:?}");
+}
+
 #[test]
 fn no_prior_needed_localized_at_the_first_measurement() {
     let robot = RobotConfig::turtlebot2();
