@@ -24,13 +24,15 @@ pub const DEFAULT_KIDNAP_AFTER: usize = 4;
 /// multi-tag frame and every near tag.
 pub const DEFAULT_INIT_MAX_POSITION_SIGMA: f64 = 0.2;
 
-/// Odometry the base's velocity is taken over for the time offset's Jacobian (s, back from
-/// the interval covering a frame): one encoder interval's tick quantization is a few per
-/// cent of its travel (at 100-150 Hz), and a velocity that jitters with it would read as
-/// accelerations that make the offset look observable when it is not; 0.1 s divides the
-/// quantization by ten and lags the velocity by 50 ms, which the offset term multiplies
-/// only by the offset's remaining error.
-pub const VELOCITY_WINDOW_SECONDS: f64 = 0.1;
+/// Odometry the base's velocity is averaged over for the time offset's Jacobian (s, centred
+/// on the frame's time as estimated, not past its stamp). The velocity is the regressor of
+/// the offset, and a regressor with noise biases the estimate toward its expansion point
+/// with too small a variance (errors in variables): with the wheel random walk of a Kobuki,
+/// 0.1 s of odometry (2 % velocity noise at 0.2 m/s) left the offset 35 ms off with a
+/// sigma of 9 ms on the small-arena circle. Over 0.3 s the noise is 1 %, and since the
+/// offset is expanded about its estimate (the exact odometry over the estimated lag enters
+/// `h`), the window's lag in a turn is multiplied only by the offset's remaining error.
+pub const VELOCITY_WINDOW_SECONDS: f64 = 0.3;
 
 /// Default history: 1.5 s holds camera frames delivered up to a second late at any
 /// odometry rate, a few hundred events at 100 Hz.

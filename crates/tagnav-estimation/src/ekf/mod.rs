@@ -62,18 +62,32 @@
 //!   scales (`ds` and `dth` per metre), so `eps_b` needs turns of both signs or changing
 //!   curvature.
 //! - **Time offset** `tau` (s): a frame stamped `t` was taken at `t - tau` (the camera's
-//!   stamp minus the true mid-exposure time). It is fused at its stamp with
-//!   `h = x(t) - v tau` (first order in `tau`), `v = (R(theta) (vx, vy), omega)` the base's
-//!   velocity from the odometry corrected by the scales, averaged over the interval covering
-//!   the frame and [`VELOCITY_WINDOW_SECONDS`] before it (one interval's tick quantization
-//!   would read as accelerations); `H_tau = -v`, and `dh/dtheta` gains
-//!   `tau (R v)_y, -tau (R v)_x`. Fusing at `stamp - tau` as estimated on arrival (the
-//!   model then `h = x(t - tau0) - v (tau - tau0)`) was tried: on millimetre-precise fixes it
-//!   biased `tau` (+13 ms, z^2 5.9 over 20 figure-eight runs of the test simulator with
-//!   1 mm fixes), and it made the
-//!   result depend on arrival order. The linear model costs `a tau^2 / 2` under an
-//!   acceleration `a` (0.4 mm at 0.8 m/s^2 and 30 ms). A time shift of a constant-twist
-//!   path is the same path, so `tau` is observable only where the twist changes.
+//!   stamp minus the true mid-exposure time). It is fused at its stamp, the model expanded
+//!   about the current estimate `tau0` (clamped to `[0, the odometry the history holds]`):
+//!   `h = x (+) L^-1 - v (tau - tau0)`, `L = odom(t - tau0)^-1 odom(t)` the base's motion
+//!   over the last `tau0` as the odometry (corrected by the scales) has it, `v = (R(theta')
+//!   (vx, vy), omega)` the base's velocity about `t - tau0` (`theta'` the heading there),
+//!   averaged over [`VELOCITY_WINDOW_SECONDS`] centred there (not past the stamp).
+//!   `H_x` is the composition's Jacobian (`motion.rs`, `compose`) times the mount's at
+//!   `x (+) L^-1`; `H_tau = -v`. The odometry's own noise over `L` (the wheel random walk
+//!   and the time floor) is added to the frame's covariance: the frame measures the pose
+//!   `tau0` back, the state is the pose now. Why not simpler:
+//!   - `h = x - v tau` about `tau0 = 0` with `v` over 0.1 s (the first version) put the
+//!     velocity's noise (the wheel random walk: 2 % over 0.1 s at 0.2 m/s) into the
+//!     predicted measurement, multiplied by the whole offset; the fixes show no such
+//!     jitter, so the filter read it as evidence of a small offset: on the small-arena
+//!     circle with the thesis-lab clock (offset 80 +- 20 ms) the estimate stayed at about
+//!     45 ms whatever the truth, with a sigma of 9 ms (5 of 20 seeds within 2 sigma;
+//!     errors in variables, the regressor's noise biasing its coefficient to zero).
+//!     Expanded about the estimate, the velocity multiplies only the remaining error, and
+//!     averaged over 0.3 s its noise is half as large: 20 of 20 (ARCHITECTURE.md,
+//!     "Self-calibration").
+//!   - Fusing at `stamp - tau0` as an event of the history changes the events' order with
+//!     the estimate and made the result depend on arrival order.
+//!
+//!   The linear remainder costs `a (tau - tau0)^2 / 2` under an acceleration `a`. A time
+//!   shift of a constant-twist path is the same path, so `tau` is observable only where
+//!   the twist changes (on the circle: the start).
 //! - **Mount yaw** `delta` (rad): the true camera is turned by `delta` about the base's
 //!   vertical at the camera's origin, `base_from_camera_true = (R_z(delta), c - R_z(delta) c)
 //!   base_from_camera` with `c` the camera's planar position in the base frame (the
@@ -108,8 +122,8 @@
 //!   rest after), and every later event is re-applied. A measurement newer than all odometry
 //!   is fused at once against the latest state and re-fused at its stamp when the odometry
 //!   covering it arrives. The result does not depend on arrival order (with the
-//!   calibration states too: the time offset's velocity comes from the odometry before the
-//!   frame and the interval covering it). Measurements older
+//!   calibration states too: the time offset's odometry comes from the intervals before the
+//!   frame and the one covering it). Measurements older
 //!   than the history are refused ([`UpdateOutcome::TooOld`]) and counted; measurements
 //!   stamped more than the history ahead of the latest odometry are an error
 //!   ([`EstimationError::MeasurementAhead`]: the clocks disagree).
@@ -138,6 +152,7 @@
 
 mod calibration;
 mod config;
+mod lag;
 mod linalg;
 mod motion;
 mod predict;
@@ -158,7 +173,7 @@ use tagnav_core::{Belief, LocalizationStatus, Odometry, PoseMeasurement, RobotCo
 use crate::EstimationError;
 use linalg::spd_inverse;
 use motion::OdometryTracker;
-use predict::{apply_motion, velocity};
+use predict::apply_motion;
 use state::{Core, Event, EventKind, Measurement, DELTA, EPS_B, EPS_L, EPS_R, NC, TAU};
 use update::apply_measurement;
 
@@ -597,17 +612,29 @@ impl Ekf {
                             )?;
                         }
                     }
-                    let velocity = if m.calibrated && self.config.time_offset_sigma.is_some() {
-                        self.velocity_at(i, next_motion, &core)
+                    let lag = if m.calibrated && self.config.time_offset_sigma.is_some() {
+                        let covering = next_motion.filter(|inc| m.stamp > inc.t_start);
+                        let before = self.events.range(..i).rev().filter_map(|e| match e.kind {
+                            EventKind::Motion(ref inc) => Some(inc),
+                            EventKind::Measurement(_) => None,
+                        });
+                        lag::lag_at(
+                            &self.config,
+                            self.robot.wheel_separation,
+                            &core,
+                            m.stamp,
+                            covering.into_iter().chain(before),
+                            VELOCITY_WINDOW_SECONDS,
+                        )
                     } else {
-                        Vector3::zeros()
+                        lag::Lag::none()
                     };
                     let outcome = apply_measurement(
                         &self.config,
                         self.robot.wheel_separation,
                         &mut core,
                         m,
-                        &velocity,
+                        &lag,
                         &pivot,
                     )?;
                     core.stamp = core.stamp.max(m.stamp);
@@ -619,33 +646,6 @@ impl Ekf {
             self.events[i].after = core;
         }
         Ok(first)
-    }
-
-    /// The base's velocity (base frame) for the measurement at `events[i]`: the corrected
-    /// odometry over the interval covering it (`next`, when known) and the intervals before
-    /// it, back over [`VELOCITY_WINDOW_SECONDS`] (module docs, "Calibration").
-    fn velocity_at(&self, i: usize, next: Option<&motion::Increment>, core: &Core) -> Vector3<f64> {
-        let mut sum = Vector3::zeros();
-        let mut duration = 0.0;
-        let d = self.robot.wheel_separation;
-        if let Some(inc) = next {
-            sum += velocity(&self.config, inc, core, d) * (inc.t_end - inc.t_start);
-            duration += inc.t_end - inc.t_start;
-        }
-        for e in self.events.range(..i).rev() {
-            if duration >= VELOCITY_WINDOW_SECONDS {
-                break;
-            }
-            if let EventKind::Motion(ref inc) = e.kind {
-                sum += velocity(&self.config, inc, core, d) * (inc.t_end - inc.t_start);
-                duration += inc.t_end - inc.t_start;
-            }
-        }
-        if duration > 0.0 {
-            sum / duration
-        } else {
-            Vector3::zeros()
-        }
     }
 
     /// The camera's planar position in the base frame: the pivot of the mount yaw error.

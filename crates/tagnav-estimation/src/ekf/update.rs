@@ -5,9 +5,10 @@
 use nalgebra::{Matrix3, SMatrix, Vector2, Vector3};
 use tagnav_core::LocalizationStatus;
 
+use super::lag::Lag;
 use super::linalg::all_finite;
 use super::linalg::spd_inverse;
-use super::motion::wrap;
+use super::motion::{compose, wrap};
 use super::state::{Calib, Core, Hypothesis, Measurement, StateCov, DELTA, N, NC, TAU};
 use super::{EkfConfig, UpdateOutcome};
 use crate::EstimationError;
@@ -21,26 +22,34 @@ pub(super) struct MeasurementModel {
 }
 
 impl MeasurementModel {
-    /// `h(x, tau, delta) = x (+) (p - R(delta) p, delta) - v tau` for a frame of
+    /// `h(x, tau, delta) = x' (+) (p - R(delta) p, delta) - v (tau - tau0)` for a frame of
     /// the robot's own camera (`m.calibrated`), `h = x` otherwise, at the pose `pose` and
-    /// the calibration of `core`; `velocity` is the base's velocity `(vx, vy, omega)` in the
-    /// base frame at the fusion time (`v` above is it in the map frame), `pivot` the planar
-    /// position of the camera in the base frame (the pivot of the yaw error).
+    /// the calibration of `core`: `x' = x (+) lag^-1` is the pose `tau0` before the stamp
+    /// (`lag`: the odometry's motion over `tau0`, and the base's velocity `v` there, base
+    /// frame), `pivot` the planar position of the camera in the base frame (the pivot of
+    /// the yaw error).
     pub(super) fn at(
         core: &Core,
         pose: &Vector3<f64>,
         m: &Measurement,
-        velocity: &Vector3<f64>,
+        lag: &Lag,
         pivot: &Vector2<f64>,
     ) -> Self {
         let mut jac = SMatrix::<f64, 3, N>::zeros();
         jac.fixed_view_mut::<3, 3>(0, 0)
             .copy_from(&Matrix3::identity());
-        let mut h = *pose;
         if !m.calibrated {
-            return Self { h, jac };
+            return Self { h: *pose, jac };
         }
-        let (st, ct) = pose[2].sin_cos();
+        // the pose at the frame's time as the expansion point has it, and d x' / d x
+        let (mut h, jx) = if lag.tau0 != 0.0 {
+            compose(pose, &lag.motion.inverse(), pose[2].sin_cos())
+        } else {
+            (*pose, Matrix3::identity())
+        };
+        // d h / d x'
+        let mut jm = Matrix3::<f64>::identity();
+        let (st, ct) = h[2].sin_cos();
         let rot = |v: Vector2<f64>| Vector2::new(ct * v[0] - st * v[1], st * v[0] + ct * v[1]);
         let delta = core.calib_at(DELTA);
         if delta != 0.0 || core.cov[(DELTA, DELTA)] > 0.0 {
@@ -52,26 +61,28 @@ impl MeasurementModel {
             h[1] += ra[1];
             h[2] += delta;
             // d R(theta) a / d theta = (-(R a)_y, (R a)_x)
-            jac[(0, 2)] -= ra[1];
-            jac[(1, 2)] += ra[0];
+            jm[(0, 2)] -= ra[1];
+            jm[(1, 2)] += ra[0];
             // d a / d delta = -R'(delta) p = (rp_y, -rp_x), rotated into the map frame
             let da = rot(Vector2::new(rp[1], -rp[0]));
             jac[(0, DELTA)] = da[0];
             jac[(1, DELTA)] = da[1];
             jac[(2, DELTA)] = 1.0;
         }
-        let dtau = core.calib_at(TAU);
-        if dtau != 0.0 || core.cov[(TAU, TAU)] > 0.0 {
-            let rv = rot(Vector2::new(velocity[0], velocity[1]));
+        let dtau = core.calib_at(TAU) - lag.tau0;
+        if core.calib_at(TAU) != 0.0 || core.cov[(TAU, TAU)] > 0.0 {
+            let v = &lag.velocity;
+            let rv = rot(Vector2::new(v[0], v[1]));
             h[0] -= rv[0] * dtau;
             h[1] -= rv[1] * dtau;
-            h[2] -= velocity[2] * dtau;
-            jac[(0, 2)] += rv[1] * dtau;
-            jac[(1, 2)] -= rv[0] * dtau;
+            h[2] -= v[2] * dtau;
+            jm[(0, 2)] += rv[1] * dtau;
+            jm[(1, 2)] -= rv[0] * dtau;
             jac[(0, TAU)] = -rv[0];
             jac[(1, TAU)] = -rv[1];
-            jac[(2, TAU)] = -velocity[2];
+            jac[(2, TAU)] = -v[2];
         }
+        jac.fixed_view_mut::<3, 3>(0, 0).copy_from(&(jm * jx));
         h[2] = wrap(h[2]);
         Self { h, jac }
     }
@@ -84,18 +95,18 @@ impl MeasurementModel {
     pub(super) fn invert(
         core: &Core,
         m: &Measurement,
-        velocity: &Vector3<f64>,
+        lag: &Lag,
         pivot: &Vector2<f64>,
     ) -> Option<(Vector3<f64>, Matrix3<f64>, SMatrix<f64, 3, NC>)> {
         let mut pose = m.z;
-        let mut model = Self::at(core, &pose, m, velocity, pivot);
+        let mut model = Self::at(core, &pose, m, lag, pivot);
         for _ in 0..3 {
             let mut e = m.z - model.h;
             e[2] = wrap(e[2]);
             let hx = model.jac.fixed_view::<3, 3>(0, 0).into_owned();
             pose += hx.try_inverse()? * e;
             pose[2] = wrap(pose[2]);
-            model = Self::at(core, &pose, m, velocity, pivot);
+            model = Self::at(core, &pose, m, lag, pivot);
         }
         let hx_inv = model
             .jac
@@ -223,10 +234,10 @@ fn restart(
 fn start_through_calibration(
     core: &mut Core,
     m: &Measurement,
-    velocity: &Vector3<f64>,
+    lag: &Lag,
     pivot: &Vector2<f64>,
 ) -> Result<(), EstimationError> {
-    let Some((pose, gz, gc)) = MeasurementModel::invert(core, m, velocity, pivot) else {
+    let Some((pose, gz, gc)) = MeasurementModel::invert(core, m, lag, pivot) else {
         return Err(EstimationError::Numerical {
             context: "the measurement model cannot be inverted at the initial measurement",
         });
@@ -249,14 +260,14 @@ fn start_through_calibration(
 }
 
 /// Fuses `m` into `core`: initialisation, gate, kidnap hypothesis, Kalman update.
-/// `velocity` is the base's velocity at the fusion time (map frame, for the time offset),
-/// `pivot` the camera's planar position in the base frame (for the mount yaw).
+/// `lag` is the odometry over the time offset's expansion point before the frame (for the
+/// time offset), `pivot` the camera's planar position in the base frame (for the mount yaw).
 pub(super) fn apply_measurement(
     config: &EkfConfig,
     separation: f64,
     core: &mut Core,
     m: &Measurement,
-    velocity: &Vector3<f64>,
+    lag: &Lag,
     pivot: &Vector2<f64>,
 ) -> Result<UpdateOutcome, EstimationError> {
     let too_uncertain = config
@@ -277,7 +288,7 @@ pub(super) fn apply_measurement(
             "initial measurement covariance is not positive definite",
         )?;
         if m.calibrated {
-            start_through_calibration(core, m, velocity, pivot)?;
+            start_through_calibration(core, m, lag, pivot)?;
         }
         core.counts.initializations += 1;
         core.counts.accepted += 1;
@@ -286,11 +297,14 @@ pub(super) fn apply_measurement(
     // Measurement noise as the recent innovations show it (never below what the
     // measurement says): the median NIS of the window over chi-square(3)'s median.
     let lambda = core.nis.scale();
-    let r = m.r * lambda;
-    let model = MeasurementModel::at(core, &core.mean, m, velocity, pivot);
+    // The odometry's noise over the lag (zero without the time offset): the frame measures
+    // the pose `tau0` before the state's.
+    let lag_noise = lag.noise;
+    let r = m.r * lambda + lag_noise;
+    let model = MeasurementModel::at(core, &core.mean, m, lag, pivot);
     if config.measurement_noise_window.is_some() && too_uncertain.is_none() {
         let hph = model.jac * core.cov * model.jac.transpose();
-        if let Some(s_inv) = spd_inverse(&(hph.symmetric_part() + m.r)) {
+        if let Some(s_inv) = spd_inverse(&(hph.symmetric_part() + m.r + lag_noise)) {
             let mut e = m.z - model.h;
             e[2] = wrap(e[2]);
             core.nis
