@@ -186,11 +186,12 @@ impl Default for EkfConfig {
             init_max_position_sigma: Some(DEFAULT_INIT_MAX_POSITION_SIGMA),
             wheel_scale_sigma: Some(DEFAULT_WHEEL_SCALE_SIGMA),
             wheel_scale_walk: DEFAULT_WHEEL_SCALE_WALK,
-            // Off by default (module docs, "Calibration", for the figures): the separation
-            // scale and the time offset drift on the small-arena circle, where a direction
-            // of each is not observable (a time shift of a circle is a circle; a fixed
-            // curvature shows two of the three odometry scales); the mount yaw converges
-            // but costs the ideal world a little (large-arena tour 12.65 -> 13.04 mm).
+            // Off by default (ARCHITECTURE.md, "Self-calibration", for the figures): the
+            // time offset halves the tagnav EKF's error under the thesis-lab clock but is
+            // not observable on the ideal small-arena circle after the start, where it
+            // costs 0.06 -> 0.25 cm; the mount yaw costs the ideal large-arena tour
+            // 1.14 -> 1.40 cm; the separation scale trades with the wheel scales on a
+            // circle (a fixed curvature shows two of the three odometry scales).
             separation_scale_sigma: None,
             time_offset_sigma: None,
             mount_yaw_sigma: None,
