@@ -39,8 +39,11 @@ impl Lag {
     }
 }
 
-/// The odometry intervals up to the stamp `t`, latest first: each with the part of it before
-/// `t` (`[start, end]`).
+/// The time offset's expansion for a frame stamped `t` at the state `core`: `tau0` the
+/// offset's estimate within what `intervals_latest_first` (the odometry intervals up to `t`,
+/// the one covering `t` first, each used only up to `t`) reach back to, their motion over
+/// `[t - tau0, t]`, the velocity over `window` seconds centred at `t - tau0` (not past `t`)
+/// and the wheel random walk and time floor over the lag.
 pub(super) fn lag_at<'a>(
     config: &EkfConfig,
     separation: f64,
