@@ -16,7 +16,9 @@
 //!   ms, jitter, late and dropped frames) and its mount yaw, wheel radius and separation
 //!   errors. On the circle the separation and the offset are observable only in part (a
 //!   time-shifted circle is the same circle; the offset shows at the start): their sigmas
-//!   must then stay wide. The mount yaw is estimated but not asserted on the tour: there it
+//!   must then stay wide; with an ideal clock the circle's offset does not pass (its
+//!   estimate is pulled toward ~66 ms after the start: ARCHITECTURE.md), which is why the
+//!   ideal-clock test leaves it off. The mount yaw is estimated but not asserted on the tour: there it
 //!   is 16 of 20 within 2 sigma, biased by about -3 mrad even in the ideal world
 //!   (ARCHITECTURE.md, "Self-calibration").
 
