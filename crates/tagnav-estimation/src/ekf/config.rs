@@ -51,13 +51,15 @@ pub struct PreciseKidnap {
 /// multi-tag frame and every near tag.
 pub const DEFAULT_INIT_MAX_POSITION_SIGMA: f64 = 0.2;
 
-/// Odometry the base's velocity is taken over for the time offset's Jacobian (s, back from
-/// the interval covering a frame): one encoder interval's tick quantization is a few per
-/// cent of its travel (at 100-150 Hz), and a velocity that jitters with it would read as
-/// accelerations that make the offset look observable when it is not; 0.1 s divides the
-/// quantization by ten and lags the velocity by 50 ms, which the offset term multiplies
-/// only by the offset's remaining error.
-pub const VELOCITY_WINDOW_SECONDS: f64 = 0.1;
+/// Odometry the base's velocity is averaged over for the time offset's Jacobian (s, centred
+/// on the frame's time as estimated, not past its stamp). The velocity is the regressor of
+/// the offset, and a regressor with noise biases the estimate toward its expansion point
+/// with too small a variance (errors in variables): with the wheel random walk of a Kobuki,
+/// 0.1 s of odometry (2 % velocity noise at 0.2 m/s) left the offset 35 ms off with a
+/// sigma of 9 ms on the small-arena circle. Over 0.3 s the noise is 1 %, and since the
+/// offset is expanded about its estimate (the exact odometry over the estimated lag enters
+/// `h`), the window's lag in a turn is multiplied only by the offset's remaining error.
+pub const VELOCITY_WINDOW_SECONDS: f64 = 0.3;
 
 /// Default history: 1.5 s holds camera frames delivered up to a second late at any
 /// odometry rate, a few hundred events at 100 Hz.
@@ -215,11 +217,12 @@ impl Default for EkfConfig {
             init_max_position_sigma: Some(DEFAULT_INIT_MAX_POSITION_SIGMA),
             wheel_scale_sigma: Some(DEFAULT_WHEEL_SCALE_SIGMA),
             wheel_scale_walk: DEFAULT_WHEEL_SCALE_WALK,
-            // Off by default (module docs, "Calibration", for the figures): the separation
-            // scale and the time offset drift on the small-arena circle, where a direction
-            // of each is not observable (a time shift of a circle is a circle; a fixed
-            // curvature shows two of the three odometry scales); the mount yaw converges
-            // but costs the ideal world a little (large-arena tour 12.65 -> 13.04 mm).
+            // Off by default (ARCHITECTURE.md, "Self-calibration", for the figures): the
+            // time offset halves the tagnav EKF's error under the thesis-lab clock but is
+            // not observable on the ideal small-arena circle after the start, where it
+            // costs 0.06 -> 0.25 cm; the mount yaw costs the ideal large-arena tour
+            // 1.14 -> 1.40 cm; the separation scale trades with the wheel scales on a
+            // circle (a fixed curvature shows two of the three odometry scales).
             separation_scale_sigma: None,
             time_offset_sigma: None,
             mount_yaw_sigma: None,
