@@ -84,14 +84,37 @@ fn quick_table_has_every_row_with_positive_figures() {
         "one DWA step",
         "EKF position RMSE, small-arena circle",
         "EKF position RMSE, large-arena tour",
+        "useful range",
     ] {
         assert!(
             rows.iter().any(|r| r[0].starts_with(want)),
             "no row {want:?} in\n{text}"
         );
     }
+    // A reach in metres, or none: `2.5 m (median fix: 3.0 m)`, `none (median fix: 2.5 m)`.
+    let reach = |cell: &str| {
+        let (strict, median) = cell
+            .strip_suffix(')')
+            .and_then(|c| c.split_once(" (median fix: "))
+            .unwrap_or_else(|| panic!("{cell:?}: not a useful range"));
+        for v in [strict, median] {
+            if v != "none" {
+                let m: f64 = v
+                    .strip_suffix(" m")
+                    .and_then(|x| x.parse().ok())
+                    .unwrap_or_else(|| panic!("{cell:?}: {v:?} is not a distance"));
+                assert!(m > 0.0 && m.is_finite(), "{cell:?}");
+            }
+        }
+    };
     for r in &rows {
         assert_eq!(r.len(), 4, "{r:?}");
+        if r[0].starts_with("useful range") {
+            reach(r[1]);
+            reach(r[2]);
+            assert!(r[3].starts_with('`'), "a command: {r:?}");
+            continue;
+        }
         let ours = numbers(r[1]).unwrap_or_else(|| panic!("no tagnav figure: {r:?}"));
         assert!(ours.iter().all(|&x| x > 0.0 && x.is_finite()), "{r:?}");
         if let Some(theirs) = numbers(r[2]) {
