@@ -20,7 +20,9 @@ use super::out::out;
     Single-tag pose accuracy at 0.5-4 m, beside AprilTag 3's estimate_tag_pose:\n  \
     cargo run --release -- bench --tag-pose\n\
     The error budget of the thesis-lab profile (each error source alone, seeds 1-5):\n  \
-    cargo run --release -- bench --error-budget --errors thesis-lab"
+    cargo run --release -- bench --error-budget --errors thesis-lab\n\
+    The whole profile against the thesis's real robot, rendered camera:\n  \
+    cargo run --release -- bench --error-budget --errors thesis-lab --whole-only"
 )]
 pub struct Args {
     /// Short versions of every measurement (seconds instead of minutes; not for quoting).
@@ -42,6 +44,10 @@ pub struct Args {
     /// experiments over seeds 1 to `--seeds`.
     #[arg(long = "error-budget")]
     pub error_budget: bool,
+    /// With --error-budget: only the ideal world and the whole profile (e.g. the rendered
+    /// camera's figures against the thesis's real robot, without the per-source runs).
+    #[arg(long = "whole-only", requires = "error_budget")]
+    pub whole_only: bool,
     /// The error budget's profile: thesis-lab, home-made.
     #[arg(long, default_value = "thesis-lab", value_parser = tagnav_sim::errors::PROFILE_NAMES, conflicts_with = "errors_file")]
     pub errors: String,
@@ -147,6 +153,7 @@ fn error_budget(args: &Args) -> anyhow::Result<ExitCode> {
         camera: args.camera.parse()?,
         seeds: (1..=args.seeds).collect(),
         quick: args.quick,
+        whole_only: args.whole_only,
     };
     let started = std::time::Instant::now();
     let budget = tagnav::figures::error_budget::error_budget(&config, &mut |what| {
@@ -154,10 +161,11 @@ fn error_budget(args: &Args) -> anyhow::Result<ExitCode> {
     })?;
     let machine = tagnav::figures::Machine::current();
     let text = format!(
-        "Printed by `tagnav bench --error-budget --errors {} --camera {} --seeds {}`{}:\n\n{}\n\n{}",
+        "Printed by `tagnav bench --error-budget --errors {} --camera {} --seeds {}{}`{}:\n\n{}\n\n{}",
         config.profile.0,
         args.camera,
         args.seeds,
+        if args.whole_only { " --whole-only" } else { "" },
         if args.quick { " --quick" } else { "" },
         machine.header(),
         budget.markdown()

@@ -24,6 +24,9 @@ pub struct ErrorBudgetConfig {
     pub seeds: Vec<u64>,
     /// Short runs (10 s and 20 s; not for quoting).
     pub quick: bool,
+    /// Only the ideal world and the whole profile (the profile against the thesis's real
+    /// robot, e.g. with the rendered camera, without the per-source rows' runs).
+    pub whole_only: bool,
 }
 
 /// One row: a source, its runs' figures per experiment (thesis, tagnav; one per seed).
@@ -139,6 +142,9 @@ pub fn error_budget(
     let specs = demo_specs(config.quick);
     let mut rows = Vec::new();
     for (source, profile) in sources(&config.profile.1) {
+        if config.whole_only && source != "ideal" && source != "whole profile" {
+            continue;
+        }
         let mut cells = Vec::new();
         for (spec, label, _) in &specs {
             let (mut thesis, mut tagnav) = (Vec::new(), Vec::new());
@@ -214,12 +220,14 @@ impl ErrorBudget {
         for row in &self.rows {
             s.push_str(&format!("| {} |", row.source));
             for (thesis, tagnav) in &row.cells {
-                s.push_str(&format!(
-                    " {} | {} | {:.2}x |",
-                    cell(thesis),
-                    cell(tagnav),
-                    mean(tagnav) / mean(thesis)
-                ));
+                // No ratio where either method never got a fix in any run.
+                let ratio = mean(tagnav) / mean(thesis);
+                let ratio = if ratio.is_finite() && ratio > 0.0 {
+                    format!("{ratio:.2}x")
+                } else {
+                    "-".into()
+                };
+                s.push_str(&format!(" {} | {} | {ratio} |", cell(thesis), cell(tagnav)));
             }
             s.push('\n');
         }
