@@ -68,6 +68,9 @@ pub struct SimSpec {
     /// the output folder), so that memory does not grow with the run's length; `None`:
     /// the log is held in memory.
     pub spill_dir: Option<PathBuf>,
+    /// Refine the map while localizing with the tagnav method
+    /// ([`crate::pipeline::refine`]); `None`: it localizes on the given map throughout.
+    pub refine_map: Option<tagnav_mapping::RefinerConfig>,
 }
 
 impl SimSpec {
@@ -82,6 +85,7 @@ impl SimSpec {
             camera: CameraKind::Rendered,
             errors: ("ideal".to_string(), ErrorProfile::ideal()),
             spill_dir: None,
+            refine_map: None,
         }
     }
 
@@ -169,6 +173,10 @@ pub struct Metrics {
     /// [`crate::calibration`]).
     #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
     pub calibration: BTreeMap<String, crate::calibration::CalibrationReport>,
+    /// Per method that refines its map (`--refine-map`): what the refinements did and the
+    /// given and refined maps' tag errors against the true tags (absent when none does).
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub map_refinement: BTreeMap<String, crate::pipeline::refine::MapRefinementReport>,
     /// Wall time per stage (s).
     pub timing: StageTimes,
     /// Gaps in a recording's odometry, bridged with tags alone (`tagnav localize`; absent
@@ -380,6 +388,7 @@ pub fn metrics_of(log: &RunLog, head: MetricsHead) -> Metrics {
         odometry,
         robustness: robust,
         calibration: BTreeMap::new(),
+        map_refinement: BTreeMap::new(),
         timing: head.timing,
         gaps: Vec::new(),
         skipped_frames: BTreeMap::new(),
@@ -478,9 +487,17 @@ pub fn run_sim_on(
     };
     let started = Instant::now();
     let sim = Simulator::new(world.clone(), config)?;
+    let mut methods = crate::pipeline::EstimatorConfig::comparison();
+    if let Some(r) = spec.refine_map {
+        for m in &mut methods.methods {
+            if m.name == "tagnav" {
+                m.map_refiner = Some(r);
+            }
+        }
+    }
     let mut pipeline = match map {
-        Some(m) => SimPipeline::with_map(sim, &crate::pipeline::EstimatorConfig::comparison(), m)?,
-        None => SimPipeline::new(sim)?,
+        Some(m) => SimPipeline::with_map(sim, &methods, m)?,
+        None => SimPipeline::with_config(sim, &methods)?,
     };
     if let Some(dir) = &spec.spill_dir {
         tagnav_io::create_dir(dir)?;
@@ -501,6 +518,23 @@ pub fn run_sim_on(
     let calibration = pipeline
         .estimator
         .calibration_reports(&crate::calibration::sim_truth(&pipeline.sim));
+    let truth_map = tagnav_core::TagMap::new(pipeline.sim.true_tags().to_vec()).ok();
+    let map_refinement = pipeline
+        .estimator
+        .refinements()
+        .into_iter()
+        .map(|(name, r)| {
+            (
+                name.to_string(),
+                crate::pipeline::refine::MapRefinementReport::new(
+                    r.summary(),
+                    r.last(),
+                    r.prior(),
+                    truth_map.as_ref(),
+                ),
+            )
+        })
+        .collect();
     let log = pipeline.log;
     let mut metrics = metrics_of(
         &log,
@@ -517,6 +551,7 @@ pub fn run_sim_on(
     );
     metrics.errors = errors;
     metrics.calibration = calibration;
+    metrics.map_refinement = map_refinement;
     Ok(SimRun {
         spec: spec.clone(),
         log,

@@ -19,6 +19,9 @@
 //! 4. **Rejection and statistics**: tags whose views disagree after the solve are rejected
 //!    and the solve runs again; each tag gets its marginal covariance and view count.
 //!
+//! While localizing, a [`MapRefiner`] ([`refine`]) re-solves a given map now and then
+//! with it as the prior, from the run's data so far, and flags tags that look moved.
+//!
 //! The entry point is [`build_map`]; [`synthetic`] makes seeded test data from a known map.
 //!
 //! Frames: `map` is the anchor's frame (z up, the floor at z = 0 for the planar mode);
@@ -34,6 +37,7 @@ pub mod init;
 pub mod input;
 pub mod keyframes;
 mod mapper;
+pub mod refine;
 pub mod report;
 pub mod single_tag;
 pub mod solver;
@@ -44,4 +48,5 @@ pub use config::MapperConfig;
 pub use error::MapError;
 pub use input::{MapCamera, OdometryPoses, TagObservation};
 pub use mapper::{build_map, build_map_with_prior};
+pub use refine::{MapRefiner, Refinement, RefinerConfig, TagRefinement};
 pub use report::{MapReport, MapResult, RejectedTag, StageSeconds, TagStats};

@@ -43,6 +43,7 @@ pub const DEFAULT_SIM_SECONDS: f64 = 60.0;
   tagnav sim --world small-arena --camera geometric --export-bag out/run.mcap
   tagnav sim --world small-arena --errors thesis-lab --seed 2 --out out/lab
   tagnav sim --world large-arena --driver tour --errors-file examples/errors/home-made.yaml
+  tagnav sim --world small-arena --camera geometric --errors home-made --refine-map --out out/refined
   tagnav sim --world hall --walkthrough handheld --export-walkthrough out/walk
   tagnav sim --world hall --driver tour --camera geometric --map-from-walkthrough planar --out out/built
   tagnav sim --ros --world small-arena --duration 600 --out out/live   # then: tagnav ros --map out/live/map.yaml
@@ -125,6 +126,14 @@ pub struct Args {
     /// (OUT/true-map/) and both are printed.
     #[arg(long, conflicts_with = "walkthrough", value_parser = ["planar", "handheld"])]
     pub map_from_walkthrough: Option<String>,
+    /// Refine the tag map while localizing (tagnav method): every 10 s of data the map is
+    /// re-solved from the run's detections and odometry so far, the given map as the prior
+    /// (2 cm, 3 degrees: a tape-measured survey; a tag's own position_sigma where the map
+    /// gives one), and the localizer goes on with it; tags whose views put them more than 3
+    /// prior sigmas from the map are flagged as moved. metrics.json "map_refinement" has
+    /// the given and refined maps' tag errors against the true tags.
+    #[arg(long)]
+    pub refine_map: bool,
     /// Camera frames in the results bag (OUT/tagnav.mcap): auto (runs up to 10 s), on, off.
     #[arg(long, default_value = "auto", value_parser = ["auto", "on", "off"])]
     pub bag_images: String,
@@ -295,6 +304,7 @@ pub fn spec_of(args: &Args) -> anyhow::Result<SimSpec> {
         errors,
         // The run's log streams into the output folder as it goes (removed at the end).
         spill_dir: Some(args.out.clone()),
+        refine_map: args.refine_map.then(tagnav_mapping::RefinerConfig::default),
     })
 }
 
@@ -456,6 +466,9 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             outln!("{e}")?;
         }
         out!("{}", metrics_table(m))?;
+        for (name, r) in &m.map_refinement {
+            outln!("{name:>7} {r}")?;
+        }
         outln!(
             "wall time: sim (physics + rendering) {:.1} s, detection {:.1} s, localizers + filters {:.2} s",
             m.timing.sim_s, m.timing.detect_s, m.timing.estimate_s

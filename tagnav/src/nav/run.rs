@@ -38,6 +38,7 @@ fn estimator_config(localization: Localization) -> EstimatorConfig {
                 // 108.6 of its 120 s circling the U) then misses C.
                 corner_fit: false,
                 prior_ranking: false,
+                map_refiner: None,
             }],
             odometry_only: false,
         },

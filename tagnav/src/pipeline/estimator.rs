@@ -14,7 +14,9 @@ use crate::calibration::{CalibrationReport, CalibrationTruth};
 use tagnav_estimation::localizer::{Localizer, LocalizerConfig, LocalizerMethod, PixelNoise};
 use tagnav_vision::{Detector, DetectorConfig, VisionError};
 
+use super::refine::MethodRefiner;
 use super::{PipelineError, METHODS};
+use tagnav_mapping::RefinerConfig;
 
 /// One estimation method: which localizer, which filter.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -35,6 +37,9 @@ pub struct MethodSpec {
     /// Let the filter's belief rank the tags' planar minima
     /// ([`Localizer::localize_near`]).
     pub prior_ranking: bool,
+    /// Refine the tag map while localizing, the given map as the prior
+    /// ([`tagnav_mapping::refine`], [`super::refine`]); `None`: the given map throughout.
+    pub map_refiner: Option<RefinerConfig>,
 }
 
 impl MethodSpec {
@@ -51,6 +56,7 @@ impl MethodSpec {
             adapt_pixel_noise: false,
             corner_fit: false,
             prior_ranking: false,
+            map_refiner: None,
         }
     }
 
@@ -69,6 +75,7 @@ impl MethodSpec {
             adapt_pixel_noise: true,
             corner_fit: true,
             prior_ranking: true,
+            map_refiner: None,
         }
     }
 }
@@ -112,6 +119,8 @@ struct Method {
     pixel_noise: Option<PixelNoise>,
     corner_fit: bool,
     prior_ranking: bool,
+    /// The map refiner of the method's own camera, if configured.
+    refiner: Option<MethodRefiner>,
 }
 
 /// One frame's tags: as the detector found them (with the injected ones), and, when a
@@ -157,6 +166,13 @@ pub struct StageTimes {
     pub detect_s: f64,
     /// Localizers and filters.
     pub estimate_s: f64,
+    /// Map refinements (absent when none ran).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub refine_s: f64,
+}
+
+fn is_zero(v: &f64) -> bool {
+    *v == 0.0
 }
 
 /// Vision + estimation for the configured methods, fed with odometry and camera frames.
@@ -240,6 +256,10 @@ impl Estimator {
                         .transpose()?,
                     corner_fit: m.corner_fit,
                     prior_ranking: m.prior_ranking,
+                    refiner: m
+                        .map_refiner
+                        .map(|c| MethodRefiner::new(c, &map, camera, &robot))
+                        .transpose()?,
                 })
             })
             .collect::<Result<Vec<_>, _>>()?;
@@ -266,6 +286,9 @@ impl Estimator {
         let started = Instant::now();
         for m in &mut self.methods {
             m.ekf.predict(odometry)?;
+            if let Some(r) = &mut m.refiner {
+                r.odometry(odometry);
+            }
         }
         if let Some(ekf) = &mut self.odometry_only {
             ekf.predict(odometry)?;
@@ -297,6 +320,9 @@ impl Estimator {
     pub fn odometry_gap(&mut self, stamp: f64) -> Result<(), PipelineError> {
         for m in &mut self.methods {
             m.ekf.restart(stamp)?;
+            if let Some(r) = &mut m.refiner {
+                r.gap();
+            }
         }
         if let Some(ekf) = &mut self.odometry_only {
             ekf.forget_odometry();
@@ -338,6 +364,7 @@ impl Estimator {
         tags: FrameTags,
     ) -> Result<FrameResult, PipelineError> {
         let detected = Instant::now();
+        let mut refine_s = 0.0;
         let mut out = Vec::with_capacity(self.methods.len());
         for m in &mut self.methods {
             let localizer = match camera.checked_sub(1) {
@@ -369,12 +396,21 @@ impl Estimator {
                     m.ekf.update_other_camera(z)?
                 });
             }
+            // the map refined on the data so far, for the next frame on
+            if let (Some(r), 0) = (&mut m.refiner, camera) {
+                let started = Instant::now();
+                if let Some(map) = r.frame(stamp, detections) {
+                    m.localizer.set_map(map);
+                }
+                refine_s += started.elapsed().as_secs_f64();
+            }
             out.push(MethodFrame {
                 measurement,
                 outcome,
             });
         }
-        self.times.estimate_s += detected.elapsed().as_secs_f64();
+        self.times.estimate_s += detected.elapsed().as_secs_f64() - refine_s;
+        self.times.refine_s += refine_s;
         Ok(FrameResult {
             stamp,
             detections: tags.found,
@@ -457,6 +493,15 @@ impl Estimator {
             .filter_map(|m| {
                 CalibrationReport::new(&m.ekf.calibration(), truth).map(|r| (m.name.to_string(), r))
             })
+            .collect()
+    }
+
+    /// Per method with a map refiner (configured order): its name and refiner (what its
+    /// refinements did, the last one that gave a map, the given map).
+    pub fn refinements(&self) -> Vec<(&'static str, &MethodRefiner)> {
+        self.methods
+            .iter()
+            .filter_map(|m| Some((m.name, m.refiner.as_ref()?)))
             .collect()
     }
 

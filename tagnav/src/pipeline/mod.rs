@@ -33,6 +33,7 @@
 mod estimator;
 mod log;
 mod observer;
+pub mod refine;
 pub mod series;
 
 pub use estimator::{
@@ -66,6 +67,9 @@ pub enum PipelineError {
     /// Localizer or filter failed.
     #[error("estimation: {0}")]
     Estimation(#[from] EstimationError),
+    /// The map refiner's configuration or camera.
+    #[error("map refiner: {0}")]
+    Mapping(#[from] tagnav_mapping::MapError),
     /// A frame of a camera the estimator was not given.
     #[error("a frame of camera {camera}, which the estimator does not have")]
     NoSuchCamera {

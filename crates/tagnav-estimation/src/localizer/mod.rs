@@ -305,6 +305,10 @@ impl Localizer {
     pub fn map(&self) -> &TagMap {
         &self.map
     }
+    /// Localizes on `map` from now on (a refined map, say).
+    pub fn set_map(&mut self, map: TagMap) {
+        self.map = map;
+    }
     /// The camera.
     pub fn camera(&self) -> &CameraModel {
         &self.camera
