@@ -193,6 +193,9 @@ pub struct Refinement {
     pub map: TagMap,
     /// Per prior tag seen so far, in the prior map's order.
     pub tags: Vec<TagRefinement>,
+    /// The body's pose `map_from_body` at the solve's last keyframe (the smoother's
+    /// latest pose), if it has one.
+    pub map_from_body: Option<Stamped<Se3>>,
     /// Wall time of the solve (s).
     pub seconds: f64,
 }
@@ -298,6 +301,23 @@ impl MapRefiner {
         self.observations.splice(at..at, new);
     }
 
+    /// The odometry's `odom_from_body` at `stamp`, interpolated; `None` outside it.
+    pub fn odom_from_body_at(&self, stamp: f64) -> Option<Se3> {
+        let i = self.odometry.partition_point(|p| p.stamp < stamp);
+        let b = self.odometry.get(i)?;
+        if b.stamp == stamp {
+            return Some(b.value);
+        }
+        let a = self.odometry.get(i.checked_sub(1)?)?;
+        let t = (stamp - a.stamp) / (b.stamp - a.stamp);
+        Some(a.value.interpolate(&b.value, t))
+    }
+
+    /// The latest odometry pose `odom_from_body`, with its stamp.
+    pub fn latest_odometry(&self) -> Option<Stamped<Se3>> {
+        self.odometry.last().copied()
+    }
+
     /// Seconds of data: from the first observation to the last.
     fn span(&self) -> f64 {
         match (self.observations.first(), self.observations.last()) {
@@ -329,7 +349,7 @@ impl MapRefiner {
         // through them its neighbours).
         let mut freed = self.flagged.clone();
         let mut passes = 0;
-        let (tags, merged) = loop {
+        let (tags, merged, map_from_body) = loop {
             passes += 1;
             let prior = self.prior_freeing(&freed)?;
             let result = build_map_with_prior(
@@ -347,7 +367,7 @@ impl MapRefiner {
                 .map(|t| (t.family, t.id))
                 .collect();
             if more.is_empty() || passes >= MAX_PASSES {
-                break (tags, merged);
+                break (tags, merged, result.trajectory.poses.last().copied());
             }
             freed.extend(more);
         };
@@ -360,6 +380,7 @@ impl MapRefiner {
             stamp,
             map: TagMap::new(merged)?,
             tags,
+            map_from_body,
             seconds: started.elapsed().as_secs_f64(),
         })
     }

@@ -401,6 +401,12 @@ impl Estimator {
                 let started = Instant::now();
                 if let Some(map) = r.frame(stamp, detections) {
                     m.localizer.set_map(map);
+                    if m.ekf.belief().status == tagnav_core::LocalizationStatus::Unlocalized {
+                        if let Some((at, pose, cov)) = r.start() {
+                            m.ekf.set_pose(at, pose, cov)?;
+                            r.started_filter();
+                        }
+                    }
                 }
                 refine_s += started.elapsed().as_secs_f64();
             }

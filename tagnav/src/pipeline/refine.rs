@@ -7,6 +7,11 @@
 //! A refinement that fails (too little data yet, say) keeps the map as it was and is
 //! counted; the run goes on.
 //!
+//! The refinement's solve is a smoother too: its latest keyframe pose, carried to now by
+//! the odometry, starts the method's filter while that is still unlocalized (no single
+//! frame's fix was certain enough, e.g. one far tag), with the covariance
+//! `diag(START_POSITION_SIGMA^2, START_POSITION_SIGMA^2, START_YAW_SIGMA^2)`.
+//!
 //! [`MethodSpec::map_refiner`]: super::MethodSpec::map_refiner
 
 use serde::{Deserialize, Serialize};
@@ -122,7 +127,20 @@ pub struct RefinementSummary {
     pub tags_refined: usize,
     /// Tags the last refinement flagged as moved (`family id`).
     pub moved: Vec<String>,
+    /// Times the filter, still unlocalized, was started from a refinement's pose.
+    #[serde(default)]
+    pub filter_starts: usize,
 }
+
+/// Oldest keyframe (s before the latest odometry) of a refinement whose pose may start the
+/// filter: beyond it, the odometry that carries the pose to now has drifted too far.
+pub const START_MAX_AGE_S: f64 = 5.0;
+/// Position sigma (m) of a start from a refinement: the smoother's pose from many views and
+/// the odometry is good to centimetres, and half the bound of a fix that may start the
+/// filter (`DEFAULT_INIT_MAX_POSITION_SIGMA`, 0.2 m) leaves room for its calibration.
+pub const START_POSITION_SIGMA: f64 = 0.1;
+/// Yaw sigma (rad, 3 degrees) of a start from a refinement.
+pub const START_YAW_SIGMA: f64 = 0.05;
 
 /// A method's refiner and its dead reckoning.
 #[derive(Debug, Clone)]
@@ -130,6 +148,8 @@ pub struct MethodRefiner {
     refiner: MapRefiner,
     odometry: DeadReckoning,
     last: Option<Refinement>,
+    /// The start the last frame's refinement offers (stamp, `map_from_base`).
+    start: Option<(f64, Se2)>,
     summary: RefinementSummary,
 }
 
@@ -154,6 +174,7 @@ impl MethodRefiner {
             refiner,
             odometry: DeadReckoning::new(robot),
             last: None,
+            start: None,
             summary: RefinementSummary::default(),
         })
     }
@@ -172,6 +193,7 @@ impl MethodRefiner {
 
     /// One frame's detections; a refined map when one was due and solved.
     pub(super) fn frame(&mut self, stamp: f64, detections: &[Detection]) -> Option<TagMap> {
+        self.start = None;
         self.refiner.add_frame(stamp, detections);
         if !self.refiner.due(stamp) {
             return None;
@@ -191,6 +213,7 @@ impl MethodRefiner {
                     .map(|t| format!("{} {}", t.family, t.id))
                     .collect();
                 let map = r.map.clone();
+                self.start = self.start_of(&r);
                 self.last = Some(r);
                 Some(map)
             }
@@ -200,6 +223,38 @@ impl MethodRefiner {
                 None
             }
         }
+    }
+
+    /// The smoother's latest pose carried to the latest odometry reading:
+    /// `map_from_kf * odom_from_kf^-1 * odom_from_now`, if its keyframe is recent.
+    fn start_of(&self, r: &Refinement) -> Option<(f64, Se2)> {
+        let kf = r.map_from_body?;
+        let now = self.refiner.latest_odometry()?;
+        if now.stamp - kf.stamp > START_MAX_AGE_S {
+            return None;
+        }
+        let odom_from_kf = self.refiner.odom_from_body_at(kf.stamp)?;
+        let map_from_now = kf.value * (odom_from_kf.inverse() * now.value);
+        Some((now.stamp, map_from_now.to_se2()))
+    }
+
+    /// The start the last refinement offers an unlocalized filter (stamp, `map_from_base`),
+    /// and its covariance ([`START_POSITION_SIGMA`], [`START_YAW_SIGMA`]); `None` when the
+    /// last frame gave no refinement or its smoother has no recent keyframe.
+    pub(super) fn start(&self) -> Option<(f64, Se2, nalgebra::Matrix3<f64>)> {
+        let (stamp, pose) = self.start?;
+        let p = START_POSITION_SIGMA * START_POSITION_SIGMA;
+        let y = START_YAW_SIGMA * START_YAW_SIGMA;
+        Some((
+            stamp,
+            pose,
+            nalgebra::Matrix3::from_diagonal(&nalgebra::Vector3::new(p, p, y)),
+        ))
+    }
+
+    /// Counts a start of the filter from the smoother.
+    pub(super) fn started_filter(&mut self) {
+        self.summary.filter_starts += 1;
     }
 
     /// The given map (the prior).
