@@ -60,6 +60,12 @@ home-made a tape-measured map and a printed-checkerboard calibration. --errors-f
 YAML of the same parameters (examples/errors/*.yaml, docs in ARCHITECTURE.md). Ground truth
 stays exact; the \"errors\" section of metrics.json gives the true calibration values drawn.
 
+--refine-map refines the tag map while localizing (tagnav method): every 10 s of data the
+mapper of `tagnav map` re-solves the map from the run's detections and odometry so far, the
+given map as the prior, and the localizer goes on with the refined map; tags more than 3
+prior sigmas off are flagged as moved (console and metrics.json \"map_refinement\", with the
+given and refined maps' tag errors against the true tags). Design and cost: ARCHITECTURE.md.
+
 A walk-through (--walkthrough handheld|planar) drives the route of --driver (default tour)
 once: hand-held, a person at head height with two fisheye cameras and 6-DoF VIO odometry;
 planar, the world's robot with its camera. It writes what `tagnav map` takes (detections,
