@@ -5,10 +5,9 @@
 
 use anyhow::Context;
 use std::path::Path;
+use tagnav::pipeline::refine::DeadReckoning;
 use tagnav::vision::{Detector, DetectorConfig};
-use tagnav_core::{
-    Odometry, OdometryReading, RobotConfig, Se2, Se3, Stamped, TagFamilyKind, Trajectory,
-};
+use tagnav_core::{Odometry, RobotConfig, Se3, Stamped, TagFamilyKind, Trajectory};
 use tagnav_io::recording::times_csv::list_frames;
 use tagnav_io::{FolderRecording, RecordingSource, SensorEvent};
 use tagnav_mapping::{MapCamera, OdometryPoses, TagObservation};
@@ -71,62 +70,18 @@ pub fn load_odometry(path: &Path, robot: Option<&RobotConfig>) -> anyhow::Result
 }
 
 /// Dead reckoning of planar odometry readings into body poses (exact arcs for wheel
-/// motion, twists held since the previous reading).
+/// motion, twists held since the previous reading; [`DeadReckoning`]).
 pub fn integrate_planar(
     readings: &[Odometry],
     robot: &RobotConfig,
 ) -> Result<OdometryPoses, String> {
-    let mut pose = Se2::identity();
+    let mut dead_reckoning = DeadReckoning::new(robot);
     let mut out = Vec::with_capacity(readings.len());
-    let mut last: Option<Odometry> = None;
-    let per_tick = 2.0 * std::f64::consts::PI * robot.wheel_radius / robot.ticks_per_revolution;
-    let (r, d) = (robot.wheel_radius, robot.wheel_separation);
     for (i, o) in readings.iter().enumerate() {
-        let step = match (last.map(|l| l.reading), o.reading) {
-            (_, OdometryReading::Pose(p)) => {
-                pose = p;
-                None
-            }
-            (
-                Some(OdometryReading::Ticks {
-                    left: l0,
-                    right: r0,
-                }),
-                OdometryReading::Ticks { left, right },
-            ) => {
-                let dl = (left as i128 - l0 as i128) as f64 * per_tick;
-                let dr = (right as i128 - r0 as i128) as f64 * per_tick;
-                Some((0.5 * (dl + dr), (dr - dl) / d))
-            }
-            (
-                Some(OdometryReading::WheelAngles {
-                    left: l0,
-                    right: r0,
-                }),
-                OdometryReading::WheelAngles { left, right },
-            ) => {
-                let (dl, dr) = ((left - l0) * r, (right - r0) * r);
-                Some((0.5 * (dl + dr), (dr - dl) / d))
-            }
-            (Some(_), OdometryReading::WheelSpeeds { left, right }) => {
-                let dt = o.stamp - last.map_or(o.stamp, |l| l.stamp);
-                let (dl, dr) = (left * r * dt, right * r * dt);
-                Some((0.5 * (dl + dr), (dr - dl) / d))
-            }
-            (Some(_), OdometryReading::Twist { v, w }) => {
-                let dt = o.stamp - last.map_or(o.stamp, |l| l.stamp);
-                Some((v * dt, w * dt))
-            }
-            _ => None,
-        };
-        if let Some((ds, dth)) = step {
-            if !(ds.is_finite() && dth.is_finite()) {
-                return Err(format!("odometry reading {} is not finite", i + 1));
-            }
-            pose = pose * Se2::exp(&nalgebra::Vector3::new(ds, 0.0, dth));
-        }
+        let pose = dead_reckoning
+            .add(o)
+            .map_err(|_| format!("odometry reading {} is not finite", i + 1))?;
         out.push(Stamped::new(o.stamp, pose.to_se3()));
-        last = Some(*o);
     }
     Ok(Trajectory::new(out))
 }

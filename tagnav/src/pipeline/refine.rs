@@ -21,8 +21,8 @@ use tagnav_mapping::{MapCamera, MapError, MapRefiner, Refinement, RefinerConfig}
 /// Planar dead reckoning of odometry readings into `odom_from_base` (the odometry's own
 /// frame, starting at the identity): wheel ticks or angles through the robot's wheel radius
 /// and separation, speeds and twists over the time since the previous reading, poses as
-/// given. The midpoint-free first-order step `pose * exp(ds, 0, dtheta)` of
-/// `ds = (dl + dr) / 2`, `dtheta = (dr - dl) / b`.
+/// given: each step the exact arc `pose * exp(ds, 0, dtheta)` of `ds = (dl + dr) / 2`,
+/// `dtheta = (dr - dl) / b` (`dl`, `dr` the wheels' travel, `b` their separation).
 #[derive(Debug, Clone, Copy)]
 pub struct DeadReckoning {
     pose: Se2,
