@@ -139,6 +139,7 @@ struct OpenGap {
 /// The replay's state between events.
 struct Replay<'a> {
     setup: &'a RecordingSetup,
+    methods: crate::pipeline::EstimatorConfig,
     detector: Option<DetectorConfig>,
     max_pixels: usize,
     est: Option<Estimator>,
@@ -179,12 +180,33 @@ pub fn localize_spilling<'a>(
     source: &mut dyn RecordingSource,
     observer: Option<&'a mut dyn RunObserver>,
     spill_dir: Option<&std::path::Path>,
+    progress: impl FnMut(usize),
+) -> Result<LocalizedRecording, ScenarioError> {
+    localize_with(
+        setup,
+        source,
+        observer,
+        spill_dir,
+        &crate::pipeline::EstimatorConfig::comparison(),
+        progress,
+    )
+}
+
+/// [`localize_spilling`] with the methods `methods` names (the comparison with the tagnav
+/// method refining its map, say: `localize --refine-map`).
+pub fn localize_with<'a>(
+    setup: &'a RecordingSetup,
+    source: &mut dyn RecordingSource,
+    observer: Option<&'a mut dyn RunObserver>,
+    spill_dir: Option<&std::path::Path>,
+    methods: &crate::pipeline::EstimatorConfig,
     mut progress: impl FnMut(usize),
 ) -> Result<LocalizedRecording, ScenarioError> {
     let started = Instant::now();
     let detector = detector_config_for(&setup.map);
     let mut r = Replay {
         setup,
+        methods: methods.clone(),
         max_pixels: detector.max_pixels,
         detector: Some(detector),
         est: None,
@@ -236,12 +258,13 @@ impl Replay<'_> {
     /// Builds the estimator at the first event (from the first reading's true pose).
     fn ensure_estimator(&mut self, first_odometry: Option<f64>) -> Result<(), ScenarioError> {
         if self.est.is_none() {
-            let mut est = Estimator::new(
+            let mut est = Estimator::with_config(
                 self.setup.map.clone(),
                 self.setup.camera,
                 self.setup.robot,
                 self.detector.take(),
                 start_pose(self.setup.truth.as_ref(), first_odometry),
+                &self.methods,
             )?;
             for (camera, base_from_camera) in &self.setup.more_cameras {
                 est.add_camera(
@@ -501,6 +524,23 @@ impl Replay<'_> {
         let calibration = self
             .estimator()?
             .calibration_reports(&crate::calibration::CalibrationTruth::default());
+        // a recording has no true tags: what the refinements did, and the tags flagged
+        let map_refinement = self
+            .estimator()?
+            .refinements()
+            .into_iter()
+            .map(|(name, r)| {
+                (
+                    name.to_string(),
+                    crate::pipeline::refine::MapRefinementReport::new(
+                        r.summary(),
+                        r.last(),
+                        r.prior(),
+                        None,
+                    ),
+                )
+            })
+            .collect();
         if self.readings == 0 {
             self.log.odometry.clear();
         }
@@ -526,6 +566,7 @@ impl Replay<'_> {
         );
         metrics.gaps = self.gaps;
         metrics.calibration = calibration;
+        metrics.map_refinement = map_refinement;
         metrics.skipped_frames = self.skipped;
         if self.warnings_dropped > 0 {
             self.warnings.push(format!(

@@ -123,3 +123,57 @@ fn a_tag_moved_by_30_cm_is_flagged_and_no_other() {
     assert!(flagged.position_change_m > 0.25, "{flagged:?}");
     let _: &TagMap = refiner.prior();
 }
+
+#[test]
+fn localize_refine_map_reports_the_refinements_of_a_bag() {
+    let dir = std::env::temp_dir().join(format!("tagnav-refine-cli-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let bin = env!("CARGO_BIN_EXE_tagnav");
+    let bag = dir.join("run.mcap");
+    let run = |args: &[&str]| {
+        let out = std::process::Command::new(bin).args(args).output().unwrap();
+        assert!(
+            out.status.success(),
+            "{args:?}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        String::from_utf8(out.stdout).unwrap()
+    };
+    let p = |x: &std::path::Path| x.to_str().unwrap().to_string();
+    run(&[
+        "sim",
+        "--camera",
+        "geometric",
+        "--errors",
+        "home-made",
+        "--duration",
+        "22",
+        "--bag-images",
+        "off",
+        "--export-bag",
+        &p(&bag),
+        "--out",
+        &p(&dir.join("sim")),
+    ]);
+    let json = run(&[
+        "localize",
+        "--bag",
+        &p(&bag),
+        "--map",
+        &p(&dir.join("run.map.yaml")),
+        "--robot",
+        &p(&dir.join("run.robot.yaml")),
+        "--refine-map",
+        "--json",
+        "--out",
+        &p(&dir.join("localized")),
+    ]);
+    let v: serde_json::Value = serde_json::from_str(&json).unwrap();
+    let r = &v["map_refinement"]["tagnav"];
+    assert!(r["solves"].as_u64().unwrap() >= 1, "{r}");
+    assert_eq!(r["failures"].as_u64(), Some(0), "{r}");
+    assert_eq!(r["tags_refined"].as_u64(), Some(9), "{r}");
+    // a recording has no true tags to compare with
+    assert!(r.get("refined_map_error").is_none(), "{r}");
+    let _ = std::fs::remove_dir_all(&dir);
+}

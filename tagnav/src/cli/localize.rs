@@ -7,9 +7,10 @@ use anyhow::Context;
 use std::path::PathBuf;
 use std::process::ExitCode;
 use tagnav::bags::{ResultsBag, ResultsBagConfig, RESULTS_BAG};
+use tagnav::pipeline::EstimatorConfig;
 use tagnav::pipeline::RunObserver;
 use tagnav::plots::MapSketch;
-use tagnav::replay::localize_spilling;
+use tagnav::replay::localize_with;
 use tagnav::scenarios::{metrics_table, write_outputs};
 use tagnav_io::{
     BagPaths, BagRecording, FolderPaths, FolderRecording, RecordingSetup, RecordingSource,
@@ -27,11 +28,15 @@ const AUTO_BAG_IMAGES_MAX_FRAMES: usize = 300;
   tagnav localize --bag run.mcap --map map.yaml --robot robot.yaml --image-topic /cam/image_raw
   tagnav localize --images rec/images --odom rec/odom.csv --map rec/map.yaml \\
                   --camera rec/camera.yaml --robot rec/robot.yaml --gt rec/gt.tum
+  tagnav localize --bag run.mcap --map map.yaml --refine-map --out out/refined
 
 A bag's topics are found by type (Image or CompressedImage, CameraInfo, JointState with
 --robot, else Odometry, else TwistStamped; a *ground_truth* pose topic; /tf and
 /tf_static); the camera and its mount come from the bag unless --camera / --robot are
-given. Outputs in --out: TUM trajectories, metrics.json, plots and tagnav.mcap.")]
+given. Outputs in --out: TUM trajectories, metrics.json, plots and tagnav.mcap.
+
+--refine-map refines the map while localizing (tagnav method), as `tagnav sim --refine-map`
+does: the refinements and the tags flagged as moved are in metrics.json \"map_refinement\".")]
 pub struct Args {
     /// A ROS 2 bag (MCAP) to localize.
     #[arg(long, conflicts_with = "images")]
@@ -54,6 +59,11 @@ pub struct Args {
     /// Ground truth (TUM), for metrics.
     #[arg(long)]
     pub gt: Option<PathBuf>,
+    /// Refine the tag map while localizing (tagnav method; see `tagnav sim --help`): the
+    /// map re-solved every 10 s of data with the given map as the prior, tags that look
+    /// moved flagged in metrics.json "map_refinement".
+    #[arg(long)]
+    pub refine_map: bool,
     /// Bag: the image topic (Image or CompressedImage).
     #[arg(long, requires = "bag")]
     pub image_topic: Option<String>,
@@ -157,11 +167,20 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         ResultsBagConfig { images },
     )?;
     let bar = super::sim::progress_bar(frames as f64 / 10.0, "frames");
-    let out = localize_spilling(
+    let mut methods = EstimatorConfig::comparison();
+    if args.refine_map {
+        for m in &mut methods.methods {
+            if m.name == "tagnav" {
+                m.map_refiner = Some(tagnav_mapping::RefinerConfig::default());
+            }
+        }
+    }
+    let out = localize_with(
         &setup,
         rec.as_mut(),
         Some(&mut bag as &mut dyn RunObserver),
         Some(&args.out),
+        &methods,
         |done| {
             if let Some(b) = &bar {
                 b.set_position(done as u64);
@@ -223,6 +242,9 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             out!("{}", metrics_table(m))?;
         } else {
             outln!("(no --gt: trajectories and plots only)")?;
+        }
+        for (name, r) in &m.map_refinement {
+            outln!("{name:>7} {r}")?;
         }
         outln!("wrote {} files to {}", files.len(), args.out.display())?;
     }
