@@ -371,3 +371,48 @@ impl std::fmt::Display for MapRefinementReport {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn ticks(stamp: f64, left: i64, right: i64) -> Odometry {
+        Odometry {
+            stamp,
+            reading: OdometryReading::Ticks { left, right },
+        }
+    }
+
+    #[test]
+    fn dead_reckoning_integrates_ticks_and_forgets_over_a_gap() {
+        let robot = RobotConfig::turtlebot2();
+        let per_rev = robot.ticks_per_revolution;
+        let mut d = DeadReckoning::new(&robot);
+        // the first reading is the reference
+        assert_eq!(d.add(&ticks(0.0, 0, 0)).unwrap(), Se2::identity());
+        // one revolution of both wheels: 2 pi r straight ahead
+        let rev = per_rev.round() as i64;
+        let p = d.add(&ticks(1.0, rev, rev)).unwrap();
+        let travelled = 2.0 * std::f64::consts::PI * robot.wheel_radius * rev as f64 / per_rev;
+        assert!((p.x - travelled).abs() < 1e-9 && p.y.abs() < 1e-12 && p.theta.abs() < 1e-12);
+        // a gap: the next reading only sets the reference again
+        d.forget();
+        let q = d.add(&ticks(5.0, 10 * rev, 3 * rev)).unwrap();
+        assert_eq!(q, p);
+        // the right wheel alone turns the robot left by its travel over the separation
+        let r = d.add(&ticks(6.0, 10 * rev, 4 * rev)).unwrap();
+        assert!(
+            (r.theta - travelled / robot.wheel_separation).abs() < 1e-9,
+            "{r:?}"
+        );
+        // a twist that is not finite is an error, the pose unchanged
+        let bad = Odometry {
+            stamp: 7.0,
+            reading: OdometryReading::Twist {
+                v: f64::NAN,
+                w: 0.0,
+            },
+        };
+        assert_eq!(d.add(&bad), Err(NonFiniteStep));
+    }
+}
