@@ -25,7 +25,9 @@
 //! filter (`EkfConfig::thesis`: fixed noise, no gating); `tagnav` = the joint robust solve
 //! with the default filter (measurement covariances, chi-square gating, kidnap recovery),
 //! the solve weighting corners with the corner noise its own residuals show over the recent
-//! frames (`PixelNoise`, started at the configured `pixel_sigma`). A filter without
+//! frames (`PixelNoise`, started at the configured `pixel_sigma`); with
+//! [`MethodSpec::map_refiner`] (`--refine-map`) it also re-solves its tag map as it goes,
+//! the given map as the prior ([`refine`]). A filter without
 //! measurements, started at the known first pose, gives the odometry-only trajectory. The
 //! `nav` experiments run one method (or none, on the truth) with a planner as the
 //! controller.
