@@ -138,7 +138,8 @@ pub struct Args {
     /// gives one), and the localizer goes on with it; tags whose views put them more than 3
     /// prior sigmas from the map are flagged as moved. metrics.json "map_refinement" has
     /// the given and refined maps' tag errors against the true tags.
-    #[arg(long)]
+    #[arg(long, conflicts_with = "walkthrough")]
+    #[cfg_attr(feature = "ros", arg(conflicts_with = "ros"))]
     pub refine_map: bool,
     /// Camera frames in the results bag (OUT/tagnav.mcap): auto (runs up to 10 s), on, off.
     #[arg(long, default_value = "auto", value_parser = ["auto", "on", "off"])]
