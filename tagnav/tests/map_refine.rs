@@ -177,3 +177,29 @@ fn localize_refine_map_reports_the_refinements_of_a_bag() {
     assert!(r.get("refined_map_error").is_none(), "{r}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn a_bad_survey_sigma_is_named_and_nothing_is_written() {
+    let out = std::env::temp_dir().join(format!("tagnav-refine-bad-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&out);
+    let r = std::process::Command::new(env!("CARGO_BIN_EXE_tagnav"))
+        .args([
+            "sim",
+            "--camera",
+            "geometric",
+            "--refine-map",
+            "--survey-sigma",
+            "-1",
+        ])
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(!r.status.success());
+    let err = String::from_utf8_lossy(&r.stderr);
+    assert!(
+        err.contains("--survey-sigma") && err.contains("prior_position_sigma"),
+        "{err}"
+    );
+    assert!(!out.exists(), "{} was written", out.display());
+}

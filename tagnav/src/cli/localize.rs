@@ -64,6 +64,13 @@ pub struct Args {
     /// moved flagged in metrics.json "map_refinement".
     #[arg(long)]
     pub refine_map: bool,
+    /// With --refine-map: the survey's position sigma (m) of tags whose map gives no
+    /// position_sigma (default 0.02, a tape measure).
+    #[arg(long, requires = "refine_map", allow_negative_numbers = true)]
+    pub survey_sigma: Option<f64>,
+    /// With --refine-map: the survey's orientation sigma (degrees, default 3: stuck by eye).
+    #[arg(long, requires = "refine_map", allow_negative_numbers = true)]
+    pub survey_angle_sigma: Option<f64>,
     /// Bag: the image topic (Image or CompressedImage).
     #[arg(long, requires = "bag")]
     pub image_topic: Option<String>,
@@ -132,6 +139,8 @@ fn open(args: &Args) -> anyhow::Result<(RecordingSetup, Box<dyn RecordingSource>
 
 /// Runs `tagnav localize`.
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
+    let refiner =
+        super::sim::refiner_config(args.refine_map, args.survey_sigma, args.survey_angle_sigma)?;
     // Held to the end: a second run into the same folder fails at once.
     let _lock = tagnav_io::lock_folder(&args.out)?;
     let (setup, mut rec) = open(&args)?;
@@ -168,11 +177,9 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     )?;
     let bar = super::sim::progress_bar(frames as f64 / 10.0, "frames");
     let mut methods = EstimatorConfig::comparison();
-    if args.refine_map {
-        for m in &mut methods.methods {
-            if m.name == "tagnav" {
-                m.map_refiner = Some(tagnav_mapping::RefinerConfig::default());
-            }
+    for m in &mut methods.methods {
+        if m.name == "tagnav" {
+            m.map_refiner = refiner;
         }
     }
     let out = localize_with(

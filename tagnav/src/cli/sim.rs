@@ -141,6 +141,13 @@ pub struct Args {
     #[arg(long, conflicts_with = "walkthrough")]
     #[cfg_attr(feature = "ros", arg(conflicts_with = "ros"))]
     pub refine_map: bool,
+    /// With --refine-map: the survey's position sigma (m) of tags whose map gives no
+    /// position_sigma (default 0.02, a tape measure).
+    #[arg(long, requires = "refine_map", allow_negative_numbers = true)]
+    pub survey_sigma: Option<f64>,
+    /// With --refine-map: the survey's orientation sigma (degrees, default 3: stuck by eye).
+    #[arg(long, requires = "refine_map", allow_negative_numbers = true)]
+    pub survey_angle_sigma: Option<f64>,
     /// Camera frames in the results bag (OUT/tagnav.mcap): auto (runs up to 10 s), on, off.
     #[arg(long, default_value = "auto", value_parser = ["auto", "on", "off"])]
     pub bag_images: String,
@@ -311,8 +318,30 @@ pub fn spec_of(args: &Args) -> anyhow::Result<SimSpec> {
         errors,
         // The run's log streams into the output folder as it goes (removed at the end).
         spill_dir: Some(args.out.clone()),
-        refine_map: args.refine_map.then(tagnav_mapping::RefinerConfig::default),
+        refine_map: refiner_config(args.refine_map, args.survey_sigma, args.survey_angle_sigma)?,
     })
+}
+
+/// The map refiner's settings of `--refine-map [--survey-sigma M] [--survey-angle-sigma
+/// DEG]`, checked; `None` without `--refine-map`.
+pub fn refiner_config(
+    refine_map: bool,
+    survey_sigma: Option<f64>,
+    survey_angle_sigma: Option<f64>,
+) -> anyhow::Result<Option<tagnav_mapping::RefinerConfig>> {
+    if !refine_map {
+        return Ok(None);
+    }
+    let d = tagnav_mapping::RefinerConfig::default();
+    let config = tagnav_mapping::RefinerConfig {
+        prior_position_sigma: survey_sigma.unwrap_or(d.prior_position_sigma),
+        prior_angle_sigma: survey_angle_sigma.map_or(d.prior_angle_sigma, f64::to_radians),
+        ..d
+    };
+    config
+        .validate()
+        .map_err(|e| anyhow::anyhow!("--survey-sigma / --survey-angle-sigma: {e}"))?;
+    Ok(Some(config))
 }
 
 /// The error profile of `--errors NAME` or `--errors-file FILE`, with its name.
