@@ -525,22 +525,7 @@ impl Replay<'_> {
             .estimator()?
             .calibration_reports(&crate::calibration::CalibrationTruth::default());
         // a recording has no true tags: what the refinements did, and the tags flagged
-        let map_refinement = self
-            .estimator()?
-            .refinements()
-            .into_iter()
-            .map(|(name, r)| {
-                (
-                    name.to_string(),
-                    crate::pipeline::refine::MapRefinementReport::new(
-                        r.summary(),
-                        r.last(),
-                        r.prior(),
-                        None,
-                    ),
-                )
-            })
-            .collect();
+        let map_refinement = self.estimator()?.map_refinement_reports(None);
         if self.readings == 0 {
             self.log.odometry.clear();
         }

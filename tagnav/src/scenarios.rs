@@ -487,14 +487,7 @@ pub fn run_sim_on(
     };
     let started = Instant::now();
     let sim = Simulator::new(world.clone(), config)?;
-    let mut methods = crate::pipeline::EstimatorConfig::comparison();
-    if let Some(r) = spec.refine_map {
-        for m in &mut methods.methods {
-            if m.name == "tagnav" {
-                m.map_refiner = Some(r);
-            }
-        }
-    }
+    let methods = crate::pipeline::EstimatorConfig::comparison().with_map_refiner(spec.refine_map);
     let mut pipeline = match map {
         Some(m) => SimPipeline::with_map(sim, &methods, m)?,
         None => SimPipeline::with_config(sim, &methods)?,
@@ -521,20 +514,7 @@ pub fn run_sim_on(
     let truth_map = tagnav_core::TagMap::new(pipeline.sim.true_tags().to_vec()).ok();
     let map_refinement = pipeline
         .estimator
-        .refinements()
-        .into_iter()
-        .map(|(name, r)| {
-            (
-                name.to_string(),
-                crate::pipeline::refine::MapRefinementReport::new(
-                    r.summary(),
-                    r.last(),
-                    r.prior(),
-                    truth_map.as_ref(),
-                ),
-            )
-        })
-        .collect();
+        .map_refinement_reports(truth_map.as_ref());
     let log = pipeline.log;
     let mut metrics = metrics_of(
         &log,

@@ -176,12 +176,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         ResultsBagConfig { images },
     )?;
     let bar = super::sim::progress_bar(frames as f64 / 10.0, "frames");
-    let mut methods = EstimatorConfig::comparison();
-    for m in &mut methods.methods {
-        if m.name == "tagnav" {
-            m.map_refiner = refiner;
-        }
-    }
+    let methods = EstimatorConfig::comparison().with_map_refiner(refiner);
     let out = localize_with(
         &setup,
         rec.as_mut(),

@@ -14,7 +14,7 @@ use crate::calibration::{CalibrationReport, CalibrationTruth};
 use tagnav_estimation::localizer::{Localizer, LocalizerConfig, LocalizerMethod, PixelNoise};
 use tagnav_vision::{Detector, DetectorConfig, VisionError};
 
-use super::refine::MethodRefiner;
+use super::refine::{MapRefinementReport, MethodRefiner};
 use super::{PipelineError, METHODS};
 use tagnav_mapping::RefinerConfig;
 
@@ -97,6 +97,17 @@ impl EstimatorConfig {
             methods: vec![MethodSpec::thesis(), MethodSpec::tagnav()],
             odometry_only: true,
         }
+    }
+
+    /// The same methods, the tagnav method refining its map with `refiner` (`None`: on the
+    /// given map), as `--refine-map` asks.
+    pub fn with_map_refiner(mut self, refiner: Option<RefinerConfig>) -> EstimatorConfig {
+        for m in &mut self.methods {
+            if m.name == METHODS[1] {
+                m.map_refiner = refiner;
+            }
+        }
+        self
     }
 
     /// No estimation at all (a run on the ground truth).
@@ -508,6 +519,21 @@ impl Estimator {
         self.methods
             .iter()
             .filter_map(|m| Some((m.name, m.refiner.as_ref()?)))
+            .collect()
+    }
+
+    /// Per method with a map refiner, its `metrics.json` report, the maps compared with the
+    /// true tags `truth` when known (a simulation).
+    pub fn map_refinement_reports(
+        &self,
+        truth: Option<&TagMap>,
+    ) -> std::collections::BTreeMap<String, MapRefinementReport> {
+        self.refinements()
+            .into_iter()
+            .map(|(name, r)| {
+                let report = MapRefinementReport::new(r.summary(), r.last(), r.prior(), truth);
+                (name.to_string(), report)
+            })
             .collect()
     }
 
