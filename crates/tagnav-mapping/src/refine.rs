@@ -4,8 +4,9 @@
 //!
 //! ## The solve
 //! Each refinement is the mapper's global solve (keyframe body poses and tag poses, corner
-//! reprojection factors, odometry between-factors, the planar constraint of a ground robot)
-//! over every observation so far, each prior tag `k` held to its surveyed pose by
+//! reprojection factors, odometry between-factors; by default without the planar
+//! constraint, see [`RefinerConfig::default`]) over every observation so far, each prior
+//! tag `k` held to its surveyed pose by
 //!
 //! ```text
 //! r_k = diag(1/sigma_p, 1/sigma_p, 1/sigma_p, 1/sigma_r, 1/sigma_r, 1/sigma_r) log(prior_k^-1 T_k)
@@ -32,10 +33,15 @@
 //! degrees (measured: 4-9 degrees under home-made). With the views far outweighing
 //! the prior, a moved tag's refined pose is where its views put it, so the test compares
 //! that with the survey. A flagged tag's prior is let go (position sigma
-//! [`FREED_POSITION_SIGMA`]) and the solve runs again (at most [`MAX_PASSES`] solves), so
+//! [`FREED_POSITION_SIGMA`]) and the solve runs again (at most three solves), so
 //! that a moved tag pulls neither the keyframes nor its neighbours; it stays free while it
-//! is flagged, at the next refinements too. A tag the mapper rejects (its views disagree with each other:
-//! moved during the run) is flagged too and keeps its prior pose.
+//! is flagged, at the next refinements too. A tag the mapper rejects (its views disagree
+//! with each other: moved during the run) is flagged too and keeps its prior pose.
+//!
+//! ## The smoother's pose
+//! The solve's last keyframe pose ([`Refinement::map_from_body`]) is the best estimate of
+//! where the robot was at that frame, from every view and the odometry; a caller may start
+//! a filter from it ([`MapRefiner::odom_from_body_at`] carries it to now).
 
 use crate::mapper::build_map_with_prior;
 use crate::{MapCamera, MapError, MapperConfig, TagObservation};
