@@ -43,6 +43,7 @@ pub const DEFAULT_SIM_SECONDS: f64 = 60.0;
   tagnav sim --world small-arena --camera geometric --export-bag out/run.mcap
   tagnav sim --world small-arena --errors thesis-lab --seed 2 --out out/lab
   tagnav sim --world large-arena --driver tour --errors-file examples/errors/home-made.yaml
+  tagnav sim --world small-arena --camera geometric --errors home-made --refine-map --out out/refined
   tagnav sim --world hall --walkthrough handheld --export-walkthrough out/walk
   tagnav sim --world hall --driver tour --camera geometric --map-from-walkthrough planar --out out/built
   tagnav sim --ros --world small-arena --duration 600 --out out/live   # then: tagnav ros --map out/live/map.yaml
@@ -58,6 +59,12 @@ thesis-lab models the thesis's lab (Vicon survey, D435 factory calibration, Turt
 home-made a tape-measured map and a printed-checkerboard calibration. --errors-file takes a
 YAML of the same parameters (examples/errors/*.yaml, docs in ARCHITECTURE.md). Ground truth
 stays exact; the \"errors\" section of metrics.json gives the true calibration values drawn.
+
+--refine-map refines the tag map while localizing (tagnav method): every 10 s of data the
+mapper of `tagnav map` re-solves the map from the run's detections and odometry so far, the
+given map as the prior, and the localizer goes on with the refined map; tags more than 3
+prior sigmas off are flagged as moved (console and metrics.json \"map_refinement\", with the
+given and refined maps' tag errors against the true tags). Design and cost: ARCHITECTURE.md.
 
 A walk-through (--walkthrough handheld|planar) drives the route of --driver (default tour)
 once: hand-held, a person at head height with two fisheye cameras and 6-DoF VIO odometry;
@@ -125,6 +132,22 @@ pub struct Args {
     /// (OUT/true-map/) and both are printed.
     #[arg(long, conflicts_with = "walkthrough", value_parser = ["planar", "handheld"])]
     pub map_from_walkthrough: Option<String>,
+    /// Refine the tag map while localizing (tagnav method): every 10 s of data the map is
+    /// re-solved from the run's detections and odometry so far, the given map as the prior
+    /// (2 cm, 3 degrees: a tape-measured survey; a tag's own position_sigma where the map
+    /// gives one), and the localizer goes on with it; tags whose views put them more than 3
+    /// prior sigmas from the map are flagged as moved. metrics.json "map_refinement" has
+    /// the given and refined maps' tag errors against the true tags.
+    #[arg(long, conflicts_with = "walkthrough")]
+    #[cfg_attr(feature = "ros", arg(conflicts_with = "ros"))]
+    pub refine_map: bool,
+    /// With --refine-map: the survey's position sigma (m) of tags whose map gives no
+    /// position_sigma (default 0.02, a tape measure).
+    #[arg(long, requires = "refine_map", allow_negative_numbers = true)]
+    pub survey_sigma: Option<f64>,
+    /// With --refine-map: the survey's orientation sigma (degrees, default 3: stuck by eye).
+    #[arg(long, requires = "refine_map", allow_negative_numbers = true)]
+    pub survey_angle_sigma: Option<f64>,
     /// Camera frames in the results bag (OUT/tagnav.mcap): auto (runs up to 10 s), on, off.
     #[arg(long, default_value = "auto", value_parser = ["auto", "on", "off"])]
     pub bag_images: String,
@@ -295,7 +318,30 @@ pub fn spec_of(args: &Args) -> anyhow::Result<SimSpec> {
         errors,
         // The run's log streams into the output folder as it goes (removed at the end).
         spill_dir: Some(args.out.clone()),
+        refine_map: refiner_config(args.refine_map, args.survey_sigma, args.survey_angle_sigma)?,
     })
+}
+
+/// The map refiner's settings of `--refine-map [--survey-sigma M] [--survey-angle-sigma
+/// DEG]`, checked; `None` without `--refine-map`.
+pub fn refiner_config(
+    refine_map: bool,
+    survey_sigma: Option<f64>,
+    survey_angle_sigma: Option<f64>,
+) -> anyhow::Result<Option<tagnav_mapping::RefinerConfig>> {
+    if !refine_map {
+        return Ok(None);
+    }
+    let d = tagnav_mapping::RefinerConfig::default();
+    let config = tagnav_mapping::RefinerConfig {
+        prior_position_sigma: survey_sigma.unwrap_or(d.prior_position_sigma),
+        prior_angle_sigma: survey_angle_sigma.map_or(d.prior_angle_sigma, f64::to_radians),
+        ..d
+    };
+    config
+        .validate()
+        .map_err(|e| anyhow::anyhow!("--survey-sigma / --survey-angle-sigma: {e}"))?;
+    Ok(Some(config))
 }
 
 /// The error profile of `--errors NAME` or `--errors-file FILE`, with its name.
@@ -456,6 +502,9 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             outln!("{e}")?;
         }
         out!("{}", metrics_table(m))?;
+        for (name, r) in &m.map_refinement {
+            outln!("{name:>7} {r}")?;
+        }
         outln!(
             "wall time: sim (physics + rendering) {:.1} s, detection {:.1} s, localizers + filters {:.2} s",
             m.timing.sim_s, m.timing.detect_s, m.timing.estimate_s

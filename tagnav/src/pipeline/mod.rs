@@ -25,7 +25,9 @@
 //! filter (`EkfConfig::thesis`: fixed noise, no gating); `tagnav` = the joint robust solve
 //! with the default filter (measurement covariances, chi-square gating, kidnap recovery),
 //! the solve weighting corners with the corner noise its own residuals show over the recent
-//! frames (`PixelNoise`, started at the configured `pixel_sigma`). A filter without
+//! frames (`PixelNoise`, started at the configured `pixel_sigma`); with
+//! [`MethodSpec::map_refiner`] (`--refine-map`) it also re-solves its tag map as it goes,
+//! the given map as the prior ([`refine`]). A filter without
 //! measurements, started at the known first pose, gives the odometry-only trajectory. The
 //! `nav` experiments run one method (or none, on the truth) with a planner as the
 //! controller.
@@ -33,6 +35,7 @@
 mod estimator;
 mod log;
 mod observer;
+pub mod refine;
 pub mod series;
 
 pub use estimator::{
@@ -66,6 +69,9 @@ pub enum PipelineError {
     /// Localizer or filter failed.
     #[error("estimation: {0}")]
     Estimation(#[from] EstimationError),
+    /// The map refiner's configuration or camera.
+    #[error("map refiner: {0}")]
+    Mapping(#[from] tagnav_mapping::MapError),
     /// A frame of a camera the estimator was not given.
     #[error("a frame of camera {camera}, which the estimator does not have")]
     NoSuchCamera {
