@@ -134,15 +134,7 @@ impl MapperConfig {
             ("prior_position_sigma", self.prior_position_sigma),
             ("prior_angle_sigma", self.prior_angle_sigma),
         ];
-        for (name, value) in positive {
-            if !(value.is_finite() && value > 0.0) {
-                return Err(MapError::InvalidConfig {
-                    name,
-                    value,
-                    reason: "must be positive and finite",
-                });
-            }
-        }
+        check_positive(&positive)?;
         let non_negative = [
             ("odom_trans_per_m", self.odom_trans_per_m),
             ("odom_rot_per_rad", self.odom_rot_per_rad),
@@ -170,4 +162,18 @@ impl MapperConfig {
         }
         Ok(())
     }
+}
+
+/// Each `(name, value)` is positive and finite, else the first that is not is the error.
+pub(crate) fn check_positive(values: &[(&'static str, f64)]) -> Result<(), MapError> {
+    for &(name, value) in values {
+        if !(value.is_finite() && value > 0.0) {
+            return Err(MapError::InvalidConfig {
+                name,
+                value,
+                reason: "must be positive and finite",
+            });
+        }
+    }
+    Ok(())
 }

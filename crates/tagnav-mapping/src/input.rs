@@ -36,6 +36,20 @@ pub struct TagObservation {
     pub size: Option<f64>,
 }
 
+impl TagObservation {
+    /// A detector's detection in frame `stamp` of camera `camera` (the map gives its size).
+    pub fn from_detection(stamp: f64, camera: usize, d: &tagnav_core::Detection) -> Self {
+        Self {
+            stamp,
+            camera,
+            family: d.family,
+            id: d.id,
+            corners: d.corners,
+            size: None,
+        }
+    }
+}
+
 /// The odometry: body poses `odom_from_body` in time order (6-DoF; planar odometry as
 /// `z = 0`, roll = pitch = 0).
 pub type OdometryPoses = Trajectory<Se3>;

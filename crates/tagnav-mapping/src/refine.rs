@@ -136,15 +136,7 @@ impl RefinerConfig {
             ("prior_angle_sigma", self.prior_angle_sigma),
             ("moved_sigmas", self.moved_sigmas),
         ];
-        for (name, value) in positive {
-            if !(value.is_finite() && value > 0.0) {
-                return Err(MapError::InvalidConfig {
-                    name,
-                    value,
-                    reason: "must be positive and finite",
-                });
-            }
-        }
+        crate::config::check_positive(&positive)?;
         if !(self.growth.is_finite() && self.growth >= 0.0) {
             return Err(MapError::InvalidConfig {
                 name: "growth",
@@ -295,14 +287,7 @@ impl MapRefiner {
             .into_iter()
             .filter(|d| self.prior.get(d.family, d.id).is_some())
             .filter(|d| d.corners.iter().all(|c| c.x.is_finite() && c.y.is_finite()))
-            .map(|d| TagObservation {
-                stamp,
-                camera: 0,
-                family: d.family,
-                id: d.id,
-                corners: d.corners,
-                size: None,
-            })
+            .map(|d| TagObservation::from_detection(stamp, 0, d))
             .collect();
         self.observations.splice(at..at, new);
     }

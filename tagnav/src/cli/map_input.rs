@@ -140,16 +140,10 @@ pub fn detect_recording(
     let mut warnings = Vec::new();
     let mut done = 0;
     let push = |obs: &mut Vec<TagObservation>, stamp: f64, dets: Vec<tagnav_core::Detection>| {
-        for d in dets {
-            obs.push(TagObservation {
-                stamp,
-                camera: 0,
-                family: d.family,
-                id: d.id,
-                corners: d.corners,
-                size: None,
-            });
-        }
+        obs.extend(
+            dets.iter()
+                .map(|d| TagObservation::from_detection(stamp, 0, d)),
+        );
     };
     while let Some(event) = rec.next_event() {
         warnings.extend(rec.take_warnings());
