@@ -206,15 +206,20 @@ fn wheel_scales_and_mount_yaw_converge_within_two_sigma_small_arena_circle() {
     );
 }
 
-#[test]
-fn all_five_states_converge_within_two_sigma_small_arena_circle_thesis_lab_clock() {
-    // measured: wheel scales 19 and 20 of 20, separation 20, time offset 19, mount yaw 20
-    let ekf = EkfConfig {
+/// The tagnav filter with every calibration state on, each at its default prior.
+fn all_states_on() -> EkfConfig {
+    EkfConfig {
         separation_scale_sigma: Some(DEFAULT_SEPARATION_SCALE_SIGMA),
         time_offset_sigma: Some(DEFAULT_TIME_OFFSET_SIGMA),
         mount_yaw_sigma: Some(DEFAULT_MOUNT_YAW_SIGMA),
         ..MethodSpec::tagnav().ekf
-    };
+    }
+}
+
+#[test]
+fn all_five_states_converge_within_two_sigma_small_arena_circle_thesis_lab_clock() {
+    // measured: wheel scales 19 and 20 of 20, separation 20, time offset 19, mount yaw 20
+    let ekf = all_states_on();
     coverage(
         "small-arena",
         "circle",
@@ -230,12 +235,7 @@ fn odometry_and_time_offset_converge_within_two_sigma_large_arena_tour_thesis_la
     // all five states on (without the mount yaw state its error biases the separation:
     // 18 of 20); measured: wheel scales 20 and 20 of 20, separation 20, time offset 20;
     // the mount yaw printed, not asserted (16 of 20, module docs)
-    let ekf = EkfConfig {
-        separation_scale_sigma: Some(DEFAULT_SEPARATION_SCALE_SIGMA),
-        time_offset_sigma: Some(DEFAULT_TIME_OFFSET_SIGMA),
-        mount_yaw_sigma: Some(DEFAULT_MOUNT_YAW_SIGMA),
-        ..MethodSpec::tagnav().ekf
-    };
+    let ekf = all_states_on();
     coverage(
         "large-arena",
         "tour",
