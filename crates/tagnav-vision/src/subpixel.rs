@@ -4,21 +4,32 @@
 //! its normal, nearest pixel at quarter-pixel steps: precise to about a tenth of a pixel.
 //! After a quad has decoded (so its cost scales with tags, not pixels), each of the four
 //! outer edges of the border square is fitted instead by a model of what a camera sees of
-//! an ideal dark/light boundary: a step blurred by a Gaussian (optics, defocus and the
-//! pixel's own area), on a background whose two levels may change linearly along the edge
-//! (lighting). For a pixel centre `c`, with the edge's midpoint `m`, its initial direction
-//! `e0` and outward normal `n0`:
+//! an ideal dark/light boundary: a step blurred by a Gaussian (optics, defocus) and averaged
+//! over the pixel's own width, on a background whose two levels may change linearly along
+//! the edge (lighting). For a pixel centre `c`, with the edge's midpoint `m`, its initial
+//! direction `e0` and outward normal `n0`:
 //!
 //! ```text
 //! u = e0 . (c - m) / L                       along the edge, in [-1/2, 1/2]
 //! d = n(theta) . (c - m) - rho               signed distance to the line, n(theta) = R(theta) n0
-//! I(c) = A + A_u u + (B + B_u u) Phi(d / s)  Phi = standard normal CDF, s = blur sigma
+//! I(c) = A + A_u u + (B + B_u u) C(d)
+//! C(d) = int_{d-1/2}^{d+1/2} Phi(t / s) dt    Phi = standard normal CDF, s = optics blur sigma
 //! ```
+//!
+//! `C` is the light share of a pixel one pixel wide across the edge (exact for an edge
+//! along a pixel row or column; for other directions the pixel's width across the edge
+//! varies, and a unit box keeps its variance, 1/12 px^2). A perfectly sharp image
+//! (`s = 0`) is then a pixel-wide linear ramp. A Gaussian step alone cannot take that shape:
+//! on sharp frames its fit drove `s` to zero, and its position then depended on where the
+//! edge crossed the pixels.
 //!
 //! The seven parameters `(theta, rho, ln s, A, A_u, B, B_u)` are found by Levenberg-Marquardt
 //! on the pixels within a band of half-width `w` about the edge, `w = 0.6` cell (the cell's
-//! depth across that edge, clamped to 1-3 px) so that the data bits one cell inside do not enter, and at least `w + 0.5` px from
-//! either corner along the edge, where the neighbouring edge would. The corner is the
+//! depth across that edge, clamped to 1-3 px) so that the data bits one cell inside do not
+//! enter, and at least `w + 0.5` px from either corner along the edge, where the
+//! neighbouring edge would. An edge blurred too wide for that band (a camera panning over
+//! the exposure smears edges across the motion by several pixels) is fitted again in a band
+//! wide enough for its blur, up to the cell's depth. The corner is the
 //! intersection of its two fitted lines. The fit's covariance `sigma_r^2 (J^T J)^-1`
 //! (`sigma_r^2` the residual variance) gives each line's `(theta, rho)` covariance `S_i`;
 //! the corner `x` solves `n_i . (x - m_i) = rho_i` for both lines, so
@@ -30,7 +41,7 @@
 //! ```
 //!
 //! An edge whose fit does not converge, moves by more than [`MAX_SHIFT_PX`], finds the
-//! wrong polarity, too little contrast or a blur too wide for its band keeps the line
+//! wrong polarity, too little contrast or a blur too wide even for the widest band keeps the line
 //! through its two corners (with a fixed uncertainty); when no edge fits, the quad keeps
 //! its corners.
 
@@ -51,13 +62,26 @@ const BAND_CELLS: f64 = 0.6;
 /// extra pixels add little and cost time.
 const BAND_MIN_PX: f64 = 1.0;
 const BAND_MAX_PX: f64 = 3.0;
+/// Widest band half-width (px) for an edge too blurred for [`BAND_MAX_PX`]: a motion smear
+/// of several pixels needs its levels on both sides; past 8 px the edge is too soft to fit.
+const BAND_BLURRED_MAX_PX: f64 = 8.0;
+/// The wider band's room around a blurred edge: `band = margin * s_e / MAX_BLUR_BAND`.
+const BLURRED_BAND_MARGIN: f64 = 1.25;
 /// Fewest pixels an edge's fit needs (7 parameters).
 const MIN_SAMPLES: usize = 16;
 /// Least step contrast (grey levels) of a usable edge.
 const MIN_CONTRAST: f64 = 8.0;
-/// Blur sigma limits (px) of a converged fit.
-const MIN_BLUR_PX: f64 = 0.15;
+/// Largest optics blur sigma (px) of a converged fit.
 const MAX_BLUR_PX: f64 = 4.0;
+/// Variance (px^2) a pixel's own square area adds across an edge of any direction: a unit
+/// box seen along the unit normal `n` has variance `(n_x^2 + n_y^2) / 12 = 1/12`. It makes
+/// the blur width that the band must hold ([`MAX_BLUR_BAND`]).
+const PIXEL_AREA_VARIANCE: f64 = 1.0 / 12.0;
+/// Relative ridge on the normal equations' diagonal when they are inverted for the
+/// covariance (see `fit_in_band`).
+const COVARIANCE_RIDGE: f64 = 1e-9;
+/// Smallest optics blur (px) the model evaluates: sharper is the same pixel ramp.
+const MIN_MODEL_BLUR_PX: f64 = 1e-3;
 /// Largest blur sigma as a fraction of the band half-width: a step blurred wider than
 /// this shows no level on either side within the band, and its position trades off
 /// against the levels (small tags in soft images): the fit is then not used.
@@ -214,7 +238,63 @@ fn fit_edge(
     if !(cell.is_finite() && cell > 0.0) {
         return None;
     }
-    let band = (BAND_CELLS * cell).clamp(BAND_MIN_PX, BAND_MAX_PX);
+    // A blur too wide for the usual band (motion smears edges across the motion by
+    // pixels) is fitted again in a band wide enough for it, up to the cell's own depth.
+    let widest = (BAND_CELLS * cell).clamp(BAND_MIN_PX, BAND_BLURRED_MAX_PX);
+    let mut band = (BAND_CELLS * cell).clamp(BAND_MIN_PX, BAND_MAX_PX);
+    loop {
+        let edge = EdgeBand {
+            mid,
+            e0,
+            n0,
+            len,
+            band,
+        };
+        match fit_in_band(&edge, img, w, h, reversed_border)? {
+            BandFit::Edge(e) => return Some(e),
+            BandFit::TooBlurred(s_eff) if band < widest => {
+                band = (s_eff / MAX_BLUR_BAND * BLURRED_BAND_MARGIN)
+                    .max(band + 1.0)
+                    .min(widest);
+            }
+            BandFit::TooBlurred(_) => return None,
+        }
+    }
+}
+
+/// The edge's frame for one band: its midpoint, direction, outward normal, length and
+/// band half-width (px).
+struct EdgeBand {
+    mid: Vector2<f64>,
+    e0: Vector2<f64>,
+    n0: Vector2<f64>,
+    len: f64,
+    band: f64,
+}
+
+/// A fit in one band: the edge, or a converged fit whose blur (the effective sigma) is too
+/// wide for the band.
+enum BandFit {
+    Edge(FittedEdge),
+    TooBlurred(f64),
+}
+
+/// The fit of [`fit_edge`] on the pixels of one band; `None` when it fails a check other
+/// than the blur's width.
+fn fit_in_band(
+    edge: &EdgeBand,
+    img: &[u8],
+    w: usize,
+    h: usize,
+    reversed_border: bool,
+) -> Option<BandFit> {
+    let EdgeBand {
+        mid,
+        e0,
+        n0,
+        len,
+        band,
+    } = *edge;
     let half_run = len / 2.0 - (band + 0.5);
     if half_run <= 1.0 {
         return None;
@@ -256,6 +336,7 @@ fn fit_edge(
     // The loop ends converged, at the iteration limit or stuck in damping; a fit that ends
     // far from a usable edge is caught by the checks below.
     let (theta, rho, s) = (x[0], x[1], x[2].exp());
+    let s_eff = effective_blur(x[2]);
     let contrast = x[5];
     let polarity_ok = if reversed_border {
         contrast < 0.0
@@ -264,24 +345,32 @@ fn fit_edge(
     };
     if !(theta.abs() <= MAX_TURN_RAD
         && rho.abs() <= MAX_SHIFT_PX
-        && (MIN_BLUR_PX..=MAX_BLUR_PX).contains(&s)
-        && s <= MAX_BLUR_BAND * band
+        && s <= MAX_BLUR_PX
         && contrast.abs() >= MIN_CONTRAST
         && polarity_ok)
     {
         return None;
     }
+    if s_eff > MAX_BLUR_BAND * band {
+        return Some(BandFit::TooBlurred(s_eff));
+    }
     let (jtj, _) = normal_equations(&x, n0, &samples);
     let dof = samples.len().saturating_sub(7).max(1) as f64;
     let var = cost / dof;
-    let cov7 = jtj.cholesky()?.inverse() * var;
+    // A perfectly sharp edge leaves the blur's column zero (the pixel ramp does not change
+    // with it); a ridge far below every other pivot keeps the line's block invertible.
+    let mut ridged = jtj;
+    for k in 0..7 {
+        ridged[(k, k)] += COVARIANCE_RIDGE * jtj[(k, k)].max(1.0);
+    }
+    let cov7 = ridged.cholesky()?.inverse() * var;
     let normal = rotate(n0, theta);
-    Some(FittedEdge {
+    Some(BandFit::Edge(FittedEdge {
         normal,
         offset: rho + normal.dot(&mid),
         mid,
         cov: Matrix2::new(cov7[(0, 0)], cov7[(0, 1)], cov7[(1, 0)], cov7[(1, 1)]),
-    })
+    }))
 }
 
 /// The pixels whose centres lie within `band` of the edge and within `half_run` of its
@@ -336,6 +425,38 @@ fn band_samples(
     out
 }
 
+/// The width (one sigma, px) an edge of optics blur `exp(ln_s)` shows across it, the
+/// pixel's own area included: `sqrt(s^2 + PIXEL_AREA_VARIANCE)`.
+fn effective_blur(ln_s: f64) -> f64 {
+    ((2.0 * ln_s).exp() + PIXEL_AREA_VARIANCE).sqrt()
+}
+
+/// The optics blur of parameter `ln_s`, kept off zero (where `d / s` is undefined).
+fn model_blur(ln_s: f64) -> f64 {
+    ln_s.exp().max(MIN_MODEL_BLUR_PX)
+}
+
+/// What a pixel whose centre lies `d` px on the light side of the edge sees of the light
+/// side: the step blurred by the optics (`s`) and averaged over the pixel's width across
+/// the edge (module docs), with its derivatives by `d` and by `ln s`:
+///
+/// ```text
+/// c(d) = G(d + 1/2) - G(d - 1/2),   G(x) = x Phi(x / s) + s phi(x / s)   (G' = Phi)
+/// dc/dd = Phi((d + 1/2) / s) - Phi((d - 1/2) / s)
+/// dc/d ln s = s (phi((d + 1/2) / s) - phi((d - 1/2) / s))                 (dG/ds = phi)
+/// ```
+fn pixel_step(d: f64, s: f64) -> (f64, f64, f64) {
+    let (zp, zm) = ((d + 0.5) / s, (d - 0.5) / s);
+    let (cp, cm) = (normal_cdf(zp), normal_cdf(zm));
+    let (pp, pm) = (normal_pdf(zp), normal_pdf(zm));
+    let cover = (d + 0.5) * cp + s * pp - ((d - 0.5) * cm + s * pm);
+    (cover, cp - cm, s * (pp - pm))
+}
+
+fn normal_pdf(z: f64) -> f64 {
+    (-0.5 * z * z).exp() / (2.0 * std::f64::consts::PI).sqrt()
+}
+
 fn rotate(n0: Vector2<f64>, theta: f64) -> Vector2<f64> {
     let (s, c) = theta.sin_cos();
     Vector2::new(c * n0.x - s * n0.y, s * n0.x + c * n0.y)
@@ -345,6 +466,7 @@ fn rotate(n0: Vector2<f64>, theta: f64) -> Vector2<f64> {
 struct Geometry {
     normal: Vector2<f64>,
     dnormal: Vector2<f64>,
+    /// The optics' blur sigma (px), at least [`MIN_MODEL_BLUR_PX`].
     s: f64,
 }
 
@@ -354,7 +476,7 @@ impl Geometry {
         Self {
             normal,
             dnormal: Vector2::new(-normal.y, normal.x),
-            s: x[2].exp(),
+            s: model_blur(x[2]),
         }
     }
 }
@@ -362,28 +484,26 @@ impl Geometry {
 /// The model's value at one sample and its derivatives by the seven parameters.
 fn model(x: &Params, g: &Geometry, sm: &Sample) -> (f64, Params) {
     let d = g.normal.dot(&sm.q) - x[1];
-    let z = d / g.s;
-    let cdf = normal_cdf(z);
-    let pdf = (-0.5 * z * z).exp() / (2.0 * std::f64::consts::PI).sqrt();
+    let (cover, dcover_dd, dcover_dlns) = pixel_step(d, g.s);
     let step = x[5] + x[6] * sm.u;
-    let value = x[3] + x[4] * sm.u + step * cdf;
-    let dd = step * pdf / g.s; // d value / d d
+    let value = x[3] + x[4] * sm.u + step * cover;
+    let dd = step * dcover_dd; // d value / d d
     let grad = Params::from_column_slice(&[
         dd * g.dnormal.dot(&sm.q),
         -dd,
-        -step * pdf * z,
+        step * dcover_dlns,
         1.0,
         sm.u,
-        cdf,
-        sm.u * cdf,
+        cover,
+        sm.u * cover,
     ]);
     (value, grad)
 }
 
 /// The model's value alone (the cost needs no derivatives).
 fn value(x: &Params, g: &Geometry, sm: &Sample) -> f64 {
-    let cdf = normal_cdf((g.normal.dot(&sm.q) - x[1]) / g.s);
-    x[3] + x[4] * sm.u + (x[5] + x[6] * sm.u) * cdf
+    let (cover, _, _) = pixel_step(g.normal.dot(&sm.q) - x[1], g.s);
+    x[3] + x[4] * sm.u + (x[5] + x[6] * sm.u) * cover
 }
 
 fn sum_sq(x: &Params, n0: Vector2<f64>, samples: &[Sample]) -> f64 {
@@ -418,12 +538,12 @@ fn normal_equations(
 /// line and blur in `x`.
 fn solve_levels(x: &mut Params, n0: Vector2<f64>, samples: &[Sample]) -> Option<()> {
     let normal = rotate(n0, x[0]);
-    let s = x[2].exp();
+    let s = model_blur(x[2]);
     let mut ata = SMatrix::<f64, 4, 4>::zeros();
     let mut atb = SVector::<f64, 4>::zeros();
     for sm in samples {
-        let cdf = normal_cdf((normal.dot(&sm.q) - x[1]) / s);
-        let row = SVector::<f64, 4>::new(1.0, sm.u, cdf, sm.u * cdf);
+        let (cover, _, _) = pixel_step(normal.dot(&sm.q) - x[1], s);
+        let row = SVector::<f64, 4>::new(1.0, sm.u, cover, sm.u * cover);
         ata += row * row.transpose();
         atb += row * sm.value;
     }
@@ -523,6 +643,77 @@ mod tests {
             assert!(cov[0][0] > 0.0 && cov[1][1] > 0.0);
             assert!(cov[0][0] * cov[1][1] > cov[0][1] * cov[1][0]);
         }
+    }
+
+    /// An upright dark square of side `side` px centred at `(cx, cy)`, each pixel the exact
+    /// mean over its area (no supersampling grid to quantize a straight edge), smeared
+    /// along x by `smear` px (a camera panning over the exposure; 0 for a still one).
+    fn upright_square_image(
+        w: usize,
+        h: usize,
+        side: f64,
+        (cx, cy): (f64, f64),
+        smear: f64,
+    ) -> (Vec<u8>, [[f64; 2]; 4]) {
+        let hs = side / 2.0;
+        let overlap = |p: f64, c: f64| (p + 1.0).min(c + hs) - p.max(c - hs);
+        let taps = 64;
+        let mut img = vec![0u8; w * h];
+        for y in 0..h {
+            let oy = overlap(y as f64, cy).max(0.0);
+            for x in 0..w {
+                let dark = (0..taps)
+                    .map(|k| {
+                        let shift = if smear > 0.0 {
+                            ((k as f64 + 0.5) / taps as f64 - 0.5) * smear
+                        } else {
+                            0.0
+                        };
+                        overlap(x as f64 + shift, cx).max(0.0) * oy
+                    })
+                    .sum::<f64>()
+                    / taps as f64;
+                img[y * w + x] = (220.0 - 190.0 * dark).round() as u8;
+            }
+        }
+        let corners = [
+            [cx - hs, cy - hs],
+            [cx + hs, cy - hs],
+            [cx + hs, cy + hs],
+            [cx - hs, cy + hs],
+        ];
+        (img, corners)
+    }
+
+    /// The largest distance of the refined corners from the true ones (px).
+    fn worst_error(r: &RefinedCorners, truth: &[[f64; 2]; 4]) -> f64 {
+        r.corners
+            .iter()
+            .zip(truth)
+            .map(|(g, t)| ((g[0] - t[0]).powi(2) + (g[1] - t[1]).powi(2)).sqrt())
+            .fold(0.0, f64::max)
+    }
+
+    #[test]
+    fn fits_a_sharp_square_upright_on_the_pixel_grid() {
+        // An upright sharp square (a tag seen face-on by a still camera): its edges are
+        // pixel-wide ramps, which a blurred step cannot fit; the pixel's own width can.
+        let (img, truth) = upright_square_image(80, 80, 40.0, (40.3, 39.7), 0.0);
+        let start = truth.map(|c| [c[0] + 0.3, c[1] - 0.25]);
+        let r = refine_corners(&start, &img, 80, 80, 8, false).expect("the fit converges");
+        let err = worst_error(&r, &truth);
+        assert!(err < 0.02, "worst corner error {err:.4} px");
+    }
+
+    #[test]
+    fn fits_a_square_smeared_by_motion_in_a_wider_band() {
+        // Smeared by 5 px along x: the vertical edges' blur is too wide for the usual 3 px
+        // band, and the fit takes a wider one instead of keeping the start's lines.
+        let (img, truth) = upright_square_image(100, 100, 60.0, (50.3, 49.6), 5.0);
+        let start = truth.map(|c| [c[0] + 0.3, c[1] - 0.25]);
+        let r = refine_corners(&start, &img, 100, 100, 8, false).expect("the fit converges");
+        let err = worst_error(&r, &truth);
+        assert!(err < 0.05, "worst corner error {err:.4} px");
     }
 
     #[test]
