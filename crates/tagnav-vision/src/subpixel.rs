@@ -23,6 +23,12 @@
 //! on sharp frames its fit drove `s` to zero, and its position then depended on where the
 //! edge crossed the pixels.
 //!
+//! A camera panning over the exposure smears an edge across the motion by a box of width
+//! `b`: on an edge whose blur is wider than `SMEAR_MIN_BLUR_PX` (0.7 px) the fit is repeated with
+//! that box as an eighth parameter (`C` averaged over it, `smeared_step`), and the smear
+//! is kept when it lowers the cost by more than `SMEAR_MIN_GAIN` (16) residual variances (a
+//! Gaussian blur gains nothing from it).
+//!
 //! The seven parameters `(theta, rho, ln s, A, A_u, B, B_u)` are found by Levenberg-Marquardt
 //! on the pixels within a band of half-width `w` about the edge, `w = 0.6` cell (the cell's
 //! depth across that edge, clamped to 1-3 px) so that the data bits one cell inside do not
@@ -65,7 +71,7 @@ const BAND_MAX_PX: f64 = 3.0;
 /// Widest band half-width (px) for an edge too blurred for [`BAND_MAX_PX`]: a motion smear
 /// of several pixels needs its levels on both sides; past 8 px the edge is too soft to fit.
 const BAND_BLURRED_MAX_PX: f64 = 8.0;
-/// The wider band's room around a blurred edge: `band = margin * s_e / MAX_BLUR_BAND`.
+/// The wider band's room around a blurred edge: `band = margin * needed`.
 const BLURRED_BAND_MARGIN: f64 = 1.25;
 /// Fewest pixels an edge's fit needs (7 parameters).
 const MIN_SAMPLES: usize = 16;
@@ -80,6 +86,24 @@ const PIXEL_AREA_VARIANCE: f64 = 1.0 / 12.0;
 /// Relative ridge on the normal equations' diagonal when they are inverted for the
 /// covariance (see `fit_in_band`).
 const COVARIANCE_RIDGE: f64 = 1e-9;
+/// Share of the band half-width a smeared edge's ramp may reach (`(1 + b)/2 + 2 s` from
+/// the edge): beyond, one level is no longer seen flat.
+const SMEAR_REACH_BAND: f64 = 0.85;
+/// Cost decrease (in units of the residual variance) a smear must bring to be kept: on
+/// Gaussian-blurred frames (`bench --corners`) the extra parameter gains 0 in the median
+/// and 5 at the 95th percentile; on the small-arena circle's smeared frames 32 at the 25th
+/// percentile and 100 in the median.
+const SMEAR_MIN_GAIN: f64 = 16.0;
+/// Narrowest motion smear (px) the model evaluates.
+const MIN_MODEL_SMEAR_PX: f64 = 1e-3;
+/// Blur width (px, effective sigma) past which an edge is also fitted with a motion smear:
+/// sharper edges (optics and pixel alone) gain nothing from it.
+const SMEAR_MIN_BLUR_PX: f64 = 0.7;
+/// The smear fit's start: this share of the Gaussian fit's sigma stays optics blur...
+const SMEAR_START_BLUR_SHARE: f64 = 0.5;
+/// ... and a smear box of this many Gaussian sigmas (a box of width `sqrt(12) s` has the
+/// Gaussian's variance) makes up the rest.
+const SMEAR_START_WIDTH_PER_SIGMA: f64 = 3.0;
 /// Smallest optics blur (px) the model evaluates: sharper is the same pixel ramp.
 const MIN_MODEL_BLUR_PX: f64 = 1e-3;
 /// Largest blur sigma as a fraction of the band half-width: a step blurred wider than
@@ -210,7 +234,9 @@ struct Sample {
     value: f64,
 }
 
-type Params = SVector<f64, 7>;
+/// `(theta, rho, ln s, A, A_u, B, B_u, ln b)`: the line, the optics blur, the levels, and
+/// the motion smear across the edge (fitted only on blurred edges, see [`fit_in_band`]).
+type Params = SVector<f64, 8>;
 
 /// Fits the edge from `a` to `b`, whose cells are `cell` px deep across it (module docs);
 /// `None` when the fit fails a check.
@@ -252,10 +278,8 @@ fn fit_edge(
         };
         match fit_in_band(&edge, img, w, h, reversed_border)? {
             BandFit::Edge(e) => return Some(e),
-            BandFit::TooBlurred(s_eff) if band < widest => {
-                band = (s_eff / MAX_BLUR_BAND * BLURRED_BAND_MARGIN)
-                    .max(band + 1.0)
-                    .min(widest);
+            BandFit::TooBlurred(needed) if band < widest => {
+                band = (needed * BLURRED_BAND_MARGIN).max(band + 1.0).min(widest);
             }
             BandFit::TooBlurred(_) => return None,
         }
@@ -272,8 +296,8 @@ struct EdgeBand {
     band: f64,
 }
 
-/// A fit in one band: the edge, or a converged fit whose blur (the effective sigma) is too
-/// wide for the band.
+/// A fit in one band: the edge, or a converged fit whose blur is too wide for the band
+/// (with the band half-width it needs, px).
 enum BandFit {
     Edge(FittedEdge),
     TooBlurred(f64),
@@ -307,36 +331,30 @@ fn fit_in_band(
     // Start: the line as given, a blur of 0.8 px, the four levels by linear least squares.
     let mut x = Params::zeros();
     x[2] = 0.8f64.ln();
-    solve_levels(&mut x, n0, &samples)?;
-    let mut cost = sum_sq(&x, n0, &samples);
-    let mut lambda = 1e-3;
-    for _ in 0..MAX_ITERATIONS {
-        let (jtj, jtr) = normal_equations(&x, n0, &samples);
-        let mut damped = jtj;
-        for k in 0..7 {
-            damped[(k, k)] += lambda * jtj[(k, k)].max(1e-9);
-        }
-        let step = damped.cholesky()?.solve(&jtr);
-        let trial = x + step;
-        let trial_cost = sum_sq(&trial, n0, &samples);
-        if trial_cost.is_finite() && trial_cost <= cost {
-            x = trial;
-            cost = trial_cost;
-            lambda = (lambda * 0.3).max(1e-9);
-            if step[1].abs() < 1e-5 && step[0].abs() < 1e-7 {
-                break;
-            }
-        } else {
-            lambda *= 10.0;
-            if lambda > 1e6 {
-                break;
+    solve_levels(&mut x, n0, &samples, false)?;
+    let (mut x, mut cost) = levenberg_marquardt(x, n0, &samples, false)?;
+    let mut smeared = false;
+    // A blurred edge is fitted again with a motion smear across it (a box of width `b`
+    // under the Gaussian), started from a smear of the Gaussian fit's width.
+    if effective_blur(x[2], None) > SMEAR_MIN_BLUR_PX {
+        let s0 = x[2].exp();
+        let mut start = x;
+        start[2] = (SMEAR_START_BLUR_SHARE * s0).max(MIN_MODEL_BLUR_PX).ln();
+        start[7] = (SMEAR_START_WIDTH_PER_SIGMA * s0).ln();
+        solve_levels(&mut start, n0, &samples, true)?;
+        if let Some((xs, cs)) = levenberg_marquardt(start, n0, &samples, true) {
+            // The smear adds a parameter, so it always fits a little better: it is kept
+            // only when it explains the residuals by much more than a parameter's worth.
+            let variance = cost / samples.len().max(1) as f64;
+            if cost - cs > SMEAR_MIN_GAIN * variance {
+                (x, cost, smeared) = (xs, cs, true);
             }
         }
     }
     // The loop ends converged, at the iteration limit or stuck in damping; a fit that ends
     // far from a usable edge is caught by the checks below.
     let (theta, rho, s) = (x[0], x[1], x[2].exp());
-    let s_eff = effective_blur(x[2]);
+    let s_eff = effective_blur(x[2], smeared.then_some(x[7]));
     let contrast = x[5];
     let polarity_ok = if reversed_border {
         contrast < 0.0
@@ -351,26 +369,73 @@ fn fit_in_band(
     {
         return None;
     }
-    if s_eff > MAX_BLUR_BAND * band {
-        return Some(BandFit::TooBlurred(s_eff));
+    // The band must hold the blur's width, and a smear's flat ends, on both sides.
+    let needed = if smeared {
+        let reach = (1.0 + x[7].exp()) / 2.0 + 2.0 * s;
+        (s_eff / MAX_BLUR_BAND).max(reach / SMEAR_REACH_BAND)
+    } else {
+        s_eff / MAX_BLUR_BAND
+    };
+    if needed > band {
+        return Some(BandFit::TooBlurred(needed));
     }
-    let (jtj, _) = normal_equations(&x, n0, &samples);
-    let dof = samples.len().saturating_sub(7).max(1) as f64;
+    let (jtj, _) = normal_equations(&x, n0, &samples, smeared);
+    let dof = samples
+        .len()
+        .saturating_sub(7 + usize::from(smeared))
+        .max(1) as f64;
     let var = cost / dof;
     // A perfectly sharp edge leaves the blur's column zero (the pixel ramp does not change
     // with it); a ridge far below every other pivot keeps the line's block invertible.
     let mut ridged = jtj;
-    for k in 0..7 {
+    for k in 0..8 {
         ridged[(k, k)] += COVARIANCE_RIDGE * jtj[(k, k)].max(1.0);
     }
-    let cov7 = ridged.cholesky()?.inverse() * var;
+    let cov = ridged.cholesky()?.inverse() * var;
     let normal = rotate(n0, theta);
     Some(BandFit::Edge(FittedEdge {
         normal,
         offset: rho + normal.dot(&mid),
         mid,
-        cov: Matrix2::new(cov7[(0, 0)], cov7[(0, 1)], cov7[(1, 0)], cov7[(1, 1)]),
+        cov: Matrix2::new(cov[(0, 0)], cov[(0, 1)], cov[(1, 0)], cov[(1, 1)]),
     }))
+}
+
+/// Levenberg-Marquardt on the edge model from `x` (with the smear parameter when
+/// `smeared`, else held at none): the parameters and their cost, `None` when a step's
+/// system cannot be solved.
+fn levenberg_marquardt(
+    mut x: Params,
+    n0: Vector2<f64>,
+    samples: &[Sample],
+    smeared: bool,
+) -> Option<(Params, f64)> {
+    let mut cost = sum_sq(&x, n0, samples, smeared);
+    let mut lambda = 1e-3;
+    for _ in 0..MAX_ITERATIONS {
+        let (jtj, jtr) = normal_equations(&x, n0, samples, smeared);
+        let mut damped = jtj;
+        for k in 0..8 {
+            damped[(k, k)] += lambda * jtj[(k, k)].max(1e-9);
+        }
+        let step = damped.cholesky()?.solve(&jtr);
+        let trial = x + step;
+        let trial_cost = sum_sq(&trial, n0, samples, smeared);
+        if trial_cost.is_finite() && trial_cost <= cost {
+            x = trial;
+            cost = trial_cost;
+            lambda = (lambda * 0.3).max(1e-9);
+            if step[1].abs() < 1e-5 && step[0].abs() < 1e-7 {
+                break;
+            }
+        } else {
+            lambda *= 10.0;
+            if lambda > 1e6 {
+                break;
+            }
+        }
+    }
+    Some((x, cost))
 }
 
 /// The pixels whose centres lie within `band` of the edge and within `half_run` of its
@@ -425,10 +490,57 @@ fn band_samples(
     out
 }
 
-/// The width (one sigma, px) an edge of optics blur `exp(ln_s)` shows across it, the
-/// pixel's own area included: `sqrt(s^2 + PIXEL_AREA_VARIANCE)`.
-fn effective_blur(ln_s: f64) -> f64 {
-    ((2.0 * ln_s).exp() + PIXEL_AREA_VARIANCE).sqrt()
+/// The width (one sigma, px) an edge of optics blur `exp(ln_s)` (and motion smear
+/// `exp(ln_b)`) shows across it, the pixel's own area included:
+/// `sqrt(s^2 + PIXEL_AREA_VARIANCE + b^2 / 12)`.
+fn effective_blur(ln_s: f64, ln_b: Option<f64>) -> f64 {
+    let smear2 = ln_b.map_or(0.0, |lb| (2.0 * lb).exp() / 12.0);
+    ((2.0 * ln_s).exp() + PIXEL_AREA_VARIANCE + smear2).sqrt()
+}
+
+/// The light share of a pixel at `d` under the model of `g` and its derivatives by `d`,
+/// `ln s` and `ln b` ([`pixel_step`], or [`smeared_step`] where the smear is fitted).
+fn cover(d: f64, g: &Geometry) -> (f64, f64, f64, f64) {
+    match g.smear {
+        None => {
+            let (c, dd, ds) = pixel_step(d, g.s);
+            (c, dd, ds, 0.0)
+        }
+        Some(b) => smeared_step(d, g.s, b),
+    }
+}
+
+/// [`pixel_step`] averaged over a motion smear of width `b` across the edge as well (a
+/// box of width 1 and one of width `b` under the Gaussian), with its derivatives by `d`,
+/// `ln s` and `ln b`:
+///
+/// ```text
+/// c(d) = [H(p1) - H(p2) - H(p3) + H(p4)] / b,   p1,4 = d +- (1 + b)/2,  p2,3 = d +- (1 - b)/2
+/// H(x) = (x^2 + s^2)/2 Phi(x/s) + x s/2 phi(x/s)        (H' = G, dH/ds = s Phi(x/s))
+/// dc/dd = [G(p1) - G(p2) - G(p3) + G(p4)] / b
+/// dc/d ln s = s^2 [Phi(p1/s) - Phi(p2/s) - Phi(p3/s) + Phi(p4/s)] / b
+/// dc/d ln b = [G(p1) + G(p2) - G(p3) - G(p4)] / 2 - c
+/// ```
+fn smeared_step(d: f64, s: f64, b: f64) -> (f64, f64, f64, f64) {
+    let p = [
+        d + (1.0 + b) / 2.0,
+        d + (1.0 - b) / 2.0,
+        d - (1.0 - b) / 2.0,
+        d - (1.0 + b) / 2.0,
+    ];
+    let sign = [1.0, -1.0, -1.0, 1.0];
+    let (mut hs, mut gs, mut cs, mut gb) = (0.0, 0.0, 0.0, 0.0);
+    for (k, x) in p.iter().enumerate() {
+        let z = x / s;
+        let (cdf, pdf) = (normal_cdf(z), normal_pdf(z));
+        let g = x * cdf + s * pdf;
+        hs += sign[k] * (0.5 * (x * x + s * s) * cdf + 0.5 * x * s * pdf);
+        gs += sign[k] * g;
+        cs += sign[k] * cdf;
+        gb += [1.0, 1.0, -1.0, -1.0][k] * g;
+    }
+    let c = hs / b;
+    (c, gs / b, s * s * cs / b, 0.5 * gb - c)
 }
 
 /// The optics blur of parameter `ln_s`, kept off zero (where `d / s` is undefined).
@@ -468,15 +580,18 @@ struct Geometry {
     dnormal: Vector2<f64>,
     /// The optics' blur sigma (px), at least [`MIN_MODEL_BLUR_PX`].
     s: f64,
+    /// The motion smear's width across the edge (px), where it is fitted.
+    smear: Option<f64>,
 }
 
 impl Geometry {
-    fn new(x: &Params, n0: Vector2<f64>) -> Self {
+    fn new(x: &Params, n0: Vector2<f64>, smeared: bool) -> Self {
         let normal = rotate(n0, x[0]);
         Self {
             normal,
             dnormal: Vector2::new(-normal.y, normal.x),
             s: model_blur(x[2]),
+            smear: smeared.then(|| x[7].exp().max(MIN_MODEL_SMEAR_PX)),
         }
     }
 }
@@ -484,7 +599,7 @@ impl Geometry {
 /// The model's value at one sample and its derivatives by the seven parameters.
 fn model(x: &Params, g: &Geometry, sm: &Sample) -> (f64, Params) {
     let d = g.normal.dot(&sm.q) - x[1];
-    let (cover, dcover_dd, dcover_dlns) = pixel_step(d, g.s);
+    let (cover, dcover_dd, dcover_dlns, dcover_dlnb) = cover(d, g);
     let step = x[5] + x[6] * sm.u;
     let value = x[3] + x[4] * sm.u + step * cover;
     let dd = step * dcover_dd; // d value / d d
@@ -496,18 +611,19 @@ fn model(x: &Params, g: &Geometry, sm: &Sample) -> (f64, Params) {
         sm.u,
         cover,
         sm.u * cover,
+        step * dcover_dlnb,
     ]);
     (value, grad)
 }
 
 /// The model's value alone (the cost needs no derivatives).
 fn value(x: &Params, g: &Geometry, sm: &Sample) -> f64 {
-    let (cover, _, _) = pixel_step(g.normal.dot(&sm.q) - x[1], g.s);
+    let (cover, ..) = cover(g.normal.dot(&sm.q) - x[1], g);
     x[3] + x[4] * sm.u + (x[5] + x[6] * sm.u) * cover
 }
 
-fn sum_sq(x: &Params, n0: Vector2<f64>, samples: &[Sample]) -> f64 {
-    let g = Geometry::new(x, n0);
+fn sum_sq(x: &Params, n0: Vector2<f64>, samples: &[Sample], smeared: bool) -> f64 {
+    let g = Geometry::new(x, n0, smeared);
     samples
         .iter()
         .map(|sm| {
@@ -521,10 +637,11 @@ fn normal_equations(
     x: &Params,
     n0: Vector2<f64>,
     samples: &[Sample],
-) -> (SMatrix<f64, 7, 7>, Params) {
-    let mut jtj = SMatrix::<f64, 7, 7>::zeros();
+    smeared: bool,
+) -> (SMatrix<f64, 8, 8>, Params) {
+    let mut jtj = SMatrix::<f64, 8, 8>::zeros();
     let mut jtr = Params::zeros();
-    let geometry = Geometry::new(x, n0);
+    let geometry = Geometry::new(x, n0, smeared);
     for sm in samples {
         let (v, g) = model(x, &geometry, sm);
         let r = sm.value - v;
@@ -536,13 +653,12 @@ fn normal_equations(
 
 /// Sets the four linear parameters `(A, A_u, B, B_u)` to their least-squares values for the
 /// line and blur in `x`.
-fn solve_levels(x: &mut Params, n0: Vector2<f64>, samples: &[Sample]) -> Option<()> {
-    let normal = rotate(n0, x[0]);
-    let s = model_blur(x[2]);
+fn solve_levels(x: &mut Params, n0: Vector2<f64>, samples: &[Sample], smeared: bool) -> Option<()> {
+    let g = Geometry::new(x, n0, smeared);
     let mut ata = SMatrix::<f64, 4, 4>::zeros();
     let mut atb = SVector::<f64, 4>::zeros();
     for sm in samples {
-        let (cover, _, _) = pixel_step(normal.dot(&sm.q) - x[1], s);
+        let (cover, ..) = cover(g.normal.dot(&sm.q) - x[1], &g);
         let row = SVector::<f64, 4>::new(1.0, sm.u, cover, sm.u * cover);
         ata += row * row.transpose();
         atb += row * sm.value;
@@ -728,6 +844,28 @@ mod tests {
         let img = vec![128u8; 80 * 80];
         let quad = [[20.0, 20.0], [60.0, 20.0], [60.0, 60.0], [20.0, 60.0]];
         assert!(refine_corners(&quad, &img, 80, 80, 8, false).is_none());
+    }
+
+    #[test]
+    fn the_smeared_step_is_the_pixel_step_without_smear_and_its_derivatives_hold() {
+        for &(d, s) in &[(-0.7, 0.3), (0.1, 0.05), (0.4, 1.2), (1.6, 0.8)] {
+            let (c0, dd0, ds0) = pixel_step(d, s);
+            let (c, dd, ds, _) = smeared_step(d, s, 1e-3);
+            assert!((c - c0).abs() < 1e-6 && (dd - dd0).abs() < 1e-5, "{d} {s}");
+            assert!((ds - ds0).abs() < 1e-5, "{d} {s}: {ds} vs {ds0}");
+            // Finite differences of the smeared profile by d, ln s and ln b.
+            let b = 2.5;
+            let (c, dd, ds, db) = smeared_step(d, s, b);
+            let h = 1e-6;
+            let fd = |f: &dyn Fn(f64) -> f64| (f(h) - f(-h)) / (2.0 * h);
+            let by_d = fd(&|e| smeared_step(d + e, s, b).0);
+            let by_s = fd(&|e| smeared_step(d, s * e.exp(), b).0);
+            let by_b = fd(&|e| smeared_step(d, s, b * e.exp()).0);
+            assert!((0.0..=1.0).contains(&c));
+            assert!((dd - by_d).abs() < 1e-6, "d: {dd} vs {by_d}");
+            assert!((ds - by_s).abs() < 1e-6, "ln s: {ds} vs {by_s}");
+            assert!((db - by_b).abs() < 1e-6, "ln b: {db} vs {by_b}");
+        }
     }
 
     #[test]
