@@ -14,9 +14,15 @@ pub const DEFAULT_PIXEL_NOISE_PRIOR_DOF: f64 = 13.0;
 /// A frame's variance factor is capped at this multiple of the current estimate (about the
 /// 99.9 % point of chi-square(5)/5), so that one bad solve cannot inflate the pooled figure.
 const PIXEL_NOISE_FRAME_CAP: f64 = 4.0;
-/// Bounds of the estimated corner noise (px): below 0.02 px the figure would be rounding,
-/// above 5 px nothing is a tag.
-const PIXEL_NOISE_BOUNDS: (f64, f64) = (0.02, 5.0);
+/// Bounds of the estimated corner noise (px). The pooled figure comes mostly from near,
+/// sharp tags, whose fitted corners are good to 0.01-0.02 px; a far or blurred tag's are
+/// several times worse, and scaling its fix by the pooled figure made it overconfident:
+/// on the large-arena tour (rendered camera), pairs of 3.5 m fixes 13-19 cm off were
+/// rejected as far outside the filter's gate and re-initialised it (seeds 2 and 4: EKF RMSE
+/// 1.25 / 1.59 -> 2.60 / 3.34 cm). A floor of 0.1 px (the corner fit's median error on
+/// 15-24 px tags, `bench --corners`) keeps them inside it (1.21 / 1.60 cm); above 5 px
+/// nothing is a tag.
+const PIXEL_NOISE_BOUNDS: (f64, f64) = (0.1, 5.0);
 
 /// Running estimate of the corner noise (px per axis) from the localizer's own residuals.
 ///
