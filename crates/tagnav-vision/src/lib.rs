@@ -335,6 +335,7 @@ fn decode_quads(
                         h,
                         d.family.width_at_border,
                         q.reversed_border,
+                        fast_path,
                     );
                     if let Some((fit, hq)) =
                         fit.and_then(|r| homography::from_unit_square(&r.corners).map(|hq| (r, hq)))
@@ -442,6 +443,7 @@ pub fn fit_detection_corners(detection: &Detection, image: &GrayImage) -> Option
         image.height(),
         family.width_at_border,
         family.reversed_border,
+        true,
     )?;
     let hm = homography::from_unit_square(&fit.corners)?;
     let [cx, cy] = homography::project(&hm, 0.0, 0.0);

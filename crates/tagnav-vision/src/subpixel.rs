@@ -64,6 +64,10 @@ const MAX_BLUR_PX: f64 = 4.0;
 const MAX_BLUR_BAND: f64 = 0.6;
 /// Levenberg-Marquardt iterations per edge (it converges in 4-8 on sharp edges).
 const MAX_ITERATIONS: usize = 20;
+/// A step smaller than these in `rho` (px) and `theta` (rad) ends the fit: the line has
+/// settled far below its uncertainty (about 0.01 px).
+const CONVERGED_RHO_PX: f64 = 1e-5;
+const CONVERGED_THETA_RAD: f64 = 1e-7;
 
 /// Four refined corners and each corner's 2x2 covariance (px^2).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -87,6 +91,8 @@ struct FittedEdge {
 /// Refines the corners `p` of a decoded quad (full-resolution pixel coordinates, in order
 /// around the quad) on `img` (`w` x `h`, row-major). `cells` is the family's width at the
 /// border in cells. Returns `None` (keep the corners as they are) when any edge's fit fails.
+/// With `fast_path`, the fit's passes run their x86-64-v3 build where the CPU has it
+/// ([`tagnav_core::simd`]): the same arithmetic, so the same corners bit for bit.
 pub fn refine_corners(
     p: &[[f64; 2]; 4],
     img: &[u8],
@@ -94,6 +100,7 @@ pub fn refine_corners(
     h: usize,
     cells: u32,
     reversed_border: bool,
+    fast_path: bool,
 ) -> Option<RefinedCorners> {
     let centroid = p
         .iter()
@@ -101,6 +108,7 @@ pub fn refine_corners(
         / 4.0;
     let mut edges = [None; 4];
     let mut fitted = 0;
+    let mut band = Band::default();
     for (i, slot) in edges.iter_mut().enumerate() {
         let a = Vector2::new(p[i][0], p[i][1]);
         let b = Vector2::new(p[(i + 1) % 4][0], p[(i + 1) % 4][1]);
@@ -115,7 +123,18 @@ pub fn refine_corners(
             })
             .fold(f64::INFINITY, f64::min);
         let cell = depth / f64::from(cells.max(1));
-        let fit = fit_edge(a, b, centroid, cell, img, w, h, reversed_border);
+        let fit = fit_edge(
+            a,
+            b,
+            centroid,
+            cell,
+            img,
+            w,
+            h,
+            reversed_border,
+            fast_path,
+            &mut band,
+        );
         fitted += usize::from(fit.is_some());
         // An edge whose fit fails keeps the line through its two corners, with the
         // uncertainty the edge refinement leaves (`UNFITTED_SIGMA_PX` at either end).
@@ -178,18 +197,40 @@ fn intersect(e1: &FittedEdge, e2: &FittedEdge) -> Option<(Vector2<f64>, Matrix2<
     (x.iter().all(|v| v.is_finite()) && cov.iter().all(|v| v.is_finite())).then_some((x, cov))
 }
 
-/// One pixel of an edge's band: its offset from the midpoint and its value.
-#[derive(Debug, Clone, Copy)]
-struct Sample {
-    q: Vector2<f64>,
-    u: f64,
-    value: f64,
+/// An edge's band pixels, one array per quantity (the fit's passes stream through them):
+/// for sample `k`, `a[k] = n0 . q`, `b[k] = n0' . q` (`q = c - m`, `n0' = R(90 deg) n0`),
+/// `u[k]` its place along the edge in `[-1/2, 1/2]` and `v[k]` its grey value; and the sums
+/// of `u` and `u^2`, which the normal equations need at every pass.
+#[derive(Debug, Default)]
+struct Band {
+    a: Vec<f64>,
+    b: Vec<f64>,
+    u: Vec<f64>,
+    v: Vec<f64>,
+    sum_u: f64,
+    sum_uu: f64,
+}
+
+impl Band {
+    fn clear(&mut self) {
+        self.a.clear();
+        self.b.clear();
+        self.u.clear();
+        self.v.clear();
+        self.sum_u = 0.0;
+        self.sum_uu = 0.0;
+    }
+
+    fn len(&self) -> usize {
+        self.v.len()
+    }
 }
 
 type Params = SVector<f64, 7>;
+type Normal7 = SMatrix<f64, 7, 7>;
 
 /// Fits the edge from `a` to `b`, whose cells are `cell` px deep across it (module docs);
-/// `None` when the fit fails a check.
+/// `None` when the fit fails a check. `band` is scratch space for the band's pixels.
 #[allow(clippy::too_many_arguments)]
 fn fit_edge(
     a: Vector2<f64>,
@@ -200,6 +241,8 @@ fn fit_edge(
     w: usize,
     h: usize,
     reversed_border: bool,
+    fast_path: bool,
+    band: &mut Band,
 ) -> Option<FittedEdge> {
     let len = (b - a).norm();
     if !(len.is_finite() && len > 0.0) {
@@ -214,38 +257,42 @@ fn fit_edge(
     if !(cell.is_finite() && cell > 0.0) {
         return None;
     }
-    let band = (BAND_CELLS * cell).clamp(BAND_MIN_PX, BAND_MAX_PX);
-    let half_run = len / 2.0 - (band + 0.5);
+    let half_width = (BAND_CELLS * cell).clamp(BAND_MIN_PX, BAND_MAX_PX);
+    let half_run = len / 2.0 - (half_width + 0.5);
     if half_run <= 1.0 {
         return None;
     }
-    let samples = band_samples(mid, e0, n0, len, band, half_run, img, w, h);
-    if samples.len() < MIN_SAMPLES {
+    band_samples(band, mid, e0, n0, len, half_width, half_run, img, w, h);
+    if band.len() < MIN_SAMPLES {
         return None;
     }
 
     // Start: the line as given, a blur of 0.8 px, the four levels by linear least squares.
     let mut x = Params::zeros();
     x[2] = 0.8f64.ln();
-    solve_levels(&mut x, n0, &samples)?;
-    let mut cost = sum_sq(&x, n0, &samples);
+    solve_levels(&mut x, band)?;
+    // Each pass gives the cost and the normal equations at once: an accepted trial's pass
+    // is the next iteration's linearisation, and the last one gives the covariance.
+    let mut at = evaluate(&x, band, fast_path);
     let mut lambda = 1e-3;
     for _ in 0..MAX_ITERATIONS {
-        let (jtj, jtr) = normal_equations(&x, n0, &samples);
-        let mut damped = jtj;
+        let mut damped = at.jtj;
         for k in 0..7 {
-            damped[(k, k)] += lambda * jtj[(k, k)].max(1e-9);
+            damped[(k, k)] += lambda * at.jtj[(k, k)].max(1e-9);
         }
-        let step = damped.cholesky()?.solve(&jtr);
+        let step = damped.cholesky()?.solve(&at.jtr);
         let trial = x + step;
-        let trial_cost = sum_sq(&trial, n0, &samples);
-        if trial_cost.is_finite() && trial_cost <= cost {
+        if step[1].abs() < CONVERGED_RHO_PX && step[0].abs() < CONVERGED_THETA_RAD {
+            // Converged: the step is taken without a pass of its own (it moves the line by
+            // less than the criterion; the covariance is that of the point before it).
             x = trial;
-            cost = trial_cost;
+            break;
+        }
+        let next = evaluate(&trial, band, fast_path);
+        if next.cost.is_finite() && next.cost <= at.cost {
+            x = trial;
+            at = next;
             lambda = (lambda * 0.3).max(1e-9);
-            if step[1].abs() < 1e-5 && step[0].abs() < 1e-7 {
-                break;
-            }
         } else {
             lambda *= 10.0;
             if lambda > 1e6 {
@@ -265,44 +312,53 @@ fn fit_edge(
     if !(theta.abs() <= MAX_TURN_RAD
         && rho.abs() <= MAX_SHIFT_PX
         && (MIN_BLUR_PX..=MAX_BLUR_PX).contains(&s)
-        && s <= MAX_BLUR_BAND * band
+        && s <= MAX_BLUR_BAND * half_width
         && contrast.abs() >= MIN_CONTRAST
         && polarity_ok)
     {
         return None;
     }
-    let (jtj, _) = normal_equations(&x, n0, &samples);
-    let dof = samples.len().saturating_sub(7).max(1) as f64;
-    let var = cost / dof;
-    let cov7 = jtj.cholesky()?.inverse() * var;
+    // Only the (theta, rho) block of (J^T J)^-1 is needed: its two columns.
+    let dof = band.len().saturating_sub(7).max(1) as f64;
+    let var = at.cost / dof;
+    let chol = at.jtj.cholesky()?;
+    let c0 = chol.solve(&Params::from_column_slice(&[
+        1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+    ]));
+    let c1 = chol.solve(&Params::from_column_slice(&[
+        0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+    ]));
     let normal = rotate(n0, theta);
     Some(FittedEdge {
         normal,
         offset: rho + normal.dot(&mid),
         mid,
-        cov: Matrix2::new(cov7[(0, 0)], cov7[(0, 1)], cov7[(1, 0)], cov7[(1, 1)]),
+        cov: Matrix2::new(c0[0], c1[0], c0[1], c1[1]) * var,
     })
 }
 
-/// The pixels whose centres lie within `band` of the edge and within `half_run` of its
-/// midpoint along it (pixel centres at `+0.5`, the crate's pixel convention).
+/// Fills `band` with the pixels whose centres lie within `half_width` of the edge and
+/// within `half_run` of its midpoint along it (pixel centres at `+0.5`, the crate's pixel
+/// convention).
 #[allow(clippy::too_many_arguments)]
 fn band_samples(
+    band: &mut Band,
     mid: Vector2<f64>,
     e0: Vector2<f64>,
     n0: Vector2<f64>,
     len: f64,
-    band: f64,
+    half_width: f64,
     half_run: f64,
     img: &[u8],
     w: usize,
     h: usize,
-) -> Vec<Sample> {
+) {
+    band.clear();
     let corners = [
-        mid + e0 * half_run + n0 * band,
-        mid + e0 * half_run - n0 * band,
-        mid - e0 * half_run + n0 * band,
-        mid - e0 * half_run - n0 * band,
+        mid + e0 * half_run + n0 * half_width,
+        mid + e0 * half_run - n0 * half_width,
+        mid - e0 * half_run + n0 * half_width,
+        mid - e0 * half_run - n0 * half_width,
     ];
     let lo = |k: usize| corners.iter().map(|c| c[k]).fold(f64::INFINITY, f64::min);
     let hi = |k: usize| {
@@ -315,25 +371,50 @@ fn band_samples(
     let y0 = (lo(1) - 0.5).floor().max(0.0) as usize;
     let x1 = ((hi(0) - 0.5).ceil().max(0.0) as usize).min(w.saturating_sub(1));
     let y1 = ((hi(1) - 0.5).ceil().max(0.0) as usize).min(h.saturating_sub(1));
-    let mut out = Vec::new();
     if w == 0 || h == 0 || x0 > x1 || y0 > y1 {
-        return out;
+        return;
     }
+    let p0 = Vector2::new(-n0.y, n0.x);
+    // The columns of row `y` that can pass `|dir . q| <= limit` (`q = c - mid`), one pixel
+    // wider than the exact interval; the test itself decides.
+    let columns = |dir: Vector2<f64>, limit: f64, qy: f64| -> (f64, f64) {
+        if dir.x.abs() < 1e-12 {
+            return if (dir.y * qy).abs() <= limit {
+                (f64::NEG_INFINITY, f64::INFINITY)
+            } else {
+                (f64::INFINITY, f64::NEG_INFINITY)
+            };
+        }
+        let (p, q) = ((-limit - dir.y * qy) / dir.x, (limit - dir.y * qy) / dir.x);
+        let (lo, hi) = (p.min(q), p.max(q));
+        (lo + mid.x - 1.5, hi + mid.x + 0.5)
+    };
     for y in y0..=y1 {
-        for x in x0..=x1 {
+        let qy = y as f64 + 0.5 - mid.y;
+        let (a_lo, a_hi) = columns(e0, half_run, qy);
+        let (b_lo, b_hi) = columns(n0, half_width, qy);
+        let (lo, hi) = (a_lo.max(b_lo).max(x0 as f64), a_hi.min(b_hi).min(x1 as f64));
+        if lo > hi {
+            continue;
+        }
+        let row = img.get(y * w..(y + 1) * w).unwrap_or(&[]);
+        for x in lo.ceil() as usize..=hi.floor() as usize {
             let q = Vector2::new(x as f64 + 0.5, y as f64 + 0.5) - mid;
             let along = e0.dot(&q);
             let across = n0.dot(&q);
-            if along.abs() <= half_run && across.abs() <= band {
-                out.push(Sample {
-                    q,
-                    u: along / len,
-                    value: f64::from(img[y * w + x]),
-                });
+            if along.abs() <= half_run && across.abs() <= half_width {
+                if let Some(&value) = row.get(x) {
+                    band.a.push(across);
+                    band.b.push(p0.dot(&q));
+                    let u = along / len;
+                    band.u.push(u);
+                    band.v.push(f64::from(value));
+                    band.sum_u += u;
+                    band.sum_uu += u * u;
+                }
             }
         }
     }
-    out
 }
 
 fn rotate(n0: Vector2<f64>, theta: f64) -> Vector2<f64> {
@@ -341,91 +422,189 @@ fn rotate(n0: Vector2<f64>, theta: f64) -> Vector2<f64> {
     Vector2::new(c * n0.x - s * n0.y, s * n0.x + c * n0.y)
 }
 
-/// The line and blur of parameters `x`, computed once per pass over the samples.
-struct Geometry {
-    normal: Vector2<f64>,
-    dnormal: Vector2<f64>,
-    s: f64,
+/// The cost `sum r^2` and the normal equations `J^T J`, `J^T r` at one parameter vector.
+struct Pass {
+    cost: f64,
+    jtj: Normal7,
+    jtr: Params,
 }
 
-impl Geometry {
-    fn new(x: &Params, n0: Vector2<f64>) -> Self {
-        let normal = rotate(n0, x[0]);
-        Self {
-            normal,
-            dnormal: Vector2::new(-normal.y, normal.x),
-            s: x[2].exp(),
+/// Samples a pass works on at once, each into sums of its own (lane `k % LANES` takes
+/// sample `k`), added lane after lane at the end: a fixed order in every build.
+const LANES: usize = 4;
+/// The sums of one pass: 28 of the upper triangle of `J^T J`, 7 of `J^T r`, the cost.
+const SUMS: usize = 36;
+/// One value per lane.
+type Lanes = [f64; LANES];
+
+/// The parameters of a pass as its per-sample arithmetic uses them.
+#[derive(Clone, Copy)]
+struct Coeffs {
+    cos: f64,
+    sin: f64,
+    rho: f64,
+    inv_s: f64,
+    levels: [f64; 4],
+}
+
+/// One pass over the band (module docs; see [`accumulate`]): in the x86-64-v3 build where
+/// the CPU has it and `fast_path` allows ([`tagnav_core::simd`]), the same arithmetic in
+/// the same order, so the same fit bit for bit.
+fn evaluate(x: &Params, band: &Band, fast_path: bool) -> Pass {
+    let (sin, cos) = x[0].sin_cos();
+    let c = Coeffs {
+        cos,
+        sin,
+        rho: x[1],
+        inv_s: (-x[2]).exp(),
+        levels: [x[3], x[4], x[5], x[6]],
+    };
+    #[cfg(target_arch = "x86_64")]
+    if fast_path && tagnav_core::simd::has_x86_64_v3() {
+        // SAFETY: the CPU has the x86-64-v3 features `sums_v3` is compiled for (checked
+        // above).
+        #[allow(unsafe_code)]
+        let acc = unsafe { sums_v3(&c, band) };
+        return to_pass(&acc, band);
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = fast_path;
+    to_pass(&sums(&c, band), band)
+}
+
+tagnav_core::x86_64_v3! {
+    /// [`sums`] compiled for x86-64-v3.
+    unsafe fn sums_v3(c: &Coeffs, band: &Band) -> [Lanes; SUMS] {
+        sums(c, band)
+    }
+}
+
+/// The per-lane sums of one pass (inlined into both builds).
+#[inline(always)]
+fn sums(c: &Coeffs, band: &Band) -> [Lanes; SUMS] {
+    let mut acc = [[0.0f64; LANES]; SUMS];
+    let n = band.len();
+    let (a, b, u, v) = (&band.a[..n], &band.b[..n], &band.u[..n], &band.v[..n]);
+    let whole = n - n % LANES;
+    let chunk = |s: &[f64], k: usize, used: usize| -> Lanes {
+        // Lanes past the band's end repeat its first sample; `used` keeps them out.
+        let mut out = [0.0; LANES];
+        for (l, o) in out.iter_mut().enumerate() {
+            *o = if l < used { s[k + l] } else { s[0] };
+        }
+        out
+    };
+    for k in (0..whole).step_by(LANES) {
+        let at = |s: &[f64]| chunk(s, k, LANES);
+        accumulate(&mut acc, LANES, c, &at(a), &at(b), &at(u), &at(v));
+    }
+    if whole < n {
+        let used = n - whole;
+        let at = |s: &[f64]| chunk(s, whole, used);
+        accumulate(&mut acc, used, c, &at(a), &at(b), &at(u), &at(v));
+    }
+    acc
+}
+
+/// Adds `used` samples (lanes of `a = n0 . q`, `b = n0' . q`, place `u`, value `v`), one to
+/// each lane of the sums: the model (module docs), its residual and its derivatives by the
+/// seven parameters,
+///
+/// ```text
+/// d = cos(theta) a + sin(theta) b - rho,   z = d / s,   step = B + B_u u
+/// dI/dtheta = step phi(z) / s (cos(theta) b - sin(theta) a),   dI/drho = -step phi(z) / s
+/// dI/d ln s = -step phi(z) z,   dI/d(A, A_u, B, B_u) = (1, u, Phi(z), u Phi(z))
+/// ```
+#[inline(always)]
+// Indexed lanes (one loop per step) are what the compiler turns into vector arithmetic.
+#[allow(clippy::needless_range_loop)]
+fn accumulate(
+    acc: &mut [Lanes; SUMS],
+    used: usize,
+    c: &Coeffs,
+    a: &Lanes,
+    b: &Lanes,
+    u: &Lanes,
+    v: &Lanes,
+) {
+    let [la, lau, lb, lbu] = c.levels;
+    let mut g = [[0.0f64; LANES]; 7];
+    let mut r = [0.0f64; LANES];
+    for l in 0..LANES {
+        let z = (c.cos * a[l] + c.sin * b[l] - c.rho) * c.inv_s;
+        let (cdf, pdf) = normal_cdf_pdf(z);
+        let step = lb + lbu * u[l];
+        r[l] = v[l] - (la + lau * u[l] + step * cdf);
+        let dd = step * pdf * c.inv_s;
+        g[0][l] = dd * (c.cos * b[l] - c.sin * a[l]);
+        g[1][l] = -dd;
+        g[2][l] = -step * pdf * z;
+        g[3][l] = 1.0;
+        g[4][l] = u[l];
+        g[5][l] = cdf;
+        g[6][l] = u[l] * cdf;
+    }
+    let mut i = 0;
+    for row in 0..7 {
+        for l in 0..used {
+            acc[28 + row][l] += g[row][l] * r[l];
+        }
+        for col in row..7 {
+            // (1, 1), (1, u), (u, u) do not change with the parameters ([`Band`] holds
+            // them), and (1, u Phi) is (u, Phi).
+            if !matches!((row, col), (3, 3) | (3, 4) | (4, 4) | (3, 6)) {
+                for l in 0..used {
+                    acc[i][l] += g[row][l] * g[col][l];
+                }
+            }
+            i += 1;
         }
     }
-}
-
-/// The model's value at one sample and its derivatives by the seven parameters.
-fn model(x: &Params, g: &Geometry, sm: &Sample) -> (f64, Params) {
-    let d = g.normal.dot(&sm.q) - x[1];
-    let z = d / g.s;
-    let cdf = normal_cdf(z);
-    let pdf = (-0.5 * z * z).exp() / (2.0 * std::f64::consts::PI).sqrt();
-    let step = x[5] + x[6] * sm.u;
-    let value = x[3] + x[4] * sm.u + step * cdf;
-    let dd = step * pdf / g.s; // d value / d d
-    let grad = Params::from_column_slice(&[
-        dd * g.dnormal.dot(&sm.q),
-        -dd,
-        -step * pdf * z,
-        1.0,
-        sm.u,
-        cdf,
-        sm.u * cdf,
-    ]);
-    (value, grad)
-}
-
-/// The model's value alone (the cost needs no derivatives).
-fn value(x: &Params, g: &Geometry, sm: &Sample) -> f64 {
-    let cdf = normal_cdf((g.normal.dot(&sm.q) - x[1]) / g.s);
-    x[3] + x[4] * sm.u + (x[5] + x[6] * sm.u) * cdf
-}
-
-fn sum_sq(x: &Params, n0: Vector2<f64>, samples: &[Sample]) -> f64 {
-    let g = Geometry::new(x, n0);
-    samples
-        .iter()
-        .map(|sm| {
-            let r = sm.value - value(x, &g, sm);
-            r * r
-        })
-        .sum()
-}
-
-fn normal_equations(
-    x: &Params,
-    n0: Vector2<f64>,
-    samples: &[Sample],
-) -> (SMatrix<f64, 7, 7>, Params) {
-    let mut jtj = SMatrix::<f64, 7, 7>::zeros();
-    let mut jtr = Params::zeros();
-    let geometry = Geometry::new(x, n0);
-    for sm in samples {
-        let (v, g) = model(x, &geometry, sm);
-        let r = sm.value - v;
-        jtj += g * g.transpose();
-        jtr += g * r;
+    for l in 0..used {
+        acc[35][l] += r[l] * r[l];
     }
-    (jtj, jtr)
+}
+
+/// The pass from its per-lane sums, added lane after lane, and the band's constant sums.
+fn to_pass(acc: &[Lanes; SUMS], band: &Band) -> Pass {
+    let total = |k: usize| acc[k].iter().fold(0.0, |s, x| s + x);
+    let mut jtj = Normal7::zeros();
+    let mut i = 0;
+    for row in 0..7 {
+        for col in row..7 {
+            let m = match (row, col) {
+                (3, 3) => band.len() as f64,
+                (3, 4) => band.sum_u,
+                (4, 4) => band.sum_uu,
+                // (1, u Phi) is (u, Phi), the next sum.
+                (3, 6) => total(23),
+                _ => total(i),
+            };
+            jtj[(row, col)] = m;
+            jtj[(col, row)] = m;
+            i += 1;
+        }
+    }
+    Pass {
+        cost: total(35),
+        jtj,
+        jtr: Params::from_fn(|k, _| total(28 + k)),
+    }
 }
 
 /// Sets the four linear parameters `(A, A_u, B, B_u)` to their least-squares values for the
 /// line and blur in `x`.
-fn solve_levels(x: &mut Params, n0: Vector2<f64>, samples: &[Sample]) -> Option<()> {
-    let normal = rotate(n0, x[0]);
-    let s = x[2].exp();
+fn solve_levels(x: &mut Params, band: &Band) -> Option<()> {
+    let (sin, cos) = x[0].sin_cos();
+    let inv_s = (-x[2]).exp();
     let mut ata = SMatrix::<f64, 4, 4>::zeros();
     let mut atb = SVector::<f64, 4>::zeros();
-    for sm in samples {
-        let cdf = normal_cdf((normal.dot(&sm.q) - x[1]) / s);
-        let row = SVector::<f64, 4>::new(1.0, sm.u, cdf, sm.u * cdf);
+    for k in 0..band.len() {
+        let (a, b, u) = (band.a[k], band.b[k], band.u[k]);
+        let (cdf, _) = normal_cdf_pdf((cos * a + sin * b - x[1]) * inv_s);
+        let row = SVector::<f64, 4>::new(1.0, u, cdf, u * cdf);
         ata += row * row.transpose();
-        atb += row * sm.value;
+        atb += row * band.v[k];
     }
     let levels = ata.cholesky()?.solve(&atb);
     for k in 0..4 {
@@ -434,31 +613,68 @@ fn solve_levels(x: &mut Params, n0: Vector2<f64>, samples: &[Sample]) -> Option<
     Some(())
 }
 
-/// The standard normal CDF through `erfc` (Numerical Recipes' Chebyshev fit, relative
-/// error below 1.2e-7 everywhere, which is far below a grey level).
-fn normal_cdf(z: f64) -> f64 {
-    0.5 * erfc(-z / std::f64::consts::SQRT_2)
+/// `e^(-y)` for `y >= 0` (inputs past 700 give `e^(-700)`, a density of zero to a grey
+/// level), with no call and no branch so that a pass's lanes run side by side:
+/// `n` the nearest integer to `-y / ln 2`, `r = -y - n ln 2` (`|r| <= ln 2 / 2`),
+/// `e^(-y) = 2^n e^r`, `e^r` by its Taylor series to `r^8` (relative error below 3e-10),
+/// `2^n` written into the exponent bits. `ln 2` is split into a part with trailing zero
+/// bits and the rest (Cody and Waite's range reduction; the split is fdlibm's `e_exp.c`
+/// `ln2HI`/`ln2LO`), so that `n ln 2` is exact.
+#[inline(always)]
+fn exp_neg(y: f64) -> f64 {
+    const LN2_HI: f64 = 6.931_471_803_691_238e-1;
+    const LN2_LO: f64 = 1.908_214_929_270_587_7e-10;
+    // 1.5 * 2^52: adding it rounds to an integer held in the low mantissa bits.
+    const ROUND: f64 = 6_755_399_441_055_744.0;
+    // 1 / k! for k = 0..=8.
+    const TAYLOR: [f64; 9] = [
+        1.0,
+        1.0,
+        1.0 / 2.0,
+        1.0 / 6.0,
+        1.0 / 24.0,
+        1.0 / 120.0,
+        1.0 / 720.0,
+        1.0 / 5_040.0,
+        1.0 / 40_320.0,
+    ];
+    let y = y.min(700.0);
+    let shifted = -y * std::f64::consts::LOG2_E + ROUND;
+    let n = shifted - ROUND;
+    let r = (-y - n * LN2_HI) - n * LN2_LO;
+    let mut p = TAYLOR[8];
+    for k in (0..8).rev() {
+        p = p * r + TAYLOR[k];
+    }
+    // `shifted`'s low bits hold `2^51 + n`: its low 12 bits plus 1023 are `n + 1023`, the
+    // biased exponent of `2^n`.
+    p * f64::from_bits(shifted.to_bits().wrapping_add(1023) << 52)
 }
 
-fn erfc(x: f64) -> f64 {
-    let z = x.abs();
-    let t = 1.0 / (1.0 + 0.5 * z);
-    let r = t
-        * (-z * z - 1.265_512_23
-            + t * (1.000_023_68
-                + t * (0.374_091_96
-                    + t * (0.096_784_18
-                        + t * (-0.186_288_06
-                            + t * (0.278_868_07
-                                + t * (-1.135_203_98
-                                    + t * (1.488_515_87
-                                        + t * (-0.822_152_23 + t * 0.170_872_77)))))))))
-            .exp();
-    if x >= 0.0 {
-        r
-    } else {
-        2.0 - r
-    }
+/// `1 / sqrt(2 pi)`, the standard normal density at 0.
+const FRAC_1_SQRT_2PI: f64 = 0.398_942_280_401_432_7;
+
+/// The standard normal CDF `Phi(z)` and density `phi(z)` from one exponential: `erfc` by
+/// Abramowitz and Stegun 7.1.26, `erfc(x) = t (a1 + t (a2 + t (a3 + t (a4 + t a5)))) e^(-x^2)`,
+/// `t = 1 / (1 + p x)` for `x >= 0` (absolute error below 1.5e-7, so below 1e-7 in `Phi`,
+/// far below a grey level), whose `e^(-x^2)` at `x = |z| / sqrt 2` is `sqrt(2 pi) phi(z)`.
+#[inline(always)]
+fn normal_cdf_pdf(z: f64) -> (f64, f64) {
+    // Abramowitz & Stegun, Handbook of Mathematical Functions, 7.1.26.
+    const P: f64 = 0.327_591_1;
+    const A: [f64; 5] = [
+        0.254_829_592,
+        -0.284_496_736,
+        1.421_413_741,
+        -1.453_152_027,
+        1.061_405_429,
+    ];
+    let x = z.abs() * std::f64::consts::FRAC_1_SQRT_2;
+    let t = 1.0 / (1.0 + P * x);
+    let e = exp_neg(0.5 * z * z);
+    let tail = 0.5 * t * (A[0] + t * (A[1] + t * (A[2] + t * (A[3] + t * A[4])))) * e;
+    let cdf = if z > 0.0 { 1.0 - tail } else { tail };
+    (cdf, e * FRAC_1_SQRT_2PI)
 }
 
 #[cfg(test)]
@@ -514,7 +730,7 @@ mod tests {
         let (img, truth) = square_image(80, 80, 40.0, 40.3, 39.7, 0.3);
         // Start a third of a pixel off, as the line fit leaves corners.
         let start = truth.map(|c| [c[0] + 0.3, c[1] - 0.25]);
-        let r = refine_corners(&start, &img, 80, 80, 8, false).expect("the fit converges");
+        let r = refine_corners(&start, &img, 80, 80, 8, false, true).expect("the fit converges");
         for (got, want) in r.corners.iter().zip(&truth) {
             let err = ((got[0] - want[0]).powi(2) + (got[1] - want[1]).powi(2)).sqrt();
             assert!(err < 0.03, "corner {got:?} vs {want:?}: {err:.4} px");
@@ -526,23 +742,57 @@ mod tests {
     }
 
     #[test]
+    fn both_builds_give_the_same_fit_bit_for_bit() {
+        // A side of 37.3 px puts a partial chunk of lanes at the end of some edges.
+        let (img, truth) = square_image(80, 80, 37.3, 40.3, 39.7, 0.45);
+        let start = truth.map(|c| [c[0] - 0.2, c[1] + 0.3]);
+        let fast = refine_corners(&start, &img, 80, 80, 8, false, true).expect("fits");
+        let portable = refine_corners(&start, &img, 80, 80, 8, false, false).expect("fits");
+        // `Debug` prints every float in its shortest round-trip form: equal strings are
+        // equal bits.
+        assert_eq!(format!("{fast:?}"), format!("{portable:?}"));
+    }
+
+    #[test]
     fn refuses_the_wrong_polarity() {
         let (img, truth) = square_image(80, 80, 40.0, 40.0, 40.0, 0.2);
         // A dark square is a normal border; asking for a reversed one (light inside) fails.
-        assert!(refine_corners(&truth, &img, 80, 80, 8, true).is_none());
+        assert!(refine_corners(&truth, &img, 80, 80, 8, true, true).is_none());
     }
 
     #[test]
     fn a_flat_image_gives_no_corners() {
         let img = vec![128u8; 80 * 80];
         let quad = [[20.0, 20.0], [60.0, 20.0], [60.0, 60.0], [20.0, 60.0]];
-        assert!(refine_corners(&quad, &img, 80, 80, 8, false).is_none());
+        assert!(refine_corners(&quad, &img, 80, 80, 8, false, true).is_none());
     }
 
     #[test]
-    fn normal_cdf_matches_known_values() {
-        assert!((normal_cdf(0.0) - 0.5).abs() < 1e-7);
-        assert!((normal_cdf(1.0) - 0.841_344_746).abs() < 1e-6);
-        assert!((normal_cdf(-2.0) - 0.022_750_132).abs() < 1e-6);
+    fn exp_neg_matches_the_library_exponential() {
+        for k in 0..=7000 {
+            let y = k as f64 * 0.1;
+            let (got, want) = (exp_neg(y), (-y).exp());
+            assert!(
+                ((got - want) / want).abs() < 1e-9,
+                "e^-{y}: {got:e} vs {want:e}"
+            );
+        }
+        assert_eq!(exp_neg(1e6), exp_neg(700.0));
+    }
+
+    #[test]
+    fn normal_cdf_and_pdf_match_known_values() {
+        // Phi and phi at z = 0, 1, -2, 3.5 (tables of the standard normal distribution).
+        let known = [
+            (0.0, 0.5, 0.398_942_280),
+            (1.0, 0.841_344_746, 0.241_970_725),
+            (-2.0, 0.022_750_132, 0.053_990_967),
+            (3.5, 0.999_767_371, 0.000_872_683),
+        ];
+        for (z, cdf, pdf) in known {
+            let (c, p) = normal_cdf_pdf(z);
+            assert!((c - cdf).abs() < 1e-7, "Phi({z}) = {c}, want {cdf}");
+            assert!((p - pdf).abs() < 1e-9, "phi({z}) = {p}, want {pdf}");
+        }
     }
 }
