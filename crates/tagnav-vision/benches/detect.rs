@@ -3,11 +3,13 @@
 //! 3's defaults, tag36h11), 1 and 2 threads. Frames: real photos and the synthetic frames
 //! from `shared/data` when present, else a synthetic frame rendered here.
 //!
+//! The corner fit alone: `corner_fit`, per edge (its throughput is in edges).
+//!
 //! `cargo bench -p tagnav-vision --bench detect`
 //! The side-by-side run with libapriltag on the same images is
 //! `python3 shared/tools/apriltag-ref/bench.py` (see the crate's README / the report).
 
-use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
+use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use std::path::Path;
 use std::time::Duration;
 use tagnav_core::{GrayImage, TagFamilyKind};
@@ -104,5 +106,41 @@ fn bench_detect(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, bench_detect);
+/// The corner fit alone ([`tagnav_vision::fit_detection_corners`]) on each frame's tags as
+/// found without it; the throughput is in edges (four per tag).
+fn bench_corner_fit(c: &mut Criterion) {
+    let frames = frames();
+    let mut group = c.benchmark_group("corner_fit");
+    group
+        .sample_size(30)
+        .measurement_time(Duration::from_secs(4))
+        .warm_up_time(Duration::from_secs(1));
+    let mut det = Detector::new(DetectorConfig {
+        refine_corners: false,
+        ..DetectorConfig::default()
+    })
+    .unwrap();
+    for (label, img) in &frames {
+        let found = det.detect(img).unwrap();
+        if found.is_empty() {
+            continue;
+        }
+        group.throughput(Throughput::Elements(4 * found.len() as u64));
+        group.bench_with_input(
+            BenchmarkId::new(format!("{} tags", found.len()), label),
+            img,
+            |b, img| {
+                b.iter(|| {
+                    found
+                        .iter()
+                        .filter_map(|d| tagnav_vision::fit_detection_corners(d, img))
+                        .count()
+                })
+            },
+        );
+    }
+    group.finish();
+}
+
+criterion_group!(benches, bench_detect, bench_corner_fit);
 criterion_main!(benches);

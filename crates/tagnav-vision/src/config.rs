@@ -11,10 +11,10 @@ pub const DEFAULT_DECIMATE: f32 = 2.0;
 pub const DEFAULT_SIGMA: f32 = 0.0;
 /// Default `refine_edges`: snap quad edges to the full-resolution gradients (AprilTag 3 default).
 pub const DEFAULT_REFINE_EDGES: bool = true;
-/// Default `refine_corners`: off, because the fit ([`crate::subpixel`]), which cuts the
-/// median corner error to about a quarter of AprilTag 3's, still costs 30-70 % more time
-/// per frame than the rest of the detector; switch it on where accuracy matters more.
-pub const DEFAULT_REFINE_CORNERS: bool = false;
+/// Default `refine_corners`: on, because the fit ([`crate::subpixel`]) cuts the median
+/// corner error to about a quarter of AprilTag 3's for 10-15 % more detector time per frame
+/// (small-arena frames); off gives AprilTag 3's corners exactly.
+pub const DEFAULT_REFINE_CORNERS: bool = true;
 /// Default `decode_sharpening`: Laplacian sharpening weight on the sampled bits (AprilTag 3 default).
 pub const DEFAULT_SHARPENING: f64 = 0.25;
 /// Default maximum number of corrected bits (AprilTag 3's `apriltag_detector_add_family` default).

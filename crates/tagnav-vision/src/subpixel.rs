@@ -29,6 +29,16 @@
 //! Cov(x) = N^-1 diag(g_1^T S_1 g_1, g_2^T S_2 g_2) N^-T
 //! ```
 //!
+//! The solver is built for speed, without changing what it converges to: each trial's pass
+//! over the band gives its cost and the normal equations at once (an accepted trial's pass
+//! is the next iteration's linearisation, the last one the covariance's `J^T J`), so an
+//! iteration costs one pass; a step below the convergence criterion is taken without a
+//! pass of its own; `Phi` and `phi` come from one exponential per sample (an `erfc` of the
+//! form `poly(t) e^(-x^2)`, `normal_cdf_pdf`, and an inline `e^(-y)`, `exp_neg`); the
+//! 28 sums of the symmetric `J^T J` (three of them constant per band) run in lanes of four
+//! samples, vector arithmetic in the x86-64-v3 build, with the same bits as the portable
+//! one; only the `(theta, rho)` columns of `(J^T J)^-1` are solved for.
+//!
 //! An edge whose fit does not converge, moves by more than [`MAX_SHIFT_PX`], finds the
 //! wrong polarity, too little contrast or a blur too wide for its band keeps the line
 //! through its two corners (with a fixed uncertainty); when no edge fits, the quad keeps

@@ -203,7 +203,9 @@ const PIPELINE_DETECTOR_THREADS: usize = 4;
 
 /// The detector configuration for a map: AprilTag 3's defaults with the map's families, on
 /// as many threads as the machine has (up to [`PIPELINE_DETECTOR_THREADS`]; the detections
-/// do not depend on the thread count).
+/// do not depend on the thread count), without the corner fit: the thesis method keeps
+/// AprilTag 3's corners, and the tagnav method's fit runs on the found tags
+/// ([`tagnav_vision::fit_detection_corners`]).
 pub fn detector_config_for(map: &TagMap) -> DetectorConfig {
     let mut families: Vec<TagFamilyKind> = Vec::new();
     for t in map.tags() {
@@ -217,6 +219,7 @@ pub fn detector_config_for(map: &TagMap) -> DetectorConfig {
     DetectorConfig {
         families,
         threads,
+        refine_corners: false,
         ..DetectorConfig::default()
     }
 }
