@@ -2,9 +2,10 @@
 //! (`shared/tools/apriltag-ref`), so `compare_detections.py` and `bench.py` work on it.
 //!
 //! `cargo run --release -p tagnav-vision --example detect_jsonl -- [--family F[,F]]
-//!  [--decimate D] [--sigma S] [--threads N] [--refine-edges 0|1] [--sharpening X]
-//!  [--max-hamming N] [--repeat N] [--warmup N] [--no-detections] IMAGE...`
-//! (`TAGNAV_THREADS` sets the default thread count.) Users want `tagnav detect`, which
+//!  [--decimate D] [--sigma S] [--threads N] [--refine-edges 0|1] [--refine-corners 0|1]
+//!  [--sharpening X] [--max-hamming N] [--repeat N] [--warmup N] [--no-detections] IMAGE...`
+//! (`TAGNAV_THREADS` sets the default thread count; `--refine-corners` defaults to the
+//! detector's, on: `0` gives AprilTag 3's corners.) Users want `tagnav detect`, which
 //! prints the same lines; this example exists so the harness can time the detector alone.
 
 use std::process::ExitCode;
@@ -14,8 +15,8 @@ use tagnav_core::{GrayImage, TagFamilyKind};
 use tagnav_vision::{Detector, DetectorConfig};
 
 const USAGE: &str = "usage: detect_jsonl [--family F[,F]] [--decimate D] [--sigma S] \
-[--threads N] [--refine-edges 0|1] [--sharpening X] [--max-hamming N] [--repeat N] \
-[--warmup N] [--no-detections] IMAGE...";
+[--threads N] [--refine-edges 0|1] [--refine-corners 0|1] [--sharpening X] [--max-hamming N] \
+[--repeat N] [--warmup N] [--no-detections] IMAGE...";
 
 fn main() -> ExitCode {
     match run() {
