@@ -936,11 +936,16 @@ mod tests {
         (img, corners)
     }
 
-    /// The largest distance of the refined corners from the true ones (px).
-    fn worst_error(r: &RefinedCorners, truth: &[[f64; 2]; 4]) -> f64 {
+    /// The largest distance of the corners refined on an upright square (`w` x `w` image,
+    /// see `upright_square_image`) from the true ones (px), started a third of a pixel off
+    /// as the line fit leaves corners.
+    fn upright_fit_error(w: usize, side: f64, centre: (f64, f64), smear: f64) -> f64 {
+        let (img, truth) = upright_square_image(w, w, side, centre, smear);
+        let start = truth.map(|c| [c[0] + 0.3, c[1] - 0.25]);
+        let r = refine_corners(&start, &img, w, w, 8, false, true).expect("the fit converges");
         r.corners
             .iter()
-            .zip(truth)
+            .zip(&truth)
             .map(|(g, t)| ((g[0] - t[0]).powi(2) + (g[1] - t[1]).powi(2)).sqrt())
             .fold(0.0, f64::max)
     }
@@ -949,10 +954,7 @@ mod tests {
     fn fits_a_sharp_square_upright_on_the_pixel_grid() {
         // An upright sharp square (a tag seen face-on by a still camera): its edges are
         // pixel-wide ramps, which a blurred step cannot fit; the pixel's own width can.
-        let (img, truth) = upright_square_image(80, 80, 40.0, (40.3, 39.7), 0.0);
-        let start = truth.map(|c| [c[0] + 0.3, c[1] - 0.25]);
-        let r = refine_corners(&start, &img, 80, 80, 8, false, true).expect("the fit converges");
-        let err = worst_error(&r, &truth);
+        let err = upright_fit_error(80, 40.0, (40.3, 39.7), 0.0);
         assert!(err < 0.02, "worst corner error {err:.4} px");
     }
 
@@ -960,10 +962,7 @@ mod tests {
     fn fits_a_square_smeared_by_motion_in_a_wider_band() {
         // Smeared by 5 px along x: the vertical edges' blur is too wide for the usual 3 px
         // band, and the fit takes a wider one instead of keeping the start's lines.
-        let (img, truth) = upright_square_image(100, 100, 60.0, (50.3, 49.6), 5.0);
-        let start = truth.map(|c| [c[0] + 0.3, c[1] - 0.25]);
-        let r = refine_corners(&start, &img, 100, 100, 8, false, true).expect("the fit converges");
-        let err = worst_error(&r, &truth);
+        let err = upright_fit_error(100, 60.0, (50.3, 49.6), 5.0);
         assert!(err < 0.05, "worst corner error {err:.4} px");
     }
 
