@@ -12,7 +12,7 @@ pub const DEFAULT_SIGMA: f32 = 0.0;
 /// Default `refine_edges`: snap quad edges to the full-resolution gradients (AprilTag 3 default).
 pub const DEFAULT_REFINE_EDGES: bool = true;
 /// Default `refine_corners`: on, because the fit ([`crate::subpixel`]) cuts the median
-/// corner error to about a quarter of AprilTag 3's for 10-15 % more detector time per frame
+/// corner error to about a quarter of AprilTag 3's for about 10-45 % more detector time per frame
 /// (small-arena frames); off gives AprilTag 3's corners exactly.
 pub const DEFAULT_REFINE_CORNERS: bool = true;
 /// Default `decode_sharpening`: Laplacian sharpening weight on the sampled bits (AprilTag 3 default).

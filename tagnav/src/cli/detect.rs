@@ -64,7 +64,7 @@ pub struct Args {
     #[arg(short = 'e', long = "refine-edges", default_value = "1", action = clap::ArgAction::Set, value_parser = values::strict_bool)]
     pub refine_edges: bool,
     /// Fit each decoded tag's border edges for sub-pixel corners (tagnav's step after
-    /// AprilTag 3's pipeline, about a quarter of its corner error, on by default for 10-15 %
+    /// AprilTag 3's pipeline, about a quarter of its corner error, on by default for 10-45 %
     /// more detector time; 0 gives AprilTag 3's corners exactly).
     #[arg(short = 'c', long = "refine-corners", default_value = "1", action = clap::ArgAction::Set, value_parser = values::strict_bool)]
     pub refine_corners: bool,
