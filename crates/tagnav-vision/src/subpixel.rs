@@ -428,19 +428,15 @@ fn fit_in_band(
 }
 
 /// The `(theta, rho)` block of `sigma_r^2 (J^T J)^-1` (`sigma_r^2` the residual variance
-/// over `n` samples), through a ridge of [`COVARIANCE_RIDGE`] on the diagonal.
-fn theta_rho_covariance<const P: usize>(
-    jtj: &SMatrix<f64, P, P>,
-    cost: f64,
-    n: usize,
-) -> Option<Matrix2<f64>> {
-    let var = cost / n.saturating_sub(P).max(1) as f64;
+/// over `n` samples, 7 parameters), through a ridge of [`COVARIANCE_RIDGE`] on the diagonal.
+fn theta_rho_covariance(jtj: &Normal7, cost: f64, n: usize) -> Option<Matrix2<f64>> {
+    let var = cost / n.saturating_sub(7).max(1) as f64;
     let mut ridged = *jtj;
-    for k in 0..P {
+    for k in 0..7 {
         ridged[(k, k)] += COVARIANCE_RIDGE * jtj[(k, k)].max(1.0);
     }
     let chol = ridged.cholesky()?;
-    let unit = |i: usize| SVector::<f64, P>::from_fn(|k, _| if k == i { 1.0 } else { 0.0 });
+    let unit = |i: usize| Params::from_fn(|k, _| if k == i { 1.0 } else { 0.0 });
     let (c0, c1) = (chol.solve(&unit(0)), chol.solve(&unit(1)));
     Some(Matrix2::new(c0[0], c1[0], c0[1], c1[1]) * var)
 }
@@ -644,15 +640,13 @@ fn accumulate(
     let mut r = [0.0f64; LANES];
     for l in 0..LANES {
         let d = c.cos * a[l] + c.sin * b[l] - c.rho;
-        let (cp, pp) = normal_cdf_pdf((d + 0.5) * c.inv_s);
-        let (cm, pm) = normal_cdf_pdf((d - 0.5) * c.inv_s);
-        let cover = (d + 0.5) * cp + c.s * pp - ((d - 0.5) * cm + c.s * pm);
+        let (cover, dcover_dd, dcover_dlns) = pixel_step(d, c.s, c.inv_s);
         let step = lb + lbu * u[l];
         r[l] = v[l] - (la + lau * u[l] + step * cover);
-        let dd = step * (cp - cm);
+        let dd = step * dcover_dd;
         g[0][l] = dd * (c.cos * b[l] - c.sin * a[l]);
         g[1][l] = -dd;
-        g[2][l] = step * c.s * (pp - pm);
+        g[2][l] = step * dcover_dlns;
         g[3][l] = 1.0;
         g[4][l] = u[l];
         g[5][l] = cover;
@@ -711,11 +705,12 @@ fn to_pass(acc: &[Lanes; SUMS], band: &Band) -> Pass {
 fn solve_levels(x: &mut Params, band: &Band) -> Option<()> {
     let (sin, cos) = x[0].sin_cos();
     let s = model_blur(x[2]);
+    let inv_s = 1.0 / s;
     let mut ata = SMatrix::<f64, 4, 4>::zeros();
     let mut atb = SVector::<f64, 4>::zeros();
     for k in 0..band.len() {
         let (a, b, u) = (band.a[k], band.b[k], band.u[k]);
-        let (cover, ..) = pixel_step(cos * a + sin * b - x[1], s);
+        let (cover, ..) = pixel_step(cos * a + sin * b - x[1], s, inv_s);
         let row = SVector::<f64, 4>::new(1.0, u, cover, u * cover);
         ata += row * row.transpose();
         atb += row * band.v[k];
@@ -748,10 +743,11 @@ fn model_blur(ln_s: f64) -> f64 {
 /// dc/d ln s = s (phi((d + 1/2) / s) - phi((d - 1/2) / s))                 (dG/ds = phi)
 /// ```
 ///
-/// (The pass's lanes compute the same inline, see [`accumulate`].)
-fn pixel_step(d: f64, s: f64) -> (f64, f64, f64) {
-    let (cp, pp) = normal_cdf_pdf((d + 0.5) / s);
-    let (cm, pm) = normal_cdf_pdf((d - 0.5) / s);
+/// `inv_s` is `1 / s`, computed once per pass. Inlined into the pass's lanes.
+#[inline(always)]
+fn pixel_step(d: f64, s: f64, inv_s: f64) -> (f64, f64, f64) {
+    let (cp, pp) = normal_cdf_pdf((d + 0.5) * inv_s);
+    let (cm, pm) = normal_cdf_pdf((d - 0.5) * inv_s);
     let cover = (d + 0.5) * cp + s * pp - ((d - 0.5) * cm + s * pm);
     (cover, cp - cm, s * (pp - pm))
 }
