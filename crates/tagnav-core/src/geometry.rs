@@ -63,9 +63,23 @@ impl So3 {
     pub fn from_quaternion(quaternion: UnitQuaternion<f64>) -> Self {
         Self { quaternion }
     }
-    /// From a rotation matrix (re-orthonormalised).
+    /// From a rotation matrix, re-orthonormalised to the nearest rotation (Frobenius norm):
+    /// `R = U diag(1, 1, det(U V^T)) V^T` from the SVD `m = U S V^T`. (nalgebra's
+    /// iterative `Rotation3::from_matrix` starts from the identity and stops short of
+    /// rotations near a half turn, such as a face-on tag's `camera_from_tag`.)
     pub fn from_matrix(m: &Matrix3<f64>) -> Self {
-        let rot = nalgebra::Rotation3::from_matrix(m);
+        let svd = m.svd(true, true);
+        let nearest = match (svd.u, svd.v_t) {
+            (Some(u), Some(v_t)) => {
+                let mut d = Matrix3::identity();
+                if (u * v_t).determinant() < 0.0 {
+                    d[(2, 2)] = -1.0;
+                }
+                u * d * v_t
+            }
+            _ => *m,
+        };
+        let rot = nalgebra::Rotation3::from_matrix_unchecked(nearest);
         Self {
             quaternion: UnitQuaternion::from_rotation_matrix(&rot),
         }
@@ -355,6 +369,29 @@ impl Mul for Se2 {
 mod tests {
     use super::*;
     use proptest::prelude::*;
+
+    #[test]
+    fn from_matrix_keeps_rotations_near_a_half_turn() {
+        // A face-on tag's camera_from_tag is a half turn about x, give or take a degree.
+        for (roll, pitch, yaw) in [
+            (PI, 0.0, 0.7),
+            (PI, 0.02, 0.0),
+            (PI - 1e-3, 0.0, 0.01),
+            (0.3, PI, -0.2),
+        ] {
+            let r = So3::from_rpy(roll, pitch, yaw);
+            let back = So3::from_matrix(&r.matrix());
+            assert!((back.inverse() * r).angle() < 1e-12, "{roll} {pitch} {yaw}");
+        }
+        // A slightly scaled matrix comes back as its rotation.
+        for (roll, pitch, yaw) in [(0.1, -0.2, 2.5), (PI, 0.02, 0.0), (PI - 1e-3, 0.0, 0.01)] {
+            let r = So3::from_rpy(roll, pitch, yaw);
+            let mut m = r.matrix() * 1.001;
+            m[(0, 1)] += 1e-4;
+            let back = So3::from_matrix(&m);
+            assert!((back.inverse() * r).angle() < 1e-3, "{roll} {pitch} {yaw}");
+        }
+    }
 
     const TOL: f64 = 1e-9;
 

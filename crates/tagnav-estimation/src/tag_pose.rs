@@ -203,6 +203,90 @@ pub fn tag_pose_covariance_from_corners(
     cov.iter().all(|v| v.is_finite()).then_some(cov).ok_or(fail)
 }
 
+/// A covariance over the left-perturbation tangent `(rho, phi)` of `camera_from_tag`
+/// ([`TagPose::covariance`]) as the covariance of the tag's position and of its rotation
+/// vector, both in the camera frame: the convention of ROS's `PoseWithCovariance`, and
+/// the errors a user measures, `t_true - t` and `log(R_true R^T)`. To first order
+/// `exp(xi) T` moves the position by `rho + phi x t` and the rotation by `phi`, so
+/// `Cov(position, rotation) = G Cov(rho, phi) G^T`, `G = [[I, -[t]x], [0, I]]`. Far tags
+/// need it: a tilt of the tag about its own centre is, in `(rho, phi)`, a rotation about
+/// the camera and a translation of distance times as much, and past a few degrees the
+/// error's `(rho, phi)` is no longer linear in the tilt.
+pub fn position_rotation_covariance(
+    camera_from_tag: &Se3,
+    covariance: &Matrix6<f64>,
+) -> Matrix6<f64> {
+    let mut g = Matrix6::identity();
+    g.fixed_view_mut::<3, 3>(0, 3)
+        .copy_from(&(-skew(&camera_from_tag.translation)));
+    g * covariance * g.transpose()
+}
+
+/// The covariance of a single tag's pose as tagnav reports it: over the position and the
+/// rotation vector of `best`, both in the camera frame ([`position_rotation_covariance`]),
+/// from each corner's own covariance (the corner fit's, else `pixel_sigma^2 I`), made
+/// consistent with what the corners show:
+///
+/// 1. each solution's covariance is the sandwich of [`tag_pose_covariance_from_corners`],
+///    scaled by `max(1, chi2 / 2)` where its corners' residuals `r_k` disagree with their
+///    covariances more than chance allows (`chi2 = sum_k r_k^T S_k^-1 r_k`, 8 residuals
+///    less 6 pose parameters);
+/// 2. the planar ambiguity: the other solution is as likely as `exp(-(chi2_alt -
+///    chi2_best) / (2 c))` against the better one, `c` the better one's scale of step 1
+///    (far, face-on tags: often near 1), so the
+///    covariance about `best` is the mixture's second moment,
+///    `p_b S_b + p_a (S_a + d d^T)`, `d` the other solution's offset from `best`.
+pub fn reported_covariance(
+    pose: &TagPose,
+    corners: &[Point2<f64>; 4],
+    corner_covariance: Option<&[nalgebra::Matrix2<f64>; 4]>,
+    tag_size: f64,
+    camera: &CameraModel,
+    pixel_sigma: f64,
+) -> Result<Matrix6<f64>> {
+    let fixed = [nalgebra::Matrix2::identity() * (pixel_sigma * pixel_sigma); 4];
+    let cc = corner_covariance.unwrap_or(&fixed);
+    let model = tag_corners(tag_size);
+    let fail = EstimationError::Numerical {
+        context: "reported tag pose covariance",
+    };
+    // A solution's covariance (position, rotation) and the chi-square of its residuals.
+    let solution = |camera_from_tag: &Se3| -> Result<(Matrix6<f64>, f64)> {
+        let (_, res) = linearize(camera_from_tag, &model, corners, camera).ok_or(fail.clone())?;
+        let mut chi2 = 0.0;
+        for (k, s) in cc.iter().enumerate() {
+            let r = nalgebra::Vector2::new(res[2 * k], res[2 * k + 1]);
+            let s_inv = s.try_inverse().ok_or(fail.clone())?;
+            chi2 += (r.transpose() * s_inv * r)[0];
+        }
+        let left =
+            tag_pose_covariance_from_corners(camera_from_tag, corners, cc, tag_size, camera)?;
+        let scale = (chi2 / 2.0).max(1.0);
+        Ok((
+            position_rotation_covariance(camera_from_tag, &left) * scale,
+            chi2,
+        ))
+    };
+    let best = pose.best.camera_from_tag;
+    let (cov_best, chi2_best) = solution(&best)?;
+    let Some(alt) = pose.alternative.map(|a| a.camera_from_tag) else {
+        return Ok(cov_best);
+    };
+    let Ok((cov_alt, chi2_alt)) = solution(&alt) else {
+        return Ok(cov_best);
+    };
+    // The likelihood ratio with the corner covariances as scaled for `best` (corners that
+    // disagree with their covariances weigh the two solutions less sharply).
+    let scale = (chi2_best / 2.0).max(1.0);
+    let odds = (-(chi2_alt - chi2_best).max(0.0) / (2.0 * scale)).exp();
+    let (p_best, p_alt) = (1.0 / (1.0 + odds), odds / (1.0 + odds));
+    let dt = alt.translation - best.translation;
+    let dr = (alt.rotation * best.rotation.inverse()).log();
+    let d = Vector6::new(dt.x, dt.y, dt.z, dr.x, dr.y, dr.z);
+    let cov = cov_best * p_best + (cov_alt + d * d.transpose()) * p_alt;
+    cov.iter().all(|v| v.is_finite()).then_some(cov).ok_or(fail)
+}
+
 /// The two IPPE solutions `camera_from_tag` (unrefined, `tagnav_core::ippe`), for callers
 /// that refine differently (the localizer's planar solve uses them only as seeds).
 pub(crate) fn ippe_candidates(

@@ -203,3 +203,65 @@ fn noisy_oblique_views_ambiguity_and_covariance() {
     let half = 1.96 * (12.0 / n as f64).sqrt();
     assert!((nees - 6.0).abs() <= half, "{nees} outside 6 +- {half}");
 }
+
+/// Far, nearly face-on views (2.5-4 m, within 15 degrees) with 0.1 px noise, where one view
+/// often cannot tell its two ambiguity solutions apart: the plain least-squares covariance
+/// of the better one is far too small whenever the other was right, while the reported
+/// covariance (position and rotation vector, the ambiguity in it) is consistent.
+#[test]
+fn far_face_on_views_report_a_consistent_covariance_with_the_ambiguity() {
+    use tagnav_estimation::tag_pose::{position_rotation_covariance, reported_covariance};
+    let cam = CameraModel::d435_640x480();
+    let mut rng = Rng::new(23);
+    let sigma = 0.1;
+    let corner_cov = [nalgebra::Matrix2::identity() * (sigma * sigma); 4];
+    let (mut n, mut wrong) = (0usize, 0usize);
+    let (mut nees_plain, mut nees_reported) = (Vec::new(), Vec::new());
+    while n < 600 {
+        let t = Vector3::new(
+            rng.range(-0.3, 0.3),
+            rng.range(-0.2, 0.2),
+            rng.range(2.5, 4.0),
+        );
+        let truth = facing(t, rng.range(-0.25, 0.25), rng.range(-0.25, 0.25));
+        let Some(mut c) = project(&cam, &truth, 0.09) else {
+            continue;
+        };
+        n += 1;
+        for p in &mut c {
+            p.x += rng.gaussian(0.0, sigma);
+            p.y += rng.gaussian(0.0, sigma);
+        }
+        let tp = estimate_tag_pose(&detection(c), 0.09, &cam, sigma).unwrap();
+        let best = tp.best.camera_from_tag;
+        if rot_err(&best, &truth) > 0.2 {
+            wrong += 1;
+        }
+        let dt = truth.translation - best.translation;
+        let dr = (truth.rotation * best.rotation.inverse()).log();
+        let e = Vector6::new(dt.x, dt.y, dt.z, dr.x, dr.y, dr.z);
+        let nees = |p: &nalgebra::Matrix6<f64>| (e.transpose() * p.try_inverse().unwrap() * e)[0];
+        nees_plain.push(nees(&position_rotation_covariance(&best, &tp.covariance)));
+        let reported = reported_covariance(&tp, &c, Some(&corner_cov), 0.09, &cam, sigma).unwrap();
+        nees_reported.push(nees(&reported));
+    }
+    let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
+    let inside = |v: &[f64]| v.iter().filter(|x| **x <= 12.59).count() as f64 / v.len() as f64;
+    println!(
+        "far face-on views: {wrong} of {n} on the wrong branch; mean NEES plain {:.1} ({:.0} % \
+         inside the 95 % bound), reported {:.2} ({:.0} %)",
+        mean(&nees_plain),
+        100.0 * inside(&nees_plain),
+        mean(&nees_reported),
+        100.0 * inside(&nees_reported)
+    );
+    assert!(wrong >= 30, "the scenes should test the ambiguity: {wrong}");
+    assert!(mean(&nees_plain) > 20.0, "{}", mean(&nees_plain));
+    // The mixture's second moment about the better solution is conservative where the two
+    // solutions are equally likely (the truth lies between them), so the mean may fall
+    // below 6; it must not exceed the 95 % band of a consistent estimate.
+    let half = 1.96 * (12.0 / n as f64).sqrt();
+    let m = mean(&nees_reported);
+    assert!(m <= 6.0 + half && m >= 2.0, "mean NEES {m}");
+    assert!(inside(&nees_reported) >= 0.95, "{}", inside(&nees_reported));
+}

@@ -56,6 +56,8 @@
 //! through its two corners (with a fixed uncertainty); when no edge fits, the quad keeps
 //! its corners.
 
+mod border;
+
 use nalgebra::{Matrix2, SMatrix, SVector, Vector2};
 
 /// Largest move of an edge (px) accepted from the fit: beyond it the fit has locked onto
@@ -303,6 +305,7 @@ fn fit_edge(
             n0,
             len,
             half_width,
+            cell,
         };
         match fit_in_band(&edge, img, w, h, reversed_border, fast_path, band)? {
             BandFit::Edge(e) => return Some(e),
@@ -324,6 +327,8 @@ struct EdgeBand {
     n0: Vector2<f64>,
     len: f64,
     half_width: f64,
+    /// The cell's depth across the edge (px).
+    cell: f64,
 }
 
 /// A fit in one band: the edge, or a converged fit whose blur is too wide for the band
@@ -350,6 +355,7 @@ fn fit_in_band(
         n0,
         len,
         half_width,
+        ..
     } = *edge;
     let half_run = len / 2.0 - (half_width + 0.5);
     if half_run <= 1.0 {
@@ -417,7 +423,20 @@ fn fit_in_band(
     // Only the (theta, rho) block of (J^T J)^-1 is needed: its two columns. A perfectly
     // sharp edge leaves the blur's column zero (the pixel ramp does not change with it); a
     // ridge far below every other pivot keeps the line's block invertible.
-    let cov = theta_rho_covariance(&at.jtj, at.cost, band.len())?;
+    let mut cov = theta_rho_covariance(&at.jtj, at.cost, band.len())?;
+    // The border's finite width biases the step towards the lighter neighbour ring by up
+    // to `dr` (a Gaussian blur's bias, `border`); a box smear, which does not reach past
+    // its length, biases it less. The line is moved back by half of it and turned by half
+    // the bias's change along the edge, and the other half is taken as uncertainty.
+    let (rho, theta) = match border_correction(edge, &x, half_run, img, w, h) {
+        Some((dr, dtheta)) => {
+            let k = BORDER_CORRECTION_SHARE;
+            cov[(0, 0)] += (k * dtheta).powi(2);
+            cov[(1, 1)] += (k * dr).powi(2);
+            (rho - k * dr, theta + k * dtheta)
+        }
+        None => (rho, theta),
+    };
     let normal = rotate(n0, theta);
     Some(BandFit::Edge(FittedEdge {
         normal,
@@ -425,6 +444,88 @@ fn fit_in_band(
         mid,
         cov,
     }))
+}
+
+/// Share of the Gaussian model's border bias that is corrected, and its one-sigma
+/// uncertainty: the bias lies between none (a box smear) and all of it (a Gaussian blur).
+const BORDER_CORRECTION_SHARE: f64 = 0.5;
+/// Rings this many cells off the edge are measured for the border's bias (the middle of
+/// the data ring inside, of what lies beyond a one-cell margin outside).
+const NEIGHBOUR_RING_CELLS: f64 = 1.5;
+
+/// The shift `dr` (px, along the fitted normal) and turn `dtheta` (rad) that the border's
+/// finite width gives the fitted line `x` of `edge` ([`border`]); `None` when the
+/// neighbouring rings are too far to matter or cannot be measured.
+fn border_correction(
+    edge: &EdgeBand,
+    x: &Params,
+    half_run: f64,
+    img: &[u8],
+    w: usize,
+    h: usize,
+) -> Option<(f64, f64)> {
+    let (theta, rho) = (x[0], x[1]);
+    let profile = border::BorderProfile {
+        cell: edge.cell,
+        half_width: edge.half_width,
+        blur: x[2].exp(),
+        border_level: x[3],
+        margin_level: x[3] + x[5],
+        interior: 0.0,
+        exterior: 0.0,
+    };
+    if profile.negligible() {
+        return None;
+    }
+    let p0 = Vector2::new(-edge.n0.y, edge.n0.x);
+    // Mean and slope along the edge (`b`, px) of the level `across` px off the fitted line.
+    let ring = |across: f64| -> Option<(f64, f64)> {
+        let (mut n, mut sb, mut sbb, mut sv, mut sbv) = (0.0, 0.0, 0.0, 0.0, 0.0);
+        let steps = half_run.floor() as i64;
+        for k in -steps..=steps {
+            let b = k as f64;
+            let q = edge.mid + edge.n0 * (rho - theta * b + across) + p0 * b;
+            let v = bilinear(img, w, h, q)?;
+            n += 1.0;
+            sb += b;
+            sbb += b * b;
+            sv += v;
+            sbv += b * v;
+        }
+        let det = n * sbb - sb * sb;
+        (n >= 3.0 && det > 0.0).then(|| ((sbb * sv - sb * sbv) / det, (n * sbv - sb * sv) / det))
+    };
+    let reach = NEIGHBOUR_RING_CELLS * edge.cell;
+    let (inner, inner_slope) = ring(-reach)?;
+    let (outer, outer_slope) = ring(reach)?;
+    let at = |b: f64| {
+        border::BorderProfile {
+            interior: inner + inner_slope * b,
+            exterior: outer + outer_slope * b,
+            ..profile
+        }
+        .bias()
+    };
+    let end = half_run.max(1.0);
+    let (lo, mid, hi) = (at(-end)?, at(0.0)?, at(end)?);
+    // The line's place across at `b` is `rho - theta b`; removing a bias `mid + g b` there
+    // moves `rho` by `mid` and `theta` by `g`.
+    Some((mid, (hi - lo) / (2.0 * end)))
+}
+
+/// The image at `q` (pixel centres at `+0.5`) by bilinear interpolation; `None` outside.
+fn bilinear(img: &[u8], w: usize, h: usize, q: Vector2<f64>) -> Option<f64> {
+    let (x, y) = (q.x - 0.5, q.y - 0.5);
+    if !(x >= 0.0 && y >= 0.0 && x <= (w as f64 - 1.0) && y <= (h as f64 - 1.0)) {
+        return None;
+    }
+    let (x0, y0) = (x.floor() as usize, y.floor() as usize);
+    let (x1, y1) = ((x0 + 1).min(w - 1), (y0 + 1).min(h - 1));
+    let (fx, fy) = (x - x0 as f64, y - y0 as f64);
+    let px = |xx: usize, yy: usize| img.get(yy * w + xx).map(|v| f64::from(*v));
+    let top = px(x0, y0)? * (1.0 - fx) + px(x1, y0)? * fx;
+    let bottom = px(x0, y1)? * (1.0 - fx) + px(x1, y1)? * fx;
+    Some(top * (1.0 - fy) + bottom * fy)
 }
 
 /// The `(theta, rho)` block of `sigma_r^2 (J^T J)^-1` (`sigma_r^2` the residual variance
@@ -930,6 +1031,67 @@ mod tests {
             [cx - hs, cy + hs],
         ];
         (img, corners)
+    }
+
+    /// A tag's border alone: a dark ring one cell (`side / 8`) wide around a light interior
+    /// (the worst case: white data bits all along it) on a light background, turned by
+    /// `angle`, smeared along x by `smear` px (8x8 supersampling, 12 smear taps). Returns
+    /// the image and the ring's outer corners.
+    fn ring_image(
+        w: usize,
+        side: f64,
+        (cx, cy): (f64, f64),
+        angle: f64,
+        smear: f64,
+    ) -> (Vec<u8>, [[f64; 2]; 4]) {
+        let (s, c) = angle.sin_cos();
+        let (hs, hi) = (side / 2.0, side / 2.0 - side / 8.0);
+        let corner = |dx: f64, dy: f64| [cx + c * dx - s * dy, cy + s * dx + c * dy];
+        let corners = [
+            corner(-hs, -hs),
+            corner(hs, -hs),
+            corner(hs, hs),
+            corner(-hs, hs),
+        ];
+        let (n, taps) = (8, 12);
+        let mut img = vec![0u8; w * w];
+        for y in 0..w {
+            for x in 0..w {
+                let mut dark = 0usize;
+                for k in 0..taps {
+                    let shift = ((k as f64 + 0.5) / taps as f64 - 0.5) * smear;
+                    for j in 0..n {
+                        for i in 0..n {
+                            let px = x as f64 + (i as f64 + 0.5) / n as f64 - cx + shift;
+                            let py = y as f64 + (j as f64 + 0.5) / n as f64 - cy;
+                            let (u, v) = ((c * px + s * py).abs(), (-s * px + c * py).abs());
+                            dark += usize::from(u.max(v) < hs && u.max(v) >= hi);
+                        }
+                    }
+                }
+                let share = dark as f64 / (n * n * taps) as f64;
+                img[y * w + x] = (220.0 - 190.0 * share).round() as u8;
+            }
+        }
+        (img, corners)
+    }
+
+    #[test]
+    fn white_bits_next_to_a_smeared_border_do_not_pull_its_corners_out() {
+        // A 20 px tag (2.5 px cells) turned by 0.5 rad and smeared by 2 px, white all along
+        // the inside of its border: the worst case for the border's correction, which
+        // assumes a Gaussian blur, while a box smear does not reach the light ring. Half of
+        // the Gaussian model's bias keeps the corners within 0.05 px (all of it: 0.06).
+        let (img, truth) = ring_image(48, 20.0, (24.2, 23.7), 0.5, 2.0);
+        let start = truth.map(|c| [c[0] + 0.2, c[1] - 0.15]);
+        let r = refine_corners(&start, &img, 48, 48, 8, false, true).expect("the fit converges");
+        let error = r
+            .corners
+            .iter()
+            .zip(&truth)
+            .map(|(g, t)| ((g[0] - t[0]).powi(2) + (g[1] - t[1]).powi(2)).sqrt())
+            .fold(0.0, f64::max);
+        assert!(error < 0.05, "worst corner error {error} px");
     }
 
     /// The largest distance of the corners refined on an upright square (`w` x `w` image,

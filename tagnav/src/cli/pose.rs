@@ -5,7 +5,10 @@
 //! `{"type":"pose","file","family","id","hamming","decision_margin","frame",
 //!   "translation":[x,y,z],"quaternion":[x,y,z,w],"reprojection_rms_px",
 //!   "alternative":{"translation","quaternion","reprojection_rms_px"}|null,
-//!   "covariance_diagonal":[6 values, (rho, phi) left-perturbation tangent]}`
+//!   "covariance_diagonal":[6 values: variances of x, y, z (m^2) and of the rotation
+//!   vector's x, y, z (rad^2), both in the camera frame, as ROS's PoseWithCovariance]}`
+//! (`tagnav_estimation::tag_pose::reported_covariance`: from the corner fit's per-corner
+//! covariances, `--pixel-sigma` where a detection has none; in either tag frame the same).
 //! and one `{"type":"image","file","width","height","n_detections","n_poses"}` per image.
 //! `frame` is `tagnav` (tag x right, y up, z out of the face) or, with `--apriltag3-frame`,
 //! `apriltag3` (x right, y down, z into the tag: what AprilTag 3's `estimate_tag_pose` gives).
@@ -46,7 +49,8 @@ pub struct Args {
     #[arg(long, allow_negative_numbers = true,
           value_parser = super::values::f64_in(MIN_TAG_SIZE_M, MAX_TAG_SIZE_M, " m"))]
     pub size: f64,
-    /// Corner noise for the covariance (px per axis).
+    /// Corner noise for the covariance (px per axis) of corners without one of their own
+    /// (the corner fit gives each corner its covariance).
     #[arg(long = "pixel-sigma", default_value_t = DEFAULT_PIXEL_SIGMA, allow_negative_numbers = true,
           value_parser = super::values::f64_in(MIN_PIXEL_SIGMA, MAX_PIXEL_SIGMA, " px"))]
     pub pixel_sigma: f64,
@@ -171,7 +175,24 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
                         let (t, q) = pose_json(&pose_of(&a));
                         json!({"translation": t, "quaternion": q, "reprojection_rms_px": a.reprojection_rms_px})
                     });
-                    let diag: Vec<f64> = tp.covariance.diagonal().iter().copied().collect();
+                    // The covariance tagnav reports (position, rotation vector; camera
+                    // frame): the corner fit's covariances, checked against the residuals,
+                    // with the ambiguity's other solution in it.
+                    let cov = tagnav_estimation::tag_pose::reported_covariance(
+                        &tp,
+                        &d.corners,
+                        d.corner_covariance.as_ref(),
+                        args.size,
+                        &camera,
+                        args.pixel_sigma,
+                    )
+                    .unwrap_or_else(|_| {
+                        tagnav_estimation::tag_pose::position_rotation_covariance(
+                            &tp.best.camera_from_tag,
+                            &tp.covariance,
+                        )
+                    });
+                    let diag: Vec<f64> = cov.diagonal().iter().copied().collect();
                     writeln!(
                         out,
                         "{}",

@@ -12,6 +12,11 @@
 //! ambiguity branches, refined, the better one), on its corners with and without the corner
 //! fit; AprilTag 3's is `apriltag_ref --pose` (its `estimate_tag_pose`, converted to tagnav's
 //! tag frame).
+//!
+//! Consistency: per found tag (corner fit), the NEES `e^T P^-1 e` of the error
+//! `e = (t_true - t, log(R_true R^T))` (position and rotation vector, camera frame) with
+//! the covariance tagnav reports, `tagnav_estimation::tag_pose::reported_covariance`, and,
+//! beside it, with the plain least-squares covariance of a fixed 0.1 px corner noise.
 
 use super::FiguresError;
 use nalgebra::Matrix6;
@@ -63,10 +68,10 @@ pub struct PoseReport {
     pub rotation_deg: Vec<Vec<Vec<f64>>>,
     /// Cases per distance.
     pub cases_per_distance: usize,
-    /// NEES (6-DoF) of tagnav's pose (corner fit) with the covariance from a fixed
-    /// 0.1 px corner noise, per found tag.
+    /// NEES (6-DoF, position and rotation vector) of tagnav's pose (corner fit) with the
+    /// least-squares covariance of a fixed 0.1 px corner noise, per found tag.
     pub nees_fixed: Vec<f64>,
-    /// The same with the covariance from the corner fit's own corner covariances.
+    /// The same with the covariance tagnav reports (`reported_covariance`).
     pub nees_fit: Vec<f64>,
 }
 
@@ -167,20 +172,27 @@ pub fn pose_benchmark(
                                 let pose = p.best.camera_from_tag;
                                 if k == 0 {
                                     let truth = Se3::from_rt(&case.rotation, &case.translation);
-                                    let xi = (truth * pose.inverse()).log();
-                                    let nees = |c: &Matrix6<f64>| {
+                                    // The error as a user measures it: position, then
+                                    // rotation vector, both in the camera frame.
+                                    let dt = case.translation - pose.translation;
+                                    let dr = (truth.rotation * pose.rotation.inverse()).log();
+                                    let xi = nalgebra::Vector6::new(dt.x, dt.y, dt.z, dr.x, dr.y, dr.z);
+                                    let nees_of = |c: &Matrix6<f64>| {
                                         c.cholesky().map(|c| (xi.transpose() * c.solve(&xi))[0])
+                                    };
+                                    let nees = |c: &Matrix6<f64>| {
+                                        nees_of(&tagnav_estimation::tag_pose::position_rotation_covariance(&pose, c))
                                     };
                                     if let Some(n) = nees(&p.covariance) {
                                         nees_fixed.push(n);
                                     }
                                     let from_fit = d.corner_covariance.and_then(|cc| {
-                                        tagnav_estimation::tag_pose::tag_pose_covariance_from_corners(
-                                            &pose, &d.corners, &cc, size_m, &camera,
+                                        tagnav_estimation::tag_pose::reported_covariance(
+                                            &p, &d.corners, Some(&cc), size_m, &camera, PIXEL_SIGMA,
                                         )
                                         .ok()
                                     });
-                                    if let Some(n) = from_fit.as_ref().and_then(nees) {
+                                    if let Some(n) = from_fit.as_ref().and_then(nees_of) {
                                         nees_fit.push(n);
                                     }
                                 }
@@ -369,8 +381,8 @@ impl PoseReport {
         // Chi-square with 6 degrees of freedom: 95 % of draws below 12.59; the mean of n
         // draws lies in 6 +- 1.96 sqrt(12 / n) (normal approximation).
         for (what, v) in [
-            ("a fixed 0.1 px corner noise", &self.nees_fixed),
-            ("the corner fit's corner covariances", &self.nees_fit),
+            ("a fixed 0.1 px corner noise (least squares)", &self.nees_fixed),
+            ("the reported covariance (the corner fit's corner covariances, checked against the residuals, with the ambiguity)", &self.nees_fit),
         ] {
             if v.is_empty() {
                 continue;
