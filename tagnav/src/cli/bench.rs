@@ -13,6 +13,8 @@ use super::out::out;
 #[command(
     after_help = "Example (the README's table, with the accuracy rows):\n  \
     cargo run --release -- bench --accuracy --out figures.md\n\
+    The large arena's accuracy rows and range tables alone (the same figures as --accuracy):\n  \
+    cargo run --release -- bench --accuracy-world large-arena\n\
     Quick check that everything runs (numbers not for quoting):\n  \
     cargo run --release -- bench --quick\n\
     Corner accuracy against exact truth, beside AprilTag 3 on the same frames:\n  \
@@ -31,6 +33,10 @@ pub struct Args {
     /// Also the accuracy rows: EKF and tag-only RMSE of both methods over seeds 1-5 (several minutes).
     #[arg(long)]
     pub accuracy: bool,
+    /// Instead of the table: only the accuracy rows (and range tables) of one world,
+    /// without the timings (the large arena's: about 1.5 minutes).
+    #[arg(long = "accuracy-world", value_name = "WORLD", value_parser = ["small-arena", "large-arena"])]
+    pub accuracy_world: Option<String>,
     /// Instead of the table: the corner-accuracy benchmark (tagnav with and without its
     /// corner fit, and AprilTag 3 when its tool is found, on frames with exact truth).
     #[arg(long)]
@@ -89,6 +95,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let config = FiguresConfig {
         quick: args.quick,
         accuracy: args.accuracy,
+        accuracy_world: args.accuracy_world,
         apriltag_ref: args.apriltag_ref,
     };
     let started = std::time::Instant::now();

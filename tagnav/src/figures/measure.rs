@@ -86,6 +86,11 @@ pub(super) fn all(
     progress: &mut dyn FnMut(&str),
 ) -> Result<(), FiguresError> {
     let sizes = Sizes::of(config.quick);
+    if let Some(world) = &config.accuracy_world {
+        let rows = accuracy_rows(&sizes, Some(world), &mut table.notes, progress)?;
+        table.rows.extend(rows);
+        return Ok(());
+    }
     // Looked for first, so that a wrong `--apriltag-ref` fails before minutes of work.
     let tool = reference::locate(config.apriltag_ref.as_deref())?;
     progress(&format!("rendering {} small-arena frames", sizes.frames));
@@ -102,7 +107,7 @@ pub(super) fn all(
     table.rows.extend(estimator_rows(&sizes)?);
     table.rows.push(dwa_row(&sizes)?);
     if config.accuracy {
-        let rows = accuracy_rows(&sizes, &mut table.notes, progress)?;
+        let rows = accuracy_rows(&sizes, None, &mut table.notes, progress)?;
         table.rows.extend(rows);
     }
     Ok(())
@@ -490,8 +495,10 @@ fn dwa_row(sizes: &Sizes) -> Result<Row, FiguresError> {
 /// EKF position RMSE (cm), and the tag-only pose's position (cm) and yaw (deg) RMSE, of
 /// tagnav (reference: the thesis's method on the same frames), small-arena circle and
 /// large-arena tour, mean (min-max) over the seeds.
+/// `only`: just this world's rows.
 fn accuracy_rows(
     sizes: &Sizes,
+    only: Option<&str>,
     notes: &mut Vec<String>,
     progress: &mut dyn FnMut(&str),
 ) -> Result<Vec<Row>, FiguresError> {
@@ -500,11 +507,16 @@ fn accuracy_rows(
         ("small-arena", "circle", sizes.accuracy_s.0),
         ("large-arena", "tour", sizes.accuracy_s.1),
     ] {
+        if only.is_some_and(|w| w != world) {
+            continue;
+        }
         let (mut ours, mut theirs) = (Vec::new(), Vec::new());
         // tag-only (position cm, yaw deg) per seed: tagnav, thesis
         let (mut ours_tag, mut theirs_tag) = (Vec::new(), Vec::new());
         // tag-only error against range, every frame of every seed: tagnav, thesis
         let mut by_range: [Vec<range::RangeSample>; 2] = [Vec::new(), Vec::new()];
+        // tagnav's fixes given the filter's heading (`MethodFrame::heading_aided`)
+        let mut by_range_heading: Vec<range::RangeSample> = Vec::new();
         for seed in 1..=sizes.seeds {
             progress(&format!(
                 "accuracy: {world} {driver} {seconds} s, seed {seed}"
@@ -513,24 +525,36 @@ fn accuracy_rows(
             spec.seed = seed;
             // Each method's fixes beside the true pose at their frame.
             let mut fixes: [Vec<(Se2, PoseMeasurement)>; 2] = [Vec::new(), Vec::new()];
+            let mut heading_fixes: Vec<(Se2, PoseMeasurement)> = Vec::new();
             let run = run_sim(&spec, |view| {
                 if let (Some(frame), Some(result)) = (&view.tick.frame, view.frame) {
                     for (name, list) in ["tagnav", "thesis"].iter().zip(fixes.iter_mut()) {
                         let k = crate::pipeline::METHODS.iter().position(|m| m == name);
-                        if let Some(z) = k.and_then(|k| result.methods.get(k)?.measurement.as_ref())
-                        {
+                        let Some(m) = k.and_then(|k| result.methods.get(k)) else {
+                            continue;
+                        };
+                        if let Some(z) = &m.measurement {
                             list.push((frame.truth, z.clone()));
+                        }
+                        if let (Some(z), true) = (&m.heading_aided, *name == "tagnav") {
+                            heading_fixes.push((frame.truth, z.clone()));
                         }
                     }
                 }
                 Ok(())
             })?;
             let map = run.world.tag_map();
+            let to_samples = |list: &[(Se2, PoseMeasurement)]| -> Vec<range::RangeSample> {
+                list.iter()
+                    .filter_map(|(truth, z)| {
+                        range::sample(&map, &run.robot.base_from_camera, truth, z)
+                    })
+                    .collect()
+            };
             for (list, out) in fixes.iter().zip(by_range.iter_mut()) {
-                out.extend(list.iter().filter_map(|(truth, z)| {
-                    range::sample(&map, &run.robot.base_from_camera, truth, z)
-                }));
+                out.extend(to_samples(list));
             }
+            by_range_heading.extend(to_samples(&heading_fixes));
             let rmse = |name: &str| {
                 run.metrics
                     .methods
@@ -628,10 +652,30 @@ fn accuracy_rows(
             reference: reach(&theirs_bins),
             command: "`tagnav bench --accuracy` (the bins are printed under the table)".into(),
         });
+        let heading_bins = range::bins(&by_range_heading);
+        rows.push(Row {
+            what: format!(
+                "useful range given the filter's heading: the same tags' pose re-solved with the tagnav filter's yaw before the frame (not a tag-only pose; never fed to the filter), within {:.0} cm in {:.0} % of the frames (median frame), {world} {driver} {seconds} s, seeds 1 to {}; reference: tagnav's tag-only pose",
+                100.0 * range::USEFUL_ERROR_M,
+                100.0 * range::USEFUL_SHARE,
+                sizes.seeds
+            ),
+            tagnav: reach(&heading_bins),
+            reference: reach(&ours_bins),
+            command: "`tagnav bench --accuracy` (the bins are printed under the table)".into(),
+        });
         notes.push(format!(
             "Tag-only position error by range, {world} {driver} {seconds} s, seeds 1 to {} (`tagnav bench --accuracy`):\n\n{}",
             sizes.seeds,
             range::markdown(&ours_bins, &theirs_bins)
+        ));
+        notes.push(format!(
+            "Position error by range of tagnav's pose given the filter's heading (not tag-only), beside its tag-only pose, {world} {driver} {seconds} s, seeds 1 to {} (`tagnav bench --accuracy`):\n\n{}",
+            sizes.seeds,
+            range::markdown_of(&[
+                ("tagnav given the filter's heading", &heading_bins),
+                ("tagnav tag-only", &ours_bins)
+            ])
         ));
     }
     Ok(rows)

@@ -106,6 +106,9 @@ pub struct FiguresConfig {
     pub quick: bool,
     /// Also the accuracy rows (several minutes of simulation without `quick`).
     pub accuracy: bool,
+    /// Only the accuracy rows of this world (`small-arena` or `large-arena`), without the
+    /// timings; `None`: the whole table.
+    pub accuracy_world: Option<String>,
     /// The AprilTag 3 reference tool; `None`: look for it ([`reference::locate`]).
     pub apriltag_ref: Option<PathBuf>,
 }

@@ -116,10 +116,22 @@ pub fn useful_range_m(bins: &[RangeBin], share: f64) -> Option<f64> {
 /// A Markdown table of two localizers' bins (`tagnav`, `thesis`): per range bin, the
 /// samples, the median and 90th-percentile error (cm) and the share within 5 cm.
 pub fn markdown(ours: &[RangeBin], theirs: &[RangeBin]) -> String {
-    let mut s = String::from(
-        "| range to the nearest used tag | tagnav: fixes, median / p90 (cm), within 5 cm | thesis: fixes, median / p90 (cm), within 5 cm |\n|---|---|---|\n",
-    );
-    let mut edges: Vec<f64> = ours.iter().chain(theirs).map(|b| b.from_m).collect();
+    markdown_of(&[("tagnav", ours), ("thesis", theirs)])
+}
+
+/// [`markdown`] for any named columns of bins, in order.
+pub fn markdown_of(columns: &[(&str, &[RangeBin])]) -> String {
+    let mut s = String::from("| range to the nearest used tag |");
+    for (name, _) in columns {
+        s += &format!(" {name}: fixes, median / p90 (cm), within 5 cm |");
+    }
+    s += "\n|---|";
+    s += &"---|".repeat(columns.len());
+    s += "\n";
+    let mut edges: Vec<f64> = columns
+        .iter()
+        .flat_map(|(_, v)| v.iter().map(|b| b.from_m))
+        .collect();
     edges.sort_by(f64::total_cmp);
     edges.dedup();
     let cell = |v: &[RangeBin], from: f64| {
@@ -136,12 +148,11 @@ pub fn markdown(ours: &[RangeBin], theirs: &[RangeBin]) -> String {
             })
     };
     for from in edges {
-        s += &format!(
-            "| {from:.1}-{:.1} m | {} | {} |\n",
-            from + BIN_M,
-            cell(ours, from),
-            cell(theirs, from)
-        );
+        s += &format!("| {from:.1}-{:.1} m |", from + BIN_M);
+        for (_, v) in columns {
+            s += &format!(" {} |", cell(v, from));
+        }
+        s += "\n";
     }
     s
 }

@@ -150,6 +150,11 @@ pub struct FrameTags {
 pub struct MethodFrame {
     /// The tag-only pose of this frame, if the localizer found one.
     pub measurement: Option<PoseMeasurement>,
+    /// For a method whose filter's belief ranks the tags' minima (`prior_ranking`), the
+    /// same tags' pose given the filter's heading before this frame
+    /// ([`Localizer::localize_with_heading`]): a figure of what one far tag gives with a
+    /// known heading, never fed to the filter (its heading is the filter's own).
+    pub heading_aided: Option<PoseMeasurement>,
     /// What the filter made of it.
     pub outcome: Option<UpdateOutcome>,
 }
@@ -398,6 +403,10 @@ impl Estimator {
             let prior = m.ekf.belief();
             let prior = m.prior_ranking.then_some(&prior);
             let measurement = localizer.localize_near(stamp, detections, prior);
+            let heading_aided = match (&measurement, prior) {
+                (Some(z), Some(b)) => localizer.localize_with_heading(z, detections, b),
+                _ => None,
+            };
             let mut outcome = None;
             if let Some(z) = &measurement {
                 if let Some(noise) = &mut m.pixel_noise {
@@ -426,6 +435,7 @@ impl Estimator {
             }
             out.push(MethodFrame {
                 measurement,
+                heading_aided,
                 outcome,
             });
         }

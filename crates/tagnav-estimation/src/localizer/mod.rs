@@ -62,16 +62,19 @@
 //! variance, pooled) and [`Localizer::set_pixel_sigma`] feeds it back; the pipeline does this
 //! for the tagnav method.
 
+mod corner_weights;
+mod heading;
 mod pixel_noise;
 mod planar;
 mod robust;
 mod seeds;
 
+pub use corner_weights::MAX_RELATIVE_SIGMA;
 pub use pixel_noise::*;
 
 use crate::tag_pose::{estimate_tag_pose, ippe_candidates};
 use crate::{EstimationError, Result};
-use nalgebra::{Matrix3, Point2, Point3, Vector3};
+use nalgebra::{Matrix2, Matrix3, Point2, Point3, Vector3};
 use tagnav_core::{
     Belief, CameraModel, Detection, LocalizationStatus, PoseMeasurement, RobotConfig, Se2, Se3,
     TagMap,
@@ -182,6 +185,10 @@ pub struct LocalizerConfig {
     /// What the calibration's errors add to each fix's covariance (Tagnav); `None`: the
     /// fix's covariance is its corners' alone.
     pub calibration_doubt: Option<CalibrationDoubt>,
+    /// Weight each corner by its fit covariance (`Detection::corner_covariance`) relative
+    /// to the frame's other corners (Tagnav; module docs, "Corner weights"); `false` (the
+    /// default, see there): every corner alike.
+    pub corner_weights: bool,
 }
 
 impl Default for LocalizerConfig {
@@ -196,6 +203,7 @@ impl Default for LocalizerConfig {
             thesis_sigma_yaw: THESIS_SIGMA_YAW,
             tilt_sigma: Some(DEFAULT_TILT_SIGMA),
             calibration_doubt: None,
+            corner_weights: false,
         }
     }
 }
@@ -258,6 +266,8 @@ struct TagObs {
     corners_map: [Point3<f64>; 4],
     pixels: [Point2<f64>; 4],
     normalized: [nalgebra::Vector2<f64>; 4],
+    /// Each corner's residual whitening `A` (`corner_weights`; identity otherwise).
+    whiten: [Matrix2<f64>; 4],
     position_sigma: Option<f64>,
     candidates: [Option<Se2>; 2],
     best_rms: f64,
@@ -338,9 +348,25 @@ impl Localizer {
         prior: Option<&Belief>,
     ) -> Option<PoseMeasurement> {
         let prior = prior.filter(|b| b.status != LocalizationStatus::Unlocalized);
+        let (obs, rejected, unknown) = self.observations(detections);
+        if obs.is_empty() {
+            return None;
+        }
+        match self.config.method {
+            LocalizerMethod::Thesis => Some(self.thesis(stamp, &obs, rejected, unknown)),
+            LocalizerMethod::Tagnav => self
+                .tagnav(stamp, &obs, rejected, unknown, prior)
+                .map(|m| self.with_calibration_doubt(m)),
+        }
+    }
+
+    /// The mapped, usable detections (with their corner weights), the ids of the rejected
+    /// ones and the count of unmapped ones.
+    fn observations(&self, detections: &[Detection]) -> (Vec<TagObs>, Vec<u32>, usize) {
         let mut unknown = 0usize;
         let mut rejected = Vec::new();
         let mut obs = Vec::with_capacity(detections.len());
+        let mut used_detections = Vec::with_capacity(detections.len());
         for d in detections {
             let Some(tag) = self.map.get(d.family, d.id) else {
                 unknown += 1;
@@ -395,20 +421,22 @@ impl Localizer {
                 normalized,
                 corners_map: tag.corners_in_map(),
                 pixels: d.corners,
+                whiten: [Matrix2::identity(); 4],
                 position_sigma: tag.position_sigma,
                 candidates,
                 best_rms,
             });
+            used_detections.push(d);
         }
-        if obs.is_empty() {
-            return None;
+        if self.config.corner_weights && self.config.method == LocalizerMethod::Tagnav {
+            for (o, w) in obs
+                .iter_mut()
+                .zip(corner_weights::whitening(&used_detections))
+            {
+                o.whiten = w;
+            }
         }
-        match self.config.method {
-            LocalizerMethod::Thesis => Some(self.thesis(stamp, &obs, rejected, unknown)),
-            LocalizerMethod::Tagnav => self
-                .tagnav(stamp, &obs, rejected, unknown, prior)
-                .map(|m| self.with_calibration_doubt(m)),
-        }
+        (obs, rejected, unknown)
     }
 
     /// The measurement's covariance plus what the calibration's own errors add (see

@@ -77,15 +77,16 @@ impl Localizer {
         let sigma2 = self.config.pixel_sigma.powi(2);
         let mut j = nalgebra::SMatrix::<f64, 8, 3>::zeros();
         let mut r = nalgebra::SVector::<f64, 8>::zeros();
-        for (i, (pm, z)) in o.corners_map.iter().zip(&o.pixels).enumerate() {
+        for (i, ((pm, z), a)) in o.corners_map.iter().zip(&o.pixels).zip(&o.whiten).enumerate() {
             let (pc, dpc) = self.camera_point(pose, tilt, pm);
             let dpc = dpc.fixed_columns::<3>(0).into_owned();
             let Some((px, dpx)) = project_with_jacobian(&self.camera, &pc) else {
                 return f64::INFINITY;
             };
-            j.fixed_view_mut::<2, 3>(2 * i, 0).copy_from(&(dpx * dpc));
-            r[2 * i] = px.x - z.x;
-            r[2 * i + 1] = px.y - z.y;
+            j.fixed_view_mut::<2, 3>(2 * i, 0).copy_from(&(a * dpx * dpc));
+            let ri = a * (px - z);
+            r[2 * i] = ri.x;
+            r[2 * i + 1] = ri.y;
         }
         let s = nalgebra::SMatrix::<f64, 8, 8>::identity() * sigma2 + j * p * j.transpose();
         match s.cholesky() {
@@ -98,19 +99,20 @@ impl Localizer {
     /// projectable).
     pub(super) fn tag_chi2(&self, pose: &Se2, tilt: &Vector2<f64>, o: &TagObs, sigma: f64) -> f64 {
         let mut c = 0.0;
-        for (p, z) in o.corners_map.iter().zip(&o.pixels) {
+        for ((p, z), a) in o.corners_map.iter().zip(&o.pixels).zip(&o.whiten) {
             let (pc, _) = self.camera_point(pose, tilt, p);
             match project_with_jacobian(&self.camera, &pc) {
-                Some((px, _)) => c += (px - z).norm_squared(),
+                Some((px, _)) => c += (a * (px - z)).norm_squared(),
                 None => return f64::INFINITY,
             }
         }
         c / (sigma * sigma)
     }
 
-    /// Robust cost (with the tilt prior), normal equations over `(x, y, yaw, t_x, t_z)`,
-    /// sum of squared residuals and corner count at a pose and tilt. Without `tilt_sigma`
-    /// the tilt block is the identity and its gradient zero, so the tilt stays at zero.
+    /// Robust cost (with the tilt prior, and the yaw prior `(mean, variance)` if given),
+    /// normal equations over `(x, y, yaw, t_x, t_z)`, sum of squared residuals and corner
+    /// count at a pose and tilt. Without `tilt_sigma` the tilt block is the identity and
+    /// its gradient zero, so the tilt stays at zero.
     #[allow(clippy::type_complexity)]
     pub(super) fn linearize(
         &self,
@@ -118,6 +120,7 @@ impl Localizer {
         active: &[bool],
         pose: &Se2,
         tilt: &Vector2<f64>,
+        yaw_prior: Option<(f64, f64)>,
     ) -> Option<(f64, Matrix5, Vector5, f64, usize)> {
         let sigma = self.config.pixel_sigma;
         let k = self.config.huber_k;
@@ -131,10 +134,11 @@ impl Localizer {
             if !active[i] {
                 continue;
             }
-            for (p, z) in o.corners_map.iter().zip(&o.pixels) {
+            for ((p, z), a) in o.corners_map.iter().zip(&o.pixels).zip(&o.whiten) {
                 let (pc, dpc) = self.camera_point(pose, tilt, p);
                 let (px, dpx) = project_with_jacobian(&self.camera, &pc)?;
-                let r = px - z;
+                let r = a * (px - z);
+                let dpx = a * dpx;
                 let r2 = r.norm_squared();
                 sum_sq += r2;
                 n += 1;
@@ -150,6 +154,13 @@ impl Localizer {
                 h += j.transpose() * j * wj;
                 g += j.transpose() * r * wj;
             }
+        }
+        if let Some((mean, var)) = yaw_prior {
+            // In the cost's units (squared sigmas), like the corners' terms.
+            let d = tagnav_core::geometry::wrap_angle(pose.theta - mean);
+            cost += d * d / var;
+            h[(2, 2)] += 1.0 / var;
+            g[2] += d / var;
         }
         match self.config.tilt_sigma {
             Some(ts) if tilted => {
@@ -179,21 +190,23 @@ impl Localizer {
         active: &[bool],
         start: Se2,
     ) -> Option<PlanarFit> {
-        self.solve_planar_capped(obs, active, start, self.config.max_iterations)
+        self.solve_planar_capped(obs, active, start, self.config.max_iterations, None)
     }
 
-    /// Levenberg-Marquardt over `(x, y, yaw)` on the active tags' corners.
+    /// Levenberg-Marquardt over `(x, y, yaw)` on the active tags' corners (and the yaw
+    /// prior `(mean, variance)` if given: see `heading`).
     pub(super) fn solve_planar_capped(
         &self,
         obs: &[TagObs],
         active: &[bool],
         start: Se2,
         max_iterations: usize,
+        yaw_prior: Option<(f64, f64)>,
     ) -> Option<PlanarFit> {
         let mut pose = start;
         let mut tilt = LEVEL;
         let (mut cost, mut h, mut g, mut sum_sq, mut n) =
-            self.linearize(obs, active, &pose, &tilt)?;
+            self.linearize(obs, active, &pose, &tilt, yaw_prior)?;
         let mut lambda = 1e-6;
         'outer: for _ in 0..max_iterations {
             let mut accepted = false;
@@ -211,7 +224,7 @@ impl Localizer {
                 }
                 let cand = Se2::new(pose.x + delta[0], pose.y + delta[1], pose.theta + delta[2]);
                 let cand_tilt = tilt + Vector2::new(delta[3], delta[4]);
-                if let Some(lin) = self.linearize(obs, active, &cand, &cand_tilt) {
+                if let Some(lin) = self.linearize(obs, active, &cand, &cand_tilt, yaw_prior) {
                     if lin.0 <= cost {
                         let small = cost - lin.0 <= PLANAR_COST_TOLERANCE * cost;
                         pose = cand;
@@ -278,11 +291,12 @@ impl Localizer {
             let rz = Matrix3::new(c, s, 0.0, -s, c, 0.0, 0.0, 0.0, 1.0);
             let dpc_dpm = self.camera_from_base_r * rz;
             let mut m = Matrix3::zeros();
-            for (p, z) in o.corners_map.iter().zip(&o.pixels) {
+            for ((p, z), a) in o.corners_map.iter().zip(&o.pixels).zip(&o.whiten) {
                 let (pc, dpc) = self.camera_point(&fit.pose, &fit.tilt, p);
                 let (px, dpx): (Point2<f64>, Matrix2x3<f64>) =
                     project_with_jacobian(&self.camera, &pc)?;
-                let sres = (px - z).norm() / sigma;
+                let dpx = a * dpx;
+                let sres = (a * (px - z)).norm() / sigma;
                 let w = if sres <= k { 1.0 } else { k / sres };
                 let j = dpx * dpc.fixed_columns::<3>(0);
                 let jm = dpx * dpc_dpm;
