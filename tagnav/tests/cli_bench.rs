@@ -85,6 +85,7 @@ fn quick_table_has_every_row_with_positive_figures() {
         "EKF position RMSE, small-arena circle",
         "EKF position RMSE, large-arena tour",
         "useful range",
+        "useful range given the filter's heading",
     ] {
         assert!(
             rows.iter().any(|r| r[0].starts_with(want)),
@@ -141,6 +142,32 @@ fn missing_reference_tool_is_a_clear_error() {
     assert!(
         stderr.contains("/nonexistent/apriltag_ref") && stderr.contains("build.sh"),
         "{stderr}"
+    );
+}
+
+#[test]
+fn accuracy_world_prints_only_that_worlds_accuracy_rows() {
+    let run = tagnav()
+        .args(["bench", "--quick", "--accuracy-world", "small-arena"])
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert!(run.status.success(), "{stderr}");
+    assert!(!stderr.contains("timing the detector"), "{stderr}");
+    let text = String::from_utf8_lossy(&run.stdout);
+    let rows: Vec<&str> = text.lines().filter(|l| l.starts_with("| ")).collect();
+    let what: Vec<&str> = rows
+        .iter()
+        .filter(|l| l.contains("small-arena circle") && !l.starts_with("| what"))
+        .copied()
+        .collect();
+    // EKF, tag-only position and yaw, useful range, and the range given the heading
+    assert_eq!(what.len(), 5, "{text}");
+    assert!(!text.contains("large-arena"), "{text}");
+    assert!(!text.contains("detector, ms per"), "{text}");
+    assert!(
+        text.contains("Position error by range of tagnav's pose given the filter's heading"),
+        "{text}"
     );
 }
 

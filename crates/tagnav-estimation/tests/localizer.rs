@@ -682,3 +682,133 @@ fn a_tilted_camera_is_estimated() {
     println!("median position error, tilt fixed {mf:.4} m, tilt estimated {mt:.4} m");
     assert!(mt <= 0.5 * mf, "tilt estimated {mt} vs fixed {mf}");
 }
+
+/// One 14 cm tag head-on at 2.5-4 m pins the bearing and the range but hardly the yaw (the
+/// arc about the tag): the fix given a heading good to 0.2 degree must be far closer to the
+/// truth than the tags-only fix, stay on the same tags, and count the heading in its
+/// covariance. Without a localized prior, or for the thesis method, there is none.
+#[test]
+fn a_known_heading_pins_a_far_lone_tag() {
+    let cam = CameraModel::d435_640x480();
+    let robot = RobotConfig::turtlebot2();
+    let mut rng = Rng::new(23);
+    let sd_yaw = 0.2f64.to_radians();
+    let (mut alone_sq, mut aided_sq, mut n) = (0.0, 0.0, 0usize);
+    for _ in 0..300 {
+        let s = scene_with_noise(&mut rng, &cam, &robot, 1, (2.5, 4.0), (0.0, 10.0), 0.2);
+        let loc = Localizer::new(
+            s.map.clone(),
+            cam.clone(),
+            robot.clone(),
+            LocalizerConfig {
+                pixel_sigma: 0.2,
+                tilt_sigma: None,
+                ..LocalizerConfig::default()
+            },
+        )
+        .unwrap();
+        let t = s.truth;
+        let prior = Belief {
+            stamp: 0.0,
+            map_from_base: Se2::new(t.x + 0.01, t.y - 0.01, t.theta + rng.gaussian(0.0, sd_yaw)),
+            covariance: Matrix3::from_diagonal(&Vector3::new(1e-4, 1e-4, sd_yaw * sd_yaw)),
+            status: LocalizationStatus::Localized,
+        };
+        let Some(fix) = loc.localize_near(0.0, &s.detections, Some(&prior)) else {
+            continue;
+        };
+        let aided = loc
+            .localize_with_heading(&fix, &s.detections, &prior)
+            .unwrap();
+        assert_eq!(aided.tags_used, fix.tags_used);
+        assert!(
+            aided.covariance[(2, 2)] < fix.covariance[(2, 2)],
+            "{aided:?}"
+        );
+        assert!(aided.covariance[(2, 2)] <= sd_yaw * sd_yaw * 1.0001);
+        let unlocalized = Belief {
+            status: LocalizationStatus::Unlocalized,
+            ..prior
+        };
+        assert!(loc
+            .localize_with_heading(&fix, &s.detections, &unlocalized)
+            .is_none());
+        let err = |m: &PoseMeasurement| (m.map_from_base.x - t.x).hypot(m.map_from_base.y - t.y);
+        alone_sq += err(&fix).powi(2);
+        aided_sq += err(&aided).powi(2);
+        n += 1;
+    }
+    let (alone, aided) = ((alone_sq / n as f64).sqrt(), (aided_sq / n as f64).sqrt());
+    println!(
+        "far head-on lone tags, {n} frames: position RMS {:.1} cm tags alone, {:.1} cm given the heading",
+        100.0 * alone,
+        100.0 * aided
+    );
+    assert!(n > 250);
+    assert!(aided < 0.3 * alone, "{aided} vs {alone}");
+    assert!(aided < 0.05, "{aided}");
+    let s = scene(&mut rng, &cam, &robot, 1, (1.0, 2.0), (20.0, 40.0));
+    let thesis = localizer(s.map.clone(), LocalizerMethod::Thesis);
+    let fix = thesis.localize(0.0, &s.detections).unwrap();
+    let prior = Belief {
+        stamp: 0.0,
+        map_from_base: s.truth,
+        covariance: Matrix3::identity() * 1e-4,
+        status: LocalizationStatus::Localized,
+    };
+    assert!(thesis
+        .localize_with_heading(&fix, &s.detections, &prior)
+        .is_none());
+}
+
+/// Corners whose fit says they are 10x noisier than the rest weigh less when
+/// `corner_weights` is on: two tags, one with two corners badly off and covariances that
+/// say so; the weighted solve lands nearer the truth than the unweighted one.
+#[test]
+fn corner_covariances_weigh_the_corners() {
+    let cam = CameraModel::d435_640x480();
+    let robot = RobotConfig::turtlebot2();
+    let mut rng = Rng::new(5);
+    let (mut plain_sq, mut weighted_sq) = (0.0, 0.0);
+    for _ in 0..100 {
+        let mut s = scene_with_noise(&mut rng, &cam, &robot, 2, (1.0, 2.5), (10.0, 50.0), 0.02);
+        let good = nalgebra::Matrix2::identity() * 0.02f64.powi(2);
+        let bad = nalgebra::Matrix2::identity() * 0.5f64.powi(2);
+        for (k, d) in s.detections.iter_mut().enumerate() {
+            let mut cov = [good; 4];
+            if k == 0 {
+                for c in 0..2 {
+                    d.corners[c].x += rng.gaussian(0.0, 0.5);
+                    d.corners[c].y += rng.gaussian(0.0, 0.5);
+                    cov[c] = bad;
+                }
+            }
+            // a common scale on every covariance must not matter
+            d.corner_covariance = Some(cov.map(|m| m * 3.0));
+        }
+        let solve = |weights: bool| {
+            let loc = Localizer::new(
+                s.map.clone(),
+                cam.clone(),
+                robot.clone(),
+                LocalizerConfig {
+                    pixel_sigma: 0.05,
+                    tilt_sigma: None,
+                    corner_weights: weights,
+                    ..LocalizerConfig::default()
+                },
+            )
+            .unwrap();
+            let m = loc.localize(0.0, &s.detections).unwrap();
+            (m.map_from_base.x - s.truth.x).hypot(m.map_from_base.y - s.truth.y)
+        };
+        plain_sq += solve(false).powi(2);
+        weighted_sq += solve(true).powi(2);
+    }
+    println!(
+        "position RMS {:.2} cm unweighted, {:.2} cm weighted",
+        100.0 * (plain_sq / 100.0).sqrt(),
+        100.0 * (weighted_sq / 100.0).sqrt()
+    );
+    assert!(weighted_sq < 0.5 * plain_sq);
+}

@@ -186,6 +186,31 @@ mod tests {
     }
 
     #[test]
+    fn the_table_has_a_column_per_localizer_and_a_row_per_bin() {
+        let near: Vec<RangeSample> = (0..30).map(|_| at(0.7, 0.01)).collect();
+        let mut far = near.clone();
+        far.extend((0..10).map(|_| at(2.2, 0.2)));
+        let (a, b) = (bins(&near), bins(&far));
+        let t = markdown_of(&[("one", &a), ("two", &b), ("three", &b)]);
+        let lines: Vec<&str> = t.lines().collect();
+        assert_eq!(lines.len(), 4, "{t}");
+        assert!(lines[0].contains("| one: fixes") && lines[0].contains("| three: fixes"));
+        assert_eq!(lines[1], "|---|---|---|---|");
+        assert_eq!(
+            lines[2],
+            "| 0.5-1.0 m | 30, 1.0 / 1.0, 100 % | 30, 1.0 / 1.0, 100 % | 30, 1.0 / 1.0, 100 % |"
+        );
+        assert_eq!(
+            lines[3],
+            "| 2.0-2.5 m | - | 10, 20.0 / 20.0, 0 % | 10, 20.0 / 20.0, 0 % |"
+        );
+        assert_eq!(
+            markdown(&a, &b),
+            markdown_of(&[("tagnav", &a), ("thesis", &b)])
+        );
+    }
+
+    #[test]
     fn thin_bins_neither_break_nor_extend_the_run() {
         let mut s: Vec<RangeSample> = (0..50).map(|_| at(0.3, 0.01)).collect();
         s.extend((0..5).map(|_| at(0.8, 1.0))); // a thin bad bin

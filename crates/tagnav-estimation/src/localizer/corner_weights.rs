@@ -89,7 +89,11 @@ mod tests {
             let w = whitening(&[&scaled, &b]);
             // the median corner is whitened by 1, the 10x noisier one by 1/10
             assert!((w[0][0] - Matrix2::identity()).norm() < 1e-9, "{}", w[0][0]);
-            assert!((w[0][3] - Matrix2::identity() * 0.1).norm() < 1e-9, "{}", w[0][3]);
+            assert!(
+                (w[0][3] - Matrix2::identity() * 0.1).norm() < 1e-9,
+                "{}",
+                w[0][3]
+            );
             assert_eq!(w[1], [Matrix2::identity(); 4]);
         }
     }

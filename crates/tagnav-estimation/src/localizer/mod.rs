@@ -61,6 +61,22 @@
 //! from the solves' own residuals over the recent frames (the a-posteriori unit-weight
 //! variance, pooled) and [`Localizer::set_pixel_sigma`] feeds it back; the pipeline does this
 //! for the tagnav method.
+//!
+//! ## Corner weights
+//! With `corner_weights`, each corner's residual is whitened by its corner-fit covariance
+//! relative to the frame's median corner (`corner_weights.rs`: `r~ = S^(-1/2) r`, blind to a
+//! common scale of the covariances; `pixel_sigma` scales the whitened residuals). Off by
+//! default: on the large-arena tour it puts more of the near fixes within 5 cm, but it also
+//! makes more lone tags at 4-4.5 m pick a wrong pose, and the tag-only position RMSE, which
+//! those few decide, grows by a sixth (see `docs/performance.md`).
+//!
+//! ## Heading-aided fix
+//! A lone tag seen head-on from afar leaves the planar yaw, and with it the position along
+//! the arc about the tag, poorly fixed (1.5-4 degrees, half a metre at 3 m for the large
+//! arena's 9 cm tags): the tags-only optimum then fits the corners better than the true
+//! pose does. [`Localizer::localize_with_heading`] re-solves a fix with the filter's yaw as
+//! a prior term (`heading.rs`); it is not a tags-only pose and is never fed back to the
+//! filter whose heading it used.
 
 mod corner_weights;
 mod heading;

@@ -77,13 +77,20 @@ impl Localizer {
         let sigma2 = self.config.pixel_sigma.powi(2);
         let mut j = nalgebra::SMatrix::<f64, 8, 3>::zeros();
         let mut r = nalgebra::SVector::<f64, 8>::zeros();
-        for (i, ((pm, z), a)) in o.corners_map.iter().zip(&o.pixels).zip(&o.whiten).enumerate() {
+        for (i, ((pm, z), a)) in o
+            .corners_map
+            .iter()
+            .zip(&o.pixels)
+            .zip(&o.whiten)
+            .enumerate()
+        {
             let (pc, dpc) = self.camera_point(pose, tilt, pm);
             let dpc = dpc.fixed_columns::<3>(0).into_owned();
             let Some((px, dpx)) = project_with_jacobian(&self.camera, &pc) else {
                 return f64::INFINITY;
             };
-            j.fixed_view_mut::<2, 3>(2 * i, 0).copy_from(&(a * dpx * dpc));
+            j.fixed_view_mut::<2, 3>(2 * i, 0)
+                .copy_from(&(a * dpx * dpc));
             let ri = a * (px - z);
             r[2 * i] = ri.x;
             r[2 * i + 1] = ri.y;

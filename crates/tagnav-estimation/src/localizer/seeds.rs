@@ -78,7 +78,8 @@ impl Localizer {
         let o = &obs[k];
         let mut out: Vec<SingleFit> = Vec::with_capacity(2);
         let try_seed = |start: Se2, out: &mut Vec<SingleFit>| {
-            let Some(fit) = self.solve_planar_capped(obs, &active, start, SEED_MAX_ITERATIONS, None)
+            let Some(fit) =
+                self.solve_planar_capped(obs, &active, start, SEED_MAX_ITERATIONS, None)
             else {
                 return;
             };
