@@ -698,8 +698,8 @@ fn a_known_heading_pins_a_far_lone_tag() {
         let s = scene_with_noise(&mut rng, &cam, &robot, 1, (2.5, 4.0), (0.0, 10.0), 0.2);
         let loc = Localizer::new(
             s.map.clone(),
-            cam.clone(),
-            robot.clone(),
+            cam,
+            robot,
             LocalizerConfig {
                 pixel_sigma: 0.2,
                 tilt_sigma: None,
@@ -777,10 +777,10 @@ fn corner_covariances_weigh_the_corners() {
         for (k, d) in s.detections.iter_mut().enumerate() {
             let mut cov = [good; 4];
             if k == 0 {
-                for c in 0..2 {
-                    d.corners[c].x += rng.gaussian(0.0, 0.5);
-                    d.corners[c].y += rng.gaussian(0.0, 0.5);
-                    cov[c] = bad;
+                for (corner, c) in d.corners.iter_mut().zip(cov.iter_mut()).take(2) {
+                    corner.x += rng.gaussian(0.0, 0.5);
+                    corner.y += rng.gaussian(0.0, 0.5);
+                    *c = bad;
                 }
             }
             // a common scale on every covariance must not matter
@@ -789,8 +789,8 @@ fn corner_covariances_weigh_the_corners() {
         let solve = |weights: bool| {
             let loc = Localizer::new(
                 s.map.clone(),
-                cam.clone(),
-                robot.clone(),
+                cam,
+                robot,
                 LocalizerConfig {
                     pixel_sigma: 0.05,
                     tilt_sigma: None,
