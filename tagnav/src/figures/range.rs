@@ -116,10 +116,22 @@ pub fn useful_range_m(bins: &[RangeBin], share: f64) -> Option<f64> {
 /// A Markdown table of two localizers' bins (`tagnav`, `thesis`): per range bin, the
 /// samples, the median and 90th-percentile error (cm) and the share within 5 cm.
 pub fn markdown(ours: &[RangeBin], theirs: &[RangeBin]) -> String {
-    let mut s = String::from(
-        "| range to the nearest used tag | tagnav: fixes, median / p90 (cm), within 5 cm | thesis: fixes, median / p90 (cm), within 5 cm |\n|---|---|---|\n",
-    );
-    let mut edges: Vec<f64> = ours.iter().chain(theirs).map(|b| b.from_m).collect();
+    markdown_of(&[("tagnav", ours), ("thesis", theirs)])
+}
+
+/// [`markdown`] for any named columns of bins, in order.
+pub fn markdown_of(columns: &[(&str, &[RangeBin])]) -> String {
+    let mut s = String::from("| range to the nearest used tag |");
+    for (name, _) in columns {
+        s += &format!(" {name}: fixes, median / p90 (cm), within 5 cm |");
+    }
+    s += "\n|---|";
+    s += &"---|".repeat(columns.len());
+    s += "\n";
+    let mut edges: Vec<f64> = columns
+        .iter()
+        .flat_map(|(_, v)| v.iter().map(|b| b.from_m))
+        .collect();
     edges.sort_by(f64::total_cmp);
     edges.dedup();
     let cell = |v: &[RangeBin], from: f64| {
@@ -136,12 +148,11 @@ pub fn markdown(ours: &[RangeBin], theirs: &[RangeBin]) -> String {
             })
     };
     for from in edges {
-        s += &format!(
-            "| {from:.1}-{:.1} m | {} | {} |\n",
-            from + BIN_M,
-            cell(ours, from),
-            cell(theirs, from)
-        );
+        s += &format!("| {from:.1}-{:.1} m |", from + BIN_M);
+        for (_, v) in columns {
+            s += &format!(" {} |", cell(v, from));
+        }
+        s += "\n";
     }
     s
 }
@@ -172,6 +183,31 @@ mod tests {
         assert!((b[2].within - 0.95).abs() < 1e-12);
         assert_eq!(useful_range_m(&b, USEFUL_SHARE), Some(1.5));
         assert_eq!(useful_range_m(&b, MEDIAN_SHARE), Some(2.5));
+    }
+
+    #[test]
+    fn the_table_has_a_column_per_localizer_and_a_row_per_bin() {
+        let near: Vec<RangeSample> = (0..30).map(|_| at(0.7, 0.01)).collect();
+        let mut far = near.clone();
+        far.extend((0..10).map(|_| at(2.2, 0.2)));
+        let (a, b) = (bins(&near), bins(&far));
+        let t = markdown_of(&[("one", &a), ("two", &b), ("three", &b)]);
+        let lines: Vec<&str> = t.lines().collect();
+        assert_eq!(lines.len(), 4, "{t}");
+        assert!(lines[0].contains("| one: fixes") && lines[0].contains("| three: fixes"));
+        assert_eq!(lines[1], "|---|---|---|---|");
+        assert_eq!(
+            lines[2],
+            "| 0.5-1.0 m | 30, 1.0 / 1.0, 100 % | 30, 1.0 / 1.0, 100 % | 30, 1.0 / 1.0, 100 % |"
+        );
+        assert_eq!(
+            lines[3],
+            "| 2.0-2.5 m | - | 10, 20.0 / 20.0, 0 % | 10, 20.0 / 20.0, 0 % |"
+        );
+        assert_eq!(
+            markdown(&a, &b),
+            markdown_of(&[("tagnav", &a), ("thesis", &b)])
+        );
     }
 
     #[test]
