@@ -28,6 +28,10 @@ pub struct Detection {
     /// Each corner's 2x2 covariance (px^2), in the order of `corners`, where the detector
     /// measured it (its sub-pixel corner fit); `None` otherwise.
     pub corner_covariance: Option<[Matrix2<f64>; 4]>,
+    /// `Cov(corners[j], corners[j + 1 mod 4])` (px^2; rows: corner `j`'s x and y) where the
+    /// detector measured it: two neighbouring corners share an edge, and so its error.
+    /// Corners that share no edge are uncorrelated. `None` with `corner_covariance`.
+    pub corner_cross_covariance: Option<[Matrix2<f64>; 4]>,
 }
 
 /// One wheel-odometry reading, in any of the forms robots give.

@@ -168,15 +168,59 @@ pub fn estimate_tag_pose_from_corners(
     })
 }
 
+/// The four corners' joint 8x8 covariance (px^2, `x0, y0, x1, y1, ...`): each corner's own
+/// 2x2 block and, where the detector gave them, the blocks of neighbouring corners, which
+/// share an edge (`Detection::corner_cross_covariance`).
+#[derive(Debug, Clone, Copy)]
+pub struct CornerCovariance<'a> {
+    /// Each corner's covariance.
+    pub corners: &'a [nalgebra::Matrix2<f64>; 4],
+    /// `Cov(corner j, corner j+1 mod 4)`; `None`: uncorrelated.
+    pub neighbours: Option<&'a [nalgebra::Matrix2<f64>; 4]>,
+}
+
+impl<'a> CornerCovariance<'a> {
+    /// A detection's corner covariance, `None` where the detector measured none.
+    pub fn of(detection: &'a Detection) -> Option<Self> {
+        Some(CornerCovariance {
+            corners: detection.corner_covariance.as_ref()?,
+            neighbours: detection.corner_cross_covariance.as_ref(),
+        })
+    }
+
+    /// The joint 8x8 matrix; `Err` for a non-finite entry.
+    pub fn matrix(&self) -> Result<SMatrix<f64, 8, 8>> {
+        let mut m = SMatrix::<f64, 8, 8>::zeros();
+        for (k, s) in self.corners.iter().enumerate() {
+            m.fixed_view_mut::<2, 2>(2 * k, 2 * k).copy_from(s);
+        }
+        if let Some(cross) = self.neighbours {
+            for (k, c) in cross.iter().enumerate() {
+                let l = (k + 1) % 4;
+                m.fixed_view_mut::<2, 2>(2 * k, 2 * l).copy_from(c);
+                m.fixed_view_mut::<2, 2>(2 * l, 2 * k)
+                    .copy_from(&c.transpose());
+            }
+        }
+        if m.iter().all(|v| v.is_finite()) {
+            Ok(m)
+        } else {
+            Err(EstimationError::NonFinite {
+                what: "corner covariance",
+            })
+        }
+    }
+}
+
 /// The covariance of a tag pose fitted to `corners` (unweighted least squares, as
-/// [`estimate_tag_pose`] does) when each corner carries its own 2x2 covariance `S_k` (the
-/// detector's corner fit): the sandwich `A^-1 (sum_k J_k^T S_k J_k) A^-1`, `A = J^T J`,
-/// `J_k` the corner's 2x6 reprojection Jacobian at `camera_from_tag`, over the same
-/// left-perturbation tangent as [`TagPose::covariance`].
+/// [`estimate_tag_pose`] does) when the corners carry the joint covariance `S` (the
+/// detector's corner fit): the sandwich `A^-1 J^T S J A^-1`, `A = J^T J`, `J` the 8x6
+/// reprojection Jacobian at `camera_from_tag`, over the same left-perturbation tangent as
+/// [`TagPose::covariance`].
 pub fn tag_pose_covariance_from_corners(
     camera_from_tag: &Se3,
     corners: &[Point2<f64>; 4],
-    corner_covariance: &[nalgebra::Matrix2<f64>; 4],
+    corner_covariance: &SMatrix<f64, 8, 8>,
     tag_size: f64,
     camera: &CameraModel,
 ) -> Result<Matrix6<f64>> {
@@ -189,17 +233,7 @@ pub fn tag_pose_covariance_from_corners(
         .cholesky()
         .ok_or(fail.clone())?
         .inverse();
-    let mut middle = Matrix6::zeros();
-    for (k, s) in corner_covariance.iter().enumerate() {
-        if !s.iter().all(|v| v.is_finite()) {
-            return Err(EstimationError::NonFinite {
-                what: "corner covariance",
-            });
-        }
-        let jk = jac.fixed_view::<2, 6>(2 * k, 0);
-        middle += jk.transpose() * s * jk;
-    }
-    let cov = a_inv * middle * a_inv;
+    let cov = a_inv * (jac.transpose() * corner_covariance * jac) * a_inv;
     cov.iter().all(|v| v.is_finite()).then_some(cov).ok_or(fail)
 }
 
@@ -224,13 +258,13 @@ pub fn position_rotation_covariance(
 
 /// The covariance of a single tag's pose as tagnav reports it: over the position and the
 /// rotation vector of `best`, both in the camera frame ([`position_rotation_covariance`]),
-/// from each corner's own covariance (the corner fit's, else `pixel_sigma^2 I`), made
+/// from the corners' joint covariance (the corner fit's, else `pixel_sigma^2 I`), made
 /// consistent with what the corners show:
 ///
 /// 1. each solution's covariance is the sandwich of [`tag_pose_covariance_from_corners`],
-///    scaled by `max(1, chi2 / 2)` where its corners' residuals `r_k` disagree with their
-///    covariances more than chance allows (`chi2 = sum_k r_k^T S_k^-1 r_k`, 8 residuals
-///    less 6 pose parameters);
+///    scaled by `max(1, chi2 / 2)` where its corners' residuals `r` disagree with their
+///    covariance `S` more than chance allows (`chi2 = r^T S^-1 r`, 8 residuals less 6 pose
+///    parameters);
 /// 2. the planar ambiguity: the other solution is as likely as `exp(-(chi2_alt -
 ///    chi2_best) / (2 c))` against the better one, `c` the better one's scale of step 1
 ///    (far, face-on tags: often near 1), so the
@@ -239,28 +273,26 @@ pub fn position_rotation_covariance(
 pub fn reported_covariance(
     pose: &TagPose,
     corners: &[Point2<f64>; 4],
-    corner_covariance: Option<&[nalgebra::Matrix2<f64>; 4]>,
+    corner_covariance: Option<CornerCovariance<'_>>,
     tag_size: f64,
     camera: &CameraModel,
     pixel_sigma: f64,
 ) -> Result<Matrix6<f64>> {
-    let fixed = [nalgebra::Matrix2::identity() * (pixel_sigma * pixel_sigma); 4];
-    let cc = corner_covariance.unwrap_or(&fixed);
-    let model = tag_corners(tag_size);
+    let joint = match corner_covariance {
+        Some(c) => c.matrix()?,
+        None => SMatrix::<f64, 8, 8>::identity() * (pixel_sigma * pixel_sigma),
+    };
     let fail = EstimationError::Numerical {
         context: "reported tag pose covariance",
     };
+    let joint_chol = joint.cholesky().ok_or(fail.clone())?;
+    let model = tag_corners(tag_size);
     // A solution's covariance (position, rotation) and the chi-square of its residuals.
     let solution = |camera_from_tag: &Se3| -> Result<(Matrix6<f64>, f64)> {
         let (_, res) = linearize(camera_from_tag, &model, corners, camera).ok_or(fail.clone())?;
-        let mut chi2 = 0.0;
-        for (k, s) in cc.iter().enumerate() {
-            let r = nalgebra::Vector2::new(res[2 * k], res[2 * k + 1]);
-            let s_inv = s.try_inverse().ok_or(fail.clone())?;
-            chi2 += (r.transpose() * s_inv * r)[0];
-        }
+        let chi2 = res.dot(&joint_chol.solve(&res));
         let left =
-            tag_pose_covariance_from_corners(camera_from_tag, corners, cc, tag_size, camera)?;
+            tag_pose_covariance_from_corners(camera_from_tag, corners, &joint, tag_size, camera)?;
         let scale = (chi2 / 2.0).max(1.0);
         Ok((
             position_rotation_covariance(camera_from_tag, &left) * scale,

@@ -36,6 +36,7 @@ fn detection(id: u32, corners: [Point2<f64>; 4]) -> Detection {
         center: Point2::new(c.x, c.y),
         homography: Matrix3::identity(),
         corner_covariance: None,
+        corner_cross_covariance: None,
     }
 }
 

@@ -54,6 +54,7 @@ fn detection(corners: [Point2<f64>; 4]) -> Detection {
         center: Point2::origin(),
         homography: Matrix3::identity(),
         corner_covariance: None,
+        corner_cross_covariance: None,
     }
 }
 
@@ -210,7 +211,9 @@ fn noisy_oblique_views_ambiguity_and_covariance() {
 /// covariance (position and rotation vector, the ambiguity in it) is consistent.
 #[test]
 fn far_face_on_views_report_a_consistent_covariance_with_the_ambiguity() {
-    use tagnav_estimation::tag_pose::{position_rotation_covariance, reported_covariance};
+    use tagnav_estimation::tag_pose::{
+        position_rotation_covariance, reported_covariance, CornerCovariance,
+    };
     let cam = CameraModel::d435_640x480();
     let mut rng = Rng::new(23);
     let sigma = 0.1;
@@ -242,7 +245,11 @@ fn far_face_on_views_report_a_consistent_covariance_with_the_ambiguity() {
         let e = Vector6::new(dt.x, dt.y, dt.z, dr.x, dr.y, dr.z);
         let nees = |p: &nalgebra::Matrix6<f64>| (e.transpose() * p.try_inverse().unwrap() * e)[0];
         nees_plain.push(nees(&position_rotation_covariance(&best, &tp.covariance)));
-        let reported = reported_covariance(&tp, &c, Some(&corner_cov), 0.09, &cam, sigma).unwrap();
+        let joint = CornerCovariance {
+            corners: &corner_cov,
+            neighbours: None,
+        };
+        let reported = reported_covariance(&tp, &c, Some(joint), 0.09, &cam, sigma).unwrap();
         nees_reported.push(nees(&reported));
     }
     let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;

@@ -289,6 +289,7 @@ fn detection() -> Detection {
         center: Point2::new(20.0, 20.0),
         homography: Matrix3::new(10.0, 0.1, 20.0, -0.2, -10.0, 20.0, 0.001, 0.002, 1.0),
         corner_covariance: None,
+        corner_cross_covariance: None,
     }
 }
 

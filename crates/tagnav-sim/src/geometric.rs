@@ -98,6 +98,7 @@ fn detection(
         center: Point2::new(c.x / c.z, c.y / c.z),
         homography: h,
         corner_covariance: None,
+        corner_cross_covariance: None,
     })
 }
 

@@ -120,6 +120,7 @@ mod tests {
             center: Point2::new(x0 + size / 2.0, size / 2.0),
             homography: Matrix3::identity(),
             corner_covariance: None,
+            corner_cross_covariance: None,
         }
     }
 

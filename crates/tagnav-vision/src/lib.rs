@@ -413,18 +413,52 @@ fn to_detection(
         homography: hm,
         corner_covariance: refined.map(|r| {
             corners.map(|c| {
-                let nearest = (0..4)
-                    .min_by(|&a, &b| {
-                        let da = (r.corners[a][0] - c.x).hypot(r.corners[a][1] - c.y);
-                        let db = (r.corners[b][0] - c.x).hypot(r.corners[b][1] - c.y);
-                        da.total_cmp(&db)
-                    })
-                    .unwrap_or(0);
-                let m = r.covariance[nearest];
+                let m = r.covariance[nearest_refined(r, &c)];
                 nalgebra::Matrix2::new(m[0][0], m[0][1], m[1][0], m[1][1])
             })
         }),
+        corner_cross_covariance: refined.and_then(|r| {
+            let quad: [usize; 4] = corners.map(|c| nearest_refined(r, &c));
+            tag_order_cross_covariance(r, &quad)
+        }),
     })
+}
+
+/// The refined corner nearest to `c` (the detector's tag order is the quad's, turned and
+/// perhaps reversed).
+fn nearest_refined(r: &subpixel::RefinedCorners, c: &Point2<f64>) -> usize {
+    (0..4)
+        .min_by(|&a, &b| {
+            let da = (r.corners[a][0] - c.x).hypot(r.corners[a][1] - c.y);
+            let db = (r.corners[b][0] - c.x).hypot(r.corners[b][1] - c.y);
+            da.total_cmp(&db)
+        })
+        .unwrap_or(0)
+}
+
+/// The cross covariances of neighbouring corners in the tag's order, `quad[j]` the refined
+/// corner of tag corner `j`; `None` when two tag neighbours are not quad neighbours.
+fn tag_order_cross_covariance(
+    r: &subpixel::RefinedCorners,
+    quad: &[usize; 4],
+) -> Option<[nalgebra::Matrix2<f64>; 4]> {
+    let mut out = [nalgebra::Matrix2::zeros(); 4];
+    for (j, slot) in out.iter_mut().enumerate() {
+        let (a, b) = (quad[j], quad[(j + 1) % 4]);
+        let m = |k: usize| {
+            let c = r.cross_covariance[k];
+            nalgebra::Matrix2::new(c[0][0], c[0][1], c[1][0], c[1][1])
+        };
+        // `cross_covariance[k]` is Cov(quad k, quad k+1).
+        *slot = if b == (a + 1) % 4 {
+            m(a)
+        } else if a == (b + 1) % 4 {
+            m(b).transpose()
+        } else {
+            return None;
+        };
+    }
+    Some(out)
 }
 
 /// The corner fit ([`subpixel`]) on a tag found without it (`refine_corners: false`): the
@@ -456,6 +490,7 @@ pub fn fit_detection_corners(detection: &Detection, image: &GrayImage) -> Option
             fit.covariance
                 .map(|m| nalgebra::Matrix2::new(m[0][0], m[0][1], m[1][0], m[1][1])),
         ),
+        corner_cross_covariance: tag_order_cross_covariance(&fit, &[0, 1, 2, 3]),
         ..detection.clone()
     })
 }

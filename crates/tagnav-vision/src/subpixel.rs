@@ -40,6 +40,10 @@
 //! Cov(x) = N^-1 diag(g_1^T S_1 g_1, g_2^T S_2 g_2) N^-T
 //! ```
 //!
+//! and two corners on one line share its error: for corner `x` (lines 1, 2) and the next
+//! corner `y` along line 2 (lines 2, 3), `Cov(x, y) = N_x^-1 [[0, 0], [c, 0]] N_y^-T`,
+//! `c = g_x2^T S_2 g_y2` (`g` of line 2 at each corner).
+//!
 //! The solver is built for speed, without changing what it converges to: each trial's pass
 //! over the band gives its cost and the normal equations at once (an accepted trial's pass
 //! is the next iteration's linearisation, the last one the covariance's `J^T J`), so an
@@ -113,6 +117,9 @@ pub struct RefinedCorners {
     pub corners: [[f64; 2]; 4],
     /// Covariance of each corner (px^2), rows `[xx, xy], [yx, yy]`.
     pub covariance: [[[f64; 2]; 2]; 4],
+    /// `cross_covariance[i] = Cov(corner i, corner i+1)` (px^2; rows: corner i's x, y):
+    /// the two share edge `i`. Corners that share no edge are uncorrelated.
+    pub cross_covariance: [[[f64; 2]; 2]; 4],
 }
 
 /// One fitted edge: a point on it (`n . x = offset`), its normal, and the covariance of
@@ -183,20 +190,39 @@ pub fn refine_corners(
     let mut out = RefinedCorners {
         corners: *p,
         covariance: [[[0.0; 2]; 2]; 4],
+        cross_covariance: [[[0.0; 2]; 2]; 4],
     };
     // Corner i joins edge i-1 (ending at it) and edge i (starting from it).
-    for i in 0..4 {
+    let mut joins = [None; 4];
+    for (i, join) in joins.iter_mut().enumerate() {
         let e1 = edges[(i + 3) % 4]?;
         let e2 = edges[i]?;
-        let (x, cov) = intersect(&e1, &e2)?;
-        let moved = (x - Vector2::new(p[i][0], p[i][1])).norm();
+        let j = intersect(&e1, &e2)?;
+        let moved = (j.x - Vector2::new(p[i][0], p[i][1])).norm();
         if moved.is_nan() || moved > 2.0 * MAX_SHIFT_PX {
             return None;
         }
-        out.corners[i] = [x.x, x.y];
-        out.covariance[i] = [[cov[(0, 0)], cov[(0, 1)]], [cov[(1, 0)], cov[(1, 1)]]];
+        out.corners[i] = [j.x.x, j.x.y];
+        out.covariance[i] = to_rows(&j.cov);
+        *join = Some(j);
+    }
+    // Corners i and i+1 share edge i (module docs): edge i is corner i's second line and
+    // corner i+1's first.
+    for i in 0..4 {
+        let (a, b) = (joins[i]?, joins[(i + 1) % 4]?);
+        let shared = edges[i]?.cov;
+        let c = (a.g2.transpose() * shared * b.g1)[(0, 0)];
+        let cross = a.n_inv * Matrix2::new(0.0, 0.0, c, 0.0) * b.n_inv.transpose();
+        if !cross.iter().all(|v| v.is_finite()) {
+            return None;
+        }
+        out.cross_covariance[i] = to_rows(&cross);
     }
     Some(out)
+}
+
+fn to_rows(m: &Matrix2<f64>) -> [[f64; 2]; 2] {
+    [[m[(0, 0)], m[(0, 1)]], [m[(1, 0)], m[(1, 1)]]]
 }
 
 /// The line through `a` and `b` as an edge whose ends are each uncertain by
@@ -218,8 +244,19 @@ fn given_edge(a: Vector2<f64>, b: Vector2<f64>) -> Option<FittedEdge> {
     })
 }
 
+/// Two fitted edges' intersection `x`, its covariance, and what the covariance is made of
+/// (`N^-1` and each line's `g`, module docs), for the covariance of two corners on a line.
+#[derive(Debug, Clone, Copy)]
+struct Join {
+    x: Vector2<f64>,
+    cov: Matrix2<f64>,
+    n_inv: Matrix2<f64>,
+    g1: Vector2<f64>,
+    g2: Vector2<f64>,
+}
+
 /// The intersection of two fitted edges and its covariance (module docs).
-fn intersect(e1: &FittedEdge, e2: &FittedEdge) -> Option<(Vector2<f64>, Matrix2<f64>)> {
+fn intersect(e1: &FittedEdge, e2: &FittedEdge) -> Option<Join> {
     let n = Matrix2::new(e1.normal.x, e1.normal.y, e2.normal.x, e2.normal.y);
     let n_inv = n.try_inverse()?;
     let x = n_inv * Vector2::new(e1.offset, e2.offset);
@@ -231,7 +268,13 @@ fn intersect(e1: &FittedEdge, e2: &FittedEdge) -> Option<(Vector2<f64>, Matrix2<
     let v1 = (g1.transpose() * e1.cov * g1)[(0, 0)];
     let v2 = (g2.transpose() * e2.cov * g2)[(0, 0)];
     let cov = n_inv * Matrix2::new(v1, 0.0, 0.0, v2) * n_inv.transpose();
-    (x.iter().all(|v| v.is_finite()) && cov.iter().all(|v| v.is_finite())).then_some((x, cov))
+    (x.iter().all(|v| v.is_finite()) && cov.iter().all(|v| v.is_finite())).then_some(Join {
+        x,
+        cov,
+        n_inv,
+        g1,
+        g2,
+    })
 }
 
 /// An edge's band pixels, one array per quantity (the fit's passes stream through them):
@@ -979,6 +1022,75 @@ mod tests {
             assert!(cov[0][0] > 0.0 && cov[1][1] > 0.0);
             assert!(cov[0][0] * cov[1][1] > cov[0][1] * cov[1][0]);
         }
+    }
+
+    #[test]
+    fn neighbouring_corners_share_their_edge_error_as_predicted() {
+        // 400 noisy copies (3 grey levels) of a turned 30 px square: the errors of corners
+        // 0 and 1 across their shared edge 0 correlate as `cross_covariance[0]` says, and
+        // their spread is the fit's.
+        let (base, truth) = square_image(64, 64, 30.0, 32.3, 31.7, 0.3);
+        let start = truth.map(|c| [c[0] + 0.2, c[1] - 0.15]);
+        let mut rng = tagnav_core::Rng::new(5);
+        let (e0, e1) = (
+            Vector2::new(truth[0][0], truth[0][1]),
+            Vector2::new(truth[1][0], truth[1][1]),
+        );
+        let along = (e1 - e0).normalize();
+        let n = Vector2::new(-along.y, along.x);
+        let (mut a, mut b) = (Vec::new(), Vec::new());
+        let mut predicted = (0.0, 0.0, 0.0);
+        for _ in 0..400 {
+            let img: Vec<u8> = base
+                .iter()
+                .map(|&v| {
+                    (f64::from(v) + rng.gaussian(0.0, 3.0))
+                        .round()
+                        .clamp(0.0, 255.0) as u8
+                })
+                .collect();
+            let r =
+                refine_corners(&start, &img, 64, 64, 8, false, true).expect("the fit converges");
+            let d = |k: usize| {
+                Vector2::new(r.corners[k][0] - truth[k][0], r.corners[k][1] - truth[k][1])
+            };
+            a.push(n.dot(&d(0)));
+            b.push(n.dot(&d(1)));
+            let m = |c: [[f64; 2]; 2]| Matrix2::new(c[0][0], c[0][1], c[1][0], c[1][1]);
+            predicted.0 += (n.transpose() * m(r.covariance[0]) * n)[(0, 0)] / 400.0;
+            predicted.1 += (n.transpose() * m(r.covariance[1]) * n)[(0, 0)] / 400.0;
+            predicted.2 += (n.transpose() * m(r.cross_covariance[0]) * n)[(0, 0)] / 400.0;
+        }
+        let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
+        let (ma, mb) = (mean(&a), mean(&b));
+        let cov = |x: &[f64], mx: f64, y: &[f64], my: f64| {
+            x.iter()
+                .zip(y)
+                .map(|(p, q)| (p - mx) * (q - my))
+                .sum::<f64>()
+                / (x.len() - 1) as f64
+        };
+        let (va, vb, cab) = (
+            cov(&a, ma, &a, ma),
+            cov(&b, mb, &b, mb),
+            cov(&a, ma, &b, mb),
+        );
+        let corr = cab / (va * vb).sqrt();
+        let corr_predicted = predicted.2 / (predicted.0 * predicted.1).sqrt();
+        println!(
+            "across edge 0: corr {corr:.3}, predicted {corr_predicted:.3}; var {va:.2e} / {:.2e}",
+            predicted.0
+        );
+        assert!(corr_predicted.abs() > 0.3, "{corr_predicted}");
+        assert!(
+            (corr - corr_predicted).abs() < 0.15,
+            "{corr} vs {corr_predicted}"
+        );
+        assert!(
+            va / predicted.0 > 0.5 && va / predicted.0 < 2.0,
+            "{va} vs {}",
+            predicted.0
+        );
     }
 
     #[test]

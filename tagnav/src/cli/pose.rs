@@ -181,7 +181,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
                     let cov = tagnav_estimation::tag_pose::reported_covariance(
                         &tp,
                         &d.corners,
-                        d.corner_covariance.as_ref(),
+                        tagnav_estimation::tag_pose::CornerCovariance::of(d),
                         args.size,
                         &camera,
                         args.pixel_sigma,

@@ -77,6 +77,7 @@ pub fn tag_frame(ntags: usize, seed: u64) -> Option<(TagMap, Vec<Detection>)> {
             center: Point2::origin(),
             homography: Matrix3::identity(),
             corner_covariance: None,
+            corner_cross_covariance: None,
         });
     }
     if tags.len() < ntags {

@@ -186,12 +186,13 @@ pub fn pose_benchmark(
                                     if let Some(n) = nees(&p.covariance) {
                                         nees_fixed.push(n);
                                     }
-                                    let from_fit = d.corner_covariance.and_then(|cc| {
-                                        tagnav_estimation::tag_pose::reported_covariance(
-                                            &p, &d.corners, Some(&cc), size_m, &camera, PIXEL_SIGMA,
-                                        )
-                                        .ok()
-                                    });
+                                    let from_fit = tagnav_estimation::tag_pose::CornerCovariance::of(d)
+                                        .and_then(|cc| {
+                                            tagnav_estimation::tag_pose::reported_covariance(
+                                                &p, &d.corners, Some(cc), size_m, &camera, PIXEL_SIGMA,
+                                            )
+                                            .ok()
+                                        });
                                     if let Some(n) = from_fit.as_ref().and_then(nees_of) {
                                         nees_fit.push(n);
                                     }

@@ -76,6 +76,7 @@ mod tests {
             center: Point2::new(0.0, 0.0),
             homography: Matrix3::identity(),
             corner_covariance: cov,
+            corner_cross_covariance: None,
         }
     }
 

@@ -561,6 +561,7 @@ pub fn detection_from_ros(d: &AprilTagDetection) -> Result<Detection, IoError> {
         center: point(&d.centre, "centre")?,
         homography: Matrix3::from_row_slice(&d.homography),
         corner_covariance: None,
+        corner_cross_covariance: None,
     })
 }
 
