@@ -70,6 +70,10 @@ pub const MAX_SHIFT_PX: f64 = 1.5;
 /// Corner uncertainty (px, one sigma across the edge) of an edge left as the gradient
 /// refinement placed it: about its median error on exact truth at 15-120 px tags.
 const UNFITTED_SIGMA_PX: f64 = 0.15;
+/// Corner uncertainty of an edge left unfitted for a blur too wide, as a share of the
+/// blur's width (one sigma): the refined line's bias from the border's finite width (its
+/// data ring and margin a cell away) grows with the blur as the fit's does (`border`).
+const UNFITTED_BLUR_SHARE: f64 = 0.3;
 /// Largest rotation of an edge (rad) accepted from the fit, for the same reason.
 const MAX_TURN_RAD: f64 = 0.1;
 /// Band half-width as a fraction of one tag cell: the data bits begin one cell inside the
@@ -179,10 +183,15 @@ pub fn refine_corners(
             fast_path,
             &mut band,
         );
-        fitted += usize::from(fit.is_some());
+        fitted += usize::from(fit.is_ok());
         // An edge whose fit fails keeps the line through its two corners, with the
-        // uncertainty the edge refinement leaves (`UNFITTED_SIGMA_PX` at either end).
-        *slot = fit.or_else(|| given_edge(a, b));
+        // uncertainty the edge refinement leaves (`UNFITTED_SIGMA_PX` at either end), or a
+        // share of the blur's width where the fit failed for a blur too wide: the gradient
+        // refinement's line then takes the bias of the border's width in full.
+        *slot = match fit {
+            Ok(e) => Some(e),
+            Err(blur) => given_edge(a, b, UNFITTED_SIGMA_PX.max(UNFITTED_BLUR_SHARE * blur)),
+        };
     }
     if fitted == 0 {
         return None;
@@ -225,9 +234,9 @@ fn to_rows(m: &Matrix2<f64>) -> [[f64; 2]; 2] {
     [[m[(0, 0)], m[(0, 1)]], [m[(1, 0)], m[(1, 1)]]]
 }
 
-/// The line through `a` and `b` as an edge whose ends are each uncertain by
-/// [`UNFITTED_SIGMA_PX`] across it: `var(rho) = sigma^2 / 2`, `var(theta) = 2 sigma^2 / L^2`.
-fn given_edge(a: Vector2<f64>, b: Vector2<f64>) -> Option<FittedEdge> {
+/// The line through `a` and `b` as an edge whose ends are each uncertain by `sigma` (px)
+/// across it: `var(rho) = sigma^2 / 2`, `var(theta) = 2 sigma^2 / L^2`.
+fn given_edge(a: Vector2<f64>, b: Vector2<f64>, sigma: f64) -> Option<FittedEdge> {
     let len = (b - a).norm();
     if !(len.is_finite() && len > 0.0) {
         return None;
@@ -235,7 +244,7 @@ fn given_edge(a: Vector2<f64>, b: Vector2<f64>) -> Option<FittedEdge> {
     let e = (b - a) / len;
     let normal = Vector2::new(-e.y, e.x);
     let mid = (a + b) / 2.0;
-    let var = UNFITTED_SIGMA_PX * UNFITTED_SIGMA_PX;
+    let var = sigma * sigma;
     Some(FittedEdge {
         normal,
         offset: normal.dot(&mid),
@@ -310,7 +319,9 @@ type Params = SVector<f64, 7>;
 type Normal7 = SMatrix<f64, 7, 7>;
 
 /// Fits the edge from `a` to `b`, whose cells are `cell` px deep across it (module docs);
-/// `None` when the fit fails a check. `band` is scratch space for the band's pixels.
+/// `Err(blur)` when the fit fails a check, `blur` the edge's width (one sigma, px) when the
+/// check it failed was a blur too wide for the widest band, else 0. `band` is scratch
+/// space for the band's pixels.
 #[allow(clippy::too_many_arguments)]
 fn fit_edge(
     a: Vector2<f64>,
@@ -323,10 +334,10 @@ fn fit_edge(
     reversed_border: bool,
     fast_path: bool,
     band: &mut Band,
-) -> Option<FittedEdge> {
+) -> Result<FittedEdge, f64> {
     let len = (b - a).norm();
     if !(len.is_finite() && len > 0.0) {
-        return None;
+        return Err(0.0);
     }
     let e0 = (b - a) / len;
     let mid = (a + b) / 2.0;
@@ -335,7 +346,7 @@ fn fit_edge(
         n0 = -n0;
     }
     if !(cell.is_finite() && cell > 0.0) {
-        return None;
+        return Err(0.0);
     }
     // A blur too wide for the usual band (motion smears edges across the motion by
     // pixels) is fitted again in a band wide enough for it, up to the cell's own depth.
@@ -350,14 +361,14 @@ fn fit_edge(
             half_width,
             cell,
         };
-        match fit_in_band(&edge, img, w, h, reversed_border, fast_path, band)? {
-            BandFit::Edge(e) => return Some(e),
+        match fit_in_band(&edge, img, w, h, reversed_border, fast_path, band).ok_or(0.0)? {
+            BandFit::Edge(e) => return Ok(e),
             BandFit::TooBlurred(needed) if half_width < widest => {
                 half_width = (needed * BLURRED_BAND_MARGIN)
                     .max(half_width + 1.0)
                     .min(widest);
             }
-            BandFit::TooBlurred(_) => return None,
+            BandFit::TooBlurred(needed) => return Err(needed * MAX_BLUR_BAND),
         }
     }
 }
@@ -1218,6 +1229,25 @@ mod tests {
             .zip(&truth)
             .map(|(g, t)| ((g[0] - t[0]).powi(2) + (g[1] - t[1]).powi(2)).sqrt())
             .fold(0.0, f64::max)
+    }
+
+    #[test]
+    fn an_edge_too_blurred_to_fit_is_as_uncertain_as_its_blur_is_wide() {
+        // A 30 px tag turned by 0.5 rad and smeared by 5 px along x: its edges are blurred
+        // past the widest band (0.6 cell, 2.3 px) and keep the line they started on; their
+        // corners' uncertainty then follows the blur instead of the 0.15 px of a sharp
+        // unfitted edge, and covers the corners' error.
+        let (img, truth) = ring_image(64, 30.0, (32.2, 31.7), 0.5, 5.0);
+        let start = truth.map(|c| [c[0] + 0.2, c[1] - 0.15]);
+        let r = refine_corners(&start, &img, 64, 64, 8, false, true).expect("some edge fits");
+        for (k, (got, want)) in r.corners.iter().zip(&truth).enumerate() {
+            let c = r.covariance[k];
+            let sd = (c[0][0] + c[1][1]).sqrt();
+            let err = ((got[0] - want[0]).powi(2) + (got[1] - want[1]).powi(2)).sqrt();
+            println!("corner {k}: error {err:.3} px, sigma {sd:.3} px");
+            assert!(sd > 0.3, "corner {k}: sigma {sd}");
+            assert!(err < 3.0 * sd, "corner {k}: error {err} against sigma {sd}");
+        }
     }
 
     #[test]
