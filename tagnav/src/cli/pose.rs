@@ -38,13 +38,11 @@ pub(crate) const MAX_PIXEL_SIGMA: f64 = 100.0;
 
 /// Arguments of `tagnav pose`.
 #[derive(clap::Args, Debug)]
-#[command(
-    after_help = "Example (frames of a simulated run, 9 cm tags):\n  \
+#[command(after_help = "Example (frames of a simulated run, 9 cm tags):\n  \
     cargo run --release -- sim --duration 2 --export-recording rec\n  \
     cargo run --release -- pose --camera rec/camera.yaml --size 0.09 rec/images/*.png\n\
     Each pose line's covariance_diagonal: variances of x, y, z (m^2) and of the rotation \
-    vector (rad^2), camera frame, from the corner fit's covariances with the ambiguity in them."
-)]
+    vector (rad^2), camera frame, from the corner fit's covariances with the ambiguity in them.")]
 pub struct Args {
     /// Camera calibration (ROS camera_info or OpenCV YAML).
     #[arg(long)]
