@@ -397,7 +397,7 @@ fn eval(c: &[f64; 3], x: f64, y: f64) -> f64 {
 
 /// Bilinear sample with pixel centres at `+0.5`; `None` when a tap is outside.
 #[inline]
-fn bilinear(img: &[u8], w: usize, h: usize, px: f64, py: f64) -> Option<f64> {
+pub(crate) fn bilinear(img: &[u8], w: usize, h: usize, px: f64, py: f64) -> Option<f64> {
     let fx = px - 0.5;
     let fy = py - 0.5;
     if !(fx >= 0.0 && fy >= 0.0) {

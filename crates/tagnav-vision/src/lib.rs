@@ -403,6 +403,9 @@ fn to_detection(
         .iter()
         .chain([&center])
         .all(|c| c.x.is_finite() && c.y.is_finite());
+    // The refined corner of each tag corner (the tag's order is the quad's, turned and
+    // perhaps reversed).
+    let quad: Option<[usize; 4]> = refined.map(|r| corners.map(|c| nearest_refined(r, &c)));
     finite.then_some(Detection {
         family,
         id: d.id,
@@ -411,21 +414,19 @@ fn to_detection(
         corners,
         center,
         homography: hm,
-        corner_covariance: refined.map(|r| {
-            corners.map(|c| {
-                let m = r.covariance[nearest_refined(r, &c)];
+        corner_covariance: refined.zip(quad).map(|(r, quad)| {
+            quad.map(|k| {
+                let m = r.covariance[k];
                 nalgebra::Matrix2::new(m[0][0], m[0][1], m[1][0], m[1][1])
             })
         }),
-        corner_cross_covariance: refined.and_then(|r| {
-            let quad: [usize; 4] = corners.map(|c| nearest_refined(r, &c));
-            tag_order_cross_covariance(r, &quad)
-        }),
+        corner_cross_covariance: refined
+            .zip(quad)
+            .and_then(|(r, quad)| tag_order_cross_covariance(r, &quad)),
     })
 }
 
-/// The refined corner nearest to `c` (the detector's tag order is the quad's, turned and
-/// perhaps reversed).
+/// The refined corner nearest to `c`.
 fn nearest_refined(r: &subpixel::RefinedCorners, c: &Point2<f64>) -> usize {
     (0..4)
         .min_by(|&a, &b| {

@@ -539,7 +539,7 @@ fn border_correction(
         for k in -steps..=steps {
             let b = k as f64;
             let q = edge.mid + edge.n0 * (rho - theta * b + across) + p0 * b;
-            let v = bilinear(img, w, h, q)?;
+            let v = crate::decode::bilinear(img, w, h, q.x, q.y)?;
             n += 1.0;
             sb += b;
             sbb += b * b;
@@ -565,21 +565,6 @@ fn border_correction(
     // The line's place across at `b` is `rho - theta b`; removing a bias `mid + g b` there
     // moves `rho` by `mid` and `theta` by `g`.
     Some((mid, (hi - lo) / (2.0 * end)))
-}
-
-/// The image at `q` (pixel centres at `+0.5`) by bilinear interpolation; `None` outside.
-fn bilinear(img: &[u8], w: usize, h: usize, q: Vector2<f64>) -> Option<f64> {
-    let (x, y) = (q.x - 0.5, q.y - 0.5);
-    if !(x >= 0.0 && y >= 0.0 && x <= (w as f64 - 1.0) && y <= (h as f64 - 1.0)) {
-        return None;
-    }
-    let (x0, y0) = (x.floor() as usize, y.floor() as usize);
-    let (x1, y1) = ((x0 + 1).min(w - 1), (y0 + 1).min(h - 1));
-    let (fx, fy) = (x - x0 as f64, y - y0 as f64);
-    let px = |xx: usize, yy: usize| img.get(yy * w + xx).map(|v| f64::from(*v));
-    let top = px(x0, y0)? * (1.0 - fx) + px(x1, y0)? * fx;
-    let bottom = px(x0, y1)? * (1.0 - fx) + px(x1, y1)? * fx;
-    Some(top * (1.0 - fy) + bottom * fy)
 }
 
 /// The `(theta, rho)` block of `sigma_r^2 (J^T J)^-1` (`sigma_r^2` the residual variance
